@@ -1,0 +1,65 @@
+cmake_minimum_required(VERSION 3.25)
+project(sprune VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(SPRUNE_TESTS "Build the tests" ON)
+option(SPRUNE_BENCH "Build the benchmarks" ON)
+option(SPRUNE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+add_compile_options(-Wall -Wextra -Wshadow)
+if(SPRUNE_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(tinyobjloader CONFIG REQUIRED)
+
+# The core library: elements, order, pruning math (src/core), and file I/O
+# (src/io). Nothing heavy: no Embree, no image library.
+file(GLOB SPRUNE_CORE_SOURCES CONFIGURE_DEPENDS src/core/*.cpp src/io/*.cpp src/scene/*.cpp)
+add_library(sprune ${SPRUNE_CORE_SOURCES})
+target_include_directories(sprune PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:include>)
+target_link_libraries(sprune PRIVATE PkgConfig::XXHASH tinyobjloader::tinyobjloader)
+
+# The command line: one file per subcommand, thin over the library.
+file(GLOB SPRUNE_CLI_SOURCES CONFIGURE_DEPENDS src/cli/*.cpp)
+add_executable(sprune_cli ${SPRUNE_CLI_SOURCES})
+set_target_properties(sprune_cli PROPERTIES OUTPUT_NAME sprune)
+target_link_libraries(sprune_cli PRIVATE sprune CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+if(SPRUNE_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  file(GLOB SPRUNE_TEST_SOURCES CONFIGURE_DEPENDS tests/*.cpp)
+  add_executable(sprune_tests ${SPRUNE_TEST_SOURCES})
+  target_link_libraries(sprune_tests PRIVATE sprune GTest::gtest_main nlohmann_json::nlohmann_json)
+  target_compile_definitions(sprune_tests PRIVATE
+    SPRUNE_CLI_PATH="$<TARGET_FILE:sprune_cli>"
+    SPRUNE_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+  add_dependencies(sprune_tests sprune_cli)
+  include(GoogleTest)
+  gtest_discover_tests(sprune_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endif()
+
+if(SPRUNE_BENCH)
+  find_package(benchmark REQUIRED)
+  file(GLOB SPRUNE_BENCH_SOURCES CONFIGURE_DEPENDS bench/*.cpp)
+  add_executable(sprune_bench ${SPRUNE_BENCH_SOURCES})
+  target_link_libraries(sprune_bench PRIVATE sprune benchmark::benchmark)
+endif()
+
+install(TARGETS sprune sprune_cli)
+install(DIRECTORY include/sprune DESTINATION include)

@@ -1,0 +1,62 @@
+// sprune: common types shared by every stage.
+//
+// One error style across the library: every failure a user can cause (bad
+// file, bad parameter) throws sprune::error, whose what() is one line that
+// names the file (and the line, where it has one): "plant.ply:14: ...".
+// Nothing else is thrown on purpose; the command line turns an error into
+// "sprune: error: <what>" on standard error and a non-zero exit.
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+
+namespace sprune {
+
+struct error : std::runtime_error {
+    using std::runtime_error::runtime_error;
+};
+
+struct vec3f {
+    float x = 0, y = 0, z = 0;
+};
+
+inline vec3f operator+(vec3f a, vec3f b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
+inline vec3f operator-(vec3f a, vec3f b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+inline vec3f operator*(vec3f a, float s) { return {a.x * s, a.y * s, a.z * s}; }
+inline float dot(vec3f a, vec3f b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+inline vec3f cross(vec3f a, vec3f b) {
+    return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
+inline float length(vec3f a) { return std::sqrt(dot(a, a)); }
+inline bool is_finite(vec3f a) {
+    return std::isfinite(a.x) && std::isfinite(a.y) && std::isfinite(a.z);
+}
+inline float component(vec3f a, int axis) { return axis == 0 ? a.x : axis == 1 ? a.y : a.z; }
+
+// Axis-aligned bounds; empty() until a point is added.
+struct bounds3f {
+    vec3f lo{INFINITY, INFINITY, INFINITY};
+    vec3f hi{-INFINITY, -INFINITY, -INFINITY};
+    bool empty() const { return lo.x > hi.x; }
+    void add(vec3f p) {
+        lo = {std::fmin(lo.x, p.x), std::fmin(lo.y, p.y), std::fmin(lo.z, p.z)};
+        hi = {std::fmax(hi.x, p.x), std::fmax(hi.y, p.y), std::fmax(hi.z, p.z)};
+    }
+    vec3f extent() const { return empty() ? vec3f{} : hi - lo; }
+    vec3f center() const { return (lo + hi) * 0.5f; }
+};
+
+// Rec. 709 luminance of a linear RGB colour.
+inline float luminance(vec3f c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
+
+// sRGB transfer functions, per channel, in [0, 1]. Colours inside sprune are
+// linear; 8-bit colours in mesh files are sRGB-encoded, as tools write them.
+float srgb_to_linear(float encoded);
+float linear_to_srgb(float linear);
+// Linear [0,1] to an 8-bit sRGB code, clamped; and back through a table.
+uint8_t linear_to_srgb8(float linear);
+float srgb8_to_linear(uint8_t code);
+
+}  // namespace sprune

@@ -1,0 +1,108 @@
+// sprune: the pruning math (FORMULAS.md; the paper's sections 2.1 to 2.4).
+//
+// Symbols follow the paper's Figure 5: z distance (scaled so that z = 1 where
+// an element is one pixel across), h the z at which half the elements are
+// pruned, u the fraction unpruned, x the position in the reverse pruning
+// order, s the area scale, t the half-size of the transition region, k the
+// elements per pixel (k1 at z = 1, kmax at most), alpha the contrast factor.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "sprune/elements.h"
+
+namespace sprune {
+
+// Parameters shared by `sprune prune`, `sprune render` and the library.
+struct prune_params {
+    double h = 3;             // z where half the elements are pruned; > 1
+    double transition = 0.1;  // requested half-size of the transition region ("trans"); [0, 0.5]
+    double kmax = 64;         // most elements a pixel can see (samples per pixel); >= 1
+    double k1 = 0;            // elements per pixel at z = 1; 0 = estimate from the file's header
+    bool area = true;         // scale kept elements' area (section 2.2)
+    bool contrast = true;     // pull kept colours toward the type mean (section 2.3)
+    bool exact_area = false;  // renormalise so each type's kept area equals its total exactly
+};
+// Throws error naming the parameter if any is out of range.
+void validate(const prune_params& params);
+
+// u(z), equation 1: 1 for z <= 1, else z^(-log_h 2).
+double unpruned_fraction(double z, double h);
+
+// The transition region for a given u and requested half-size (FORMULAS.md 5).
+struct transition_region {
+    double u = 1;      // fraction unpruned
+    double t = 0;      // half-size actually used, adjusted at the ends
+    double s_min = 1;  // area scale at x = u + t
+    double s_max = 1;  // area scale for x < u - t
+};
+transition_region make_transition(double u, double trans);
+
+// s(x): the area scale of the element at position x in the order.
+// Never increases with x; integrates to 1 over [0, 1].
+double area_scale(const transition_region& region, double x);
+
+// Elements that must be read: ceil((u + t) n), at most n; 0 for n = 0.
+uint64_t kept_count(const transition_region& region, uint64_t n);
+
+// alpha, equation 17: sqrt(min(u k1 z^2, kmax) / min(k1 z^2, kmax)).
+double contrast_alpha(double u, double z, double k1, double kmax);
+
+// z from a camera: z = 1 where an element of size element_size (world units,
+// e.g. sqrt of the mean element area) spans one pixel of an image height_px
+// high with vertical field of view fov_deg, at the given distance.
+double z_from_distance(double distance, double fov_deg, int height_px, double element_size);
+
+// k1 estimate: n divided by the pixels the object covers at z = 1. The
+// covered area is the mean projected area of the bounding box (its surface
+// area / 4, Cauchy's formula), measured in pixels of side element_size.
+double estimate_k1(uint64_t n, const bounds3f& bounds, double element_size);
+
+// Everything the per-element loop needs, decided once per object and view.
+struct prune_plan {
+    uint64_t total = 0;          // n
+    uint64_t kept = 0;           // elements read and written
+    double z = 1, k = 0, k1 = 0; // distance, elements per pixel k = k1 z^2, and k1
+    double alpha = 1;            // contrast factor (1 when contrast is off)
+    transition_region region;
+    bool area = true;
+    std::vector<vec3f> type_means;     // c-bar per type
+    std::vector<double> type_factor;   // extra area factor per type (exact_area), else 1
+};
+
+// What the view asks for: exactly one of u, z, distance.
+struct view_spec {
+    double u = 0;         // > 0: force this fraction
+    double z = 0;         // > 0: this scaled distance
+    double distance = 0;  // > 0: world distance, with fov and height
+    double fov_deg = 40;
+    int height_px = 1080;
+};
+
+// Makes a plan for an object whose types, element count, bounds are given.
+// Throws error on invalid parameters (u outside (0,1], negative distance ...).
+prune_plan make_plan(std::span<const element_type> types, uint64_t n, const bounds3f& bounds,
+                     const view_spec& view, const prune_params& params);
+
+// Exact-area renormalisation: given the plan and the first plan.kept element
+// records, sets plan.type_factor so that, per type, sum(s_i a_i) over the kept
+// elements equals the type's total area (types with no kept area keep 1).
+void apply_exact_area(prune_plan& plan, std::span<const element_type> types,
+                      std::span<const element_record> kept_elements);
+
+// The per-element loop: writes the plan.kept elements' scaled and recoloured
+// vertices (and normals, if in_normals is not empty) to out, which must hold
+// as many vertices as the kept elements own. Faces need no change: the kept
+// elements are a prefix, so their indices stay valid.
+// At z <= 1 (u = 1, alpha = 1) the output equals the input bit for bit.
+void prune_vertices(const prune_plan& plan, std::span<const element_record> elements,
+                    std::span<const vertex> in_vertices, std::span<const vec3f> in_normals,
+                    std::span<vertex> out_vertices, std::span<vec3f> out_normals);
+
+// Scale applied to element i (0-based) by the plan: s(x_i) times its type's factor,
+// or 1 where area correction is off and the element is kept.
+double element_scale(const prune_plan& plan, uint64_t i, uint16_t type);
+
+}  // namespace sprune
