@@ -1,0 +1,57 @@
+// sprune: the two ends of the pipeline, built from the stages.
+//
+//   prepare: mesh -> elements -> reverse pruning order -> .sprune file
+//   prune:   .sprune prefix -> scaled, recoloured elements (-> mesh)
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "sprune/elements.h"
+#include "sprune/file.h"
+#include "sprune/mesh.h"
+#include "sprune/order.h"
+#include "sprune/prune.h"
+
+namespace sprune {
+
+struct prepare_params {
+    order_method order = order_method::stratified;
+    uint64_t seed = 1;
+    std::string type = "leaf";
+    scale_mode mode = scale_mode::automatic;
+    double weld = 0;
+};
+
+struct prepare_stats {
+    uint64_t faces_read = 0;
+    uint64_t elements = 0;
+    double import_seconds = 0, elements_seconds = 0, order_seconds = 0, write_seconds = 0;
+};
+
+// Finds the elements of a mesh and puts them in reverse pruning order.
+element_set prepare_elements(const mesh& input, const prepare_params& params,
+                             prepare_stats* stats = nullptr);
+// Reads a mesh file, prepares it and writes the .sprune file (atomically).
+// Refuses to write over the input.
+prepare_stats prepare_file(const std::string& input_path, const std::string& output_path,
+                           const prepare_params& params);
+
+// A pruned object: the plan, and the kept elements' new vertices; faces
+// and records are spans into the file's mapping (valid while it is open).
+struct pruned_object {
+    prune_plan plan;
+    element_prefix prefix;          // the kept elements as stored
+    std::vector<vertex> vertices;   // scaled and recoloured, prefix.vertices.size()
+    std::vector<vec3f> normals;     // empty if the file has none
+};
+pruned_object prune_file(sprune_reader& file, const view_spec& view, const prune_params& params);
+
+// Throws error if output names the same file as input (inputs are never modified).
+void refuse_overwrite(const std::string& input, const std::string& output);
+
+// A polygon mesh of elements' geometry (triangles become 3-vertex faces).
+mesh to_mesh(std::span<const face> faces, std::span<const vertex> vertices,
+             std::span<const vec3f> normals);
+
+}  // namespace sprune

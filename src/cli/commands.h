@@ -1,0 +1,28 @@
+// The subcommands of `sprune`: each file adds one to the app. Flags bind
+// straight to the library's parameter structs, so a flag and its field share
+// one name and one default.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "sprune/prune.h"
+
+namespace sprune::cli {
+
+void add_generate(CLI::App& app);
+void add_prepare(CLI::App& app);
+void add_info(CLI::App& app);
+void add_prune(CLI::App& app);
+void add_demo(CLI::App& app);
+
+// The pruning flags of `prune` (and later `render`): h, transition, kmax, k1,
+// no-area, no-contrast, exact-area; and the view: u, z, distance, fov, height.
+void add_prune_flags(CLI::App& command, prune_params& params);
+void add_view_flags(CLI::App& command, view_spec& view);
+
+// The plan as JSON: u, kept, total, alpha, k, k1, z, t, s_max, s_min.
+nlohmann::json plan_json(const prune_plan& plan);
+
+}  // namespace sprune::cli

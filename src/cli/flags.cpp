@@ -1,0 +1,37 @@
+// Flags shared by the subcommands that prune.
+#include "commands.h"
+
+namespace sprune::cli {
+
+void add_prune_flags(CLI::App& c, prune_params& p) {
+    c.add_option("--h", p.h, "z at which half the elements are pruned (> 1)")->capture_default_str();
+    c.add_option("--transition,-t", p.transition, "half-size of the transition region, [0, 0.5]")
+        ->capture_default_str();
+    c.add_option("--kmax", p.kmax, "most elements one pixel can see (samples per pixel)")
+        ->capture_default_str();
+    c.add_option("--k1", p.k1, "elements per pixel at z = 1 (default: estimated)");
+    c.add_flag("--no-area{false}", p.area, "do not scale the kept elements' area");
+    c.add_flag("--no-contrast{false}", p.contrast, "do not correct the kept elements' contrast");
+    c.add_flag("--exact-area", p.exact_area, "renormalise so the kept area equals the original exactly");
+}
+
+void add_view_flags(CLI::App& c, view_spec& v) {
+    auto* u = c.add_option("--u", v.u, "force this fraction of elements kept, (0, 1]");
+    auto* z = c.add_option("--z", v.z, "scaled distance (z = 1: an element is one pixel across)");
+    auto* d = c.add_option("--distance", v.distance, "camera distance in world units");
+    u->excludes(z)->excludes(d);
+    z->excludes(d);
+    c.add_option("--fov", v.fov_deg, "vertical field of view in degrees (with --distance)")
+        ->capture_default_str();
+    c.add_option("--height", v.height_px, "image height in pixels (with --distance)")
+        ->capture_default_str();
+}
+
+nlohmann::json plan_json(const prune_plan& p) {
+    return {{"u", p.region.u},   {"kept", p.kept},       {"total", p.total},
+            {"alpha", p.alpha},  {"k", p.k},             {"k1", p.k1},
+            {"z", p.z},          {"t", p.region.t},      {"s_max", p.region.s_max},
+            {"s_min", p.region.s_min}};
+}
+
+}  // namespace sprune::cli

@@ -1,0 +1,68 @@
+// sprune info: what a .sprune file holds, and whether every checksum holds.
+#include <cstdio>
+
+#include "commands.h"
+#include "sprune/file.h"
+
+namespace sprune::cli {
+
+namespace {
+nlohmann::json vec_json(vec3f v) { return {v.x, v.y, v.z}; }
+}  // namespace
+
+void add_info(CLI::App& app) {
+    auto* c = app.add_subcommand("info", "describe a .sprune file and verify its checksums");
+    auto input = std::make_shared<std::string>();
+    auto json = std::make_shared<bool>(false);
+    c->add_option("input", *input, ".sprune file")->required();
+    c->add_flag("--json", *json, "print as JSON");
+    c->callback([=] {
+        sprune_reader file(*input);
+        bool ok = file.verify_all();
+        const file_info& f = file.info();
+        nlohmann::json types = nlohmann::json::array();
+        for (const element_type& t : f.types)
+            types.push_back({{"name", t.name},
+                             {"count", t.count},
+                             {"scale_mode", to_string(t.mode)},
+                             {"mean_color", vec_json(t.mean_color)},
+                             {"mean_area", t.mean_area},
+                             {"total_area", t.total_area}});
+        nlohmann::json j = {{"file", *input},
+                            {"version", f.version},
+                            {"elements", f.element_count},
+                            {"faces", f.face_count},
+                            {"vertices", f.vertex_count},
+                            {"has_normals", f.has_normals},
+                            {"types", types},
+                            {"bounds", {vec_json(f.bounds.lo), vec_json(f.bounds.hi)}},
+                            {"order", to_string(f.order)},
+                            {"seed", f.seed},
+                            {"chunk_bytes", f.chunk_bytes},
+                            {"chunks", file.chunk_total()},
+                            {"file_bytes", f.file_bytes},
+                            {"checksums_ok", ok}};
+        if (*json) {
+            std::printf("%s\n", j.dump(2).c_str());
+        } else {
+            std::printf("%s: sprune format %u, %llu bytes\n", input->c_str(), f.version,
+                        (unsigned long long)f.file_bytes);
+            std::printf("  elements %llu, faces %llu, vertices %llu%s\n",
+                        (unsigned long long)f.element_count, (unsigned long long)f.face_count,
+                        (unsigned long long)f.vertex_count, f.has_normals ? ", with normals" : "");
+            std::printf("  order %s, seed %llu\n", to_string(f.order), (unsigned long long)f.seed);
+            std::printf("  bounds (%g %g %g) - (%g %g %g)\n", f.bounds.lo.x, f.bounds.lo.y,
+                        f.bounds.lo.z, f.bounds.hi.x, f.bounds.hi.y, f.bounds.hi.z);
+            for (const element_type& t : f.types)
+                std::printf("  type %-10s %llu elements, %s scaling, mean colour (%.4f %.4f %.4f), "
+                            "mean area %.6g\n",
+                            t.name.c_str(), (unsigned long long)t.count, to_string(t.mode),
+                            t.mean_color.x, t.mean_color.y, t.mean_color.z, t.mean_area);
+            std::printf("  checksums: %s (%llu chunks)\n", ok ? "all good" : "DAMAGED",
+                        (unsigned long long)file.chunk_total());
+        }
+        if (!ok) throw error(*input + ": checksum mismatch (file damaged)");
+    });
+}
+
+}  // namespace sprune::cli

@@ -1,0 +1,33 @@
+// sprune: the command line. Every failure is one line on standard error and
+// a non-zero exit: 1 for bad input, 2 for bad usage (CLI11), 70 for a bug.
+#include <cstdio>
+#include <new>
+
+#include "commands.h"
+#include "sprune/common.h"
+
+int main(int argc, char** argv) {
+    CLI::App app{"sprune: stochastic pruning of objects made of many small elements"};
+    app.require_subcommand(1);
+    app.set_version_flag("--version", "sprune 0.1.0");
+    sprune::cli::add_generate(app);
+    sprune::cli::add_prepare(app);
+    sprune::cli::add_info(app);
+    sprune::cli::add_prune(app);
+    sprune::cli::add_demo(app);
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        return app.exit(e);
+    } catch (const sprune::error& e) {
+        std::fprintf(stderr, "sprune: error: %s\n", e.what());
+        return 1;
+    } catch (const std::bad_alloc&) {
+        std::fprintf(stderr, "sprune: error: out of memory\n");
+        return 1;
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "sprune: internal error: %s\n", e.what());
+        return 70;
+    }
+    return 0;
+}

@@ -1,0 +1,48 @@
+// sprune prepare: mesh -> elements -> reverse pruning order -> .sprune.
+#include <cstdio>
+
+#include "commands.h"
+#include "sprune/pipeline.h"
+
+namespace sprune::cli {
+
+void add_prepare(CLI::App& app) {
+    auto* c = app.add_subcommand("prepare", "find the elements of a mesh and store them in reverse pruning order");
+    auto p = std::make_shared<prepare_params>();
+    auto input = std::make_shared<std::string>();
+    auto output = std::make_shared<std::string>();
+    auto order = std::make_shared<std::string>("stratified");
+    auto mode = std::make_shared<std::string>("auto");
+    auto json = std::make_shared<bool>(false);
+    c->add_option("input", *input, "mesh (.ply or .obj)")->required();
+    c->add_option("-o,--output", *output, "output .sprune file")->required();
+    c->add_option("--order", *order, "stratified or random")->capture_default_str();
+    c->add_option("--seed", p->seed, "random seed of the order")->capture_default_str();
+    c->add_option("--type", p->type, "type name of the elements (leaf, grass, ...)")->capture_default_str();
+    c->add_option("--scale-mode", *mode, "auto, width or uniform")->capture_default_str();
+    c->add_option("--weld", p->weld, "merge vertices closer than this before finding elements")
+        ->capture_default_str();
+    c->add_flag("--json", *json, "print statistics as JSON");
+    c->callback([=] {
+        p->order = parse_order_method(*order);
+        p->mode = parse_scale_mode(*mode);
+        if (!(p->weld >= 0)) throw error("--weld must be >= 0");
+        if (p->type.empty() || p->type.size() > 31) throw error("--type must be 1 to 31 characters");
+        prepare_stats s = prepare_file(*input, *output, *p);
+        if (*json) {
+            nlohmann::json j = {{"faces", s.faces_read},
+                                {"elements", s.elements},
+                                {"import_seconds", s.import_seconds},
+                                {"elements_seconds", s.elements_seconds},
+                                {"order_seconds", s.order_seconds},
+                                {"write_seconds", s.write_seconds}};
+            std::printf("%s\n", j.dump(2).c_str());
+        } else {
+            std::printf("%s: %llu faces, %llu elements found; wrote %s (%s order)\n", input->c_str(),
+                        (unsigned long long)s.faces_read, (unsigned long long)s.elements,
+                        output->c_str(), order->c_str());
+        }
+    });
+}
+
+}  // namespace sprune::cli

@@ -1,0 +1,41 @@
+// sprune prune: the kept, scaled and recoloured elements as a PLY.
+#include <cstdio>
+
+#include "commands.h"
+#include "sprune/pipeline.h"
+
+namespace sprune::cli {
+
+void add_prune(CLI::App& app) {
+    auto* c = app.add_subcommand("prune", "keep the elements that survive at a distance, corrected");
+    auto params = std::make_shared<prune_params>();
+    auto view = std::make_shared<view_spec>();
+    auto input = std::make_shared<std::string>();
+    auto output = std::make_shared<std::string>();
+    auto json = std::make_shared<bool>(false);
+    c->add_option("input", *input, ".sprune file")->required();
+    c->add_option("-o,--output", *output, "output mesh (.ply)")->required();
+    add_view_flags(*c, *view);
+    add_prune_flags(*c, *params);
+    c->add_flag("--json", *json, "print the plan as JSON");
+    c->callback([=] {
+        if (view->u == 0 && view->z == 0 && view->distance == 0)
+            throw error("give one of --u, --z or --distance");
+        refuse_overwrite(*input, *output);
+        sprune_reader file(*input);
+        pruned_object pruned = prune_file(file, *view, *params);
+        write_ply(*output, to_mesh(pruned.prefix.faces, pruned.vertices, pruned.normals));
+        const prune_plan& p = pruned.plan;
+        if (*json) {
+            nlohmann::json j = plan_json(p);
+            j["output"] = *output;
+            std::printf("%s\n", j.dump(2).c_str());
+        } else {
+            std::printf("z %.4g: u %.4g, kept %llu of %llu, alpha %.4f, k %.4g; wrote %s\n", p.z,
+                        p.region.u, (unsigned long long)p.kept, (unsigned long long)p.total,
+                        p.alpha, p.k, output->c_str());
+        }
+    });
+}
+
+}  // namespace sprune::cli

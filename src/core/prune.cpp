@@ -1,0 +1,227 @@
+// The pruning math: FORMULAS.md sections 2 to 5, equation numbers from the paper.
+#include "sprune/prune.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+namespace sprune {
+
+namespace {
+std::string number(double v) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%g", v);
+    return buf;
+}
+}  // namespace
+
+void validate(const prune_params& p) {
+    if (!(p.h > 1) || !std::isfinite(p.h))
+        throw error("h must be a finite number greater than 1 (got " + number(p.h) + ")");
+    if (!(p.transition >= 0 && p.transition <= 0.5))
+        throw error("transition must be in [0, 0.5] (got " + number(p.transition) + ")");
+    if (!(p.kmax >= 1) || !std::isfinite(p.kmax))
+        throw error("kmax must be a finite number >= 1 (got " + number(p.kmax) + ")");
+    if (!(p.k1 >= 0) || !std::isfinite(p.k1))
+        throw error("k1 must be a finite number > 0, or 0 to estimate it (got " + number(p.k1) + ")");
+}
+
+// Equation 1: u = z^(-log_h 2), with log_h 2 = ln 2 / ln h; u(h) = 1/2.
+double unpruned_fraction(double z, double h) {
+    if (z <= 1) return 1;
+    return std::pow(z, -std::numbers::ln2 / std::log(h));
+}
+
+// FORMULAS.md 5, with the Appendix's typos fixed and abrupt pruning (trans = 0)
+// given its own case: s = 1/u below u, 0 above.
+transition_region make_transition(double u, double trans) {
+    transition_region r;
+    r.u = u;
+    if (u >= 1) return r;  // nothing pruned: s = 1 everywhere
+    if (trans <= 0) {
+        r.t = 0;
+        r.s_max = 1 / u;
+        r.s_min = 0;
+        return r;
+    }
+    r.t = (u - trans < 0) ? u : (u + trans > 1) ? 1 - u : trans;
+    if (u + trans < 1) {
+        r.s_max = 1 / u;
+        r.s_min = 0;
+    } else {
+        r.s_max = 1 / (1 - r.t * r.t / trans);
+        r.s_min = r.s_max * (1 - r.t / trans);
+    }
+    return r;
+}
+
+double area_scale(const transition_region& r, double x) {
+    if (r.u >= 1) return 1;
+    if (r.t <= 0) return x < r.u ? r.s_max : 0;
+    double lerp = (x < r.u - r.t) ? 1 : (x < r.u + r.t) ? (r.u + r.t - x) / (2 * r.t) : 0;
+    return r.s_min + (r.s_max - r.s_min) * lerp;
+}
+
+uint64_t kept_count(const transition_region& r, uint64_t n) {
+    if (r.u >= 1) return n;
+    // Rounded up so the count covers the whole transition region; a tiny
+    // relative slack keeps (u + t) n = 7.0000000001 from reading an 8th element.
+    double want = (r.u + r.t) * static_cast<double>(n);
+    double kept = std::ceil(want * (1 - 1e-12));
+    return std::min<uint64_t>(n, static_cast<uint64_t>(std::max(0.0, kept)));
+}
+
+// Equation 17; at u = 1 it is exactly 1.
+double contrast_alpha(double u, double z, double k1, double kmax) {
+    if (u >= 1) return 1;
+    double k = k1 * z * z;  // k = k1 z^2
+    double unpruned = std::min(k, kmax);
+    if (!(unpruned > 0)) return 1;
+    return std::sqrt(std::min(u * k, kmax) / unpruned);
+}
+
+double z_from_distance(double distance, double fov_deg, int height_px, double element_size) {
+    double pixel_angle = 2 * std::tan(fov_deg * std::numbers::pi / 360) / height_px;
+    return distance * pixel_angle / element_size;
+}
+
+double estimate_k1(uint64_t n, const bounds3f& bounds, double element_size) {
+    vec3f e = bounds.extent();
+    double surface = 2.0 * (double(e.x) * e.y + double(e.y) * e.z + double(e.z) * e.x);
+    double covered_pixels = (surface / 4) / (element_size * element_size);
+    if (!(covered_pixels > 0)) return 1;
+    return std::max(1e-6, double(n) / covered_pixels);
+}
+
+namespace {
+double typical_element_size(std::span<const element_type> types, uint64_t n) {
+    double total = 0;
+    for (const auto& t : types) total += t.total_area;
+    return n > 0 && total > 0 ? std::sqrt(total / double(n)) : 1;
+}
+}  // namespace
+
+prune_plan make_plan(std::span<const element_type> types, uint64_t n, const bounds3f& bounds,
+                     const view_spec& view, const prune_params& params) {
+    validate(params);
+    int asked = (view.u != 0) + (view.z != 0) + (view.distance != 0);
+    if (asked != 1) throw error("give exactly one of u, z and distance");
+    if (view.u != 0 && !(view.u > 0 && view.u <= 1))
+        throw error("u must be in (0, 1] (got " + number(view.u) + ")");
+    if (view.z != 0 && !(view.z > 0 && std::isfinite(view.z)))
+        throw error("z must be a finite number > 0 (got " + number(view.z) + ")");
+    if (view.distance != 0 && !(view.distance > 0 && std::isfinite(view.distance)))
+        throw error("distance must be a finite number > 0 (got " + number(view.distance) + ")");
+    if (view.distance != 0 && !(view.fov_deg > 0 && view.fov_deg < 180))
+        throw error("fov must be in (0, 180) degrees (got " + number(view.fov_deg) + ")");
+    if (view.distance != 0 && view.height_px < 1)
+        throw error("height must be at least 1 pixel");
+
+    prune_plan plan;
+    plan.total = n;
+    double size = typical_element_size(types, n);
+    plan.k1 = params.k1 > 0 ? params.k1 : estimate_k1(n, bounds, size);
+    double u;
+    if (view.u != 0) {
+        u = view.u;
+        // The z at which this u is reached: inverse of equation 1.
+        plan.z = u >= 1 ? 1 : std::pow(u, -std::log(params.h) / std::numbers::ln2);
+    } else {
+        plan.z = view.z != 0 ? view.z
+                             : z_from_distance(view.distance, view.fov_deg, view.height_px, size);
+        u = unpruned_fraction(plan.z, params.h);
+    }
+    plan.k = plan.k1 * plan.z * plan.z;
+    plan.region = make_transition(u, params.transition);
+    plan.kept = kept_count(plan.region, n);
+    plan.area = params.area;
+    plan.alpha = params.contrast ? contrast_alpha(u, plan.z, plan.k1, params.kmax) : 1;
+    plan.type_means.reserve(types.size());
+    for (const auto& t : types) plan.type_means.push_back(t.mean_color);
+    plan.type_factor.assign(types.size(), 1.0);
+    return plan;
+}
+
+double element_scale(const prune_plan& plan, uint64_t i, uint16_t type) {
+    if (plan.region.u >= 1) return 1;
+    double x = (double(i) + 0.5) / double(plan.total);
+    double s = area_scale(plan.region, x);
+    // Without area correction the survivors keep their size; the transition
+    // still fades them (s / s_max runs from 1 down to s_min / s_max).
+    if (!plan.area) return s / plan.region.s_max;
+    return s * (type < plan.type_factor.size() ? plan.type_factor[type] : 1.0);
+}
+
+void apply_exact_area(prune_plan& plan, std::span<const element_type> types,
+                      std::span<const element_record> kept_elements) {
+    std::vector<double> kept_area(types.size(), 0.0);
+    plan.type_factor.assign(types.size(), 1.0);
+    uint64_t count = std::min<uint64_t>(plan.kept, kept_elements.size());
+    for (uint64_t i = 0; i < count; ++i) {
+        const auto& e = kept_elements[i];
+        if (e.type < kept_area.size()) kept_area[e.type] += element_scale(plan, i, e.type) * e.area;
+    }
+    for (size_t t = 0; t < types.size(); ++t)
+        if (kept_area[t] > 0) plan.type_factor[t] = types[t].total_area / kept_area[t];
+}
+
+void prune_vertices(const prune_plan& plan, std::span<const element_record> elements,
+                    std::span<const vertex> in_vertices, std::span<const vec3f> in_normals,
+                    std::span<vertex> out_vertices, std::span<vec3f> out_normals) {
+    uint64_t count = std::min<uint64_t>(plan.kept, elements.size());
+    bool normals = !in_normals.empty() && !out_normals.empty();
+    bool recolor = plan.alpha != 1;
+    bool identity = plan.region.u >= 1 && !recolor;
+    float alpha = float(plan.alpha);
+    for (uint64_t i = 0; i < count; ++i) {
+        const element_record& e = elements[i];
+        const vertex* in = in_vertices.data() + e.first_vertex;
+        vertex* out = out_vertices.data() + e.first_vertex;
+        if (identity) {
+            std::copy(in, in + e.vertex_count, out);
+            if (normals)
+                std::copy(in_normals.data() + e.first_vertex,
+                          in_normals.data() + e.first_vertex + e.vertex_count,
+                          out_normals.data() + e.first_vertex);
+            continue;
+        }
+        float s = float(element_scale(plan, i, e.type));
+        vec3f mean = e.type < plan.type_means.size() ? plan.type_means[e.type] : vec3f{};
+        bool uniform = e.axis.x == 0 && e.axis.y == 0 && e.axis.z == 0;
+        // Uniform: every in-plane direction by sqrt(s). Width: only the part of
+        // (p - pivot) across the axis, by s. Either way the area scales by s.
+        float radial = uniform ? std::sqrt(s) : s;
+        for (uint32_t v = 0; v < e.vertex_count; ++v) {
+            vec3f d = in[v].position - e.pivot;
+            vec3f p;
+            if (uniform) {
+                p = e.pivot + d * radial;
+            } else {
+                vec3f along = e.axis * dot(d, e.axis);
+                p = e.pivot + along + (d - along) * radial;
+            }
+            out[v].position = p;
+            vec3f c = in[v].color;
+            // Equation 8: c' = c-bar + alpha (c - c-bar).
+            out[v].color = recolor ? mean + (c - mean) * alpha : c;
+        }
+        if (normals) {
+            // Normals transform by the inverse transpose: the part across the
+            // axis shrinks by 1/s; renormalised. Uniform scaling keeps them.
+            const vec3f* nin = in_normals.data() + e.first_vertex;
+            vec3f* nout = out_normals.data() + e.first_vertex;
+            for (uint32_t v = 0; v < e.vertex_count; ++v) {
+                vec3f n = nin[v];
+                if (!uniform && s > 0) {
+                    vec3f along = e.axis * dot(n, e.axis);
+                    n = along + (n - along) * (1 / s);
+                    float len = length(n);
+                    if (len > 0) n = n * (1 / len);
+                }
+                nout[v] = n;
+            }
+        }
+    }
+}
+
+}  // namespace sprune

@@ -1,0 +1,87 @@
+// prepare and prune, from the stages.
+#include "sprune/pipeline.h"
+
+#include <chrono>
+#include <filesystem>
+
+namespace sprune {
+
+namespace {
+double seconds_since(std::chrono::steady_clock::time_point start) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+}  // namespace
+
+element_set prepare_elements(const mesh& input, const prepare_params& params,
+                             prepare_stats* stats) {
+    auto start = std::chrono::steady_clock::now();
+    element_set found = find_elements(input, {params.type, params.mode, params.weld});
+    double found_seconds = seconds_since(start);
+    start = std::chrono::steady_clock::now();
+    std::vector<vec3f> pivots(found.elements.size());
+    for (size_t i = 0; i < pivots.size(); ++i) pivots[i] = found.elements[i].pivot;
+    std::vector<uint32_t> order = pruning_order(pivots, params.order, params.seed);
+    element_set ordered = reorder(found, order);
+    if (stats) {
+        stats->faces_read = input.face_count();
+        stats->elements = ordered.elements.size();
+        stats->elements_seconds = found_seconds;
+        stats->order_seconds = seconds_since(start);
+    }
+    return ordered;
+}
+
+prepare_stats prepare_file(const std::string& input_path, const std::string& output_path,
+                           const prepare_params& params) {
+    refuse_overwrite(input_path, output_path);
+    prepare_stats stats;
+    auto start = std::chrono::steady_clock::now();
+    mesh input = read_mesh(input_path);
+    stats.import_seconds = seconds_since(start);
+    element_set set = prepare_elements(input, params, &stats);
+    start = std::chrono::steady_clock::now();
+    write_sprune(output_path, set, {params.order, params.seed});
+    stats.write_seconds = seconds_since(start);
+    return stats;
+}
+
+pruned_object prune_file(sprune_reader& file, const view_spec& view, const prune_params& params) {
+    const file_info& info = file.info();
+    pruned_object out;
+    out.plan = make_plan(info.types, info.element_count, info.bounds, view, params);
+    out.prefix = file.prefix(out.plan.kept);
+    if (params.exact_area) apply_exact_area(out.plan, info.types, out.prefix.elements);
+    out.vertices.resize(out.prefix.vertices.size());
+    out.normals.resize(out.prefix.normals.size());
+    prune_vertices(out.plan, out.prefix.elements, out.prefix.vertices, out.prefix.normals,
+                   out.vertices, out.normals);
+    return out;
+}
+
+void refuse_overwrite(const std::string& input, const std::string& output) {
+    std::error_code ec;
+    if (std::filesystem::exists(output, ec) && std::filesystem::equivalent(input, output, ec))
+        throw error(output + ": the output is the input; refusing to overwrite it");
+}
+
+mesh to_mesh(std::span<const face> faces, std::span<const vertex> vertices,
+             std::span<const vec3f> normals) {
+    mesh m;
+    m.positions.resize(vertices.size());
+    m.colors.resize(vertices.size());
+    for (size_t i = 0; i < vertices.size(); ++i) {
+        m.positions[i] = vertices[i].position;
+        m.colors[i] = vertices[i].color;
+    }
+    m.normals.assign(normals.begin(), normals.end());
+    m.face_sizes.reserve(faces.size());
+    m.face_indices.reserve(faces.size() * 4);
+    for (const face& f : faces) {
+        uint32_t corners = f.is_triangle() ? 3 : 4;
+        m.face_sizes.push_back(corners);
+        m.face_indices.insert(m.face_indices.end(), f.v, f.v + corners);
+    }
+    return m;
+}
+
+}  // namespace sprune
