@@ -34,18 +34,35 @@ target_include_directories(sprune PUBLIC
   $<INSTALL_INTERFACE:include>)
 target_link_libraries(sprune PRIVATE PkgConfig::XXHASH tinyobjloader::tinyobjloader)
 
+# The renderer and the image metrics: Embree, TBB and OpenImageIO. Depends on
+# the core, never the other way round. OpenImageIO is linked through
+# pkg-config: its CMake config names /usr/include/opencv4, absent on Debian
+# without libopencv-dev.
+find_package(embree 3 REQUIRED)
+find_package(TBB REQUIRED)
+pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+file(GLOB SPRUNE_RENDER_SOURCES CONFIGURE_DEPENDS src/render/*.cpp src/metrics/*.cpp)
+if(SPRUNE_RENDER_SOURCES)
+  add_library(sprune_render ${SPRUNE_RENDER_SOURCES})
+  target_link_libraries(sprune_render PUBLIC sprune PRIVATE embree TBB::tbb PkgConfig::OIIO
+    nlohmann_json::nlohmann_json)
+else()
+  add_library(sprune_render INTERFACE)
+  target_link_libraries(sprune_render INTERFACE sprune)
+endif()
+
 # The command line: one file per subcommand, thin over the library.
 file(GLOB SPRUNE_CLI_SOURCES CONFIGURE_DEPENDS src/cli/*.cpp)
 add_executable(sprune_cli ${SPRUNE_CLI_SOURCES})
 set_target_properties(sprune_cli PROPERTIES OUTPUT_NAME sprune)
-target_link_libraries(sprune_cli PRIVATE sprune CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(sprune_cli PRIVATE sprune sprune_render CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 if(SPRUNE_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   file(GLOB SPRUNE_TEST_SOURCES CONFIGURE_DEPENDS tests/*.cpp)
   add_executable(sprune_tests ${SPRUNE_TEST_SOURCES})
-  target_link_libraries(sprune_tests PRIVATE sprune GTest::gtest_main nlohmann_json::nlohmann_json)
+  target_link_libraries(sprune_tests PRIVATE sprune sprune_render GTest::gtest_main nlohmann_json::nlohmann_json)
   target_compile_definitions(sprune_tests PRIVATE
     SPRUNE_CLI_PATH="$<TARGET_FILE:sprune_cli>"
     SPRUNE_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
@@ -58,8 +75,8 @@ if(SPRUNE_BENCH)
   find_package(benchmark REQUIRED)
   file(GLOB SPRUNE_BENCH_SOURCES CONFIGURE_DEPENDS bench/*.cpp)
   add_executable(sprune_bench ${SPRUNE_BENCH_SOURCES})
-  target_link_libraries(sprune_bench PRIVATE sprune benchmark::benchmark)
+  target_link_libraries(sprune_bench PRIVATE sprune sprune_render benchmark::benchmark)
 endif()
 
-install(TARGETS sprune sprune_cli)
+install(TARGETS sprune sprune_render sprune_cli)
 install(DIRECTORY include/sprune DESTINATION include)
