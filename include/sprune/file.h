@@ -92,6 +92,7 @@ private:
     uint64_t sections_[4][2] = {};  // offset, bytes: elements, faces, vertices, normals
     const uint64_t* checksums_ = nullptr;
     std::unique_ptr<std::atomic<uint8_t>[]> verified_;  // per chunk: 0 unknown, 1 good
+    std::atomic<uint64_t> validated_elements_{0};  // records [0, this) checked by prefix()
 };
 
 // Reads the whole file into an element_set (copy), verifying everything.
