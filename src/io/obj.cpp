@@ -1,0 +1,186 @@
+// OBJ reader, over tinyobjloader (Debian's compiled library), without
+// triangulation so that quads stay quads.
+//
+// tinyobjloader reads "nan" as 0 and accepts indices past the end with only
+// a warning, so we check both ourselves: a quick scan of the "v" lines for
+// non-finite coordinates (with line numbers), and every face index after.
+#include <tiny_obj_loader.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "sprune/mesh.h"
+
+namespace sprune {
+namespace {
+
+[[noreturn]] void fail(const std::string& path, const std::string& message) {
+    throw error(path + ": " + message);
+}
+
+std::string read_text_file(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) fail(path, std::string("cannot open: ") + std::strerror(errno));
+    std::ostringstream buffer;
+    buffer << in.rdbuf();
+    if (in.bad()) fail(path, "cannot read");
+    return std::move(buffer).str();
+}
+
+bool is_blank(char c) { return c == ' ' || c == '\t' || c == '\r'; }
+
+// Checks every "v x y z ..." line: three numbers, all finite.
+void check_vertex_lines(const std::string& path, std::string_view text) {
+    size_t line_number = 0;
+    size_t vertex_number = 0;
+    size_t position = 0;
+    while (position < text.size()) {
+        size_t newline = text.find('\n', position);
+        if (newline == std::string_view::npos) newline = text.size();
+        std::string_view line = text.substr(position, newline - position);
+        position = newline + 1;
+        ++line_number;
+        size_t i = 0;
+        while (i < line.size() && is_blank(line[i])) ++i;
+        if (i + 1 >= line.size() || line[i] != 'v' || !is_blank(line[i + 1])) continue;
+        ++vertex_number;
+        i += 2;
+        for (int axis = 0; axis < 3; ++axis) {
+            while (i < line.size() && is_blank(line[i])) ++i;
+            size_t start = i;
+            while (i < line.size() && !is_blank(line[i])) ++i;
+            std::string_view word = line.substr(start, i - start);
+            const char* first = word.data();
+            const char* last = first + word.size();
+            if (first < last && *first == '+') ++first;
+            double value = 0;
+            auto [end, status] = std::from_chars(first, last, value);
+            const std::string prefix = path + ":" + std::to_string(line_number) + ": ";
+            if (word.empty() ||
+                (status != std::errc{} && status != std::errc::result_out_of_range) || end != last)
+                throw error(prefix + "vertex " + std::to_string(vertex_number) +
+                            " has a bad coordinate '" + std::string(word.substr(0, 32)) + "'");
+            if (status == std::errc::result_out_of_range || !std::isfinite(value))
+                throw error(prefix + "vertex " + std::to_string(vertex_number) +
+                            " has a non-finite coordinate");
+        }
+    }
+}
+
+std::string first_line(const std::string& text) {
+    std::string line = text.substr(0, text.find('\n'));
+    while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
+    return line;
+}
+
+float clamp_unit(float value) {
+    return std::isfinite(value) ? std::clamp(value, 0.0f, 1.0f) : 0.5f;
+}
+
+}  // namespace
+
+mesh read_obj(const std::string& path) {
+    const std::string text = read_text_file(path);
+    check_vertex_lines(path, text);
+
+    std::string folder;
+    size_t slash = path.rfind('/');
+    if (slash != std::string::npos) folder = path.substr(0, slash + 1);
+    tinyobj::MaterialFileReader material_reader(folder);
+
+    tinyobj::attrib_t attrib;
+    std::vector<tinyobj::shape_t> shapes;
+    std::vector<tinyobj::material_t> materials;
+    std::string warning, message;
+    std::istringstream stream(text);
+    const bool triangulate = false;
+    const bool default_vertex_colors = false;  // colours only where the file has them
+    if (!tinyobj::LoadObj(&attrib, &shapes, &materials, &warning, &message, &stream,
+                          &material_reader, triangulate, default_vertex_colors))
+        fail(path, message.empty() ? "cannot parse OBJ" : first_line(message));
+
+    const size_t vertex_count = attrib.vertices.size() / 3;
+    if (vertex_count == 0) fail(path, "not an OBJ mesh (no vertices)");
+
+    mesh result;
+    result.positions.resize(vertex_count);
+    for (size_t i = 0; i < vertex_count; ++i) {
+        result.positions[i] = {attrib.vertices[3 * i], attrib.vertices[3 * i + 1],
+                               attrib.vertices[3 * i + 2]};
+        if (!is_finite(result.positions[i]))  // e.g. an overflowing literal
+            fail(path, "vertex " + std::to_string(i + 1) + " has a non-finite coordinate");
+    }
+    if (attrib.colors.size() == attrib.vertices.size()) {
+        result.colors.resize(vertex_count);
+        for (size_t i = 0; i < vertex_count; ++i)
+            result.colors[i] = {clamp_unit(attrib.colors[3 * i]),
+                                clamp_unit(attrib.colors[3 * i + 1]),
+                                clamp_unit(attrib.colors[3 * i + 2])};
+    }
+
+    const size_t normal_count = attrib.normals.size() / 3;
+    std::vector<bool> has_normal;
+    bool any_normal = false;
+    const bool use_materials = !materials.empty();
+    size_t face_number = 0;
+    for (const tinyobj::shape_t& shape : shapes) {
+        const tinyobj::mesh_t& shape_mesh = shape.mesh;
+        size_t corner = 0;
+        for (size_t f = 0; f < shape_mesh.num_face_vertices.size(); ++f, ++face_number) {
+            const unsigned corners = shape_mesh.num_face_vertices[f];
+            if (corners < 3)
+                fail(path, "face " + std::to_string(face_number + 1) + " has " +
+                               std::to_string(corners) + " vertices (at least 3 needed)");
+            result.face_sizes.push_back(corners);
+            for (unsigned k = 0; k < corners; ++k, ++corner) {
+                const tinyobj::index_t& index = shape_mesh.indices[corner];
+                if (index.vertex_index < 0 ||
+                    static_cast<size_t>(index.vertex_index) >= vertex_count)
+                    fail(path, "face " + std::to_string(face_number + 1) +
+                                   " references a vertex that does not exist (" +
+                                   std::to_string(vertex_count) + " vertices)");
+                const uint32_t v = static_cast<uint32_t>(index.vertex_index);
+                result.face_indices.push_back(v);
+                // A vertex with different normals at different corners keeps
+                // the normal of the first corner that gives it one.
+                if (index.normal_index >= 0 &&
+                    static_cast<size_t>(index.normal_index) < normal_count) {
+                    if (!any_normal) {
+                        any_normal = true;
+                        result.normals.assign(vertex_count, vec3f{});
+                        has_normal.assign(vertex_count, false);
+                    }
+                    if (!has_normal[v]) {
+                        has_normal[v] = true;
+                        const size_t n = static_cast<size_t>(index.normal_index);
+                        result.normals[v] = {attrib.normals[3 * n], attrib.normals[3 * n + 1],
+                                             attrib.normals[3 * n + 2]};
+                    }
+                }
+            }
+            if (use_materials) {
+                const int id = f < shape_mesh.material_ids.size() ? shape_mesh.material_ids[f] : -1;
+                if (id >= 0 && static_cast<size_t>(id) < materials.size()) {
+                    const tinyobj::material_t& material = materials[static_cast<size_t>(id)];
+                    result.face_colors.push_back({clamp_unit(material.diffuse[0]),
+                                                  clamp_unit(material.diffuse[1]),
+                                                  clamp_unit(material.diffuse[2])});
+                } else {
+                    result.face_colors.push_back({0.5f, 0.5f, 0.5f});  // no material: mid grey
+                }
+            }
+        }
+    }
+    if (result.face_sizes.empty()) fail(path, "no elements found: the mesh has no faces");
+    return result;
+}
+
+}  // namespace sprune
