@@ -14,10 +14,24 @@ using namespace sprune;
 
 namespace {
 
+fs::path run_dir() {
+    return fs::path(::testing::TempDir()) / ("sprune-obj-" + std::to_string(::getpid()));
+}
+
+// Removes this run's folder once every test has run.
+struct remove_run_dir : ::testing::Environment {
+    void TearDown() override {
+        std::error_code ignored;
+        fs::remove_all(run_dir(), ignored);
+    }
+};
+[[maybe_unused]] ::testing::Environment* const cleanup =
+    ::testing::AddGlobalTestEnvironment(new remove_run_dir);
+
+// A fresh folder per test inside the run's folder.
 std::string test_dir() {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    fs::path dir = fs::path(::testing::TempDir()) / ("sprune-obj-" + std::to_string(::getpid())) /
-                   (std::string(info->test_suite_name()) + "." + info->name());
+    fs::path dir = run_dir() / (std::string(info->test_suite_name()) + "." + info->name());
     fs::remove_all(dir);
     fs::create_directories(dir);
     return dir.string();
