@@ -1,4 +1,7 @@
 // Flags shared by the subcommands that prune.
+#include <cmath>
+#include <stdexcept>
+
 #include "commands.h"
 
 namespace sprune::cli {
@@ -15,10 +18,35 @@ void add_prune_flags(CLI::App& c, prune_params& p) {
     c.add_flag("--exact-area", p.exact_area, "renormalise so the kept area equals the original exactly");
 }
 
+namespace {
+// A flag's value must satisfy ok(); 0 is "not given" in view_spec, so a given
+// 0 is refused here, at parse time, with the same words make_plan uses.
+CLI::Validator number_check(bool (*ok)(double), const std::string& name, const std::string& rule) {
+    return CLI::Validator(
+        [=](std::string& text) -> std::string {
+            double value = 0;
+            try {
+                size_t used = 0;
+                value = std::stod(text, &used);
+                if (used != text.size()) throw std::invalid_argument(text);
+            } catch (const std::exception&) {
+                return name + " must be a number (got '" + text + "')";
+            }
+            return ok(value) ? std::string() : name + " must be " + rule + " (got " + text + ")";
+        },
+        rule);
+}
+}  // namespace
+
 void add_view_flags(CLI::App& c, view_spec& v) {
-    auto* u = c.add_option("--u", v.u, "force this fraction of elements kept, (0, 1]");
-    auto* z = c.add_option("--z", v.z, "scaled distance (z = 1: an element is one pixel across)");
-    auto* d = c.add_option("--distance", v.distance, "camera distance in world units");
+    auto* u = c.add_option("--u", v.u, "force this fraction of elements kept, (0, 1]")
+                  ->check(number_check([](double x) { return x > 0 && x <= 1; }, "u", "in (0, 1]"));
+    auto* z = c.add_option("--z", v.z, "scaled distance (z = 1: an element is one pixel across)")
+                  ->check(number_check([](double x) { return x > 0 && std::isfinite(x); }, "z",
+                                       "a finite number > 0"));
+    auto* d = c.add_option("--distance", v.distance, "camera distance in world units")
+                  ->check(number_check([](double x) { return x > 0 && std::isfinite(x); }, "distance",
+                                       "a finite number > 0"));
     u->excludes(z)->excludes(d);
     z->excludes(d);
     c.add_option("--fov", v.fov_deg, "vertical field of view in degrees (with --distance)")

@@ -1,0 +1,164 @@
+// The command line end to end, and every bad input of issue 2 item 8: a clear
+// one-line error on standard error, a non-zero exit, and no crash or hang.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include "cli_util.h"
+#include "sprune/mesh.h"
+
+using namespace sprune;
+using namespace sprune::testing;
+
+namespace {
+
+// The error contract: exit 1 or 2, one line on stderr starting "sprune: error:"
+// (or CLI11's usage message for bad flags, exit 2), nothing that looks like a crash.
+void expect_clean_error(const run_result& r, const std::string& needle) {
+    EXPECT_NE(r.code, 0) << r.err;
+    EXPECT_LT(r.code, 128) << "killed by a signal: " << r.err;
+    EXPECT_NE(r.err.find(needle), std::string::npos) << "stderr: " << r.err;
+    if (r.code == 1) {
+        EXPECT_EQ(r.err.rfind("sprune: error: ", 0), 0u) << r.err;
+        EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    }
+}
+
+struct prepared {
+    temp_dir dir;
+    std::string ply, file;
+    explicit prepared(const std::string& name) : dir(name), ply(dir / "plant.ply"), file(dir / "plant.sprune") {
+        EXPECT_EQ(run_sprune("generate plant --leaves 2000 --seed 3 -o " + ply, dir).code, 0);
+        run_result r = run_sprune("prepare " + ply + " -o " + file, dir);
+        EXPECT_EQ(r.code, 0) << r.err;
+    }
+};
+
+}  // namespace
+
+TEST(Cli, GeneratePrepareInfoPrune) {
+    prepared p("e2e");
+    EXPECT_EQ(read_ply(p.ply).face_count(), 2000u);
+    run_result info = run_sprune("info --json " + p.file, p.dir);
+    ASSERT_EQ(info.code, 0) << info.err;
+    auto j = nlohmann::json::parse(info.out);
+    EXPECT_EQ(j["elements"], 2000);
+    EXPECT_EQ(j["checksums_ok"], true);
+    EXPECT_EQ(j["types"][0]["name"], "leaf");
+    EXPECT_GT(j["file_bytes"].get<uint64_t>(), 2000u * (48 + 16 + 96));
+
+    std::string out = p.dir / "pruned.ply";
+    run_result prune = run_sprune("prune " + p.file + " --u 0.1 --json -o " + out, p.dir);
+    ASSERT_EQ(prune.code, 0) << prune.err;
+    auto plan = nlohmann::json::parse(prune.out);
+    EXPECT_DOUBLE_EQ(plan["u"].get<double>(), 0.1);
+    EXPECT_EQ(plan["kept"], 400);  // ceil((0.1 + 0.1) * 2000)
+    EXPECT_EQ(plan["total"], 2000);
+    for (const char* key : {"alpha", "k"}) EXPECT_TRUE(plan.contains(key)) << key;
+    mesh m = read_ply(out);
+    EXPECT_EQ(m.face_count(), 400u);
+    EXPECT_EQ(m.colors.size(), m.positions.size());
+
+    // --z and --distance give the same kind of plan; z <= 1 keeps everything.
+    run_result near = run_sprune("prune " + p.file + " --z 0.5 --json -o " + out, p.dir);
+    ASSERT_EQ(near.code, 0) << near.err;
+    EXPECT_EQ(nlohmann::json::parse(near.out)["kept"], 2000);
+    EXPECT_EQ(nlohmann::json::parse(near.out)["alpha"], 1.0);
+    run_result far = run_sprune("prune " + p.file + " --distance 400 --fov 30 --height 720 --json -o " + out, p.dir);
+    ASSERT_EQ(far.code, 0) << far.err;
+    EXPECT_LT(nlohmann::json::parse(far.out)["kept"].get<int>(), 2000);
+}
+
+TEST(Cli, InputIsNeverModified) {
+    prepared p("unmodified");
+    std::string before_ply = slurp(p.ply), before_file = slurp(p.file);
+    run_sprune("prepare " + p.ply + " -o " + p.dir / "again.sprune", p.dir);
+    run_sprune("prune " + p.file + " --u 0.3 -o " + p.dir / "x.ply", p.dir);
+    expect_clean_error(run_sprune("prune " + p.file + " --u 0.3 -o " + p.file, p.dir), "is the input");
+    expect_clean_error(run_sprune("prepare " + p.ply + " -o " + p.ply, p.dir), "is the input");
+    EXPECT_EQ(slurp(p.ply), before_ply);
+    EXPECT_EQ(slurp(p.file), before_file);
+}
+
+TEST(Cli, BadMeshInputs) {
+    prepared p("badmesh");
+    const temp_dir& d = p.dir;
+    expect_clean_error(run_sprune("prepare " + d / "missing.ply" + " -o " + d / "o.sprune", d), "missing.ply");
+    expect_clean_error(run_sprune("prepare " + d.path.string() + " -o " + d / "o.sprune", d), d.path.string());
+    {
+        std::ofstream(d / "text.ply") << "this is not a mesh\n";
+        expect_clean_error(run_sprune("prepare " + d / "text.ply" + " -o " + d / "o.sprune", d), "text.ply");
+    }
+    {
+        std::string bytes = slurp(p.ply);
+        for (size_t cut : {size_t(10), bytes.size() / 3, bytes.size() - 7}) {
+            std::ofstream(d / "cut.ply", std::ios::binary) << bytes.substr(0, cut);
+            expect_clean_error(run_sprune("prepare " + d / "cut.ply" + " -o " + d / "o.sprune", d), "cut.ply");
+        }
+    }
+    {
+        std::ofstream(d / "nan.ply") << "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                                        "property float y\nproperty float z\nelement face 1\n"
+                                        "property list uchar int vertex_indices\nend_header\n"
+                                        "0 0 0\n1 nan 0\n0 1 0\n3 0 1 2\n";
+        expect_clean_error(run_sprune("prepare " + d / "nan.ply" + " -o " + d / "o.sprune", d), "nan.ply");
+        std::ofstream(d / "inf.ply") << "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                                        "property float y\nproperty float z\nelement face 1\n"
+                                        "property list uchar int vertex_indices\nend_header\n"
+                                        "0 0 0\n1 inf 0\n0 1 0\n3 0 1 2\n";
+        expect_clean_error(run_sprune("prepare " + d / "inf.ply" + " -o " + d / "o.sprune", d), "inf.ply");
+    }
+    {
+        std::ofstream(d / "empty.ply") << "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                                          "property float y\nproperty float z\nelement face 0\n"
+                                          "property list uchar int vertex_indices\nend_header\n"
+                                          "0 0 0\n1 0 0\n0 1 0\n";
+        expect_clean_error(run_sprune("prepare " + d / "empty.ply" + " -o " + d / "o.sprune", d), "no elements");
+    }
+    EXPECT_FALSE(std::filesystem::exists(d / "o.sprune"));
+}
+
+TEST(Cli, BadSpruneFiles) {
+    prepared p("badfile");
+    const temp_dir& d = p.dir;
+    std::string bytes = slurp(p.file);
+    std::string out = " -o " + d / "o.ply";
+    for (size_t cut : {size_t(0), size_t(100), size_t(4096), bytes.size() / 2, bytes.size() - 1}) {
+        std::ofstream(d / "cut.sprune", std::ios::binary) << bytes.substr(0, cut);
+        expect_clean_error(run_sprune("prune " + d / "cut.sprune" + " --u 1" + out, d), "cut.sprune");
+        expect_clean_error(run_sprune("info " + d / "cut.sprune", d), "cut.sprune");
+    }
+    // One flipped byte deep in the data: the checksum of its chunk catches it,
+    // for info (which verifies everything) and for a prune that reads it.
+    std::string flipped = bytes;
+    flipped[flipped.size() - 100] ^= 0x40;
+    std::ofstream(d / "flip.sprune", std::ios::binary) << flipped;
+    expect_clean_error(run_sprune("info " + d / "flip.sprune", d), "checksum");
+    expect_clean_error(run_sprune("prune " + d / "flip.sprune" + " --u 1" + out, d), "checksum");
+    // A mesh given where a .sprune is expected.
+    expect_clean_error(run_sprune("info " + p.ply, d), "plant.ply");
+}
+
+TEST(Cli, BadParameters) {
+    prepared p("badparams");
+    const temp_dir& d = p.dir;
+    std::string base = "prune " + p.file + " -o " + d / "o.ply" + " ";
+    expect_clean_error(run_sprune(base + "--u 0.5 --h 1", d), "h must be");
+    expect_clean_error(run_sprune(base + "--u 0.5 --h 0.5", d), "h must be");
+    expect_clean_error(run_sprune(base + "--u 0.5 --transition 0.6", d), "transition");
+    expect_clean_error(run_sprune(base + "--u 0.5 --transition -0.1", d), "transition");
+    expect_clean_error(run_sprune(base + "--u 0.5 --kmax 0.5", d), "kmax");
+    expect_clean_error(run_sprune(base + "--distance -3", d), "distance");
+    expect_clean_error(run_sprune(base + "--u 0", d), "u must be");
+    expect_clean_error(run_sprune(base + "--u 1.5", d), "u must be");
+    expect_clean_error(run_sprune(base + "--u -0.2", d), "u must be");
+    expect_clean_error(run_sprune(base, d), "--u");
+    expect_clean_error(run_sprune(base + "--u 0.5 --z 3", d), "excludes");
+    expect_clean_error(run_sprune(base + "--u abc", d), "u");
+    expect_clean_error(run_sprune("prepare " + p.ply + " -o " + d / "x.sprune --order sorted", d), "sorted");
+    expect_clean_error(run_sprune("prepare " + p.ply + " -o " + d / "x.sprune --scale-mode long", d), "long");
+    expect_clean_error(run_sprune("prepare " + p.ply + " -o " + d / "x.sprune --weld -1", d), "weld");
+    expect_clean_error(run_sprune("generate plant --leaves 0 -o " + d / "x.ply", d), "leaf");
+    expect_clean_error(run_sprune("prune " + p.file + " --u 0.5 -o " + d / "no/such/folder/o.ply", d), "o.ply");
+    EXPECT_FALSE(std::filesystem::exists(d / "o.ply"));
+}
