@@ -165,49 +165,84 @@ void apply_exact_area(prune_plan& plan, std::span<const element_type> types,
         if (kept_area[t] > 0) plan.type_factor[t] = types[t].total_area / kept_area[t];
 }
 
+namespace {
+// s(x_i) as a function of the element index, with the divisions hoisted:
+// x_i = (i + 0.5) / n, and s is flat, then linear in i, then flat.
+struct scale_by_index {
+    double s_min = 1, span = 0, a = 0, b = 0;  // s = s_min + span * clamp(a - b i, 0, 1)
+    double step_end = 0;                       // t = 0: lerp = 1 for i + 0.5 < u n
+    bool abrupt = false;
+
+    scale_by_index(const prune_plan& plan) {
+        const transition_region& r = plan.region;
+        if (r.u >= 1) return;  // s = 1: s_min = 1, span = 0
+        double n = double(plan.total), to_unpruned = plan.area ? 1 : 1 / r.s_max;
+        s_min = r.s_min * to_unpruned;
+        span = (r.s_max - r.s_min) * to_unpruned;
+        if (r.t <= 0) {
+            abrupt = true;
+            step_end = r.u * n;
+        } else {
+            a = (r.u + r.t - 0.5 / n) / (2 * r.t);
+            b = 1 / (n * 2 * r.t);
+        }
+    }
+    double operator()(uint64_t i) const {
+        double lerp = abrupt ? (double(i) + 0.5 < step_end ? 1.0 : 0.0)
+                             : std::clamp(a - b * double(i), 0.0, 1.0);
+        return s_min + span * lerp;
+    }
+};
+}  // namespace
+
 void prune_vertices(const prune_plan& plan, std::span<const element_record> elements,
                     std::span<const vertex> in_vertices, std::span<const vec3f> in_normals,
                     std::span<vertex> out_vertices, std::span<vec3f> out_normals) {
     uint64_t count = std::min<uint64_t>(plan.kept, elements.size());
     bool normals = !in_normals.empty() && !out_normals.empty();
-    bool recolor = plan.alpha != 1;
-    bool identity = plan.region.u >= 1 && !recolor;
+    if (plan.region.u >= 1 && plan.alpha == 1) {
+        // Nothing pruned, nothing recoloured: the kept elements own a prefix of
+        // the vertices, copied as they are (bit for bit).
+        uint64_t verts = count ? elements[count - 1].first_vertex + elements[count - 1].vertex_count : 0;
+        std::copy(in_vertices.begin(), in_vertices.begin() + verts, out_vertices.begin());
+        if (normals) std::copy(in_normals.begin(), in_normals.begin() + verts, out_normals.begin());
+        return;
+    }
+    scale_by_index scale_at(plan);
+    // Equation 8, c' = c-bar + alpha (c - c-bar), as alpha c + (1 - alpha) c-bar.
     float alpha = float(plan.alpha);
+    std::vector<vec3f> color_offset(plan.type_means.size());
+    for (size_t t = 0; t < color_offset.size(); ++t) color_offset[t] = plan.type_means[t] * (1 - alpha);
+    std::vector<double> factor(plan.type_means.size(), 1.0);
+    if (plan.area)
+        for (size_t t = 0; t < factor.size() && t < plan.type_factor.size(); ++t) factor[t] = plan.type_factor[t];
+
     for (uint64_t i = 0; i < count; ++i) {
         const element_record& e = elements[i];
         const vertex* in = in_vertices.data() + e.first_vertex;
         vertex* out = out_vertices.data() + e.first_vertex;
-        if (identity) {
-            std::copy(in, in + e.vertex_count, out);
-            if (normals)
-                std::copy(in_normals.data() + e.first_vertex,
-                          in_normals.data() + e.first_vertex + e.vertex_count,
-                          out_normals.data() + e.first_vertex);
-            continue;
-        }
-        float s = float(element_scale(plan, i, e.type));
-        vec3f mean = e.type < plan.type_means.size() ? plan.type_means[e.type] : vec3f{};
+        size_t type = e.type < factor.size() ? e.type : 0;
+        float s = float(scale_at(i) * (factor.empty() ? 1.0 : factor[type]));
+        vec3f offset = color_offset.empty() ? vec3f{} : color_offset[type];
+        // Uniform (axis 0): every direction by r = sqrt(s). Width: the part of
+        // d = p - pivot across the axis by r = s, the part along it kept:
+        //   p' = pivot + r d + (1 - r) (d . axis) axis.
+        // Either way the element's area scales by s.
         bool uniform = e.axis.x == 0 && e.axis.y == 0 && e.axis.z == 0;
-        // Uniform: every in-plane direction by sqrt(s). Width: only the part of
-        // (p - pivot) across the axis, by s. Either way the area scales by s.
-        float radial = uniform ? std::sqrt(s) : s;
-        for (uint32_t v = 0; v < e.vertex_count; ++v) {
+        float r = uniform ? std::sqrt(s) : s;
+        auto transform = [&](uint32_t v) {
             vec3f d = in[v].position - e.pivot;
-            vec3f p;
-            if (uniform) {
-                p = e.pivot + d * radial;
-            } else {
-                vec3f along = e.axis * dot(d, e.axis);
-                p = e.pivot + along + (d - along) * radial;
-            }
-            out[v].position = p;
-            vec3f c = in[v].color;
-            // Equation 8: c' = c-bar + alpha (c - c-bar).
-            out[v].color = recolor ? mean + (c - mean) * alpha : c;
+            out[v].position = e.pivot + d * r + e.axis * ((1 - r) * dot(d, e.axis));
+            out[v].color = in[v].color * alpha + offset;
+        };
+        if (e.vertex_count == 4) {  // quads: the common case, unrolled by the compiler
+            for (uint32_t v = 0; v < 4; ++v) transform(v);
+        } else {
+            for (uint32_t v = 0; v < e.vertex_count; ++v) transform(v);
         }
         if (normals) {
             // Normals transform by the inverse transpose: the part across the
-            // axis shrinks by 1/s; renormalised. Uniform scaling keeps them.
+            // axis by 1/s; renormalised. Uniform scaling keeps them.
             const vec3f* nin = in_normals.data() + e.first_vertex;
             vec3f* nout = out_normals.data() + e.first_vertex;
             for (uint32_t v = 0; v < e.vertex_count; ++v) {
