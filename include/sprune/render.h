@@ -1,0 +1,146 @@
+// sprune: the Embree ray tracer that renders pruned objects (issue 3).
+//
+// A scene is a camera, a sun, a sky and objects, each a .sprune file placed
+// by an affine transform and pruned for the view: z comes from the camera's
+// distance to the object's transformed bounds centre, u and alpha from the
+// pruning plan, and only the prefix of kept elements is read from the file.
+//
+// Shading, per sample of a pixel (m x m stratified jittered samples, box
+// filter, each sample weighs 1/(m m)):
+//   hit:  albedo * (sun_color * max(0, dot(n, sun_dir)) * visible + sky_color)
+//         where n is the geometric normal turned toward the viewer (two-sided
+//         Lambert), visible is 0 or 1 from a shadow ray toward the sun, and
+//         the sky term is a constant ambient light (no occlusion);
+//   miss: background.
+// The image's RGB is the average of its samples, background included (with
+// the default black background that is the colour premultiplied by
+// coverage); alpha is coverage, the fraction of samples that hit geometry.
+//
+// Deterministic: each pixel's samples come from a generator seeded by
+// (seed, pixel index), so the image does not depend on the thread count.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "sprune/image.h"
+#include "sprune/prune.h"
+
+namespace sprune {
+
+struct camera {
+    vec3f position{0, -5, 1};
+    vec3f look_at{0, 0, 1};
+    vec3f up{0, 0, 1};
+    double fov_deg = 40;  // vertical field of view, (0, 180)
+    int width = 256, height = 256;  // pixels, >= 1
+};
+
+struct sun_light {
+    vec3f direction{0.3f, -0.5f, 0.8f};  // toward the sun (normalised when used), not zero
+    vec3f color{1, 1, 1};                // reflected by a white surface facing the sun
+};
+
+// How contrast is preserved (paper section 2.3).
+enum class contrast_mode {
+    off,     // no correction
+    albedo,  // the paper's approximation: vertex colours pulled toward the type's mean (equation 8)
+    shaded,  // final shaded colours pulled toward the type's mean shaded colour, estimated
+             // from an unpruned pre-pass at reduced resolution: c' = mean + alpha (c - mean)
+};
+const char* to_string(contrast_mode mode);
+contrast_mode parse_contrast_mode(const std::string& text);  // "off", "albedo", "shaded"; throws error
+
+// When Embree's compact BVH (RTC_SCENE_FLAG_COMPACT) is used: it indexes into
+// the vertex buffer instead of copying quads, less memory for slower traversal.
+enum class compact_mode { automatic, on, off };
+const char* to_string(compact_mode mode);
+compact_mode parse_compact_mode(const std::string& text);  // "auto", "on", "off"; throws error
+
+struct render_object {
+    std::string file;  // a .sprune file
+    // Row-major 3x4 affine transform, object to world: p' = M p (last column translation).
+    std::array<float, 12> transform{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
+    prune_params params;  // params.contrast is ignored: contrast below decides
+    bool kmax_given = false;  // false: params.kmax is set to the samples per pixel m * m
+    bool prune = true;        // false: u forced to 1 (everything, uncorrected)
+    double u = 0;             // > 0: force this fraction kept (instead of z from the camera)
+    double z = 0;             // > 0: force this scaled distance
+    contrast_mode contrast = contrast_mode::albedo;
+};
+
+struct render_settings {
+    int spp = 8;          // m: m x m samples per pixel (kmax = m * m), >= 1
+    uint64_t seed = 1;
+    vec3f background{0, 0, 0};
+    compact_mode compact = compact_mode::automatic;
+    uint64_t compact_threshold = 1u << 20;  // automatic: compact from this many quads on
+    int threads = 0;                         // 0: all the machine's
+    bool count_elements = false;  // count the distinct elements seen in each pixel
+    int prepass_divisor = 4;      // shaded contrast: pre-pass resolution = image / this, >= 1
+};
+
+struct render_scene {
+    camera cam;
+    sun_light sun;
+    vec3f sky{0.3f, 0.3f, 0.3f};  // constant ambient light
+    render_settings settings;
+    std::vector<render_object> objects;
+};
+
+// What happened to one object.
+struct object_render_stats {
+    std::string file;
+    uint64_t elements_total = 0, elements_loaded = 0;
+    uint64_t triangles = 0;  // quads count twice
+    double u = 1, alpha = 1, k = 0, k1 = 0, z = 1, kmax = 0, distance = 0;
+    std::vector<vec3f> mean_shaded;  // per type, shaded contrast only: the pre-pass's means
+    // count_elements: the mean number of distinct elements seen by the pixels
+    // whose every sample hit this object, and how many such pixels there were.
+    // effective_k: the mean over those pixels of 1 / sum(w_i^2), w_i the
+    // fraction of the pixel's samples that saw element i.
+    double counted_k = 0, effective_k = 0;
+    uint64_t counted_pixels = 0;
+};
+
+struct render_stats {
+    std::vector<object_render_stats> objects;
+    uint64_t elements_total = 0, elements_loaded = 0, triangles = 0;  // over all objects
+    double build_seconds = 0;    // reading, pruning and Embree's build, both passes
+    double prepass_seconds = 0;  // rendering the shaded-contrast pre-pass
+    double render_seconds = 0;   // rendering the image
+    uint64_t rays = 0;           // primary and shadow rays of the image's pass
+    double rays_per_second = 0;
+    uint64_t embree_bytes = 0;          // peak bytes Embree held (its memory monitor)
+    uint64_t embree_bytes_current = 0;  // bytes Embree held when the image was done
+    uint64_t peak_rss_bytes = 0;        // the process's peak resident set so far
+    bool compact = false;  // the image's scene was built with RTC_SCENE_FLAG_COMPACT
+    bool counted = false;  // count_elements was on: counted_k and counted_pixels are meaningful
+    int spp = 0, width = 0, height = 0;
+};
+
+struct render_result {
+    image img;
+    render_stats stats;
+};
+
+// Renders the scene. Throws error for invalid settings, unreadable files and
+// Embree failures (its error callback records them; they are checked after
+// each commit and after rendering).
+render_result render(const render_scene& scene);
+
+// Reads a JSON scene (docs: see the comment at the top of scene_json.cpp).
+// Object file names are relative to the scene file's folder. Errors name the
+// file, and the line for syntax errors: "scene.json:14: ...".
+render_scene read_scene_json(const std::string& path);
+
+// The stats as a JSON document: the first object's u, alpha, k, k1, z, kmax
+// at the top level beside the totals, and every object under "objects".
+std::string stats_json(const render_stats& stats);
+
+// The process's peak resident set size in bytes (getrusage), 0 if unknown.
+uint64_t peak_rss_bytes();
+
+}  // namespace sprune

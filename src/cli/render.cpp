@@ -1,0 +1,154 @@
+// sprune render: a .sprune file (camera by flags) or a JSON scene, ray traced.
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "commands.h"
+#include "sprune/file.h"
+#include "sprune/render.h"
+
+namespace sprune::cli {
+
+namespace {
+
+struct render_flags {
+    std::string input, output, stats;
+    prune_params params;
+    view_spec view;
+    int width = 0, spp = 8;
+    uint64_t seed = 1;
+    std::string prune = "on", area = "on", contrast = "albedo", compact = "auto";
+    int threads = 0;
+    bool count_elements = false;
+    std::vector<float> sun_dir, sun_color, sky, background;
+};
+
+bool on_off(const std::string& value, const char* flag) {
+    if (value == "on") return true;
+    if (value == "off") return false;
+    throw error(std::string(flag) + " must be on or off (got '" + value + "')");
+}
+
+vec3f triple(const std::vector<float>& v, vec3f fallback) {
+    return v.size() == 3 ? vec3f{v[0], v[1], v[2]} : fallback;
+}
+
+bool ends_with(const std::string& s, const std::string& suffix) {
+    return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+// The default view of a lone .sprune file: from -y, level with the bounds
+// centre, at the given distance, up +z (the built-in plant grows along +z).
+render_scene scene_from_flags(const render_flags& f, const CLI::App& c) {
+    render_scene scene;
+    render_object obj;
+    obj.file = f.input;
+    obj.params = f.params;
+    obj.kmax_given = c.count("--kmax") > 0;
+    obj.u = f.view.u;
+    obj.z = f.view.z;
+    sprune_reader file(f.input);  // only the header: the bounds place the camera
+    vec3f centre = file.info().bounds.center();
+    double distance = f.view.distance;
+    if (distance == 0) {
+        // --u or --z prune by themselves; the camera still needs a place: far
+        // enough to see the whole object in the field of view.
+        vec3f e = file.info().bounds.extent();
+        double radius = 0.5 * length(e);
+        distance = radius / std::tan(f.view.fov_deg * 3.14159265358979 / 360) * 1.1 + radius;
+    }
+    if (!(distance > 0 && std::isfinite(distance))) throw error("distance must be a finite number > 0");
+    scene.cam.look_at = centre;
+    scene.cam.position = centre - vec3f{0, float(distance), 0};
+    scene.objects.push_back(obj);
+    return scene;
+}
+
+}  // namespace
+
+void add_render(CLI::App& app) {
+    auto* c = app.add_subcommand("render", "ray trace a pruned .sprune file or a JSON scene");
+    auto f = std::make_shared<render_flags>();
+    c->add_option("input", f->input, ".sprune file (camera by flags) or .json scene")->required();
+    c->add_option("-o,--output", f->output, "output image (.exr linear float, .png 8-bit sRGB)")->required();
+    add_view_flags(*c, f->view);
+    add_prune_flags(*c, f->params);
+    c->add_option("--width", f->width, "image width in pixels (default: the height)");
+    c->add_option("--spp", f->spp, "M: M x M samples per pixel (kmax defaults to M * M)")->capture_default_str();
+    c->add_option("--seed", f->seed, "sample seed")->capture_default_str();
+    c->add_option("--prune", f->prune, "on, or off: everything, uncorrected (u = 1)")->capture_default_str();
+    c->add_option("--area", f->area, "area correction on or off")->capture_default_str();
+    c->add_option("--contrast", f->contrast, "contrast correction: off, albedo or shaded")->capture_default_str();
+    c->add_option("--compact", f->compact, "Embree's compact BVH: auto, on or off")->capture_default_str();
+    c->add_option("--threads", f->threads, "threads (0: all)")->capture_default_str();
+    c->add_flag("--count-elements", f->count_elements,
+                "count the distinct elements each pixel sees (counted_k in the stats)");
+    c->add_option("--stats", f->stats, "write the render's statistics as JSON");
+    c->add_option("--sun-dir", f->sun_dir, "direction toward the sun, x,y,z")->delimiter(',')->expected(3);
+    c->add_option("--sun-color", f->sun_color, "sun colour, r,g,b")->delimiter(',')->expected(3);
+    c->add_option("--sky", f->sky, "constant sky (ambient) colour, r,g,b")->delimiter(',')->expected(3);
+    c->add_option("--background", f->background, "background colour, r,g,b")->delimiter(',')->expected(3);
+    c->callback([f, c] {
+        render_scene scene;
+        bool json_scene = ends_with(f->input, ".json");
+        if (json_scene) {
+            // The scene decides; flags given explicitly override it.
+            scene = read_scene_json(f->input);
+            if (c->count("--spp")) scene.settings.spp = f->spp;
+            if (c->count("--seed")) scene.settings.seed = f->seed;
+            if (c->count("--height")) scene.cam.height = f->view.height_px;
+            if (c->count("--width")) scene.cam.width = f->width;
+            if (c->count("--fov")) scene.cam.fov_deg = f->view.fov_deg;
+        } else {
+            if (!std::filesystem::exists(f->input)) throw error(f->input + ": no such file");
+            scene = scene_from_flags(*f, *c);
+            scene.settings.spp = f->spp;
+            scene.settings.seed = f->seed;
+            scene.cam.fov_deg = f->view.fov_deg;
+            scene.cam.height = f->view.height_px;
+            scene.cam.width = c->count("--width") ? f->width : f->view.height_px;
+        }
+        if (c->count("--compact")) scene.settings.compact = parse_compact_mode(f->compact);
+        scene.settings.threads = f->threads;
+        scene.settings.count_elements = f->count_elements;
+        scene.sun.direction = triple(f->sun_dir, scene.sun.direction);
+        scene.sun.color = triple(f->sun_color, scene.sun.color);
+        scene.sky = triple(f->sky, scene.sky);
+        scene.settings.background = triple(f->background, scene.settings.background);
+        // The Figure 2 switches (and --no-area / --no-contrast) apply to every object.
+        bool prune = on_off(f->prune, "--prune");
+        bool area = on_off(f->area, "--area");
+        contrast_mode contrast = parse_contrast_mode(f->contrast);
+        for (render_object& o : scene.objects) {
+            if (!json_scene || c->count("--prune")) o.prune = o.prune && prune;
+            if (c->count("--area") || !f->params.area) o.params.area = area && f->params.area;
+            if (!json_scene || c->count("--contrast")) o.contrast = contrast;
+            if (!f->params.contrast) o.contrast = contrast_mode::off;
+        }
+        std::string parent = std::filesystem::path(f->output).parent_path().string();
+        if (!parent.empty() && !std::filesystem::is_directory(parent))
+            throw error(f->output + ": folder '" + parent + "' does not exist");
+
+        render_result r = render(scene);
+        write_image(f->output, r.img);
+        const render_stats& s = r.stats;
+        if (!f->stats.empty()) {
+            std::ofstream out(f->stats);
+            out << stats_json(s) << "\n";
+            if (!out) throw error(f->stats + ": cannot write stats");
+        }
+        const object_render_stats first = s.objects.empty() ? object_render_stats{} : s.objects.front();
+        std::printf("%dx%d, %dx%d spp: z %.4g, u %.4g, alpha %.4f, k %.4g; %llu of %llu elements; build %.3f s, "
+                    "render %.3f s, %.3g Mrays/s; embree %.1f MiB, peak rss %.1f MiB",
+                    s.width, s.height, s.spp, s.spp, first.z, first.u, first.alpha, first.k,
+                    (unsigned long long)s.elements_loaded, (unsigned long long)s.elements_total,
+                    s.build_seconds + s.prepass_seconds, s.render_seconds, s.rays_per_second * 1e-6,
+                    double(s.embree_bytes) / (1 << 20), double(s.peak_rss_bytes) / (1 << 20));
+        if (s.counted)
+            std::printf("; counted k %.4g (effective %.4g) over %llu pixels", first.counted_k,
+                        first.effective_k, (unsigned long long)first.counted_pixels);
+        std::printf("; wrote %s\n", f->output.c_str());
+    });
+}
+
+}  // namespace sprune::cli

@@ -1,0 +1,107 @@
+// The Embree device and scenes: error callback, memory monitor, shared buffers.
+#include "embree_scene.h"
+
+#include "sprune/common.h"
+
+namespace sprune::render_detail {
+
+namespace {
+const char* error_name(RTCError code) {
+    switch (code) {
+        case RTC_ERROR_NONE: return "no error";
+        case RTC_ERROR_UNKNOWN: return "unknown error";
+        case RTC_ERROR_INVALID_ARGUMENT: return "invalid argument";
+        case RTC_ERROR_INVALID_OPERATION: return "invalid operation";
+        case RTC_ERROR_OUT_OF_MEMORY: return "out of memory";
+        case RTC_ERROR_UNSUPPORTED_CPU: return "unsupported CPU";
+        case RTC_ERROR_CANCELLED: return "cancelled";
+    }
+    return "error";
+}
+}  // namespace
+
+embree_device::embree_device() {
+    device_ = rtcNewDevice(nullptr);
+    if (!device_) throw error(std::string("embree: cannot create device: ") + error_name(rtcGetDeviceError(nullptr)));
+    // Installed before anything else is asked of the device, so that every
+    // later failure reaches on_error; the callback only records (it is called
+    // from Embree's C frames and must not throw through them).
+    rtcSetDeviceErrorFunction(device_, &embree_device::on_error, this);
+    rtcSetDeviceMemoryMonitorFunction(device_, &embree_device::on_memory, this);
+}
+
+embree_device::~embree_device() {
+    if (device_) rtcReleaseDevice(device_);
+}
+
+void embree_device::on_error(void* self, RTCError code, const char* message) {
+    auto* d = static_cast<embree_device*>(self);
+    std::lock_guard<std::mutex> lock(d->mutex_);
+    if (d->first_error_.empty())
+        d->first_error_ = std::string(error_name(code)) + (message && *message ? std::string(": ") + message : "");
+}
+
+bool embree_device::on_memory(void* self, ssize_t bytes, bool /*post*/) {
+    // Embree reports allocations as positive and frees as negative byte counts.
+    auto* d = static_cast<embree_device*>(self);
+    int64_t now = d->current_.fetch_add(int64_t(bytes)) + int64_t(bytes);
+    int64_t peak = d->peak_.load();
+    while (now > peak && !d->peak_.compare_exchange_weak(peak, now)) {
+    }
+    return true;  // never refuse: sprune has no memory budget to enforce
+}
+
+void embree_device::check(const char* what) {
+    RTCError code = rtcGetDeviceError(device_);
+    std::string recorded;
+    {
+        std::lock_guard<std::mutex> lock(mutex_);
+        recorded.swap(first_error_);
+    }
+    if (recorded.empty() && code != RTC_ERROR_NONE) recorded = error_name(code);
+    if (!recorded.empty()) throw error(std::string("embree: ") + what + ": " + recorded);
+}
+
+embree_scene::embree_scene(embree_device& device, bool compact) : device_(device) {
+    scene_ = rtcNewScene(device.get());
+    device.check("cannot create scene");
+    rtcSetSceneFlags(scene_, compact ? RTC_SCENE_FLAG_COMPACT : RTC_SCENE_FLAG_NONE);
+}
+
+embree_scene::~embree_scene() {
+    if (scene_) rtcReleaseScene(scene_);
+}
+
+unsigned embree_scene::add_quads(std::span<const face> faces, const vertex* vertices,
+                                 size_t vertex_count) {
+    // An object with nothing kept is an empty mesh (its id stays its index);
+    // Embree wants a buffer even for zero items.
+    static const face no_face{};
+    static const vertex no_vertex[2]{};
+    if (faces.empty()) {
+        faces = std::span<const face>(&no_face, size_t(0));
+        vertices = no_vertex;
+        vertex_count = 0;
+    }
+    RTCGeometry geometry = rtcNewGeometry(device_.get(), RTC_GEOMETRY_TYPE_QUAD);
+    // The faces are the file's own (mapped, read-only; Embree only reads
+    // them). The positions are the first 12 bytes of each 24-byte vertex:
+    // shared with that stride, no position-only copy.
+    rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT4, faces.data(), 0,
+                               sizeof(face), faces.size());
+    rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, vertices, 0,
+                               sizeof(vertex), vertex_count);
+    rtcCommitGeometry(geometry);
+    unsigned id = rtcAttachGeometry(scene_, geometry);
+    rtcReleaseGeometry(geometry);  // the scene holds it
+    device_.check("cannot create quad mesh");
+    ++meshes_;
+    return id;
+}
+
+void embree_scene::commit() {
+    rtcCommitScene(scene_);
+    device_.check("cannot build the scene");
+}
+
+}  // namespace sprune::render_detail

@@ -1,0 +1,65 @@
+// Embree at sprune's edge: a device whose errors are recorded by a callback
+// and turned into sprune::error after each commit, whose memory monitor counts
+// the bytes it holds, and scenes of quad meshes built on shared buffers.
+// Internal to src/render.
+#pragma once
+
+#include <embree3/rtcore.h>
+
+#include <atomic>
+#include <mutex>
+#include <span>
+#include <string>
+
+#include "sprune/elements.h"
+
+namespace sprune::render_detail {
+
+class embree_device {
+public:
+    embree_device();
+    ~embree_device();
+    embree_device(const embree_device&) = delete;
+    embree_device& operator=(const embree_device&) = delete;
+
+    RTCDevice get() const { return device_; }
+    // Throws error("embree: <what>: ...") if the callback recorded an error or
+    // rtcGetDeviceError reports one since the last check; clears both.
+    void check(const char* what);
+    int64_t bytes_current() const { return current_.load(); }
+    int64_t bytes_peak() const { return peak_.load(); }
+
+private:
+    static void on_error(void* self, RTCError code, const char* message);
+    static bool on_memory(void* self, ssize_t bytes, bool post);
+    RTCDevice device_ = nullptr;
+    std::mutex mutex_;
+    std::string first_error_;  // guarded by mutex_
+    std::atomic<int64_t> current_{0}, peak_{0};
+};
+
+// One Embree scene of quad meshes. Buffers are shared, not copied: faces and
+// vertices must outlive the scene, and the vertex array must be readable 16
+// bytes past the last vertex's position (a padding vertex at its end does it).
+class embree_scene {
+public:
+    embree_scene(embree_device& device, bool compact);
+    ~embree_scene();
+    embree_scene(const embree_scene&) = delete;
+    embree_scene& operator=(const embree_scene&) = delete;
+
+    // Adds a quad mesh (triangles as quads with v[3] == v[2]); its geometry id
+    // is the number of meshes added before it. Vertex positions are read with
+    // the vertex struct's stride (24 bytes). Returns the geometry id.
+    unsigned add_quads(std::span<const face> faces, const vertex* vertices, size_t vertex_count);
+    // Builds the BVH; throws error on any Embree error.
+    void commit();
+    RTCScene get() const { return scene_; }
+
+private:
+    embree_device& device_;
+    RTCScene scene_ = nullptr;
+    unsigned meshes_ = 0;
+};
+
+}  // namespace sprune::render_detail

@@ -1,0 +1,570 @@
+// The renderer: objects pruned for the view, put into Embree, and shot with
+// m x m stratified jittered samples per pixel under a sun and a sky.
+#include <sys/resource.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <numbers>
+
+#include "embree_scene.h"
+#include "sprune/file.h"
+#include "sprune/render.h"
+
+namespace sprune {
+
+const char* to_string(contrast_mode mode) {
+    switch (mode) {
+        case contrast_mode::off: return "off";
+        case contrast_mode::albedo: return "albedo";
+        case contrast_mode::shaded: return "shaded";
+    }
+    return "?";
+}
+
+contrast_mode parse_contrast_mode(const std::string& text) {
+    if (text == "off") return contrast_mode::off;
+    if (text == "albedo") return contrast_mode::albedo;
+    if (text == "shaded") return contrast_mode::shaded;
+    throw error("contrast must be off, albedo or shaded (got '" + text + "')");
+}
+
+const char* to_string(compact_mode mode) {
+    switch (mode) {
+        case compact_mode::automatic: return "auto";
+        case compact_mode::on: return "on";
+        case compact_mode::off: return "off";
+    }
+    return "?";
+}
+
+compact_mode parse_compact_mode(const std::string& text) {
+    if (text == "auto") return compact_mode::automatic;
+    if (text == "on") return compact_mode::on;
+    if (text == "off") return compact_mode::off;
+    throw error("compact must be auto, on or off (got '" + text + "')");
+}
+
+uint64_t peak_rss_bytes() {
+    rusage usage{};
+    if (getrusage(RUSAGE_SELF, &usage) != 0) return 0;
+    return uint64_t(usage.ru_maxrss) * 1024;  // Linux reports kilobytes
+}
+
+namespace {
+
+using render_detail::embree_device;
+using render_detail::embree_scene;
+using clock_type = std::chrono::steady_clock;
+
+double seconds_since(clock_type::time_point start) {
+    return std::chrono::duration<double>(clock_type::now() - start).count();
+}
+
+vec3f normalize(vec3f v) {
+    float len = length(v);
+    return len > 0 ? v * (1 / len) : v;
+}
+vec3f mul(vec3f a, vec3f b) { return {a.x * b.x, a.y * b.y, a.z * b.z}; }
+
+// Affine object-to-world map, row-major 3x4.
+struct affine {
+    std::array<float, 12> m;
+    vec3f apply(vec3f p) const {
+        return {m[0] * p.x + m[1] * p.y + m[2] * p.z + m[3], m[4] * p.x + m[5] * p.y + m[6] * p.z + m[7],
+                m[8] * p.x + m[9] * p.y + m[10] * p.z + m[11]};
+    }
+    bool identity() const {
+        static constexpr std::array<float, 12> id{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
+        return m == id;
+    }
+    // The length scale: cube root of the linear part's |determinant|.
+    double scale() const {
+        double det = double(m[0]) * (double(m[5]) * m[10] - double(m[6]) * m[9]) -
+                     double(m[1]) * (double(m[4]) * m[10] - double(m[6]) * m[8]) +
+                     double(m[2]) * (double(m[4]) * m[9] - double(m[5]) * m[8]);
+        return std::cbrt(std::fabs(det));
+    }
+};
+
+// splitmix64: the per-pixel sample generator, seeded by (seed, pixel index).
+uint64_t mix64(uint64_t z) {
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+}
+struct pixel_rng {
+    uint64_t state;
+    pixel_rng(uint64_t seed, uint64_t pixel) : state(mix64(seed * 0x9e3779b97f4a7c15ull + mix64(pixel))) {}
+    float next() {  // uniform in [0, 1)
+        state += 0x9e3779b97f4a7c15ull;
+        return float(mix64(state) >> 40) * 0x1p-24f;
+    }
+};
+
+// One object, pruned for a pass and ready for Embree.
+struct loaded_object {
+    std::unique_ptr<sprune_reader> reader;
+    prune_plan plan;
+    element_prefix prefix;
+    std::vector<vertex> vertices;  // kept, pruned, in world space; one padding vertex at the end
+    contrast_mode contrast = contrast_mode::off;
+    float shade_alpha = 1;                  // shaded contrast: alpha applied to shaded colours
+    std::vector<vec3f> mean_shaded;         // shaded contrast: per type, from the pre-pass
+    std::vector<uint8_t> mean_known;        // per type: the pre-pass saw it
+    bool single_type = true;
+    object_render_stats stats;
+
+    uint32_t element_of_face(uint32_t face_index) const {
+        // Elements own consecutive face ranges in order: the last one starting at or before it.
+        auto it = std::upper_bound(prefix.elements.begin(), prefix.elements.end(), face_index,
+                                   [](uint32_t f, const element_record& e) { return f < e.first_face; });
+        return uint32_t(it - prefix.elements.begin()) - 1;
+    }
+    uint16_t type_of_face(uint32_t face_index) const {
+        return single_type ? 0 : prefix.elements[element_of_face(face_index)].type;
+    }
+};
+
+enum class pass_kind { image, prepass };
+
+// Prunes an object for the camera. The pre-pass loads shaded-contrast objects
+// unpruned (the reference their mean shaded colour is measured on).
+loaded_object load_object(const render_object& spec, const render_scene& scene, pass_kind pass) {
+    loaded_object obj;
+    obj.reader = std::make_unique<sprune_reader>(spec.file);
+    const file_info& info = obj.reader->info();
+    affine xf{spec.transform};
+    obj.contrast = spec.contrast;
+    obj.single_type = info.types.size() <= 1;
+
+    vec3f centre = xf.apply(info.bounds.center());
+    double distance = length(centre - scene.cam.position);
+    double total_area = 0;
+    for (const auto& t : info.types) total_area += t.total_area;
+    // The element size make_plan uses, scaled into world units.
+    double element_size = info.element_count > 0 && total_area > 0
+                              ? std::sqrt(total_area / double(info.element_count)) * xf.scale()
+                              : 1;
+
+    prune_params params = spec.params;
+    int m = scene.settings.spp;
+    if (!spec.kmax_given) params.kmax = double(m) * m;
+    params.contrast = spec.contrast != contrast_mode::off;
+    view_spec view;
+    bool unpruned = !spec.prune || (pass == pass_kind::prepass && spec.contrast == contrast_mode::shaded);
+    if (spec.u > 0) {
+        view.u = spec.u;
+    } else if (spec.z > 0) {
+        view.z = spec.z;
+    } else {
+        // k1 is scale-free (n over covered pixels, both in element sizes), so
+        // only z needs the world element size; make_plan estimates k1.
+        double z = z_from_distance(distance, scene.cam.fov_deg, scene.cam.height, element_size);
+        view.z = std::max(z, 1e-9);  // a camera at the centre: z -> 0, nothing pruned
+    }
+    obj.plan = make_plan(info.types, info.element_count, info.bounds, view, params);
+    // What the view asks for (z, k, k1) is reported even when pruning is off.
+    const prune_plan asked = obj.plan;
+    if (unpruned) obj.plan = make_plan(info.types, info.element_count, info.bounds, {.u = 1}, params);
+    obj.prefix = obj.reader->prefix(obj.plan.kept);
+    if (params.exact_area) apply_exact_area(obj.plan, info.types, obj.prefix.elements);
+    double alpha = obj.plan.alpha;
+    if (spec.contrast == contrast_mode::shaded) {
+        obj.shade_alpha = float(alpha);
+        obj.plan.alpha = 1;  // vertex colours untouched; the shaded colour is corrected instead
+    }
+
+    obj.vertices.assign(obj.prefix.vertices.size() + 1, vertex{});
+    prune_vertices(obj.plan, obj.prefix.elements, obj.prefix.vertices, {},
+                   std::span<vertex>(obj.vertices.data(), obj.prefix.vertices.size()), {});
+    if (!xf.identity())
+        for (size_t i = 0; i + 1 < obj.vertices.size(); ++i)
+            obj.vertices[i].position = xf.apply(obj.vertices[i].position);
+
+    object_render_stats& s = obj.stats;
+    s.file = spec.file;
+    s.elements_total = info.element_count;
+    s.elements_loaded = obj.prefix.elements.size();
+    for (const face& f : obj.prefix.faces) s.triangles += f.is_triangle() ? 1 : 2;
+    s.u = obj.plan.region.u;
+    s.alpha = alpha;
+    s.k = asked.k;
+    s.k1 = asked.k1;
+    s.z = asked.z;
+    s.kmax = params.kmax;
+    s.distance = distance;
+    return obj;
+}
+
+struct camera_frame {
+    vec3f origin, forward, right, up;
+    float tan_half_y, tan_half_x;
+    int width, height;
+
+    camera_frame(const camera& c, int w, int h) : width(w), height(h) {
+        origin = c.position;
+        forward = normalize(c.look_at - c.position);
+        right = normalize(cross(forward, c.up));
+        up = cross(right, forward);
+        tan_half_y = float(std::tan(c.fov_deg * std::numbers::pi / 360));
+        tan_half_x = tan_half_y * float(w) / float(h);
+    }
+    // Film position in pixels, (0, 0) the top left corner.
+    vec3f direction(float px, float py) const {
+        float sx = (2 * px / float(width) - 1) * tan_half_x;
+        float sy = (1 - 2 * py / float(height)) * tan_half_y;
+        return normalize(forward + right * sx + up * sy);
+    }
+};
+
+// What a pass adds up besides its image: per object and type the shaded
+// colour of hit samples (pre-pass), and the distinct elements of fully
+// covered pixels (counting). Kept per row and summed in row order, so that
+// the totals do not depend on how rows were shared among threads.
+struct pass_sums {
+    std::vector<std::vector<double>> shaded;  // [object][4 * type]: r, g, b, samples
+    std::vector<double> counted;              // [object]: sum of distinct elements
+    std::vector<double> effective;            // [object]: sum of effective element counts
+    std::vector<uint64_t> counted_pixels;     // [object]
+    uint64_t rays = 0;
+
+    void resize(const std::vector<loaded_object>& objects) {
+        shaded.resize(objects.size());
+        for (size_t o = 0; o < objects.size(); ++o)
+            shaded[o].assign(4 * std::max<size_t>(1, objects[o].reader->info().types.size()), 0.0);
+        counted.assign(objects.size(), 0.0);
+        effective.assign(objects.size(), 0.0);
+        counted_pixels.assign(objects.size(), 0);
+    }
+    void add(const pass_sums& row) {
+        for (size_t o = 0; o < shaded.size(); ++o)
+            for (size_t i = 0; i < shaded[o].size(); ++i) shaded[o][i] += row.shaded[o][i];
+        for (size_t o = 0; o < counted.size(); ++o) {
+            counted[o] += row.counted[o];
+            effective[o] += row.effective[o];
+            counted_pixels[o] += row.counted_pixels[o];
+        }
+        rays += row.rays;
+    }
+};
+
+struct pass_input {
+    const render_scene* scene;
+    RTCScene rtc;
+    const std::vector<loaded_object>* objects;
+    int width, height;
+    bool measure_shaded;  // pre-pass: add up shaded colours per type
+    bool count_elements;
+    float shadow_epsilon;
+};
+
+image render_pass(const pass_input& in, pass_sums& totals) {
+    const render_scene& scene = *in.scene;
+    const std::vector<loaded_object>& objects = *in.objects;
+    const int m = scene.settings.spp;
+    const int samples = m * m;
+    const float inv_m = 1.0f / float(m), inv_samples = 1.0f / float(samples);
+    const camera_frame frame(scene.cam, in.width, in.height);
+    const vec3f sun_dir = normalize(scene.sun.direction);
+    image img(in.width, in.height);
+    std::vector<pass_sums> rows(size_t(in.height));
+    for (auto& r : rows) r.resize(objects);
+
+    tbb::parallel_for(tbb::blocked_range<int>(0, in.height), [&](const tbb::blocked_range<int>& range) {
+        RTCIntersectContext context;
+        std::vector<uint64_t> seen;  // counting: (object << 32 | element) per hit sample
+        seen.reserve(size_t(samples));
+        for (int y = range.begin(); y < range.end(); ++y) {
+            pass_sums& row = rows[size_t(y)];
+            for (int x = 0; x < in.width; ++x) {
+                pixel_rng rng(scene.settings.seed, uint64_t(y) * uint64_t(in.width) + uint64_t(x));
+                vec3f sum{};
+                int hits = 0;
+                unsigned pixel_object = RTC_INVALID_GEOMETRY_ID;
+                bool one_object = true;
+                seen.clear();
+                for (int j = 0; j < m; ++j) {
+                    for (int i = 0; i < m; ++i) {
+                        float px = float(x) + (float(i) + rng.next()) * inv_m;
+                        float py = float(y) + (float(j) + rng.next()) * inv_m;
+                        vec3f dir = frame.direction(px, py);
+                        RTCRayHit rh;
+                        rh.ray.org_x = frame.origin.x;
+                        rh.ray.org_y = frame.origin.y;
+                        rh.ray.org_z = frame.origin.z;
+                        rh.ray.dir_x = dir.x;
+                        rh.ray.dir_y = dir.y;
+                        rh.ray.dir_z = dir.z;
+                        rh.ray.tnear = 0;
+                        rh.ray.tfar = INFINITY;
+                        rh.ray.time = 0;
+                        rh.ray.mask = ~0u;
+                        rh.ray.id = 0;
+                        rh.ray.flags = 0;
+                        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+                        rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+                        rtcInitIntersectContext(&context);
+                        rtcIntersect1(in.rtc, &context, &rh);
+                        ++row.rays;
+                        if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) {
+                            sum = sum + scene.settings.background;
+                            one_object = false;
+                            continue;
+                        }
+                        ++hits;
+                        const unsigned geom = rh.hit.geomID;
+                        if (pixel_object == RTC_INVALID_GEOMETRY_ID) pixel_object = geom;
+                        if (geom != pixel_object) one_object = false;
+                        const loaded_object& obj = objects[geom];
+                        const face& f = obj.prefix.faces[rh.hit.primID];
+                        // Embree's quad is the triangles (v0, v1, v3) and (v2, v3, v1),
+                        // the second's u, v mirrored to 1 - u, 1 - v: interpolate linearly
+                        // in the triangle that was hit.
+                        float u = rh.hit.u, v = rh.hit.v;
+                        const vertex* vs = obj.vertices.data();
+                        vec3f albedo = u + v <= 1 ? vs[f.v[0]].color * (1 - u - v) + vs[f.v[1]].color * u +
+                                                        vs[f.v[3]].color * v
+                                                  : vs[f.v[2]].color * (u + v - 1) + vs[f.v[1]].color * (1 - v) +
+                                                        vs[f.v[3]].color * (1 - u);
+                        // Two-sided Lambert: the normal turned toward the viewer.
+                        vec3f n = normalize({rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z});
+                        if (dot(n, dir) > 0) n = n * -1.0f;
+                        float cosine = dot(n, sun_dir);
+                        vec3f light = scene.sky;
+                        if (cosine > 0) {
+                            vec3f p = frame.origin + dir * rh.ray.tfar;
+                            RTCRay shadow;
+                            // Off the surface along its normal: far enough for float error in
+                            // p (which grows with the hit distance), much less than an element.
+                            vec3f start = p + n * (in.shadow_epsilon + 4e-6f * rh.ray.tfar);
+                            shadow.org_x = start.x;
+                            shadow.org_y = start.y;
+                            shadow.org_z = start.z;
+                            shadow.dir_x = sun_dir.x;
+                            shadow.dir_y = sun_dir.y;
+                            shadow.dir_z = sun_dir.z;
+                            shadow.tnear = 0;
+                            shadow.tfar = INFINITY;
+                            shadow.time = 0;
+                            shadow.mask = ~0u;
+                            shadow.id = 0;
+                            shadow.flags = 0;
+                            rtcInitIntersectContext(&context);
+                            rtcOccluded1(in.rtc, &context, &shadow);
+                            ++row.rays;
+                            if (shadow.tfar >= 0) light = light + scene.sun.color * cosine;
+                        }
+                        vec3f c = mul(albedo, light);
+                        if (obj.contrast == contrast_mode::shaded || in.measure_shaded) {
+                            uint16_t type = obj.type_of_face(rh.hit.primID);
+                            if (in.measure_shaded) {
+                                double* acc = &row.shaded[geom][4 * size_t(type)];
+                                acc[0] += c.x;
+                                acc[1] += c.y;
+                                acc[2] += c.z;
+                                acc[3] += 1;
+                            } else if (type < obj.mean_known.size() && obj.mean_known[type]) {
+                                vec3f mean = obj.mean_shaded[type];
+                                c = mean + (c - mean) * obj.shade_alpha;
+                            }
+                        }
+                        sum = sum + c;
+                        if (in.count_elements)
+                            seen.push_back(uint64_t(geom) << 32 | obj.element_of_face(rh.hit.primID));
+                    }
+                }
+                float* out = img.pixel(x, y);
+                out[0] = sum.x * inv_samples;
+                out[1] = sum.y * inv_samples;
+                out[2] = sum.z * inv_samples;
+                out[3] = float(hits) * inv_samples;
+                if (in.count_elements && hits == samples && one_object) {
+                    // Distinct elements, and the effective number 1 / sum(w_i^2) with w_i
+                    // the fraction of samples element i took (the k of the variance
+                    // argument, which tiny fragments barely raise).
+                    std::sort(seen.begin(), seen.end());
+                    double distinct = 0, sum_w2 = 0;
+                    for (size_t a = 0; a < seen.size();) {
+                        size_t b = a;
+                        while (b < seen.size() && seen[b] == seen[a]) ++b;
+                        double w = double(b - a) / double(samples);
+                        distinct += 1;
+                        sum_w2 += w * w;
+                        a = b;
+                    }
+                    row.counted[pixel_object] += distinct;
+                    row.effective[pixel_object] += 1 / sum_w2;
+                    row.counted_pixels[pixel_object] += 1;
+                }
+            }
+        }
+    });
+    for (const pass_sums& r : rows) totals.add(r);
+    return img;
+}
+
+void validate(const render_scene& scene) {
+    const camera& c = scene.cam;
+    const render_settings& s = scene.settings;
+    if (s.spp < 1 || s.spp > 64) throw error("spp must be in [1, 64] (got " + std::to_string(s.spp) + ")");
+    if (c.width < 1 || c.width > 1 << 16) throw error("width must be in [1, 65536] (got " + std::to_string(c.width) + ")");
+    if (c.height < 1 || c.height > 1 << 16)
+        throw error("height must be in [1, 65536] (got " + std::to_string(c.height) + ")");
+    if (!(c.fov_deg > 0 && c.fov_deg < 180)) throw error("fov must be in (0, 180) degrees");
+    if (!is_finite(c.position) || !is_finite(c.look_at) || !is_finite(c.up))
+        throw error("camera position, look_at and up must be finite");
+    vec3f forward = c.look_at - c.position;
+    if (!(length(forward) > 0)) throw error("camera look_at must differ from its position");
+    if (!(length(cross(normalize(forward), normalize(c.up))) > 1e-6f))
+        throw error("camera up must not be parallel to the view direction");
+    if (!is_finite(scene.sun.direction) || !(length(scene.sun.direction) > 0))
+        throw error("sun direction must be finite and not zero");
+    if (!is_finite(scene.sun.color) || !is_finite(scene.sky) || !is_finite(s.background))
+        throw error("sun, sky and background colours must be finite");
+    if (s.prepass_divisor < 1) throw error("prepass divisor must be at least 1");
+    if (s.threads < 0) throw error("threads must be >= 0");
+    for (const render_object& o : scene.objects) {
+        if (o.u != 0 && !(o.u > 0 && o.u <= 1)) throw error(o.file + ": u must be in (0, 1]");
+        if (o.z != 0 && !(o.z > 0 && std::isfinite(o.z))) throw error(o.file + ": z must be > 0");
+        for (float v : o.transform)
+            if (!std::isfinite(v)) throw error(o.file + ": transform must be finite");
+        if (!(affine{o.transform}.scale() > 0)) throw error(o.file + ": transform must be invertible");
+    }
+}
+
+// A built pass: its objects and the Embree scene over them.
+struct built_pass {
+    std::vector<loaded_object> objects;
+    std::unique_ptr<embree_scene> rtc;
+    bool compact = false;
+    float shadow_epsilon = 0;
+};
+
+built_pass build_pass(const render_scene& scene, embree_device& device, pass_kind pass) {
+    built_pass b;
+    b.objects.reserve(scene.objects.size());
+    uint64_t quads = 0;
+    bounds3f world;
+    for (const render_object& spec : scene.objects) {
+        b.objects.push_back(load_object(spec, scene, pass));
+        const loaded_object& o = b.objects.back();
+        quads += o.prefix.faces.size();
+        for (size_t i = 0; i + 1 < o.vertices.size(); ++i) world.add(o.vertices[i].position);
+    }
+    const render_settings& s = scene.settings;
+    b.compact = s.compact == compact_mode::on ||
+                (s.compact == compact_mode::automatic && quads >= s.compact_threshold);
+    b.rtc = std::make_unique<embree_scene>(device, b.compact);
+    for (const loaded_object& o : b.objects) {
+        // An object with nothing kept still takes a geometry id (an empty mesh),
+        // so that ids stay the objects' indices.
+        b.rtc->add_quads(o.prefix.faces, o.vertices.data(), o.vertices.size() - 1);
+    }
+    b.rtc->commit();
+    // Shadow rays leave the surface by a ten-thousandth of the scene's size.
+    vec3f e = world.extent();
+    b.shadow_epsilon = 1e-4f * std::max({e.x, e.y, e.z, 1e-3f});
+    return b;
+}
+
+}  // namespace
+
+render_result render(const render_scene& scene) {
+    validate(scene);
+    render_result result;
+    render_stats& st = result.stats;
+    const render_settings& s = scene.settings;
+    embree_device device;
+    tbb::task_arena arena(s.threads > 0 ? s.threads : tbb::task_arena::automatic);
+    bool any_shaded = std::any_of(scene.objects.begin(), scene.objects.end(), [](const render_object& o) {
+        return o.prune && o.contrast == contrast_mode::shaded;
+    });
+
+    // The shaded-contrast pre-pass: the same view at reduced resolution, the
+    // shaded objects unpruned; it measures each type's mean shaded colour.
+    std::vector<std::vector<vec3f>> means(scene.objects.size());
+    std::vector<std::vector<uint8_t>> known(scene.objects.size());
+    if (any_shaded) {
+        auto start = clock_type::now();
+        built_pass pre;
+        arena.execute([&] { pre = build_pass(scene, device, pass_kind::prepass); });
+        st.build_seconds += seconds_since(start);
+        start = clock_type::now();
+        int w = std::max(1, scene.cam.width / s.prepass_divisor);
+        int h = std::max(1, scene.cam.height / s.prepass_divisor);
+        pass_sums sums;
+        sums.resize(pre.objects);
+        pass_input in{&scene, pre.rtc->get(), &pre.objects, w, h, true, false, pre.shadow_epsilon};
+        arena.execute([&] { render_pass(in, sums); });
+        device.check("rendering the pre-pass");
+        for (size_t o = 0; o < scene.objects.size(); ++o) {
+            size_t types = sums.shaded[o].size() / 4;
+            means[o].assign(types, vec3f{});
+            known[o].assign(types, 0);
+            for (size_t t = 0; t < types; ++t) {
+                const double* acc = &sums.shaded[o][4 * t];
+                if (acc[3] > 0) {
+                    means[o][t] = {float(acc[0] / acc[3]), float(acc[1] / acc[3]), float(acc[2] / acc[3])};
+                    known[o][t] = 1;
+                }
+            }
+        }
+        st.prepass_seconds = seconds_since(start);
+    }  // the pre-pass's geometry is released before the image's is loaded
+
+    auto start = clock_type::now();
+    built_pass main_pass;
+    arena.execute([&] { main_pass = build_pass(scene, device, pass_kind::image); });
+    for (size_t o = 0; o < main_pass.objects.size(); ++o) {
+        loaded_object& obj = main_pass.objects[o];
+        if (obj.contrast == contrast_mode::shaded && scene.objects[o].prune) {
+            obj.mean_shaded = means[o];
+            obj.mean_known = known[o];
+            obj.stats.mean_shaded = means[o];
+        } else if (obj.contrast == contrast_mode::shaded) {
+            obj.contrast = contrast_mode::off;  // unpruned: alpha is 1, nothing to correct
+        }
+    }
+    st.build_seconds += seconds_since(start);
+
+    start = clock_type::now();
+    pass_sums sums;
+    sums.resize(main_pass.objects);
+    pass_input in{&scene,         main_pass.rtc->get(), &main_pass.objects, scene.cam.width, scene.cam.height,
+                  false,          s.count_elements,     main_pass.shadow_epsilon};
+    arena.execute([&] { result.img = render_pass(in, sums); });
+    device.check("rendering");
+    st.render_seconds = seconds_since(start);
+
+    for (size_t o = 0; o < main_pass.objects.size(); ++o) {
+        object_render_stats os = main_pass.objects[o].stats;
+        if (s.count_elements) {
+            os.counted_pixels = sums.counted_pixels[o];
+            os.counted_k = os.counted_pixels > 0 ? sums.counted[o] / double(os.counted_pixels) : 0;
+            os.effective_k = os.counted_pixels > 0 ? sums.effective[o] / double(os.counted_pixels) : 0;
+        }
+        st.elements_total += os.elements_total;
+        st.elements_loaded += os.elements_loaded;
+        st.triangles += os.triangles;
+        st.objects.push_back(std::move(os));
+    }
+    st.rays = sums.rays;
+    st.rays_per_second = st.render_seconds > 0 ? double(sums.rays) / st.render_seconds : 0;
+    st.embree_bytes = uint64_t(std::max<int64_t>(0, device.bytes_peak()));
+    st.embree_bytes_current = uint64_t(std::max<int64_t>(0, device.bytes_current()));
+    st.peak_rss_bytes = peak_rss_bytes();
+    st.compact = main_pass.compact;
+    st.counted = s.count_elements;
+    st.spp = s.spp;
+    st.width = scene.cam.width;
+    st.height = scene.cam.height;
+    return result;
+}
+
+}  // namespace sprune

@@ -1,0 +1,260 @@
+// JSON scenes for `sprune render`, and the render stats as JSON.
+//
+// A scene (every key optional except objects[].file; defaults as in render.h):
+//   {
+//     "camera": {"position": [x, y, z], "look_at": [x, y, z], "up": [0, 0, 1], "fov": 40},
+//     "image":  {"width": 256, "height": 256, "spp": 8, "seed": 1, "background": [0, 0, 0],
+//                "compact": "auto", "prepass_divisor": 4},
+//     "sun":    {"direction": [x, y, z] (toward the sun), "color": [1, 1, 1]},
+//     "sky":    {"color": [0.3, 0.3, 0.3]},
+//     "objects": [{
+//       "file": "plant.sprune",            relative to the scene file's folder
+//       "transform": 12 or 16 numbers, or 3 or 4 rows of 4, row-major, object to world
+//       "prune": true, "u": 0, "z": 0,     u or z > 0 force the fraction or the distance
+//       "h": 3, "transition": 0.1, "kmax": spp * spp, "k1": 0 (estimate),
+//       "area": true, "exact_area": false, "contrast": "off" | "albedo" | "shaded"
+//     }]
+//   }
+// Syntax errors name the line ("scene.json:14: ..."); other errors name the
+// key's path ("scene.json: objects[0].transform: ...").
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <initializer_list>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "sprune/render.h"
+
+namespace sprune {
+
+namespace {
+
+using json = nlohmann::json;
+
+struct scene_reader {
+    std::string path;
+
+    [[noreturn]] void fail(const std::string& where, const std::string& what) const {
+        throw error(path + ": " + where + ": " + what);
+    }
+    void only_keys(const json& j, const std::string& where, std::initializer_list<const char*> keys) const {
+        if (!j.is_object()) fail(where, "expected an object");
+        for (auto it = j.begin(); it != j.end(); ++it) {
+            bool known = false;
+            for (const char* k : keys) known = known || it.key() == k;
+            if (!known) fail(where, "unknown key '" + it.key() + "'");
+        }
+    }
+    double number(const json& j, const std::string& where) const {
+        if (!j.is_number()) fail(where, "expected a number");
+        return j.get<double>();
+    }
+    int integer(const json& j, const std::string& where) const {
+        if (!j.is_number_integer() && !j.is_number_unsigned()) fail(where, "expected an integer");
+        return j.get<int>();
+    }
+    bool boolean(const json& j, const std::string& where) const {
+        if (!j.is_boolean()) fail(where, "expected true or false");
+        return j.get<bool>();
+    }
+    std::string text(const json& j, const std::string& where) const {
+        if (!j.is_string()) fail(where, "expected a string");
+        return j.get<std::string>();
+    }
+    vec3f vector3(const json& j, const std::string& where) const {
+        if (!j.is_array() || j.size() != 3) fail(where, "expected an array of 3 numbers");
+        return {float(number(j[0], where)), float(number(j[1], where)), float(number(j[2], where))};
+    }
+    // Numbers flat or in rows; 3x4 or 4x4 (the last row must be 0 0 0 1).
+    std::array<float, 12> transform(const json& j, const std::string& where) const {
+        std::vector<double> flat;
+        if (!j.is_array()) fail(where, "expected an array of 12 or 16 numbers, or of 3 or 4 rows of 4");
+        for (const json& item : j) {
+            if (item.is_array()) {
+                if (item.size() != 4) fail(where, "each row must have 4 numbers");
+                for (const json& v : item) flat.push_back(number(v, where));
+            } else {
+                flat.push_back(number(item, where));
+            }
+        }
+        if (flat.size() != 12 && flat.size() != 16) fail(where, "expected 12 or 16 numbers");
+        if (flat.size() == 16 && !(flat[12] == 0 && flat[13] == 0 && flat[14] == 0 && flat[15] == 1))
+            fail(where, "the last row of a 4x4 transform must be 0 0 0 1 (affine only)");
+        std::array<float, 12> m;
+        for (int i = 0; i < 12; ++i) m[size_t(i)] = float(flat[size_t(i)]);
+        return m;
+    }
+
+    // "kmax" is remembered as given or not: the default follows spp.
+    render_object object(const json& j, const std::string& where, const std::filesystem::path& folder) const {
+        only_keys(j, where,
+                  {"file", "transform", "prune", "u", "z", "h", "transition", "kmax", "k1", "area",
+                   "exact_area", "contrast"});
+        render_object o;
+        if (!j.contains("file")) fail(where, "missing key 'file'");
+        std::filesystem::path file(text(j["file"], where + ".file"));
+        if (file.is_relative()) file = folder / file;
+        o.file = file.string();
+        std::error_code ec;
+        if (!std::filesystem::is_regular_file(file, ec))
+            fail(where + ".file", "'" + o.file + "' does not exist or is not a file");
+        if (j.contains("transform")) o.transform = transform(j["transform"], where + ".transform");
+        if (j.contains("prune")) o.prune = boolean(j["prune"], where + ".prune");
+        if (j.contains("u")) o.u = number(j["u"], where + ".u");
+        if (j.contains("z")) o.z = number(j["z"], where + ".z");
+        if (j.contains("h")) o.params.h = number(j["h"], where + ".h");
+        if (j.contains("transition")) o.params.transition = number(j["transition"], where + ".transition");
+        if (j.contains("kmax")) {
+            o.params.kmax = number(j["kmax"], where + ".kmax");
+            o.kmax_given = true;
+        }
+        if (j.contains("k1")) o.params.k1 = number(j["k1"], where + ".k1");
+        if (j.contains("area")) o.params.area = boolean(j["area"], where + ".area");
+        if (j.contains("exact_area")) o.params.exact_area = boolean(j["exact_area"], where + ".exact_area");
+        if (j.contains("contrast")) {
+            try {
+                o.contrast = parse_contrast_mode(text(j["contrast"], where + ".contrast"));
+            } catch (const error& e) {
+                fail(where + ".contrast", e.what());
+            }
+        }
+        if (o.u != 0 && o.z != 0) fail(where, "give at most one of u and z");
+        try {
+            validate(o.params);
+        } catch (const error& e) {
+            fail(where, e.what());
+        }
+        return o;
+    }
+};
+
+// "scene.json:LINE: <nlohmann's message without its prefix>".
+[[noreturn]] void syntax_error(const std::string& path, const std::string& text, const json::parse_error& e) {
+    size_t end = std::min<size_t>(e.byte > 0 ? e.byte - 1 : 0, text.size());
+    size_t line = 1 + size_t(std::count(text.begin(), text.begin() + std::ptrdiff_t(end), '\n'));
+    std::string message = e.what();
+    // "[json.exception.parse_error.101] parse error at line 3, column 5: syntax error ..."
+    size_t colon = message.find(": ", message.find("column"));
+    if (colon != std::string::npos) message = message.substr(colon + 2);
+    throw error(path + ":" + std::to_string(line) + ": " + message);
+}
+
+}  // namespace
+
+render_scene read_scene_json(const std::string& path) {
+    std::ifstream file(path, std::ios::binary);
+    if (!file) throw error(path + ": cannot open scene file");
+    std::stringstream buffer;
+    buffer << file.rdbuf();
+    std::string text = buffer.str();
+    json root;
+    try {
+        root = json::parse(text);
+    } catch (const json::parse_error& e) {
+        syntax_error(path, text, e);
+    }
+
+    scene_reader r{path};
+    render_scene scene;
+    r.only_keys(root, "scene", {"camera", "image", "sun", "sky", "objects"});
+    if (root.contains("camera")) {
+        const json& c = root["camera"];
+        r.only_keys(c, "camera", {"position", "look_at", "up", "fov"});
+        if (c.contains("position")) scene.cam.position = r.vector3(c["position"], "camera.position");
+        if (c.contains("look_at")) scene.cam.look_at = r.vector3(c["look_at"], "camera.look_at");
+        if (c.contains("up")) scene.cam.up = r.vector3(c["up"], "camera.up");
+        if (c.contains("fov")) scene.cam.fov_deg = r.number(c["fov"], "camera.fov");
+    }
+    if (root.contains("image")) {
+        const json& im = root["image"];
+        r.only_keys(im, "image", {"width", "height", "spp", "seed", "background", "compact", "prepass_divisor"});
+        if (im.contains("width")) scene.cam.width = r.integer(im["width"], "image.width");
+        if (im.contains("height")) scene.cam.height = r.integer(im["height"], "image.height");
+        if (im.contains("spp")) scene.settings.spp = r.integer(im["spp"], "image.spp");
+        if (im.contains("seed")) {
+            if (!im["seed"].is_number_unsigned() && !im["seed"].is_number_integer())
+                r.fail("image.seed", "expected a non-negative integer");
+            scene.settings.seed = im["seed"].get<uint64_t>();
+        }
+        if (im.contains("background")) scene.settings.background = r.vector3(im["background"], "image.background");
+        if (im.contains("compact")) {
+            try {
+                scene.settings.compact = parse_compact_mode(r.text(im["compact"], "image.compact"));
+            } catch (const error& e) {
+                r.fail("image.compact", e.what());
+            }
+        }
+        if (im.contains("prepass_divisor"))
+            scene.settings.prepass_divisor = r.integer(im["prepass_divisor"], "image.prepass_divisor");
+    }
+    if (root.contains("sun")) {
+        const json& s = root["sun"];
+        r.only_keys(s, "sun", {"direction", "color"});
+        if (s.contains("direction")) scene.sun.direction = r.vector3(s["direction"], "sun.direction");
+        if (s.contains("color")) scene.sun.color = r.vector3(s["color"], "sun.color");
+    }
+    if (root.contains("sky")) {
+        const json& s = root["sky"];
+        r.only_keys(s, "sky", {"color"});
+        if (s.contains("color")) scene.sky = r.vector3(s["color"], "sky.color");
+    }
+    if (!root.contains("objects") || !root["objects"].is_array() || root["objects"].empty())
+        r.fail("objects", "expected a non-empty array of objects");
+    std::filesystem::path folder = std::filesystem::path(path).parent_path();
+    const json& objects = root["objects"];
+    for (size_t i = 0; i < objects.size(); ++i)
+        scene.objects.push_back(r.object(objects[i], "objects[" + std::to_string(i) + "]", folder));
+    return scene;
+}
+
+std::string stats_json(const render_stats& s) {
+    auto object = [&s](const object_render_stats& o) {
+        json j = {{"file", o.file},           {"elements_total", o.elements_total},
+                  {"elements_loaded", o.elements_loaded}, {"triangles", o.triangles},
+                  {"u", o.u},                 {"alpha", o.alpha},
+                  {"k", o.k},                 {"k1", o.k1},
+                  {"z", o.z},                 {"kmax", o.kmax},
+                  {"distance", o.distance}};
+        if (!o.mean_shaded.empty()) {
+            json means = json::array();
+            for (vec3f c : o.mean_shaded) means.push_back({c.x, c.y, c.z});
+            j["mean_shaded"] = means;
+        }
+        if (s.counted) {
+            j["counted_k"] = o.counted_k;
+            j["effective_k"] = o.effective_k;
+            j["counted_pixels"] = o.counted_pixels;
+        }
+        return j;
+    };
+    json j = {{"elements_total", s.elements_total},
+              {"elements_loaded", s.elements_loaded},
+              {"triangles", s.triangles},
+              {"build_seconds", s.build_seconds},
+              {"prepass_seconds", s.prepass_seconds},
+              {"render_seconds", s.render_seconds},
+              {"rays", s.rays},
+              {"rays_per_second", s.rays_per_second},
+              {"embree_bytes", s.embree_bytes},
+              {"embree_bytes_current", s.embree_bytes_current},
+              {"peak_rss_bytes", s.peak_rss_bytes},
+              {"compact", s.compact},
+              {"spp", s.spp},
+              {"width", s.width},
+              {"height", s.height}};
+    // The first object's plan at the top level (the one-object case's keys).
+    const object_render_stats first = s.objects.empty() ? object_render_stats{} : s.objects.front();
+    for (const char* key : {"u", "alpha", "k", "k1", "z", "kmax"}) j[key] = object(first)[key];
+    if (s.counted) {
+        j["counted_k"] = first.counted_k;
+        j["effective_k"] = first.effective_k;
+        j["counted_pixels"] = first.counted_pixels;
+    }
+    json list = json::array();
+    for (const auto& o : s.objects) list.push_back(object(o));
+    j["objects"] = list;
+    return j.dump(2);
+}
+
+}  // namespace sprune

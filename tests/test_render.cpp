@@ -1,0 +1,444 @@
+// The renderer: closed-form images (a lit quad, a shadow), determinism across
+// thread counts, the Figure 2 switches, stats, the k estimate against counted
+// elements, and every bad input a clean sprune::error.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "cli_util.h"
+#include "sprune/file.h"
+#include "sprune/generate.h"
+#include "sprune/pipeline.h"
+#include "sprune/render.h"
+
+using namespace sprune;
+using namespace sprune::testing;
+
+namespace {
+
+struct quad {
+    vec3f corners[4];
+    vec3f color;
+};
+
+// A .sprune file of the given quads (each its own element).
+void write_quads(const std::string& path, const std::vector<quad>& quads) {
+    mesh m;
+    for (const quad& q : quads) {
+        for (vec3f c : q.corners) {
+            m.face_indices.push_back(uint32_t(m.positions.size()));
+            m.positions.push_back(c);
+            m.colors.push_back(q.color);
+        }
+        m.face_sizes.push_back(4);
+    }
+    write_sprune(path, prepare_elements(m, {}), {});
+}
+
+// A quad in the plane y = const, spanning [x0, x1] x [z0, z1].
+quad quad_y(float y, float x0, float x1, float z0, float z1, vec3f color) {
+    return {{{x0, y, z0}, {x1, y, z0}, {x1, y, z1}, {x0, y, z1}}, color};
+}
+
+// The camera of the closed-form tests: at (0, -5, 0) looking +y, up +z, so a
+// point (x, 0, z) projects to pixel x = W/2 (1 + x / (5 tan_half aspect)).
+render_scene facing_scene(const std::string& file, int width, int height, int spp) {
+    render_scene s;
+    s.cam.position = {0, -5, 0};
+    s.cam.look_at = {0, 0, 0};
+    s.cam.up = {0, 0, 1};
+    s.cam.fov_deg = 40;
+    s.cam.width = width;
+    s.cam.height = height;
+    s.settings.spp = spp;
+    s.settings.threads = 2;
+    render_object o;
+    o.file = file;
+    s.objects.push_back(o);
+    return s;
+}
+
+// Film coordinate (pixels) of world x or z on the plane y = plane_y.
+double film_x(const render_scene& s, double x, double plane_y = 0) {
+    double tan_half = std::tan(s.cam.fov_deg * M_PI / 360);
+    double aspect = double(s.cam.width) / s.cam.height;
+    return s.cam.width / 2.0 * (1 + x / ((plane_y + 5) * tan_half * aspect));
+}
+double film_y(const render_scene& s, double z, double plane_y = 0) {
+    double tan_half = std::tan(s.cam.fov_deg * M_PI / 360);
+    return s.cam.height / 2.0 * (1 - z / ((plane_y + 5) * tan_half));
+}
+
+std::string plant_file(temp_dir& dir, uint64_t leaves) {
+    std::string path = dir / "plant.sprune";
+    write_sprune(path, prepare_elements(generate_plant({.leaves = leaves, .seed = 1}), {}), {});
+    return path;
+}
+
+void expect_error(const std::function<void()>& f, const std::string& needle) {
+    try {
+        f();
+        ADD_FAILURE() << "no error; expected one mentioning '" << needle << "'";
+    } catch (const error& e) {
+        EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+}
+
+}  // namespace
+
+// A quad facing the camera, lit along the view direction, nothing in the way:
+// every covered pixel is albedo * (sun * 1 + sky), the rest background; edge
+// pixels are covered by whole strata of the m x m grid.
+TEST(Render, LitQuadIsExact) {
+    temp_dir dir("render-quad");
+    const vec3f albedo{0.5f, 0.25f, 0.125f};
+    write_quads(dir / "quad.sprune", {quad_y(0, -1, 1, -1.2f, 0.7f, albedo)});
+    render_scene s = facing_scene(dir / "quad.sprune", 40, 32, 4);
+    s.sun = {{0, -1, 0}, {1, 1, 1}};  // toward the camera: cos = 1 on the quad
+    s.sky = {0.25f, 0.25f, 0.25f};
+    render_result r = render(s);
+    ASSERT_EQ(r.img.width, 40);
+    ASSERT_EQ(r.img.height, 32);
+
+    const double x0 = film_x(s, -1), x1 = film_x(s, 1), y0 = film_y(s, 0.7), y1 = film_y(s, -1.2);
+    const int m = s.settings.spp;
+    int inside = 0, outside = 0, edges = 0;
+    for (int y = 0; y < 32; ++y) {
+        for (int x = 0; x < 40; ++x) {
+            const float* p = r.img.pixel(x, y);
+            // The pixel's coverage of the quad's rectangle on the film, per axis.
+            double cx = std::clamp(std::min(x + 1.0, x1) - std::max(double(x), x0), 0.0, 1.0);
+            double cy = std::clamp(std::min(y + 1.0, y1) - std::max(double(y), y0), 0.0, 1.0);
+            if (cx == 1 && cy == 1) {
+                ++inside;
+                // The normal of an axis-aligned quad and the sun are exact, so cos = 1
+                // exactly; the colour is interpolated from equal corners, whose weights
+                // sum to 1 within a few ulps: 1e-6 relative covers them.
+                EXPECT_EQ(p[3], 1.0f);
+                EXPECT_NEAR(p[0], 0.5 * 1.25, 1e-6);
+                EXPECT_NEAR(p[1], 0.25 * 1.25, 1e-6);
+                EXPECT_NEAR(p[2], 0.125 * 1.25, 1e-6);
+            } else if (cx == 0 || cy == 0) {
+                ++outside;
+                EXPECT_EQ(p[3], 0.0f);
+                EXPECT_EQ(p[0], 0.0f);
+            } else if (cy == 1 || cx == 1) {
+                // Along one edge: the strata on the quad's side of the edge hit, those
+                // beyond miss, one column (or row) of m strata can go either way.
+                ++edges;
+                double c = cx * cy;
+                EXPECT_GE(p[3], std::floor(c * m) / m - 1e-6) << x << "," << y;
+                EXPECT_LE(p[3], std::ceil(c * m) / m + 1e-6) << x << "," << y;
+                EXPECT_NEAR(p[0], p[3] * 0.5 * 1.25, 1e-6);
+            }
+        }
+    }
+    EXPECT_GT(inside, 100);
+    EXPECT_GT(outside, 100);
+    EXPECT_GT(edges, 20);
+    // Stats of the one-quad scene.
+    EXPECT_EQ(r.stats.elements_total, 1u);
+    EXPECT_EQ(r.stats.triangles, 2u);
+    // Primary rays: one per sample; shadow rays: one per lit hit sample.
+    uint64_t hit_samples = 0;
+    for (int i = 0; i < 40 * 32; ++i) hit_samples += uint64_t(std::lround(r.img.rgba[4 * size_t(i) + 3] * 16));
+    EXPECT_EQ(r.stats.rays, uint64_t(40 * 32 * 16) + hit_samples);
+}
+
+// An occluder between the sun and a receiver: the receiver's shadowed pixels
+// get only the sky term, its lit ones sun * cos + sky.
+TEST(Render, ShadowLeavesOnlySky) {
+    temp_dir dir("render-shadow");
+    const vec3f receiver{0.5f, 0.5f, 0.5f}, occluder{1, 0, 0};
+    // Sun toward +x, -y: a point (x, 0, z) is shadowed by the occluder at
+    // y = -0.5, x in [0, 1] if x + 0.5 is in [0, 1].
+    write_quads(dir / "scene.sprune",
+                {quad_y(0, -2, 2, -2, 2, receiver), quad_y(-0.5f, 0, 1, -0.5f, 0.5f, occluder)});
+    render_scene s = facing_scene(dir / "scene.sprune", 48, 48, 2);
+    s.objects[0].prune = false;  // two elements only: nothing to prune
+    s.sun = {{1, -1, 0}, {1, 1, 1}};
+    s.sky = {0.2f, 0.2f, 0.2f};
+    render_result r = render(s);
+    const double cosine = std::sqrt(0.5);
+    int shadowed = 0, lit = 0;
+    for (int y = 0; y < 48; ++y) {
+        for (int x = 0; x < 48; ++x) {
+            // The receiver points the pixel sees, as a box: [wx0, wx1] x [wz0, wz1].
+            double tan_half = std::tan(20 * M_PI / 180);
+            double wx0 = (2.0 * x / 48 - 1) * 5 * tan_half, wx1 = (2.0 * (x + 1) / 48 - 1) * 5 * tan_half;
+            double wz1 = (1 - 2.0 * y / 48) * 5 * tan_half, wz0 = (1 - 2.0 * (y + 1) / 48) * 5 * tan_half;
+            // The occluder hides x in [0, 1.11] (its projection); keep clear of it and
+            // of the shadow's edges by a margin: classification must be certain.
+            bool in_shadow = wx0 > -0.45 && wx1 < -0.05 && wz0 > -0.45 && wz1 < 0.45;
+            bool in_sun = wx1 < -0.6 && wx0 > -1.8 && std::fabs(wz0) < 1.8 && std::fabs(wz1) < 1.8;
+            const float* p = r.img.pixel(x, y);
+            // Colours are sums of 4 equal samples of products of exact inputs
+            // (cos = sqrt(0.5) in float): 1e-6 absolute covers the rounding.
+            if (in_shadow) {
+                ++shadowed;
+                EXPECT_NEAR(p[0], 0.5 * 0.2, 1e-6) << x << "," << y;
+                EXPECT_NEAR(p[1], 0.5 * 0.2, 1e-6);
+                EXPECT_EQ(p[3], 1.0f);
+            } else if (in_sun) {
+                ++lit;
+                EXPECT_NEAR(p[0], 0.5 * (cosine + 0.2), 1e-6) << x << "," << y;
+                EXPECT_EQ(p[3], 1.0f);
+            }
+        }
+    }
+    EXPECT_GT(shadowed, 10);
+    EXPECT_GT(lit, 50);
+}
+
+// Same inputs and seed, 1 or 2 threads: the same image, bit for bit; and the
+// same again from a second run. A pruned plant in shaded contrast exercises
+// the pre-pass's sums as well.
+TEST(Render, DeterministicAcrossThreadCounts) {
+    temp_dir dir("render-threads");
+    std::string plant = plant_file(dir, 20000);
+    for (contrast_mode mode : {contrast_mode::albedo, contrast_mode::shaded}) {
+        render_scene s;
+        s.cam.position = {0, -6, 1.2f};
+        s.cam.look_at = {0, 0, 1.2f};
+        s.cam.width = 64;
+        s.cam.height = 48;
+        s.settings.spp = 3;
+        render_object o;
+        o.file = plant;
+        o.u = 0.3;
+        o.contrast = mode;
+        s.objects.push_back(o);
+        s.settings.threads = 1;
+        render_result one = render(s);
+        s.settings.threads = 2;
+        render_result two = render(s);
+        render_result again = render(s);
+        EXPECT_EQ(one.img.rgba, two.img.rgba) << to_string(mode);
+        EXPECT_EQ(two.img.rgba, again.img.rgba) << to_string(mode);
+        double coverage = 0;
+        for (size_t i = 3; i < one.img.rgba.size(); i += 4) coverage += one.img.rgba[i];
+        EXPECT_GT(coverage, 50) << "the plant should be in view";
+        s.settings.seed = 2;
+        EXPECT_NE(render(s).img.rgba, two.img.rgba) << "the seed should matter";
+    }
+}
+
+// --prune off is u = 1: the same image bit for bit, through the library and the CLI.
+TEST(Render, PruneOffEqualsUOne) {
+    temp_dir dir("render-pruneoff");
+    std::string plant = plant_file(dir, 5000);
+    render_scene s;
+    s.cam.position = {0, -30, 1.2f};  // far: the plan would prune a lot
+    s.cam.look_at = {0, 0, 1.2f};
+    s.cam.width = s.cam.height = 48;
+    s.settings.spp = 2;
+    render_object o;
+    o.file = plant;
+    s.objects.push_back(o);
+    render_result pruned = render(s);
+    ASSERT_LT(pruned.stats.objects[0].u, 0.5);
+    s.objects[0].prune = false;
+    render_result off = render(s);
+    s.objects[0].prune = true;
+    s.objects[0].u = 1;
+    render_result one = render(s);
+    EXPECT_EQ(off.img.rgba, one.img.rgba);
+    EXPECT_NE(off.img.rgba, pruned.img.rgba);
+    EXPECT_EQ(off.stats.elements_loaded, 5000u);
+    // The view's z and k are reported even with pruning off.
+    EXPECT_DOUBLE_EQ(off.stats.objects[0].z, pruned.stats.objects[0].z);
+
+    // Through the CLI: --prune off along the default view, against a JSON scene
+    // with the same camera and u = 1.
+    ASSERT_EQ(run_sprune("render " + plant + " --distance 30 --height 48 --spp 2 --prune off -o " +
+                             dir / "off.exr", dir).code, 0);
+    vec3f c = sprune_reader(plant).info().bounds.center();
+    std::ofstream(dir / "u1.json") << nlohmann::json{
+        {"camera", {{"position", {c.x, c.y - 30, c.z}}, {"look_at", {c.x, c.y, c.z}}}},
+        {"image", {{"width", 48}, {"height", 48}, {"spp", 2}}},
+        {"objects", {{{"file", "plant.sprune"}, {"u", 1}}}}}.dump();
+    run_result u1 = run_sprune("render " + dir / "u1.json -o " + dir / "u1.exr", dir);
+    ASSERT_EQ(u1.code, 0) << u1.err;
+    EXPECT_EQ(read_image(dir / "off.exr").rgba, read_image(dir / "u1.exr").rgba);
+}
+
+// The stats file carries every key the issue asks for, with sane values.
+TEST(Render, StatsKeysPresent) {
+    temp_dir dir("render-stats");
+    std::string plant = plant_file(dir, 3000);
+    run_result r = run_sprune("render " + plant + " --distance 12 --height 40 --width 50 --spp 2 --contrast shaded"
+                              " --count-elements --stats " + dir / "stats.json -o " + dir / "out.png",
+                              dir);
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(r.out.find("Mrays/s"), std::string::npos) << r.out;
+    EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << "one summary line: " << r.out;
+    auto j = nlohmann::json::parse(slurp(dir / "stats.json"));
+    for (const char* key : {"elements_total", "elements_loaded", "u", "alpha", "k", "z", "triangles",
+                            "build_seconds", "render_seconds", "peak_rss_bytes", "embree_bytes",
+                            "rays_per_second", "counted_k", "effective_k", "kmax", "objects"})
+        EXPECT_TRUE(j.contains(key)) << key;
+    EXPECT_EQ(j["elements_total"], 3000);
+    EXPECT_LE(j["elements_loaded"].get<uint64_t>(), 3000u);
+    EXPECT_EQ(j["kmax"], 4);  // --kmax not given: spp * spp
+    EXPECT_GT(j["rays_per_second"].get<double>(), 0);
+    EXPECT_GT(j["embree_bytes"].get<uint64_t>(), 0u);
+    EXPECT_GT(j["peak_rss_bytes"].get<uint64_t>(), 0u);
+    EXPECT_EQ(j["width"], 50);
+    EXPECT_TRUE(j["objects"][0].contains("mean_shaded"));
+    image img = read_image(dir / "out.png");
+    EXPECT_EQ(img.width, 50);
+    EXPECT_EQ(img.height, 40);
+}
+
+// Shaded contrast pulls each hit's shaded colour toward the type's mean: with
+// alpha < 1 the covered pixels vary less than without correction.
+TEST(Render, ShadedContrastLowersVariance) {
+    temp_dir dir("render-shaded");
+    std::string plant = plant_file(dir, 40000);
+    render_scene s;
+    s.cam.position = {0, -20, 1.2f};
+    s.cam.look_at = {0, 0, 1.2f};
+    s.cam.width = s.cam.height = 96;
+    s.settings.spp = 8;
+    render_object o;
+    o.file = plant;
+    o.z = 1.5;  // k1 is about 13 for this plant: k = 29 < kmax = 64, u = 0.77, alpha about 0.88
+    s.objects.push_back(o);
+    auto covered_variance = [](const image& img) {
+        double sum = 0, sum2 = 0, n = 0;
+        for (size_t i = 0; i < img.rgba.size(); i += 4) {
+            if (img.rgba[i + 3] < 1) continue;
+            double y = 0.2126 * img.rgba[i] + 0.7152 * img.rgba[i + 1] + 0.0722 * img.rgba[i + 2];
+            sum += y;
+            sum2 += y * y;
+            n += 1;
+        }
+        return n > 1 ? sum2 / n - (sum / n) * (sum / n) : -1.0;
+    };
+    s.objects[0].contrast = contrast_mode::off;
+    render_result off = render(s);
+    s.objects[0].contrast = contrast_mode::shaded;
+    render_result shaded = render(s);
+    double alpha = shaded.stats.objects[0].alpha;
+    ASSERT_LT(alpha, 0.95);
+    ASSERT_EQ(shaded.stats.objects[0].mean_shaded.size(), 1u);
+    EXPECT_EQ(off.img.rgba.size(), shaded.img.rgba.size());
+    double v_off = covered_variance(off.img), v_shaded = covered_variance(shaded.img);
+    ASSERT_GT(v_off, 0);
+    // The per-sample deviations shrink by alpha, so the variance of fully covered
+    // pixels by about alpha^2; "less than off" is the claim, with no tolerance.
+    EXPECT_LT(v_shaded, v_off);
+}
+
+// Item 5: the estimate k = k1 z^2 against the distinct elements the renderer
+// counts in the plant's fully covered pixels, at three distances.
+TEST(Render, KEstimateMatchesCountedElements) {
+    temp_dir dir("render-k");
+    std::string plant = plant_file(dir, 320000);  // the built-in plant as the paper's
+    sprune_reader file(plant);
+    double total_area = file.info().types[0].total_area;
+    double element_size = std::sqrt(total_area / 320000);
+    vec3f centre = file.info().bounds.center();
+    const int height = 160;  // enough for the plant at z = 1 (about 140 pixels tall)
+    for (double z : {1.0, 1.5, 2.0}) {
+        render_scene s;
+        s.cam.height = s.cam.width = height;
+        // z = distance * pixel angle / element size (z_from_distance) solved for distance.
+        double distance = z * element_size * height / (2 * std::tan(40 * M_PI / 360));
+        s.cam.position = centre - vec3f{0, float(distance), 0};
+        s.cam.look_at = centre;
+        // 16 x 16 samples: the count of distinct elements grows with the samples (tiny
+        // visible fragments of occluded leaves); 256 keeps k < kmax / 4 here.
+        s.settings.spp = 16;
+        s.settings.count_elements = true;
+        render_object o;
+        o.file = plant;
+        o.prune = false;  // count the unpruned plant
+        s.objects.push_back(o);
+        render_result r = render(s);
+        const object_render_stats& st = r.stats.objects[0];
+        EXPECT_NEAR(st.z, z, 1e-3 * z);
+        ASSERT_GT(st.counted_pixels, 200u);
+        // The issue's bound: the estimate within 30% of the counted mean.
+        EXPECT_NEAR(st.k / st.counted_k, 1.0, 0.3)
+            << "z " << z << ": estimated k " << st.k << ", counted " << st.counted_k << " over "
+            << st.counted_pixels << " pixels (effective " << st.effective_k << ")";
+        std::printf("z %.2f: estimated k %.2f, counted %.2f (effective %.2f) over %llu pixels\n", z, st.k,
+                    st.counted_k, st.effective_k, (unsigned long long)st.counted_pixels);
+    }
+}
+
+// Bad input: each a clean sprune::error naming what is wrong.
+TEST(Render, BadInputsAreCleanErrors) {
+    temp_dir dir("render-bad");
+    write_quads(dir / "quad.sprune", {quad_y(0, -1, 1, -1, 1, {0.5f, 0.5f, 0.5f})});
+    expect_error([&] { read_scene_json(dir / "missing.json"); }, "missing.json");
+    {
+        std::ofstream(dir / "syntax.json") << "{\n  \"objects\": [\n    {\"file\": \"quad.sprune\",}\n  ]\n}\n";
+        expect_error([&] { read_scene_json(dir / "syntax.json"); }, "syntax.json:3:");
+    }
+    {
+        std::ofstream(dir / "noobj.json") << "{\"objects\": [{\"file\": \"nothere.sprune\"}]}\n";
+        expect_error([&] { read_scene_json(dir / "noobj.json"); }, "nothere.sprune");
+    }
+    {
+        std::ofstream(dir / "badkey.json") << "{\"objects\": [{\"file\": \"quad.sprune\", \"trasform\": []}]}\n";
+        expect_error([&] { read_scene_json(dir / "badkey.json"); }, "objects[0]: unknown key 'trasform'");
+    }
+    render_scene s = facing_scene(dir / "quad.sprune", 8, 8, 2);
+    s.settings.spp = 0;
+    expect_error([&] { render(s); }, "spp");
+    s.settings.spp = 2;
+    s.cam.width = 0;
+    expect_error([&] { render(s); }, "width");
+    s.cam.width = 8;
+    s.cam.look_at = s.cam.position;
+    expect_error([&] { render(s); }, "look_at");
+    s = facing_scene(dir / "gone.sprune", 8, 8, 2);
+    expect_error([&] { render(s); }, "gone.sprune");
+
+    // The same through the command line: exit 1, one line naming the problem.
+    auto clean = [&](const std::string& args, const std::string& needle) {
+        run_result r = run_sprune("render " + args, dir);
+        EXPECT_EQ(r.code, 1) << args << ": " << r.err;
+        EXPECT_EQ(r.err.rfind("sprune: error: ", 0), 0u) << r.err;
+        EXPECT_NE(r.err.find(needle), std::string::npos) << r.err;
+        EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    };
+    std::string quad = dir / "quad.sprune";
+    clean(dir / "missing.json -o " + dir / "x.png", "missing.json");
+    clean(dir / "syntax.json -o " + dir / "x.png", "syntax.json:3:");
+    clean(dir / "noobj.json -o " + dir / "x.png", "nothere.sprune");
+    clean(quad + " --distance 5 --spp 0 -o " + dir / "x.png", "spp");
+    clean(quad + " --distance 5 --width 0 -o " + dir / "x.png", "width");
+    clean(quad + " --distance 5 --contrast loud -o " + dir / "x.png", "contrast");
+    clean(dir / "absent.sprune --distance 5 -o " + dir / "x.png", "absent.sprune");
+}
+
+// A JSON scene: a transform moves the object, and per-object parameters apply.
+TEST(Render, JsonSceneTransformsAndPrunes) {
+    temp_dir dir("render-json");
+    write_quads(dir / "quad.sprune", {quad_y(0, -1, 1, -1, 1, {0.5f, 0.5f, 0.5f})});
+    std::ofstream(dir / "scene.json") << R"({
+  "camera": {"position": [0, -5, 0], "look_at": [0, 0, 0], "up": [0, 0, 1], "fov": 40},
+  "image": {"width": 32, "height": 32, "spp": 2, "background": [0, 0, 1]},
+  "sun": {"direction": [0, -1, 0], "color": [1, 1, 1]},
+  "sky": {"color": [0, 0, 0]},
+  "objects": [{"file": "quad.sprune", "transform": [[0.5, 0, 0, 1], [0, 1, 0, 0], [0, 0, 0.5, 0]],
+               "contrast": "off"}]
+})";
+    render_scene s = read_scene_json(dir / "scene.json");
+    ASSERT_EQ(s.objects.size(), 1u);
+    EXPECT_EQ(s.objects[0].contrast, contrast_mode::off);
+    render_result r = render(s);
+    // The quad, halved and moved to x in [0.5, 1.5], z in [-0.5, 0.5].
+    double x0 = film_x(s, 0.5), x1 = film_x(s, 1.5), y0 = film_y(s, 0.5), y1 = film_y(s, -0.5);
+    int px = int((x0 + x1) / 2), py = int((y0 + y1) / 2);
+    EXPECT_EQ(r.img.pixel(px, py)[3], 1.0f);
+    EXPECT_NEAR(r.img.pixel(px, py)[0], 0.5, 1e-6);  // albedo * cos 1, in float
+    EXPECT_EQ(r.img.pixel(2, 2)[3], 0.0f);
+    EXPECT_EQ(r.img.pixel(2, 2)[2], 1.0f);           // the blue background
+    EXPECT_EQ(r.img.pixel(int(film_x(s, -0.5)), 16)[3], 0.0f);  // where the untransformed quad was
+}
