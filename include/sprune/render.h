@@ -47,8 +47,8 @@ struct sun_light {
 enum class contrast_mode {
     off,     // no correction
     albedo,  // the paper's approximation: vertex colours pulled toward the type's mean (equation 8)
-    shaded,  // final shaded colours pulled toward the type's mean shaded colour, estimated
-             // from an unpruned pre-pass at reduced resolution: c' = mean + alpha (c - mean)
+    shaded,  // final shaded colours corrected with a measured alpha and means:
+             // c' = m_unpruned + alpha (c - m_pruned), see render() in render.cpp
 };
 const char* to_string(contrast_mode mode);
 contrast_mode parse_contrast_mode(const std::string& text);  // "off", "albedo", "shaded"; throws error
@@ -68,7 +68,17 @@ struct render_object {
     bool prune = true;        // false: u forced to 1 (everything, uncorrected)
     double u = 0;             // > 0: force this fraction kept (instead of z from the camera)
     double z = 0;             // > 0: force this scaled distance
-    contrast_mode contrast = contrast_mode::albedo;
+    // The defaults are the measured best (Figure 2): shaded contrast and
+    // visible area. Both cost an unpruned pre-pass of the object.
+    contrast_mode contrast = contrast_mode::shaded;
+    // Visible-area correction (with params.area): the kept elements' area is
+    // scaled by a further factor, found by the calibration pre-passes, that
+    // makes the pruned object cover as many pixel samples as the unpruned one
+    // (clumped elements overlap their neighbours; once pruned they overlap
+    // less, and 1/u alone then over-covers). See render() in render.cpp.
+    bool visible_area = true;
+    double area_factor = 1;  // a further area scale of the kept elements (visible_area finds its own)
+    double alpha = 0;        // > 0: force this contrast alpha (albedo contrast), instead of equation 17's
 };
 
 struct render_settings {
@@ -79,7 +89,7 @@ struct render_settings {
     uint64_t compact_threshold = 1u << 20;  // automatic: compact from this many quads on
     int threads = 0;                         // 0: all the machine's
     bool count_elements = false;  // count the distinct elements seen in each pixel
-    int prepass_divisor = 4;      // shaded contrast: pre-pass resolution = image / this, >= 1
+    int prepass_divisor = 4;      // calibration pre-passes: a pixel pair every this many pixels (1: all), >= 1
 };
 
 struct render_scene {
@@ -96,7 +106,17 @@ struct object_render_stats {
     uint64_t elements_total = 0, elements_loaded = 0;
     uint64_t triangles = 0;  // quads count twice
     double u = 1, alpha = 1, k = 0, k1 = 0, z = 1, kmax = 0, distance = 0;
-    std::vector<vec3f> mean_shaded;  // per type, shaded contrast only: the pre-pass's means
+    // Shaded contrast only: per type, the mean shaded colour of hits measured
+    // unpruned (the target) and pruned (the origin) by the pre-passes; alpha
+    // is then the measured one.
+    std::vector<vec3f> mean_shaded, mean_pruned;
+    // Calibration: the pixel noise of hit luminance, unpruned and pruned.
+    std::array<double, 2> prepass_variance{0, 0};
+    // Calibration (visible area or shaded contrast): the area factor applied,
+    // and the coverage (mean alpha over the pre-pass pixels) unpruned, pruned
+    // with 1/u alone, and pruned with the factor.
+    double area_factor = 1;
+    std::array<double, 3> prepass_coverage{0, 0, 0};
     // count_elements: the mean number of distinct elements seen by the pixels
     // whose every sample hit this object, and how many such pixels there were.
     // effective_k: the mean over those pixels of 1 / sum(w_i^2), w_i the

@@ -17,8 +17,8 @@ struct render_flags {
     view_spec view;
     int width = 0, spp = 8;
     uint64_t seed = 1;
-    std::string prune = "on", area = "on", contrast = "albedo", compact = "auto";
-    int threads = 0;
+    std::string prune = "on", area = "visible", contrast = "shaded", compact = "auto";
+    int threads = 0, prepass_divisor = 4;
     bool count_elements = false;
     std::vector<float> sun_dir, sun_color, sky, background;
 };
@@ -77,10 +77,14 @@ void add_render(CLI::App& app) {
     c->add_option("--spp", f->spp, "M: M x M samples per pixel (kmax defaults to M * M)")->capture_default_str();
     c->add_option("--seed", f->seed, "sample seed")->capture_default_str();
     c->add_option("--prune", f->prune, "on, or off: everything, uncorrected (u = 1)")->capture_default_str();
-    c->add_option("--area", f->area, "area correction on or off")->capture_default_str();
+    c->add_option("--area", f->area, "area correction: on (1/u), visible (coverage-calibrated) or off")
+        ->capture_default_str();
     c->add_option("--contrast", f->contrast, "contrast correction: off, albedo or shaded")->capture_default_str();
     c->add_option("--compact", f->compact, "Embree's compact BVH: auto, on or off")->capture_default_str();
     c->add_option("--threads", f->threads, "threads (0: all)")->capture_default_str();
+    c->add_option("--prepass-divisor", f->prepass_divisor,
+                  "shaded contrast: the calibration pre-passes shoot every this-th pixel")
+        ->capture_default_str();
     c->add_flag("--count-elements", f->count_elements,
                 "count the distinct elements each pixel sees (counted_k in the stats)");
     c->add_option("--stats", f->stats, "write the render's statistics as JSON");
@@ -110,6 +114,7 @@ void add_render(CLI::App& app) {
         }
         if (c->count("--compact")) scene.settings.compact = parse_compact_mode(f->compact);
         scene.settings.threads = f->threads;
+        if (!json_scene || c->count("--prepass-divisor")) scene.settings.prepass_divisor = f->prepass_divisor;
         scene.settings.count_elements = f->count_elements;
         scene.sun.direction = triple(f->sun_dir, scene.sun.direction);
         scene.sun.color = triple(f->sun_color, scene.sun.color);
@@ -117,11 +122,13 @@ void add_render(CLI::App& app) {
         scene.settings.background = triple(f->background, scene.settings.background);
         // The Figure 2 switches (and --no-area / --no-contrast) apply to every object.
         bool prune = on_off(f->prune, "--prune");
-        bool area = on_off(f->area, "--area");
+        bool visible = f->area == "visible";
+        bool area = visible || on_off(f->area, "--area");
         contrast_mode contrast = parse_contrast_mode(f->contrast);
         for (render_object& o : scene.objects) {
             if (!json_scene || c->count("--prune")) o.prune = o.prune && prune;
             if (c->count("--area") || !f->params.area) o.params.area = area && f->params.area;
+            if (!json_scene || c->count("--area")) o.visible_area = visible;
             if (!json_scene || c->count("--contrast")) o.contrast = contrast;
             if (!f->params.contrast) o.contrast = contrast_mode::off;
         }

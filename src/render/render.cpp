@@ -115,7 +115,8 @@ struct loaded_object {
     std::vector<vertex> vertices;  // kept, pruned, in world space; one padding vertex at the end
     contrast_mode contrast = contrast_mode::off;
     float shade_alpha = 1;                  // shaded contrast: alpha applied to shaded colours
-    std::vector<vec3f> mean_shaded;         // shaded contrast: per type, from the pre-pass
+    std::vector<vec3f> mean_shaded;         // shaded contrast: per type, the unpruned mean (the target)
+    std::vector<vec3f> mean_pruned;         // shaded contrast: per type, the pruned mean (the origin)
     std::vector<uint8_t> mean_known;        // per type: the pre-pass saw it
     bool single_type = true;
     object_render_stats stats;
@@ -132,6 +133,10 @@ struct loaded_object {
 };
 
 enum class pass_kind { image, prepass };
+
+bool needs_calibration(const render_object& o) {
+    return o.prune && (o.contrast == contrast_mode::shaded || (o.visible_area && o.params.area));
+}
 
 // Prunes an object for the camera. The pre-pass loads shaded-contrast objects
 // unpruned (the reference their mean shaded colour is measured on).
@@ -157,7 +162,7 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
     if (!spec.kmax_given) params.kmax = double(m) * m;
     params.contrast = spec.contrast != contrast_mode::off;
     view_spec view;
-    bool unpruned = !spec.prune || (pass == pass_kind::prepass && spec.contrast == contrast_mode::shaded);
+    bool unpruned = !spec.prune || (pass == pass_kind::prepass && needs_calibration(spec));
     if (spec.u > 0) {
         view.u = spec.u;
     } else if (spec.z > 0) {
@@ -174,6 +179,9 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
     if (unpruned) obj.plan = make_plan(info.types, info.element_count, info.bounds, {.u = 1}, params);
     obj.prefix = obj.reader->prefix(obj.plan.kept);
     if (params.exact_area) apply_exact_area(obj.plan, info.types, obj.prefix.elements);
+    if (!unpruned && params.area && spec.area_factor != 1)
+        for (double& f : obj.plan.type_factor) f *= spec.area_factor;
+    if (spec.alpha > 0 && params.contrast && !unpruned) obj.plan.alpha = std::min(1.0, spec.alpha);
     double alpha = obj.plan.alpha;
     if (spec.contrast == contrast_mode::shaded) {
         obj.shade_alpha = float(alpha);
@@ -262,6 +270,10 @@ struct pass_input {
     bool measure_shaded;  // pre-pass: add up shaded colours per type
     bool count_elements;
     float shadow_epsilon;
+    // > 1: a sparse pass over pairs of horizontally adjacent pixels, one pair
+    // every stride pixels of the full frame (pass column 2i and 2i + 1 are
+    // full-frame columns stride i + stride / 2 and the one after it).
+    int stride = 1;
 };
 
 image render_pass(const pass_input& in, pass_sums& totals) {
@@ -270,7 +282,9 @@ image render_pass(const pass_input& in, pass_sums& totals) {
     const int m = scene.settings.spp;
     const int samples = m * m;
     const float inv_m = 1.0f / float(m), inv_samples = 1.0f / float(samples);
-    const camera_frame frame(scene.cam, in.width, in.height);
+    // A sparse pass keeps the full frame's pixel footprint (what k depends on).
+    const camera_frame frame(scene.cam, scene.cam.width, scene.cam.height);
+    const int offset = in.stride / 2;
     const vec3f sun_dir = normalize(scene.sun.direction);
     image img(in.width, in.height);
     std::vector<pass_sums> rows(size_t(in.height));
@@ -283,7 +297,10 @@ image render_pass(const pass_input& in, pass_sums& totals) {
         for (int y = range.begin(); y < range.end(); ++y) {
             pass_sums& row = rows[size_t(y)];
             for (int x = 0; x < in.width; ++x) {
-                pixel_rng rng(scene.settings.seed, uint64_t(y) * uint64_t(in.width) + uint64_t(x));
+                const int fx = in.stride == 1 ? x : std::min(scene.cam.width - 1, (x / 2) * in.stride + offset + x % 2);
+                const int fy = in.stride == 1 ? y : y * in.stride + offset;
+                pixel_rng rng(scene.settings.seed,
+                              uint64_t(fy) * uint64_t(frame.width) + uint64_t(fx));
                 vec3f sum{};
                 int hits = 0;
                 unsigned pixel_object = RTC_INVALID_GEOMETRY_ID;
@@ -291,8 +308,8 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                 seen.clear();
                 for (int j = 0; j < m; ++j) {
                     for (int i = 0; i < m; ++i) {
-                        float px = float(x) + (float(i) + rng.next()) * inv_m;
-                        float py = float(y) + (float(j) + rng.next()) * inv_m;
+                        float px = float(fx) + (float(i) + rng.next()) * inv_m;
+                        float py = float(fy) + (float(j) + rng.next()) * inv_m;
                         vec3f dir = frame.direction(px, py);
                         RTCRayHit rh;
                         rh.ray.org_x = frame.origin.x;
@@ -370,8 +387,11 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                                 acc[2] += c.z;
                                 acc[3] += 1;
                             } else if (type < obj.mean_known.size() && obj.mean_known[type]) {
-                                vec3f mean = obj.mean_shaded[type];
-                                c = mean + (c - mean) * obj.shade_alpha;
+                                // From the pruned mean toward the unpruned one, deviations
+                                // scaled by the measured alpha: corrects the mean shift
+                                // (survivors lose their pruned neighbours' shadows) and the
+                                // contrast together.
+                                c = obj.mean_shaded[type] + (c - obj.mean_pruned[type]) * obj.shade_alpha;
                             }
                         }
                         sum = sum + c;
@@ -432,6 +452,9 @@ void validate(const render_scene& scene) {
     for (const render_object& o : scene.objects) {
         if (o.u != 0 && !(o.u > 0 && o.u <= 1)) throw error(o.file + ": u must be in (0, 1]");
         if (o.z != 0 && !(o.z > 0 && std::isfinite(o.z))) throw error(o.file + ": z must be > 0");
+        if (!(o.alpha >= 0 && o.alpha <= 1)) throw error(o.file + ": alpha must be in (0, 1], or 0 for the formula");
+        if (!(o.area_factor > 0 && std::isfinite(o.area_factor)))
+            throw error(o.file + ": area factor must be a finite number > 0");
         for (float v : o.transform)
             if (!std::isfinite(v)) throw error(o.file + ": transform must be finite");
         if (!(affine{o.transform}.scale() > 0)) throw error(o.file + ": transform must be invertible");
@@ -482,56 +505,218 @@ render_result render(const render_scene& scene) {
     const render_settings& s = scene.settings;
     embree_device device;
     tbb::task_arena arena(s.threads > 0 ? s.threads : tbb::task_arena::automatic);
-    bool any_shaded = std::any_of(scene.objects.begin(), scene.objects.end(), [](const render_object& o) {
-        return o.prune && o.contrast == contrast_mode::shaded;
-    });
 
-    // The shaded-contrast pre-pass: the same view at reduced resolution, the
-    // shaded objects unpruned; it measures each type's mean shaded colour.
-    std::vector<std::vector<vec3f>> means(scene.objects.size());
-    std::vector<std::vector<uint8_t>> known(scene.objects.size());
-    if (any_shaded) {
-        auto start = clock_type::now();
-        built_pass pre;
-        arena.execute([&] { pre = build_pass(scene, device, pass_kind::prepass); });
-        st.build_seconds += seconds_since(start);
-        start = clock_type::now();
-        int w = std::max(1, scene.cam.width / s.prepass_divisor);
-        int h = std::max(1, scene.cam.height / s.prepass_divisor);
+    // Calibration (visible area, shaded contrast) by sparse pre-passes over
+    // pairs of adjacent pixels, one every prepass_divisor pixels of the full
+    // frame (all pixels when it is 1), so that each pixel's
+    // footprint, and with it the number of elements it sees, is the image's:
+    //  1. the calibrated objects unpruned: coverage C_u and Y per pixel, and
+    //     per type the mean shaded colour of hits m_u (the target);
+    //  2. pruned with 1/u area scaling: coverage C_p per pixel. Visible area:
+    //     if pruned elements overlapped like independent ones, a pixel's
+    //     coverage with a further area factor f would be 1 - (1 - C_p)^f
+    //     (Poisson); f solves sum(1 - (1 - C_p)^f) = sum(C_u), and the pruned
+    //     geometry is rebuilt with it;
+    //  3. pruned again (with f), uncorrected: per type the mean shaded colour
+    //     m_p, and the pixel noise V_p of the hit colour's luminance over the
+    //     pixels the unpruned object covers (V_u likewise from pass 1; see
+    //     pixel_noise below).
+    // Shaded contrast then maps each hit's colour c to
+    //     c' = m_u + alpha (c - m_p),  alpha^2 = V_u / V_p (capped at 1):
+    // the pruned object gets the unpruned mean and pixel contrast, measured
+    // rather than modelled (equation 16 with measured variances).
+    // The pre-passes see the whole frame: with several calibrated objects, they
+    // share one factor and one alpha (a per-object split is not done).
+    struct calibration {
+        image img;                       // the sparse pass
+        std::vector<std::vector<vec3f>> mean;  // [object][type]
+        std::vector<std::vector<uint8_t>> known;
+    };
+    auto calibrate = [&](built_pass& pass) {
+        int stride = s.prepass_divisor;
+        int w = stride == 1 ? scene.cam.width : 2 * std::max(1, scene.cam.width / stride);
+        int h = stride == 1 ? scene.cam.height : std::max(1, scene.cam.height / stride);
         pass_sums sums;
-        sums.resize(pre.objects);
-        pass_input in{&scene, pre.rtc->get(), &pre.objects, w, h, true, false, pre.shadow_epsilon};
-        arena.execute([&] { render_pass(in, sums); });
-        device.check("rendering the pre-pass");
-        for (size_t o = 0; o < scene.objects.size(); ++o) {
+        sums.resize(pass.objects);
+        pass_input in{&scene, pass.rtc->get(), &pass.objects, w, h, true, false, pass.shadow_epsilon, stride};
+        calibration c;
+        arena.execute([&] { c.img = render_pass(in, sums); });
+        device.check("rendering a pre-pass");
+        c.mean.resize(pass.objects.size());
+        c.known.resize(pass.objects.size());
+        for (size_t o = 0; o < pass.objects.size(); ++o) {
             size_t types = sums.shaded[o].size() / 4;
-            means[o].assign(types, vec3f{});
-            known[o].assign(types, 0);
+            c.mean[o].assign(types, vec3f{});
+            c.known[o].assign(types, 0);
             for (size_t t = 0; t < types; ++t) {
                 const double* acc = &sums.shaded[o][4 * t];
-                if (acc[3] > 0) {
-                    means[o][t] = {float(acc[0] / acc[3]), float(acc[1] / acc[3]), float(acc[2] / acc[3])};
-                    known[o][t] = 1;
-                }
+                if (acc[3] <= 0) continue;
+                c.mean[o][t] = {float(acc[0] / acc[3]), float(acc[1] / acc[3]), float(acc[2] / acc[3])};
+                c.known[o][t] = 1;
             }
         }
-        st.prepass_seconds = seconds_since(start);
-    }  // the pre-pass's geometry is released before the image's is loaded
+        return c;
+    };
+    auto coverage_of = [](const image& img) {
+        double sum = 0;
+        for (size_t p = 3; p < img.rgba.size(); p += 4) sum += img.rgba[p];
+        return img.rgba.empty() ? 0.0 : sum / double(img.rgba.size() / 4);
+    };
+    // The pixel noise of luminance: half the mean squared difference of
+    // adjacent pixels (sparse passes: their pairs (2i, 2i + 1); full ones:
+    // every horizontal and vertical neighbour pair), over the pairs the reference
+    // covers fully (inside the object: at its silhouette, coverage noise that
+    // alpha cannot reach dominates). Differences of neighbours cancel the object's
+    // smooth structure (lit and shadowed sides), which pruning does not
+    // change, and keep the pixel-to-pixel variance that sampling fewer
+    // elements adds, from their colours and from their coverage alike.
+    // For the test image it is given as a function of alpha: with shaded
+    // correction a pixel of coverage a and mean hit luminance y becomes
+    //   Y' = a (m_ref + alpha (y - m_test)),
+    // so a pair's difference is A + alpha B, and the noise is
+    //   (E[A^2] + 2 alpha E[AB] + alpha^2 E[B^2]) / 2.
+    struct noise_curve {
+        double aa = 0, ab = 0, bb = 0;
+        double pairs = 0;  // 0: nothing measured (no fully covered neighbours)
+        double at(double alpha) const { return 0.5 * (aa + 2 * alpha * ab + alpha * alpha * bb); }
+    };
+    auto mean_hit_luminance = [](const image& img) {
+        double y = 0, a = 0;
+        for (size_t p = 0; p + 3 < img.rgba.size(); p += 4)
+            y += luminance({img.rgba[p], img.rgba[p + 1], img.rgba[p + 2]}), a += img.rgba[p + 3];
+        return a > 0 ? y / a : 0.0;
+    };
+    const bool dense = s.prepass_divisor == 1;  // full pre-pass images: every neighbour pair
+    auto pixel_noise = [&](const image& ref, const image& test) {
+        double m_ref = mean_hit_luminance(ref), m_test = mean_hit_luminance(test);
+        noise_curve c;
+        double n = 0;
+        auto parts = [&](const float* px, double& a_part, double& b_part) {
+            double a = px[3], y = a > 0 ? luminance({px[0], px[1], px[2]}) / a : 0.0;
+            a_part = a * m_ref;
+            b_part = a * (y - m_test);
+        };
+        auto pair = [&](int x0, int y0, int x1, int y1) {
+            if (ref.pixel(x0, y0)[3] < 1 || ref.pixel(x1, y1)[3] < 1) return;
+            double a0, b0, a1, b1;
+            parts(test.pixel(x0, y0), a0, b0);
+            parts(test.pixel(x1, y1), a1, b1);
+            double da = a0 - a1, db = b0 - b1;
+            c.aa += da * da, c.ab += da * db, c.bb += db * db;
+            n += 1;
+        };
+        for (int y = 0; y < ref.height; ++y)
+            for (int x = 0; x + 1 < ref.width; x += dense ? 1 : 2) {
+                pair(x, y, x + 1, y);
+                if (dense && y + 1 < ref.height) pair(x, y, x, y + 1);
+            }
+        if (n > 0) c.aa /= n, c.ab /= n, c.bb /= n;
+        c.pairs = n;
+        return c;
+    };
+    bool calibrated = std::any_of(scene.objects.begin(), scene.objects.end(), needs_calibration);
+    render_scene adjusted = scene;
+    calibration reference, first;
+    double area_factor = 1;
+    if (calibrated) {
+        auto start = clock_type::now();
+        {
+            built_pass pre;
+            arena.execute([&] { pre = build_pass(scene, device, pass_kind::prepass); });
+            st.build_seconds += seconds_since(start);
+            start = clock_type::now();
+            reference = calibrate(pre);
+            st.prepass_seconds += seconds_since(start);
+        }  // the unpruned geometry is released before the pruned is loaded
+        bool visible = std::any_of(scene.objects.begin(), scene.objects.end(), [](const render_object& o) {
+            return needs_calibration(o) && o.visible_area && o.params.area;
+        });
+        if (visible) {
+            start = clock_type::now();
+            built_pass trial;
+            arena.execute([&] { trial = build_pass(scene, device, pass_kind::image); });
+            st.build_seconds += seconds_since(start);
+            start = clock_type::now();
+            first = calibrate(trial);
+            st.prepass_seconds += seconds_since(start);
+            double target = 0;
+            for (size_t p = 3; p < reference.img.rgba.size(); p += 4) target += reference.img.rgba[p];
+            auto covered = [&](double f) {
+                double sum = 0;
+                for (size_t p = 3; p < first.img.rgba.size(); p += 4)
+                    sum += 1 - std::pow(1 - double(first.img.rgba[p]), f);
+                return sum;
+            };
+            // covered(f) increases with f: bisection on a wide bracket.
+            double lo = 0.1, hi = 10;
+            if (covered(lo) < target && covered(hi) > target) {
+                for (int i = 0; i < 60; ++i) {
+                    double mid = std::sqrt(lo * hi);
+                    (covered(mid) < target ? lo : hi) = mid;
+                }
+                area_factor = std::sqrt(lo * hi);
+            }
+            for (size_t o = 0; o < adjusted.objects.size(); ++o) {
+                render_object& spec = adjusted.objects[o];
+                // An object the view does not prune (u = 1) keeps its geometry.
+                if (needs_calibration(spec) && spec.visible_area && spec.params.area &&
+                    trial.objects[o].plan.region.u < 1)
+                    spec.area_factor *= area_factor;
+            }
+        }
+    }
 
     auto start = clock_type::now();
     built_pass main_pass;
-    arena.execute([&] { main_pass = build_pass(scene, device, pass_kind::image); });
-    for (size_t o = 0; o < main_pass.objects.size(); ++o) {
-        loaded_object& obj = main_pass.objects[o];
-        if (obj.contrast == contrast_mode::shaded && scene.objects[o].prune) {
-            obj.mean_shaded = means[o];
-            obj.mean_known = known[o];
-            obj.stats.mean_shaded = means[o];
-        } else if (obj.contrast == contrast_mode::shaded) {
-            obj.contrast = contrast_mode::off;  // unpruned: alpha is 1, nothing to correct
+    arena.execute([&] { main_pass = build_pass(adjusted, device, pass_kind::image); });
+    st.build_seconds += seconds_since(start);
+    if (calibrated) {
+        start = clock_type::now();
+        calibration pruned = calibrate(main_pass);
+        st.prepass_seconds += seconds_since(start);
+        // alpha in [0, 1] that brings the pruned image's pixel noise to the
+        // unpruned one's (the closest, where coverage noise alone exceeds it).
+        noise_curve ref_noise = pixel_noise(reference.img, reference.img);
+        noise_curve now = pixel_noise(reference.img, pruned.img);
+        double v_ref = ref_noise.at(1), v_now = now.at(1), alpha = 1;
+        bool measured = ref_noise.pairs > 0 && now.pairs > 0;
+        if (measured && v_now > v_ref) {
+            // now.at(0) < v_ref < now.at(1): bisection keeps a crossing in [lo, hi].
+            double lo = 0, hi = 1;
+            if (now.at(0) >= v_ref) {
+                alpha = 0;
+            } else {
+                for (int i = 0; i < 60; ++i) {
+                    double mid = 0.5 * (lo + hi);
+                    (now.at(mid) < v_ref ? lo : hi) = mid;
+                }
+                alpha = 0.5 * (lo + hi);
+            }
+        }
+        for (size_t o = 0; o < main_pass.objects.size(); ++o) {
+            loaded_object& obj = main_pass.objects[o];
+            if (!needs_calibration(scene.objects[o]) || obj.plan.region.u >= 1) {
+                if (obj.contrast == contrast_mode::shaded) obj.contrast = contrast_mode::off;  // unpruned
+                continue;
+            }
+            obj.stats.area_factor = obj.plan.area ? adjusted.objects[o].area_factor : 1;
+            obj.stats.prepass_coverage = {coverage_of(reference.img), coverage_of(first.img),
+                                          coverage_of(pruned.img)};
+            obj.stats.prepass_variance = {v_ref, v_now};
+            if (obj.contrast != contrast_mode::shaded) continue;
+            obj.mean_shaded = reference.mean[o];
+            obj.mean_pruned = pruned.mean[o];
+            obj.mean_known.assign(obj.mean_shaded.size(), 0);
+            for (size_t t = 0; t < obj.mean_known.size() && t < pruned.known[o].size(); ++t)
+                obj.mean_known[t] = reference.known[o][t] && pruned.known[o][t];
+            obj.stats.mean_shaded = obj.mean_shaded;
+            obj.stats.mean_pruned = obj.mean_pruned;
+            // Too small on screen to measure (no fully covered neighbours): equation 17's alpha.
+            double a = measured ? alpha : obj.stats.alpha;
+            obj.shade_alpha = float(a);
+            obj.stats.alpha = a;
         }
     }
-    st.build_seconds += seconds_since(start);
 
     start = clock_type::now();
     pass_sums sums;

@@ -12,7 +12,8 @@
 //       "transform": 12 or 16 numbers, or 3 or 4 rows of 4, row-major, object to world
 //       "prune": true, "u": 0, "z": 0,     u or z > 0 force the fraction or the distance
 //       "h": 3, "transition": 0.1, "kmax": spp * spp, "k1": 0 (estimate),
-//       "area": true, "exact_area": false, "contrast": "off" | "albedo" | "shaded"
+//       "area": true, "visible_area": true, "exact_area": false,
+//       "contrast": "off" | "albedo" | "shaded" (default shaded)
 //     }]
 //   }
 // Syntax errors name the line ("scene.json:14: ..."); other errors name the
@@ -90,7 +91,7 @@ struct scene_reader {
     render_object object(const json& j, const std::string& where, const std::filesystem::path& folder) const {
         only_keys(j, where,
                   {"file", "transform", "prune", "u", "z", "h", "transition", "kmax", "k1", "area",
-                   "exact_area", "contrast"});
+                   "exact_area", "contrast", "visible_area"});
         render_object o;
         if (!j.contains("file")) fail(where, "missing key 'file'");
         std::filesystem::path file(text(j["file"], where + ".file"));
@@ -111,6 +112,7 @@ struct scene_reader {
         }
         if (j.contains("k1")) o.params.k1 = number(j["k1"], where + ".k1");
         if (j.contains("area")) o.params.area = boolean(j["area"], where + ".area");
+        if (j.contains("visible_area")) o.visible_area = boolean(j["visible_area"], where + ".visible_area");
         if (j.contains("exact_area")) o.params.exact_area = boolean(j["exact_area"], where + ".exact_area");
         if (j.contains("contrast")) {
             try {
@@ -220,6 +222,14 @@ std::string stats_json(const render_stats& s) {
             json means = json::array();
             for (vec3f c : o.mean_shaded) means.push_back({c.x, c.y, c.z});
             j["mean_shaded"] = means;
+            json pruned = json::array();
+            for (vec3f c : o.mean_pruned) pruned.push_back({c.x, c.y, c.z});
+            j["mean_pruned"] = pruned;
+        }
+        if (o.prepass_coverage[0] > 0) {
+            j["area_factor"] = o.area_factor;
+            j["prepass_coverage"] = {o.prepass_coverage[0], o.prepass_coverage[1], o.prepass_coverage[2]};
+            j["prepass_variance"] = {o.prepass_variance[0], o.prepass_variance[1]};
         }
         if (s.counted) {
             j["counted_k"] = o.counted_k;
