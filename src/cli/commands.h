@@ -16,6 +16,7 @@ void add_prepare(CLI::App& app);
 void add_info(CLI::App& app);
 void add_prune(CLI::App& app);
 void add_demo(CLI::App& app);
+void add_figure2(CLI::App& app);
 void add_render(CLI::App& app);
 void add_compare(CLI::App& app);
 

@@ -15,6 +15,7 @@ void add_generate(CLI::App& app) {
     plant->add_option("--leaves", params->leaves, "number of leaves")->capture_default_str();
     plant->add_option("--seed", params->seed, "random seed")->capture_default_str();
     plant->add_option("--height", params->height, "plant height in world units")->capture_default_str();
+    plant->add_option("--leaf-size", params->leaf_size, "leaf length relative to the default")->capture_default_str();
     plant->add_option("-o,--output", *output, "output PLY")->required();
     plant->callback([params, output] {
         mesh m = generate_plant(*params);

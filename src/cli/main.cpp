@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
     sprune::cli::add_info(app);
     sprune::cli::add_prune(app);
     sprune::cli::add_demo(app);
+    sprune::cli::add_figure2(app);
     sprune::cli::add_render(app);
     sprune::cli::add_compare(app);
     try {

@@ -74,6 +74,8 @@ mesh generate_plant(const plant_params& params) {
     if (params.leaves > 200'000'000) throw error("at most 200,000,000 leaves in one plant");
     if (!(params.height > 0) || !std::isfinite(params.height))
         throw error("plant height must be a positive number");
+    if (!(params.leaf_size > 0) || !std::isfinite(params.leaf_size))
+        throw error("leaf size must be a positive number");
     rng r{params.seed * 0x2545f4914f6cdd1dull + 12345};
     float height = float(params.height);
 
@@ -92,8 +94,10 @@ mesh generate_plant(const plant_params& params) {
         }
 
     // Leaf size falls with the count so that the plant's leaf area, and so
-    // its look, stays about the same at any density (0.03 height at 320,000).
-    float leaf_length = 0.015f * height * std::sqrt(320000.0f / float(params.leaves));
+    // its look, stays about the same at any density (0.0105 height at
+    // 320,000: dense, but with gaps, so pruning without area correction shows).
+    float leaf_length =
+        0.0105f * float(params.leaf_size) * height * std::sqrt(320000.0f / float(params.leaves));
     leaf_length = std::min(leaf_length, 0.2f * height);
 
     mesh m;
