@@ -7,24 +7,12 @@
 
 #include "sprune/elements.h"
 #include "sprune/mesh.h"
+#include "test_util.h"
 
 using namespace sprune;
+using namespace sprune::testing;
 
 namespace {
-
-template <class F>
-std::string error_message(F&& f) {
-    try {
-        f();
-    } catch (const sprune::error& e) {
-        return e.what();
-    } catch (const std::exception& e) {
-        ADD_FAILURE() << "threw a non-sprune exception: " << e.what();
-        return {};
-    }
-    ADD_FAILURE() << "did not throw";
-    return {};
-}
 
 void expect_near_vec(vec3f a, vec3f b, float tolerance) {
     EXPECT_NEAR(a.x, b.x, tolerance);

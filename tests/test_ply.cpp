@@ -13,40 +13,13 @@
 
 #include "sprune/elements.h"
 #include "sprune/mesh.h"
+#include "test_util.h"
 
 namespace fs = std::filesystem;
 using namespace sprune;
+using namespace sprune::testing;
 
 namespace {
-
-fs::path run_dir() {
-    return fs::path(::testing::TempDir()) / ("sprune-ply-" + std::to_string(::getpid()));
-}
-
-// Removes this run's folder once every test has run.
-struct remove_run_dir : ::testing::Environment {
-    void TearDown() override {
-        std::error_code ignored;
-        fs::remove_all(run_dir(), ignored);
-    }
-};
-[[maybe_unused]] ::testing::Environment* const cleanup =
-    ::testing::AddGlobalTestEnvironment(new remove_run_dir);
-
-// A fresh folder per test inside the run's folder.
-std::string test_dir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    fs::path dir = run_dir() / (std::string(info->test_suite_name()) + "." + info->name());
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-    return dir.string();
-}
-
-void write_file(const std::string& path, const std::string& bytes) {
-    std::ofstream out(path, std::ios::binary);
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    ASSERT_TRUE(out.good());
-}
 
 std::string read_file(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
@@ -66,21 +39,6 @@ struct bytes {
         return *this;
     }
 };
-
-// Runs f, expects sprune::error, and returns its message.
-template <class F>
-std::string error_message(F&& f) {
-    try {
-        f();
-    } catch (const sprune::error& e) {
-        return e.what();
-    } catch (const std::exception& e) {
-        ADD_FAILURE() << "threw a non-sprune exception: " << e.what();
-        return {};
-    }
-    ADD_FAILURE() << "did not throw";
-    return {};
-}
 
 void expect_same_vec(vec3f a, vec3f b) {
     EXPECT_EQ(a.x, b.x);
