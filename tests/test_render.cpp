@@ -335,8 +335,8 @@ TEST(Render, ShadedContrastLowersVariance) {
 
 // Item 5: k = k1 z^2 against the distinct elements the renderer counts in the
 // plant's fully covered pixels, at three distances. k1 is measured once, at
-// the middle distance (k1 = counted k / z^2): the test checks the paper's
-// z^2 law that carries it to the other distances. The header-only estimate
+// z = 1.5 (k1 = counted k / z^2): the test checks the paper's z^2 law that
+// carries it to three other distances. The header-only estimate
 // (n over the bounding box's mean projected area, estimate_k1) is printed
 // beside it: on this plant it is 0.4 to 0.7 of the counted k, because the
 // bush covers about a third of its box.
@@ -371,7 +371,7 @@ TEST(Render, KEstimateMatchesCountedElements) {
     };
     const double z_ref = 1.5;
     double k1 = count_at(z_ref).counted_k / (z_ref * z_ref);
-    for (double z : {1.0, 1.5, 2.0}) {
+    for (double z : {1.0, 1.25, 2.0}) {
         object_render_stats st = count_at(z);
         double predicted = k1 * z * z;
         // The bound: the estimate within 30% of the counted mean.
@@ -455,4 +455,44 @@ TEST(Render, JsonSceneTransformsAndPrunes) {
     EXPECT_EQ(r.img.pixel(2, 2)[3], 0.0f);
     EXPECT_EQ(r.img.pixel(2, 2)[2], 1.0f);           // the blue background
     EXPECT_EQ(r.img.pixel(int(film_x(s, -0.5)), 16)[3], 0.0f);  // where the untransformed quad was
+}
+
+// The calibration's edge cases (found in review): the background must not
+// enter the measured hit colours; strong pruning must still find an area
+// factor; a frame smaller than the pre-pass stride must still be measured.
+TEST(Render, CalibrationEdgeCases) {
+    temp_dir dir("render-calibration");
+    std::string plant = plant_file(dir, 40000);
+    render_scene s;
+    s.cam.position = {0, -6, 1.2f};
+    s.cam.look_at = {0, 0, 1.2f};
+    s.cam.width = s.cam.height = 96;
+    s.settings.spp = 8;
+    s.settings.prepass_divisor = 1;
+    render_object o;
+    o.file = plant;
+    o.u = 0.1;
+    s.objects.push_back(o);
+    render_result black = render(s);
+    s.settings.background = {0.5f, 0.5f, 0.5f};
+    render_result grey = render(s);
+    const object_render_stats &b = black.stats.objects[0], &g = grey.stats.objects[0];
+    ASSERT_LT(b.alpha, 1.0);
+    // Same geometry and samples: only float rounding of the subtracted background differs.
+    EXPECT_NEAR(g.alpha, b.alpha, 1e-3);
+    EXPECT_EQ(g.area_factor, b.area_factor);  // coverage does not see colours at all
+
+    s.settings.background = {0, 0, 0};
+    s.objects[0].u = 0.01;  // 1/u over-covers most here: the factor must move, not stay 1
+    render_result strong = render(s);
+    const object_render_stats& st = strong.stats.objects[0];
+    EXPECT_LT(st.area_factor, 0.9);
+    EXPECT_LT(std::fabs(st.prepass_coverage[2] - st.prepass_coverage[0]),
+              std::fabs(st.prepass_coverage[1] - st.prepass_coverage[0]));
+
+    s.objects[0].u = 0.1;
+    s.settings.prepass_divisor = 4;
+    s.cam.height = 1;  // under two strides of the pre-pass: shot whole
+    render_result thin = render(s);
+    EXPECT_GT(thin.stats.objects[0].prepass_coverage[0], 0);
 }

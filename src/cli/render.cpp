@@ -97,6 +97,12 @@ void add_render(CLI::App& app) {
         bool json_scene = ends_with(f->input, ".json");
         if (json_scene) {
             // The scene decides; flags given explicitly override it.
+            // Pruning and view flags belong to the scene's objects and camera there.
+            for (const char* flag : {"--u", "--z", "--distance", "--h", "--transition", "--kmax", "--k1",
+                                     "--exact-area"})
+                if (c->count(flag))
+                    throw error(std::string(flag) + " applies to a .sprune input; set it in the scene " +
+                                f->input + " instead");
             scene = read_scene_json(f->input);
             if (c->count("--spp")) scene.settings.spp = f->spp;
             if (c->count("--seed")) scene.settings.seed = f->seed;

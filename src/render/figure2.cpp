@@ -2,6 +2,7 @@
 // away, unpruned and pruned with each correction, with close-ups.
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
@@ -243,13 +244,24 @@ figure2_result make_figure2(const figure2_params& p) {
                               {"rows", rows}};
         auto write_text = [](const fs::path& path, const std::string& text) {
             fs::path tmp = path;
-            tmp += ".tmp";
+            tmp += ".tmp" + std::to_string(::getpid());
             {
                 std::ofstream out(tmp);
                 out << text;
-                if (!out) throw error(path.string() + ": cannot write");
+                out.flush();
+                if (!out) {
+                    std::error_code ignored;
+                    fs::remove(tmp, ignored);
+                    throw error(path.string() + ": cannot write");
+                }
             }
-            fs::rename(tmp, path);
+            std::error_code renamed;
+            fs::rename(tmp, path, renamed);
+            if (renamed) {
+                std::error_code ignored;
+                fs::remove(tmp, ignored);
+                throw error(path.string() + ": cannot write: " + renamed.message());
+            }
         };
         write_text(fs::path(p.dir) / "figure2.json", doc.dump(2) + "\n");
         write_text(fs::path(p.dir) / "figure2.md", md);

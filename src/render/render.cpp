@@ -533,7 +533,9 @@ render_result render(const render_scene& scene) {
         std::vector<std::vector<uint8_t>> known;
     };
     auto calibrate = [&](built_pass& pass) {
+        // Sparse pairs need room: a frame under two strides is shot whole.
         int stride = s.prepass_divisor;
+        if (scene.cam.width < 2 * stride || scene.cam.height < 2 * stride) stride = 1;
         int w = stride == 1 ? scene.cam.width : 2 * std::max(1, scene.cam.width / stride);
         int h = stride == 1 ? scene.cam.height : std::max(1, scene.cam.height / stride);
         pass_sums sums;
@@ -580,19 +582,25 @@ render_result render(const render_scene& scene) {
         double pairs = 0;  // 0: nothing measured (no fully covered neighbours)
         double at(double alpha) const { return 0.5 * (aa + 2 * alpha * ab + alpha * alpha * bb); }
     };
-    auto mean_hit_luminance = [](const image& img) {
+    // A pixel's luminance holds the background for its missed samples: the
+    // hits alone give Y - Y_background (1 - alpha).
+    const double background_y = luminance(s.background);
+    auto hit_sum = [background_y](const float* px) {
+        return luminance({px[0], px[1], px[2]}) - background_y * (1 - px[3]);
+    };
+    auto mean_hit_luminance = [&](const image& img) {
         double y = 0, a = 0;
-        for (size_t p = 0; p + 3 < img.rgba.size(); p += 4)
-            y += luminance({img.rgba[p], img.rgba[p + 1], img.rgba[p + 2]}), a += img.rgba[p + 3];
+        for (size_t p = 0; p + 3 < img.rgba.size(); p += 4) y += hit_sum(&img.rgba[p]), a += img.rgba[p + 3];
         return a > 0 ? y / a : 0.0;
     };
-    const bool dense = s.prepass_divisor == 1;  // full pre-pass images: every neighbour pair
+    const bool dense = s.prepass_divisor == 1 || scene.cam.width < 2 * s.prepass_divisor ||
+                       scene.cam.height < 2 * s.prepass_divisor;  // full pre-pass images: every neighbour pair
     auto pixel_noise = [&](const image& ref, const image& test) {
         double m_ref = mean_hit_luminance(ref), m_test = mean_hit_luminance(test);
         noise_curve c;
         double n = 0;
         auto parts = [&](const float* px, double& a_part, double& b_part) {
-            double a = px[3], y = a > 0 ? luminance({px[0], px[1], px[2]}) / a : 0.0;
+            double a = px[3], y = a > 0 ? hit_sum(px) / a : 0.0;
             a_part = a * m_ref;
             b_part = a * (y - m_test);
         };
@@ -647,14 +655,21 @@ render_result render(const render_scene& scene) {
                     sum += 1 - std::pow(1 - double(first.img.rgba[p]), f);
                 return sum;
             };
-            // covered(f) increases with f: bisection on a wide bracket.
-            double lo = 0.1, hi = 10;
-            if (covered(lo) < target && covered(hi) > target) {
-                for (int i = 0; i < 60; ++i) {
-                    double mid = std::sqrt(lo * hi);
-                    (covered(mid) < target ? lo : hi) = mid;
+            // covered(f) increases with f: bisection on a wide bracket, or
+            // the bracket's end where the target lies beyond it.
+            double lo = 1e-3, hi = 1e3;
+            if (target > 0 && covered(1) > 0) {
+                if (covered(lo) >= target) {
+                    area_factor = lo;
+                } else if (covered(hi) <= target) {
+                    area_factor = hi;
+                } else {
+                    for (int i = 0; i < 80; ++i) {
+                        double mid = std::sqrt(lo * hi);
+                        (covered(mid) < target ? lo : hi) = mid;
+                    }
+                    area_factor = std::sqrt(lo * hi);
                 }
-                area_factor = std::sqrt(lo * hi);
             }
             for (size_t o = 0; o < adjusted.objects.size(); ++o) {
                 render_object& spec = adjusted.objects[o];
@@ -684,7 +699,9 @@ render_result render(const render_scene& scene) {
             // now.at(0) < v_ref < now.at(1): bisection keeps a crossing in [lo, hi].
             double lo = 0, hi = 1;
             if (now.at(0) >= v_ref) {
-                alpha = 0;
+                // Coverage noise alone exceeds the target: the alpha nearest it,
+                // the minimum of the convex curve.
+                alpha = now.bb > 0 ? std::clamp(-now.ab / now.bb, 0.0, 1.0) : 0.0;
             } else {
                 for (int i = 0; i < 60; ++i) {
                     double mid = 0.5 * (lo + hi);
@@ -700,8 +717,8 @@ render_result render(const render_scene& scene) {
                 continue;
             }
             obj.stats.area_factor = obj.plan.area ? adjusted.objects[o].area_factor : 1;
-            obj.stats.prepass_coverage = {coverage_of(reference.img), coverage_of(first.img),
-                                          coverage_of(pruned.img)};
+            double by_inverse_u = first.img.rgba.empty() ? coverage_of(pruned.img) : coverage_of(first.img);
+            obj.stats.prepass_coverage = {coverage_of(reference.img), by_inverse_u, coverage_of(pruned.img)};
             obj.stats.prepass_variance = {v_ref, v_now};
             if (obj.contrast != contrast_mode::shaded) continue;
             obj.mean_shaded = reference.mean[o];
