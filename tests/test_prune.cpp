@@ -352,3 +352,33 @@ TEST(Prune, OneElementAndEmptyObject) {
     std::vector<vertex> none;
     prune_vertices(empty, {}, {}, {}, none, {});
 }
+
+// The four-vertex fast path computes the scalar formula lane by lane, in the
+// same order: the same bits as the plain expression, for width and uniform
+// elements, with and without recolouring.
+TEST(Prune, QuadFastPathMatchesTheFormulaBitForBit) {
+    test_object o = make_object(500);
+    bounds3f b;
+    for (auto& v : o.vertices) b.add(v.position);
+    for (double u : {0.05, 0.3, 0.9}) {
+        prune_params p;
+        p.k1 = 1;
+        p.kmax = 121;
+        prune_plan plan = make_plan(o.types, o.elements.size(), b, {.u = u}, p);
+        std::vector<vertex> out(o.vertices.size());
+        prune_vertices(plan, o.elements, o.vertices, {}, out, {});
+        float alpha = float(plan.alpha);
+        for (uint64_t i = 0; i < plan.kept; ++i) {
+            const element_record& e = o.elements[i];
+            float s = float(element_scale(plan, i, e.type));
+            bool uniform = e.axis.x == 0 && e.axis.y == 0 && e.axis.z == 0;
+            float r = uniform ? std::sqrt(s) : s;
+            vec3f offset = plan.type_means[e.type] * (1 - alpha);
+            for (uint32_t v = e.first_vertex; v < e.first_vertex + e.vertex_count; ++v) {
+                vec3f d = o.vertices[v].position - e.pivot;
+                vertex want{e.pivot + d * r + e.axis * ((1 - r) * dot(d, e.axis)), o.vertices[v].color * alpha + offset};
+                ASSERT_EQ(0, std::memcmp(&want, &out[v], sizeof(vertex))) << "u " << u << " element " << i;
+            }
+        }
+    }
+}

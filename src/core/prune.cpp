@@ -4,6 +4,10 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#include <xmmintrin.h>
+#endif
 
 namespace sprune {
 
@@ -166,6 +170,48 @@ void apply_exact_area(prune_plan& plan, std::span<const element_type> types,
 }
 
 namespace {
+#if defined(__SSE2__)
+// The per-vertex transform of prune_vertices for one four-vertex element, four
+// vertices a lane: the same operations in the same order as the scalar loop,
+// so the results are the same bits. in and out hold 4 interleaved vertices
+// {x y z r g b}.
+void transform_quad(const float* in, float* out, vec3f pivot, vec3f axis, float r, float alpha,
+                    vec3f offset) {
+    __m128 v0 = _mm_loadu_ps(in), v1 = _mm_loadu_ps(in + 6), v2 = _mm_loadu_ps(in + 12),
+           v3 = _mm_loadu_ps(in + 18);
+    _MM_TRANSPOSE4_PS(v0, v1, v2, v3);  // x, y, z, red of the four vertices
+    __m128 zero = _mm_setzero_ps();
+    __m128 gb01 = _mm_loadh_pi(_mm_loadl_pi(zero, (const __m64*)(in + 4)), (const __m64*)(in + 10));
+    __m128 gb23 = _mm_loadh_pi(_mm_loadl_pi(zero, (const __m64*)(in + 16)), (const __m64*)(in + 22));
+    __m128 green = _mm_shuffle_ps(gb01, gb23, _MM_SHUFFLE(2, 0, 2, 0));
+    __m128 blue = _mm_shuffle_ps(gb01, gb23, _MM_SHUFFLE(3, 1, 3, 1));
+
+    __m128 px = _mm_set1_ps(pivot.x), py = _mm_set1_ps(pivot.y), pz = _mm_set1_ps(pivot.z);
+    __m128 ax = _mm_set1_ps(axis.x), ay = _mm_set1_ps(axis.y), az = _mm_set1_ps(axis.z);
+    __m128 vr = _mm_set1_ps(r), va = _mm_set1_ps(alpha);
+    __m128 dx = _mm_sub_ps(v0, px), dy = _mm_sub_ps(v1, py), dz = _mm_sub_ps(v2, pz);
+    __m128 d_dot_a = _mm_add_ps(_mm_add_ps(_mm_mul_ps(dx, ax), _mm_mul_ps(dy, ay)), _mm_mul_ps(dz, az));
+    __m128 k = _mm_mul_ps(_mm_set1_ps(1 - r), d_dot_a);
+    __m128 x = _mm_add_ps(_mm_add_ps(px, _mm_mul_ps(dx, vr)), _mm_mul_ps(ax, k));
+    __m128 y = _mm_add_ps(_mm_add_ps(py, _mm_mul_ps(dy, vr)), _mm_mul_ps(ay, k));
+    __m128 z = _mm_add_ps(_mm_add_ps(pz, _mm_mul_ps(dz, vr)), _mm_mul_ps(az, k));
+    __m128 red = _mm_add_ps(_mm_mul_ps(v3, va), _mm_set1_ps(offset.x));
+    green = _mm_add_ps(_mm_mul_ps(green, va), _mm_set1_ps(offset.y));
+    blue = _mm_add_ps(_mm_mul_ps(blue, va), _mm_set1_ps(offset.z));
+
+    _MM_TRANSPOSE4_PS(x, y, z, red);  // back to x y z red per vertex
+    __m128 gb_lo = _mm_unpacklo_ps(green, blue), gb_hi = _mm_unpackhi_ps(green, blue);  // g0 b0 g1 b1, g2 b2 g3 b3
+    _mm_storeu_ps(out, x);
+    _mm_storel_pi((__m64*)(out + 4), gb_lo);
+    _mm_storeu_ps(out + 6, y);
+    _mm_storeh_pi((__m64*)(out + 10), gb_lo);
+    _mm_storeu_ps(out + 12, z);
+    _mm_storel_pi((__m64*)(out + 16), gb_hi);
+    _mm_storeu_ps(out + 18, red);
+    _mm_storeh_pi((__m64*)(out + 22), gb_hi);
+}
+#endif
+
 // s(x_i) as a function of the element index, with the divisions hoisted:
 // x_i = (i + 0.5) / n, and s is flat, then linear in i, then flat.
 struct scale_by_index {
@@ -235,8 +281,12 @@ void prune_vertices(const prune_plan& plan, std::span<const element_record> elem
             out[v].position = e.pivot + d * r + e.axis * ((1 - r) * dot(d, e.axis));
             out[v].color = in[v].color * alpha + offset;
         };
-        if (e.vertex_count == 4) {  // quads: the common case, unrolled by the compiler
+        if (e.vertex_count == 4) {  // quads: the common case
+#if defined(__SSE2__)
+            transform_quad(&in->position.x, &out->position.x, e.pivot, e.axis, r, alpha, offset);
+#else
             for (uint32_t v = 0; v < 4; ++v) transform(v);
+#endif
         } else {
             for (uint32_t v = 0; v < e.vertex_count; ++v) transform(v);
         }
