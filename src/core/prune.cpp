@@ -68,8 +68,9 @@ double area_scale(const transition_region& r, double x) {
 
 uint64_t kept_count(const transition_region& r, uint64_t n) {
     if (r.u >= 1) return n;
-    // Rounded up so the count covers the whole transition region; a tiny
-    // relative slack keeps (u + t) n = 7.0000000001 from reading an 8th element.
+    // Rounded up so the count covers the whole transition region; a relative
+    // slack of 1e-12 absorbs rounding: (0.3 + 0.1) * 10 is 4.000000000000001
+    // in doubles, and must read 4 elements, not 5.
     double want = (r.u + r.t) * static_cast<double>(n);
     double kept = std::ceil(want * (1 - 1e-12));
     return std::min<uint64_t>(n, static_cast<uint64_t>(std::max(0.0, kept)));
