@@ -10,7 +10,10 @@ namespace sprune {
 
 struct image {
     int width = 0, height = 0;
-    std::vector<float> rgba;  // 4 * width * height; colour not premultiplied by alpha
+    // 4 * width * height. Colour is associated (premultiplied) with alpha: the
+    // renderer's RGB is the mean of all samples, misses included, over a black
+    // background. PNG files store unassociated colour; OpenImageIO converts.
+    std::vector<float> rgba;
 
     image() = default;
     image(int w, int h) : width(w), height(h), rgba(size_t(4) * size_t(w) * size_t(h), 0.0f) {}
