@@ -6,11 +6,14 @@
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <thread>
 
 #include "cli_util.h"
+#include "test_util.h"
 #include "sprune/file.h"
 #include "sprune/generate.h"
 #include "sprune/pipeline.h"
+#include "sprune/progress.h"
 #include "sprune/render.h"
 
 using namespace sprune;
@@ -495,4 +498,177 @@ TEST(Render, CalibrationEdgeCases) {
     s.cam.height = 1;  // under two strides of the pre-pass: shot whole
     render_result thin = render(s);
     EXPECT_GT(thin.stats.objects[0].prepass_coverage[0], 0);
+}
+
+// Sizes for --memory-budget and image.memory_budget: bytes, K, M, G, T as powers of 1024.
+TEST(Render, ByteSizesParse) {
+    EXPECT_EQ(parse_byte_size("123"), 123u);
+    EXPECT_EQ(parse_byte_size("512M"), 512ull << 20);
+    EXPECT_EQ(parse_byte_size("8G"), 8ull << 30);
+    EXPECT_EQ(parse_byte_size("8g"), 8ull << 30);
+    EXPECT_EQ(parse_byte_size("1.5GiB"), 3ull << 29);
+    EXPECT_EQ(parse_byte_size("64 KB"), 64ull << 10);
+    EXPECT_EQ(parse_byte_size("2T"), 2ull << 40);
+    for (const char* bad : {"", "G", "-1", "12X", "1.5Q", "1GG", " 5", "inf"})
+        EXPECT_NE(error_message([&] { parse_byte_size(bad); }).find("memory size"), std::string::npos) << bad;
+    EXPECT_GT(default_memory_budget(), 0u);
+}
+
+// A budget far under what the plant needs stops the render before anything is
+// built, naming the estimate; the calibration pre-pass (the unpruned geometry)
+// is named as such, with the flags that skip it.
+TEST(Render, MemoryBudgetTooSmallIsAnError) {
+    temp_dir dir("render-budget");
+    std::string plant = plant_file(dir, 20000);
+    render_scene s = facing_scene(plant, 64, 64, 2);
+    s.cam.position = {0, -6, 1};
+    s.cam.look_at = {0, 0, 1};
+    s.settings.memory_budget = 1 << 20;
+    s.settings.progress = false;
+    std::string calibrated = error_message([&] { render(s); });
+    EXPECT_NE(calibrated.find("memory budget"), std::string::npos) << calibrated;
+    EXPECT_NE(calibrated.find("pre-pass"), std::string::npos) << calibrated;
+    EXPECT_NE(calibrated.find("--area on --contrast albedo"), std::string::npos) << calibrated;
+    EXPECT_NE(calibrated.find("(1 object, 0.04 million triangles kept)"), std::string::npos) << calibrated;
+    s.objects[0].contrast = contrast_mode::albedo;
+    s.objects[0].visible_area = false;
+    std::string image_pass = error_message([&] { render(s); });
+    EXPECT_EQ(image_pass.rfind("scene needs an estimated ", 0), 0u) << image_pass;
+    EXPECT_NE(image_pass.find("over the memory budget of 1.0 MiB"), std::string::npos) << image_pass;
+    EXPECT_NE(image_pass.find("(1 object, "), std::string::npos) << image_pass;
+    s.settings.memory_budget = 1ull << 30;
+    render_result r = render(s);
+    EXPECT_GT(r.stats.estimated_bytes, 0u);
+    EXPECT_EQ(r.stats.memory_budget, 1ull << 30);
+    EXPECT_EQ(r.stats.estimated_prepass_bytes, 0u);  // no calibration: no pre-pass
+
+    // The command line: exit 1, one line; the JSON key likewise.
+    auto one_line = [&](const std::string& args, const std::string& needle) {
+        run_result c = run_sprune("render " + args + " -o " + dir / "x.png", dir);
+        EXPECT_EQ(c.code, 1) << args << ": " << c.err;
+        EXPECT_EQ(c.err.rfind("sprune: error: ", 0), 0u) << c.err;
+        EXPECT_NE(c.err.find(needle), std::string::npos) << c.err;
+        EXPECT_EQ(std::count(c.err.begin(), c.err.end(), '\n'), 1) << c.err;
+    };
+    one_line(plant + " --distance 6 --height 64 --memory-budget 1M", "pre-pass (calibrated objects unpruned) needs an estimated");
+    one_line(plant + " --distance 6 --height 64 --area on --contrast albedo --memory-budget 1M",
+             "over the memory budget of 1.0 MiB");
+    one_line(plant + " --distance 6 --height 64 --memory-budget lots", "memory size");
+    std::ofstream(dir / "scene.json") << "{\"image\": {\"width\": 32, \"height\": 32, \"memory_budget\": \"1M\"},"
+                                         " \"objects\": [{\"file\": \"plant.sprune\", \"contrast\": \"albedo\","
+                                         " \"visible_area\": false}]}\n";
+    one_line(dir / "scene.json", "scene needs an estimated");
+}
+
+// The estimate against the memory monitor and the measured copies, on the
+// plant loaded whole and pruned, default and compact builds (no calibration:
+// one pass, so the peaks are that pass's). The Embree constants are the
+// largest per-quad peaks measured (render.cpp) with a 12 to 14% margin, and
+// the vertex copy and the file's pages are counted exactly for equal
+// elements, so the estimate must not fall below what was measured; above it,
+// the plant's 20k-quad build measured 130 (default) and 91 (compact) bytes a
+// quad against 150 and 104, so 1.5 times bounds the error with room for
+// Embree's allocator blocks (the compact peak ranged 36 to 91 over sizes).
+TEST(Render, MemoryEstimateMatchesMeasured) {
+    temp_dir dir("render-estimate");
+    std::string plant = plant_file(dir, 20000);
+    for (double u : {1.0, 0.1}) {
+        for (compact_mode compact : {compact_mode::off, compact_mode::on}) {
+            render_scene s = facing_scene(plant, 48, 48, 2);
+            s.cam.position = {0, -6, 1};
+            s.cam.look_at = {0, 0, 1};
+            s.settings.compact = compact;
+            s.settings.progress = false;
+            s.objects[0].contrast = contrast_mode::albedo;
+            s.objects[0].visible_area = false;
+            s.objects[0].u = u;
+            memory_estimate e = estimate_render_memory(s, false);
+            render_result r = render(s);
+            const render_stats& st = r.stats;
+            std::string where = "u " + std::to_string(u) + " compact " + to_string(compact);
+            EXPECT_EQ(st.estimated_bytes, e.total()) << where;
+            EXPECT_EQ(e.compact, st.compact) << where;
+            EXPECT_EQ(e.triangles, st.triangles) << where;  // all quads
+            EXPECT_EQ(e.vertex_bytes, st.vertex_bytes) << where;
+            EXPECT_EQ(e.mapped_bytes, st.mapped_bytes) << where;
+            double geometry = double(e.embree_bytes + e.vertex_bytes) / double(st.embree_bytes + st.vertex_bytes);
+            EXPECT_GE(geometry, 1.0) << where;
+            EXPECT_LE(geometry, 1.5) << where;
+            double measured = double(st.embree_bytes + st.vertex_bytes + st.mapped_bytes) + 16.0 * 48 * 48;
+            EXPECT_GE(double(st.estimated_bytes) / measured, 1.0) << where;
+            EXPECT_LE(double(st.estimated_bytes) / measured, 1.5) << where;
+        }
+    }
+    // Unpruned: every object whole, whatever the scene asks.
+    render_scene s = facing_scene(plant, 48, 48, 2);
+    s.objects[0].u = 0.1;
+    memory_estimate whole = estimate_render_memory(s, true), pruned = estimate_render_memory(s, false);
+    EXPECT_EQ(whole.triangles, 40000u);
+    EXPECT_EQ(pruned.triangles, whole.triangles);  // calibrated: the pre-pass loads it whole
+    s.objects[0].contrast = contrast_mode::albedo;
+    s.objects[0].visible_area = false;
+    EXPECT_LT(estimate_render_memory(s, false).triangles, 40000u);
+}
+
+// The bar: drawn after its delay, with a percentage and the time left, ended
+// by a last line; nothing before the delay, nothing on nullptr.
+TEST(Render, ProgressBarDrawsOnlyWhenAsked) {
+    temp_dir dir("render-progress");
+    {
+        FILE* out = std::fopen((dir / "bar.txt").c_str(), "w");
+        ASSERT_NE(out, nullptr);
+        {
+            progress_bar bar(out, "rendering", 100, 0, 0);
+            std::vector<std::thread> threads;
+            for (int t = 0; t < 4; ++t)
+                threads.emplace_back([&] {
+                    for (int i = 0; i < 25; ++i) bar.add(1);
+                });
+            for (auto& t : threads) t.join();
+            bar.finish();
+            EXPECT_TRUE(bar.drawn());
+        }
+        std::fclose(out);
+        std::string text = slurp(dir / "bar.txt");
+        EXPECT_NE(text.find("rendering ["), std::string::npos) << text;
+        EXPECT_NE(text.find(" left"), std::string::npos) << text;  // an update before the end
+        EXPECT_NE(text.find("100%"), std::string::npos) << text;
+        EXPECT_NE(text.find("done"), std::string::npos) << text;
+        EXPECT_EQ(std::count(text.begin(), text.end(), '\n'), 1) << text;
+        EXPECT_EQ(text.back(), '\n');
+    }
+    {
+        FILE* out = std::fopen((dir / "quiet.txt").c_str(), "w");
+        ASSERT_NE(out, nullptr);
+        {
+            progress_bar bar(out, "rendering", 10, 60);  // a minute's delay: short work stays quiet
+            for (int i = 0; i < 10; ++i) bar.add(1);
+            bar.set_fraction(0.5);
+        }
+        std::fclose(out);
+        EXPECT_EQ(slurp(dir / "quiet.txt"), "");
+    }
+    progress_bar none(nullptr, "x", 1, 0, 0);
+    none.add(1);
+    none.finish();
+    EXPECT_FALSE(none.drawn());
+    EXPECT_EQ(progress_stream(false), nullptr);
+    if (!isatty(2)) {
+        EXPECT_EQ(progress_stream(true), nullptr);
+    }
+}
+
+// Standard error that is not a terminal gets no bar, even from a render long
+// enough to draw one (over a second on 2 cores): on success it stays empty.
+TEST(Render, NoProgressWithoutTerminal) {
+    temp_dir dir("render-quiet");
+    std::string plant = plant_file(dir, 20000);
+    run_result r = run_sprune("render " + plant + " --distance 6 --height 600 --spp 8 --threads 2 --stats " +
+                                  dir / "stats.json -o " + dir / "out.png",
+                              dir);
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_EQ(r.err, "");
+    auto j = nlohmann::json::parse(slurp(dir / "stats.json"));
+    EXPECT_GT(j["estimated_bytes"].get<uint64_t>(), 0u);
+    EXPECT_GT(j["memory_budget"].get<uint64_t>(), j["estimated_bytes"].get<uint64_t>());
 }

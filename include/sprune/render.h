@@ -90,6 +90,10 @@ struct render_settings {
     int threads = 0;                         // 0: all the machine's
     bool count_elements = false;  // count the distinct elements seen in each pixel
     int prepass_divisor = 4;      // calibration pre-passes: a pixel pair every this many pixels (1: all), >= 1
+    // Bytes a pass may need (estimate_render_memory); render() throws error
+    // before building a pass estimated over it. 0: default_memory_budget().
+    uint64_t memory_budget = 0;
+    bool progress = true;  // progress bars on standard error, when it is a terminal (sprune/progress.h)
 };
 
 struct render_scene {
@@ -136,6 +140,14 @@ struct render_stats {
     uint64_t embree_bytes = 0;          // peak bytes Embree held (its memory monitor)
     uint64_t embree_bytes_current = 0;  // bytes Embree held when the image was done
     uint64_t peak_rss_bytes = 0;        // the process's peak resident set so far
+    // Memory of the passes, measured (the largest over the passes): the
+    // pruned vertex copies, and the file bytes the prefixes touched (header,
+    // tables and the checksum chunks verified).
+    uint64_t vertex_bytes = 0, mapped_bytes = 0;
+    // estimate_render_memory's figures: the largest pass's total (what the
+    // budget was checked against), the calibration pre-pass's (0 without
+    // one), and the budget.
+    uint64_t estimated_bytes = 0, estimated_prepass_bytes = 0, memory_budget = 0;
     bool compact = false;  // the image's scene was built with RTC_SCENE_FLAG_COMPACT
     bool counted = false;  // count_elements was on: counted_k and counted_pixels are meaningful
     int spp = 0, width = 0, height = 0;
@@ -146,10 +158,43 @@ struct render_result {
     render_stats stats;
 };
 
-// Renders the scene. Throws error for invalid settings, unreadable files and
+// Renders the scene. Throws error for invalid settings, unreadable files,
 // Embree failures (its error callback records them; they are checked after
-// each commit and after rendering).
+// each commit and after rendering), and a pass estimated over the memory
+// budget (checked for every pass before anything is built).
 render_result render(const render_scene& scene);
+
+// What one pass of render() needs in memory, estimated from the files'
+// headers and the plans alone (no geometry is read). Per object: the kept
+// prefix's faces and vertices in proportion to its elements; then
+//   vertex_bytes: the pruned vertex copy, 24 bytes a kept vertex plus one of padding;
+//   embree_bytes: Embree's BVH and quad data at the build's peak, a measured
+//                 constant per quad (compact or not) and per object (see
+//                 render.cpp, where they come from);
+//   mapped_bytes: the file pages the prefix touches (header and tables, and
+//                 each checksum chunk the prefix reaches): resident while read;
+//   fixed_bytes:  the image (4 floats a pixel), the calibration images, the
+//                 per-row sums, and per-object bookkeeping.
+struct memory_estimate {
+    uint64_t vertex_bytes = 0, embree_bytes = 0, mapped_bytes = 0, fixed_bytes = 0;
+    uint64_t objects = 0, quads = 0, triangles = 0;  // triangles: quads count twice
+    bool compact = false;  // the pass would be built with RTC_SCENE_FLAG_COMPACT
+    uint64_t total() const { return vertex_bytes + embree_bytes + mapped_bytes + fixed_bytes; }
+};
+// unpruned = false: the largest of the passes render() would build (the
+// calibration pre-pass loads calibrated objects whole; then the image pass).
+// unpruned = true: one pass with every object whole (u = 1), the baseline a
+// scene could not be rendered with. Throws error for unreadable files.
+memory_estimate estimate_render_memory(const render_scene& scene, bool unpruned);
+inline uint64_t estimate_render_bytes(const render_scene& scene, bool unpruned) {
+    return estimate_render_memory(scene, unpruned).total();
+}
+
+// 80% of physical memory (sysconf), or of the cgroup's limit where that is lower.
+uint64_t default_memory_budget();
+// "123", "512M", "8G", "1.5GiB", "64 KB": bytes; K, M, G, T are powers of 1024.
+// Throws error naming the text if it is not one.
+uint64_t parse_byte_size(const std::string& text);
 
 // Reads a JSON scene (docs: see the comment at the top of scene_json.cpp).
 // Object file names are relative to the scene file's folder. Errors name the

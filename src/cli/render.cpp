@@ -19,7 +19,8 @@ struct render_flags {
     uint64_t seed = 1;
     std::string prune = "on", area = "visible", contrast = "shaded", compact = "auto";
     int threads = 0, prepass_divisor = 4;
-    bool count_elements = false;
+    bool count_elements = false, quiet = false;
+    std::string memory_budget;
     std::vector<float> sun_dir, sun_color, sky, background;
 };
 
@@ -88,6 +89,10 @@ void add_render(CLI::App& app) {
     c->add_flag("--count-elements", f->count_elements,
                 "count the distinct elements each pixel sees (counted_k in the stats)");
     c->add_option("--stats", f->stats, "write the render's statistics as JSON");
+    c->add_option("--memory-budget", f->memory_budget,
+                  "bytes a pass may need, e.g. 8G, 512M (default: 80% of physical memory); a scene "
+                  "estimated over it stops before building");
+    c->add_flag("--quiet", f->quiet, "no progress bars (they are drawn only on a terminal anyway)");
     c->add_option("--sun-dir", f->sun_dir, "direction toward the sun, x,y,z")->delimiter(',')->expected(3);
     c->add_option("--sun-color", f->sun_color, "sun colour, r,g,b")->delimiter(',')->expected(3);
     c->add_option("--sky", f->sky, "constant sky (ambient) colour, r,g,b")->delimiter(',')->expected(3);
@@ -122,6 +127,8 @@ void add_render(CLI::App& app) {
         scene.settings.threads = f->threads;
         if (!json_scene || c->count("--prepass-divisor")) scene.settings.prepass_divisor = f->prepass_divisor;
         scene.settings.count_elements = f->count_elements;
+        if (c->count("--memory-budget")) scene.settings.memory_budget = parse_byte_size(f->memory_budget);
+        if (f->quiet) scene.settings.progress = false;
         scene.sun.direction = triple(f->sun_dir, scene.sun.direction);
         scene.sun.color = triple(f->sun_color, scene.sun.color);
         scene.sky = triple(f->sky, scene.sky);

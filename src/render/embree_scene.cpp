@@ -48,7 +48,7 @@ bool embree_device::on_memory(void* self, ssize_t bytes, bool /*post*/) {
     int64_t peak = d->peak_.load();
     while (now > peak && !d->peak_.compare_exchange_weak(peak, now)) {
     }
-    return true;  // never refuse: sprune has no memory budget to enforce
+    return true;  // never refuse: the budget is checked before building (render.cpp)
 }
 
 void embree_device::check(const char* what) {
@@ -99,8 +99,19 @@ unsigned embree_scene::add_quads(std::span<const face> faces, const vertex* vert
     return id;
 }
 
-void embree_scene::commit() {
+namespace {
+// Called from Embree's build threads, through its C frames: must not throw
+// (set_fraction is noexcept). Never cancels the build.
+bool on_build_progress(void* bar, double fraction) noexcept {
+    static_cast<progress_bar*>(bar)->set_fraction(fraction);
+    return true;
+}
+}  // namespace
+
+void embree_scene::commit(progress_bar* progress) {
+    if (progress) rtcSetSceneProgressMonitorFunction(scene_, &on_build_progress, progress);
     rtcCommitScene(scene_);
+    if (progress) rtcSetSceneProgressMonitorFunction(scene_, nullptr, nullptr);
     device_.check("cannot build the scene");
 }
 

@@ -12,6 +12,7 @@
 #include <string>
 
 #include "sprune/elements.h"
+#include "sprune/progress.h"
 
 namespace sprune::render_detail {
 
@@ -52,8 +53,9 @@ public:
     // is the number of meshes added before it. Vertex positions are read with
     // the vertex struct's stride (24 bytes). Returns the geometry id.
     unsigned add_quads(std::span<const face> faces, const vertex* vertices, size_t vertex_count);
-    // Builds the BVH; throws error on any Embree error.
-    void commit();
+    // Builds the BVH; throws error on any Embree error. progress, if given,
+    // follows Embree's build progress (set_fraction from its build threads).
+    void commit(progress_bar* progress = nullptr);
     RTCScene get() const { return scene_; }
 
 private:

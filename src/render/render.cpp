@@ -1,6 +1,7 @@
 // The renderer: objects pruned for the view, put into Embree, and shot with
 // m x m stratified jittered samples per pixel under a sun and a sky.
 #include <sys/resource.h>
+#include <unistd.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
@@ -8,12 +9,18 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cctype>
 #include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <map>
 #include <memory>
 #include <numbers>
+#include <string>
 
 #include "embree_scene.h"
 #include "sprune/file.h"
+#include "sprune/progress.h"
 #include "sprune/render.h"
 
 namespace sprune {
@@ -138,18 +145,23 @@ bool needs_calibration(const render_object& o) {
     return o.prune && (o.contrast == contrast_mode::shaded || (o.visible_area && o.params.area));
 }
 
-// Prunes an object for the camera. The pre-pass loads shaded-contrast objects
-// unpruned (the reference their mean shaded colour is measured on).
-loaded_object load_object(const render_object& spec, const render_scene& scene, pass_kind pass) {
-    loaded_object obj;
-    obj.reader = std::make_unique<sprune_reader>(spec.file);
-    const file_info& info = obj.reader->info();
-    affine xf{spec.transform};
-    obj.contrast = spec.contrast;
-    obj.single_type = info.types.size() <= 1;
+// An object's plan for a pass, from its file's header alone.
+struct object_plan {
+    prune_plan plan;   // what is loaded
+    prune_plan asked;  // what the view asks for (z, k, k1), reported even when pruning is off
+    prune_params params;
+    double distance = 0;
+    bool unpruned = false;
+};
 
+// The pre-pass plans calibrated objects unpruned (the reference their
+// coverage and mean shaded colour are measured on).
+object_plan plan_object(const render_object& spec, const render_scene& scene, const file_info& info,
+                        pass_kind pass) {
+    object_plan p;
+    affine xf{spec.transform};
     vec3f centre = xf.apply(info.bounds.center());
-    double distance = length(centre - scene.cam.position);
+    p.distance = length(centre - scene.cam.position);
     double total_area = 0;
     for (const auto& t : info.types) total_area += t.total_area;
     // The element size make_plan uses, scaled into world units.
@@ -157,12 +169,13 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
                               ? std::sqrt(total_area / double(info.element_count)) * xf.scale()
                               : 1;
 
-    prune_params params = spec.params;
+    prune_params& params = p.params;
+    params = spec.params;
     int m = scene.settings.spp;
     if (!spec.kmax_given) params.kmax = double(m) * m;
     params.contrast = spec.contrast != contrast_mode::off;
     view_spec view;
-    bool unpruned = !spec.prune || (pass == pass_kind::prepass && needs_calibration(spec));
+    p.unpruned = !spec.prune || (pass == pass_kind::prepass && needs_calibration(spec));
     if (spec.u > 0) {
         view.u = spec.u;
     } else if (spec.z > 0) {
@@ -170,13 +183,29 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
     } else {
         // k1 is scale-free (n over covered pixels, both in element sizes), so
         // only z needs the world element size; make_plan estimates k1.
-        double z = z_from_distance(distance, scene.cam.fov_deg, scene.cam.height, element_size);
+        double z = z_from_distance(p.distance, scene.cam.fov_deg, scene.cam.height, element_size);
         view.z = std::max(z, 1e-9);  // a camera at the centre: z -> 0, nothing pruned
     }
-    obj.plan = make_plan(info.types, info.element_count, info.bounds, view, params);
-    // What the view asks for (z, k, k1) is reported even when pruning is off.
-    const prune_plan asked = obj.plan;
-    if (unpruned) obj.plan = make_plan(info.types, info.element_count, info.bounds, {.u = 1}, params);
+    p.plan = make_plan(info.types, info.element_count, info.bounds, view, params);
+    p.asked = p.plan;
+    if (p.unpruned) p.plan = make_plan(info.types, info.element_count, info.bounds, {.u = 1}, params);
+    return p;
+}
+
+// Prunes an object for the camera and the pass.
+loaded_object load_object(const render_object& spec, const render_scene& scene, pass_kind pass) {
+    loaded_object obj;
+    obj.reader = std::make_unique<sprune_reader>(spec.file);
+    const file_info& info = obj.reader->info();
+    affine xf{spec.transform};
+    obj.contrast = spec.contrast;
+    obj.single_type = info.types.size() <= 1;
+    object_plan planned = plan_object(spec, scene, info, pass);
+    obj.plan = planned.plan;
+    const prune_plan& asked = planned.asked;
+    const prune_params& params = planned.params;
+    const bool unpruned = planned.unpruned;
+    const double distance = planned.distance;
     obj.prefix = obj.reader->prefix(obj.plan.kept);
     if (params.exact_area) apply_exact_area(obj.plan, info.types, obj.prefix.elements);
     if (!unpruned && params.area && spec.area_factor != 1)
@@ -274,6 +303,7 @@ struct pass_input {
     // every stride pixels of the full frame (pass column 2i and 2i + 1 are
     // full-frame columns stride i + stride / 2 and the one after it).
     int stride = 1;
+    progress_bar* progress = nullptr;  // counts rows done
 };
 
 image render_pass(const pass_input& in, pass_sums& totals) {
@@ -423,6 +453,7 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                     row.counted_pixels[pixel_object] += 1;
                 }
             }
+            if (in.progress) in.progress->add(1);
         }
     });
     for (const pass_sums& r : rows) totals.add(r);
@@ -467,18 +498,49 @@ struct built_pass {
     std::unique_ptr<embree_scene> rtc;
     bool compact = false;
     float shadow_epsilon = 0;
+    uint64_t vertex_bytes = 0, mapped_bytes = 0;  // measured: the vertex copies, the file bytes touched
 };
 
+// "1.23 M", "45.6 k", "789": a count for people.
+std::string count_text(uint64_t n) {
+    char text[32];
+    if (n >= 1000000)
+        std::snprintf(text, sizeof text, "%.3g M", double(n) * 1e-6);
+    else if (n >= 1000)
+        std::snprintf(text, sizeof text, "%.3g k", double(n) * 1e-3);
+    else
+        std::snprintf(text, sizeof text, "%llu", (unsigned long long)n);
+    return text;
+}
+
 built_pass build_pass(const render_scene& scene, embree_device& device, pass_kind pass) {
+    FILE* progress_out = progress_stream(scene.settings.progress);
     built_pass b;
     b.objects.reserve(scene.objects.size());
     uint64_t quads = 0;
     bounds3f world;
-    for (const render_object& spec : scene.objects) {
-        b.objects.push_back(load_object(spec, scene, pass));
-        const loaded_object& o = b.objects.back();
-        quads += o.prefix.faces.size();
-        for (size_t i = 0; i + 1 < o.vertices.size(); ++i) world.add(o.vertices[i].position);
+    {
+        progress_bar loading(progress_out,
+                             "loading " + count_text(scene.objects.size()) +
+                                 (scene.objects.size() == 1 ? " object" : " objects"),
+                             scene.objects.size());
+        for (const render_object& spec : scene.objects) {
+            b.objects.push_back(load_object(spec, scene, pass));
+            const loaded_object& o = b.objects.back();
+            quads += o.prefix.faces.size();
+            for (size_t i = 0; i + 1 < o.vertices.size(); ++i) world.add(o.vertices[i].position);
+            b.vertex_bytes += o.vertices.capacity() * sizeof(vertex);
+            // The header and tables (read at open), and every chunk verified.
+            const file_info& info = o.reader->info();
+            uint64_t body_bytes = 0;
+            for (uint64_t bytes : {info.element_count * sizeof(element_record), info.face_count * sizeof(face),
+                                   info.vertex_count * sizeof(vertex),
+                                   info.has_normals ? info.vertex_count * sizeof(vec3f) : 0})
+                body_bytes += (bytes + 4095) / 4096 * 4096;
+            b.mapped_bytes += std::min(info.file_bytes, info.file_bytes - body_bytes +
+                                                            o.reader->chunks_verified() * info.chunk_bytes);
+            loading.add(1);
+        }
     }
     const render_settings& s = scene.settings;
     b.compact = s.compact == compact_mode::on ||
@@ -489,20 +551,225 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
         // so that ids stay the objects' indices.
         b.rtc->add_quads(o.prefix.faces, o.vertices.data(), o.vertices.size() - 1);
     }
-    b.rtc->commit();
+    {
+        progress_bar building(progress_out,
+                              "building: " + count_text(b.objects.size()) +
+                                  (b.objects.size() == 1 ? " object, " : " objects, ") + count_text(quads) + " quads",
+                              1000);
+        b.rtc->commit(progress_out ? &building : nullptr);
+    }
     // Shadow rays leave the surface by a ten-thousandth of the scene's size.
     vec3f e = world.extent();
     b.shadow_epsilon = 1e-4f * std::max({e.x, e.y, e.z, 1e-3f});
     return b;
 }
 
+// The memory estimate's constants, measured with Embree 3.13.5's memory
+// monitor (render_stats.embree_bytes, the peak) on the built-in plant loaded
+// whole, 2 threads, 300 to 1.28 M quads in one object and 50 objects of 20 k:
+//   default build: peak 109 to 134 bytes a quad (300 quads: 148, the per-object
+//                  part included); 75 to 81 bytes a quad held after the build;
+//   compact build: peak 36 to 91 bytes a quad, not monotone in size (Embree
+//                  shares its primitive array with the BVH above some size:
+//                  1 M quads 38, 700 k 84); about 37 bytes a quad held after;
+//   one object of one quad: 1184 bytes.
+// The constants are the largest peaks with a margin of 12 to 14%: the
+// estimate is meant as a bound, and overstates compact builds of a million
+// quads and more by up to 2.8 times.
+constexpr double embree_quad_bytes = 150;
+constexpr double embree_compact_quad_bytes = 104;
+constexpr uint64_t embree_object_bytes = 2048;
+// sprune's own per object: the loaded object, its reader, its stats (measured
+// sizeof about 0.6 KiB), and its reader's byte per checksum chunk (added below).
+constexpr uint64_t object_bytes = 1024;
+
+struct header_cache {
+    std::map<std::string, file_info> infos;
+    const file_info& get(const std::string& path) {
+        auto it = infos.find(path);
+        if (it == infos.end()) it = infos.emplace(path, sprune_reader(path).info()).first;
+        return it->second;
+    }
+};
+
+// The file bytes a prefix of kept elements touches: the header and tables
+// (everything before the body; read at open), and each checksum chunk of the
+// body that one of the four sections' prefixes reaches (file.h's layout:
+// sections start on 4096-byte boundaries, chunks cut the body from its start).
+uint64_t mapped_prefix_bytes(const file_info& info, uint64_t kept, uint64_t faces, uint64_t vertices) {
+    auto align = [](uint64_t bytes) { return (bytes + 4095) / 4096 * 4096; };
+    const uint64_t section_bytes[4] = {info.element_count * sizeof(element_record), info.face_count * sizeof(face),
+                                       info.vertex_count * sizeof(vertex),
+                                       info.has_normals ? info.vertex_count * sizeof(vec3f) : 0};
+    const uint64_t prefix_bytes[4] = {kept * sizeof(element_record), faces * sizeof(face),
+                                      vertices * sizeof(vertex), info.has_normals ? vertices * sizeof(vec3f) : 0};
+    uint64_t body_bytes = 0;
+    for (uint64_t b : section_bytes) body_bytes += align(b);
+    const uint64_t tables = info.file_bytes - std::min(info.file_bytes, body_bytes);
+    const uint64_t chunk = std::max<uint64_t>(4096, info.chunk_bytes);
+    uint64_t offset = 0, chunks = 0, last_chunk = UINT64_MAX;  // the last chunk counted
+    for (int i = 0; i < 4; ++i) {
+        if (prefix_bytes[i] > 0) {
+            uint64_t first = offset / chunk, end = (offset + prefix_bytes[i] - 1) / chunk + 1;
+            if (first == last_chunk) ++first;  // shared with the previous section's prefix
+            if (end > first) chunks += end - first;
+            last_chunk = end - 1;
+        }
+        offset += align(section_bytes[i]);
+    }
+    return std::min(info.file_bytes, tables + chunks * chunk);
+}
+
+memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_cache& headers) {
+    memory_estimate e;
+    const render_settings& s = scene.settings;
+    uint64_t types = 0;
+    for (const render_object& spec : scene.objects) {
+        const file_info& info = headers.get(spec.file);
+        const uint64_t n = info.element_count;
+        const uint64_t kept = std::min(n, plan_object(spec, scene, info, pass).plan.kept);
+        // The prefix owns its share of faces and vertices (exact for u = 1;
+        // elements of one object are alike in size, and their order is random).
+        auto share = [&](uint64_t count) {
+            return n == 0 ? 0 : std::min(count, uint64_t(std::ceil(double(count) * double(kept) / double(n))));
+        };
+        const uint64_t faces = share(info.face_count), vertices = share(info.vertex_count);
+        e.objects += 1;
+        e.quads += faces;
+        e.vertex_bytes += (vertices + 1) * sizeof(vertex);
+        e.mapped_bytes += mapped_prefix_bytes(info, kept, faces, vertices);
+        const uint64_t body_chunks = info.chunk_bytes > 0 ? info.file_bytes / info.chunk_bytes + 1 : 0;
+        e.fixed_bytes += object_bytes + body_chunks;
+        types += std::max<uint64_t>(1, info.types.size());
+    }
+    e.triangles = 2 * e.quads;
+    e.compact = s.compact == compact_mode::on || (s.compact == compact_mode::automatic && e.quads >= s.compact_threshold);
+    e.embree_bytes = uint64_t(double(e.quads) * (e.compact ? embree_compact_quad_bytes : embree_quad_bytes)) +
+                     e.objects * embree_object_bytes;
+    // The image, and the calibration's sparse images (at most three held at once).
+    const uint64_t pixels = uint64_t(scene.cam.width) * uint64_t(scene.cam.height);
+    e.fixed_bytes += 4 * sizeof(float) * pixels;
+    if (std::any_of(scene.objects.begin(), scene.objects.end(), needs_calibration))
+        e.fixed_bytes += 3 * 4 * sizeof(float) * std::max<uint64_t>(1, 2 * pixels / uint64_t(s.prepass_divisor * s.prepass_divisor));
+    // The per-row sums (pass_sums, one per image row): per object a vector of
+    // 4 doubles a type and three counters, with the vectors' own headers.
+    e.fixed_bytes += uint64_t(scene.cam.height) * (128 + e.objects * (24 + 3 * 8 + 16) + types * 4 * sizeof(double));
+    return e;
+}
+
+std::string bytes_text(uint64_t bytes) {
+    char text[32];
+    if (bytes >= (uint64_t(1) << 30))
+        std::snprintf(text, sizeof text, "%.2f GiB", double(bytes) / double(uint64_t(1) << 30));
+    else if (bytes >= (uint64_t(1) << 20))
+        std::snprintf(text, sizeof text, "%.1f MiB", double(bytes) / double(1 << 20));
+    else
+        std::snprintf(text, sizeof text, "%.1f KiB", double(bytes) / 1024);
+    return text;
+}
+
+void check_budget(const memory_estimate& e, uint64_t budget, bool prepass) {
+    if (e.total() <= budget) return;
+    char counts[96];
+    std::snprintf(counts, sizeof counts, "%llu %s, %.3g million triangles kept", (unsigned long long)e.objects,
+                  e.objects == 1 ? "object" : "objects", double(e.triangles) * 1e-6);
+    if (prepass)
+        throw error("the calibration pre-pass (calibrated objects unpruned) needs an estimated " +
+                    bytes_text(e.total()) + " (" + counts + ") over the memory budget of " + bytes_text(budget) +
+                    "; skip it with --area on --contrast albedo, lower the resolution, or raise --memory-budget");
+    throw error("scene needs an estimated " + bytes_text(e.total()) + " (" + counts +
+                ") over the memory budget of " + bytes_text(budget) +
+                "; prune more (--prune on), lower the resolution, or raise --memory-budget");
+}
+
 }  // namespace
+
+memory_estimate estimate_render_memory(const render_scene& scene, bool unpruned) {
+    header_cache headers;
+    if (unpruned) {
+        render_scene whole = scene;
+        for (render_object& o : whole.objects) o.prune = false;
+        return estimate_pass(whole, pass_kind::image, headers);
+    }
+    memory_estimate image = estimate_pass(scene, pass_kind::image, headers);
+    if (!std::any_of(scene.objects.begin(), scene.objects.end(), needs_calibration)) return image;
+    memory_estimate pre = estimate_pass(scene, pass_kind::prepass, headers);
+    return pre.total() > image.total() ? pre : image;
+}
+
+uint64_t default_memory_budget() {
+    long pages = ::sysconf(_SC_PHYS_PAGES), page_size = ::sysconf(_SC_PAGESIZE);
+    uint64_t physical = pages > 0 && page_size > 0 ? uint64_t(pages) * uint64_t(page_size) : 0;
+    // A container's limit (cgroup v2) is what the kernel kills at, when lower.
+    std::ifstream limit_file("/sys/fs/cgroup/memory.max");
+    uint64_t limit = 0;
+    if (limit_file >> limit && limit > 0 && (physical == 0 || limit < physical)) physical = limit;
+    if (physical == 0) physical = uint64_t(8) << 30;  // unknown: assume 8 GiB
+    return physical / 5 * 4;
+}
+
+uint64_t parse_byte_size(const std::string& text) {
+    auto bad = [&]() {
+        return error("memory size must be a number of bytes, optionally with K, M, G or T (got '" + text + "')");
+    };
+    size_t used = 0;
+    double value = 0;
+    try {
+        value = std::stod(text, &used);
+    } catch (const std::exception&) {
+        throw bad();
+    }
+    std::string unit = text.substr(used);
+    unit.erase(0, unit.find_first_not_of(' '));
+    for (char& c : unit) c = char(std::toupper(static_cast<unsigned char>(c)));
+    double scale = 1;
+    if (!unit.empty() && unit != "B") {
+        const std::string prefixes = "KMGT";
+        size_t power = prefixes.find(unit[0]);
+        std::string rest = unit.substr(1);
+        if (power == std::string::npos || !(rest.empty() || rest == "B" || rest == "IB")) throw bad();
+        scale = std::pow(1024.0, double(power + 1));
+    }
+    double bytes = value * scale;
+    if (!(bytes >= 0 && bytes < 9e18) || text.find_first_of("0123456789") == std::string::npos ||
+        std::isspace(static_cast<unsigned char>(text[0])))
+        throw bad();
+    return uint64_t(std::llround(bytes));
+}
 
 render_result render(const render_scene& scene) {
     validate(scene);
     render_result result;
     render_stats& st = result.stats;
     const render_settings& s = scene.settings;
+
+    // The memory budget, checked for every pass before anything is built:
+    // the pre-pass's unpruned geometry is usually the largest.
+    const bool calibrated = std::any_of(scene.objects.begin(), scene.objects.end(), needs_calibration);
+    const uint64_t budget = s.memory_budget > 0 ? s.memory_budget : default_memory_budget();
+    {
+        header_cache headers;
+        memory_estimate image_estimate = estimate_pass(scene, pass_kind::image, headers);
+        if (calibrated) {
+            memory_estimate prepass_estimate = estimate_pass(scene, pass_kind::prepass, headers);
+            check_budget(prepass_estimate, budget, true);
+            st.estimated_prepass_bytes = prepass_estimate.total();
+        }
+        check_budget(image_estimate, budget, false);
+        st.estimated_bytes = std::max(image_estimate.total(), st.estimated_prepass_bytes);
+        st.memory_budget = budget;
+    }
+    FILE* progress_out = progress_stream(s.progress);
+    const bool visible = std::any_of(scene.objects.begin(), scene.objects.end(), [](const render_object& o) {
+        return needs_calibration(o) && o.visible_area && o.params.area;
+    });
+    const int prepass_count = calibrated ? (visible ? 3 : 2) : 0;
+    int prepasses_done = 0;
+    auto record_memory = [&st](const built_pass& pass) {
+        st.vertex_bytes = std::max(st.vertex_bytes, pass.vertex_bytes);
+        st.mapped_bytes = std::max(st.mapped_bytes, pass.mapped_bytes);
+    };
+
     embree_device device;
     tbb::task_arena arena(s.threads > 0 ? s.threads : tbb::task_arena::automatic);
 
@@ -541,8 +808,15 @@ render_result render(const render_scene& scene) {
         pass_sums sums;
         sums.resize(pass.objects);
         pass_input in{&scene, pass.rtc->get(), &pass.objects, w, h, true, false, pass.shadow_epsilon, stride};
+        ++prepasses_done;
+        progress_bar bar(progress_out,
+                         "calibrating (pre-pass " + std::to_string(prepasses_done) + " of " +
+                             std::to_string(prepass_count) + ")",
+                         uint64_t(h));
+        if (progress_out) in.progress = &bar;
         calibration c;
         arena.execute([&] { c.img = render_pass(in, sums); });
+        bar.finish();
         device.check("rendering a pre-pass");
         c.mean.resize(pass.objects.size());
         c.known.resize(pass.objects.size());
@@ -622,7 +896,6 @@ render_result render(const render_scene& scene) {
         c.pairs = n;
         return c;
     };
-    bool calibrated = std::any_of(scene.objects.begin(), scene.objects.end(), needs_calibration);
     render_scene adjusted = scene;
     calibration reference, first;
     double area_factor = 1;
@@ -632,18 +905,17 @@ render_result render(const render_scene& scene) {
             built_pass pre;
             arena.execute([&] { pre = build_pass(scene, device, pass_kind::prepass); });
             st.build_seconds += seconds_since(start);
+            record_memory(pre);
             start = clock_type::now();
             reference = calibrate(pre);
             st.prepass_seconds += seconds_since(start);
         }  // the unpruned geometry is released before the pruned is loaded
-        bool visible = std::any_of(scene.objects.begin(), scene.objects.end(), [](const render_object& o) {
-            return needs_calibration(o) && o.visible_area && o.params.area;
-        });
         if (visible) {
             start = clock_type::now();
             built_pass trial;
             arena.execute([&] { trial = build_pass(scene, device, pass_kind::image); });
             st.build_seconds += seconds_since(start);
+            record_memory(trial);
             start = clock_type::now();
             first = calibrate(trial);
             st.prepass_seconds += seconds_since(start);
@@ -685,6 +957,7 @@ render_result render(const render_scene& scene) {
     built_pass main_pass;
     arena.execute([&] { main_pass = build_pass(adjusted, device, pass_kind::image); });
     st.build_seconds += seconds_since(start);
+    record_memory(main_pass);
     if (calibrated) {
         start = clock_type::now();
         calibration pruned = calibrate(main_pass);
@@ -740,7 +1013,10 @@ render_result render(const render_scene& scene) {
     sums.resize(main_pass.objects);
     pass_input in{&scene,         main_pass.rtc->get(), &main_pass.objects, scene.cam.width, scene.cam.height,
                   false,          s.count_elements,     main_pass.shadow_epsilon};
+    progress_bar bar(progress_out, "rendering", uint64_t(scene.cam.height));
+    if (progress_out) in.progress = &bar;
     arena.execute([&] { result.img = render_pass(in, sums); });
+    bar.finish();
     device.check("rendering");
     st.render_seconds = seconds_since(start);
 

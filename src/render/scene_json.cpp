@@ -4,7 +4,8 @@
 //   {
 //     "camera": {"position": [x, y, z], "look_at": [x, y, z], "up": [0, 0, 1], "fov": 40},
 //     "image":  {"width": 256, "height": 256, "spp": 8, "seed": 1, "background": [0, 0, 0],
-//                "compact": "auto", "prepass_divisor": 4},
+//                "compact": "auto", "prepass_divisor": 4,
+//                "memory_budget": 0 (bytes, or a string such as "8G"; 0: 80% of physical memory)},
 //     "sun":    {"direction": [x, y, z] (toward the sun), "color": [1, 1, 1]},
 //     "sky":    {"color": [0.3, 0.3, 0.3]},
 //     "objects": [{
@@ -170,7 +171,8 @@ render_scene read_scene_json(const std::string& path) {
     }
     if (root.contains("image")) {
         const json& im = root["image"];
-        r.only_keys(im, "image", {"width", "height", "spp", "seed", "background", "compact", "prepass_divisor"});
+        r.only_keys(im, "image",
+                    {"width", "height", "spp", "seed", "background", "compact", "prepass_divisor", "memory_budget"});
         if (im.contains("width")) scene.cam.width = r.integer(im["width"], "image.width");
         if (im.contains("height")) scene.cam.height = r.integer(im["height"], "image.height");
         if (im.contains("spp")) scene.settings.spp = r.integer(im["spp"], "image.spp");
@@ -185,6 +187,24 @@ render_scene read_scene_json(const std::string& path) {
                 scene.settings.compact = parse_compact_mode(r.text(im["compact"], "image.compact"));
             } catch (const error& e) {
                 r.fail("image.compact", e.what());
+            }
+        }
+        if (im.contains("memory_budget")) {
+            const json& budget = im["memory_budget"];
+            if (budget.is_number_unsigned()) {
+                scene.settings.memory_budget = budget.get<uint64_t>();
+            } else if (budget.is_number()) {
+                double bytes = budget.get<double>();
+                if (!(bytes >= 0 && bytes < 9e18)) r.fail("image.memory_budget", "expected a number of bytes >= 0");
+                scene.settings.memory_budget = uint64_t(bytes);
+            } else if (budget.is_string()) {
+                try {
+                    scene.settings.memory_budget = parse_byte_size(budget.get<std::string>());
+                } catch (const error& e) {
+                    r.fail("image.memory_budget", e.what());
+                }
+            } else {
+                r.fail("image.memory_budget", "expected a number of bytes or a size such as \"8G\"");
             }
         }
         if (im.contains("prepass_divisor"))
@@ -249,6 +269,11 @@ std::string stats_json(const render_stats& s) {
               {"embree_bytes", s.embree_bytes},
               {"embree_bytes_current", s.embree_bytes_current},
               {"peak_rss_bytes", s.peak_rss_bytes},
+              {"vertex_bytes", s.vertex_bytes},
+              {"mapped_bytes", s.mapped_bytes},
+              {"estimated_bytes", s.estimated_bytes},
+              {"estimated_prepass_bytes", s.estimated_prepass_bytes},
+              {"memory_budget", s.memory_budget},
               {"compact", s.compact},
               {"spp", s.spp},
               {"width", s.width},
