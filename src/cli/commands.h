@@ -19,6 +19,7 @@ void add_demo(CLI::App& app);
 void add_figure2(CLI::App& app);
 void add_render(CLI::App& app);
 void add_compare(CLI::App& app);
+void add_recede(CLI::App& app);
 
 // The pruning flags of `prune` (and later `render`): h, transition, kmax, k1,
 // no-area, no-contrast, exact-area; and the view: u, z, distance, fov, height.

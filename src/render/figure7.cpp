@@ -1,0 +1,522 @@
+// Figure 7 of the paper, measured: the plant receding, unpruned and pruned,
+// each render in a child process of its own so that its peak RSS is its own.
+#include "sprune/figure7.h"
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <numbers>
+#include <sstream>
+#include <type_traits>
+
+#include "sprune/generate.h"
+#include "sprune/pipeline.h"
+
+extern char** environ;
+
+namespace sprune {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr double fov_deg = 40;
+constexpr double z_far = 100;
+
+// The paper's numbers for its 320,000-leaf plant, unpruned and pruned.
+constexpr double paper_mb[2] = {409.3, 3.4}, paper_s[2] = {239.3, 1.7};
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+double ratio(double pruned, double unpruned) { return unpruned > 0 ? pruned / unpruned : NAN; }
+
+std::string fmt(const char* spec, double v) {
+    if (!std::isfinite(v)) return "n/a";
+    char buf[64];
+    std::snprintf(buf, sizeof buf, spec, v);
+    return buf;
+}
+
+std::string mib(uint64_t bytes) { return fmt("%.2f", double(bytes) / (1 << 20)); }
+
+std::string system_message(const std::string& what) { return what + ": " + std::strerror(errno); }
+
+// What a child sends back: plain bytes through a pipe.
+struct child_report {
+    figure7_measure measure;
+    int ok = 0;
+    char message[512] = {};
+};
+static_assert(std::is_trivially_copyable_v<child_report>);
+
+bool write_all(int fd, const void* data, size_t size) {
+    const char* p = static_cast<const char*>(data);
+    while (size > 0) {
+        ssize_t n = ::write(fd, p, size);
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) return false;
+        p += n, size -= size_t(n);
+    }
+    return true;
+}
+
+size_t read_all(int fd, void* data, size_t size) {
+    char* p = static_cast<char*>(data);
+    size_t got = 0;
+    while (got < size) {
+        ssize_t n = ::read(fd, p + got, size - got);
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) break;
+        got += size_t(n);
+    }
+    return got;
+}
+
+// Runs work() in a forked child and returns its measure, with the child's
+// peak resident set from wait4. The child never returns into the caller: it
+// reports and _exits (no atexit handlers, no destructors of the parent's
+// objects). what names the job in errors.
+template <class Work>
+figure7_measure in_child(const std::string& what, Work&& work) {
+    int fds[2];
+    if (::pipe(fds) != 0) throw error(system_message(what + ": cannot make a pipe"));
+    std::fflush(nullptr);  // or the child's exit would not, but its copy of the buffers might be written twice
+    pid_t pid = ::fork();
+    if (pid < 0) {
+        int saved = errno;
+        ::close(fds[0]), ::close(fds[1]);
+        errno = saved;
+        throw error(system_message(what + ": cannot fork"));
+    }
+    if (pid == 0) {
+        ::close(fds[0]);
+        child_report report;
+        try {
+            report.measure = work();
+            report.ok = 1;
+        } catch (const std::bad_alloc&) {
+            std::snprintf(report.message, sizeof report.message, "out of memory");
+        } catch (const std::exception& e) {
+            std::snprintf(report.message, sizeof report.message, "%s", e.what());
+        } catch (...) {
+            std::snprintf(report.message, sizeof report.message, "unknown failure");
+        }
+        bool sent = write_all(fds[1], &report, sizeof report);
+        ::_exit(report.ok && sent ? 0 : 1);
+    }
+    ::close(fds[1]);
+    child_report report;
+    size_t got = read_all(fds[0], &report, sizeof report);
+    ::close(fds[0]);
+    int status = 0;
+    struct rusage usage{};
+    while (::wait4(pid, &status, 0, &usage) < 0)
+        if (errno != EINTR) throw error(system_message(what + ": cannot wait for the child process"));
+    if (WIFSIGNALED(status))
+        throw error(what + ": the child process was killed by signal " + std::to_string(WTERMSIG(status)) + " (" +
+                    strsignal(WTERMSIG(status)) + ")");
+    if (got != sizeof report)
+        throw error(what + ": the child process ended (status " + std::to_string(WEXITSTATUS(status)) +
+                    ") without sending its result");
+    report.message[sizeof report.message - 1] = 0;
+    if (!report.ok) throw error(what + ": " + report.message);
+    report.measure.peak_rss_bytes = uint64_t(usage.ru_maxrss) * 1024;  // ru_maxrss is in KiB on Linux
+    return report.measure;
+}
+
+// Writes text to path through a temporary file beside it and a rename.
+void write_text_atomic(const fs::path& path, const std::string& text) {
+    fs::path tmp = path;
+    tmp += ".tmp" + std::to_string(::getpid());
+    bool written;
+    {
+        std::ofstream out(tmp, std::ios::binary);
+        out << text;
+        out.flush();
+        written = bool(out);
+    }
+    std::error_code ec;
+    if (!written) {
+        fs::remove(tmp, ec);
+        throw error(path.string() + ": cannot write");
+    }
+    fs::rename(tmp, path, ec);
+    if (ec) {
+        std::error_code ignored;
+        fs::remove(tmp, ignored);
+        throw error(path.string() + ": cannot write: " + ec.message());
+    }
+}
+
+// The first executable called name in PATH, or empty.
+std::string find_in_path(const std::string& name) {
+    const char* path = std::getenv("PATH");
+    std::stringstream dirs(path ? path : "");
+    std::string dir;
+    while (std::getline(dirs, dir, ':')) {
+        if (dir.empty()) continue;
+        std::string candidate = dir + "/" + name;
+        if (::access(candidate.c_str(), X_OK) == 0 && fs::is_regular_file(candidate)) return candidate;
+    }
+    return {};
+}
+
+// A string as a gnuplot single-quoted literal ('' stands for ').
+std::string gnuplot_quote(const std::string& s) {
+    std::string out = "'";
+    for (char c : s) out += c == '\'' ? std::string("''") : std::string(1, c);
+    return out + "'";
+}
+
+// The plot: u, kept / total and the three ratios against z, log-log. The
+// CSV and the PNG are variables so that `gnuplot figure7.gp` in the folder
+// redraws it.
+std::string gnuplot_script(const figure7_params& p, size_t distances) {
+    std::string title = std::to_string(p.leaves) + " leaves receding, " + std::to_string(p.width) + "x" +
+                        std::to_string(p.height) + ", " + std::to_string(p.spp) + "x" + std::to_string(p.spp) +
+                        " spp, h = " + fmt("%g", p.h) + ", " + std::to_string(distances) + " distances";
+    return "# sprune recede: Figure 7 (regenerate with: gnuplot figure7.gp, in this folder)\n"
+           "if (!exists(\"csv\")) csv = 'figure7.csv'\n"
+           "if (!exists(\"png\")) png = 'figure7.png'\n"
+           "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) {\n"
+           "    set terminal pngcairo size 960,640 font 'DejaVu Sans,11'\n"
+           "} else {\n"
+           "    set terminal png size 960,640\n"
+           "}\n"
+           "set output png\n"
+           "set datafile separator ','\n"
+           "set logscale xy\n"
+           "set xrange [0.9:110]\n"
+           "set yrange [*:1.5]\n"
+           "set grid xtics ytics mxtics mytics\n"
+           "set key bottom left box opaque\n"
+           "set xlabel 'scaled distance z'\n"
+           "set ylabel 'pruned / unpruned'\n"
+           "set title " + gnuplot_quote("Figure 7: " + title) + "\n"
+           "plot csv skip 1 using 1:2 with lines lw 3 lc rgb '#000000' title 'u(z)', \\\n"
+           "     csv skip 1 using 1:($3/$4) with lines lw 1 dt 2 lc rgb '#000000' title 'kept / total (u + t)', \\\n"
+           "     csv skip 1 using 1:7 with linespoints lw 2 pt 7 lc rgb '#d62728' title 'time (build + render)', \\\n"
+           "     csv skip 1 using 1:10 with linespoints lw 2 pt 5 lc rgb '#1f77b4' title 'Embree memory (geometry + BVH)', \\\n"
+           "     csv skip 1 using 1:13 with linespoints lw 2 pt 9 lc rgb '#2ca02c' title 'process peak RSS'\n";
+}
+
+// Runs gnuplot on dir/figure7.gp, writing dir/figure7.png through a
+// temporary file. Its output goes to a log whose first line an error quotes.
+void plot(const fs::path& dir) {
+    std::string gnuplot = find_in_path("gnuplot");
+    if (gnuplot.empty())
+        throw error("gnuplot not found in PATH: it draws " + (dir / "figure7.png").string() +
+                    " (Debian: apt-get install gnuplot; or --no-plot); the tables are written");
+    fs::path script = dir / "figure7.gp", png = dir / "figure7.png", csv = dir / "figure7.csv";
+    fs::path tmp = png, log = dir / "figure7.gnuplot.log";
+    tmp += ".tmp" + std::to_string(::getpid());
+    std::string vars = "csv = " + gnuplot_quote(csv.string()) + "; png = " + gnuplot_quote(tmp.string());
+    std::vector<std::string> args = {gnuplot, "-e", vars, script.string()};
+    std::vector<char*> argv;
+    for (std::string& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
+    posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_adddup2(&actions, 1, 2);
+    pid_t pid = 0;
+    int rc = posix_spawn(&pid, gnuplot.c_str(), &actions, nullptr, argv.data(), environ);
+    posix_spawn_file_actions_destroy(&actions);
+    if (rc != 0) throw error(gnuplot + ": cannot run: " + std::strerror(rc));
+    int status = 0;
+    while (::waitpid(pid, &status, 0) < 0)
+        if (errno != EINTR) throw error(system_message(gnuplot + ": cannot wait"));
+    std::error_code ec;
+    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0 || !fs::is_regular_file(tmp)) {
+        std::ifstream in(log);
+        std::string first;
+        std::getline(in, first);
+        fs::remove(tmp, ec);
+        throw error("gnuplot failed on " + script.string() + (first.empty() ? "" : ": " + first) + " (see " +
+                    log.string() + ")");
+    }
+    fs::remove(log, ec);
+    fs::rename(tmp, png, ec);
+    if (ec) {
+        std::error_code ignored;
+        fs::remove(tmp, ignored);
+        throw error(png.string() + ": cannot write: " + ec.message());
+    }
+}
+
+const figure7_row* row_at(const figure7_result& r, double z) {
+    for (const figure7_row& row : r.rows)
+        if (row.z == z) return &row;
+    return nullptr;
+}
+
+std::string csv_text(const figure7_result& r) {
+    std::string out = "z,u,kept,total,time_unpruned,time_pruned,time_ratio,embree_unpruned,embree_pruned,"
+                      "embree_ratio,rss_unpruned,rss_pruned,rss_ratio\n";
+    for (const figure7_row& row : r.rows) {
+        char line[512];
+        std::snprintf(line, sizeof line, "%.9g,%.9g,%llu,%llu,%.6f,%.6f,%.6g,%llu,%llu,%.6g,%llu,%llu,%.6g\n", row.z,
+                      row.pruned.u, (unsigned long long)row.pruned.kept, (unsigned long long)row.pruned.total,
+                      row.unpruned.seconds(), row.pruned.seconds(), row.time_ratio(),
+                      (unsigned long long)row.unpruned.embree_bytes, (unsigned long long)row.pruned.embree_bytes,
+                      row.embree_ratio(), (unsigned long long)row.unpruned.peak_rss_bytes,
+                      (unsigned long long)row.pruned.peak_rss_bytes, row.rss_ratio());
+        out += line;
+    }
+    return out;
+}
+
+std::string table_text(const figure7_result& r) {
+    std::string md = "| z | u(z) | kept | time unpruned s | time pruned s | time ratio | Embree MiB unpruned | "
+                     "Embree MiB pruned | Embree ratio | peak RSS MiB unpruned | peak RSS MiB pruned | RSS ratio | "
+                     "coverage unpruned / pruned |\n"
+                     "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for (const figure7_row& row : r.rows)
+        md += "| " + fmt("%.3g", row.z) + " | " + fmt("%.4f", row.pruned.u) + " | " +
+              std::to_string(row.pruned.kept) + " | " + fmt("%.3f", row.unpruned.seconds()) + " | " +
+              fmt("%.3f", row.pruned.seconds()) + " | " + fmt("%.4f", row.time_ratio()) + " | " +
+              mib(row.unpruned.embree_bytes) + " | " + mib(row.pruned.embree_bytes) + " | " +
+              fmt("%.4f", row.embree_ratio()) + " | " + mib(row.unpruned.peak_rss_bytes) + " | " +
+              mib(row.pruned.peak_rss_bytes) + " | " + fmt("%.4f", row.rss_ratio()) + " | " +
+              fmt("%.3f", row.unpruned.coverage) + " / " + fmt("%.3f", row.pruned.coverage) + " |\n";
+    return md;
+}
+
+std::string comparison_text(const figure7_result& r) {
+    std::string md = "| | paper (320,000 leaves) | here, z = 10 | here, z = 100 |\n|---|---|---|---|\n";
+    const figure7_row* rows[2] = {row_at(r, 10), row_at(r, z_far)};
+    auto cell = [](const figure7_row* row, auto&& text) { return row ? text(*row) : std::string("-"); };
+    md += "| memory ratio | " + fmt("%.4f", paper_mb[1] / paper_mb[0]) + " (" + fmt("%.1f", paper_mb[0]) + " MB -> " +
+          fmt("%.1f", paper_mb[1]) + " MB) |";
+    for (const figure7_row* row : rows)
+        md += " " + cell(row, [](const figure7_row& x) {
+                  return "Embree " + fmt("%.4f", x.embree_ratio()) + " (" + mib(x.unpruned.embree_bytes) +
+                         " MiB -> " + mib(x.pruned.embree_bytes) + " MiB); peak RSS " + fmt("%.4f", x.rss_ratio()) +
+                         " (" + mib(x.unpruned.peak_rss_bytes) + " MiB -> " + mib(x.pruned.peak_rss_bytes) +
+                         " MiB)";
+              }) + " |";
+    md += "\n| time ratio | " + fmt("%.4f", paper_s[1] / paper_s[0]) + " (" + fmt("%.1f", paper_s[0]) + " s -> " +
+          fmt("%.1f", paper_s[1]) + " s) |";
+    for (const figure7_row* row : rows)
+        md += " " + cell(row, [](const figure7_row& x) {
+                  auto split = [](const figure7_measure& m) {
+                      return fmt("%.3f", m.seconds()) + " s (build " + fmt("%.3f", m.build_seconds) + " + render " +
+                             fmt("%.3f", m.render_seconds) + ")";
+                  };
+                  return fmt("%.4f", x.time_ratio()) + ": " + split(x.unpruned) + " -> " + split(x.pruned);
+              }) + " |";
+    md += "\n| u(z), kept / total | - |";
+    for (const figure7_row* row : rows)
+        md += " " + cell(row, [](const figure7_row& x) {
+                  return fmt("%.4f", x.pruned.u) + ", " + fmt("%.4f", ratio(double(x.pruned.kept), double(x.pruned.total)));
+              }) + " |";
+    return md + "\n";
+}
+
+std::string markdown_text(const figure7_params& p, const figure7_result& r) {
+    std::string md = "# Figure 7: the plant receding, measured\n\n";
+    md += "The built-in plant (" + std::to_string(p.leaves) + " leaves, seed " + std::to_string(p.seed) +
+          ") from z = 1 to z = 100, " + std::to_string(r.rows.size()) + " distances evenly spaced in log z" +
+          " (z = 10 among them), " + std::to_string(p.width) + "x" + std::to_string(p.height) + " pixels, " +
+          std::to_string(p.spp) + "x" + std::to_string(p.spp) + " samples per pixel (kmax = " +
+          std::to_string(p.spp * p.spp) + "), h = " + fmt("%g", p.h) + ", transition 0.1, fov 40 degrees.\n\n";
+    md += "- Unpruned: every element, no correction. Pruned: u(z) kept (plus the transition region), area "
+          "scaled by 1/u, contrast by the paper's albedo correction (equation 8). The renderer's calibrated "
+          "defaults (shaded contrast, visible area) are off here: they render the object unpruned first, a "
+          "pre-pass whose cost would hide exactly what this figure measures.\n";
+    md += "- Time: build (reading the kept prefix, pruning, Embree's build) plus render seconds, from the "
+          "renderer's own stats (no pre-pass runs with these settings); the fastest of " +
+          std::to_string(p.repeats) + " renders of each variant at each distance, each in its own process.\n";
+    md += "- Memory: Embree's peak bytes (geometry and BVH), and the process's peak resident set. Each render "
+          "runs in a forked child process of its own, whose ru_maxrss (from wait4) is that render's alone; "
+          "every child starts from the small parent's resident pages, a floor shared by both variants.\n";
+    md += "- When u < 0.1 the transition region is t = u wide, so 2u of the elements are read: kept / total, "
+          "not u, is the floor of what pruning can save here.\n\n";
+    md += r.table + "\n## Against the paper\n\n" + r.comparison + "\n";
+    md += "Plant generated and prepared in " + fmt("%.1f", r.generate_seconds) + " s; whole run " +
+          fmt("%.1f", r.wall_seconds) + " s. Made by `sprune recede -o " + p.dir + " --leaves " +
+          std::to_string(p.leaves) + " --frames " + std::to_string(p.frames) + " --width " +
+          std::to_string(p.width) + " --height " + std::to_string(p.height) + " --spp " + std::to_string(p.spp) +
+          " --repeats " + std::to_string(p.repeats) + "`.\n";
+    return md;
+}
+
+}  // namespace
+
+double figure7_row::time_ratio() const { return ratio(pruned.seconds(), unpruned.seconds()); }
+double figure7_row::embree_ratio() const { return ratio(double(pruned.embree_bytes), double(unpruned.embree_bytes)); }
+double figure7_row::rss_ratio() const { return ratio(double(pruned.peak_rss_bytes), double(unpruned.peak_rss_bytes)); }
+
+void validate(const figure7_params& p) {
+    if (p.dir.empty()) throw error("figure7: the output folder is empty");
+    if (p.leaves < 1) throw error("figure7: leaves must be at least 1 (got 0)");
+    if (p.frames < 2) throw error("figure7: frames must be at least 2 (got " + std::to_string(p.frames) + ")");
+    if (p.frames > 1000) throw error("figure7: frames must be at most 1000 (got " + std::to_string(p.frames) + ")");
+    if (p.width < 1 || p.height < 1 || p.width > 16384 || p.height > 16384)
+        throw error("figure7: the image must be 1 to 16384 pixels each way (got " + std::to_string(p.width) + "x" +
+                    std::to_string(p.height) + ")");
+    if (p.spp < 1 || p.spp > 64) throw error("figure7: spp must be in [1, 64] (got " + std::to_string(p.spp) + ")");
+    if (!(p.h > 1 && std::isfinite(p.h))) throw error("figure7: h must be a finite number > 1 (got " + fmt("%g", p.h) + ")");
+    if (p.repeats < 1 || p.repeats > 100)
+        throw error("figure7: repeats must be in [1, 100] (got " + std::to_string(p.repeats) + ")");
+    if (p.threads < 0) throw error("figure7: threads must be >= 0 (got " + std::to_string(p.threads) + ")");
+}
+
+std::vector<double> figure7_distances(int frames) {
+    if (frames < 2) throw error("figure7: frames must be at least 2 (got " + std::to_string(frames) + ")");
+    std::vector<double> z;
+    bool has_ten = false;
+    for (int i = 0; i < frames; ++i) {
+        // z = 100^(i / (frames - 1)) = 10^(2 i / (frames - 1)), exact at the ends and at 10.
+        int twice = 2 * i;
+        double value = i == 0 ? 1 : i == frames - 1 ? z_far : twice == frames - 1 ? 10 : std::pow(10.0, double(twice) / (frames - 1));
+        has_ten = has_ten || value == 10;
+        z.push_back(value);
+    }
+    if (!has_ten) z.insert(std::upper_bound(z.begin(), z.end(), 10.0), 10.0);
+    return z;
+}
+
+figure7_view make_figure7_view(const std::string& file, const figure7_params& p) {
+    sprune_reader reader(file);  // the header: bounds and areas
+    const file_info& info = reader.info();
+    if (info.element_count == 0) throw error(file + ": no elements");
+    double total_area = 0;
+    for (const auto& t : info.types) total_area += t.total_area;
+    if (!(total_area > 0)) throw error(file + ": the elements have no area");
+    figure7_view v;
+    v.file = file;
+    v.centre = info.bounds.center();
+    v.element_size = std::sqrt(total_area / double(info.element_count));
+    v.width = p.width, v.height = p.height, v.spp = p.spp, v.threads = p.threads;
+    v.h = p.h;
+    v.seed = p.seed;
+    return v;
+}
+
+render_scene figure7_scene(const figure7_view& v, double z, bool pruned) {
+    // The inverse of z_from_distance: an element of element_size spans z^-1 pixels.
+    double distance = z * v.height * v.element_size / (2 * std::tan(fov_deg * std::numbers::pi / 360));
+    render_scene scene;
+    scene.cam.look_at = v.centre;
+    scene.cam.position = v.centre - vec3f{0, float(distance), 0};
+    scene.cam.fov_deg = fov_deg;
+    scene.cam.width = v.width;
+    scene.cam.height = v.height;
+    scene.settings.spp = v.spp;
+    scene.settings.seed = v.seed;
+    scene.settings.threads = v.threads;
+    render_object o;
+    o.file = v.file;
+    o.params.h = v.h;
+    if (pruned) {
+        o.z = z;  // what the camera's distance gives, without float rounding
+        o.contrast = contrast_mode::albedo;
+        o.visible_area = false;
+    } else {
+        o.prune = false;
+        o.contrast = contrast_mode::off;
+        o.visible_area = false;
+    }
+    scene.objects.push_back(o);
+    return scene;
+}
+
+figure7_result make_figure7(const figure7_params& p) {
+    auto start = std::chrono::steady_clock::now();
+    validate(p);
+    std::vector<double> distances = figure7_distances(p.frames);
+    fs::path dir = p.dir;
+    std::error_code ec;
+    fs::create_directories(dir, ec);
+    if (ec || !fs::is_directory(dir))
+        throw error(p.dir + ": cannot create folder" + (ec ? ": " + ec.message() : std::string(": not a folder")));
+
+    figure7_result result;
+    // The plant, in a child too: generating it is the biggest allocation of
+    // the run, and the parent's resident pages are every render's floor.
+    std::string file = (dir / "plant.sprune").string();
+    auto generate_start = std::chrono::steady_clock::now();
+    in_child("generating the plant", [&] {
+        plant_params plant;
+        plant.leaves = p.leaves;
+        plant.seed = p.seed;
+        prepare_params prepare;
+        prepare.seed = p.seed;
+        write_sprune(file, prepare_elements(generate_plant(plant), prepare), {});
+        return figure7_measure{};
+    });
+    result.generate_seconds = seconds_since(generate_start);
+    result.view = make_figure7_view(file, p);
+
+    // One render of one variant, in its own process.
+    auto measure_once = [&](double z, bool pruned) {
+        std::string what = "render at z = " + fmt("%.4g", z) + (pruned ? " (pruned)" : " (unpruned)");
+        return in_child(what, [&] {
+            render_result rendered = render(figure7_scene(result.view, z, pruned));
+            const render_stats& s = rendered.stats;
+            const object_render_stats& o = s.objects.front();
+            figure7_measure m;
+            m.u = o.u;
+            m.kept = o.elements_loaded;
+            m.total = o.elements_total;
+            m.build_seconds = s.build_seconds;
+            m.prepass_seconds = s.prepass_seconds;
+            m.render_seconds = s.render_seconds;
+            m.embree_bytes = s.embree_bytes;
+            double alpha = 0;
+            for (size_t i = 3; i < rendered.img.rgba.size(); i += 4) alpha += rendered.img.rgba[i];
+            m.coverage = alpha / (double(rendered.img.width) * rendered.img.height);
+            return m;
+        });
+    };
+    for (double z : distances) {
+        figure7_row row;
+        row.z = z;
+        for (bool pruned : {false, true}) {
+            // The fastest repeat's times (the others were slowed by something
+            // else on the machine), and the largest memory of any.
+            figure7_measure best;
+            uint64_t embree = 0, rss = 0;
+            for (int repeat = 0; repeat < p.repeats; ++repeat) {
+                figure7_measure m = measure_once(z, pruned);
+                embree = std::max(embree, m.embree_bytes);
+                rss = std::max(rss, m.peak_rss_bytes);
+                if (repeat == 0 || m.seconds() < best.seconds()) best = m;
+            }
+            best.embree_bytes = embree;
+            best.peak_rss_bytes = rss;
+            (pruned ? row.pruned : row.unpruned) = best;
+        }
+        result.rows.push_back(row);
+        if (p.progress) p.progress(result.rows.back(), result.rows.size() - 1, distances.size());
+    }
+
+    result.wall_seconds = seconds_since(start);
+    result.csv = csv_text(result);
+    result.table = table_text(result);
+    result.comparison = comparison_text(result);
+    result.markdown = markdown_text(p, result);
+    write_text_atomic(dir / "figure7.csv", result.csv);
+    write_text_atomic(dir / "figure7.md", result.markdown);
+    write_text_atomic(dir / "figure7.gp", gnuplot_script(p, distances.size()));
+    if (p.plot) plot(dir);
+    return result;
+}
+
+}  // namespace sprune
