@@ -10,7 +10,9 @@
 // child starts with the parent's resident pages, which stay small because
 // the parent only plans and writes tables; that shared floor is part of
 // every row's peak RSS. The parent never renders, so the children never
-// inherit a running thread pool (TBB's workers do not survive fork).
+// inherit a running thread pool (TBB's workers do not survive fork): call
+// make_figure7 from a process that has not rendered yet (`sprune recede`
+// does; the tests run it through the command line for this reason).
 #pragma once
 
 #include <cstdint>
