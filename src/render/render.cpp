@@ -19,6 +19,7 @@
 #include <string>
 
 #include "embree_scene.h"
+#include "render_detail.h"
 #include "sprune/file.h"
 #include "sprune/progress.h"
 #include "sprune/render.h"
@@ -63,8 +64,51 @@ uint64_t peak_rss_bytes() {
     return uint64_t(usage.ru_maxrss) * 1024;  // Linux reports kilobytes
 }
 
+namespace render_detail {
+
+// The pre-pass plans calibrated objects unpruned (the reference their
+// coverage and mean shaded colour are measured on).
+object_plan plan_object(const render_object& spec, const render_scene& scene, const file_info& info,
+                        pass_kind pass) {
+    object_plan p;
+    affine xf{spec.transform};
+    vec3f centre = xf.apply(info.bounds.center());
+    p.distance = length(centre - scene.cam.position);
+    double total_area = 0;
+    for (const auto& t : info.types) total_area += t.total_area;
+    // The element size make_plan uses, scaled into world units.
+    double element_size = info.element_count > 0 && total_area > 0
+                              ? std::sqrt(total_area / double(info.element_count)) * xf.scale()
+                              : 1;
+
+    prune_params& params = p.params;
+    params = spec.params;
+    int m = scene.settings.spp;
+    if (!spec.kmax_given) params.kmax = double(m) * m;
+    params.contrast = spec.contrast != contrast_mode::off;
+    view_spec view;
+    p.unpruned = !spec.prune || (pass == pass_kind::prepass && needs_calibration(spec));
+    if (spec.u > 0) {
+        view.u = spec.u;
+    } else if (spec.z > 0) {
+        view.z = spec.z;
+    } else {
+        // k1 is scale-free (n over covered pixels, both in element sizes), so
+        // only z needs the world element size; make_plan estimates k1.
+        double z = z_from_distance(p.distance, scene.cam.fov_deg, scene.cam.height, element_size);
+        view.z = std::max(z, 1e-9);  // a camera at the centre: z -> 0, nothing pruned
+    }
+    p.plan = make_plan(info.types, info.element_count, info.bounds, view, params);
+    p.asked = p.plan;
+    if (p.unpruned) p.plan = make_plan(info.types, info.element_count, info.bounds, {.u = 1}, params);
+    return p;
+}
+
+}  // namespace render_detail
+
 namespace {
 
+using namespace render_detail;
 using render_detail::embree_device;
 using render_detail::embree_scene;
 using clock_type = std::chrono::steady_clock;
@@ -78,26 +122,6 @@ vec3f normalize(vec3f v) {
     return len > 0 ? v * (1 / len) : v;
 }
 vec3f mul(vec3f a, vec3f b) { return {a.x * b.x, a.y * b.y, a.z * b.z}; }
-
-// Affine object-to-world map, row-major 3x4.
-struct affine {
-    std::array<float, 12> m;
-    vec3f apply(vec3f p) const {
-        return {m[0] * p.x + m[1] * p.y + m[2] * p.z + m[3], m[4] * p.x + m[5] * p.y + m[6] * p.z + m[7],
-                m[8] * p.x + m[9] * p.y + m[10] * p.z + m[11]};
-    }
-    bool identity() const {
-        static constexpr std::array<float, 12> id{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
-        return m == id;
-    }
-    // The length scale: cube root of the linear part's |determinant|.
-    double scale() const {
-        double det = double(m[0]) * (double(m[5]) * m[10] - double(m[6]) * m[9]) -
-                     double(m[1]) * (double(m[4]) * m[10] - double(m[6]) * m[8]) +
-                     double(m[2]) * (double(m[4]) * m[9] - double(m[5]) * m[8]);
-        return std::cbrt(std::fabs(det));
-    }
-};
 
 // splitmix64: the per-pixel sample generator, seeded by (seed, pixel index).
 uint64_t mix64(uint64_t z) {
@@ -138,59 +162,6 @@ struct loaded_object {
         return single_type ? 0 : prefix.elements[element_of_face(face_index)].type;
     }
 };
-
-enum class pass_kind { image, prepass };
-
-bool needs_calibration(const render_object& o) {
-    return o.prune && (o.contrast == contrast_mode::shaded || (o.visible_area && o.params.area));
-}
-
-// An object's plan for a pass, from its file's header alone.
-struct object_plan {
-    prune_plan plan;   // what is loaded
-    prune_plan asked;  // what the view asks for (z, k, k1), reported even when pruning is off
-    prune_params params;
-    double distance = 0;
-    bool unpruned = false;
-};
-
-// The pre-pass plans calibrated objects unpruned (the reference their
-// coverage and mean shaded colour are measured on).
-object_plan plan_object(const render_object& spec, const render_scene& scene, const file_info& info,
-                        pass_kind pass) {
-    object_plan p;
-    affine xf{spec.transform};
-    vec3f centre = xf.apply(info.bounds.center());
-    p.distance = length(centre - scene.cam.position);
-    double total_area = 0;
-    for (const auto& t : info.types) total_area += t.total_area;
-    // The element size make_plan uses, scaled into world units.
-    double element_size = info.element_count > 0 && total_area > 0
-                              ? std::sqrt(total_area / double(info.element_count)) * xf.scale()
-                              : 1;
-
-    prune_params& params = p.params;
-    params = spec.params;
-    int m = scene.settings.spp;
-    if (!spec.kmax_given) params.kmax = double(m) * m;
-    params.contrast = spec.contrast != contrast_mode::off;
-    view_spec view;
-    p.unpruned = !spec.prune || (pass == pass_kind::prepass && needs_calibration(spec));
-    if (spec.u > 0) {
-        view.u = spec.u;
-    } else if (spec.z > 0) {
-        view.z = spec.z;
-    } else {
-        // k1 is scale-free (n over covered pixels, both in element sizes), so
-        // only z needs the world element size; make_plan estimates k1.
-        double z = z_from_distance(p.distance, scene.cam.fov_deg, scene.cam.height, element_size);
-        view.z = std::max(z, 1e-9);  // a camera at the centre: z -> 0, nothing pruned
-    }
-    p.plan = make_plan(info.types, info.element_count, info.bounds, view, params);
-    p.asked = p.plan;
-    if (p.unpruned) p.plan = make_plan(info.types, info.element_count, info.bounds, {.u = 1}, params);
-    return p;
-}
 
 // Prunes an object for the camera and the pass.
 loaded_object load_object(const render_object& spec, const render_scene& scene, pass_kind pass) {
@@ -564,178 +535,7 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
     return b;
 }
 
-// The memory estimate's constants, measured with Embree 3.13.5's memory
-// monitor (render_stats.embree_bytes, the peak) on the built-in plant loaded
-// whole, 2 threads, 300 to 1.28 M quads in one object and 50 objects of 20 k:
-//   default build: peak 109 to 134 bytes a quad (300 quads: 148, the per-object
-//                  part included); 75 to 81 bytes a quad held after the build;
-//   compact build: peak 36 to 91 bytes a quad, not monotone in size (Embree
-//                  shares its primitive array with the BVH above some size:
-//                  1 M quads 38, 700 k 84); about 37 bytes a quad held after;
-//   one object of one quad: 1184 bytes.
-// The constants are the largest peaks with a margin of 12 to 14%: the
-// estimate is meant as a bound, and overstates compact builds of a million
-// quads and more by up to 2.8 times.
-constexpr double embree_quad_bytes = 150;
-constexpr double embree_compact_quad_bytes = 104;
-constexpr uint64_t embree_object_bytes = 2048;
-// sprune's own per object: the loaded object, its reader, its stats (measured
-// sizeof about 0.6 KiB), and its reader's byte per checksum chunk (added below).
-constexpr uint64_t object_bytes = 1024;
-
-struct header_cache {
-    std::map<std::string, file_info> infos;
-    const file_info& get(const std::string& path) {
-        auto it = infos.find(path);
-        if (it == infos.end()) it = infos.emplace(path, sprune_reader(path).info()).first;
-        return it->second;
-    }
-};
-
-// The file bytes a prefix of kept elements touches: the header and tables
-// (everything before the body; read at open), and each checksum chunk of the
-// body that one of the four sections' prefixes reaches (file.h's layout:
-// sections start on 4096-byte boundaries, chunks cut the body from its start).
-uint64_t mapped_prefix_bytes(const file_info& info, uint64_t kept, uint64_t faces, uint64_t vertices) {
-    auto align = [](uint64_t bytes) { return (bytes + 4095) / 4096 * 4096; };
-    const uint64_t section_bytes[4] = {info.element_count * sizeof(element_record), info.face_count * sizeof(face),
-                                       info.vertex_count * sizeof(vertex),
-                                       info.has_normals ? info.vertex_count * sizeof(vec3f) : 0};
-    const uint64_t prefix_bytes[4] = {kept * sizeof(element_record), faces * sizeof(face),
-                                      vertices * sizeof(vertex), info.has_normals ? vertices * sizeof(vec3f) : 0};
-    uint64_t body_bytes = 0;
-    for (uint64_t b : section_bytes) body_bytes += align(b);
-    const uint64_t tables = info.file_bytes - std::min(info.file_bytes, body_bytes);
-    const uint64_t chunk = std::max<uint64_t>(4096, info.chunk_bytes);
-    uint64_t offset = 0, chunks = 0, last_chunk = UINT64_MAX;  // the last chunk counted
-    for (int i = 0; i < 4; ++i) {
-        if (prefix_bytes[i] > 0) {
-            uint64_t first = offset / chunk, end = (offset + prefix_bytes[i] - 1) / chunk + 1;
-            if (first == last_chunk) ++first;  // shared with the previous section's prefix
-            if (end > first) chunks += end - first;
-            last_chunk = end - 1;
-        }
-        offset += align(section_bytes[i]);
-    }
-    return std::min(info.file_bytes, tables + chunks * chunk);
-}
-
-memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_cache& headers) {
-    memory_estimate e;
-    const render_settings& s = scene.settings;
-    uint64_t types = 0;
-    for (const render_object& spec : scene.objects) {
-        const file_info& info = headers.get(spec.file);
-        const uint64_t n = info.element_count;
-        const uint64_t kept = std::min(n, plan_object(spec, scene, info, pass).plan.kept);
-        // The prefix owns its share of faces and vertices (exact for u = 1;
-        // elements of one object are alike in size, and their order is random).
-        auto share = [&](uint64_t count) {
-            return n == 0 ? 0 : std::min(count, uint64_t(std::ceil(double(count) * double(kept) / double(n))));
-        };
-        const uint64_t faces = share(info.face_count), vertices = share(info.vertex_count);
-        e.objects += 1;
-        e.quads += faces;
-        e.vertex_bytes += (vertices + 1) * sizeof(vertex);
-        e.mapped_bytes += mapped_prefix_bytes(info, kept, faces, vertices);
-        const uint64_t body_chunks = info.chunk_bytes > 0 ? info.file_bytes / info.chunk_bytes + 1 : 0;
-        e.fixed_bytes += object_bytes + body_chunks;
-        types += std::max<uint64_t>(1, info.types.size());
-    }
-    e.triangles = 2 * e.quads;
-    e.compact = s.compact == compact_mode::on || (s.compact == compact_mode::automatic && e.quads >= s.compact_threshold);
-    e.embree_bytes = uint64_t(double(e.quads) * (e.compact ? embree_compact_quad_bytes : embree_quad_bytes)) +
-                     e.objects * embree_object_bytes;
-    // The image, and the calibration's sparse images (at most three held at once).
-    const uint64_t pixels = uint64_t(scene.cam.width) * uint64_t(scene.cam.height);
-    e.fixed_bytes += 4 * sizeof(float) * pixels;
-    if (std::any_of(scene.objects.begin(), scene.objects.end(), needs_calibration))
-        e.fixed_bytes += 3 * 4 * sizeof(float) * std::max<uint64_t>(1, 2 * pixels / uint64_t(s.prepass_divisor * s.prepass_divisor));
-    // The per-row sums (pass_sums, one per image row): per object a vector of
-    // 4 doubles a type and three counters, with the vectors' own headers.
-    e.fixed_bytes += uint64_t(scene.cam.height) * (128 + e.objects * (24 + 3 * 8 + 16) + types * 4 * sizeof(double));
-    return e;
-}
-
-std::string bytes_text(uint64_t bytes) {
-    char text[32];
-    if (bytes >= (uint64_t(1) << 30))
-        std::snprintf(text, sizeof text, "%.2f GiB", double(bytes) / double(uint64_t(1) << 30));
-    else if (bytes >= (uint64_t(1) << 20))
-        std::snprintf(text, sizeof text, "%.1f MiB", double(bytes) / double(1 << 20));
-    else
-        std::snprintf(text, sizeof text, "%.1f KiB", double(bytes) / 1024);
-    return text;
-}
-
-void check_budget(const memory_estimate& e, uint64_t budget, bool prepass) {
-    if (e.total() <= budget) return;
-    char counts[96];
-    std::snprintf(counts, sizeof counts, "%llu %s, %.3g million triangles kept", (unsigned long long)e.objects,
-                  e.objects == 1 ? "object" : "objects", double(e.triangles) * 1e-6);
-    if (prepass)
-        throw error("the calibration pre-pass (calibrated objects unpruned) needs an estimated " +
-                    bytes_text(e.total()) + " (" + counts + ") over the memory budget of " + bytes_text(budget) +
-                    "; skip it with --area on --contrast albedo, lower the resolution, or raise --memory-budget");
-    throw error("scene needs an estimated " + bytes_text(e.total()) + " (" + counts +
-                ") over the memory budget of " + bytes_text(budget) +
-                "; prune more (--prune on), lower the resolution, or raise --memory-budget");
-}
-
 }  // namespace
-
-memory_estimate estimate_render_memory(const render_scene& scene, bool unpruned) {
-    header_cache headers;
-    if (unpruned) {
-        render_scene whole = scene;
-        for (render_object& o : whole.objects) o.prune = false;
-        return estimate_pass(whole, pass_kind::image, headers);
-    }
-    memory_estimate image = estimate_pass(scene, pass_kind::image, headers);
-    if (!std::any_of(scene.objects.begin(), scene.objects.end(), needs_calibration)) return image;
-    memory_estimate pre = estimate_pass(scene, pass_kind::prepass, headers);
-    return pre.total() > image.total() ? pre : image;
-}
-
-uint64_t default_memory_budget() {
-    long pages = ::sysconf(_SC_PHYS_PAGES), page_size = ::sysconf(_SC_PAGESIZE);
-    uint64_t physical = pages > 0 && page_size > 0 ? uint64_t(pages) * uint64_t(page_size) : 0;
-    // A container's limit (cgroup v2) is what the kernel kills at, when lower.
-    std::ifstream limit_file("/sys/fs/cgroup/memory.max");
-    uint64_t limit = 0;
-    if (limit_file >> limit && limit > 0 && (physical == 0 || limit < physical)) physical = limit;
-    if (physical == 0) physical = uint64_t(8) << 30;  // unknown: assume 8 GiB
-    return physical / 5 * 4;
-}
-
-uint64_t parse_byte_size(const std::string& text) {
-    auto bad = [&]() {
-        return error("memory size must be a number of bytes, optionally with K, M, G or T (got '" + text + "')");
-    };
-    size_t used = 0;
-    double value = 0;
-    try {
-        value = std::stod(text, &used);
-    } catch (const std::exception&) {
-        throw bad();
-    }
-    std::string unit = text.substr(used);
-    unit.erase(0, unit.find_first_not_of(' '));
-    for (char& c : unit) c = char(std::toupper(static_cast<unsigned char>(c)));
-    double scale = 1;
-    if (!unit.empty() && unit != "B") {
-        const std::string prefixes = "KMGT";
-        size_t power = prefixes.find(unit[0]);
-        std::string rest = unit.substr(1);
-        if (power == std::string::npos || !(rest.empty() || rest == "B" || rest == "IB")) throw bad();
-        scale = std::pow(1024.0, double(power + 1));
-    }
-    double bytes = value * scale;
-    if (!(bytes >= 0 && bytes < 9e18) || text.find_first_of("0123456789") == std::string::npos ||
-        std::isspace(static_cast<unsigned char>(text[0])))
-        throw bad();
-    return uint64_t(std::llround(bytes));
-}
 
 render_result render(const render_scene& scene) {
     validate(scene);
