@@ -14,6 +14,7 @@
 #include "sprune/figures.h"
 #include "sprune/generate.h"
 #include "sprune/pipeline.h"
+#include "sprune/text_file.h"
 
 namespace sprune {
 
@@ -242,29 +243,8 @@ figure2_result make_figure2(const figure2_params& p) {
                               {"h", result.h},      {"distance", result.distance},
                               {"height", p.height}, {"spp", p.spp},       {"kmax", p.spp * p.spp},
                               {"rows", rows}};
-        auto write_text = [](const fs::path& path, const std::string& text) {
-            fs::path tmp = path;
-            tmp += ".tmp" + std::to_string(::getpid());
-            {
-                std::ofstream out(tmp);
-                out << text;
-                out.flush();
-                if (!out) {
-                    std::error_code ignored;
-                    fs::remove(tmp, ignored);
-                    throw error(path.string() + ": cannot write");
-                }
-            }
-            std::error_code renamed;
-            fs::rename(tmp, path, renamed);
-            if (renamed) {
-                std::error_code ignored;
-                fs::remove(tmp, ignored);
-                throw error(path.string() + ": cannot write: " + renamed.message());
-            }
-        };
-        write_text(fs::path(p.dir) / "figure2.json", doc.dump(2) + "\n");
-        write_text(fs::path(p.dir) / "figure2.md", md);
+        write_text_file((fs::path(p.dir) / "figure2.json").string(), doc.dump(2) + "\n");
+        write_text_file((fs::path(p.dir) / "figure2.md").string(), md);
     }
     return result;
 }

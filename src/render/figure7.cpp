@@ -1,6 +1,7 @@
 // Figure 7 of the paper, measured: the plant receding, unpruned and pruned,
 // each render in a child process of its own so that its peak RSS is its own.
 #include "sprune/figure7.h"
+#include "sprune/text_file.h"
 
 #include <fcntl.h>
 #include <spawn.h>
@@ -137,29 +138,6 @@ figure7_measure in_child(const std::string& what, Work&& work) {
     return report.measure;
 }
 
-// Writes text to path through a temporary file beside it and a rename.
-void write_text_atomic(const fs::path& path, const std::string& text) {
-    fs::path tmp = path;
-    tmp += ".tmp" + std::to_string(::getpid());
-    bool written;
-    {
-        std::ofstream out(tmp, std::ios::binary);
-        out << text;
-        out.flush();
-        written = bool(out);
-    }
-    std::error_code ec;
-    if (!written) {
-        fs::remove(tmp, ec);
-        throw error(path.string() + ": cannot write");
-    }
-    fs::rename(tmp, path, ec);
-    if (ec) {
-        std::error_code ignored;
-        fs::remove(tmp, ignored);
-        throw error(path.string() + ": cannot write: " + ec.message());
-    }
-}
 
 // The first executable called name in PATH, or empty.
 std::string find_in_path(const std::string& name) {
@@ -512,9 +490,9 @@ figure7_result make_figure7(const figure7_params& p) {
     result.table = table_text(result);
     result.comparison = comparison_text(result);
     result.markdown = markdown_text(p, result);
-    write_text_atomic(dir / "figure7.csv", result.csv);
-    write_text_atomic(dir / "figure7.md", result.markdown);
-    write_text_atomic(dir / "figure7.gp", gnuplot_script(p, distances.size()));
+    write_text_file((dir / "figure7.csv").string(), result.csv);
+    write_text_file((dir / "figure7.md").string(), result.markdown);
+    write_text_file((dir / "figure7.gp").string(), gnuplot_script(p, distances.size()));
     if (p.plot) plot(dir);
     return result;
 }
