@@ -295,11 +295,10 @@ TEST(Render, StatsKeysPresent) {
     EXPECT_EQ(img.height, 40);
 }
 
-// Shaded contrast pulls each hit's shaded colour toward the type's mean: with
-// alpha < 1 the covered pixels vary less than without correction.
-TEST(Render, ShadedContrastLowersVariance) {
-    temp_dir dir("render-shaded");
-    std::string plant = plant_file(dir, 40000);
+// A 40,000-leaf plant 6 units away, 96 x 96, 8 x 8 samples, pruned to
+// u = 0.1 (hard enough that the calibrated alpha is well below 1), the
+// calibration pre-passes shooting every pixel.
+static render_scene calibrated_plant_scene(const std::string& plant) {
     render_scene s;
     s.cam.position = {0, -6, 1.2f};
     s.cam.look_at = {0, 0, 1.2f};
@@ -308,8 +307,17 @@ TEST(Render, ShadedContrastLowersVariance) {
     s.settings.prepass_divisor = 1;
     render_object o;
     o.file = plant;
-    o.u = 0.1;  // pruned hard enough that the calibrated alpha is well below 1
+    o.u = 0.1;
     s.objects.push_back(o);
+    return s;
+}
+
+// Shaded contrast pulls each hit's shaded colour toward the type's mean: with
+// alpha < 1 the covered pixels vary less than without correction.
+TEST(Render, ShadedContrastLowersVariance) {
+    temp_dir dir("render-shaded");
+    std::string plant = plant_file(dir, 40000);
+    render_scene s = calibrated_plant_scene(plant);
     auto covered_variance = [](const image& img) {
         double sum = 0, sum2 = 0, n = 0;
         for (size_t i = 0; i < img.rgba.size(); i += 4) {
@@ -466,16 +474,7 @@ TEST(Render, JsonSceneTransformsAndPrunes) {
 TEST(Render, CalibrationEdgeCases) {
     temp_dir dir("render-calibration");
     std::string plant = plant_file(dir, 40000);
-    render_scene s;
-    s.cam.position = {0, -6, 1.2f};
-    s.cam.look_at = {0, 0, 1.2f};
-    s.cam.width = s.cam.height = 96;
-    s.settings.spp = 8;
-    s.settings.prepass_divisor = 1;
-    render_object o;
-    o.file = plant;
-    o.u = 0.1;
-    s.objects.push_back(o);
+    render_scene s = calibrated_plant_scene(plant);
     render_result black = render(s);
     s.settings.background = {0.5f, 0.5f, 0.5f};
     render_result grey = render(s);

@@ -312,19 +312,25 @@ principal symmetric_eigen(double a[3][3]) {
     return result;
 }
 
-// The length direction of an element: the principal direction of its
-// vertices. Zero if the vertices do not spread at all, or (when only
-// elongated elements get an axis) if the element is not elongated.
-vec3f element_axis(const element_set& set, const element_record& element, bool require_elongated) {
-    if (element.vertex_count < 2) return {};
-    double mean[3] = {0, 0, 0};
+// The mean of an element's vertex positions (vertex_count > 0), in doubles.
+void vertex_mean(const element_set& set, const element_record& element, double mean[3]) {
+    mean[0] = mean[1] = mean[2] = 0;
     for (uint32_t i = 0; i < element.vertex_count; ++i) {
         const vec3f p = set.vertices[element.first_vertex + i].position;
         mean[0] += p.x;
         mean[1] += p.y;
         mean[2] += p.z;
     }
-    for (double& m : mean) m /= element.vertex_count;
+    for (int k = 0; k < 3; ++k) mean[k] /= element.vertex_count;
+}
+
+// The length direction of an element: the principal direction of its
+// vertices. Zero if the vertices do not spread at all, or (when only
+// elongated elements get an axis) if the element is not elongated.
+vec3f element_axis(const element_set& set, const element_record& element, bool require_elongated) {
+    if (element.vertex_count < 2) return {};
+    double mean[3];
+    vertex_mean(set, element, mean);
     double covariance[3][3] = {};
     for (uint32_t i = 0; i < element.vertex_count; ++i) {
         const vec3f p = set.vertices[element.first_vertex + i].position;
@@ -529,16 +535,10 @@ void update_element_stats(element_set& set) {
                              static_cast<float>(centroid[1] / area),
                              static_cast<float>(centroid[2] / area)};
         } else if (element.vertex_count > 0) {
-            double mean[3] = {0, 0, 0};
-            for (uint32_t i = 0; i < element.vertex_count; ++i) {
-                const vec3f p = set.vertices[element.first_vertex + i].position;
-                mean[0] += p.x;
-                mean[1] += p.y;
-                mean[2] += p.z;
-            }
-            element.pivot = {static_cast<float>(mean[0] / element.vertex_count),
-                             static_cast<float>(mean[1] / element.vertex_count),
-                             static_cast<float>(mean[2] / element.vertex_count)};
+            double mean[3];
+            vertex_mean(set, element, mean);
+            element.pivot = {static_cast<float>(mean[0]), static_cast<float>(mean[1]),
+                             static_cast<float>(mean[2])};
         } else {
             element.pivot = {};
         }
