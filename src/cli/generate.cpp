@@ -1,8 +1,10 @@
 // sprune generate plant: the built-in procedural plant as a PLY.
+// sprune generate landscape: instances of a few prepared plants as a JSON scene.
 #include <cstdio>
 
 #include "commands.h"
 #include "sprune/generate.h"
+#include "sprune/landscape.h"
 
 namespace sprune::cli {
 
@@ -22,6 +24,30 @@ void add_generate(CLI::App& app) {
         write_ply(*output, m);
         std::printf("wrote %s: %zu leaves, %zu vertices\n", output->c_str(), m.face_count(),
                     m.positions.size());
+    });
+    auto* landscape = generate->add_subcommand(
+        "landscape", "a field of plant instances to the horizon, as a JSON scene for `sprune render`");
+    auto land = std::make_shared<landscape_params>();
+    auto scene = std::make_shared<std::string>();
+    landscape->add_option("-o,--output", *scene, "output JSON scene (the .sprune files go beside it)")->required();
+    landscape->add_option("--leaves", land->leaves, "leaves over all instances (TOTAL)")->capture_default_str();
+    landscape->add_option("--species", land->species, "distinct plant shapes (K)")->capture_default_str();
+    landscape->add_option("--seed", land->seed, "random seed")->capture_default_str();
+    landscape->add_option("--leaves-per-shape", land->leaves_per_shape, "leaves of each species' plant")
+        ->capture_default_str();
+    landscape->add_option("--spacing", land->spacing, "metres: one plant per spacing^2 of ground")
+        ->capture_default_str();
+    landscape->add_option("--width", land->width, "image width")->capture_default_str();
+    landscape->add_option("--height", land->height, "image height")->capture_default_str();
+    landscape->add_option("--spp", land->spp, "m: m x m samples per pixel")->capture_default_str();
+    landscape->callback([land, scene] {
+        landscape_stats stats = write_landscape(*scene, *land);
+        std::printf("wrote %s: %zu instances of %llu species (%llu leaves each), %llu leaves, "
+                    "distances %.1f to %.1f m, in %.2f s\n",
+                    scene->c_str(), stats.layout.instances.size(),
+                    (unsigned long long)stats.layout.species_used, (unsigned long long)land->leaves_per_shape,
+                    (unsigned long long)stats.instance_leaves, land->near_distance, stats.layout.far_distance,
+                    stats.seconds);
     });
 }
 

@@ -1,0 +1,75 @@
+// sprune: a landscape of plant instances, written as a JSON scene for
+// `sprune render` (issue 4, item 2).
+//
+// A few plant shapes (species: built-in plants of different seed, height and
+// leaf size) are each prepared once into a .sprune file; the landscape is
+// many instances of them, each rotated about z, scaled and placed on a flat
+// ground (z = 0) in front of the camera. Instances of one species share its
+// file, so each instance reads only the prefix its own distance keeps.
+//
+// Layout: the camera stands at (0, 0, camera_height) and looks along +y,
+// slightly down. Instances cover a wedge of the ground (apex at the camera,
+// half-angle wedge_half_angle_deg, a little wider than the image) from
+// near_distance out to a far distance chosen so that the density is uniform
+// with one plant per spacing^2 of ground:
+//   far = sqrt(2 * instances * spacing^2 / wedge_angle + near^2).
+// Positions are uniform over that area, so most instances are far away, as
+// in a real field. The ground is one large quad, its own object (type
+// "ground", uniform scale mode), never pruned.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "sprune/generate.h"
+
+namespace sprune {
+
+struct landscape_params {
+    uint64_t leaves = 10000000;        // TOTAL: leaves over all instances (at least this many)
+    uint64_t species = 3;              // K: distinct plant shapes, >= 1
+    uint64_t seed = 1;
+    uint64_t leaves_per_shape = 50000; // leaves of each species' plant, >= 1
+    double spacing = 3;                // metres: one plant per spacing^2 of ground, > 0
+    double near_distance = 3;          // metres from the camera to the nearest instances, > 0
+    double camera_height = 1.7;        // metres above the ground, > 0
+    double wedge_half_angle_deg = 40;  // the wedge of ground covered, (0, 90)
+    int width = 1280, height = 720, spp = 8;  // the scene's image
+    bool ground = true;                // add the ground quad
+};
+
+struct landscape_instance {
+    uint64_t species = 0;
+    double x = 0, y = 0, rotation = 0, scale = 1;  // metres, radians, factor in [0.7, 1.3]
+};
+
+// The placement alone, no files: the instances (ceil(leaves / leaves_per_shape)
+// of them, species i % species for instance i), the far distance, and the
+// species actually used (min(species, instances)). Deterministic for a seed.
+// Throws error for invalid parameters.
+struct landscape_layout {
+    std::vector<landscape_instance> instances;
+    uint64_t species_used = 0;
+    double far_distance = 0;
+};
+landscape_layout layout_landscape(const landscape_params& params);
+
+// The plant of species i (seed, height and leaf size varied from the
+// landscape's seed).
+plant_params landscape_species(const landscape_params& params, uint64_t species);
+
+struct landscape_stats {
+    landscape_layout layout;
+    std::vector<std::string> files;  // the .sprune files written (species, then the ground)
+    uint64_t instance_leaves = 0;    // leaves over all instances
+    double seconds = 0;
+};
+
+// Writes scene_path (JSON, atomically: a temporary file beside it, fsync,
+// rename) and beside it one .sprune file per species used
+// ("<stem>.species<i>.sprune") and the ground ("<stem>.ground.sprune").
+// Throws error naming the path if the folder does not exist or a write fails.
+landscape_stats write_landscape(const std::string& scene_path, const landscape_params& params);
+
+}  // namespace sprune

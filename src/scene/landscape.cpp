@@ -1,0 +1,205 @@
+// A landscape: a few prepared plant shapes, many placed instances, one JSON scene.
+#include "sprune/landscape.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <numbers>
+#include <cstring>
+
+#include "sprune/pipeline.h"
+
+namespace sprune {
+
+namespace {
+
+constexpr uint64_t max_instances = 10000000;  // the JSON scene stays a few GB at most
+
+// splitmix64: portable, so a seed gives the same landscape with any standard library.
+struct landscape_rng {
+    uint64_t state;
+    uint64_t next() {
+        uint64_t z = (state += 0x9e3779b97f4a7c15ull);
+        z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+        z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+        return z ^ (z >> 31);
+    }
+    double uniform() { return double(next() >> 11) * 0x1.0p-53; }  // [0, 1)
+    double range(double a, double b) { return a + (b - a) * uniform(); }
+};
+
+void check_params(const landscape_params& p) {
+    if (p.leaves == 0) throw error("landscape: --leaves must be at least 1");
+    if (p.species == 0) throw error("landscape: --species must be at least 1");
+    if (p.leaves_per_shape == 0) throw error("landscape: --leaves-per-shape must be at least 1");
+    auto positive = [](double v) { return std::isfinite(v) && v > 0; };
+    if (!positive(p.spacing)) throw error("landscape: spacing must be a positive number");
+    if (!positive(p.near_distance)) throw error("landscape: near distance must be a positive number");
+    if (!positive(p.camera_height)) throw error("landscape: camera height must be a positive number");
+    if (!(p.wedge_half_angle_deg > 0 && p.wedge_half_angle_deg < 90))
+        throw error("landscape: wedge half-angle must lie in (0, 90) degrees");
+    if (p.width < 1 || p.height < 1 || p.spp < 1)
+        throw error("landscape: image width, height and spp must be at least 1");
+    uint64_t instances = p.leaves / p.leaves_per_shape + (p.leaves % p.leaves_per_shape != 0);
+    if (instances > max_instances)
+        throw error("landscape: " + std::to_string(instances) + " instances (leaves / leaves per shape) is over " +
+                    std::to_string(max_instances) + "; raise --leaves-per-shape");
+}
+
+// Writes text to path atomically: a temporary file beside it, fsync, rename.
+void write_text_atomic(const std::string& path, const std::string& text) {
+    std::string temp = path + ".tmp-" + std::to_string(::getpid());
+    int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd < 0) throw error(path + ": cannot create '" + temp + "': " + std::strerror(errno));
+    size_t done = 0;
+    bool ok = true;
+    while (ok && done < text.size()) {
+        ssize_t n = ::write(fd, text.data() + done, text.size() - done);
+        if (n < 0 && errno == EINTR) continue;
+        ok = n > 0;
+        if (ok) done += size_t(n);
+    }
+    int saved = errno;
+    ok = ok && ::fsync(fd) == 0;
+    if (!ok) saved = errno;
+    ok = (::close(fd) == 0) && ok;
+    if (ok && ::rename(temp.c_str(), path.c_str()) == 0) return;
+    if (ok) saved = errno;
+    ::unlink(temp.c_str());
+    throw error(path + ": cannot write: " + std::strerror(saved));
+}
+
+// The ground: one quad reaching well past the last instance, earth-coloured.
+mesh ground_quad(double extent) {
+    float x = float(extent), y = float(extent);
+    mesh m;
+    m.positions = {{-x, -10, 0}, {x, -10, 0}, {x, y, 0}, {-x, y, 0}};
+    m.colors.assign(4, vec3f{0.12f, 0.10f, 0.05f});
+    m.face_sizes = {4};
+    m.face_indices = {0, 1, 2, 3};
+    return m;
+}
+
+nlohmann::json vec(double x, double y, double z) { return nlohmann::json::array({x, y, z}); }
+
+}  // namespace
+
+plant_params landscape_species(const landscape_params& params, uint64_t species) {
+    landscape_rng r{params.seed * 0x9e3779b97f4a7c15ull + species * 0xd1b54a32d192ed03ull + 1};
+    plant_params plant;
+    plant.leaves = params.leaves_per_shape;
+    plant.seed = r.next();
+    // Species 0 is the default bush; the others spread from low shrubs to small trees.
+    plant.height = species == 0 ? 2.0 : r.range(1.0, 3.5);
+    plant.leaf_size = species == 0 ? 1.0 : r.range(0.7, 1.5);
+    return plant;
+}
+
+landscape_layout layout_landscape(const landscape_params& params) {
+    check_params(params);
+    landscape_layout layout;
+    uint64_t count = params.leaves / params.leaves_per_shape + (params.leaves % params.leaves_per_shape != 0);
+    layout.species_used = std::min(params.species, count);
+    double half = params.wedge_half_angle_deg * std::numbers::pi / 180;
+    double near2 = params.near_distance * params.near_distance;
+    // Uniform density over the annular sector: area = half * (far^2 - near^2).
+    double area = double(count) * params.spacing * params.spacing;
+    layout.far_distance = std::sqrt(area / half + near2);
+    double far2 = layout.far_distance * layout.far_distance;
+    landscape_rng r{params.seed ^ 0x6a09e667f3bcc909ull};
+    layout.instances.resize(count);
+    for (uint64_t i = 0; i < count; ++i) {
+        landscape_instance& inst = layout.instances[i];
+        inst.species = i % params.species;
+        double radius = std::sqrt(near2 + r.uniform() * (far2 - near2));
+        double bearing = r.range(-half, half);  // from +y
+        inst.x = radius * std::sin(bearing);
+        inst.y = radius * std::cos(bearing);
+        inst.rotation = r.range(0, 2 * std::numbers::pi);
+        inst.scale = r.range(0.7, 1.3);
+    }
+    return layout;
+}
+
+landscape_stats write_landscape(const std::string& scene_path, const landscape_params& params) {
+    auto start = std::chrono::steady_clock::now();
+    namespace fs = std::filesystem;
+    fs::path scene(scene_path);
+    fs::path folder = scene.parent_path().empty() ? fs::path(".") : scene.parent_path();
+    std::error_code ec;
+    if (!fs::is_directory(folder, ec))
+        throw error(scene_path + ": folder '" + folder.string() + "' does not exist");
+
+    landscape_stats stats;
+    stats.layout = layout_landscape(params);
+    const landscape_layout& layout = stats.layout;
+    std::string stem = scene.stem().string();
+
+    // Each species once: generated, put in pruning order, written.
+    std::vector<std::string> names;
+    std::vector<uint64_t> species_leaves;
+    for (uint64_t s = 0; s < layout.species_used; ++s) {
+        plant_params plant = landscape_species(params, s);
+        prepare_params prepare;
+        prepare.seed = plant.seed;
+        element_set set = prepare_elements(generate_plant(plant), prepare);
+        names.push_back(stem + ".species" + std::to_string(s) + ".sprune");
+        species_leaves.push_back(set.elements.size());
+        write_sprune((folder / names.back()).string(), set, {prepare.order, prepare.seed});
+        stats.files.push_back((folder / names.back()).string());
+    }
+    std::string ground_name = stem + ".ground.sprune";
+    if (params.ground) {
+        prepare_params prepare;
+        prepare.type = "ground";
+        prepare.mode = scale_mode::uniform;
+        element_set set = prepare_elements(ground_quad(std::max(2000.0, 4 * layout.far_distance)), prepare);
+        write_sprune((folder / ground_name).string(), set, {prepare.order, prepare.seed});
+        stats.files.push_back((folder / ground_name).string());
+    }
+
+    using json = nlohmann::json;
+    json root;
+    // Standing at the near edge of the field, looking along +y and 3 degrees
+    // down: the horizon lies a little above the image's middle.
+    double look = 100, pitch = 3 * std::numbers::pi / 180;
+    root["camera"] = {{"position", vec(0, 0, params.camera_height)},
+                      {"look_at", vec(0, look, params.camera_height - look * std::tan(pitch))},
+                      {"up", vec(0, 0, 1)},
+                      {"fov", 40}};
+    root["image"] = {{"width", params.width}, {"height", params.height}, {"spp", params.spp},
+                     {"seed", params.seed}, {"background", vec(0.55, 0.7, 0.9)}};
+    root["sun"] = {{"direction", vec(0.3, -0.5, 0.8)}, {"color", vec(1, 0.95, 0.85)}};
+    root["sky"] = {{"color", vec(0.25, 0.3, 0.4)}};
+
+    // Per-object pruning keys. Albedo contrast without visible area: the
+    // calibrated defaults (shaded contrast, visible area) cost an unpruned
+    // pre-pass of every object, and their calibration is one per image, not
+    // per instance, so a scene of thousands of instances turns them off.
+    auto object = [](const std::string& file, const std::array<double, 12>& m) {
+        return json{{"file", file}, {"transform", m}, {"h", 3}, {"contrast", "albedo"}, {"visible_area", false}};
+    };
+    json objects = json::array();
+    if (params.ground) {
+        json g = object(ground_name, {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0});
+        g["prune"] = false;
+        objects.push_back(g);
+    }
+    for (const landscape_instance& inst : layout.instances) {
+        double c = inst.scale * std::cos(inst.rotation), s = inst.scale * std::sin(inst.rotation);
+        objects.push_back(object(names[inst.species], {c, -s, 0, inst.x, s, c, 0, inst.y, 0, 0, inst.scale, 0}));
+        stats.instance_leaves += species_leaves[inst.species];
+    }
+    root["objects"] = std::move(objects);
+    write_text_atomic(scene_path, root.dump(1) + "\n");
+    stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return stats;
+}
+
+}  // namespace sprune

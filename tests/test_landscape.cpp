@@ -1,0 +1,169 @@
+// The landscape generator: layout, files shared by instances, the JSON scene
+// read back and rendered, errors, and the CLI.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <set>
+
+#include "cli_util.h"
+#include "sprune/file.h"
+#include "sprune/landscape.h"
+#include "sprune/render.h"
+#include "test_util.h"
+
+namespace sprune {
+namespace {
+
+using sprune::testing::error_message;
+using sprune::testing::test_dir;
+
+landscape_params tiny() {
+    landscape_params p;
+    p.leaves = 200000;
+    p.species = 2;
+    p.leaves_per_shape = 2000;  // 100 instances
+    p.seed = 7;
+    return p;
+}
+
+// The scale of a row-major 3x4 transform that is a rotation about z times a uniform scale.
+double transform_scale(const std::array<float, 12>& m) { return std::hypot(m[0], m[4]); }
+
+TEST(Landscape, LayoutCountsDeterminismAndRanges) {
+    landscape_params p = tiny();
+    landscape_layout a = layout_landscape(p), b = layout_landscape(p);
+    ASSERT_EQ(a.instances.size(), 100u);
+    EXPECT_EQ(a.species_used, 2u);
+    EXPECT_GT(a.far_distance, p.near_distance);
+    for (size_t i = 0; i < a.instances.size(); ++i) {
+        const landscape_instance& x = a.instances[i];
+        EXPECT_EQ(x.species, i % 2);
+        EXPECT_EQ(x.x, b.instances[i].x);  // same seed, same landscape
+        EXPECT_EQ(x.y, b.instances[i].y);
+        EXPECT_GE(x.scale, 0.7);
+        EXPECT_LE(x.scale, 1.3);
+        double r = std::hypot(x.x, x.y);
+        EXPECT_GE(r, p.near_distance - 1e-9);
+        EXPECT_LE(r, a.far_distance + 1e-9);
+        EXPECT_GT(x.y, 0);  // in front of the camera
+    }
+    p.seed = 8;
+    EXPECT_NE(layout_landscape(p).instances[0].x, a.instances[0].x);
+    // ceil(TOTAL / leaves per shape); fewer instances than species uses fewer species.
+    p.leaves = 2001;
+    EXPECT_EQ(layout_landscape(p).instances.size(), 2u);
+    p.leaves = 1;
+    p.species = 3;
+    EXPECT_EQ(layout_landscape(p).species_used, 1u);
+    // The species differ in form.
+    landscape_params q = tiny();
+    plant_params s0 = landscape_species(q, 0), s1 = landscape_species(q, 1);
+    EXPECT_NE(s0.seed, s1.seed);
+    EXPECT_NE(s0.height, s1.height);
+}
+
+TEST(Landscape, WritesSceneThatReadsBackAndRenders) {
+    std::string dir = test_dir();
+    std::string path = dir + "/scene.json";
+    landscape_params p = tiny();
+    landscape_stats stats = write_landscape(path, p);
+    EXPECT_GE(stats.instance_leaves, p.leaves);
+    EXPECT_EQ(stats.files.size(), 3u);  // 2 species and the ground
+    EXPECT_FALSE(std::filesystem::exists(dir + "/scene.species2.sprune"));
+
+    render_scene scene = read_scene_json(path);
+    ASSERT_EQ(scene.objects.size(), 101u);  // the ground and 100 instances
+    EXPECT_EQ(scene.cam.width, 1280);
+    EXPECT_EQ(scene.cam.height, 720);
+    EXPECT_EQ(scene.settings.spp, 8);
+    std::set<std::string> files;
+    uint64_t leaves = 0;
+    for (const render_object& o : scene.objects) {
+        files.insert(o.file);
+        EXPECT_EQ(o.contrast, contrast_mode::albedo);
+        EXPECT_FALSE(o.visible_area);
+        for (float v : o.transform) EXPECT_TRUE(std::isfinite(v));
+        if (o.file.ends_with(".ground.sprune")) {
+            EXPECT_FALSE(o.prune);
+            continue;
+        }
+        EXPECT_TRUE(o.prune);
+        double s = transform_scale(o.transform);
+        EXPECT_GE(s, 0.7 - 1e-5);
+        EXPECT_LE(s, 1.3 + 1e-5);
+        EXPECT_NEAR(o.transform[10], s, 1e-5);
+        sprune_reader file(o.file);
+        leaves += file.info().element_count;
+    }
+    EXPECT_EQ(files.size(), 3u);  // instances share their species' file
+    EXPECT_GE(leaves, p.leaves);
+
+    scene.cam.width = 64;
+    scene.cam.height = 36;
+    scene.settings.spp = 2;
+    scene.settings.progress = false;
+    render_result r = render(scene);
+    ASSERT_EQ(r.img.width, 64);
+    ASSERT_EQ(r.img.height, 36);
+    double coverage = 0;
+    for (int i = 0; i < 64 * 36; ++i) coverage += r.img.rgba[4 * size_t(i) + 3];
+    coverage /= 64 * 36;
+    EXPECT_GT(coverage, 0.2);  // the ground and the plants
+    EXPECT_LT(coverage, 1.0);  // the sky above the horizon
+    ASSERT_EQ(r.stats.objects.size(), scene.objects.size());
+    // The farthest instance is pruned; the ground never is.
+    size_t far = 0;
+    double far_distance = 0;
+    for (size_t i = 0; i < scene.objects.size(); ++i) {
+        if (!scene.objects[i].prune) {
+            EXPECT_EQ(r.stats.objects[i].u, 1);
+            continue;
+        }
+        if (r.stats.objects[i].distance > far_distance) far_distance = r.stats.objects[i].distance, far = i;
+    }
+    EXPECT_LT(r.stats.objects[far].u, 1);
+    EXPECT_LT(r.stats.elements_loaded, r.stats.elements_total);
+}
+
+TEST(Landscape, BadInputIsOneLineError) {
+    std::string dir = test_dir();
+    landscape_params p = tiny();
+    p.leaves = 0;
+    std::string m = error_message([&] { write_landscape(dir + "/a.json", p); });
+    EXPECT_NE(m.find("--leaves"), std::string::npos) << m;
+    p = tiny();
+    p.species = 0;
+    m = error_message([&] { write_landscape(dir + "/a.json", p); });
+    EXPECT_NE(m.find("--species"), std::string::npos) << m;
+    m = error_message([&] { write_landscape(dir + "/missing/a.json", tiny()); });
+    EXPECT_NE(m.find("does not exist"), std::string::npos) << m;
+    EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+    EXPECT_TRUE(std::filesystem::is_empty(dir));  // nothing written
+}
+
+TEST(CliLandscape, GeneratesAndRefusesBadInput) {
+    sprune::testing::temp_dir dir("cli-landscape");
+    auto ok = sprune::testing::run_sprune(
+        "generate landscape -o " + (dir / "land.json") + " --leaves 20000 --species 2 --leaves-per-shape 1000 --seed 3",
+        dir);
+    ASSERT_EQ(ok.code, 0) << ok.err;
+    EXPECT_NE(ok.out.find("20 instances"), std::string::npos) << ok.out;
+    EXPECT_EQ(read_scene_json(dir / "land.json").objects.size(), 21u);
+    EXPECT_TRUE(std::filesystem::exists(dir / "land.species1.sprune"));
+    EXPECT_TRUE(std::filesystem::exists(dir / "land.ground.sprune"));
+
+    for (std::string bad : {"--leaves 0", "--species 0 --leaves 10"}) {
+        auto r = sprune::testing::run_sprune("generate landscape -o " + (dir / "b.json") + " " + bad, dir);
+        EXPECT_NE(r.code, 0) << bad;
+        EXPECT_FALSE(r.err.empty()) << bad;
+        EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << r.err;  // one line
+    }
+    auto missing = sprune::testing::run_sprune(
+        "generate landscape -o " + (dir / "no/such/dir/c.json") + " --leaves 10", dir);
+    EXPECT_NE(missing.code, 0);
+    EXPECT_NE(missing.err.find("does not exist"), std::string::npos) << missing.err;
+}
+
+}  // namespace
+}  // namespace sprune
