@@ -1,5 +1,6 @@
 // A landscape: a few prepared plant shapes, many placed instances, one JSON scene.
 #include "sprune/landscape.h"
+#include "sprune/text_file.h"
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -50,29 +51,6 @@ void check_params(const landscape_params& p) {
     if (instances > max_instances)
         throw error("landscape: " + std::to_string(instances) + " instances (leaves / leaves per shape) is over " +
                     std::to_string(max_instances) + "; raise --leaves-per-shape");
-}
-
-// Writes text to path atomically: a temporary file beside it, fsync, rename.
-void write_text_atomic(const std::string& path, const std::string& text) {
-    std::string temp = path + ".tmp-" + std::to_string(::getpid());
-    int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    if (fd < 0) throw error(path + ": cannot create '" + temp + "': " + std::strerror(errno));
-    size_t done = 0;
-    bool ok = true;
-    while (ok && done < text.size()) {
-        ssize_t n = ::write(fd, text.data() + done, text.size() - done);
-        if (n < 0 && errno == EINTR) continue;
-        ok = n > 0;
-        if (ok) done += size_t(n);
-    }
-    int saved = errno;
-    ok = ok && ::fsync(fd) == 0;
-    if (!ok) saved = errno;
-    ok = (::close(fd) == 0) && ok;
-    if (ok && ::rename(temp.c_str(), path.c_str()) == 0) return;
-    if (ok) saved = errno;
-    ::unlink(temp.c_str());
-    throw error(path + ": cannot write: " + std::strerror(saved));
 }
 
 // The ground: one quad reaching well past the last instance, earth-coloured.
@@ -197,7 +175,7 @@ landscape_stats write_landscape(const std::string& scene_path, const landscape_p
         stats.instance_leaves += species_leaves[inst.species];
     }
     root["objects"] = std::move(objects);
-    write_text_atomic(scene_path, root.dump(1) + "\n");
+    write_text_file(scene_path, root.dump(1) + "\n");
     stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return stats;
 }
