@@ -1,4 +1,5 @@
 // sprune render: a .sprune file (camera by flags) or a JSON scene, ray traced.
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -158,9 +159,17 @@ void add_render(CLI::App& app) {
             if (!out) throw error(f->stats + ": cannot write stats");
         }
         const object_render_stats first = s.objects.empty() ? object_render_stats{} : s.objects.front();
-        std::printf("%dx%d, %dx%d spp: z %.4g, u %.4g, alpha %.4f, k %.4g; %llu of %llu elements; build %.3f s, "
+        std::printf("%dx%d, %dx%d spp: ", s.width, s.height, s.spp, s.spp);
+        if (s.objects.size() == 1) {
+            std::printf("z %.4g, u %.4g, alpha %.4f, k %.4g", first.z, first.u, first.alpha, first.k);
+        } else {
+            // A scene: the range of u over its objects (the per-object values are in --stats).
+            double lo = 1, hi = 0;
+            for (const object_render_stats& o : s.objects) lo = std::min(lo, o.u), hi = std::max(hi, o.u);
+            std::printf("%zu objects, u %.4g to %.4g", s.objects.size(), lo, hi);
+        }
+        std::printf("; %llu of %llu elements; build %.3f s, "
                     "render %.3f s, %.3g Mrays/s; embree %.1f MiB, peak rss %.1f MiB",
-                    s.width, s.height, s.spp, s.spp, first.z, first.u, first.alpha, first.k,
                     (unsigned long long)s.elements_loaded, (unsigned long long)s.elements_total,
                     s.build_seconds + s.prepass_seconds, s.render_seconds, s.rays_per_second * 1e-6,
                     double(s.embree_bytes) / (1 << 20), double(s.peak_rss_bytes) / (1 << 20));
