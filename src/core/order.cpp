@@ -1,6 +1,8 @@
 // The reverse pruning order (paper section 2.1).
 #include "sprune/order.h"
 
+#include "sprune/random.h"
+
 #include <algorithm>
 #include <cstring>
 
@@ -18,13 +20,8 @@ order_method parse_order_method(const std::string& text) {
 
 namespace {
 
-// SplitMix64: a fixed, portable mixer, so orders are the same on every platform.
-uint64_t mix(uint64_t x) {
-    x += 0x9e3779b97f4a7c15ull;
-    x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
-    x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
-    return x ^ (x >> 31);
-}
+// SplitMix64's step and mix (random.h): the same orders on every platform.
+uint64_t mix(uint64_t x) { return splitmix64_mix(x + splitmix64_increment); }
 double unit(uint64_t bits) { return double(bits >> 11) * 0x1.0p-53; }  // [0, 1)
 
 std::vector<uint32_t> random_order(size_t n, uint64_t seed) {

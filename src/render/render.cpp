@@ -22,6 +22,7 @@
 #include "render_detail.h"
 #include "sprune/file.h"
 #include "sprune/progress.h"
+#include "sprune/random.h"
 #include "sprune/render.h"
 
 namespace sprune {
@@ -123,19 +124,12 @@ vec3f normalize(vec3f v) {
 }
 vec3f mul(vec3f a, vec3f b) { return {a.x * b.x, a.y * b.y, a.z * b.z}; }
 
-// splitmix64: the per-pixel sample generator, seeded by (seed, pixel index).
-uint64_t mix64(uint64_t z) {
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return z ^ (z >> 31);
-}
+// The per-pixel sample generator (random.h), seeded by (seed, pixel index).
 struct pixel_rng {
-    uint64_t state;
-    pixel_rng(uint64_t seed, uint64_t pixel) : state(mix64(seed * 0x9e3779b97f4a7c15ull + mix64(pixel))) {}
-    float next() {  // uniform in [0, 1)
-        state += 0x9e3779b97f4a7c15ull;
-        return float(mix64(state) >> 40) * 0x1p-24f;
-    }
+    splitmix64 bits;
+    pixel_rng(uint64_t seed, uint64_t pixel)
+        : bits{splitmix64_mix(seed * splitmix64_increment + splitmix64_mix(pixel))} {}
+    float next() { return bits.next_float(); }  // uniform in [0, 1)
 };
 
 // One object, pruned for a pass and ready for Embree.

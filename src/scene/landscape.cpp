@@ -1,5 +1,6 @@
 // A landscape: a few prepared plant shapes, many placed instances, one JSON scene.
 #include "sprune/landscape.h"
+#include "sprune/random.h"
 #include "sprune/text_file.h"
 
 #include <fcntl.h>
@@ -22,16 +23,11 @@ namespace {
 
 constexpr uint64_t max_instances = 10000000;  // the JSON scene stays a few GB at most
 
-// splitmix64: portable, so a seed gives the same landscape with any standard library.
+// SplitMix64 (random.h): a seed gives the same landscape with any standard library.
 struct landscape_rng {
-    uint64_t state;
-    uint64_t next() {
-        uint64_t z = (state += 0x9e3779b97f4a7c15ull);
-        z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-        z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-        return z ^ (z >> 31);
-    }
-    double uniform() { return double(next() >> 11) * 0x1.0p-53; }  // [0, 1)
+    splitmix64 bits;
+    uint64_t next() { return bits.next(); }
+    double uniform() { return bits.next_double(); }  // [0, 1)
     double range(double a, double b) { return a + (b - a) * uniform(); }
 };
 
@@ -69,7 +65,7 @@ nlohmann::json vec(double x, double y, double z) { return nlohmann::json::array(
 }  // namespace
 
 plant_params landscape_species(const landscape_params& params, uint64_t species) {
-    landscape_rng r{params.seed * 0x9e3779b97f4a7c15ull + species * 0xd1b54a32d192ed03ull + 1};
+    landscape_rng r{{params.seed * 0x9e3779b97f4a7c15ull + species * 0xd1b54a32d192ed03ull + 1}};
     plant_params plant;
     plant.leaves = params.leaves_per_shape;
     plant.seed = r.next();
@@ -90,7 +86,7 @@ landscape_layout layout_landscape(const landscape_params& params) {
     double area = double(count) * params.spacing * params.spacing;
     layout.far_distance = std::sqrt(area / half + near2);
     double far2 = layout.far_distance * layout.far_distance;
-    landscape_rng r{params.seed ^ 0x6a09e667f3bcc909ull};
+    landscape_rng r{{params.seed ^ 0x6a09e667f3bcc909ull}};
     layout.instances.resize(count);
     for (uint64_t i = 0; i < count; ++i) {
         landscape_instance& inst = layout.instances[i];

@@ -5,20 +5,15 @@
 #include <vector>
 
 #include "sprune/generate.h"
+#include "sprune/random.h"
 
 namespace sprune {
 
 namespace {
 
 struct rng {
-    uint64_t state;
-    uint64_t next() {
-        uint64_t z = (state += 0x9e3779b97f4a7c15ull);
-        z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-        z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-        return z ^ (z >> 31);
-    }
-    float uniform() { return float(next() >> 40) * 0x1.0p-24f; }  // [0, 1)
+    splitmix64 bits;
+    float uniform() { return bits.next_float(); }  // [0, 1)
     float range(float a, float b) { return a + (b - a) * uniform(); }
     vec3f direction() {  // uniform on the sphere
         float z = range(-1, 1), phi = range(0, 2 * std::numbers::pi_v<float>);
@@ -76,7 +71,7 @@ mesh generate_plant(const plant_params& params) {
         throw error("plant height must be a positive number");
     if (!(params.leaf_size > 0) || !std::isfinite(params.leaf_size))
         throw error("leaf size must be a positive number");
-    rng r{params.seed * 0x2545f4914f6cdd1dull + 12345};
+    rng r{{params.seed * 0x2545f4914f6cdd1dull + 12345}};
     float height = float(params.height);
 
     std::vector<stem> stems;
