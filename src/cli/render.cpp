@@ -7,6 +7,7 @@
 #include "commands.h"
 #include "sprune/file.h"
 #include "sprune/render.h"
+#include "sprune/text_file.h"
 
 namespace sprune::cli {
 
@@ -146,18 +147,17 @@ void add_render(CLI::App& app) {
             if (!json_scene || c->count("--contrast")) o.contrast = contrast;
             if (!f->params.contrast) o.contrast = contrast_mode::off;
         }
-        std::string parent = std::filesystem::path(f->output).parent_path().string();
-        if (!parent.empty() && !std::filesystem::is_directory(parent))
-            throw error(f->output + ": folder '" + parent + "' does not exist");
+        // Both outputs' folders are checked before the (possibly long) render.
+        for (const std::string& out : {f->output, f->stats}) {
+            std::string parent = std::filesystem::path(out).parent_path().string();
+            if (!out.empty() && !parent.empty() && !std::filesystem::is_directory(parent))
+                throw error(out + ": folder '" + parent + "' does not exist");
+        }
 
         render_result r = render(scene);
         write_image(f->output, r.img);
         const render_stats& s = r.stats;
-        if (!f->stats.empty()) {
-            std::ofstream out(f->stats);
-            out << stats_json(s) << "\n";
-            if (!out) throw error(f->stats + ": cannot write stats");
-        }
+        if (!f->stats.empty()) write_text_file(f->stats, stats_json(s) + "\n");
         const object_render_stats first = s.objects.empty() ? object_render_stats{} : s.objects.front();
         std::printf("%dx%d, %dx%d spp: ", s.width, s.height, s.spp, s.spp);
         if (s.objects.size() == 1) {
