@@ -101,6 +101,15 @@ void prune_vertices(const prune_plan& plan, std::span<const element_record> elem
                     std::span<const vertex> in_vertices, std::span<const vec3f> in_normals,
                     std::span<vertex> out_vertices, std::span<vec3f> out_normals);
 
+// One element's part of prune_vertices, for callers that choose each
+// element's scale and colour themselves (chunks.h): its vertices scaled by
+// area scale s about its pivot (by its scale mode) and recoloured
+// c' = alpha c + color_offset, where color_offset = (1 - alpha) c-bar of its
+// type (equation 8). in and out point at its vertex_count vertices; normals
+// likewise, or null. Same operations, so the same bits, as prune_vertices.
+void prune_element(const element_record& e, float s, float alpha, vec3f color_offset,
+                   const vertex* in, vertex* out, const vec3f* in_normals, vec3f* out_normals);
+
 // Scale applied to element i (0-based) by the plan: s(x_i) times its type's factor,
 // or 1 where area correction is off and the element is kept.
 double element_scale(const prune_plan& plan, uint64_t i, uint16_t type);

@@ -176,7 +176,7 @@ namespace {
 // vertices a lane: the same operations in the same order as the scalar loop,
 // so the results are the same bits. in and out hold 4 interleaved vertices
 // {x y z r g b}.
-void transform_quad(const float* in, float* out, vec3f pivot, vec3f axis, float r, float alpha,
+inline void transform_quad(const float* in, float* out, vec3f pivot, vec3f axis, float r, float alpha,
                     vec3f offset) {
     __m128 v0 = _mm_loadu_ps(in), v1 = _mm_loadu_ps(in + 6), v2 = _mm_loadu_ps(in + 12),
            v3 = _mm_loadu_ps(in + 18);
@@ -240,6 +240,47 @@ struct scale_by_index {
         return s_min + span * lerp;
     }
 };
+
+// One element of prune_vertices: in and out point at its vertex_count
+// vertices (and normals, where in_normals is not null).
+inline void transform_element(const element_record& e, float s, float alpha, vec3f offset,
+                              const vertex* in, vertex* out, const vec3f* in_normals,
+                              vec3f* out_normals) {
+    // Uniform (axis 0): every direction by r = sqrt(s). Width: the part of
+    // d = p - pivot across the axis by r = s, the part along it kept:
+    //   p' = pivot + r d + (1 - r) (d . axis) axis.
+    // Either way the element's area scales by s.
+    bool uniform = e.axis.x == 0 && e.axis.y == 0 && e.axis.z == 0;
+    float r = uniform ? std::sqrt(s) : s;
+    auto transform = [&](uint32_t v) {
+        vec3f d = in[v].position - e.pivot;
+        out[v].position = e.pivot + d * r + e.axis * ((1 - r) * dot(d, e.axis));
+        out[v].color = in[v].color * alpha + offset;
+    };
+    if (e.vertex_count == 4) {  // quads: the common case
+#if defined(__SSE2__)
+        transform_quad(&in->position.x, &out->position.x, e.pivot, e.axis, r, alpha, offset);
+#else
+        for (uint32_t v = 0; v < 4; ++v) transform(v);
+#endif
+    } else {
+        for (uint32_t v = 0; v < e.vertex_count; ++v) transform(v);
+    }
+    if (in_normals && out_normals) {
+        // Normals transform by the inverse transpose: the part across the
+        // axis by 1/s; renormalised. Uniform scaling keeps them.
+        for (uint32_t v = 0; v < e.vertex_count; ++v) {
+            vec3f n = in_normals[v];
+            if (!uniform && s > 0) {
+                vec3f along = e.axis * dot(n, e.axis);
+                n = along + (n - along) * (1 / s);
+                float len = length(n);
+                if (len > 0) n = n * (1 / len);
+            }
+            out_normals[v] = n;
+        }
+    }
+}
 }  // namespace
 
 void prune_vertices(const prune_plan& plan, std::span<const element_record> elements,
@@ -266,48 +307,19 @@ void prune_vertices(const prune_plan& plan, std::span<const element_record> elem
 
     for (uint64_t i = 0; i < count; ++i) {
         const element_record& e = elements[i];
-        const vertex* in = in_vertices.data() + e.first_vertex;
-        vertex* out = out_vertices.data() + e.first_vertex;
         size_t type = e.type < factor.size() ? e.type : 0;
         float s = float(scale_at(i) * (factor.empty() ? 1.0 : factor[type]));
         vec3f offset = color_offset.empty() ? vec3f{} : color_offset[type];
-        // Uniform (axis 0): every direction by r = sqrt(s). Width: the part of
-        // d = p - pivot across the axis by r = s, the part along it kept:
-        //   p' = pivot + r d + (1 - r) (d . axis) axis.
-        // Either way the element's area scales by s.
-        bool uniform = e.axis.x == 0 && e.axis.y == 0 && e.axis.z == 0;
-        float r = uniform ? std::sqrt(s) : s;
-        auto transform = [&](uint32_t v) {
-            vec3f d = in[v].position - e.pivot;
-            out[v].position = e.pivot + d * r + e.axis * ((1 - r) * dot(d, e.axis));
-            out[v].color = in[v].color * alpha + offset;
-        };
-        if (e.vertex_count == 4) {  // quads: the common case
-#if defined(__SSE2__)
-            transform_quad(&in->position.x, &out->position.x, e.pivot, e.axis, r, alpha, offset);
-#else
-            for (uint32_t v = 0; v < 4; ++v) transform(v);
-#endif
-        } else {
-            for (uint32_t v = 0; v < e.vertex_count; ++v) transform(v);
-        }
-        if (normals) {
-            // Normals transform by the inverse transpose: the part across the
-            // axis by 1/s; renormalised. Uniform scaling keeps them.
-            const vec3f* nin = in_normals.data() + e.first_vertex;
-            vec3f* nout = out_normals.data() + e.first_vertex;
-            for (uint32_t v = 0; v < e.vertex_count; ++v) {
-                vec3f n = nin[v];
-                if (!uniform && s > 0) {
-                    vec3f along = e.axis * dot(n, e.axis);
-                    n = along + (n - along) * (1 / s);
-                    float len = length(n);
-                    if (len > 0) n = n * (1 / len);
-                }
-                nout[v] = n;
-            }
-        }
+        transform_element(e, s, alpha, offset, in_vertices.data() + e.first_vertex,
+                          out_vertices.data() + e.first_vertex,
+                          normals ? in_normals.data() + e.first_vertex : nullptr,
+                          normals ? out_normals.data() + e.first_vertex : nullptr);
     }
+}
+
+void prune_element(const element_record& e, float s, float alpha, vec3f color_offset,
+                   const vertex* in, vertex* out, const vec3f* in_normals, vec3f* out_normals) {
+    transform_element(e, s, alpha, color_offset, in, out, in_normals, out_normals);
 }
 
 }  // namespace sprune
