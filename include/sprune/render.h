@@ -59,6 +59,41 @@ enum class compact_mode { automatic, on, off };
 const char* to_string(compact_mode mode);
 compact_mode parse_compact_mode(const std::string& text);  // "auto", "on", "off"; throws error
 
+// How objects that share a file enter Embree (issue 4, item 3).
+//   automatic: instanced where two or more objects share a file;
+//   on:        every object that can be, instanced;
+//   off:       every object flattened: its own world-space copy of what it
+//              keeps (the paper's renderer, the baseline).
+// An instance refers to a prototype: one pruned prefix of a file in object
+// space, with u quantised up to a level 2^(-i / u_levels), shared by every
+// instance of that file at that level through Embree instancing; the
+// instance's transform, its normal and its colour correction (albedo
+// contrast, equation 8 with the instance's own alpha) are applied per hit.
+// Objects that cannot share a prototype are always flattened: calibrated
+// ones (visible area, shaded contrast: their correction is measured on
+// their own geometry) and varied ones (below).
+enum class instancing_mode { automatic, on, off };
+const char* to_string(instancing_mode mode);
+instancing_mode parse_instancing_mode(const std::string& text);  // "auto", "on", "off"; throws error
+
+// Per-object variation of the elements, as production plants have it: it
+// makes every object unique, so a varied object is never instanced.
+// Deterministic for a seed, and the same for an element whatever the prefix
+// (element i's offsets depend on (seed, i) alone), so that pruning keeps a
+// subset of the varied object.
+//   bend:   a wind bend: a point at height fraction f of the object's bounds
+//           (0 at its base, 1 at its top) moves f^2 * bend * height along a
+//           horizontal wind direction drawn from the seed, its height kept
+//           to first order (it also drops by f^4 bend^2 height / 2);
+//   jitter: each element turns about its pivot by up to jitter * 45 degrees
+//           around a random axis and moves by up to jitter times its own size
+//           (the square root of its area).
+struct element_variation {
+    double bend = 0, jitter = 0;  // >= 0; both 0: none
+    uint64_t seed = 0;
+    bool any() const { return bend > 0 || jitter > 0; }
+};
+
 struct render_object {
     std::string file;  // a .sprune file
     // Row-major 3x4 affine transform, object to world: p' = M p (last column translation).
@@ -79,6 +114,7 @@ struct render_object {
     bool visible_area = true;
     double area_factor = 1;  // a further area scale of the kept elements (visible_area finds its own)
     double alpha = 0;        // > 0: force this contrast alpha (albedo contrast), instead of equation 17's
+    element_variation variation;
 };
 
 struct render_settings {
@@ -93,6 +129,8 @@ struct render_settings {
     // Bytes a pass may need (estimate_render_memory); render() throws error
     // before building a pass estimated over it. 0: default_memory_budget().
     uint64_t memory_budget = 0;
+    instancing_mode instancing = instancing_mode::automatic;
+    int u_levels = 4;      // instancing: levels of u per halving, >= 1 (u is rounded up to 2^(-i / u_levels))
     bool progress = true;  // progress bars on standard error, when it is a terminal (sprune/progress.h)
 };
 
@@ -148,6 +186,10 @@ struct render_stats {
     // budget was checked against), the calibration pre-pass's (0 without
     // one), and the budget.
     uint64_t estimated_bytes = 0, estimated_prepass_bytes = 0, memory_budget = 0;
+    // Instancing (the image's pass): the prototypes built, the objects drawn
+    // as their instances, and the elements held in memory (each prototype
+    // once, each flattened object once) against elements_loaded (drawn).
+    uint64_t prototypes = 0, instances = 0, elements_stored = 0;
     bool compact = false;  // the image's scene was built with RTC_SCENE_FLAG_COMPACT
     bool counted = false;  // count_elements was on: counted_k and counted_pixels are meaningful
     int spp = 0, width = 0, height = 0;
@@ -177,14 +219,19 @@ render_result render(const render_scene& scene);
 //                 per-row sums, and per-object bookkeeping.
 struct memory_estimate {
     uint64_t vertex_bytes = 0, embree_bytes = 0, mapped_bytes = 0, fixed_bytes = 0;
-    uint64_t objects = 0, quads = 0, triangles = 0;  // triangles: quads count twice
+    // quads and triangles (quads count twice): the geometry held (a
+    // prototype once, however many instances draw it).
+    uint64_t objects = 0, quads = 0, triangles = 0;
+    uint64_t prototypes = 0, instances = 0;
     bool compact = false;  // the pass would be built with RTC_SCENE_FLAG_COMPACT
     uint64_t total() const { return vertex_bytes + embree_bytes + mapped_bytes + fixed_bytes; }
 };
 // unpruned = false: the largest of the passes render() would build (the
 // calibration pre-pass loads calibrated objects whole; then the image pass).
 // unpruned = true: one pass with every object whole (u = 1), the baseline a
-// scene could not be rendered with. Throws error for unreadable files.
+// scene could not be rendered with. Both follow scene.settings.instancing
+// (off: every object flattened, as the paper's renderer held it). Throws
+// error for unreadable files.
 memory_estimate estimate_render_memory(const render_scene& scene, bool unpruned);
 inline uint64_t estimate_render_bytes(const render_scene& scene, bool unpruned) {
     return estimate_render_memory(scene, unpruned).total();

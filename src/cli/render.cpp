@@ -19,7 +19,8 @@ struct render_flags {
     view_spec view;
     int width = 0, spp = 8;
     uint64_t seed = 1;
-    std::string prune = "on", area = "visible", contrast = "shaded", compact = "auto";
+    std::string prune = "on", area = "visible", contrast = "shaded", compact = "auto", instancing = "auto";
+    int u_levels = 4;
     int threads = 0, prepass_divisor = 4;
     bool count_elements = false, quiet = false;
     std::string memory_budget;
@@ -84,6 +85,12 @@ void add_render(CLI::App& app) {
         ->capture_default_str();
     c->add_option("--contrast", f->contrast, "contrast correction: off, albedo or shaded")->capture_default_str();
     c->add_option("--compact", f->compact, "Embree's compact BVH: auto, on or off")->capture_default_str();
+    c->add_option("--instancing", f->instancing,
+                  "objects sharing a file drawn as Embree instances of one pruned prototype: auto (where two "
+                  "or more share it), on, or off (every object its own copy, the paper's renderer)")
+        ->capture_default_str();
+    c->add_option("--u-levels", f->u_levels, "instancing: levels of u per halving (u rounded up to 2^(-i/L))")
+        ->capture_default_str();
     c->add_option("--threads", f->threads, "threads (0: all)")->capture_default_str();
     c->add_option("--prepass-divisor", f->prepass_divisor,
                   "shaded contrast: the calibration pre-passes shoot every this-th pixel")
@@ -126,6 +133,8 @@ void add_render(CLI::App& app) {
             scene.cam.width = c->count("--width") ? f->width : f->view.height_px;
         }
         if (c->count("--compact")) scene.settings.compact = parse_compact_mode(f->compact);
+        if (c->count("--instancing")) scene.settings.instancing = parse_instancing_mode(f->instancing);
+        if (c->count("--u-levels")) scene.settings.u_levels = f->u_levels;
         scene.settings.threads = f->threads;
         if (!json_scene || c->count("--prepass-divisor")) scene.settings.prepass_divisor = f->prepass_divisor;
         scene.settings.count_elements = f->count_elements;
@@ -168,6 +177,9 @@ void add_render(CLI::App& app) {
             for (const object_render_stats& o : s.objects) lo = std::min(lo, o.u), hi = std::max(hi, o.u);
             std::printf("%zu objects, u %.4g to %.4g", s.objects.size(), lo, hi);
         }
+        if (s.prototypes > 0)
+            std::printf("; %llu instances of %llu prototypes, %llu elements stored", (unsigned long long)s.instances,
+                        (unsigned long long)s.prototypes, (unsigned long long)s.elements_stored);
         std::printf("; %llu of %llu elements; build %.3f s, "
                     "render %.3f s, %.3g Mrays/s; embree %.1f MiB, peak rss %.1f MiB",
                     (unsigned long long)s.elements_loaded, (unsigned long long)s.elements_total,

@@ -99,6 +99,19 @@ unsigned embree_scene::add_quads(std::span<const face> faces, const vertex* vert
     return id;
 }
 
+unsigned embree_scene::add_instance(const embree_scene& prototype, const std::array<float, 12>& transform) {
+    RTCGeometry geometry = rtcNewGeometry(device_.get(), RTC_GEOMETRY_TYPE_INSTANCE);
+    rtcSetGeometryInstancedScene(geometry, prototype.get());
+    rtcSetGeometryTimeStepCount(geometry, 1);
+    rtcSetGeometryTransform(geometry, 0, RTC_FORMAT_FLOAT3X4_ROW_MAJOR, transform.data());
+    rtcCommitGeometry(geometry);
+    unsigned id = rtcAttachGeometry(scene_, geometry);
+    rtcReleaseGeometry(geometry);
+    device_.check("cannot create instance");
+    ++meshes_;
+    return id;
+}
+
 namespace {
 // Called from Embree's build threads, through its C frames: must not throw
 // (set_fraction is noexcept). Never cancels the build.

@@ -6,6 +6,7 @@
 
 #include <embree3/rtcore.h>
 
+#include <array>
 #include <atomic>
 #include <mutex>
 #include <span>
@@ -53,6 +54,12 @@ public:
     // is the number of meshes added before it. Vertex positions are read with
     // the vertex struct's stride (24 bytes). Returns the geometry id.
     unsigned add_quads(std::span<const face> faces, const vertex* vertices, size_t vertex_count);
+    // Adds an instance of a committed scene, placed by a row-major 3x4
+    // object-to-world transform (copied). Its geometry id counts like a
+    // mesh's; a hit on it reports the id in instID[0] and the prototype's
+    // own geometry id and primitive in geomID and primID, with Ng in the
+    // prototype's object space. Returns the geometry id.
+    unsigned add_instance(const embree_scene& prototype, const std::array<float, 12>& transform);
     // Builds the BVH; throws error on any Embree error. progress, if given,
     // follows Embree's build progress (set_fraction from its build threads).
     void commit(progress_bar* progress = nullptr);

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <map>
 
 #include "render_detail.h"
 
@@ -80,29 +81,61 @@ std::string bytes_text(uint64_t bytes) {
 memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_cache& headers) {
     memory_estimate e;
     const render_settings& s = scene.settings;
+    const pass_layout layout = layout_pass(scene, pass, headers);
     uint64_t types = 0;
-    for (const render_object& spec : scene.objects) {
-        const file_info& info = headers.get(spec.file);
+    // Per file, the largest prefix any of its objects reads: the pages mapped.
+    struct prefix_size {
+        uint64_t kept = 0, faces = 0, vertices = 0;
+    };
+    std::map<std::string, prefix_size> largest;
+    // The geometry held: a prefix's faces and vertices in proportion to its
+    // elements (exact for u = 1; elements of one object are alike in size,
+    // and their order is random).
+    auto hold = [&](const std::string& file, uint64_t kept_elements) -> uint64_t {
+        const file_info& info = headers.get(file);
         const uint64_t n = info.element_count;
-        const uint64_t kept = std::min(n, plan_object(spec, scene, info, pass).plan.kept);
-        // The prefix owns its share of faces and vertices (exact for u = 1;
-        // elements of one object are alike in size, and their order is random).
+        const uint64_t kept = std::min(n, kept_elements);
         auto share = [&](uint64_t count) {
             return n == 0 ? 0 : std::min(count, uint64_t(std::ceil(double(count) * double(kept) / double(n))));
         };
         const uint64_t faces = share(info.face_count), vertices = share(info.vertex_count);
-        e.objects += 1;
         e.quads += faces;
         e.vertex_bytes += (vertices + 1) * sizeof(vertex);
-        e.mapped_bytes += mapped_prefix_bytes(info, kept, faces, vertices);
-        const uint64_t body_chunks = info.chunk_bytes > 0 ? info.file_bytes / info.chunk_bytes + 1 : 0;
-        e.fixed_bytes += object_bytes + body_chunks;
-        types += std::max<uint64_t>(1, info.types.size());
+        prefix_size& l = largest[file];
+        if (kept > l.kept) l = {kept, faces, vertices};
+        return faces;
+    };
+    // Embree's bytes per BVH: each prototype has its own, compact or not by its size.
+    auto compact_for = [&s](uint64_t quads) {
+        return s.compact == compact_mode::on || (s.compact == compact_mode::automatic && quads >= s.compact_threshold);
+    };
+    auto bvh_bytes = [&](uint64_t quads) {
+        e.compact = e.compact || compact_for(quads);
+        return double(quads) * (compact_for(quads) ? embree_compact_quad_bytes : embree_quad_bytes);
+    };
+    double embree = 0;
+    for (const prototype_spec& p : layout.prototypes) embree += bvh_bytes(hold(p.file, p.plan.kept));
+    e.prototypes = layout.prototypes.size();
+    uint64_t flat_quads = 0;
+    for (size_t i = 0; i < scene.objects.size(); ++i) {
+        const render_object& spec = scene.objects[i];
+        const object_layout& ol = layout.objects[i];
+        if (ol.prototype < 0)
+            flat_quads += hold(spec.file, ol.planned.plan.kept);
+        else
+            ++e.instances;
+        e.objects += 1;
+        e.fixed_bytes += object_bytes;
+        types += std::max<uint64_t>(1, headers.get(spec.file).types.size());
+    }
+    for (const auto& [file, l] : largest) {
+        const file_info& info = headers.get(file);
+        e.mapped_bytes += mapped_prefix_bytes(info, l.kept, l.faces, l.vertices);
+        e.fixed_bytes += info.chunk_bytes > 0 ? info.file_bytes / info.chunk_bytes + 1 : 0;  // the reader's chunk flags
     }
     e.triangles = 2 * e.quads;
-    e.compact = s.compact == compact_mode::on || (s.compact == compact_mode::automatic && e.quads >= s.compact_threshold);
-    e.embree_bytes = uint64_t(double(e.quads) * (e.compact ? embree_compact_quad_bytes : embree_quad_bytes)) +
-                     e.objects * embree_object_bytes;
+    embree += bvh_bytes(flat_quads);
+    e.embree_bytes = uint64_t(embree) + (e.objects + e.prototypes) * embree_object_bytes;
     // The image, and the calibration's sparse images (at most three held at once).
     const uint64_t pixels = uint64_t(scene.cam.width) * uint64_t(scene.cam.height);
     e.fixed_bytes += 4 * sizeof(float) * pixels;

@@ -52,6 +52,22 @@ const char* to_string(compact_mode mode) {
     return "?";
 }
 
+const char* to_string(instancing_mode mode) {
+    switch (mode) {
+        case instancing_mode::automatic: return "auto";
+        case instancing_mode::on: return "on";
+        case instancing_mode::off: return "off";
+    }
+    return "?";
+}
+
+instancing_mode parse_instancing_mode(const std::string& text) {
+    if (text == "auto") return instancing_mode::automatic;
+    if (text == "on") return instancing_mode::on;
+    if (text == "off") return instancing_mode::off;
+    throw error("instancing must be auto, on or off (got '" + text + "')");
+}
+
 compact_mode parse_compact_mode(const std::string& text) {
     if (text == "auto") return compact_mode::automatic;
     if (text == "on") return compact_mode::on;
@@ -105,6 +121,66 @@ object_plan plan_object(const render_object& spec, const render_scene& scene, co
     return p;
 }
 
+namespace {
+// Flattened whatever the mode: calibrated objects (their corrections are
+// measured on their own geometry) and varied ones (unique by design).
+bool instanceable(const render_object& spec) { return !needs_calibration(spec) && !spec.variation.any(); }
+}  // namespace
+
+pass_layout layout_pass(const render_scene& scene, pass_kind pass, header_cache& headers) {
+    pass_layout layout;
+    layout.objects.reserve(scene.objects.size());
+    const render_settings& s = scene.settings;
+    std::map<std::string, uint64_t> sharing;  // instanceable objects per file
+    for (const render_object& o : scene.objects)
+        if (instanceable(o)) ++sharing[o.file];
+    // What makes two instances' geometry the same: the file, u's level, and
+    // what shapes the pruned elements besides u.
+    struct key {
+        std::string file;
+        int level;
+        double transition, area_factor;
+        bool area, exact_area;
+        auto operator<=>(const key&) const = default;
+    };
+    std::map<key, int64_t> index;
+    const double levels = double(s.u_levels);
+    for (size_t i = 0; i < scene.objects.size(); ++i) {
+        const render_object& spec = scene.objects[i];
+        const file_info& info = headers.get(spec.file);
+        object_layout& ol = layout.objects.emplace_back();
+        ol.planned = plan_object(spec, scene, info, pass);
+        const bool instance = s.instancing != instancing_mode::off && instanceable(spec) &&
+                              (s.instancing == instancing_mode::on || sharing[spec.file] >= 2);
+        if (!instance) continue;
+        object_plan& p = ol.planned;
+        // u rounded up to its level 2^(-level / levels): at most a factor
+        // 2^(1 / levels) more elements than the view asks for.
+        const double u = p.plan.region.u;
+        const int level = u >= 1 ? 0 : int(std::min(4096.0, std::floor(-levels * std::log2(u) + 1e-9)));
+        const double u_level = std::exp2(-double(level) / levels);
+        prune_params shape = p.params;
+        shape.contrast = false;  // colours stay the file's: each instance corrects its own
+        const double factor = p.unpruned ? 1.0 : spec.area_factor;
+        key k{spec.file, level, shape.transition, shape.area ? factor : 1.0, shape.area, shape.exact_area};
+        auto [it, added] = index.emplace(k, int64_t(layout.prototypes.size()));
+        if (added) {
+            prototype_spec& proto = layout.prototypes.emplace_back();
+            proto.file = spec.file;
+            proto.plan = make_plan(info.types, info.element_count, info.bounds, {.u = u_level}, shape);
+            proto.first_object = i;
+        }
+        prototype_spec& proto = layout.prototypes[size_t(it->second)];
+        ++proto.instances;
+        ol.prototype = it->second;
+        p.plan = proto.plan;
+        if (!p.unpruned && spec.contrast != contrast_mode::off && u_level < 1)
+            ol.alpha = spec.alpha > 0 ? std::min(1.0, spec.alpha)
+                                      : contrast_alpha(u_level, p.asked.z, p.asked.k1, p.params.kmax);
+    }
+    return layout;
+}
+
 }  // namespace render_detail
 
 namespace {
@@ -132,19 +208,14 @@ struct pixel_rng {
     float next() { return bits.next_float(); }  // uniform in [0, 1)
 };
 
-// One object, pruned for a pass and ready for Embree.
-struct loaded_object {
-    std::unique_ptr<sprune_reader> reader;
-    prune_plan plan;
+// A pruned prefix of a file, ready for Embree: a flattened object's own
+// (world space), or a prototype shared by instances (object space).
+struct geometry {
+    std::shared_ptr<sprune_reader> reader;
+    prune_plan plan;  // what was applied to the vertices
     element_prefix prefix;
-    std::vector<vertex> vertices;  // kept, pruned, in world space; one padding vertex at the end
-    contrast_mode contrast = contrast_mode::off;
-    float shade_alpha = 1;                  // shaded contrast: alpha applied to shaded colours
-    std::vector<vec3f> mean_shaded;         // shaded contrast: per type, the unpruned mean (the target)
-    std::vector<vec3f> mean_pruned;         // shaded contrast: per type, the pruned mean (the origin)
-    std::vector<uint8_t> mean_known;        // per type: the pre-pass saw it
+    std::vector<vertex> vertices;  // kept and pruned; one padding vertex at the end
     bool single_type = true;
-    object_render_stats stats;
 
     uint32_t element_of_face(uint32_t face_index) const {
         // Elements own consecutive face ranges in order: the last one starting at or before it.
@@ -157,50 +228,119 @@ struct loaded_object {
     }
 };
 
-// Prunes an object for the camera and the pass.
-loaded_object load_object(const render_object& spec, const render_scene& scene, pass_kind pass) {
+// One object of a pass: its geometry (its own, or its prototype's) and what
+// is applied to it per hit.
+struct loaded_object {
+    const geometry* geom = nullptr;  // owned by the pass
+    prune_plan plan;                 // the object's: its geometry's, with its own alpha
+    bool instanced = false;
+    std::array<float, 9> normal_matrix{};  // instances: object to world for normals (the cofactors)
+    float albedo_alpha = 1;  // instances: albedo contrast (equation 8) applied per hit
+    contrast_mode contrast = contrast_mode::off;
+    float shade_alpha = 1;                  // shaded contrast: alpha applied to shaded colours
+    std::vector<vec3f> mean_shaded;         // shaded contrast: per type, the unpruned mean (the target)
+    std::vector<vec3f> mean_pruned;         // shaded contrast: per type, the pruned mean (the origin)
+    std::vector<uint8_t> mean_known;        // per type: the pre-pass saw it
+    object_render_stats stats;
+
+    // The albedo at a hit: the geometry's, corrected per instance.
+    vec3f albedo(vec3f c, uint32_t face_index) const {
+        if (albedo_alpha == 1) return c;
+        vec3f mean = geom->plan.type_means[geom->type_of_face(face_index)];
+        return c * albedo_alpha + mean * (1 - albedo_alpha);
+    }
+    vec3f normal_to_world(vec3f n) const {
+        if (!instanced) return n;
+        const auto& m = normal_matrix;
+        return {m[0] * n.x + m[1] * n.y + m[2] * n.z, m[3] * n.x + m[4] * n.y + m[5] * n.z,
+                m[6] * n.x + m[7] * n.y + m[8] * n.z};
+    }
+};
+
+// The cofactor matrix of a transform's linear part: normals map by it (the
+// inverse transpose times the determinant; its sign and size do not matter
+// to a two-sided normal that is normalised).
+std::array<float, 9> cofactors(const std::array<float, 12>& t) {
+    auto a = [&](int r, int c) { return double(t[size_t(4 * r + c)]); };
+    std::array<float, 9> m;
+    for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) {
+            int r1 = (r + 1) % 3, r2 = (r + 2) % 3, c1 = (c + 1) % 3, c2 = (c + 2) % 3;
+            m[size_t(3 * r + c)] = float(a(r1, c1) * a(r2, c2) - a(r1, c2) * a(r2, c1));
+        }
+    return m;
+}
+
+// Reads and prunes a prefix: the plan's kept elements, their area scaled and
+// colours corrected by it (exact area, a further area factor and a forced
+// alpha applied first), with the object's variation, then moved by xf.
+std::unique_ptr<geometry> load_geometry(std::shared_ptr<sprune_reader> reader, prune_plan plan,
+                                        const prune_params& params, double area_factor,
+                                        const element_variation& variation, const affine& xf) {
+    auto g = std::make_unique<geometry>();
+    g->reader = std::move(reader);
+    const file_info& info = g->reader->info();
+    g->single_type = info.types.size() <= 1;
+    g->prefix = g->reader->prefix(plan.kept);
+    if (params.exact_area) apply_exact_area(plan, info.types, g->prefix.elements);
+    if (params.area && area_factor != 1)
+        for (double& f : plan.type_factor) f *= area_factor;
+    g->plan = plan;
+    g->vertices.assign(g->prefix.vertices.size() + 1, vertex{});
+    std::span<vertex> kept(g->vertices.data(), g->prefix.vertices.size());
+    prune_vertices(plan, g->prefix.elements, g->prefix.vertices, {}, kept, {});
+    apply_variation(variation, g->prefix.elements, kept, info.bounds);
+    if (!xf.identity())
+        for (vertex& v : kept) v.position = xf.apply(v.position);
+    return g;
+}
+
+// An object as the layout places it: flattened (its own geometry, loaded
+// here and added to owned) or an instance of a prototype's geometry.
+loaded_object load_object(const render_object& spec, const object_layout& layout, header_cache& headers,
+                          const geometry* prototype, std::vector<std::unique_ptr<geometry>>& owned) {
     loaded_object obj;
-    obj.reader = std::make_unique<sprune_reader>(spec.file);
-    const file_info& info = obj.reader->info();
-    affine xf{spec.transform};
-    obj.contrast = spec.contrast;
-    obj.single_type = info.types.size() <= 1;
-    object_plan planned = plan_object(spec, scene, info, pass);
-    obj.plan = planned.plan;
+    const object_plan& planned = layout.planned;
     const prune_plan& asked = planned.asked;
     const prune_params& params = planned.params;
     const bool unpruned = planned.unpruned;
-    const double distance = planned.distance;
-    obj.prefix = obj.reader->prefix(obj.plan.kept);
-    if (params.exact_area) apply_exact_area(obj.plan, info.types, obj.prefix.elements);
-    if (!unpruned && params.area && spec.area_factor != 1)
-        for (double& f : obj.plan.type_factor) f *= spec.area_factor;
-    if (spec.alpha > 0 && params.contrast && !unpruned) obj.plan.alpha = std::min(1.0, spec.alpha);
-    double alpha = obj.plan.alpha;
-    if (spec.contrast == contrast_mode::shaded) {
-        obj.shade_alpha = float(alpha);
-        obj.plan.alpha = 1;  // vertex colours untouched; the shaded colour is corrected instead
+    obj.contrast = spec.contrast;
+    double alpha = 1;
+    if (prototype) {
+        obj.geom = prototype;
+        obj.instanced = true;
+        obj.normal_matrix = cofactors(spec.transform);
+        obj.plan = prototype->plan;
+        alpha = layout.alpha;
+        obj.albedo_alpha = float(alpha);
+        obj.plan.alpha = alpha;
+    } else {
+        prune_plan plan = planned.plan;
+        if (spec.alpha > 0 && params.contrast && !unpruned) plan.alpha = std::min(1.0, spec.alpha);
+        alpha = plan.alpha;
+        if (spec.contrast == contrast_mode::shaded) {
+            obj.shade_alpha = float(alpha);
+            plan.alpha = 1;  // vertex colours untouched; the shaded colour is corrected instead
+        }
+        owned.push_back(load_geometry(headers.reader(spec.file), plan, params, unpruned ? 1.0 : spec.area_factor,
+                                      spec.variation, affine{spec.transform}));
+        obj.geom = owned.back().get();
+        obj.plan = obj.geom->plan;
     }
 
-    obj.vertices.assign(obj.prefix.vertices.size() + 1, vertex{});
-    prune_vertices(obj.plan, obj.prefix.elements, obj.prefix.vertices, {},
-                   std::span<vertex>(obj.vertices.data(), obj.prefix.vertices.size()), {});
-    if (!xf.identity())
-        for (size_t i = 0; i + 1 < obj.vertices.size(); ++i)
-            obj.vertices[i].position = xf.apply(obj.vertices[i].position);
-
+    const geometry& g = *obj.geom;
     object_render_stats& s = obj.stats;
     s.file = spec.file;
-    s.elements_total = info.element_count;
-    s.elements_loaded = obj.prefix.elements.size();
-    for (const face& f : obj.prefix.faces) s.triangles += f.is_triangle() ? 1 : 2;
-    s.u = obj.plan.region.u;
+    s.elements_total = g.reader->info().element_count;
+    s.elements_loaded = g.prefix.elements.size();
+    for (const face& f : g.prefix.faces) s.triangles += f.is_triangle() ? 1 : 2;
+    s.u = g.plan.region.u;
     s.alpha = alpha;
     s.k = asked.k;
     s.k1 = asked.k1;
     s.z = asked.z;
     s.kmax = params.kmax;
-    s.distance = distance;
+    s.distance = planned.distance;
     return obj;
 }
 
@@ -239,7 +379,7 @@ struct pass_sums {
     void resize(const std::vector<loaded_object>& objects) {
         shaded.resize(objects.size());
         for (size_t o = 0; o < objects.size(); ++o)
-            shaded[o].assign(4 * std::max<size_t>(1, objects[o].reader->info().types.size()), 0.0);
+            shaded[o].assign(4 * std::max<size_t>(1, objects[o].geom->reader->info().types.size()), 0.0);
         counted.assign(objects.size(), 0.0);
         effective.assign(objects.size(), 0.0);
         counted_pixels.assign(objects.size(), 0);
@@ -330,22 +470,27 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                             continue;
                         }
                         ++hits;
-                        const unsigned geom = rh.hit.geomID;
+                        // An instance's hit names it in instID[0] (its top-level geometry id,
+                        // which is its object index), a flattened object's in geomID.
+                        const unsigned geom =
+                            rh.hit.instID[0] != RTC_INVALID_GEOMETRY_ID ? rh.hit.instID[0] : rh.hit.geomID;
                         if (pixel_object == RTC_INVALID_GEOMETRY_ID) pixel_object = geom;
                         if (geom != pixel_object) one_object = false;
                         const loaded_object& obj = objects[geom];
-                        const face& f = obj.prefix.faces[rh.hit.primID];
+                        const geometry& g = *obj.geom;
+                        const face& f = g.prefix.faces[rh.hit.primID];
                         // Embree's quad is the triangles (v0, v1, v3) and (v2, v3, v1),
                         // the second's u, v mirrored to 1 - u, 1 - v: interpolate linearly
                         // in the triangle that was hit.
                         float u = rh.hit.u, v = rh.hit.v;
-                        const vertex* vs = obj.vertices.data();
+                        const vertex* vs = g.vertices.data();
                         vec3f albedo = u + v <= 1 ? vs[f.v[0]].color * (1 - u - v) + vs[f.v[1]].color * u +
                                                         vs[f.v[3]].color * v
                                                   : vs[f.v[2]].color * (u + v - 1) + vs[f.v[1]].color * (1 - v) +
                                                         vs[f.v[3]].color * (1 - u);
                         // Two-sided Lambert: the normal turned toward the viewer.
-                        vec3f n = normalize({rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z});
+                        albedo = obj.albedo(albedo, rh.hit.primID);
+                        vec3f n = normalize(obj.normal_to_world({rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z}));
                         if (dot(n, dir) > 0) n = n * -1.0f;
                         float cosine = dot(n, sun_dir);
                         vec3f light = scene.sky;
@@ -374,7 +519,7 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                         }
                         vec3f c = mul(albedo, light);
                         if (obj.contrast == contrast_mode::shaded || in.measure_shaded) {
-                            uint16_t type = obj.type_of_face(rh.hit.primID);
+                            uint16_t type = g.type_of_face(rh.hit.primID);
                             if (in.measure_shaded) {
                                 double* acc = &row.shaded[geom][4 * size_t(type)];
                                 acc[0] += c.x;
@@ -391,7 +536,7 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                         }
                         sum = sum + c;
                         if (in.count_elements)
-                            seen.push_back(uint64_t(geom) << 32 | obj.element_of_face(rh.hit.primID));
+                            seen.push_back(uint64_t(geom) << 32 | g.element_of_face(rh.hit.primID));
                     }
                 }
                 float* out = img.pixel(x, y);
@@ -445,6 +590,7 @@ void validate(const render_scene& scene) {
         throw error("sun, sky and background colours must be finite");
     if (s.prepass_divisor < 1) throw error("prepass divisor must be at least 1");
     if (s.threads < 0) throw error("threads must be >= 0");
+    if (s.u_levels < 1 || s.u_levels > 64) throw error("u levels must be in [1, 64] (got " + std::to_string(s.u_levels) + ")");
     for (const render_object& o : scene.objects) {
         if (o.u != 0 && !(o.u > 0 && o.u <= 1)) throw error(o.file + ": u must be in (0, 1]");
         if (o.z != 0 && !(o.z > 0 && std::isfinite(o.z))) throw error(o.file + ": z must be > 0");
@@ -454,16 +600,21 @@ void validate(const render_scene& scene) {
         for (float v : o.transform)
             if (!std::isfinite(v)) throw error(o.file + ": transform must be finite");
         if (!(affine{o.transform}.scale() > 0)) throw error(o.file + ": transform must be invertible");
+        if (!(o.variation.bend >= 0 && o.variation.bend <= 10 && o.variation.jitter >= 0 && o.variation.jitter <= 10))
+            throw error(o.file + ": variation bend and jitter must be in [0, 10]");
     }
 }
 
 // A built pass: its objects and the Embree scene over them.
 struct built_pass {
+    std::vector<std::unique_ptr<geometry>> geometries;  // prototypes and flattened objects' own
+    std::vector<std::unique_ptr<embree_scene>> prototype_scenes;
     std::vector<loaded_object> objects;
     std::unique_ptr<embree_scene> rtc;
-    bool compact = false;
+    bool compact = false;  // any of its BVHs built compact
     float shadow_epsilon = 0;
     uint64_t vertex_bytes = 0, mapped_bytes = 0;  // measured: the vertex copies, the file bytes touched
+    uint64_t prototypes = 0, instances = 0, elements_stored = 0;
 };
 
 // "1.23 M", "45.6 k", "789": a count for people.
@@ -480,41 +631,93 @@ std::string count_text(uint64_t n) {
 
 built_pass build_pass(const render_scene& scene, embree_device& device, pass_kind pass) {
     FILE* progress_out = progress_stream(scene.settings.progress);
+    const render_settings& s = scene.settings;
+    auto compact_for = [&s](uint64_t quads) {
+        return s.compact == compact_mode::on || (s.compact == compact_mode::automatic && quads >= s.compact_threshold);
+    };
+    header_cache headers;
+    pass_layout layout = layout_pass(scene, pass, headers);
     built_pass b;
     b.objects.reserve(scene.objects.size());
-    uint64_t quads = 0;
+    uint64_t quads = 0;  // held: each prototype once
     bounds3f world;
     {
         progress_bar loading(progress_out,
                              "loading " + count_text(scene.objects.size()) +
                                  (scene.objects.size() == 1 ? " object" : " objects"),
-                             scene.objects.size());
-        for (const render_object& spec : scene.objects) {
-            b.objects.push_back(load_object(spec, scene, pass));
+                             scene.objects.size() + layout.prototypes.size());
+        // Prototypes first: each the prefix of its file at its level, in object space.
+        std::vector<const geometry*> prototypes;
+        for (const prototype_spec& p : layout.prototypes) {
+            const render_object& first = scene.objects[p.first_object];
+            const object_plan& planned = layout.objects[p.first_object].planned;
+            b.geometries.push_back(load_geometry(headers.reader(p.file), p.plan, planned.params,
+                                                 planned.unpruned ? 1.0 : first.area_factor, {}, affine{}));
+            const geometry& g = *b.geometries.back();
+            prototypes.push_back(&g);
+            quads += g.prefix.faces.size();
+            b.elements_stored += g.prefix.elements.size();
+            auto& scene_of = b.prototype_scenes.emplace_back(
+                std::make_unique<embree_scene>(device, compact_for(g.prefix.faces.size())));
+            b.compact = b.compact || compact_for(g.prefix.faces.size());
+            scene_of->add_quads(g.prefix.faces, g.vertices.data(), g.vertices.size() - 1);
+            scene_of->commit();
+            loading.add(1);
+        }
+        for (size_t i = 0; i < scene.objects.size(); ++i) {
+            const object_layout& ol = layout.objects[i];
+            const geometry* proto = ol.prototype >= 0 ? prototypes[size_t(ol.prototype)] : nullptr;
+            b.objects.push_back(load_object(scene.objects[i], ol, headers, proto, b.geometries));
             const loaded_object& o = b.objects.back();
-            quads += o.prefix.faces.size();
-            for (size_t i = 0; i + 1 < o.vertices.size(); ++i) world.add(o.vertices[i].position);
-            b.vertex_bytes += o.vertices.capacity() * sizeof(vertex);
-            // The header and tables (read at open), and every chunk verified.
-            const file_info& info = o.reader->info();
-            uint64_t body_bytes = 0;
-            for (uint64_t bytes : {info.element_count * sizeof(element_record), info.face_count * sizeof(face),
-                                   info.vertex_count * sizeof(vertex),
-                                   info.has_normals ? info.vertex_count * sizeof(vec3f) : 0})
-                body_bytes += (bytes + 4095) / 4096 * 4096;
-            b.mapped_bytes += std::min(info.file_bytes, info.file_bytes - body_bytes +
-                                                            o.reader->chunks_verified() * info.chunk_bytes);
+            const geometry& g = *o.geom;
+            if (o.instanced) {
+                // The prototype's bounds, placed: enough for the shadow offset's scale.
+                bounds3f local;
+                for (size_t v = 0; v + 1 < g.vertices.size(); ++v) local.add(g.vertices[v].position);
+                affine xf{scene.objects[i].transform};
+                if (!local.empty())
+                    for (int corner = 0; corner < 8; ++corner)
+                        world.add(xf.apply({corner & 1 ? local.hi.x : local.lo.x, corner & 2 ? local.hi.y : local.lo.y,
+                                            corner & 4 ? local.hi.z : local.lo.z}));
+                ++b.instances;
+            } else {
+                quads += g.prefix.faces.size();
+                b.elements_stored += g.prefix.elements.size();
+                for (size_t v = 0; v + 1 < g.vertices.size(); ++v) world.add(g.vertices[v].position);
+            }
             loading.add(1);
         }
     }
-    const render_settings& s = scene.settings;
-    b.compact = s.compact == compact_mode::on ||
-                (s.compact == compact_mode::automatic && quads >= s.compact_threshold);
-    b.rtc = std::make_unique<embree_scene>(device, b.compact);
-    for (const loaded_object& o : b.objects) {
-        // An object with nothing kept still takes a geometry id (an empty mesh),
-        // so that ids stay the objects' indices.
-        b.rtc->add_quads(o.prefix.faces, o.vertices.data(), o.vertices.size() - 1);
+    b.prototypes = layout.prototypes.size();
+    for (const auto& g : b.geometries) b.vertex_bytes += g->vertices.capacity() * sizeof(vertex);
+    // Per file, once however many objects share it: the header and tables
+    // (read at open), and every chunk verified.
+    for (const auto& [path, reader] : headers.readers) {
+        const file_info& info = reader->info();
+        uint64_t body_bytes = 0;
+        for (uint64_t bytes : {info.element_count * sizeof(element_record), info.face_count * sizeof(face),
+                               info.vertex_count * sizeof(vertex),
+                               info.has_normals ? info.vertex_count * sizeof(vec3f) : 0})
+            body_bytes += (bytes + 4095) / 4096 * 4096;
+        b.mapped_bytes += std::min(info.file_bytes, info.file_bytes - std::min(info.file_bytes, body_bytes) +
+                                                        reader->chunks_verified() * info.chunk_bytes);
+    }
+    uint64_t flat_quads = 0;
+    for (const loaded_object& o : b.objects)
+        if (!o.instanced) flat_quads += o.geom->prefix.faces.size();
+    const bool flat_compact = compact_for(flat_quads);
+    b.compact = b.compact || flat_compact;
+    b.rtc = std::make_unique<embree_scene>(device, flat_compact);
+    for (size_t i = 0; i < b.objects.size(); ++i) {
+        // Every object takes one geometry id, its index: a mesh, an instance,
+        // or (nothing kept) an empty mesh.
+        const loaded_object& o = b.objects[i];
+        const geometry& g = *o.geom;
+        if (o.instanced && !g.prefix.faces.empty())
+            b.rtc->add_instance(*b.prototype_scenes[size_t(layout.objects[i].prototype)], scene.objects[i].transform);
+        else
+            b.rtc->add_quads(o.instanced ? std::span<const face>() : g.prefix.faces, g.vertices.data(),
+                             o.instanced ? 0 : g.vertices.size() - 1);
     }
     {
         progress_bar building(progress_out,
@@ -832,6 +1035,9 @@ render_result render(const render_scene& scene) {
     st.embree_bytes_current = uint64_t(std::max<int64_t>(0, device.bytes_current()));
     st.peak_rss_bytes = peak_rss_bytes();
     st.compact = main_pass.compact;
+    st.prototypes = main_pass.prototypes;
+    st.instances = main_pass.instances;
+    st.elements_stored = main_pass.elements_stored;
     st.counted = s.count_elements;
     st.spp = s.spp;
     st.width = scene.cam.width;

@@ -4,7 +4,10 @@
 #include <array>
 #include <cmath>
 #include <map>
+#include <memory>
+#include <span>
 #include <string>
+#include <vector>
 
 #include "sprune/file.h"
 #include "sprune/render.h"
@@ -13,7 +16,7 @@ namespace sprune::render_detail {
 
 // Affine object-to-world map, row-major 3x4.
 struct affine {
-    std::array<float, 12> m;
+    std::array<float, 12> m{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};  // default: the identity
     vec3f apply(vec3f p) const {
         return {m[0] * p.x + m[1] * p.y + m[2] * p.z + m[3], m[4] * p.x + m[5] * p.y + m[6] * p.z + m[7],
                 m[8] * p.x + m[9] * p.y + m[10] * p.z + m[11]};
@@ -50,15 +53,44 @@ struct object_plan {
 object_plan plan_object(const render_object& spec, const render_scene& scene, const file_info& info,
                         pass_kind pass);
 
-// Headers read once per estimate (memory.cpp).
+// How each object of a pass enters Embree, decided from the headers and plans
+// alone, so that the memory estimate and the build agree (render.cpp).
+struct prototype_spec {
+    std::string file;
+    prune_plan plan;  // object space, colours uncorrected (instances correct them per hit)
+    uint64_t first_object = 0;  // the first instance's index (its spec gives the params)
+    uint64_t instances = 0;
+};
+struct object_layout {
+    object_plan planned;  // instances: planned.plan is the prototype's
+    int64_t prototype = -1;  // >= 0: an instance of pass_layout::prototypes[prototype]
+    double alpha = 1;        // instances: the albedo contrast alpha applied per hit
+};
+struct pass_layout {
+    std::vector<object_layout> objects;
+    std::vector<prototype_spec> prototypes;
+};
+struct header_cache;
+pass_layout layout_pass(const render_scene& scene, pass_kind pass, header_cache& headers);
+
+// Files opened once per render or estimate, however many objects share them
+// (a reader maps its file; only the pages a prefix touches are read).
 struct header_cache {
-    std::map<std::string, file_info> infos;
-    const file_info& get(const std::string& path) {
-        auto it = infos.find(path);
-        if (it == infos.end()) it = infos.emplace(path, sprune_reader(path).info()).first;
+    std::map<std::string, std::shared_ptr<sprune_reader>> readers;
+    const std::shared_ptr<sprune_reader>& reader(const std::string& path) {
+        auto it = readers.find(path);
+        if (it == readers.end()) it = readers.emplace(path, std::make_shared<sprune_reader>(path)).first;
         return it->second;
     }
+    const file_info& get(const std::string& path) { return reader(path)->info(); }
 };
+
+// Variation (render.h's element_variation) applied to an object's kept
+// elements in object space: elements are the prefix's records (their index
+// is their rank), vertices the pruned copy they own, bounds the object's
+// (variation.cpp).
+void apply_variation(const element_variation& variation, std::span<const element_record> elements,
+                     std::span<vertex> vertices, const bounds3f& bounds);
 
 // The memory a pass needs, from the headers and plans (memory.cpp).
 memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_cache& headers);

@@ -4,7 +4,8 @@
 //   {
 //     "camera": {"position": [x, y, z], "look_at": [x, y, z], "up": [0, 0, 1], "fov": 40},
 //     "image":  {"width": 256, "height": 256, "spp": 8, "seed": 1, "background": [0, 0, 0],
-//                "compact": "auto", "prepass_divisor": 4,
+//                "compact": "auto", "prepass_divisor": 4, "instancing": "auto" | "on" | "off",
+//                "u_levels": 4 (instancing: u rounded up to 2^(-i / u_levels)),
 //                "memory_budget": 0 (bytes, or a string such as "8G"; 0: 80% of physical memory)},
 //     "sun":    {"direction": [x, y, z] (toward the sun), "color": [1, 1, 1]},
 //     "sky":    {"color": [0.3, 0.3, 0.3]},
@@ -14,7 +15,8 @@
 //       "prune": true, "u": 0, "z": 0,     u or z > 0 force the fraction or the distance
 //       "h": 3, "transition": 0.1, "kmax": spp * spp, "k1": 0 (estimate),
 //       "area": true, "visible_area": true, "exact_area": false,
-//       "contrast": "off" | "albedo" | "shaded" (default shaded)
+//       "contrast": "off" | "albedo" | "shaded" (default shaded),
+//       "variation": {"bend": 0, "jitter": 0, "seed": 0}   (render.h's element_variation)
 //     }]
 //   }
 // Syntax errors name the line ("scene.json:14: ..."); other errors name the
@@ -56,6 +58,21 @@ struct scene_reader {
         if (!j.is_number_integer() && !j.is_number_unsigned()) fail(where, "expected an integer");
         return j.get<int>();
     }
+    uint64_t unsigned_integer(const json& j, const std::string& where) const {
+        if (!j.is_number_unsigned() && !(j.is_number_integer() && j.get<int64_t>() >= 0))
+            fail(where, "expected a non-negative integer");
+        return j.get<uint64_t>();
+    }
+    // A named choice ("auto", "on", ...) read by parse, its error given the key's path.
+    template <class Parse>
+    auto choice(const json& j, const std::string& where, Parse parse) const {
+        std::string value = text(j, where);
+        try {
+            return parse(value);
+        } catch (const error& e) {
+            fail(where, e.what());
+        }
+    }
     bool boolean(const json& j, const std::string& where) const {
         if (!j.is_boolean()) fail(where, "expected true or false");
         return j.get<bool>();
@@ -92,7 +109,7 @@ struct scene_reader {
     render_object object(const json& j, const std::string& where, const std::filesystem::path& folder) const {
         only_keys(j, where,
                   {"file", "transform", "prune", "u", "z", "h", "transition", "kmax", "k1", "area",
-                   "exact_area", "contrast", "visible_area"});
+                   "exact_area", "contrast", "visible_area", "variation"});
         render_object o;
         if (!j.contains("file")) fail(where, "missing key 'file'");
         std::filesystem::path file(text(j["file"], where + ".file"));
@@ -115,12 +132,17 @@ struct scene_reader {
         if (j.contains("area")) o.params.area = boolean(j["area"], where + ".area");
         if (j.contains("visible_area")) o.visible_area = boolean(j["visible_area"], where + ".visible_area");
         if (j.contains("exact_area")) o.params.exact_area = boolean(j["exact_area"], where + ".exact_area");
-        if (j.contains("contrast")) {
-            try {
-                o.contrast = parse_contrast_mode(text(j["contrast"], where + ".contrast"));
-            } catch (const error& e) {
-                fail(where + ".contrast", e.what());
-            }
+        if (j.contains("contrast")) o.contrast = choice(j["contrast"], where + ".contrast", parse_contrast_mode);
+        if (j.contains("variation")) {
+            const json& v = j["variation"];
+            const std::string at = where + ".variation";
+            only_keys(v, at, {"bend", "jitter", "seed"});
+            if (v.contains("bend")) o.variation.bend = number(v["bend"], at + ".bend");
+            if (v.contains("jitter")) o.variation.jitter = number(v["jitter"], at + ".jitter");
+            if (v.contains("seed")) o.variation.seed = unsigned_integer(v["seed"], at + ".seed");
+            if (!(o.variation.bend >= 0 && o.variation.bend <= 10 && o.variation.jitter >= 0 &&
+                  o.variation.jitter <= 10))
+                fail(at, "bend and jitter must be numbers in [0, 10]");
         }
         if (o.u != 0 && o.z != 0) fail(where, "give at most one of u and z");
         try {
@@ -172,23 +194,17 @@ render_scene read_scene_json(const std::string& path) {
     if (root.contains("image")) {
         const json& im = root["image"];
         r.only_keys(im, "image",
-                    {"width", "height", "spp", "seed", "background", "compact", "prepass_divisor", "memory_budget"});
+                    {"width", "height", "spp", "seed", "background", "compact", "prepass_divisor", "memory_budget",
+                     "instancing", "u_levels"});
         if (im.contains("width")) scene.cam.width = r.integer(im["width"], "image.width");
         if (im.contains("height")) scene.cam.height = r.integer(im["height"], "image.height");
         if (im.contains("spp")) scene.settings.spp = r.integer(im["spp"], "image.spp");
-        if (im.contains("seed")) {
-            if (!im["seed"].is_number_unsigned() && !im["seed"].is_number_integer())
-                r.fail("image.seed", "expected a non-negative integer");
-            scene.settings.seed = im["seed"].get<uint64_t>();
-        }
+        if (im.contains("seed")) scene.settings.seed = r.unsigned_integer(im["seed"], "image.seed");
+        if (im.contains("instancing"))
+            scene.settings.instancing = r.choice(im["instancing"], "image.instancing", parse_instancing_mode);
+        if (im.contains("u_levels")) scene.settings.u_levels = r.integer(im["u_levels"], "image.u_levels");
         if (im.contains("background")) scene.settings.background = r.vector3(im["background"], "image.background");
-        if (im.contains("compact")) {
-            try {
-                scene.settings.compact = parse_compact_mode(r.text(im["compact"], "image.compact"));
-            } catch (const error& e) {
-                r.fail("image.compact", e.what());
-            }
-        }
+        if (im.contains("compact")) scene.settings.compact = r.choice(im["compact"], "image.compact", parse_compact_mode);
         if (im.contains("memory_budget")) {
             const json& budget = im["memory_budget"];
             if (budget.is_number_unsigned()) {
@@ -275,6 +291,9 @@ std::string stats_json(const render_stats& s) {
               {"estimated_prepass_bytes", s.estimated_prepass_bytes},
               {"memory_budget", s.memory_budget},
               {"compact", s.compact},
+              {"prototypes", s.prototypes},
+              {"instances", s.instances},
+              {"elements_stored", s.elements_stored},
               {"spp", s.spp},
               {"width", s.width},
               {"height", s.height}};
