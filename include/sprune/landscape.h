@@ -37,11 +37,18 @@ struct landscape_params {
     double wedge_half_angle_deg = 40;  // the wedge of ground covered, (0, 90)
     int width = 1280, height = 720, spp = 8;  // the scene's image
     bool ground = true;                // add the ground quad
+    // Per-instance variation (render.h's element_variation), 0: none. V > 0
+    // gives each instance a wind bend of V * 0.2 * [0.5, 1.5) of its height
+    // and a jitter of V * 0.5, with a seed of its own: every instance unique,
+    // so instancing no longer applies (issue 4, item 5).
+    double variation = 0;
 };
 
 struct landscape_instance {
     uint64_t species = 0;
     double x = 0, y = 0, rotation = 0, scale = 1;  // metres, radians, factor in [0.7, 1.3]
+    double bend = 0;  // variation: this instance's wind bend (its jitter is the landscape's)
+    uint64_t variation_seed = 0;
 };
 
 // The placement alone, no files: the instances (ceil(leaves / leaves_per_shape)

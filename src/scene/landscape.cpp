@@ -33,6 +33,7 @@ struct landscape_rng {
 
 void check_params(const landscape_params& p) {
     if (p.leaves == 0) throw error("landscape: --leaves must be at least 1");
+    if (!(p.variation >= 0 && p.variation <= 10)) throw error("landscape: --variation must be in [0, 10]");
     if (p.species == 0) throw error("landscape: --species must be at least 1");
     if (p.leaves_per_shape == 0) throw error("landscape: --leaves-per-shape must be at least 1");
     auto positive = [](double v) { return std::isfinite(v) && v > 0; };
@@ -97,6 +98,9 @@ landscape_layout layout_landscape(const landscape_params& params) {
         inst.y = radius * std::cos(bearing);
         inst.rotation = r.range(0, 2 * std::numbers::pi);
         inst.scale = r.range(0.7, 1.3);
+        // Drawn whether or not variation is on, so that the placement is the same.
+        inst.bend = params.variation * 0.2 * r.range(0.5, 1.5);
+        inst.variation_seed = splitmix64_mix(params.seed * splitmix64_increment + i);
     }
     return layout;
 }
@@ -167,7 +171,10 @@ landscape_stats write_landscape(const std::string& scene_path, const landscape_p
     }
     for (const landscape_instance& inst : layout.instances) {
         double c = inst.scale * std::cos(inst.rotation), s = inst.scale * std::sin(inst.rotation);
-        objects.push_back(object(names[inst.species], {c, -s, 0, inst.x, s, c, 0, inst.y, 0, 0, inst.scale, 0}));
+        json o = object(names[inst.species], {c, -s, 0, inst.x, s, c, 0, inst.y, 0, 0, inst.scale, 0});
+        if (params.variation > 0)
+            o["variation"] = {{"bend", inst.bend}, {"jitter", 0.5 * params.variation}, {"seed", inst.variation_seed}};
+        objects.push_back(std::move(o));
         stats.instance_leaves += species_leaves[inst.species];
     }
     root["objects"] = std::move(objects);
