@@ -9,6 +9,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <stdexcept>
 #include <string>
 
@@ -17,6 +18,13 @@ namespace sprune {
 struct error : std::runtime_error {
     using std::runtime_error::runtime_error;
 };
+
+// A number as error messages give it: printf's %g ("0.25", "1e+30", "nan").
+inline std::string short_number(double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%g", v);
+    return buf;
+}
 
 struct vec3f {
     float x = 0, y = 0, z = 0;

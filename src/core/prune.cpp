@@ -11,23 +11,15 @@
 
 namespace sprune {
 
-namespace {
-std::string number(double v) {
-    char buf[64];
-    std::snprintf(buf, sizeof buf, "%g", v);
-    return buf;
-}
-}  // namespace
-
 void validate(const prune_params& p) {
     if (!(p.h > 1) || !std::isfinite(p.h))
-        throw error("h must be a finite number greater than 1 (got " + number(p.h) + ")");
+        throw error("h must be a finite number greater than 1 (got " + short_number(p.h) + ")");
     if (!(p.transition >= 0 && p.transition <= 0.5))
-        throw error("transition must be in [0, 0.5] (got " + number(p.transition) + ")");
+        throw error("transition must be in [0, 0.5] (got " + short_number(p.transition) + ")");
     if (!(p.kmax >= 1) || !std::isfinite(p.kmax))
-        throw error("kmax must be a finite number >= 1 (got " + number(p.kmax) + ")");
+        throw error("kmax must be a finite number >= 1 (got " + short_number(p.kmax) + ")");
     if (!(p.k1 >= 0) || !std::isfinite(p.k1))
-        throw error("k1 must be a finite number > 0, or 0 to estimate it (got " + number(p.k1) + ")");
+        throw error("k1 must be a finite number > 0, or 0 to estimate it (got " + short_number(p.k1) + ")");
 }
 
 // Equation 1: u = z^(-log_h 2), with log_h 2 = ln 2 / ln h; u(h) = 1/2.
@@ -112,13 +104,13 @@ prune_plan make_plan(std::span<const element_type> types, uint64_t n, const boun
     int asked = (view.u != 0) + (view.z != 0) + (view.distance != 0);
     if (asked != 1) throw error("give exactly one of u, z and distance");
     if (view.u != 0 && !(view.u > 0 && view.u <= 1))
-        throw error("u must be in (0, 1] (got " + number(view.u) + ")");
+        throw error("u must be in (0, 1] (got " + short_number(view.u) + ")");
     if (view.z != 0 && !(view.z > 0 && std::isfinite(view.z)))
-        throw error("z must be a finite number > 0 (got " + number(view.z) + ")");
+        throw error("z must be a finite number > 0 (got " + short_number(view.z) + ")");
     if (view.distance != 0 && !(view.distance > 0 && std::isfinite(view.distance)))
-        throw error("distance must be a finite number > 0 (got " + number(view.distance) + ")");
+        throw error("distance must be a finite number > 0 (got " + short_number(view.distance) + ")");
     if (view.distance != 0 && !(view.fov_deg > 0 && view.fov_deg < 180))
-        throw error("fov must be in (0, 180) degrees (got " + number(view.fov_deg) + ")");
+        throw error("fov must be in (0, 180) degrees (got " + short_number(view.fov_deg) + ")");
     if (view.distance != 0 && view.height_px < 1)
         throw error("height must be at least 1 pixel");
 
