@@ -12,6 +12,7 @@
 namespace sprune::cli {
 
 void add_generate(CLI::App& app);
+void add_generate_field(CLI::App& generate);  // `generate field`, under generate
 void add_prepare(CLI::App& app);
 void add_info(CLI::App& app);
 void add_prune(CLI::App& app);
@@ -20,6 +21,7 @@ void add_figure2(CLI::App& app);
 void add_render(CLI::App& app);
 void add_compare(CLI::App& app);
 void add_recede(CLI::App& app);
+void add_baseline(CLI::App& app);
 
 // The pruning flags of `prune` (and later `render`): h, transition, kmax, k1,
 // no-area, no-contrast, exact-area; and the view: u, z, distance, fov, height.

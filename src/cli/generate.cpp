@@ -37,6 +37,10 @@ void add_generate(CLI::App& app) {
         ->capture_default_str();
     landscape->add_option("--spacing", land->spacing, "metres: one plant per spacing^2 of ground")
         ->capture_default_str();
+    landscape->add_option("--variation", land->variation,
+                          "per-instance wind bend and element jitter (0: none, 1: production-like); makes "
+                          "every instance unique, so none is instanced")
+        ->capture_default_str();
     landscape->add_option("--width", land->width, "image width")->capture_default_str();
     landscape->add_option("--height", land->height, "image height")->capture_default_str();
     landscape->add_option("--spp", land->spp, "m: m x m samples per pixel")->capture_default_str();
@@ -49,6 +53,7 @@ void add_generate(CLI::App& app) {
                     (unsigned long long)stats.instance_leaves, land->near_distance, stats.layout.far_distance,
                     stats.seconds);
     });
+    add_generate_field(*generate);
 }
 
 }  // namespace sprune::cli

@@ -1,0 +1,36 @@
+// sprune generate field: the grass field, prepared straight into a .sprune file.
+#include <chrono>
+#include <cstdio>
+
+#include "commands.h"
+#include "sprune/field.h"
+#include "sprune/pipeline.h"
+
+namespace sprune::cli {
+
+void add_generate_field(CLI::App& generate) {
+    auto* field = generate.add_subcommand(
+        "field", "a strip of grass reaching from the camera to the horizon, one object (.sprune)");
+    auto params = std::make_shared<field_params>();
+    auto output = std::make_shared<std::string>();
+    field->add_option("-o,--output", *output, "output .sprune file")->required();
+    field->add_option("--blades", params->blades, "number of blades")->capture_default_str();
+    field->add_option("--width", params->width, "metres across x, centred on x = 0")->capture_default_str();
+    field->add_option("--length", params->length, "metres along +y from y = 0")->capture_default_str();
+    field->add_option("--seed", params->seed, "random seed (of the blades and of the order)")
+        ->capture_default_str();
+    field->callback([params, output] {
+        auto start = std::chrono::steady_clock::now();
+        prepare_params prepare;
+        prepare.seed = params->seed;
+        prepare.type = "grass";
+        prepare.mode = scale_mode::width;  // blades are thinned, not shortened
+        element_set set = prepare_elements(generate_field(*params), prepare);
+        write_sprune(*output, set, {prepare.order, prepare.seed});
+        double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        std::printf("wrote %s: %zu blades, %zu vertices, %g x %g m, in %.2f s\n", output->c_str(),
+                    set.elements.size(), set.vertices.size(), params->width, params->length, seconds);
+    });
+}
+
+}  // namespace sprune::cli
