@@ -121,18 +121,27 @@ chunk_layout form_chunks(const file_info& info, const element_prefix& prefix, co
     chunk_layout layout;
     layout.prefix = count;
     if (count == 0) return layout;
-    std::vector<vec3f> pivots(count);
-    layout.members.resize(count);
-    for (uint64_t i = 0; i < count; ++i) {
-        pivots[i] = apply(view.transform, prefix.elements[i].pivot);
-        layout.members[i] = uint32_t(i);
-    }
+    // World pivots beside their ranks, contiguous, so that the splits and the
+    // bounds scans stream through memory.
+    struct item {
+        vec3f pivot;
+        uint32_t rank;
+    };
+    std::vector<item> items(count);
+    for (uint64_t i = 0; i < count; ++i) items[i] = {apply(view.transform, prefix.elements[i].pivot), uint32_t(i)};
     std::vector<node> nodes;
     auto make_node = [&](uint64_t begin, uint64_t end) {
         node n;
         n.begin = begin;
         n.end = end;
-        for (uint64_t i = begin; i < end; ++i) n.bounds.add(pivots[layout.members[i]]);
+        vec3f lo = items[begin].pivot, hi = lo;
+        for (uint64_t i = begin + 1; i < end; ++i) {
+            vec3f p = items[i].pivot;
+            lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
+            hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
+        }
+        n.bounds.lo = lo;
+        n.bounds.hi = hi;
         n.distance = length(n.bounds.center() - view.camera);
         nodes.push_back(n);
         return int64_t(nodes.size() - 1);
@@ -157,10 +166,10 @@ chunk_layout form_chunks(const file_info& info, const element_prefix& prefix, co
         uint64_t mid = n.begin + (n.end - n.begin) / 2;
         // (position, rank) is a strict order, so the halves are one set whatever
         // the nth_element implementation.
-        std::nth_element(layout.members.begin() + n.begin, layout.members.begin() + mid,
-                         layout.members.begin() + n.end, [&](uint32_t a, uint32_t b) {
-                             float pa = component(pivots[a], axis), pb = component(pivots[b], axis);
-                             return pa != pb ? pa < pb : a < b;
+        std::nth_element(items.begin() + n.begin, items.begin() + mid, items.begin() + n.end,
+                         [axis](const item& a, const item& b) {
+                             float pa = component(a.pivot, axis), pb = component(b.pivot, axis);
+                             return pa != pb ? pa < pb : a.rank < b.rank;
                          });
         int64_t left = make_node(n.begin, mid), right = make_node(mid, n.end);
         nodes[id].left = left;
@@ -169,6 +178,9 @@ chunk_layout form_chunks(const file_info& info, const element_prefix& prefix, co
         for (int64_t child : {left, right})
             if (splittable(nodes[child])) queue.push(child);
     }
+    layout.members.resize(count);
+    for (uint64_t i = 0; i < count; ++i) layout.members[i] = items[i].rank;
+    items = {};
 
     double element_size = world_element_size(info, view);
     std::vector<int64_t> stack{0};
@@ -231,38 +243,58 @@ chunked_result build_chunks(chunk_layout layout, const element_prefix& prefix) {
     result.vertices.resize(verts);
     if (normals) result.normals.resize(verts);
 
-    for (const chunk& c : layout.chunks) {
+    // Per chunk: whether it is copied as it is (nothing pruned, nothing
+    // recoloured, as prune_vertices does), its colour offsets, and where its
+    // next element goes.
+    struct writer {
+        bool verbatim;
+        float alpha;
+        std::vector<vec3f> color_offset;
+        uint64_t face_at, vertex_at;
+    };
+    std::vector<writer> writers;
+    writers.reserve(layout.chunks.size());
+    constexpr uint32_t dropped = std::numeric_limits<uint32_t>::max();
+    std::vector<uint32_t> chunk_of(layout.prefix, dropped);  // by rank: the chunk keeping it
+    uint64_t last = 0;
+    for (size_t ci = 0; ci < layout.chunks.size(); ++ci) {
+        const chunk& c = layout.chunks[ci];
         const prune_plan& plan = c.plan;
-        // Nothing pruned, nothing recoloured: copied bit for bit, as prune_vertices does.
-        bool verbatim = plan.region.u >= 1 && plan.alpha == 1;
-        float alpha = float(plan.alpha);
-        std::vector<vec3f> color_offset(plan.type_means.size());
-        for (size_t t = 0; t < color_offset.size(); ++t) color_offset[t] = plan.type_means[t] * (1 - alpha);
-        uint64_t face_at = c.first_face, vertex_at = c.first_vertex;
+        writer w{plan.region.u >= 1 && plan.alpha == 1, float(plan.alpha), {}, c.first_face, c.first_vertex};
+        for (const vec3f& mean : plan.type_means) w.color_offset.push_back(mean * (1 - w.alpha));
+        writers.push_back(std::move(w));
         for (uint64_t m = c.first_member; m < c.first_member + c.kept; ++m) {
-            uint32_t rank = layout.members[m];
-            const element_record& e = prefix.elements[rank];
-            uint32_t shift = uint32_t(vertex_at) - e.first_vertex;  // mod 2^32: old index + shift = new
-            for (uint32_t f = 0; f < e.face_count; ++f) {
-                face out = prefix.faces[e.first_face + f];
-                for (uint32_t& v : out.v) v += shift;
-                result.faces[face_at++] = out;
-            }
-            const vertex* in = prefix.vertices.data() + e.first_vertex;
-            vertex* out = result.vertices.data() + vertex_at;
-            const vec3f* in_normals = normals ? prefix.normals.data() + e.first_vertex : nullptr;
-            vec3f* out_normals = normals ? result.normals.data() + vertex_at : nullptr;
-            if (verbatim) {
-                std::copy(in, in + e.vertex_count, out);
-                if (normals) std::copy(in_normals, in_normals + e.vertex_count, out_normals);
-            } else {
-                size_t type = e.type < color_offset.size() ? e.type : 0;
-                vec3f offset = color_offset.empty() ? vec3f{} : color_offset[type];
-                prune_element(e, float(element_scale(plan, rank, e.type)), alpha, offset, in, out, in_normals,
-                              out_normals);
-            }
-            vertex_at += e.vertex_count;
+            chunk_of[layout.members[m]] = uint32_t(ci);
+            last = std::max<uint64_t>(last, layout.members[m] + 1);
         }
+    }
+    // In rank order, so the file's prefix is read front to back; each chunk's
+    // elements land in rank order in its own range.
+    for (uint64_t rank = 0; rank < last; ++rank) {
+        if (chunk_of[rank] == dropped) continue;
+        const chunk& c = layout.chunks[chunk_of[rank]];
+        writer& w = writers[chunk_of[rank]];
+        const element_record& e = prefix.elements[rank];
+        uint32_t shift = uint32_t(w.vertex_at) - e.first_vertex;  // mod 2^32: old index + shift = new
+        for (uint32_t f = 0; f < e.face_count; ++f) {
+            face out = prefix.faces[e.first_face + f];
+            for (uint32_t& v : out.v) v += shift;
+            result.faces[w.face_at++] = out;
+        }
+        const vertex* in = prefix.vertices.data() + e.first_vertex;
+        vertex* out = result.vertices.data() + w.vertex_at;
+        const vec3f* in_normals = normals ? prefix.normals.data() + e.first_vertex : nullptr;
+        vec3f* out_normals = normals ? result.normals.data() + w.vertex_at : nullptr;
+        if (w.verbatim) {
+            std::copy(in, in + e.vertex_count, out);
+            if (normals) std::copy(in_normals, in_normals + e.vertex_count, out_normals);
+        } else {
+            size_t type = e.type < w.color_offset.size() ? e.type : 0;
+            vec3f offset = w.color_offset.empty() ? vec3f{} : w.color_offset[type];
+            prune_element(e, float(element_scale(c.plan, rank, e.type)), w.alpha, offset, in, out, in_normals,
+                          out_normals);
+        }
+        w.vertex_at += e.vertex_count;
     }
     result.chunks = std::move(layout.chunks);
     return result;
