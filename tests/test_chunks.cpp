@@ -335,6 +335,30 @@ TEST(Chunks, FormedDeterministicallyAndAsDocumented) {
     EXPECT_GE(capped.chunks.back().bounds.hi.y - capped.chunks.back().bounds.lo.y, 90);
 }
 
+// The cases that must not change anything: one element (kept as it is,
+// near or far: a lone element is its whole object's first), and an empty
+// object (no chunks, nothing kept).
+TEST(Chunks, OneElementAndEmptyObject) {
+    strip_object s = make_strip(1, 1, order_method::stratified);
+    for (float y : {0.0f, 5000.0f}) {
+        chunk_view view = strip_view();
+        view.camera.y = -y;
+        chunked_result r = prune_chunked(s.info, s.prefix, view, {}, {});
+        ASSERT_EQ(r.chunks.size(), 1u);
+        EXPECT_EQ(r.kept, 1u) << "at " << y;
+        ASSERT_EQ(r.vertices.size(), 4u);
+        if (r.chunks[0].plan.region.u >= 1)
+            EXPECT_EQ(0, std::memcmp(r.vertices.data(), s.set.vertices.data(), 4 * sizeof(vertex)));
+        else
+            EXPECT_GT(r.chunks[0].plan.z, 10) << "far away it is pruned to u < 1 but still kept (rank 0)";
+    }
+    file_info empty;
+    chunked_result none = prune_chunked(empty, {}, strip_view(), {}, {});
+    EXPECT_EQ(none.chunks.size(), 0u);
+    EXPECT_EQ(none.faces.size(), 0u);
+    EXPECT_EQ(none.kept, 0u);
+}
+
 // Bad parameters and a short prefix: one clear line each.
 TEST(Chunks, BadParametersThrow) {
     strip_object s = make_strip(2000, 50, order_method::stratified);

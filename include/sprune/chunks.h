@@ -40,7 +40,8 @@
 // form_chunks -> (adjust each chunk's plan: alpha, type_factor) ->
 // build_chunks; or prune_chunked for the three in one. Memory: the result
 // owns its faces and vertices (a copy of the kept ones); form_chunks needs
-// 16 bytes per prefix element while it runs.
+// 20 bytes per prefix element while it runs and its layout keeps 4 of them;
+// build_chunks 4 more while it runs.
 #pragma once
 
 #include <array>
