@@ -209,13 +209,15 @@ render_result render(const render_scene& scene);
 // What one pass of render() needs in memory, estimated from the files'
 // headers and the plans alone (no geometry is read). Per object: the kept
 // prefix's faces and vertices in proportion to its elements; then
-//   vertex_bytes: the pruned vertex copy, 24 bytes a kept vertex plus one of padding;
+//   vertex_bytes: the pruned positions, 12 bytes a kept vertex plus one of padding
+//                 (colours are read from the file and corrected per hit);
 //   embree_bytes: Embree's BVH and quad data at the build's peak, a measured
 //                 constant per quad (compact or not) and per object (see
 //                 render.cpp, where they come from);
 //   mapped_bytes: the file pages the prefix touches (header and tables, and
 //                 each checksum chunk the prefix reaches): resident while read;
 //   fixed_bytes:  the image (4 floats a pixel), the calibration images, the
+//                 largest prefix's transient pruned copy (24 bytes a vertex), the
 //                 per-row sums, and per-object bookkeeping.
 struct memory_estimate {
     uint64_t vertex_bytes = 0, embree_bytes = 0, mapped_bytes = 0, fixed_bytes = 0;

@@ -72,25 +72,23 @@ embree_scene::~embree_scene() {
     if (scene_) rtcReleaseScene(scene_);
 }
 
-unsigned embree_scene::add_quads(std::span<const face> faces, const vertex* vertices,
-                                 size_t vertex_count) {
+unsigned embree_scene::add_quads(std::span<const face> faces, const vec3f* positions, size_t vertex_count) {
     // An object with nothing kept is an empty mesh (its id stays its index);
     // Embree wants a buffer even for zero items.
     static const face no_face{};
-    static const vertex no_vertex[2]{};
+    static const vec3f no_position[2]{};
     if (faces.empty()) {
         faces = std::span<const face>(&no_face, size_t(0));
-        vertices = no_vertex;
+        positions = no_position;
         vertex_count = 0;
     }
     RTCGeometry geometry = rtcNewGeometry(device_.get(), RTC_GEOMETRY_TYPE_QUAD);
     // The faces are the file's own (mapped, read-only; Embree only reads
-    // them). The positions are the first 12 bytes of each 24-byte vertex:
-    // shared with that stride, no position-only copy.
+    // them); the positions are the renderer's pruned copy.
     rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT4, faces.data(), 0,
                                sizeof(face), faces.size());
-    rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, vertices, 0,
-                               sizeof(vertex), vertex_count);
+    rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, positions, 0,
+                               sizeof(vec3f), vertex_count);
     rtcCommitGeometry(geometry);
     unsigned id = rtcAttachGeometry(scene_, geometry);
     rtcReleaseGeometry(geometry);  // the scene holds it

@@ -41,8 +41,8 @@ private:
 };
 
 // One Embree scene of quad meshes. Buffers are shared, not copied: faces and
-// vertices must outlive the scene, and the vertex array must be readable 16
-// bytes past the last vertex's position (a padding vertex at its end does it).
+// positions must outlive the scene, and the position array must be readable
+// 16 bytes past the last position's start (a padding position at its end does it).
 class embree_scene {
 public:
     embree_scene(embree_device& device, bool compact);
@@ -51,9 +51,8 @@ public:
     embree_scene& operator=(const embree_scene&) = delete;
 
     // Adds a quad mesh (triangles as quads with v[3] == v[2]); its geometry id
-    // is the number of meshes added before it. Vertex positions are read with
-    // the vertex struct's stride (24 bytes). Returns the geometry id.
-    unsigned add_quads(std::span<const face> faces, const vertex* vertices, size_t vertex_count);
+    // is the number of meshes added before it. Returns the geometry id.
+    unsigned add_quads(std::span<const face> faces, const vec3f* positions, size_t vertex_count);
     // Adds an instance of a committed scene, placed by a row-major 3x4
     // object-to-world transform (copied). Its geometry id counts like a
     // mesh's; a hit on it reports the id in instID[0] and the prototype's

@@ -88,6 +88,7 @@ memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_
         uint64_t kept = 0, faces = 0, vertices = 0;
     };
     std::map<std::string, prefix_size> largest;
+    uint64_t scratch = 0;  // the largest prefix's pruned vertices, a transient copy while loading
     // The geometry held: a prefix's faces and vertices in proportion to its
     // elements (exact for u = 1; elements of one object are alike in size,
     // and their order is random).
@@ -100,7 +101,8 @@ memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_
         };
         const uint64_t faces = share(info.face_count), vertices = share(info.vertex_count);
         e.quads += faces;
-        e.vertex_bytes += (vertices + 1) * sizeof(vertex);
+        e.vertex_bytes += (vertices + 1) * sizeof(vec3f);
+        scratch = std::max(scratch, vertices * sizeof(vertex));
         prefix_size& l = largest[file];
         if (kept > l.kept) l = {kept, faces, vertices};
         return faces;
@@ -133,6 +135,7 @@ memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_
         e.mapped_bytes += mapped_prefix_bytes(info, l.kept, l.faces, l.vertices);
         e.fixed_bytes += info.chunk_bytes > 0 ? info.file_bytes / info.chunk_bytes + 1 : 0;  // the reader's chunk flags
     }
+    e.fixed_bytes += scratch;
     e.triangles = 2 * e.quads;
     embree += bvh_bytes(flat_quads);
     e.embree_bytes = uint64_t(embree) + (e.objects + e.prototypes) * embree_object_bytes;

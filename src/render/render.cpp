@@ -212,9 +212,12 @@ struct pixel_rng {
 // (world space), or a prototype shared by instances (object space).
 struct geometry {
     std::shared_ptr<sprune_reader> reader;
-    prune_plan plan;  // what was applied to the vertices
+    prune_plan plan;  // what was applied to the positions (colours: see loaded_object::albedo)
     element_prefix prefix;
-    std::vector<vertex> vertices;  // kept and pruned; one padding vertex at the end
+    // The kept vertices' positions, pruned (and varied, and placed), one
+    // padding position at the end: Embree's vertex buffer. Colours are not
+    // copied: they are read from the prefix (the file's mapping) and corrected per hit.
+    std::vector<vec3f> positions;
     bool single_type = true;
 
     uint32_t element_of_face(uint32_t face_index) const {
@@ -235,7 +238,7 @@ struct loaded_object {
     prune_plan plan;                 // the object's: its geometry's, with its own alpha
     bool instanced = false;
     std::array<float, 9> normal_matrix{};  // instances: object to world for normals (the cofactors)
-    float albedo_alpha = 1;  // instances: albedo contrast (equation 8) applied per hit
+    float albedo_alpha = 1;  // albedo contrast (equation 8) applied per hit to the file's colours
     contrast_mode contrast = contrast_mode::off;
     float shade_alpha = 1;                  // shaded contrast: alpha applied to shaded colours
     std::vector<vec3f> mean_shaded;         // shaded contrast: per type, the unpruned mean (the target)
@@ -243,7 +246,7 @@ struct loaded_object {
     std::vector<uint8_t> mean_known;        // per type: the pre-pass saw it
     object_render_stats stats;
 
-    // The albedo at a hit: the geometry's, corrected per instance.
+    // The albedo at a hit: the file's, corrected by the object's alpha.
     vec3f albedo(vec3f c, uint32_t face_index) const {
         if (albedo_alpha == 1) return c;
         vec3f mean = geom->plan.type_means[geom->type_of_face(face_index)];
@@ -271,9 +274,10 @@ std::array<float, 9> cofactors(const std::array<float, 12>& t) {
     return m;
 }
 
-// Reads and prunes a prefix: the plan's kept elements, their area scaled and
-// colours corrected by it (exact area, a further area factor and a forced
-// alpha applied first), with the object's variation, then moved by xf.
+// Reads and prunes a prefix: the plan's kept elements, their area scaled by
+// it (exact area and a further area factor applied first), with the
+// object's variation, then moved by xf. Only positions are kept: the pruned
+// vertices pass through a scratch copy that is freed on return.
 std::unique_ptr<geometry> load_geometry(std::shared_ptr<sprune_reader> reader, prune_plan plan,
                                         const prune_params& params, double area_factor,
                                         const element_variation& variation, const affine& xf) {
@@ -286,12 +290,15 @@ std::unique_ptr<geometry> load_geometry(std::shared_ptr<sprune_reader> reader, p
     if (params.area && area_factor != 1)
         for (double& f : plan.type_factor) f *= area_factor;
     g->plan = plan;
-    g->vertices.assign(g->prefix.vertices.size() + 1, vertex{});
-    std::span<vertex> kept(g->vertices.data(), g->prefix.vertices.size());
-    prune_vertices(plan, g->prefix.elements, g->prefix.vertices, {}, kept, {});
-    apply_variation(variation, g->prefix.elements, kept, info.bounds);
-    if (!xf.identity())
-        for (vertex& v : kept) v.position = xf.apply(v.position);
+    prune_plan shape = plan;
+    shape.alpha = 1;  // colours are corrected per hit
+    std::vector<vertex> scratch(g->prefix.vertices.size());
+    prune_vertices(shape, g->prefix.elements, g->prefix.vertices, {}, scratch, {});
+    apply_variation(variation, g->prefix.elements, scratch, info.bounds);
+    g->positions.resize(scratch.size() + 1);
+    const bool moved = !xf.identity();
+    for (size_t i = 0; i < scratch.size(); ++i)
+        g->positions[i] = moved ? xf.apply(scratch[i].position) : scratch[i].position;
     return g;
 }
 
@@ -326,6 +333,7 @@ loaded_object load_object(const render_object& spec, const object_layout& layout
                                       spec.variation, affine{spec.transform}));
         obj.geom = owned.back().get();
         obj.plan = obj.geom->plan;
+        obj.albedo_alpha = float(plan.alpha);
     }
 
     const geometry& g = *obj.geom;
@@ -483,7 +491,7 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                         // the second's u, v mirrored to 1 - u, 1 - v: interpolate linearly
                         // in the triangle that was hit.
                         float u = rh.hit.u, v = rh.hit.v;
-                        const vertex* vs = g.vertices.data();
+                        const vertex* vs = g.prefix.vertices.data();  // the file's colours
                         vec3f albedo = u + v <= 1 ? vs[f.v[0]].color * (1 - u - v) + vs[f.v[1]].color * u +
                                                         vs[f.v[3]].color * v
                                                   : vs[f.v[2]].color * (u + v - 1) + vs[f.v[1]].color * (1 - v) +
@@ -608,7 +616,7 @@ void validate(const render_scene& scene) {
 // A built pass: its objects and the Embree scene over them.
 struct built_pass {
     std::vector<std::unique_ptr<geometry>> geometries;  // prototypes and flattened objects' own
-    std::vector<std::unique_ptr<embree_scene>> prototype_scenes;
+    std::vector<std::unique_ptr<embree_scene>> object_scenes;  // prototypes', then flattened objects' own
     std::vector<loaded_object> objects;
     std::unique_ptr<embree_scene> rtc;
     bool compact = false;  // any of its BVHs built compact
@@ -641,6 +649,25 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
     b.objects.reserve(scene.objects.size());
     uint64_t quads = 0;  // held: each prototype once
     bounds3f world;
+    // Two levels for many flattened objects (unless instancing is off, the
+    // paper's one-level renderer): each gets a BVH of its own, built as soon
+    // as it is loaded, and an identity instance above it. Embree's build
+    // needs scratch memory in proportion to what it builds: one BVH over
+    // everything peaks at about twice what it keeps, one per object at what
+    // they all keep plus one object's scratch.
+    uint64_t flat_objects = 0;
+    double flat_quads_planned = 0;
+    for (size_t i = 0; i < scene.objects.size(); ++i) {
+        if (layout.objects[i].prototype >= 0) continue;
+        const file_info& info = headers.get(scene.objects[i].file);
+        ++flat_objects;
+        if (info.element_count > 0)
+            flat_quads_planned += double(info.face_count) * double(layout.objects[i].planned.plan.kept) /
+                                  double(info.element_count);
+    }
+    const bool own_bvh = s.instancing != instancing_mode::off && flat_objects >= 2;
+    const bool own_compact = compact_for(uint64_t(flat_quads_planned));
+    std::vector<int64_t> own_scene(scene.objects.size(), -1);  // index into b.object_scenes
     {
         progress_bar loading(progress_out,
                              "loading " + count_text(scene.objects.size()) +
@@ -657,10 +684,10 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
             prototypes.push_back(&g);
             quads += g.prefix.faces.size();
             b.elements_stored += g.prefix.elements.size();
-            auto& scene_of = b.prototype_scenes.emplace_back(
+            auto& scene_of = b.object_scenes.emplace_back(
                 std::make_unique<embree_scene>(device, compact_for(g.prefix.faces.size())));
             b.compact = b.compact || compact_for(g.prefix.faces.size());
-            scene_of->add_quads(g.prefix.faces, g.vertices.data(), g.vertices.size() - 1);
+            scene_of->add_quads(g.prefix.faces, g.positions.data(), g.positions.size() - 1);
             scene_of->commit();
             loading.add(1);
         }
@@ -673,7 +700,7 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
             if (o.instanced) {
                 // The prototype's bounds, placed: enough for the shadow offset's scale.
                 bounds3f local;
-                for (size_t v = 0; v + 1 < g.vertices.size(); ++v) local.add(g.vertices[v].position);
+                for (size_t v = 0; v + 1 < g.positions.size(); ++v) local.add(g.positions[v]);
                 affine xf{scene.objects[i].transform};
                 if (!local.empty())
                     for (int corner = 0; corner < 8; ++corner)
@@ -683,13 +710,20 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
             } else {
                 quads += g.prefix.faces.size();
                 b.elements_stored += g.prefix.elements.size();
-                for (size_t v = 0; v + 1 < g.vertices.size(); ++v) world.add(g.vertices[v].position);
+                for (size_t v = 0; v + 1 < g.positions.size(); ++v) world.add(g.positions[v]);
+                if (own_bvh && !g.prefix.faces.empty()) {
+                    own_scene[i] = int64_t(b.object_scenes.size());
+                    auto& scene_of = b.object_scenes.emplace_back(std::make_unique<embree_scene>(device, own_compact));
+                    b.compact = b.compact || own_compact;
+                    scene_of->add_quads(g.prefix.faces, g.positions.data(), g.positions.size() - 1);
+                    scene_of->commit();
+                }
             }
             loading.add(1);
         }
     }
     b.prototypes = layout.prototypes.size();
-    for (const auto& g : b.geometries) b.vertex_bytes += g->vertices.capacity() * sizeof(vertex);
+    for (const auto& g : b.geometries) b.vertex_bytes += g->positions.capacity() * sizeof(vec3f);
     // Per file, once however many objects share it: the header and tables
     // (read at open), and every chunk verified.
     for (const auto& [path, reader] : headers.readers) {
@@ -702,9 +736,9 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
         b.mapped_bytes += std::min(info.file_bytes, info.file_bytes - std::min(info.file_bytes, body_bytes) +
                                                         reader->chunks_verified() * info.chunk_bytes);
     }
-    uint64_t flat_quads = 0;
-    for (const loaded_object& o : b.objects)
-        if (!o.instanced) flat_quads += o.geom->prefix.faces.size();
+    uint64_t flat_quads = 0;  // in the top-level BVH
+    for (size_t i = 0; i < b.objects.size(); ++i)
+        if (!b.objects[i].instanced && own_scene[i] < 0) flat_quads += b.objects[i].geom->prefix.faces.size();
     const bool flat_compact = compact_for(flat_quads);
     b.compact = b.compact || flat_compact;
     b.rtc = std::make_unique<embree_scene>(device, flat_compact);
@@ -713,11 +747,14 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
         // or (nothing kept) an empty mesh.
         const loaded_object& o = b.objects[i];
         const geometry& g = *o.geom;
+        static constexpr std::array<float, 12> identity{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
         if (o.instanced && !g.prefix.faces.empty())
-            b.rtc->add_instance(*b.prototype_scenes[size_t(layout.objects[i].prototype)], scene.objects[i].transform);
+            b.rtc->add_instance(*b.object_scenes[size_t(layout.objects[i].prototype)], scene.objects[i].transform);
+        else if (own_scene[i] >= 0)
+            b.rtc->add_instance(*b.object_scenes[size_t(own_scene[i])], identity);  // world space already
         else
-            b.rtc->add_quads(o.instanced ? std::span<const face>() : g.prefix.faces, g.vertices.data(),
-                             o.instanced ? 0 : g.vertices.size() - 1);
+            b.rtc->add_quads(o.instanced ? std::span<const face>() : g.prefix.faces, g.positions.data(),
+                             o.instanced ? 0 : g.positions.size() - 1);
     }
     {
         progress_bar building(progress_out,
