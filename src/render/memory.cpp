@@ -30,6 +30,13 @@ namespace {
 // quads and more by up to 2.8 times.
 constexpr double embree_quad_bytes = 150;
 constexpr double embree_compact_quad_bytes = 104;
+// A BVH of its own per prototype or flattened object (two levels): what is
+// held after each build, measured the same way on landscapes (200 varied
+// instances, 4.9 M quads: 78.5 default, 37.2 compact; 40 prototypes of 1 M
+// quads in all: 81 default), with a margin of 10%; and on top, one build's
+// scratch, the peak constant less the held one times the largest BVH.
+constexpr double embree_held_quad_bytes = 89;
+constexpr double embree_held_compact_quad_bytes = 41;
 constexpr uint64_t embree_object_bytes = 2048;
 // sprune's own per object: the loaded object, its reader, its stats (measured
 // sizeof about 0.6 KiB), and its reader's byte per checksum chunk (added below).
@@ -107,25 +114,34 @@ memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_
         if (kept > l.kept) l = {kept, faces, vertices};
         return faces;
     };
-    // Embree's bytes per BVH: each prototype has its own, compact or not by its size.
+    // Embree's bytes: BVHs of their own (prototypes, and flattened objects
+    // under two levels) keep the held constant and add one build's scratch;
+    // one BVH over the flattened objects peaks at the peak constant.
     auto compact_for = [&s](uint64_t quads) {
         return s.compact == compact_mode::on || (s.compact == compact_mode::automatic && quads >= s.compact_threshold);
     };
-    auto bvh_bytes = [&](uint64_t quads) {
-        e.compact = e.compact || compact_for(quads);
-        return double(quads) * (compact_for(quads) ? embree_compact_quad_bytes : embree_quad_bytes);
+    double embree = 0, scratch_bvh = 0;
+    auto own_bvh = [&](uint64_t quads, bool compact) {
+        e.compact = e.compact || compact;
+        embree += double(quads) * (compact ? embree_held_compact_quad_bytes : embree_held_quad_bytes);
+        scratch_bvh = std::max(scratch_bvh, double(quads) * (compact ? embree_compact_quad_bytes - embree_held_compact_quad_bytes
+                                                                      : embree_quad_bytes - embree_held_quad_bytes));
     };
-    double embree = 0;
-    for (const prototype_spec& p : layout.prototypes) embree += bvh_bytes(hold(p.file, p.plan.kept));
+    for (const prototype_spec& p : layout.prototypes) {
+        uint64_t quads = hold(p.file, p.plan.kept);
+        own_bvh(quads, compact_for(quads));
+    }
     e.prototypes = layout.prototypes.size();
     uint64_t flat_quads = 0;
     for (size_t i = 0; i < scene.objects.size(); ++i) {
         const render_object& spec = scene.objects[i];
         const object_layout& ol = layout.objects[i];
-        if (ol.prototype < 0)
-            flat_quads += hold(spec.file, ol.planned.plan.kept);
-        else
+        if (ol.prototype >= 0)
             ++e.instances;
+        else if (layout.own_bvh)
+            own_bvh(hold(spec.file, ol.planned.plan.kept), layout.own_compact);
+        else
+            flat_quads += hold(spec.file, ol.planned.plan.kept);
         e.objects += 1;
         e.fixed_bytes += object_bytes;
         types += std::max<uint64_t>(1, headers.get(spec.file).types.size());
@@ -137,7 +153,11 @@ memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_
     }
     e.fixed_bytes += scratch;
     e.triangles = 2 * e.quads;
-    embree += bvh_bytes(flat_quads);
+    if (flat_quads > 0) {
+        e.compact = e.compact || compact_for(flat_quads);
+        embree += double(flat_quads) * (compact_for(flat_quads) ? embree_compact_quad_bytes : embree_quad_bytes);
+    }
+    embree += scratch_bvh;
     e.embree_bytes = uint64_t(embree) + (e.objects + e.prototypes) * embree_object_bytes;
     // The image, and the calibration's sparse images (at most three held at once).
     const uint64_t pixels = uint64_t(scene.cam.width) * uint64_t(scene.cam.height);

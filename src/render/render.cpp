@@ -178,6 +178,19 @@ pass_layout layout_pass(const render_scene& scene, pass_kind pass, header_cache&
             ol.alpha = spec.alpha > 0 ? std::min(1.0, spec.alpha)
                                       : contrast_alpha(u_level, p.asked.z, p.asked.k1, p.params.kmax);
     }
+    uint64_t flat_objects = 0;
+    double flat_quads = 0;
+    for (size_t i = 0; i < scene.objects.size(); ++i) {
+        if (layout.objects[i].prototype >= 0) continue;
+        const file_info& info = headers.get(scene.objects[i].file);
+        ++flat_objects;
+        if (info.element_count > 0)
+            flat_quads += double(info.face_count) * double(std::min(info.element_count, layout.objects[i].planned.plan.kept)) /
+                          double(info.element_count);
+    }
+    layout.own_bvh = s.instancing != instancing_mode::off && flat_objects >= 2;
+    layout.own_compact = s.compact == compact_mode::on ||
+                         (s.compact == compact_mode::automatic && flat_quads >= double(s.compact_threshold));
     return layout;
 }
 
@@ -649,24 +662,7 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
     b.objects.reserve(scene.objects.size());
     uint64_t quads = 0;  // held: each prototype once
     bounds3f world;
-    // Two levels for many flattened objects (unless instancing is off, the
-    // paper's one-level renderer): each gets a BVH of its own, built as soon
-    // as it is loaded, and an identity instance above it. Embree's build
-    // needs scratch memory in proportion to what it builds: one BVH over
-    // everything peaks at about twice what it keeps, one per object at what
-    // they all keep plus one object's scratch.
-    uint64_t flat_objects = 0;
-    double flat_quads_planned = 0;
-    for (size_t i = 0; i < scene.objects.size(); ++i) {
-        if (layout.objects[i].prototype >= 0) continue;
-        const file_info& info = headers.get(scene.objects[i].file);
-        ++flat_objects;
-        if (info.element_count > 0)
-            flat_quads_planned += double(info.face_count) * double(layout.objects[i].planned.plan.kept) /
-                                  double(info.element_count);
-    }
-    const bool own_bvh = s.instancing != instancing_mode::off && flat_objects >= 2;
-    const bool own_compact = compact_for(uint64_t(flat_quads_planned));
+    const bool own_bvh = layout.own_bvh, own_compact = layout.own_compact;
     std::vector<int64_t> own_scene(scene.objects.size(), -1);  // index into b.object_scenes
     {
         progress_bar loading(progress_out,

@@ -69,6 +69,14 @@ struct object_layout {
 struct pass_layout {
     std::vector<object_layout> objects;
     std::vector<prototype_spec> prototypes;
+    // Two levels for many flattened objects (unless instancing is off, the
+    // paper's one-level renderer): each gets a BVH of its own, built as soon
+    // as it is loaded, and an identity instance above it. Embree's build
+    // needs scratch memory in proportion to what it builds: one BVH over
+    // everything peaks at about twice what it keeps, one per object at what
+    // they all keep plus one object's scratch.
+    bool own_bvh = false;
+    bool own_compact = false;  // those BVHs compact (from the flattened objects' planned quads)
 };
 struct header_cache;
 pass_layout layout_pass(const render_scene& scene, pass_kind pass, header_cache& headers);
