@@ -20,20 +20,13 @@ namespace {
 using testing::error_message;
 using testing::run_sprune;
 using testing::slurp;
+using testing::split;
 using testing::temp_dir;
 using testing::test_dir;
 
 const char* csv_header =
     "z,u,kept,total,time_unpruned,time_pruned,time_ratio,embree_unpruned,embree_pruned,embree_ratio,"
     "rss_unpruned,rss_pruned,rss_ratio";
-
-std::vector<std::string> split(const std::string& text, char sep) {
-    std::vector<std::string> parts;
-    std::stringstream in(text);
-    std::string part;
-    while (std::getline(in, part, sep)) parts.push_back(part);
-    return parts;
-}
 
 bool have_gnuplot() { return std::system("command -v gnuplot >/dev/null 2>&1") == 0; }
 

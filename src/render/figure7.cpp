@@ -5,7 +5,6 @@
 
 #include <fcntl.h>
 #include <spawn.h>
-#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -19,8 +18,9 @@
 #include <fstream>
 #include <numbers>
 #include <sstream>
-#include <type_traits>
 
+#include "child_process.h"
+#include "report_format.h"
 #include "sprune/generate.h"
 #include "sprune/pipeline.h"
 
@@ -29,6 +29,11 @@ extern char** environ;
 namespace sprune {
 
 namespace fs = std::filesystem;
+using render_detail::fmt;
+using render_detail::in_child;
+using render_detail::ratio;
+using render_detail::seconds_since;
+using render_detail::system_message;
 
 namespace {
 
@@ -38,106 +43,7 @@ constexpr double z_far = 100;
 // The paper's numbers for its 320,000-leaf plant, unpruned and pruned.
 constexpr double paper_mb[2] = {409.3, 3.4}, paper_s[2] = {239.3, 1.7};
 
-double seconds_since(std::chrono::steady_clock::time_point start) {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
-
-double ratio(double pruned, double unpruned) { return unpruned > 0 ? pruned / unpruned : NAN; }
-
-std::string fmt(const char* spec, double v) {
-    if (!std::isfinite(v)) return "n/a";
-    char buf[64];
-    std::snprintf(buf, sizeof buf, spec, v);
-    return buf;
-}
-
 std::string mib(uint64_t bytes) { return fmt("%.2f", double(bytes) / (1 << 20)); }
-
-std::string system_message(const std::string& what) { return what + ": " + std::strerror(errno); }
-
-// What a child sends back: plain bytes through a pipe.
-struct child_report {
-    figure7_measure measure;
-    int ok = 0;
-    char message[512] = {};
-};
-static_assert(std::is_trivially_copyable_v<child_report>);
-
-bool write_all(int fd, const void* data, size_t size) {
-    const char* p = static_cast<const char*>(data);
-    while (size > 0) {
-        ssize_t n = ::write(fd, p, size);
-        if (n < 0 && errno == EINTR) continue;
-        if (n <= 0) return false;
-        p += n, size -= size_t(n);
-    }
-    return true;
-}
-
-size_t read_all(int fd, void* data, size_t size) {
-    char* p = static_cast<char*>(data);
-    size_t got = 0;
-    while (got < size) {
-        ssize_t n = ::read(fd, p + got, size - got);
-        if (n < 0 && errno == EINTR) continue;
-        if (n <= 0) break;
-        got += size_t(n);
-    }
-    return got;
-}
-
-// Runs work() in a forked child and returns its measure, with the child's
-// peak resident set from wait4. The child never returns into the caller: it
-// reports and _exits (no atexit handlers, no destructors of the parent's
-// objects). what names the job in errors.
-template <class Work>
-figure7_measure in_child(const std::string& what, Work&& work) {
-    int fds[2];
-    if (::pipe(fds) != 0) throw error(system_message(what + ": cannot make a pipe"));
-    std::fflush(nullptr);  // or the child's exit would not, but its copy of the buffers might be written twice
-    pid_t pid = ::fork();
-    if (pid < 0) {
-        int saved = errno;
-        ::close(fds[0]), ::close(fds[1]);
-        errno = saved;
-        throw error(system_message(what + ": cannot fork"));
-    }
-    if (pid == 0) {
-        ::close(fds[0]);
-        child_report report;
-        try {
-            report.measure = work();
-            report.ok = 1;
-        } catch (const std::bad_alloc&) {
-            std::snprintf(report.message, sizeof report.message, "out of memory");
-        } catch (const std::exception& e) {
-            std::snprintf(report.message, sizeof report.message, "%s", e.what());
-        } catch (...) {
-            std::snprintf(report.message, sizeof report.message, "unknown failure");
-        }
-        bool sent = write_all(fds[1], &report, sizeof report);
-        ::_exit(report.ok && sent ? 0 : 1);
-    }
-    ::close(fds[1]);
-    child_report report;
-    size_t got = read_all(fds[0], &report, sizeof report);
-    ::close(fds[0]);
-    int status = 0;
-    struct rusage usage{};
-    while (::wait4(pid, &status, 0, &usage) < 0)
-        if (errno != EINTR) throw error(system_message(what + ": cannot wait for the child process"));
-    if (WIFSIGNALED(status))
-        throw error(what + ": the child process was killed by signal " + std::to_string(WTERMSIG(status)) + " (" +
-                    strsignal(WTERMSIG(status)) + ")");
-    if (got != sizeof report)
-        throw error(what + ": the child process ended (status " + std::to_string(WEXITSTATUS(status)) +
-                    ") without sending its result");
-    report.message[sizeof report.message - 1] = 0;
-    if (!report.ok) throw error(what + ": " + report.message);
-    report.measure.peak_rss_bytes = uint64_t(usage.ru_maxrss) * 1024;  // ru_maxrss is in KiB on Linux
-    return report.measure;
-}
-
 
 // The first executable called name in PATH, or empty.
 std::string find_in_path(const std::string& name) {
@@ -430,7 +336,7 @@ figure7_result make_figure7(const figure7_params& p) {
     // the run, and the parent's resident pages are every render's floor.
     std::string file = (dir / "plant.sprune").string();
     auto generate_start = std::chrono::steady_clock::now();
-    in_child("generating the plant", [&] {
+    in_child<figure7_measure>("generating the plant", [&] {
         plant_params plant;
         plant.leaves = p.leaves;
         plant.seed = p.seed;
@@ -438,14 +344,15 @@ figure7_result make_figure7(const figure7_params& p) {
         prepare.seed = p.seed;
         write_sprune(file, prepare_elements(generate_plant(plant), prepare), {});
         return figure7_measure{};
-    });
+    }, nullptr);
     result.generate_seconds = seconds_since(generate_start);
     result.view = make_figure7_view(file, p);
 
     // One render of one variant, in its own process.
     auto measure_once = [&](double z, bool pruned) {
         std::string what = "render at z = " + fmt("%.4g", z) + (pruned ? " (pruned)" : " (unpruned)");
-        return in_child(what, [&] {
+        uint64_t measured_rss = 0;
+        figure7_measure measured = in_child<figure7_measure>(what, [&] {
             render_result rendered = render(figure7_scene(result.view, z, pruned));
             const render_stats& s = rendered.stats;
             const object_render_stats& o = s.objects.front();
@@ -461,7 +368,9 @@ figure7_result make_figure7(const figure7_params& p) {
             for (size_t i = 3; i < rendered.img.rgba.size(); i += 4) alpha += rendered.img.rgba[i];
             m.coverage = alpha / (double(rendered.img.width) * rendered.img.height);
             return m;
-        });
+        }, &measured_rss);
+        measured.peak_rss_bytes = measured_rss;
+        return measured;
     };
     for (double z : distances) {
         figure7_row row;
