@@ -115,6 +115,14 @@ struct render_object {
     double area_factor = 1;  // a further area scale of the kept elements (visible_area finds its own)
     double alpha = 0;        // > 0: force this contrast alpha (albedo contrast), instead of equation 17's
     element_variation variation;
+    // An object that spans many distances (a field of grass as one mesh):
+    // z per chunk of its elements instead of one z (sprune/chunks.h: the
+    // prefix its nearest part needs is read, split into chunks by a k-d tree
+    // until each chunk's size is at most a quarter of its distance, and each
+    // chunk keeps its own u of it). Chunked objects are flattened, take area
+    // 1/u and albedo contrast per chunk (shaded contrast and visible area,
+    // measured per image, do not apply), and cannot be varied.
+    bool chunks = false;
 };
 
 struct render_settings {
@@ -165,6 +173,10 @@ struct object_render_stats {
     // fraction of the pixel's samples that saw element i.
     double counted_k = 0, effective_k = 0;
     uint64_t counted_pixels = 0;
+    // Chunked objects: the chunks, and the range of their u (u above is the
+    // fraction of the object's elements kept over all chunks).
+    uint64_t chunks = 0;
+    double chunk_u_min = 1, chunk_u_max = 1;
 };
 
 struct render_stats {

@@ -22,7 +22,7 @@ struct render_flags {
     std::string prune = "on", area = "visible", contrast = "shaded", compact = "auto", instancing = "auto";
     int u_levels = 4;
     int threads = 0, prepass_divisor = 4;
-    bool count_elements = false, quiet = false;
+    bool count_elements = false, quiet = false, chunks = false;
     std::string memory_budget;
     std::vector<float> sun_dir, sun_color, sky, background;
 };
@@ -95,6 +95,8 @@ void add_render(CLI::App& app) {
     c->add_option("--prepass-divisor", f->prepass_divisor,
                   "shaded contrast: the calibration pre-passes shoot every this-th pixel")
         ->capture_default_str();
+    c->add_flag("--chunks", f->chunks,
+                "a z per chunk of elements, for an object that spans many distances (a field as one mesh)");
     c->add_flag("--count-elements", f->count_elements,
                 "count the distinct elements each pixel sees (counted_k in the stats)");
     c->add_option("--stats", f->stats, "write the render's statistics as JSON");
@@ -155,6 +157,7 @@ void add_render(CLI::App& app) {
             if (!json_scene || c->count("--area")) o.visible_area = visible;
             if (!json_scene || c->count("--contrast")) o.contrast = contrast;
             if (!f->params.contrast) o.contrast = contrast_mode::off;
+            if (f->chunks) o.chunks = true;
         }
         // Both outputs' folders are checked before the (possibly long) render.
         for (const std::string& out : {f->output, f->stats}) {
@@ -170,7 +173,11 @@ void add_render(CLI::App& app) {
         const object_render_stats first = s.objects.empty() ? object_render_stats{} : s.objects.front();
         std::printf("%dx%d, %dx%d spp: ", s.width, s.height, s.spp, s.spp);
         if (s.objects.size() == 1) {
-            std::printf("z %.4g, u %.4g, alpha %.4f, k %.4g", first.z, first.u, first.alpha, first.k);
+            if (first.chunks > 0)
+                std::printf("%llu chunks, u %.4g to %.4g (%.4g of the elements)", (unsigned long long)first.chunks,
+                            first.chunk_u_min, first.chunk_u_max, first.u);
+            else
+                std::printf("z %.4g, u %.4g, alpha %.4f, k %.4g", first.z, first.u, first.alpha, first.k);
         } else {
             // A scene: the range of u over its objects (the per-object values are in --stats).
             double lo = 1, hi = 0;

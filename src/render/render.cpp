@@ -20,6 +20,7 @@
 
 #include "embree_scene.h"
 #include "render_detail.h"
+#include "sprune/chunks.h"
 #include "sprune/file.h"
 #include "sprune/progress.h"
 #include "sprune/random.h"
@@ -122,9 +123,14 @@ object_plan plan_object(const render_object& spec, const render_scene& scene, co
 }
 
 namespace {
+chunk_view chunk_view_of(const render_object& spec, const render_scene& scene) {
+    return {scene.cam.position, spec.transform, scene.cam.fov_deg, scene.cam.height};
+}
 // Flattened whatever the mode: calibrated objects (their corrections are
 // measured on their own geometry) and varied ones (unique by design).
-bool instanceable(const render_object& spec) { return !needs_calibration(spec) && !spec.variation.any(); }
+bool instanceable(const render_object& spec) {
+    return !needs_calibration(spec) && !spec.variation.any() && !spec.chunks;
+}
 }  // namespace
 
 pass_layout layout_pass(const render_scene& scene, pass_kind pass, header_cache& headers) {
@@ -150,6 +156,8 @@ pass_layout layout_pass(const render_scene& scene, pass_kind pass, header_cache&
         const file_info& info = headers.get(spec.file);
         object_layout& ol = layout.objects.emplace_back();
         ol.planned = plan_object(spec, scene, info, pass);
+        if (spec.chunks && !ol.planned.unpruned)  // the prefix its nearest part needs
+            ol.planned.plan.kept = chunked_prefix_count(info, chunk_view_of(spec, scene), ol.planned.params);
         const bool instance = s.instancing != instancing_mode::off && instanceable(spec) &&
                               (s.instancing == instancing_mode::on || sharing[spec.file] >= 2);
         if (!instance) continue;
@@ -232,8 +240,16 @@ struct geometry {
     // copied: they are read from the prefix (the file's mapping) and corrected per hit.
     std::vector<vec3f> positions;
     bool single_type = true;
+    // Chunked objects: the kept faces and vertices (recoloured) are copies,
+    // prefix.faces and prefix.vertices point at them, and each face's element.
+    std::vector<face> own_faces;
+    std::vector<vertex> own_vertices;
+    std::vector<uint32_t> face_element;
+    uint64_t chunks = 0;
+    double chunk_u_min = 1, chunk_u_max = 1;
 
     uint32_t element_of_face(uint32_t face_index) const {
+        if (!face_element.empty()) return face_element[face_index];
         // Elements own consecutive face ranges in order: the last one starting at or before it.
         auto it = std::upper_bound(prefix.elements.begin(), prefix.elements.end(), face_index,
                                    [](uint32_t f, const element_record& e) { return f < e.first_face; });
@@ -315,9 +331,56 @@ std::unique_ptr<geometry> load_geometry(std::shared_ptr<sprune_reader> reader, p
     return g;
 }
 
+// An object spanning distances, pruned chunk by chunk (sprune/chunks.h),
+// then moved by its transform. planned.plan.kept is the prefix its nearest
+// part needs (layout_pass).
+std::unique_ptr<geometry> load_chunked(std::shared_ptr<sprune_reader> reader, const render_object& spec,
+                                       const render_scene& scene, const object_plan& planned) {
+    auto g = std::make_unique<geometry>();
+    g->reader = std::move(reader);
+    const file_info& info = g->reader->info();
+    g->single_type = info.types.size() <= 1;
+    g->plan = planned.plan;
+    g->prefix = g->reader->prefix(planned.plan.kept);
+    chunk_layout layout = form_chunks(info, g->prefix, chunk_view_of(spec, scene), planned.params, {});
+    for (chunk& c : layout.chunks) {
+        if (planned.params.area && spec.area_factor != 1)
+            for (double& f : c.plan.type_factor) f *= spec.area_factor;
+        if (spec.alpha > 0 && planned.params.contrast) c.plan.alpha = std::min(1.0, spec.alpha);
+    }
+    const std::vector<uint32_t> members = layout.members;
+    chunked_result r = build_chunks(std::move(layout), g->prefix);
+    // Each chunk's kept elements are the first of its ascending ranks, their faces in order.
+    g->face_element.reserve(r.faces.size());
+    for (const chunk& c : r.chunks)
+        for (uint64_t m = 0; m < c.kept; ++m) {
+            uint32_t rank = members[c.first_member + m];
+            g->face_element.insert(g->face_element.end(), g->prefix.elements[rank].face_count, rank);
+        }
+    if (g->face_element.size() != r.faces.size())
+        throw error(spec.file + ": internal error: chunked faces do not match their elements");
+    g->chunks = r.chunks.size();
+    g->chunk_u_min = 1, g->chunk_u_max = 0;
+    for (const chunk& c : r.chunks) {
+        g->chunk_u_min = std::min(g->chunk_u_min, c.plan.region.u);
+        g->chunk_u_max = std::max(g->chunk_u_max, c.plan.region.u);
+    }
+    if (r.chunks.empty()) g->chunk_u_max = 1;
+    const affine xf{spec.transform};
+    g->positions.resize(r.vertices.size() + 1);
+    for (size_t i = 0; i < r.vertices.size(); ++i) g->positions[i] = xf.apply(r.vertices[i].position);
+    g->own_faces = std::move(r.faces);
+    g->own_vertices = std::move(r.vertices);
+    g->prefix.faces = g->own_faces;
+    g->prefix.vertices = g->own_vertices;
+    g->prefix.normals = {};
+    return g;
+}
+
 // An object as the layout places it: flattened (its own geometry, loaded
 // here and added to owned) or an instance of a prototype's geometry.
-loaded_object load_object(const render_object& spec, const object_layout& layout, header_cache& headers,
+loaded_object load_object(const render_object& spec, const render_scene& scene, const object_layout& layout,
+                          header_cache& headers,
                           const geometry* prototype, std::vector<std::unique_ptr<geometry>>& owned) {
     loaded_object obj;
     const object_plan& planned = layout.planned;
@@ -342,11 +405,18 @@ loaded_object load_object(const render_object& spec, const object_layout& layout
             obj.shade_alpha = float(alpha);
             plan.alpha = 1;  // vertex colours untouched; the shaded colour is corrected instead
         }
-        owned.push_back(load_geometry(headers.reader(spec.file), plan, params, unpruned ? 1.0 : spec.area_factor,
-                                      spec.variation, affine{spec.transform}));
+        if (spec.chunks && !unpruned) {
+            // Each chunk's alpha is in its vertices' colours already.
+            owned.push_back(load_chunked(headers.reader(spec.file), spec, scene, planned));
+            if (obj.contrast == contrast_mode::shaded) obj.contrast = contrast_mode::albedo;
+            obj.albedo_alpha = 1;
+        } else {
+            owned.push_back(load_geometry(headers.reader(spec.file), plan, params, unpruned ? 1.0 : spec.area_factor,
+                                          spec.variation, affine{spec.transform}));
+            obj.albedo_alpha = float(plan.alpha);
+        }
         obj.geom = owned.back().get();
         obj.plan = obj.geom->plan;
-        obj.albedo_alpha = float(plan.alpha);
     }
 
     const geometry& g = *obj.geom;
@@ -356,6 +426,15 @@ loaded_object load_object(const render_object& spec, const object_layout& layout
     s.elements_loaded = g.prefix.elements.size();
     for (const face& f : g.prefix.faces) s.triangles += f.is_triangle() ? 1 : 2;
     s.u = g.plan.region.u;
+    if (!g.face_element.empty() || g.chunks > 0) {
+        uint64_t kept = 0;
+        for (size_t f = 0; f < g.face_element.size(); ++f) kept += f == 0 || g.face_element[f] != g.face_element[f - 1];
+        s.elements_loaded = kept;
+        s.u = s.elements_total > 0 ? double(kept) / double(s.elements_total) : 1;
+        s.chunks = g.chunks;
+        s.chunk_u_min = g.chunk_u_min;
+        s.chunk_u_max = g.chunk_u_max;
+    }
     s.alpha = alpha;
     s.k = asked.k;
     s.k1 = asked.k1;
@@ -623,6 +702,7 @@ void validate(const render_scene& scene) {
         if (!(affine{o.transform}.scale() > 0)) throw error(o.file + ": transform must be invertible");
         if (!(o.variation.bend >= 0 && o.variation.bend <= 10 && o.variation.jitter >= 0 && o.variation.jitter <= 10))
             throw error(o.file + ": variation bend and jitter must be in [0, 10]");
+        if (o.chunks && o.variation.any()) throw error(o.file + ": a chunked object cannot be varied");
     }
 }
 
@@ -690,7 +770,7 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
         for (size_t i = 0; i < scene.objects.size(); ++i) {
             const object_layout& ol = layout.objects[i];
             const geometry* proto = ol.prototype >= 0 ? prototypes[size_t(ol.prototype)] : nullptr;
-            b.objects.push_back(load_object(scene.objects[i], ol, headers, proto, b.geometries));
+            b.objects.push_back(load_object(scene.objects[i], scene, ol, headers, proto, b.geometries));
             const loaded_object& o = b.objects.back();
             const geometry& g = *o.geom;
             if (o.instanced) {
@@ -705,7 +785,7 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
                 ++b.instances;
             } else {
                 quads += g.prefix.faces.size();
-                b.elements_stored += g.prefix.elements.size();
+                b.elements_stored += o.stats.elements_loaded;
                 for (size_t v = 0; v + 1 < g.positions.size(); ++v) world.add(g.positions[v]);
                 if (own_bvh && !g.prefix.faces.empty()) {
                     own_scene[i] = int64_t(b.object_scenes.size());

@@ -37,7 +37,7 @@ struct affine {
 enum class pass_kind { image, prepass };
 
 inline bool needs_calibration(const render_object& o) {
-    return o.prune && (o.contrast == contrast_mode::shaded || (o.visible_area && o.params.area));
+    return o.prune && !o.chunks && (o.contrast == contrast_mode::shaded || (o.visible_area && o.params.area));
 }
 
 // An object's plan for a pass, from its file's header alone.

@@ -16,7 +16,8 @@
 //       "h": 3, "transition": 0.1, "kmax": spp * spp, "k1": 0 (estimate),
 //       "area": true, "visible_area": true, "exact_area": false,
 //       "contrast": "off" | "albedo" | "shaded" (default shaded),
-//       "variation": {"bend": 0, "jitter": 0, "seed": 0}   (render.h's element_variation)
+//       "variation": {"bend": 0, "jitter": 0, "seed": 0}   (render.h's element_variation),
+//       "chunks": false   (true: z per chunk of elements, for an object spanning distances)
 //     }]
 //   }
 // Syntax errors name the line ("scene.json:14: ..."); other errors name the
@@ -109,7 +110,7 @@ struct scene_reader {
     render_object object(const json& j, const std::string& where, const std::filesystem::path& folder) const {
         only_keys(j, where,
                   {"file", "transform", "prune", "u", "z", "h", "transition", "kmax", "k1", "area",
-                   "exact_area", "contrast", "visible_area", "variation"});
+                   "exact_area", "contrast", "visible_area", "variation", "chunks"});
         render_object o;
         if (!j.contains("file")) fail(where, "missing key 'file'");
         std::filesystem::path file(text(j["file"], where + ".file"));
@@ -131,6 +132,7 @@ struct scene_reader {
         if (j.contains("k1")) o.params.k1 = number(j["k1"], where + ".k1");
         if (j.contains("area")) o.params.area = boolean(j["area"], where + ".area");
         if (j.contains("visible_area")) o.visible_area = boolean(j["visible_area"], where + ".visible_area");
+        if (j.contains("chunks")) o.chunks = boolean(j["chunks"], where + ".chunks");
         if (j.contains("exact_area")) o.params.exact_area = boolean(j["exact_area"], where + ".exact_area");
         if (j.contains("contrast")) o.contrast = choice(j["contrast"], where + ".contrast", parse_contrast_mode);
         if (j.contains("variation")) {
@@ -266,6 +268,10 @@ std::string stats_json(const render_stats& s) {
             j["area_factor"] = o.area_factor;
             j["prepass_coverage"] = {o.prepass_coverage[0], o.prepass_coverage[1], o.prepass_coverage[2]};
             j["prepass_variance"] = {o.prepass_variance[0], o.prepass_variance[1]};
+        }
+        if (o.chunks > 0) {
+            j["chunks"] = o.chunks;
+            j["chunk_u"] = {o.chunk_u_min, o.chunk_u_max};
         }
         if (s.counted) {
             j["counted_k"] = o.counted_k;
