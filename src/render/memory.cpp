@@ -166,7 +166,10 @@ memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_
         e.fixed_bytes += 3 * 4 * sizeof(float) * std::max<uint64_t>(1, 2 * pixels / uint64_t(s.prepass_divisor * s.prepass_divisor));
     // The per-row sums (pass_sums, one per image row): per object a vector of
     // 4 doubles a type and three counters, with the vectors' own headers.
-    e.fixed_bytes += uint64_t(scene.cam.height) * (128 + e.objects * (24 + 3 * 8 + 16) + types * 4 * sizeof(double));
+    // Only passes that measure per object (calibration, counting) keep them.
+    e.fixed_bytes += uint64_t(scene.cam.height) * 128;
+    if (s.count_elements || std::any_of(scene.objects.begin(), scene.objects.end(), needs_calibration))
+        e.fixed_bytes += uint64_t(scene.cam.height) * (e.objects * (24 + 3 * 8 + 16) + types * 4 * sizeof(double));
     return e;
 }
 

@@ -484,10 +484,12 @@ struct pass_sums {
         effective.assign(objects.size(), 0.0);
         counted_pixels.assign(objects.size(), 0);
     }
+    // A row that measured nothing per object holds no per-object sums (with
+    // thousands of objects they would cost rows x objects of memory).
     void add(const pass_sums& row) {
-        for (size_t o = 0; o < shaded.size(); ++o)
+        for (size_t o = 0; o < shaded.size() && !row.shaded.empty(); ++o)
             for (size_t i = 0; i < shaded[o].size(); ++i) shaded[o][i] += row.shaded[o][i];
-        for (size_t o = 0; o < counted.size(); ++o) {
+        for (size_t o = 0; o < counted.size() && !row.counted.empty(); ++o) {
             counted[o] += row.counted[o];
             effective[o] += row.effective[o];
             counted_pixels[o] += row.counted_pixels[o];
@@ -523,7 +525,8 @@ image render_pass(const pass_input& in, pass_sums& totals) {
     const vec3f sun_dir = normalize(scene.sun.direction);
     image img(in.width, in.height);
     std::vector<pass_sums> rows(size_t(in.height));
-    for (auto& r : rows) r.resize(objects);
+    if (in.measure_shaded || in.count_elements)
+        for (auto& r : rows) r.resize(objects);
 
     tbb::parallel_for(tbb::blocked_range<int>(0, in.height), [&](const tbb::blocked_range<int>& range) {
         RTCIntersectContext context;
