@@ -247,6 +247,14 @@ struct geometry {
     std::vector<uint32_t> face_element;
     uint64_t chunks = 0;
     double chunk_u_min = 1, chunk_u_max = 1;
+    // Computed once (finish()), not per instance: thousands of instances share it.
+    bounds3f bounds;         // of positions
+    uint64_t triangles = 0;  // quads count twice
+
+    void finish() {
+        for (size_t v = 0; v + 1 < positions.size(); ++v) bounds.add(positions[v]);
+        for (const face& f : prefix.faces) triangles += f.is_triangle() ? 1 : 2;
+    }
 
     uint32_t element_of_face(uint32_t face_index) const {
         if (!face_element.empty()) return face_element[face_index];
@@ -328,6 +336,7 @@ std::unique_ptr<geometry> load_geometry(std::shared_ptr<sprune_reader> reader, p
     const bool moved = !xf.identity();
     for (size_t i = 0; i < scratch.size(); ++i)
         g->positions[i] = moved ? xf.apply(scratch[i].position) : scratch[i].position;
+    g->finish();
     return g;
 }
 
@@ -374,6 +383,7 @@ std::unique_ptr<geometry> load_chunked(std::shared_ptr<sprune_reader> reader, co
     g->prefix.faces = g->own_faces;
     g->prefix.vertices = g->own_vertices;
     g->prefix.normals = {};
+    g->finish();
     return g;
 }
 
@@ -424,7 +434,7 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
     s.file = spec.file;
     s.elements_total = g.reader->info().element_count;
     s.elements_loaded = g.prefix.elements.size();
-    for (const face& f : g.prefix.faces) s.triangles += f.is_triangle() ? 1 : 2;
+    s.triangles = g.triangles;
     s.u = g.plan.region.u;
     if (!g.face_element.empty() || g.chunks > 0) {
         uint64_t kept = 0;
@@ -778,8 +788,7 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
             const geometry& g = *o.geom;
             if (o.instanced) {
                 // The prototype's bounds, placed: enough for the shadow offset's scale.
-                bounds3f local;
-                for (size_t v = 0; v + 1 < g.positions.size(); ++v) local.add(g.positions[v]);
+                const bounds3f& local = g.bounds;
                 affine xf{scene.objects[i].transform};
                 if (!local.empty())
                     for (int corner = 0; corner < 8; ++corner)
@@ -789,7 +798,7 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
             } else {
                 quads += g.prefix.faces.size();
                 b.elements_stored += o.stats.elements_loaded;
-                for (size_t v = 0; v + 1 < g.positions.size(); ++v) world.add(g.positions[v]);
+                if (!g.bounds.empty()) world.add(g.bounds.lo), world.add(g.bounds.hi);
                 if (own_bvh && !g.prefix.faces.empty()) {
                     own_scene[i] = int64_t(b.object_scenes.size());
                     auto& scene_of = b.object_scenes.emplace_back(std::make_unique<embree_scene>(device, own_compact));
