@@ -1,9 +1,11 @@
 // Running the sprune program from tests: exit code, standard output and error.
 #pragma once
 
+#include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -56,6 +58,31 @@ inline run_result run_sprune(const std::string& args, const temp_dir& dir) {
     r.code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
     r.out = slurp(out);
     r.err = slurp(err);
+    return r;
+}
+
+// The error contract of bad input: exit 1, one line on standard error that
+// starts "sprune: error: " and holds needle.
+inline void expect_one_line_error(const run_result& r, const std::string& needle) {
+    EXPECT_EQ(r.code, 1) << r.err;
+    EXPECT_EQ(r.err.rfind("sprune: error: ", 0), 0u) << r.err;
+    EXPECT_NE(r.err.find(needle), std::string::npos) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+}
+
+// True when an executable called name is in PATH.
+inline bool have_program(const std::string& name) {
+    return std::system(("command -v " + name + " >/dev/null 2>&1").c_str()) == 0;
+}
+
+// Runs `sprune ARGS` with PATH set to path alone: how a test hides an
+// external tool (gnuplot, ffmpeg) or puts a stand-in for one first.
+inline run_result run_sprune_with_path(const std::string& args, const temp_dir& dir, const std::string& path) {
+    const char* old = std::getenv("PATH");
+    std::string saved = old ? old : "";
+    ::setenv("PATH", path.c_str(), 1);
+    run_result r = run_sprune(args, dir);
+    ::setenv("PATH", saved.c_str(), 1);
     return r;
 }
 

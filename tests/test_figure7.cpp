@@ -28,8 +28,6 @@ const char* csv_header =
     "z,u,kept,total,time_unpruned,time_pruned,time_ratio,embree_unpruned,embree_pruned,embree_ratio,"
     "rss_unpruned,rss_pruned,rss_ratio";
 
-bool have_gnuplot() { return std::system("command -v gnuplot >/dev/null 2>&1") == 0; }
-
 TEST(Figure7, DistancesAreLogEvenFromOneToHundredWithTen) {
     for (int frames = 2; frames <= 20; ++frames) {
         SCOPED_TRACE(frames);
@@ -103,7 +101,7 @@ TEST(Figure7, SceneIsAtItsScaledDistance) {
 TEST(Figure7, SmallRunFollowsUAndShrinksMemory) {
     temp_dir dir("figure7-run");
     const std::string out = dir / "fig";
-    bool plot = have_gnuplot();
+    bool plot = testing::have_program("gnuplot");
     testing::run_result r = run_sprune("recede -o " + out + " --leaves 20000 --frames 5 --width 64 --height 48 --spp 4 --repeats 2" +
                                            (plot ? "" : " --no-plot"),
                                        dir);
@@ -176,11 +174,8 @@ TEST(Figure7, SmallRunFollowsUAndShrinksMemory) {
 TEST(Figure7, MissingGnuplotIsOneLineAndTheTablesAreWritten) {
     temp_dir dir("figure7-nognuplot");
     std::filesystem::create_directories(dir.path / "empty");
-    const char* old = std::getenv("PATH");
-    std::string saved = old ? old : "";
-    ::setenv("PATH", (dir / "empty").c_str(), 1);
-    testing::run_result r = run_sprune("recede -o " + (dir / "fig") + " --leaves 2000 --frames 2 --width 16 --height 12", dir);
-    ::setenv("PATH", saved.c_str(), 1);
+    testing::run_result r = testing::run_sprune_with_path(
+        "recede -o " + (dir / "fig") + " --leaves 2000 --frames 2 --width 16 --height 12", dir, dir / "empty");
     EXPECT_EQ(r.code, 1);
     EXPECT_EQ(r.err.rfind("sprune: error: gnuplot not found in PATH", 0), 0u) << r.err;
     EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;

@@ -3,37 +3,27 @@
 #include "sprune/figure7.h"
 #include "sprune/text_file.h"
 
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include <algorithm>
-#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <numbers>
-#include <sstream>
 
 #include "child_process.h"
+#include "external_tool.h"
 #include "report_format.h"
 #include "sprune/generate.h"
 #include "sprune/pipeline.h"
-
-extern char** environ;
 
 namespace sprune {
 
 namespace fs = std::filesystem;
 using render_detail::fmt;
+using render_detail::gnuplot_quote;
 using render_detail::in_child;
 using render_detail::ratio;
 using render_detail::seconds_since;
-using render_detail::system_message;
 
 namespace {
 
@@ -45,26 +35,6 @@ constexpr double paper_mb[2] = {409.3, 3.4}, paper_s[2] = {239.3, 1.7};
 
 std::string mib(uint64_t bytes) { return fmt("%.2f", double(bytes) / (1 << 20)); }
 
-// The first executable called name in PATH, or empty.
-std::string find_in_path(const std::string& name) {
-    const char* path = std::getenv("PATH");
-    std::stringstream dirs(path ? path : "");
-    std::string dir;
-    while (std::getline(dirs, dir, ':')) {
-        if (dir.empty()) continue;
-        std::string candidate = dir + "/" + name;
-        if (::access(candidate.c_str(), X_OK) == 0 && fs::is_regular_file(candidate)) return candidate;
-    }
-    return {};
-}
-
-// A string as a gnuplot single-quoted literal ('' stands for ').
-std::string gnuplot_quote(const std::string& s) {
-    std::string out = "'";
-    for (char c : s) out += c == '\'' ? std::string("''") : std::string(1, c);
-    return out + "'";
-}
-
 // The plot: u, kept / total and the three ratios against z, log-log. The
 // CSV and the PNG are variables so that `gnuplot figure7.gp` in the folder
 // redraws it.
@@ -75,12 +45,7 @@ std::string gnuplot_script(const figure7_params& p, size_t distances) {
     return "# sprune recede: Figure 7 (regenerate with: gnuplot figure7.gp, in this folder)\n"
            "if (!exists(\"csv\")) csv = 'figure7.csv'\n"
            "if (!exists(\"png\")) png = 'figure7.png'\n"
-           "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) {\n"
-           "    set terminal pngcairo size 960,640 font 'DejaVu Sans,11'\n"
-           "} else {\n"
-           "    set terminal png size 960,640\n"
-           "}\n"
-           "set output png\n"
+           + render_detail::gnuplot_png_terminal(960, 640) +
            "set datafile separator ','\n"
            "set logscale xy\n"
            "set xrange [0.9:110]\n"
@@ -97,50 +62,11 @@ std::string gnuplot_script(const figure7_params& p, size_t distances) {
            "     csv skip 1 using 1:13 with linespoints lw 2 pt 9 lc rgb '#2ca02c' title 'process peak RSS'\n";
 }
 
-// Runs gnuplot on dir/figure7.gp, writing dir/figure7.png through a
-// temporary file. Its output goes to a log whose first line an error quotes.
+// Runs gnuplot on dir/figure7.gp, writing dir/figure7.png (external_tool.h).
 void plot(const fs::path& dir) {
-    std::string gnuplot = find_in_path("gnuplot");
-    if (gnuplot.empty())
-        throw error("gnuplot not found in PATH: it draws " + (dir / "figure7.png").string() +
-                    " (Debian: apt-get install gnuplot; or --no-plot); the tables are written");
-    fs::path script = dir / "figure7.gp", png = dir / "figure7.png", csv = dir / "figure7.csv";
-    fs::path tmp = png, log = dir / "figure7.gnuplot.log";
-    tmp += ".tmp" + std::to_string(::getpid());
-    std::string vars = "csv = " + gnuplot_quote(csv.string()) + "; png = " + gnuplot_quote(tmp.string());
-    std::vector<std::string> args = {gnuplot, "-e", vars, script.string()};
-    std::vector<char*> argv;
-    for (std::string& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-
-    posix_spawn_file_actions_t actions;
-    posix_spawn_file_actions_init(&actions);
-    posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
-    posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_adddup2(&actions, 1, 2);
-    pid_t pid = 0;
-    int rc = posix_spawn(&pid, gnuplot.c_str(), &actions, nullptr, argv.data(), environ);
-    posix_spawn_file_actions_destroy(&actions);
-    if (rc != 0) throw error(gnuplot + ": cannot run: " + std::strerror(rc));
-    int status = 0;
-    while (::waitpid(pid, &status, 0) < 0)
-        if (errno != EINTR) throw error(system_message(gnuplot + ": cannot wait"));
-    std::error_code ec;
-    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0 || !fs::is_regular_file(tmp)) {
-        std::ifstream in(log);
-        std::string first;
-        std::getline(in, first);
-        fs::remove(tmp, ec);
-        throw error("gnuplot failed on " + script.string() + (first.empty() ? "" : ": " + first) + " (see " +
-                    log.string() + ")");
-    }
-    fs::remove(log, ec);
-    fs::rename(tmp, png, ec);
-    if (ec) {
-        std::error_code ignored;
-        fs::remove(tmp, ignored);
-        throw error(png.string() + ": cannot write: " + ec.message());
-    }
+    render_detail::run_gnuplot((dir / "figure7.gp").string(), (dir / "figure7.png").string(),
+                               "csv = " + gnuplot_quote((dir / "figure7.csv").string()),
+                               "; or --no-plot; the tables are written");
 }
 
 const figure7_row* row_at(const figure7_result& r, double z) {
