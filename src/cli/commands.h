@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "sprune/image.h"
 #include "sprune/prune.h"
 
 namespace sprune::cli {
@@ -22,6 +23,13 @@ void add_render(CLI::App& app);
 void add_compare(CLI::App& app);
 void add_recede(CLI::App& app);
 void add_baseline(CLI::App& app);
+void add_video(CLI::App& app);
+
+// read_image with its error on one line (OpenImageIO's may span several),
+// and "PATH: no such file" when it is missing (compare.cpp).
+image read_image_one_line(const std::string& path);
+// A message with its line breaks turned into spaces, trailing ones dropped.
+std::string one_line(std::string message);
 
 // The pruning flags of `prune` (and later `render`): h, transition, kmax, k1,
 // no-area, no-contrast, exact-area; and the view: u, z, distance, fov, height.

@@ -9,22 +9,25 @@
 
 namespace sprune::cli {
 
-namespace {
+std::string one_line(std::string what) {
+    while (!what.empty() && (what.back() == '\n' || what.back() == ' ')) what.pop_back();
+    for (char& ch : what)
+        if (ch == '\n' || ch == '\r') ch = ' ';
+    return what;
+}
 
 // The error contract is one line: OpenImageIO's messages may span several.
-image read_one_line_errors(const std::string& path) {
+image read_image_one_line(const std::string& path) {
     std::error_code ec;
     if (!std::filesystem::exists(path, ec)) throw error(path + ": no such file");
     try {
         return read_image(path);
     } catch (const error& e) {
-        std::string what = e.what();
-        while (!what.empty() && (what.back() == '\n' || what.back() == ' ')) what.pop_back();
-        for (char& ch : what)
-            if (ch == '\n' || ch == '\r') ch = ' ';
-        throw error(what);
+        throw error(one_line(e.what()));
     }
 }
+
+namespace {
 
 // Non-finite numbers have no JSON form: null (psnr is +inf exactly when rmse is 0).
 nlohmann::json number(double v) {
@@ -63,8 +66,8 @@ void add_compare(CLI::App& app) {
     c->add_option("test", *test_path, "test image, same size")->required();
     c->add_flag("--json", *json, "print as JSON");
     c->callback([=] {
-        image ref = read_one_line_errors(*ref_path);
-        image test = read_one_line_errors(*test_path);
+        image ref = read_image_one_line(*ref_path);
+        image test = read_image_one_line(*test_path);
         image_metrics m = compare_images(ref, test);
         if (*json) {
             nlohmann::json j = {{"reference", *ref_path},

@@ -1,4 +1,5 @@
-// sprune render: a .sprune file (camera by flags) or a JSON scene, ray traced.
+// sprune render: a .sprune file (camera by flags) or a JSON scene, ray traced;
+// a JSON scene's frames (its camera keyframes) one image each, with --frames.
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
@@ -7,6 +8,7 @@
 #include "commands.h"
 #include "sprune/file.h"
 #include "sprune/render.h"
+#include "sprune/sequence.h"
 #include "sprune/text_file.h"
 
 namespace sprune::cli {
@@ -14,7 +16,7 @@ namespace sprune::cli {
 namespace {
 
 struct render_flags {
-    std::string input, output, stats;
+    std::string input, output, stats, frames;
     prune_params params;
     view_spec view;
     int width = 0, spp = 8;
@@ -68,13 +70,49 @@ render_scene scene_from_flags(const render_flags& f, const CLI::App& c) {
     return scene;
 }
 
+// The one-line summary of a render.
+void print_summary(const render_stats& s, const std::string& output) {
+    const object_render_stats first = s.objects.empty() ? object_render_stats{} : s.objects.front();
+    std::printf("%dx%d, %dx%d spp: ", s.width, s.height, s.spp, s.spp);
+    if (s.objects.size() == 1) {
+        if (first.chunks > 0)
+            std::printf("%llu chunks, u %.4g to %.4g (%.4g of the elements)", (unsigned long long)first.chunks,
+                        first.chunk_u_min, first.chunk_u_max, first.u);
+        else
+            std::printf("z %.4g, u %.4g, alpha %.4f, k %.4g", first.z, first.u, first.alpha, first.k);
+    } else {
+        // A scene: the range of u over its objects (the per-object values are in --stats).
+        double lo = 1, hi = 0;
+        for (const object_render_stats& o : s.objects) lo = std::min(lo, o.u), hi = std::max(hi, o.u);
+        std::printf("%zu objects, u %.4g to %.4g", s.objects.size(), lo, hi);
+    }
+    if (s.prototypes > 0)
+        std::printf("; %llu instances of %llu prototypes, %llu elements stored", (unsigned long long)s.instances,
+                    (unsigned long long)s.prototypes, (unsigned long long)s.elements_stored);
+    std::printf("; %llu of %llu elements; build %.3f s, "
+                "render %.3f s, %.3g Mrays/s; embree %.1f MiB, peak rss %.1f MiB",
+                (unsigned long long)s.elements_loaded, (unsigned long long)s.elements_total,
+                s.build_seconds + s.prepass_seconds, s.render_seconds, s.rays_per_second * 1e-6,
+                double(s.embree_bytes) / (1 << 20), double(s.peak_rss_bytes) / (1 << 20));
+    if (s.counted)
+        std::printf("; counted k %.4g (effective %.4g) over %llu pixels", first.counted_k, first.effective_k,
+                    (unsigned long long)first.counted_pixels);
+    std::printf("; wrote %s\n", output.c_str());
+}
+
 }  // namespace
 
 void add_render(CLI::App& app) {
     auto* c = app.add_subcommand("render", "ray trace a pruned .sprune file or a JSON scene");
     auto f = std::make_shared<render_flags>();
     c->add_option("input", f->input, ".sprune file (camera by flags) or .json scene")->required();
-    c->add_option("-o,--output", f->output, "output image (.exr linear float, .png 8-bit sRGB)")->required();
+    c->add_option("-o,--output", f->output,
+                  "output image (.exr linear float, .png 8-bit sRGB); for frames a pattern such as "
+                  "out/frame.%04d.exr")
+        ->required();
+    c->add_option("--frames", f->frames,
+                  "render frames A-B (or A) of a JSON scene's camera path, one image each, named by -o's "
+                  "%d or %0Nd (default: the scene's frames, when it has keyframes or frames)");
     add_view_flags(*c, f->view);
     add_prune_flags(*c, f->params);
     c->add_option("--width", f->width, "image width in pixels (default: the height)");
@@ -110,7 +148,10 @@ void add_render(CLI::App& app) {
     c->add_option("--background", f->background, "background colour, r,g,b")->delimiter(',')->expected(3);
     c->callback([f, c] {
         render_scene scene;
+        render_sequence sequence;
         bool json_scene = ends_with(f->input, ".json");
+        if (c->count("--frames") && !json_scene)
+            throw error("--frames needs a JSON scene (a camera path); " + f->input + " is not one");
         if (json_scene) {
             // The scene decides; flags given explicitly override it.
             // Pruning and view flags belong to the scene's objects and camera there.
@@ -119,11 +160,14 @@ void add_render(CLI::App& app) {
                 if (c->count(flag))
                     throw error(std::string(flag) + " applies to a .sprune input; set it in the scene " +
                                 f->input + " instead");
-            scene = read_scene_json(f->input);
+            sequence = read_sequence_json(f->input);
+            scene = sequence.scene;
             if (c->count("--spp")) scene.settings.spp = f->spp;
             if (c->count("--seed")) scene.settings.seed = f->seed;
             if (c->count("--height")) scene.cam.height = f->view.height_px;
             if (c->count("--width")) scene.cam.width = f->width;
+            if (c->count("--fov") && !sequence.keys.empty())
+                throw error("--fov: the camera of " + f->input + " has keyframes; their fov decides");
             if (c->count("--fov")) scene.cam.fov_deg = f->view.fov_deg;
         } else {
             if (!std::filesystem::exists(f->input)) throw error(f->input + ": no such file");
@@ -159,43 +203,43 @@ void add_render(CLI::App& app) {
             if (!f->params.contrast) o.contrast = contrast_mode::off;
             if (f->chunks) o.chunks = true;
         }
+        sequence.scene = scene;
+
+        // Frames: --frames, else an animated scene's own. Several frames, or
+        // --frames at all, need names made by a pattern; a scene whose range
+        // is one frame may also render it to a plain -o.
+        frame_range range = c->count("--frames") ? parse_frame_range(f->frames) : sequence.frames;
+        bool named_frames = c->count("--frames") > 0 || (sequence.animated() && is_frame_pattern(f->output));
+        if (c->count("--frames") && !is_frame_pattern(f->output))
+            throw error("--frames: -o needs a frame number pattern such as out/frame.%04d.exr (got '" + f->output +
+                        "')");
+        if (!named_frames && sequence.animated() && range.count() > 1)
+            throw error(f->input + " is a sequence of frames " + std::to_string(range.first) + "-" +
+                        std::to_string(range.last) + ": -o needs a frame number pattern such as out/frame.%04d.exr");
+        if (named_frames && !f->stats.empty() && !is_frame_pattern(f->stats))
+            throw error("--stats: rendering frames writes one stats file each: it needs a frame number pattern "
+                        "such as stats.%04d.json (got '" + f->stats + "')");
+        auto name = [named_frames](const std::string& pattern, int64_t frame) {
+            return named_frames && !pattern.empty() ? frame_file_name(pattern, frame) : pattern;
+        };
         // Both outputs' folders are checked before the (possibly long) render.
-        for (const std::string& out : {f->output, f->stats}) {
+        for (const std::string& out : {name(f->output, range.first), name(f->stats, range.first)}) {
             std::string parent = std::filesystem::path(out).parent_path().string();
             if (!out.empty() && !parent.empty() && !std::filesystem::is_directory(parent))
                 throw error(out + ": folder '" + parent + "' does not exist");
         }
 
-        render_result r = render(scene);
-        write_image(f->output, r.img);
-        const render_stats& s = r.stats;
-        if (!f->stats.empty()) write_text_file(f->stats, stats_json(s) + "\n");
-        const object_render_stats first = s.objects.empty() ? object_render_stats{} : s.objects.front();
-        std::printf("%dx%d, %dx%d spp: ", s.width, s.height, s.spp, s.spp);
-        if (s.objects.size() == 1) {
-            if (first.chunks > 0)
-                std::printf("%llu chunks, u %.4g to %.4g (%.4g of the elements)", (unsigned long long)first.chunks,
-                            first.chunk_u_min, first.chunk_u_max, first.u);
-            else
-                std::printf("z %.4g, u %.4g, alpha %.4f, k %.4g", first.z, first.u, first.alpha, first.k);
-        } else {
-            // A scene: the range of u over its objects (the per-object values are in --stats).
-            double lo = 1, hi = 0;
-            for (const object_render_stats& o : s.objects) lo = std::min(lo, o.u), hi = std::max(hi, o.u);
-            std::printf("%zu objects, u %.4g to %.4g", s.objects.size(), lo, hi);
+        // Each frame is rendered from scratch: the same image whichever
+        // frames share the run (a farm's job may hold one). A still scene
+        // is rendered as it is (no frame's seed).
+        for (int64_t frame = range.first; frame <= range.last; ++frame) {
+            render_result r = render(named_frames || sequence.animated() ? sequence_frame(sequence, frame) : scene);
+            write_image(name(f->output, frame), r.img);
+            if (!f->stats.empty()) write_text_file(name(f->stats, frame), stats_json(r.stats) + "\n");
+            if (named_frames) std::printf("frame %lld: ", (long long)frame);
+            print_summary(r.stats, name(f->output, frame));
+            std::fflush(stdout);
         }
-        if (s.prototypes > 0)
-            std::printf("; %llu instances of %llu prototypes, %llu elements stored", (unsigned long long)s.instances,
-                        (unsigned long long)s.prototypes, (unsigned long long)s.elements_stored);
-        std::printf("; %llu of %llu elements; build %.3f s, "
-                    "render %.3f s, %.3g Mrays/s; embree %.1f MiB, peak rss %.1f MiB",
-                    (unsigned long long)s.elements_loaded, (unsigned long long)s.elements_total,
-                    s.build_seconds + s.prepass_seconds, s.render_seconds, s.rays_per_second * 1e-6,
-                    double(s.embree_bytes) / (1 << 20), double(s.peak_rss_bytes) / (1 << 20));
-        if (s.counted)
-            std::printf("; counted k %.4g (effective %.4g) over %llu pixels", first.counted_k,
-                        first.effective_k, (unsigned long long)first.counted_pixels);
-        std::printf("; wrote %s\n", f->output.c_str());
     });
 }
 

@@ -3,6 +3,14 @@
 // A scene (every key optional except objects[].file; defaults as in render.h):
 //   {
 //     "camera": {"position": [x, y, z], "look_at": [x, y, z], "up": [0, 0, 1], "fov": 40},
+//               or, for a sequence (sequence.h), keyframes instead of position and look_at:
+//               {"keyframes": [{"frame": 1, "position": [...], "look_at": [...], "fov": 40}, ...],
+//                "up": [0, 0, 1], "fov": 40 (a key's fov where it gives none)},
+//               keys in strictly increasing frame, the camera linear between them;
+//     "frames": [A, B]   the sequence's frames, integers 0 <= A <= B (default: the integer
+//                        frames within the keys' span; a scene without keys is frame 1);
+//     "seed_per_frame": false   (true: frame f samples with seed + f; default: the same seed
+//                                every frame, so that only the camera changes between frames);
 //     "image":  {"width": 256, "height": 256, "spp": 8, "seed": 1, "background": [0, 0, 0],
 //                "compact": "auto", "prepass_divisor": 4, "instancing": "auto" | "on" | "off",
 //                "u_levels": 4 (instancing: u rounded up to 2^(-i / u_levels)),
@@ -23,6 +31,7 @@
 // Syntax errors name the line ("scene.json:14: ..."); other errors name the
 // key's path ("scene.json: objects[0].transform: ...").
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <initializer_list>
@@ -30,6 +39,7 @@
 #include <sstream>
 
 #include "sprune/render.h"
+#include "sprune/sequence.h"
 
 namespace sprune {
 
@@ -107,6 +117,21 @@ struct scene_reader {
     }
 
     // "kmax" is remembered as given or not: the default follows spp.
+    // One keyframe; fov defaults to the camera's.
+    camera_key key(const json& j, const std::string& where, double fov) const {
+        only_keys(j, where, {"frame", "position", "look_at", "fov"});
+        for (const char* required : {"frame", "position", "look_at"})
+            if (!j.contains(required)) fail(where, std::string("missing key '") + required + "'");
+        camera_key k;
+        k.frame = number(j["frame"], where + ".frame");
+        if (!std::isfinite(k.frame)) fail(where + ".frame", "expected a finite number");
+        k.position = vector3(j["position"], where + ".position");
+        k.look_at = vector3(j["look_at"], where + ".look_at");
+        k.fov_deg = j.contains("fov") ? number(j["fov"], where + ".fov") : fov;
+        if (!(k.fov_deg > 0 && k.fov_deg < 180)) fail(where + ".fov", "expected degrees in (0, 180)");
+        return k;
+    }
+
     render_object object(const json& j, const std::string& where, const std::filesystem::path& folder) const {
         only_keys(j, where,
                   {"file", "transform", "prune", "u", "z", "h", "transition", "kmax", "k1", "area",
@@ -169,7 +194,7 @@ struct scene_reader {
 
 }  // namespace
 
-render_scene read_scene_json(const std::string& path) {
+render_sequence read_sequence_json(const std::string& path) {
     std::ifstream file(path, std::ios::binary);
     if (!file) throw error(path + ": cannot open scene file");
     std::stringstream buffer;
@@ -183,16 +208,47 @@ render_scene read_scene_json(const std::string& path) {
     }
 
     scene_reader r{path};
-    render_scene scene;
-    r.only_keys(root, "scene", {"camera", "image", "sun", "sky", "objects"});
+    render_sequence sequence;
+    render_scene& scene = sequence.scene;
+    r.only_keys(root, "scene", {"camera", "image", "sun", "sky", "objects", "frames", "seed_per_frame"});
     if (root.contains("camera")) {
         const json& c = root["camera"];
-        r.only_keys(c, "camera", {"position", "look_at", "up", "fov"});
+        r.only_keys(c, "camera", {"position", "look_at", "up", "fov", "keyframes"});
         if (c.contains("position")) scene.cam.position = r.vector3(c["position"], "camera.position");
         if (c.contains("look_at")) scene.cam.look_at = r.vector3(c["look_at"], "camera.look_at");
         if (c.contains("up")) scene.cam.up = r.vector3(c["up"], "camera.up");
         if (c.contains("fov")) scene.cam.fov_deg = r.number(c["fov"], "camera.fov");
+        if (c.contains("keyframes")) {
+            if (c.contains("position") || c.contains("look_at"))
+                r.fail("camera", "give either position and look_at, or keyframes, not both");
+            const json& keys = c["keyframes"];
+            if (!keys.is_array() || keys.empty()) r.fail("camera.keyframes", "expected a non-empty array of keys");
+            for (size_t i = 0; i < keys.size(); ++i) {
+                std::string where = "camera.keyframes[" + std::to_string(i) + "]";
+                sequence.keys.push_back(r.key(keys[i], where, scene.cam.fov_deg));
+                if (i > 0 && !(sequence.keys[i].frame > sequence.keys[i - 1].frame))
+                    r.fail(where + ".frame", "key frames must increase strictly (frame " +
+                                                 short_number(sequence.keys[i].frame) + " follows frame " +
+                                                 short_number(sequence.keys[i - 1].frame) + ")");
+            }
+        }
     }
+    if (root.contains("frames")) {
+        const json& f = root["frames"];
+        const char* rule = "expected [A, B], integers with 0 <= A <= B < 1000000000";
+        if (!f.is_array() || f.size() != 2) r.fail("frames", rule);
+        uint64_t first = r.unsigned_integer(f[0], "frames[0]"), last = r.unsigned_integer(f[1], "frames[1]");
+        if (first > last || last >= 1000000000) r.fail("frames", rule);
+        sequence.frames = {int64_t(first), int64_t(last)};
+        sequence.frames_given = true;
+    } else if (!sequence.keys.empty()) {
+        double first = std::max(0.0, std::ceil(sequence.keys.front().frame));
+        double last = std::floor(sequence.keys.back().frame);
+        if (first > last || last >= 1e9)
+            r.fail("camera.keyframes", "no frame from 0 to 999999999 within the keys' span: give \"frames\"");
+        sequence.frames = {int64_t(first), int64_t(last)};
+    }
+    if (root.contains("seed_per_frame")) sequence.seed_per_frame = r.boolean(root["seed_per_frame"], "seed_per_frame");
     if (root.contains("image")) {
         const json& im = root["image"];
         r.only_keys(im, "image",
@@ -245,8 +301,12 @@ render_scene read_scene_json(const std::string& path) {
     const json& objects = root["objects"];
     for (size_t i = 0; i < objects.size(); ++i)
         scene.objects.push_back(r.object(objects[i], "objects[" + std::to_string(i) + "]", folder));
-    return scene;
+    // A reader of one image (read_scene_json) gets the sequence's first frame.
+    scene.cam = camera_at(camera_path{scene.cam, sequence.keys}, double(sequence.frames.first));
+    return sequence;
 }
+
+render_scene read_scene_json(const std::string& path) { return read_sequence_json(path).scene; }
 
 std::string stats_json(const render_stats& s) {
     auto object = [&s](const object_render_stats& o) {

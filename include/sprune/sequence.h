@@ -1,0 +1,109 @@
+// sprune: animation sequences (issue 5, item 1). A camera path given by
+// keyframes, a frame range, printf-style frame file names, and a movie
+// assembled from rendered frames by ffmpeg.
+//
+// Each frame is independent: frame f's scene is the scene with the camera
+// at camera_at(path, f), so a render farm can run one frame per job
+// (`sprune render scene.json --frames 17-17 -o out/frame.%04d.exr`) and get
+// the same image as a run of the whole range. The pruning order is fixed
+// per file, so an element is pruned at the same distance in every frame.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "sprune/render.h"
+
+namespace sprune {
+
+// The camera at one frame. Frames are numbers (a key may sit between two
+// integer frames).
+struct camera_key {
+    double frame = 1;
+    vec3f position{0, -5, 1};
+    vec3f look_at{0, 0, 1};
+    double fov_deg = 40;  // vertical field of view, (0, 180)
+};
+
+// The camera over time: base's up, width and height, and keys' position,
+// look-at and field of view. No keys: base at every frame.
+struct camera_path {
+    camera base;
+    std::vector<camera_key> keys;  // strictly increasing frame
+};
+
+// The camera at a frame: position, look_at and fov_deg linear between the
+// two keys around frame, in double; the first key's before it and the last
+// key's after it (clamped, not extrapolated). At a key's frame, exactly that
+// key. Throws error when the keys' frames are not finite and strictly
+// increasing, or frame is not finite.
+camera camera_at(const camera_path& path, double frame);
+
+// An inclusive range of frames, first <= last, both >= 0.
+struct frame_range {
+    int64_t first = 1, last = 1;
+    int64_t count() const { return last - first + 1; }
+};
+// "A-B" or "A" (A = B), non-negative integers, A <= B, B < 10^9. Throws
+// error quoting the text.
+frame_range parse_frame_range(const std::string& text);
+
+// A printf-style file name pattern with exactly one %d or %0Nd (N from 1 to
+// 9: zero-padded to N digits); %% stands for one %. Throws error quoting the
+// pattern when it has no such conversion, two of them, or another one.
+std::string frame_file_name(const std::string& pattern, int64_t frame);
+// True when pattern has exactly one frame conversion (frame_file_name would
+// not throw).
+bool is_frame_pattern(const std::string& pattern);
+// The frame a file name was made from by pattern, or -1 when name is not
+// frame_file_name(pattern, f) for any f >= 0. Throws as frame_file_name.
+int64_t frame_of_file_name(const std::string& pattern, const std::string& name);
+
+// A JSON scene that may be a sequence (scene_json.cpp documents the keys):
+// the camera given by "keyframes", the range by "frames", and the seed by
+// "seed_per_frame".
+struct render_sequence {
+    // scene.cam: the camera at frames.first; its up, width and height are
+    // the path's at every frame (camera_path's base).
+    render_scene scene;
+    std::vector<camera_key> keys;  // empty: scene.cam at every frame
+    frame_range frames;  // "frames"; without it the integer frames within the keys' span, else 1-1
+    bool frames_given = false;    // the scene has "frames"
+    bool seed_per_frame = false;  // frame f renders with seed + f; false: every frame the scene's seed
+    bool animated() const { return !keys.empty() || frames_given; }
+};
+// Throws error as read_scene_json does; errors name the file and the key's
+// path ("scene.json: camera.keyframes[2].frame: ...").
+render_sequence read_sequence_json(const std::string& path);
+
+// The scene of one frame: the camera at that frame (camera_at of
+// {scene.cam, keys}), and the seed.
+render_scene sequence_frame(const render_sequence& sequence, int64_t frame);
+
+// A movie from a folder of frames (`sprune video`).
+struct video_params {
+    std::string dir;                         // the frames' folder
+    std::string output;                      // the movie; ffmpeg picks the container by its extension
+    double fps = 24;                         // frames per second, (0, 1000]
+    std::string pattern = "frame.%04d.png";  // the frames' names in dir: .png or .exr
+};
+struct video_result {
+    int64_t first = 0, last = 0;  // the frames found, all of first..last
+    int width = 0, height = 0;
+    std::string ffmpeg;           // the program that ran
+};
+// Finds ffmpeg in PATH (throws error "ffmpeg not found in PATH ..." when it
+// is not there), collects dir's files named by pattern (they must be
+// consecutive frames of one size: a gap throws error naming the missing
+// file), converts each to an opaque 8-bit sRGB PNG in a temporary folder
+// (the colour as rendered, over the render's background: the alpha of
+// coverage is dropped, and an EXR's linear colour is encoded the way
+// `sprune render -o x.png` encodes it), and runs ffmpeg on them with the
+// container's default codec (H.264 for .mp4 in Debian's ffmpeg) in
+// yuv420p, which players expect, the image padded to even sizes, which
+// yuv420p needs. The movie is written through a temporary file
+// and renamed. Throws error, with the first line of ffmpeg's log, if it fails.
+video_result make_video(const video_params& params);
+
+}  // namespace sprune

@@ -1,0 +1,149 @@
+// Sequences: the camera along its keyframes, frame ranges and frame names.
+#include "sprune/sequence.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+namespace sprune {
+
+namespace {
+
+// A frame pattern cut around its one conversion.
+struct frame_pattern {
+    std::string prefix, suffix;  // with %% already turned into %
+    int width = 0;               // %0Nd: N; %d: 0
+};
+
+frame_pattern parse_pattern(const std::string& pattern) {
+    auto bad = [&](const std::string& why) -> error {
+        return error("frame pattern '" + pattern + "': " + why +
+                     " (expected one %d or %0Nd, such as frame.%04d.exr; %% for a literal %)");
+    };
+    frame_pattern p;
+    bool found = false;
+    for (size_t i = 0; i < pattern.size(); ++i) {
+        char c = pattern[i];
+        if (c != '%') {
+            (found ? p.suffix : p.prefix) += c;
+            continue;
+        }
+        if (i + 1 < pattern.size() && pattern[i + 1] == '%') {
+            (found ? p.suffix : p.prefix) += '%';
+            ++i;
+            continue;
+        }
+        // %d or %0Nd, N one digit 1 to 9: wider names are never needed
+        // (frames stop below 10^9) and a space-padded %Nd is no file name.
+        size_t j = i + 1;
+        int width = 0;
+        if (j + 1 < pattern.size() && pattern[j] == '0' && pattern[j + 1] >= '1' && pattern[j + 1] <= '9') {
+            width = pattern[j + 1] - '0';
+            j += 2;
+        }
+        if (j >= pattern.size() || pattern[j] != 'd') throw bad("unsupported conversion at '" + pattern.substr(i) + "'");
+        if (found) throw bad("more than one frame number");
+        found = true;
+        p.width = width;
+        i = j;
+    }
+    if (!found) throw bad("no frame number");
+    return p;
+}
+
+std::string digits(const frame_pattern& p, int64_t frame) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%0*lld", p.width, (long long)frame);
+    return buf;
+}
+
+}  // namespace
+
+camera camera_at(const camera_path& path, double frame) {
+    if (!std::isfinite(frame)) throw error("camera_at: the frame must be a finite number (got " + short_number(frame) + ")");
+    const std::vector<camera_key>& keys = path.keys;
+    for (size_t i = 0; i < keys.size(); ++i) {
+        if (!std::isfinite(keys[i].frame))
+            throw error("camera path: key " + std::to_string(i) + "'s frame is not a finite number");
+        if (i > 0 && !(keys[i].frame > keys[i - 1].frame))
+            throw error("camera path: key frames must increase strictly (key " + std::to_string(i) + " at frame " +
+                        short_number(keys[i].frame) + " follows frame " + short_number(keys[i - 1].frame) + ")");
+    }
+    camera c = path.base;
+    if (keys.empty()) return c;
+    auto set = [&c](const camera_key& k) {
+        c.position = k.position;
+        c.look_at = k.look_at;
+        c.fov_deg = k.fov_deg;
+        return c;
+    };
+    if (frame <= keys.front().frame) return set(keys.front());
+    if (frame >= keys.back().frame) return set(keys.back());
+    // The first key after frame; the one before it is at or before frame.
+    auto after = std::upper_bound(keys.begin(), keys.end(), frame,
+                                  [](double f, const camera_key& k) { return f < k.frame; });
+    const camera_key& a = *(after - 1);
+    const camera_key& b = *after;
+    if (frame == a.frame) return set(a);
+    double w = (frame - a.frame) / (b.frame - a.frame);
+    auto mix = [w](float x, float y) { return float(double(x) + w * (double(y) - double(x))); };
+    auto mix3 = [&mix](vec3f x, vec3f y) { return vec3f{mix(x.x, y.x), mix(x.y, y.y), mix(x.z, y.z)}; };
+    c.position = mix3(a.position, b.position);
+    c.look_at = mix3(a.look_at, b.look_at);
+    c.fov_deg = a.fov_deg + w * (b.fov_deg - a.fov_deg);
+    return c;
+}
+
+frame_range parse_frame_range(const std::string& text) {
+    auto bad = [&text]() {
+        return error("frame range '" + text + "': expected A-B or A, non-negative integers with A <= B < 1000000000");
+    };
+    auto number = [&](const std::string& part) {
+        if (part.empty() || part.size() > 9 || !std::all_of(part.begin(), part.end(), [](char c) { return c >= '0' && c <= '9'; }))
+            throw bad();
+        return int64_t(std::stoll(part));
+    };
+    size_t dash = text.find('-');
+    frame_range r;
+    r.first = number(text.substr(0, dash));
+    r.last = dash == std::string::npos ? r.first : number(text.substr(dash + 1));
+    if (r.last < r.first) throw bad();
+    return r;
+}
+
+std::string frame_file_name(const std::string& pattern, int64_t frame) {
+    frame_pattern p = parse_pattern(pattern);
+    return p.prefix + digits(p, frame) + p.suffix;
+}
+
+bool is_frame_pattern(const std::string& pattern) {
+    try {
+        parse_pattern(pattern);
+        return true;
+    } catch (const error&) {
+        return false;
+    }
+}
+
+int64_t frame_of_file_name(const std::string& pattern, const std::string& name) {
+    frame_pattern p = parse_pattern(pattern);
+    if (name.size() <= p.prefix.size() + p.suffix.size() || name.compare(0, p.prefix.size(), p.prefix) != 0 ||
+        name.compare(name.size() - p.suffix.size(), p.suffix.size(), p.suffix) != 0)
+        return -1;
+    std::string middle = name.substr(p.prefix.size(), name.size() - p.prefix.size() - p.suffix.size());
+    if (middle.size() > 18 || !std::all_of(middle.begin(), middle.end(), [](char c) { return c >= '0' && c <= '9'; }))
+        return -1;
+    int64_t frame = std::stoll(middle);
+    // The number must be written exactly as the pattern writes it: with
+    // %04d, "17" and "00017" are not frame 17's names, "0017" is.
+    return digits(p, frame) == middle ? frame : -1;
+}
+
+render_scene sequence_frame(const render_sequence& sequence, int64_t frame) {
+    render_scene scene = sequence.scene;
+    scene.cam = camera_at(camera_path{sequence.scene.cam, sequence.keys}, double(frame));
+    if (sequence.seed_per_frame) scene.settings.seed += uint64_t(frame);
+    return scene;
+}
+
+}  // namespace sprune
