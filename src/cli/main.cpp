@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
     sprune::cli::add_baseline(app);
     sprune::cli::add_video(app);
     sprune::cli::add_flicker(app);
+    sprune::cli::add_plot(app);
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
