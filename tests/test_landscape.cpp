@@ -126,6 +126,46 @@ TEST(Landscape, WritesSceneThatReadsBackAndRenders) {
     EXPECT_LT(r.stats.elements_loaded, r.stats.elements_total);
 }
 
+// The small landscape renders instanced (instances of a species share
+// prototypes) and, with --variation, flattened: every instance varied with a
+// seed of its own, the placement unchanged.
+TEST(Landscape, InstancedAndVaried) {
+    std::string dir = test_dir();
+    landscape_params p = tiny();
+    write_landscape(dir + "/plain.json", p);
+    p.variation = 1;
+    write_landscape(dir + "/varied.json", p);
+    render_scene plain = read_scene_json(dir + "/plain.json");
+    render_scene varied = read_scene_json(dir + "/varied.json");
+    ASSERT_EQ(plain.objects.size(), varied.objects.size());
+    std::set<uint64_t> seeds;
+    for (size_t i = 0; i < plain.objects.size(); ++i) {
+        EXPECT_EQ(plain.objects[i].transform, varied.objects[i].transform);
+        EXPECT_FALSE(plain.objects[i].variation.any());
+        if (!varied.objects[i].prune) continue;  // the ground
+        EXPECT_TRUE(varied.objects[i].variation.any());
+        EXPECT_GT(varied.objects[i].variation.bend, 0.0);
+        EXPECT_NEAR(varied.objects[i].variation.jitter, 0.5, 1e-12);
+        seeds.insert(varied.objects[i].variation.seed);
+    }
+    EXPECT_EQ(seeds.size(), 100u);  // one seed each
+    for (render_scene* s : {&plain, &varied}) {
+        s->cam.width = 64;
+        s->cam.height = 36;
+        s->settings.spp = 2;
+        s->settings.progress = false;
+    }
+    render_result a = render(plain), b = render(varied);
+    EXPECT_EQ(a.stats.instances, 100u);
+    EXPECT_LE(a.stats.prototypes, 2u * 12u);  // a species' instances share its levels' prototypes
+    EXPECT_LT(a.stats.elements_stored, a.stats.elements_loaded / 2);
+    EXPECT_EQ(b.stats.instances, 0u);
+    EXPECT_EQ(b.stats.elements_stored, b.stats.elements_loaded);
+    EXPECT_NE(a.img.rgba, b.img.rgba);
+    p.variation = -1;
+    EXPECT_NE(error_message([&] { layout_landscape(p); }).find("variation"), std::string::npos);
+}
+
 TEST(Landscape, BadInputIsOneLineError) {
     std::string dir = test_dir();
     landscape_params p = tiny();
