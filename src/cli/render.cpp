@@ -21,7 +21,7 @@ struct render_flags {
     view_spec view;
     int width = 0, spp = 8;
     uint64_t seed = 1;
-    std::string prune = "on", area = "visible", contrast = "shaded", compact = "auto", instancing = "auto";
+    std::string prune = "on", area = "visible", contrast = "shaded", compact = "auto", instancing = "auto", fade = "area";
     int u_levels = 4;
     int threads = 0, prepass_divisor = 4;
     bool count_elements = false, quiet = false, chunks = false;
@@ -133,6 +133,10 @@ void add_render(CLI::App& app) {
     c->add_option("--prepass-divisor", f->prepass_divisor,
                   "shaded contrast: the calibration pre-passes shoot every this-th pixel")
         ->capture_default_str();
+    c->add_option("--fade", f->fade,
+                  "how elements fade out across the transition region: area (they shrink) or opacity "
+                  "(stochastic transparency)")
+        ->capture_default_str();
     c->add_flag("--chunks", f->chunks,
                 "a z per chunk of elements, for an object that spans many distances (a field as one mesh)");
     c->add_flag("--count-elements", f->count_elements,
@@ -202,6 +206,7 @@ void add_render(CLI::App& app) {
             if (!json_scene || c->count("--contrast")) o.contrast = contrast;
             if (!f->params.contrast) o.contrast = contrast_mode::off;
             if (f->chunks) o.chunks = true;
+            if (!json_scene || c->count("--fade")) o.fade = parse_fade_mode(f->fade);
         }
         sequence.scene = scene;
 

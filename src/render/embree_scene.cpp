@@ -2,6 +2,7 @@
 #include "embree_scene.h"
 
 #include "sprune/common.h"
+#include "sprune/random.h"
 
 namespace sprune::render_detail {
 
@@ -72,7 +73,27 @@ embree_scene::~embree_scene() {
     if (scene_) rtcReleaseScene(scene_);
 }
 
-unsigned embree_scene::add_quads(std::span<const face> faces, const vec3f* positions, size_t vertex_count) {
+namespace {
+// Stochastic transparency: keeps a hit with its face's opacity. The draw is
+// a hash of the ray's id (the renderer's per-sample value), the face and the
+// instance, so that instances of one prototype and shadow rays draw apart.
+void opacity_filter(const RTCFilterFunctionNArguments* args) {
+    const float* opacity = static_cast<const float*>(args->geometryUserPtr);
+    for (unsigned i = 0; i < args->N; ++i) {
+        if (args->valid[i] != -1) continue;
+        const unsigned prim = RTCHitN_primID(args->hit, args->N, i);
+        const float o = opacity[prim];
+        if (o >= 1) continue;
+        const uint64_t key = uint64_t(RTCRayN_id(args->ray, args->N, i)) << 32 | prim;
+        const uint64_t inst = RTCHitN_instID(args->hit, args->N, i, 0);
+        const float draw = float(splitmix64_mix(key ^ splitmix64_mix(inst)) >> 40) * 0x1p-24f;
+        if (draw >= o) args->valid[i] = 0;
+    }
+}
+}  // namespace
+
+unsigned embree_scene::add_quads(std::span<const face> faces, const vec3f* positions, size_t vertex_count,
+                                 std::span<const float> face_opacity) {
     // An object with nothing kept is an empty mesh (its id stays its index);
     // Embree wants a buffer even for zero items.
     static const face no_face{};
@@ -89,6 +110,11 @@ unsigned embree_scene::add_quads(std::span<const face> faces, const vec3f* posit
                                sizeof(face), faces.size());
     rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, positions, 0,
                                sizeof(vec3f), vertex_count);
+    if (!faces.empty() && face_opacity.size() == faces.size()) {
+        rtcSetGeometryUserData(geometry, const_cast<float*>(face_opacity.data()));
+        rtcSetGeometryIntersectFilterFunction(geometry, &opacity_filter);
+        rtcSetGeometryOccludedFilterFunction(geometry, &opacity_filter);
+    }
     rtcCommitGeometry(geometry);
     unsigned id = rtcAttachGeometry(scene_, geometry);
     rtcReleaseGeometry(geometry);  // the scene holds it

@@ -52,7 +52,12 @@ public:
 
     // Adds a quad mesh (triangles as quads with v[3] == v[2]); its geometry id
     // is the number of meshes added before it. Returns the geometry id.
-    unsigned add_quads(std::span<const face> faces, const vec3f* positions, size_t vertex_count);
+    // face_opacity, if not empty (one per face, shared, must outlive the
+    // scene): a hit on face f is accepted with probability face_opacity[f],
+    // drawn from the ray's id, the face and the instance (stochastic
+    // transparency, for primary and shadow rays alike).
+    unsigned add_quads(std::span<const face> faces, const vec3f* positions, size_t vertex_count,
+                       std::span<const float> face_opacity = {});
     // Adds an instance of a committed scene, placed by a row-major 3x4
     // object-to-world transform (copied). Its geometry id counts like a
     // mesh's; a hit on it reports the id in instID[0] and the prototype's

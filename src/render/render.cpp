@@ -53,6 +53,14 @@ const char* to_string(compact_mode mode) {
     return "?";
 }
 
+const char* to_string(fade_mode mode) { return mode == fade_mode::opacity ? "opacity" : "area"; }
+
+fade_mode parse_fade_mode(const std::string& text) {
+    if (text == "area") return fade_mode::area;
+    if (text == "opacity") return fade_mode::opacity;
+    throw error("fade must be area or opacity (got '" + text + "')");
+}
+
 const char* to_string(instancing_mode mode) {
     switch (mode) {
         case instancing_mode::automatic: return "auto";
@@ -147,6 +155,7 @@ pass_layout layout_pass(const render_scene& scene, pass_kind pass, header_cache&
         int level;
         double transition, area_factor;
         bool area, exact_area;
+        fade_mode fade;
         auto operator<=>(const key&) const = default;
     };
     std::map<key, int64_t> index;
@@ -170,7 +179,7 @@ pass_layout layout_pass(const render_scene& scene, pass_kind pass, header_cache&
         prune_params shape = p.params;
         shape.contrast = false;  // colours stay the file's: each instance corrects its own
         const double factor = p.unpruned ? 1.0 : spec.area_factor;
-        key k{spec.file, level, shape.transition, shape.area ? factor : 1.0, shape.area, shape.exact_area};
+        key k{spec.file, level, shape.transition, shape.area ? factor : 1.0, shape.area, shape.exact_area, spec.fade};
         auto [it, added] = index.emplace(k, int64_t(layout.prototypes.size()));
         if (added) {
             prototype_spec& proto = layout.prototypes.emplace_back();
@@ -247,6 +256,8 @@ struct geometry {
     std::vector<uint32_t> face_element;
     uint64_t chunks = 0;
     double chunk_u_min = 1, chunk_u_max = 1;
+    // Opacity fade: per face, its element's opacity s(x) / s_max (empty: all opaque).
+    std::vector<float> face_opacity;
     // Computed once (finish()), not per instance: thousands of instances share it.
     bounds3f bounds;         // of positions
     uint64_t triangles = 0;  // quads count twice
@@ -317,7 +328,7 @@ std::array<float, 9> cofactors(const std::array<float, 12>& t) {
 // vertices pass through a scratch copy that is freed on return.
 std::unique_ptr<geometry> load_geometry(std::shared_ptr<sprune_reader> reader, prune_plan plan,
                                         const prune_params& params, double area_factor,
-                                        const element_variation& variation, const affine& xf) {
+                                        const element_variation& variation, const affine& xf, fade_mode fade) {
     auto g = std::make_unique<geometry>();
     g->reader = std::move(reader);
     const file_info& info = g->reader->info();
@@ -329,6 +340,18 @@ std::unique_ptr<geometry> load_geometry(std::shared_ptr<sprune_reader> reader, p
     g->plan = plan;
     prune_plan shape = plan;
     shape.alpha = 1;  // colours are corrected per hit
+    const transition_region& region = plan.region;
+    if (fade == fade_mode::opacity && region.u < 1 && region.s_min < region.s_max) {
+        // Every kept element at the full scale; the transition is in its opacity.
+        shape.region.s_min = shape.region.s_max;
+        g->face_opacity.assign(g->prefix.faces.size(), 1.0f);
+        for (size_t i = 0; i < g->prefix.elements.size(); ++i) {
+            const element_record& e = g->prefix.elements[i];
+            float opacity = float(area_scale(region, (double(i) + 0.5) / double(plan.total)) / region.s_max);
+            for (uint32_t f = 0; f < e.face_count && e.first_face + f < g->face_opacity.size(); ++f)
+                g->face_opacity[e.first_face + f] = opacity;
+        }
+    }
     std::vector<vertex> scratch(g->prefix.vertices.size());
     prune_vertices(shape, g->prefix.elements, g->prefix.vertices, {}, scratch, {});
     apply_variation(variation, g->prefix.elements, scratch, info.bounds);
@@ -422,7 +445,7 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
             obj.albedo_alpha = 1;
         } else {
             owned.push_back(load_geometry(headers.reader(spec.file), plan, params, unpruned ? 1.0 : spec.area_factor,
-                                          spec.variation, affine{spec.transform}));
+                                          spec.variation, affine{spec.transform}, spec.fade));
             obj.albedo_alpha = float(plan.alpha);
         }
         obj.geom = owned.back().get();
@@ -570,7 +593,11 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                         rh.ray.tfar = INFINITY;
                         rh.ray.time = 0;
                         rh.ray.mask = ~0u;
-                        rh.ray.id = 0;
+                        // The opacity fade's draw for this sample (embree_scene.cpp's filter).
+                        const unsigned ray_id = unsigned(splitmix64_mix(
+                            (uint64_t(fy) * uint64_t(frame.width) + uint64_t(fx)) * uint64_t(samples) +
+                            uint64_t(j * m + i) + scene.settings.seed * splitmix64_increment));
+                        rh.ray.id = ray_id;
                         rh.ray.flags = 0;
                         rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
                         rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
@@ -623,7 +650,7 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                             shadow.tfar = INFINITY;
                             shadow.time = 0;
                             shadow.mask = ~0u;
-                            shadow.id = 0;
+                            shadow.id = ray_id ^ 0x5bd1e995u;
                             shadow.flags = 0;
                             rtcInitIntersectContext(&context);
                             rtcOccluded1(in.rtc, &context, &shadow);
@@ -716,6 +743,7 @@ void validate(const render_scene& scene) {
         if (!(o.variation.bend >= 0 && o.variation.bend <= 10 && o.variation.jitter >= 0 && o.variation.jitter <= 10))
             throw error(o.file + ": variation bend and jitter must be in [0, 10]");
         if (o.chunks && o.variation.any()) throw error(o.file + ": a chunked object cannot be varied");
+        if (o.chunks && o.fade == fade_mode::opacity) throw error(o.file + ": a chunked object fades by area only");
     }
 }
 
@@ -768,7 +796,7 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
             const render_object& first = scene.objects[p.first_object];
             const object_plan& planned = layout.objects[p.first_object].planned;
             b.geometries.push_back(load_geometry(headers.reader(p.file), p.plan, planned.params,
-                                                 planned.unpruned ? 1.0 : first.area_factor, {}, affine{}));
+                                                 planned.unpruned ? 1.0 : first.area_factor, {}, affine{}, first.fade));
             const geometry& g = *b.geometries.back();
             prototypes.push_back(&g);
             quads += g.prefix.faces.size();
@@ -776,7 +804,7 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
             auto& scene_of = b.object_scenes.emplace_back(
                 std::make_unique<embree_scene>(device, compact_for(g.prefix.faces.size())));
             b.compact = b.compact || compact_for(g.prefix.faces.size());
-            scene_of->add_quads(g.prefix.faces, g.positions.data(), g.positions.size() - 1);
+            scene_of->add_quads(g.prefix.faces, g.positions.data(), g.positions.size() - 1, g.face_opacity);
             scene_of->commit();
             loading.add(1);
         }
@@ -803,7 +831,7 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
                     own_scene[i] = int64_t(b.object_scenes.size());
                     auto& scene_of = b.object_scenes.emplace_back(std::make_unique<embree_scene>(device, own_compact));
                     b.compact = b.compact || own_compact;
-                    scene_of->add_quads(g.prefix.faces, g.positions.data(), g.positions.size() - 1);
+                    scene_of->add_quads(g.prefix.faces, g.positions.data(), g.positions.size() - 1, g.face_opacity);
                     scene_of->commit();
                 }
             }
@@ -842,7 +870,8 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
             b.rtc->add_instance(*b.object_scenes[size_t(own_scene[i])], identity);  // world space already
         else
             b.rtc->add_quads(o.instanced ? std::span<const face>() : g.prefix.faces, g.positions.data(),
-                             o.instanced ? 0 : g.positions.size() - 1);
+                             o.instanced ? 0 : g.positions.size() - 1,
+                             o.instanced ? std::span<const float>() : std::span<const float>(g.face_opacity));
     }
     {
         progress_bar building(progress_out,

@@ -25,7 +25,8 @@
 //       "area": true, "visible_area": true, "exact_area": false,
 //       "contrast": "off" | "albedo" | "shaded" (default shaded),
 //       "variation": {"bend": 0, "jitter": 0, "seed": 0}   (render.h's element_variation),
-//       "chunks": false   (true: z per chunk of elements, for an object spanning distances)
+//       "chunks": false   (true: z per chunk of elements, for an object spanning distances),
+//       "fade": "area" | "opacity"   (how the transition region fades, render.h's fade_mode)
 //     }]
 //   }
 // Syntax errors name the line ("scene.json:14: ..."); other errors name the
@@ -135,7 +136,7 @@ struct scene_reader {
     render_object object(const json& j, const std::string& where, const std::filesystem::path& folder) const {
         only_keys(j, where,
                   {"file", "transform", "prune", "u", "z", "h", "transition", "kmax", "k1", "area",
-                   "exact_area", "contrast", "visible_area", "variation", "chunks"});
+                   "exact_area", "contrast", "visible_area", "variation", "chunks", "fade"});
         render_object o;
         if (!j.contains("file")) fail(where, "missing key 'file'");
         std::filesystem::path file(text(j["file"], where + ".file"));
@@ -158,6 +159,7 @@ struct scene_reader {
         if (j.contains("area")) o.params.area = boolean(j["area"], where + ".area");
         if (j.contains("visible_area")) o.visible_area = boolean(j["visible_area"], where + ".visible_area");
         if (j.contains("chunks")) o.chunks = boolean(j["chunks"], where + ".chunks");
+        if (j.contains("fade")) o.fade = choice(j["fade"], where + ".fade", parse_fade_mode);
         if (j.contains("exact_area")) o.params.exact_area = boolean(j["exact_area"], where + ".exact_area");
         if (j.contains("contrast")) o.contrast = choice(j["contrast"], where + ".contrast", parse_contrast_mode);
         if (j.contains("variation")) {

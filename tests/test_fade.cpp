@@ -1,0 +1,126 @@
+// The two ways to fade (issue 5, item 2): by area (elements shrink across the
+// transition region) and by opacity (full size, stochastic transparency).
+// Both keep the expected covered area; they differ in how.
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "cli_util.h"
+#include "test_util.h"
+#include "sprune/file.h"
+#include "sprune/metrics.h"
+#include "sprune/pipeline.h"
+#include "sprune/render.h"
+
+using namespace sprune;
+using namespace sprune::testing;
+
+namespace {
+
+// A grid of n x n small square quads in the plane y = 0, far enough apart
+// that no scaling here makes them overlap: covered area is their sum.
+void write_grid(const std::string& path, int n) {
+    mesh m;
+    const float pitch = 0.2f, half = 0.03f;
+    for (int a = 0; a < n; ++a)
+        for (int b = 0; b < n; ++b) {
+            float x = (a - 0.5f * (n - 1)) * pitch, z = (b - 0.5f * (n - 1)) * pitch;
+            for (vec3f c : {vec3f{x - half, 0, z - half}, vec3f{x + half, 0, z - half}, vec3f{x + half, 0, z + half},
+                            vec3f{x - half, 0, z + half}}) {
+                m.face_indices.push_back(uint32_t(m.positions.size()));
+                m.positions.push_back(c);
+                m.colors.push_back({0.6f, 0.5f, 0.4f});
+            }
+            m.face_sizes.push_back(4);
+        }
+    write_sprune(path, prepare_elements(m, {.mode = scale_mode::uniform}), {});
+}
+
+render_scene grid_scene(const std::string& file, double u, double transition, fade_mode fade) {
+    render_scene s;
+    s.cam.position = {0, -10, 0};
+    s.cam.look_at = {0, 0, 0};
+    s.cam.width = s.cam.height = 160;
+    s.settings.spp = 6;
+    s.settings.threads = 2;
+    s.settings.progress = false;
+    render_object o;
+    o.file = file;
+    o.u = u;
+    o.params.transition = transition;
+    o.contrast = contrast_mode::off;
+    o.visible_area = false;
+    o.fade = fade;
+    s.objects.push_back(o);
+    return s;
+}
+
+double coverage(const image& img) {
+    double sum = 0;
+    for (size_t p = 3; p < img.rgba.size(); p += 4) sum += img.rgba[p];
+    return sum;
+}
+
+}  // namespace
+
+// u = 0.3, t = 0.1: a fifth of the kept elements are whole, the rest fade.
+// Area fade shrinks them, opacity fade keeps them at 1/u and lets rays through;
+// the covered area is the same in expectation (within sampling noise here).
+TEST(Fade, OpacityKeepsTheCoveredAreaOfAreaFade) {
+    temp_dir dir("fade-grid");
+    std::string file = dir / "grid.sprune";
+    write_grid(file, 30);  // 900 quads
+    render_result by_area = render(grid_scene(file, 0.3, 0.1, fade_mode::area));
+    render_result by_opacity = render(grid_scene(file, 0.3, 0.1, fade_mode::opacity));
+    ASSERT_EQ(by_area.stats.elements_loaded, by_opacity.stats.elements_loaded);
+    double a = coverage(by_area.img), o = coverage(by_opacity.img);
+    ASSERT_GT(a, 500);  // the grid is in view
+    EXPECT_NEAR(o / a, 1.0, 0.03) << "area " << a << ", opacity " << o;
+    // Not the same picture: the fading elements are whole but partly transparent.
+    EXPECT_NE(by_area.img.rgba, by_opacity.img.rgba);
+    // Both keep the unpruned grid's covered area; kept whole and opaque, the
+    // same elements at 1/u would cover 0.4 / 0.3 = 1.33 times it.
+    double whole = coverage(render(grid_scene(file, 1, 0.1, fade_mode::area)).img);
+    EXPECT_NEAR(a / whole, 1.0, 0.06);
+    EXPECT_NEAR(o / whole, 1.0, 0.06);
+}
+
+// Nothing fades without a transition region, or with nothing pruned: the two
+// modes are then the same render, bit for bit.
+TEST(Fade, NoTransitionMeansTheSameImage) {
+    temp_dir dir("fade-same");
+    std::string file = dir / "grid.sprune";
+    write_grid(file, 12);
+    EXPECT_EQ(render(grid_scene(file, 0.3, 0, fade_mode::area)).img.rgba,
+              render(grid_scene(file, 0.3, 0, fade_mode::opacity)).img.rgba);
+    EXPECT_EQ(render(grid_scene(file, 1, 0.1, fade_mode::area)).img.rgba,
+              render(grid_scene(file, 1, 0.1, fade_mode::opacity)).img.rgba);
+}
+
+// The opacity draws depend on the sample, not the thread: deterministic.
+TEST(Fade, OpacityIsDeterministicAcrossThreadCounts) {
+    temp_dir dir("fade-threads");
+    std::string file = dir / "grid.sprune";
+    write_grid(file, 16);
+    render_scene s = grid_scene(file, 0.35, 0.1, fade_mode::opacity);
+    s.settings.threads = 1;
+    image one = render(s).img;
+    s.settings.threads = 2;
+    EXPECT_EQ(one.rgba, render(s).img.rgba);
+}
+
+TEST(Fade, ParsesAndRefusesBadCombinations) {
+    EXPECT_EQ(parse_fade_mode("opacity"), fade_mode::opacity);
+    EXPECT_NE(error_message([] { parse_fade_mode("blur"); }).find("fade"), std::string::npos);
+    temp_dir dir("fade-bad");
+    std::string file = dir / "grid.sprune";
+    write_grid(file, 4);
+    render_scene s = grid_scene(file, 0.5, 0.1, fade_mode::opacity);
+    s.objects[0].chunks = true;
+    EXPECT_NE(error_message([&] { render(s); }).find("fades by area only"), std::string::npos);
+    std::ofstream(dir / "s.json") << R"({"objects": [{"file": "grid.sprune", "fade": "opacity"}]})";
+    EXPECT_EQ(read_scene_json(dir / "s.json").objects[0].fade, fade_mode::opacity);
+    run_result r = run_sprune("render " + file + " --u 0.5 --fade sideways -o " + dir / "x.png", dir);
+    EXPECT_NE(r.code, 0);
+    EXPECT_NE(r.err.find("fade"), std::string::npos) << r.err;
+}
