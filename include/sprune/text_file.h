@@ -10,4 +10,8 @@ namespace sprune {
 // the path, and leaves no temporary file, on failure.
 void write_text_file(const std::string& path, const std::string& text);
 
+// Creates the folder dir and its parents where missing. Throws error
+// "DIR: cannot create folder: WHY" when that fails or dir is not a folder.
+void create_output_folder(const std::string& dir);
+
 }  // namespace sprune

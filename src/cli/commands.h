@@ -26,6 +26,7 @@ void add_baseline(CLI::App& app);
 void add_video(CLI::App& app);
 void add_flicker(CLI::App& app);
 void add_plot(CLI::App& app);
+void add_movie(CLI::App& app);  // `movie recede`
 
 // read_image with its error on one line (OpenImageIO's may span several),
 // and "PATH: no such file" when it is missing (compare.cpp).

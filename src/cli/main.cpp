@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
     sprune::cli::add_video(app);
     sprune::cli::add_flicker(app);
     sprune::cli::add_plot(app);
+    sprune::cli::add_movie(app);
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

@@ -7,6 +7,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 
 #include "sprune/common.h"
 
@@ -34,6 +35,13 @@ void write_text_file(const std::string& path, const std::string& text) {
         std::remove(tmp.c_str());
         throw error(path + ": cannot write: " + std::strerror(saved ? saved : EIO));
     }
+}
+
+void create_output_folder(const std::string& dir) {
+    std::error_code ec;
+    std::filesystem::create_directories(dir, ec);
+    if (ec || !std::filesystem::is_directory(dir))
+        throw error(dir + ": cannot create folder" + (ec ? ": " + ec.message() : std::string(": not a folder")));
 }
 
 }  // namespace sprune

@@ -252,10 +252,7 @@ figure7_result make_figure7(const figure7_params& p) {
     validate(p);
     std::vector<double> distances = figure7_distances(p.frames);
     fs::path dir = p.dir;
-    std::error_code ec;
-    fs::create_directories(dir, ec);
-    if (ec || !fs::is_directory(dir))
-        throw error(p.dir + ": cannot create folder" + (ec ? ": " + ec.message() : std::string(": not a folder")));
+    create_output_folder(p.dir);
 
     figure7_result result;
     // The plant, in a child too: generating it is the biggest allocation of

@@ -72,10 +72,7 @@ std::string colour(size_t i) {
 }
 
 void check_dir(const std::string& dir) {
-    std::error_code ec;
-    fs::create_directories(dir, ec);
-    if (ec || !fs::is_directory(dir))
-        throw error(dir + ": cannot create folder" + (ec ? ": " + ec.message() : std::string(": not a folder")));
+    create_output_folder(dir);
 }
 
 }  // namespace

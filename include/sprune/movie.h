@@ -1,0 +1,95 @@
+// sprune: the receding plant as a movie (issue 5, item 4). The built-in
+// plant moves away from z = 1 to z = 50, rendered unpruned and pruned three
+// ways (t = 0, abrupt; t = 0.1 fading by area; t = 0.1 fading by opacity),
+// and the popping each pruned variant adds is measured against the unpruned
+// one (sprune/flicker.h).
+//
+// The distances are evenly spaced in log z. u(z) = z^(-log_h 2) (equation
+// 1), so d(ln u) = -log_h 2 d(ln z): a constant step in log z prunes the same
+// fraction of what is kept at every frame, and shrinks the plant's image by
+// the same ratio, where a linear step would prune half the plant in the
+// first few frames (z from 1 to 3 is 4% of the range 1 to 50) and next to
+// nothing per frame at the end.
+//
+// Every frame of every variant renders with the same sample seed. The
+// sample positions are then fixed in the image, so the change in TEST - REF
+// from one frame to the next is what changed in the geometry (the camera,
+// the kept set, the sizes and opacities), not fresh sample noise: with a
+// seed per frame both renders' noise would change at every pixel of every
+// frame, the same floor for every variant, and it would swamp the pops the
+// measure is there to see.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "sprune/flicker.h"
+#include "sprune/render.h"
+
+namespace sprune {
+
+// One way of rendering the plant.
+struct movie_variant {
+    std::string name;         // the folder's and the table's name
+    bool prune = true;        // false: every leaf, no correction (the reference)
+    double transition = 0.1;  // t, the transition region's half-size (prune_params::transition)
+    fade_mode fade = fade_mode::area;
+};
+// unpruned; abrupt (t = 0); area (t = 0.1 by area); opacity (t = 0.1 by
+// opacity). The first is the reference the others are measured against.
+std::vector<movie_variant> default_movie_variants();
+
+struct movie_params {
+    std::string dir = "out/movie";  // written: plant.sprune, VARIANT/frame.%04d.png, flicker.csv, movie.md, strip.png
+    uint64_t leaves = 320000;       // of the built-in plant, >= 1
+    uint64_t seed = 1;              // of the plant and of the samples (the same in every frame)
+    int frames = 120;               // F >= 2 distances, evenly spaced in log z from z_near to z_far
+    double z_near = 1, z_far = 50;  // 1 <= z_near < z_far
+    int width = 320, height = 240;  // pixels, >= 1 (z is measured in pixels of the height)
+    int spp = 4;                    // m: m x m samples per pixel; kmax = m^2
+    double h = 3;                   // z where half the leaves are pruned
+    int threads = 0;                // render threads, 0: all
+    // The first must be unpruned: the reference. Empty: default_movie_variants().
+    std::vector<movie_variant> variants;
+    bool write_frames = true;  // VARIANT/frame.%04d.png (the strip and the movies need them)
+    bool video = true;         // VARIANT.mp4 where ffmpeg is in PATH (skipped, not an error, where it is not)
+    double fps = 24;
+    int strip_frames = 6;      // strip.png: this many frames of the strip variant side by side, 0: none
+    std::string strip_variant = "area";
+    bool progress = false;     // a line a frame on standard error
+};
+// Throws error naming the parameter if any is out of range.
+void validate(const movie_params& params);
+
+// The distances: z_near (z_far / z_near)^(i / (frames - 1)), i = 0 ..
+// frames - 1, exact at both ends. Throws error if frames < 2.
+std::vector<double> movie_distances(int frames, double z_near, double z_far);
+
+struct movie_variant_result {
+    movie_variant variant;
+    flicker_result flicker;  // against the reference; empty (frames 0) for the reference itself
+    double max_error = 0, median_error = 0;  // of the per-frame mean_rel_error
+    std::vector<double> u;                   // per frame, the plan's u (1 for the reference)
+    std::string video;                       // the movie written, empty if none
+};
+
+struct movie_result {
+    std::vector<double> z;                      // per frame
+    std::vector<movie_variant_result> variants;  // as params.variants, the reference first
+    double plant_pixels = 0;                    // the plant's height in pixels at z = 1 (its bounds)
+    double wall_seconds = 0;
+    std::string csv;       // flicker.csv: frame, z, and per pruned variant u, mean_rel_error, change
+    std::string markdown;  // movie.md
+    std::string table;     // the table alone
+    std::string video_note;  // why no movies were written, empty when they were (or not asked for)
+};
+
+// Generates and prepares the plant (dir/plant.sprune), renders every frame
+// of every variant, measures each pruned variant's flicker against the
+// reference (frames are added one at a time: none is kept in memory but the
+// strip's), and writes what params ask. Throws error for bad parameters, an
+// unusable folder, or a failed render, image write or ffmpeg run.
+movie_result make_recede_movie(const movie_params& params);
+
+}  // namespace sprune

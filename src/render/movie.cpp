@@ -1,0 +1,269 @@
+// The receding plant as a movie: every frame unpruned and pruned three ways,
+// and the flicker each pruned variant adds, measured against the unpruned.
+#include "sprune/movie.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include "external_tool.h"
+#include "report_format.h"
+#include "sprune/figure7.h"
+#include "sprune/file.h"
+#include "sprune/generate.h"
+#include "sprune/pipeline.h"
+#include "sprune/sequence.h"
+#include "sprune/text_file.h"
+
+namespace sprune {
+
+namespace fs = std::filesystem;
+using render_detail::fmt;
+using render_detail::seconds_since;
+
+namespace {
+
+constexpr const char* frame_pattern = "frame.%04d.png";
+
+double median_of(std::vector<double> values) {
+    if (values.empty()) return NAN;
+    std::sort(values.begin(), values.end());
+    size_t n = values.size();
+    return n % 2 ? values[n / 2] : (values[n / 2 - 1] + values[n / 2]) / 2;
+}
+
+// Frames side by side, opaque (the colour is already over the background).
+image side_by_side(const std::vector<image>& frames) {
+    image strip;
+    if (frames.empty()) return strip;
+    int w = frames.front().width, h = frames.front().height;
+    strip.width = w * int(frames.size());
+    strip.height = h;
+    strip.rgba.assign(size_t(strip.width) * h * 4, 0.0f);
+    for (size_t i = 0; i < frames.size(); ++i)
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x) {
+                const float* from = &frames[i].rgba[(size_t(y) * w + x) * 4];
+                float* to = &strip.rgba[(size_t(y) * strip.width + size_t(i) * w + x) * 4];
+                to[0] = from[0], to[1] = from[1], to[2] = from[2], to[3] = 1;
+            }
+    return strip;
+}
+
+std::string describe(const movie_variant& v) {
+    if (!v.prune) return "every leaf, no correction";
+    return "t = " + fmt("%g", v.transition) + ", by " + to_string(v.fade);
+}
+
+std::string table_text(const movie_result& r) {
+    const movie_variant_result* abrupt = nullptr;
+    for (const auto& v : r.variants)
+        if (v.variant.prune && v.variant.transition == 0) abrupt = &v;
+    std::string md = "| variant | pruning | flicker | flicker / t = 0's | mean_rel_error, max | median |\n"
+                     "|---|---|---|---|---|---|\n";
+    for (const auto& v : r.variants) {
+        if (!v.variant.prune) {
+            md += "| " + v.variant.name + " | " + describe(v.variant) + " | (reference) | | | |\n";
+            continue;
+        }
+        double relative = abrupt ? v.flicker.flicker / abrupt->flicker.flicker : NAN;
+        md += "| " + v.variant.name + " | " + describe(v.variant) + " | " + fmt("%.4f", v.flicker.flicker) + " | " +
+              fmt("%.3f", relative) + " | " + fmt("%.4f", v.max_error) + " | " + fmt("%.4f", v.median_error) + " |\n";
+    }
+    return md;
+}
+
+std::string csv_text(const movie_result& r) {
+    std::string out = "frame,z";
+    for (const auto& v : r.variants)
+        if (v.variant.prune) out += "," + v.variant.name + "_u," + v.variant.name + "_mean_rel_error," + v.variant.name + "_change";
+    out += "\n";
+    for (size_t f = 0; f < r.z.size(); ++f) {
+        out += std::to_string(f + 1) + "," + fmt("%.9g", r.z[f]);
+        for (const auto& v : r.variants) {
+            if (!v.variant.prune) continue;
+            double change = v.flicker.change[f];
+            out += "," + fmt("%.9g", v.u[f]) + "," + fmt("%.9g", v.flicker.mean_rel_error[f]) + "," +
+                   (std::isnan(change) ? std::string() : fmt("%.9g", change));
+        }
+        out += "\n";
+    }
+    return out;
+}
+
+std::string markdown_text(const movie_params& p, const movie_result& r) {
+    std::string md = "# The receding plant, as a movie\n\n";
+    md += "The built-in plant (" + std::to_string(p.leaves) + " leaves, seed " + std::to_string(p.seed) + ", " +
+          fmt("%.0f", r.plant_pixels) + " pixels tall at z = 1) from z = " + fmt("%g", p.z_near) + " to z = " +
+          fmt("%g", p.z_far) + " over " + std::to_string(r.z.size()) + " frames evenly spaced in log z, " +
+          std::to_string(p.width) + "x" + std::to_string(p.height) + " pixels, " + std::to_string(p.spp) + "x" +
+          std::to_string(p.spp) + " samples per pixel (kmax = " + std::to_string(p.spp * p.spp) + "), h = " +
+          fmt("%g", p.h) + ", the same sample seed in every frame.\n\n";
+    md += "- Pruned variants: area 1/u, the paper's albedo contrast (equation 8), no visible-area calibration "
+          "(as Figure 7 renders them).\n";
+    md += "- flicker: the root mean square, over frames and pixels, of the frame-to-frame change of "
+          "Y(pruned) - Y(unpruned), over the unpruned frames' mean Y (`sprune flicker`).\n";
+    md += "- mean_rel_error: per frame, |mean Y(pruned) - mean Y(unpruned)| / mean Y(unpruned); its largest "
+          "and its median over the frames.\n\n";
+    md += r.table + "\n";
+    md += "Per frame: flicker.csv. Made in " + fmt("%.1f", r.wall_seconds) + " s by `sprune movie recede -o " + p.dir +
+          " --frames " + std::to_string(p.frames) + " --width " + std::to_string(p.width) + " --height " +
+          std::to_string(p.height) + " --spp " + std::to_string(p.spp) + " --leaves " + std::to_string(p.leaves) +
+          "`.\n";
+    if (!r.video_note.empty()) md += "\n" + r.video_note + "\n";
+    return md;
+}
+
+}  // namespace
+
+std::vector<movie_variant> default_movie_variants() {
+    return {{"unpruned", false, 0, fade_mode::area},
+            {"abrupt", true, 0, fade_mode::area},
+            {"area", true, 0.1, fade_mode::area},
+            {"opacity", true, 0.1, fade_mode::opacity}};
+}
+
+void validate(const movie_params& p) {
+    if (p.dir.empty()) throw error("movie: the output folder is empty");
+    if (p.leaves < 1) throw error("movie: leaves must be at least 1 (got 0)");
+    if (p.frames < 2 || p.frames > 100000)
+        throw error("movie: frames must be in [2, 100000] (got " + std::to_string(p.frames) + ")");
+    if (!(p.z_near >= 1 && p.z_far > p.z_near && std::isfinite(p.z_far)))
+        throw error("movie: need 1 <= z_near < z_far (got " + fmt("%g", p.z_near) + " and " + fmt("%g", p.z_far) + ")");
+    if (p.width < 1 || p.height < 1 || p.width > 16384 || p.height > 16384)
+        throw error("movie: the image must be 1 to 16384 pixels each way (got " + std::to_string(p.width) + "x" +
+                    std::to_string(p.height) + ")");
+    if (p.spp < 1 || p.spp > 64) throw error("movie: spp must be in [1, 64] (got " + std::to_string(p.spp) + ")");
+    if (!(p.h > 1 && std::isfinite(p.h))) throw error("movie: h must be a finite number > 1 (got " + fmt("%g", p.h) + ")");
+    if (p.threads < 0) throw error("movie: threads must be >= 0 (got " + std::to_string(p.threads) + ")");
+    if (!(p.fps > 0 && p.fps <= 1000)) throw error("movie: fps must be in (0, 1000] (got " + fmt("%g", p.fps) + ")");
+    if (p.strip_frames < 0 || p.strip_frames > p.frames)
+        throw error("movie: strip frames must be in [0, frames] (got " + std::to_string(p.strip_frames) + ")");
+    if (!p.variants.empty()) {
+        if (p.variants.front().prune) throw error("movie: the first variant must be unpruned (the reference)");
+        for (const auto& v : p.variants) {
+            if (v.name.empty() || v.name.find_first_of("/\\") != std::string::npos || v.name == "." || v.name == "..")
+                throw error("movie: a variant's name must be a plain folder name (got '" + v.name + "')");
+            if (!(v.transition >= 0 && v.transition <= 0.5))
+                throw error("movie: " + v.name + ": transition must be in [0, 0.5] (got " + fmt("%g", v.transition) + ")");
+        }
+    }
+}
+
+std::vector<double> movie_distances(int frames, double z_near, double z_far) {
+    if (frames < 2) throw error("movie: frames must be at least 2 (got " + std::to_string(frames) + ")");
+    std::vector<double> z(static_cast<size_t>(frames));
+    double ratio = z_far / z_near;
+    for (int i = 0; i < frames; ++i)
+        z[size_t(i)] = i == 0 ? z_near : i == frames - 1 ? z_far : z_near * std::pow(ratio, double(i) / (frames - 1));
+    return z;
+}
+
+movie_result make_recede_movie(const movie_params& params) {
+    auto start = std::chrono::steady_clock::now();
+    movie_params p = params;
+    if (p.variants.empty()) p.variants = default_movie_variants();
+    validate(p);
+    fs::path dir = p.dir;
+    create_output_folder(p.dir);
+
+    movie_result result;
+    result.z = movie_distances(p.frames, p.z_near, p.z_far);
+
+    std::string file = (dir / "plant.sprune").string();
+    {
+        plant_params plant;
+        plant.leaves = p.leaves;
+        plant.seed = p.seed;
+        prepare_params prepare;
+        prepare.seed = p.seed;
+        write_sprune(file, prepare_elements(generate_plant(plant), prepare), {});
+    }
+    figure7_params view_params;
+    view_params.width = p.width, view_params.height = p.height, view_params.spp = p.spp;
+    view_params.threads = p.threads, view_params.h = p.h, view_params.seed = p.seed;
+    figure7_view view = make_figure7_view(file, view_params);
+    {
+        sprune_reader reader(file);
+        const bounds3f& b = reader.info().bounds;
+        result.plant_pixels = double(b.hi.z - b.lo.z) / view.element_size;
+    }
+
+    for (const auto& v : p.variants) {
+        movie_variant_result r;
+        r.variant = v;
+        result.variants.push_back(r);
+        if (p.write_frames) create_output_folder((dir / v.name).string());
+    }
+    size_t strip_index = result.variants.size();
+    for (size_t i = 0; i < result.variants.size(); ++i)
+        if (result.variants[i].variant.name == p.strip_variant) strip_index = i;
+    std::vector<size_t> strip_frames;
+    for (int i = 0; i < p.strip_frames; ++i)
+        strip_frames.push_back(p.strip_frames == 1 ? 0 : size_t(std::lround(double(i) * (p.frames - 1) / (p.strip_frames - 1))));
+    std::vector<image> strip;
+
+    std::vector<flicker_accumulator> accumulators(result.variants.size());
+    for (size_t f = 0; f < result.z.size(); ++f) {
+        double z = result.z[f];
+        image reference;
+        for (size_t i = 0; i < result.variants.size(); ++i) {
+            const movie_variant& v = result.variants[i].variant;
+            render_scene scene = figure7_scene(view, z, v.prune);
+            scene.settings.progress = false;
+            render_object& o = scene.objects.front();
+            o.params.transition = v.transition;
+            o.fade = v.fade;
+            render_result rendered = render(scene);
+            result.variants[i].u.push_back(rendered.stats.objects.front().u);
+            if (p.write_frames)
+                write_image((dir / v.name / frame_file_name(frame_pattern, int64_t(f) + 1)).string(), rendered.img);
+            if (i == strip_index && std::find(strip_frames.begin(), strip_frames.end(), f) != strip_frames.end())
+                strip.push_back(rendered.img);
+            if (i == 0)
+                reference = std::move(rendered.img);
+            else
+                accumulators[i].add(reference, rendered.img);
+        }
+        if (p.progress) {
+            std::fprintf(stderr, "[%zu/%zu] z = %.3f, u = %.4f\n", f + 1, result.z.size(), z,
+                         result.variants.back().u.back());
+        }
+    }
+    for (size_t i = 1; i < result.variants.size(); ++i) {
+        movie_variant_result& r = result.variants[i];
+        r.flicker = accumulators[i].result();
+        r.max_error = *std::max_element(r.flicker.mean_rel_error.begin(), r.flicker.mean_rel_error.end());
+        r.median_error = median_of(r.flicker.mean_rel_error);
+    }
+
+    if (!strip.empty()) write_image((dir / "strip.png").string(), side_by_side(strip));
+    if (p.video && p.write_frames) {
+        if (render_detail::find_in_path("ffmpeg").empty()) {
+            result.video_note = "No movies: ffmpeg is not in PATH (Debian: apt-get install ffmpeg); the frames are "
+                                "in the variants' folders.";
+        } else {
+            for (auto& r : result.variants) {
+                video_params vp;
+                vp.dir = (dir / r.variant.name).string();
+                vp.output = (dir / (r.variant.name + ".mp4")).string();
+                vp.fps = p.fps;
+                vp.pattern = frame_pattern;
+                make_video(vp);
+                r.video = vp.output;
+            }
+        }
+    }
+
+    result.wall_seconds = seconds_since(start);
+    result.table = table_text(result);
+    result.csv = csv_text(result);
+    result.markdown = markdown_text(p, result);
+    write_text_file((dir / "flicker.csv").string(), result.csv);
+    write_text_file((dir / "movie.md").string(), result.markdown);
+    return result;
+}
+
+}  // namespace sprune
