@@ -75,8 +75,9 @@ embree_scene::~embree_scene() {
 
 namespace {
 // Stochastic transparency: keeps a hit with its face's opacity. The draw is
-// a hash of the ray's id (the renderer's per-sample value), the face and the
-// instance, so that instances of one prototype and shadow rays draw apart.
+// a hash of the ray's id (the renderer's per-sample value), the face, the
+// geometry and the instance, so that faces of different objects, instances
+// of one prototype and shadow rays draw apart.
 void opacity_filter(const RTCFilterFunctionNArguments* args) {
     const float* opacity = static_cast<const float*>(args->geometryUserPtr);
     for (unsigned i = 0; i < args->N; ++i) {
@@ -85,8 +86,10 @@ void opacity_filter(const RTCFilterFunctionNArguments* args) {
         const float o = opacity[prim];
         if (o >= 1) continue;
         const uint64_t key = uint64_t(RTCRayN_id(args->ray, args->N, i)) << 32 | prim;
-        const uint64_t inst = RTCHitN_instID(args->hit, args->N, i, 0);
-        const float draw = float(splitmix64_mix(key ^ splitmix64_mix(inst)) >> 40) * 0x1p-24f;
+        // The geometry too: meshes of one BVH share instID (none) and primIDs.
+        const uint64_t where = uint64_t(RTCHitN_instID(args->hit, args->N, i, 0)) << 32 |
+                               RTCHitN_geomID(args->hit, args->N, i);
+        const float draw = float(splitmix64_mix(key ^ splitmix64_mix(where)) >> 40) * 0x1p-24f;
         if (draw >= o) args->valid[i] = 0;
     }
 }

@@ -99,7 +99,9 @@ memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_
     // The geometry held: a prefix's faces and vertices in proportion to its
     // elements (exact for u = 1; elements of one object are alike in size,
     // and their order is random).
-    auto hold = [&](const std::string& file, uint64_t kept_elements) -> uint64_t {
+    // chunked: the object's kept faces and vertices are copies (recoloured),
+    // with a face-to-element table, besides the positions.
+    auto hold = [&](const std::string& file, uint64_t kept_elements, bool chunked = false) -> uint64_t {
         const file_info& info = headers.get(file);
         const uint64_t n = info.element_count;
         const uint64_t kept = std::min(n, kept_elements);
@@ -109,6 +111,7 @@ memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_
         const uint64_t faces = share(info.face_count), vertices = share(info.vertex_count);
         e.quads += faces;
         e.vertex_bytes += (vertices + 1) * sizeof(vec3f);
+        if (chunked) e.vertex_bytes += vertices * sizeof(vertex) + faces * (sizeof(face) + sizeof(uint32_t));
         scratch = std::max(scratch, vertices * sizeof(vertex));
         prefix_size& l = largest[file];
         if (kept > l.kept) l = {kept, faces, vertices};
@@ -121,6 +124,7 @@ memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_
         return s.compact == compact_mode::on || (s.compact == compact_mode::automatic && quads >= s.compact_threshold);
     };
     double embree = 0, scratch_bvh = 0;
+    auto chunked = [](const render_object& spec, const object_layout& ol) { return spec.chunks && !ol.planned.unpruned; };
     auto own_bvh = [&](uint64_t quads, bool compact) {
         e.compact = e.compact || compact;
         embree += double(quads) * (compact ? embree_held_compact_quad_bytes : embree_held_quad_bytes);
@@ -139,9 +143,9 @@ memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_
         if (ol.prototype >= 0)
             ++e.instances;
         else if (layout.own_bvh)
-            own_bvh(hold(spec.file, ol.planned.plan.kept), layout.own_compact);
+            own_bvh(hold(spec.file, ol.planned.plan.kept, chunked(spec, ol)), layout.own_compact);
         else
-            flat_quads += hold(spec.file, ol.planned.plan.kept);
+            flat_quads += hold(spec.file, ol.planned.plan.kept, chunked(spec, ol));
         e.objects += 1;
         e.fixed_bytes += object_bytes;
         types += std::max<uint64_t>(1, headers.get(spec.file).types.size());
@@ -163,7 +167,7 @@ memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_
     const uint64_t pixels = uint64_t(scene.cam.width) * uint64_t(scene.cam.height);
     e.fixed_bytes += 4 * sizeof(float) * pixels;
     if (std::any_of(scene.objects.begin(), scene.objects.end(), needs_calibration))
-        e.fixed_bytes += 3 * 4 * sizeof(float) * std::max<uint64_t>(1, 2 * pixels / uint64_t(s.prepass_divisor * s.prepass_divisor));
+        e.fixed_bytes += 3 * 4 * sizeof(float) * std::max<uint64_t>(1, 2 * pixels / (uint64_t(s.prepass_divisor) * uint64_t(s.prepass_divisor)));
     // The per-row sums (pass_sums, one per image row): per object a vector of
     // 4 doubles a type and three counters, with the vectors' own headers.
     // Only passes that measure per object (calibration, counting) keep them.

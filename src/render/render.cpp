@@ -297,7 +297,10 @@ struct loaded_object {
     // The albedo at a hit: the file's, corrected by the object's alpha.
     vec3f albedo(vec3f c, uint32_t face_index) const {
         if (albedo_alpha == 1) return c;
-        vec3f mean = geom->plan.type_means[geom->type_of_face(face_index)];
+        const auto& means = geom->plan.type_means;
+        const uint16_t type = geom->type_of_face(face_index);
+        if (means.empty()) return c;
+        vec3f mean = means[type < means.size() ? type : 0];
         return c * albedo_alpha + mean * (1 - albedo_alpha);
     }
     vec3f normal_to_world(vec3f n) const {
@@ -839,7 +842,9 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
         }
     }
     b.prototypes = layout.prototypes.size();
-    for (const auto& g : b.geometries) b.vertex_bytes += g->positions.capacity() * sizeof(vec3f);
+    for (const auto& g : b.geometries)
+        b.vertex_bytes += g->positions.capacity() * sizeof(vec3f) + g->own_vertices.capacity() * sizeof(vertex) +
+                          g->own_faces.capacity() * sizeof(face) + g->face_element.capacity() * sizeof(uint32_t);
     // Per file, once however many objects share it: the header and tables
     // (read at open), and every chunk verified.
     for (const auto& [path, reader] : headers.readers) {
