@@ -5,12 +5,16 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <numbers>
 
 #include "cli_util.h"
 #include "test_util.h"
 #include "sprune/file.h"
 #include "sprune/generate.h"
+#include "sprune/landscape.h"
 #include "sprune/metrics.h"
 #include "sprune/pipeline.h"
 #include "sprune/render.h"
@@ -228,4 +232,47 @@ TEST_F(Instancing, BadSettingsAreCleanErrors) {
     s.objects[0].variation.bend = -1;
     EXPECT_NE(error_message([&] { render(s); }).find("variation"), std::string::npos);
     EXPECT_NE(error_message([] { parse_instancing_mode("sometimes"); }).find("instancing"), std::string::npos);
+}
+
+// Determinism (issue 6, item 4) on the paths of this issue: a landscape's
+// files are byte-identical when written twice, and its renders instanced,
+// varied (a BVH per object) and faded by opacity are identical with 1 and 2
+// threads.
+TEST_F(Instancing, LandscapesAreDeterministic) {
+    temp_dir dir("instancing-determinism");
+    landscape_params p;
+    p.leaves = 60000;
+    p.species = 2;
+    p.leaves_per_shape = 3000;
+    p.seed = 11;
+    p.variation = 1;
+    std::filesystem::create_directories(dir / "a");
+    std::filesystem::create_directories(dir / "b");
+    write_landscape(dir / "a/l.json", p);
+    write_landscape(dir / "b/l.json", p);
+    auto bytes = [](const std::string& path) {
+        std::ifstream in(path, std::ios::binary);
+        return std::string(std::istreambuf_iterator<char>(in), {});
+    };
+    for (const char* name : {"l.json", "l.species0.sprune", "l.species1.sprune", "l.ground.sprune"}) {
+        std::string a = bytes(dir / (std::string("a/") + name)), b = bytes(dir / (std::string("b/") + name));
+        EXPECT_FALSE(a.empty()) << name;
+        EXPECT_EQ(a, b) << name;
+    }
+    render_scene varied = read_scene_json(dir / "a/l.json");
+    render_scene plain = varied;
+    for (auto& o : plain.objects) o.variation = {};
+    for (render_scene* s : {&plain, &varied}) {
+        s->cam.width = 96;
+        s->cam.height = 54;
+        s->settings.spp = 2;
+        s->settings.progress = false;
+        for (auto& o : s->objects) o.fade = fade_mode::opacity;
+        s->settings.threads = 1;
+        render_result one = render(*s);
+        s->settings.threads = 2;
+        render_result two = render(*s);
+        EXPECT_EQ(one.img.rgba, two.img.rgba) << (s == &plain ? "instanced" : "varied");
+        EXPECT_EQ(one.stats.elements_loaded, two.stats.elements_loaded);
+    }
 }
