@@ -61,6 +61,10 @@ struct figure7_view {
 };
 figure7_view make_figure7_view(const std::string& file, const figure7_params& params);
 
+// The receding plant's file: the built-in plant of this many leaves, its
+// shape and its order both seeded by seed (Figure 7 and the movie share it).
+void write_receding_plant(const std::string& file, uint64_t leaves, uint64_t seed);
+
 // The scene of one render: the camera on the -y side of the plant's centre at
 // distance = z height element_size / (2 tan(fov / 2)), fov 40 degrees, which
 // is scaled distance z. Unpruned: prune = false (u = 1, no correction).

@@ -202,6 +202,15 @@ std::vector<double> figure7_distances(int frames) {
     return z;
 }
 
+void write_receding_plant(const std::string& file, uint64_t leaves, uint64_t seed) {
+    plant_params plant;
+    plant.leaves = leaves;
+    plant.seed = seed;
+    prepare_params prepare;
+    prepare.seed = seed;
+    write_sprune(file, prepare_elements(generate_plant(plant), prepare), {});
+}
+
 figure7_view make_figure7_view(const std::string& file, const figure7_params& p) {
     sprune_reader reader(file);  // the header: bounds and areas
     const file_info& info = reader.info();
@@ -260,12 +269,7 @@ figure7_result make_figure7(const figure7_params& p) {
     std::string file = (dir / "plant.sprune").string();
     auto generate_start = std::chrono::steady_clock::now();
     in_child<figure7_measure>("generating the plant", [&] {
-        plant_params plant;
-        plant.leaves = p.leaves;
-        plant.seed = p.seed;
-        prepare_params prepare;
-        prepare.seed = p.seed;
-        write_sprune(file, prepare_elements(generate_plant(plant), prepare), {});
+        write_receding_plant(file, p.leaves, p.seed);
         return figure7_measure{};
     }, nullptr);
     result.generate_seconds = seconds_since(generate_start);

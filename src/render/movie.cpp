@@ -12,8 +12,6 @@
 #include "report_format.h"
 #include "sprune/figure7.h"
 #include "sprune/file.h"
-#include "sprune/generate.h"
-#include "sprune/pipeline.h"
 #include "sprune/sequence.h"
 #include "sprune/text_file.h"
 
@@ -173,14 +171,7 @@ movie_result make_recede_movie(const movie_params& params) {
     result.z = movie_distances(p.frames, p.z_near, p.z_far);
 
     std::string file = (dir / "plant.sprune").string();
-    {
-        plant_params plant;
-        plant.leaves = p.leaves;
-        plant.seed = p.seed;
-        prepare_params prepare;
-        prepare.seed = p.seed;
-        write_sprune(file, prepare_elements(generate_plant(plant), prepare), {});
-    }
+    write_receding_plant(file, p.leaves, p.seed);
     figure7_params view_params;
     view_params.width = p.width, view_params.height = p.height, view_params.spp = p.spp;
     view_params.threads = p.threads, view_params.h = p.h, view_params.seed = p.seed;
