@@ -44,6 +44,18 @@ constexpr uint64_t object_bytes = 1024;
 
 
 
+}  // namespace
+
+uint64_t table_bytes(const file_info& info) {
+    uint64_t body_bytes = 0;
+    for (uint64_t bytes : {info.element_count * sizeof(element_record), info.face_count * sizeof(face),
+                           info.vertex_count * sizeof(vertex), info.has_normals ? info.vertex_count * sizeof(vec3f) : 0})
+        body_bytes += (bytes + 4095) / 4096 * 4096;
+    return info.file_bytes - std::min(info.file_bytes, body_bytes);
+}
+
+namespace {
+
 // The file bytes a prefix of kept elements touches: the header and tables
 // (everything before the body; read at open), and each checksum chunk of the
 // body that one of the four sections' prefixes reaches (file.h's layout:
@@ -55,9 +67,7 @@ uint64_t mapped_prefix_bytes(const file_info& info, uint64_t kept, uint64_t face
                                        info.has_normals ? info.vertex_count * sizeof(vec3f) : 0};
     const uint64_t prefix_bytes[4] = {kept * sizeof(element_record), faces * sizeof(face),
                                       vertices * sizeof(vertex), info.has_normals ? vertices * sizeof(vec3f) : 0};
-    uint64_t body_bytes = 0;
-    for (uint64_t b : section_bytes) body_bytes += align(b);
-    const uint64_t tables = info.file_bytes - std::min(info.file_bytes, body_bytes);
+    const uint64_t tables = table_bytes(info);
     const uint64_t chunk = std::max<uint64_t>(4096, info.chunk_bytes);
     uint64_t offset = 0, chunks = 0, last_chunk = UINT64_MAX;  // the last chunk counted
     for (int i = 0; i < 4; ++i) {

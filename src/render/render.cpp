@@ -849,13 +849,7 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
     // (read at open), and every chunk verified.
     for (const auto& [path, reader] : headers.readers) {
         const file_info& info = reader->info();
-        uint64_t body_bytes = 0;
-        for (uint64_t bytes : {info.element_count * sizeof(element_record), info.face_count * sizeof(face),
-                               info.vertex_count * sizeof(vertex),
-                               info.has_normals ? info.vertex_count * sizeof(vec3f) : 0})
-            body_bytes += (bytes + 4095) / 4096 * 4096;
-        b.mapped_bytes += std::min(info.file_bytes, info.file_bytes - std::min(info.file_bytes, body_bytes) +
-                                                        reader->chunks_verified() * info.chunk_bytes);
+        b.mapped_bytes += std::min(info.file_bytes, table_bytes(info) + reader->chunks_verified() * info.chunk_bytes);
     }
     uint64_t flat_quads = 0;  // in the top-level BVH
     for (size_t i = 0; i < b.objects.size(); ++i)
