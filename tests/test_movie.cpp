@@ -91,20 +91,23 @@ TEST(Movie, WritesFramesTablesAndStrip) {
     EXPECT_NE(r.markdown.find("| area |"), std::string::npos);
 }
 
-// The issue's checks, at a small resolution: the plant of 40,000 leaves (53
-// pixels tall at z = 1, 1 at z = 50) over 40 frames, 64x64, 16x16 samples.
-// The sample seed is the same in every frame (movie.h says why).
-movie_result small_movie() {
+// A movie measured only: no frames, strip or videos written.
+movie_params measured_only(uint64_t leaves, int frames, int size, int spp) {
     movie_params p;
     p.dir = test_dir();
-    p.leaves = 40000;
-    p.frames = 40;
-    p.width = 64, p.height = 64, p.spp = 16;
+    p.leaves = leaves;
+    p.frames = frames;
+    p.width = size, p.height = size, p.spp = spp;
     p.strip_frames = 0;
     p.write_frames = false;
     p.video = false;
-    return make_recede_movie(p);
+    return p;
 }
+
+// The issue's checks, at a small resolution: the plant of 40,000 leaves (53
+// pixels tall at z = 1, 1 at z = 50) over 40 frames, 64x64, 16x16 samples.
+// The sample seed is the same in every frame (movie.h says why).
+movie_result small_movie() { return make_recede_movie(measured_only(40000, 40, 64, 16)); }
 
 // What holds at this size: fading makes less flicker than popping, and the
 // error stays small while the plant covers many pixels.
@@ -126,12 +129,39 @@ TEST(Movie, FadingFlickersLessThanPopping) {
     std::printf("%s", r.table.c_str());
 }
 
+// The flicker split in two: the camera's motion with the plan held, and the
+// plan's step at a fixed camera. The split is exact per pixel, so the
+// flicker is at most the sum (Minkowski) and at least the difference; fading
+// lowers the step; the floor is there for every variant.
+TEST(Movie, DecomposesFlicker) {
+    movie_params p = measured_only(20000, 24, 48, 8);
+    p.decompose = true;
+    movie_result r = make_recede_movie(p);
+    EXPECT_TRUE(std::isnan(r.variants[0].motion_floor));  // the reference has none
+    for (size_t i = 1; i < r.variants.size(); ++i) {
+        const movie_variant_result& v = r.variants[i];
+        SCOPED_TRACE(v.variant.name);
+        ASSERT_TRUE(std::isfinite(v.motion_floor) && std::isfinite(v.step_change));
+        EXPECT_GT(v.motion_floor, 0);
+        EXPECT_GT(v.step_change, 0);
+        EXPECT_LE(v.flicker.flicker, (v.motion_floor + v.step_change) * (1 + 1e-9));
+        EXPECT_GE(v.flicker.flicker, std::fabs(v.motion_floor - v.step_change) * (1 - 1e-9));
+    }
+    EXPECT_LT(r.variants[2].step_change, r.variants[1].step_change);  // area fade against abrupt
+    EXPECT_LT(r.variants[3].step_change, r.variants[1].step_change);  // opacity fade against abrupt
+    EXPECT_NE(r.table.find("motion floor"), std::string::npos);
+}
+
 // The issue's thresholds as it states them. Disabled: at this size they are
 // missed: t = 0.1's flicker is 0.86 of t = 0's (0.565 and 0.568 against
-// 0.655), not 0.5, because the camera's motion changes which leaves the fixed
-// samples hit in both renders, a floor the same for every variant; and the
-// per-frame error reaches 0.145 (area) and 0.178 (opacity) where the plant is
-// 1 or 2 pixels tall (z > 25). Run with --gtest_also_run_disabled_tests.
+// 0.655), not 0.5, and the per-frame error reaches 0.145 (area) and 0.247
+// (opacity) where the plant is 1 or 2 pixels tall (z > 25). --decompose says
+// why the first: the camera's motion alone, each frame rendered with the
+// last frame's plan, adds 0.589 (t = 0), 0.515 (area), 0.518 (opacity): the
+// pruned-minus-unpruned pattern moves with the leaves, whatever the fade;
+// the plan's step at a fixed camera, which the fade is for, is 0.289 at
+// t = 0 and 0.175 and 0.176 with it (0.61). Run with
+// --gtest_also_run_disabled_tests.
 TEST(Movie, DISABLED_IssueThresholds) {
     movie_result r = small_movie();
     const movie_variant_result &abrupt = r.variants[1], &area = r.variants[2], &opacity = r.variants[3];

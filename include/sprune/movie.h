@@ -58,6 +58,9 @@ struct movie_params {
     int strip_frames = 6;      // strip.png: this many frames of the strip variant side by side, 0: none
     std::string strip_variant = "area";
     bool progress = false;     // a line a frame on standard error
+    // Also split each pruned variant's flicker in two (one more render per
+    // frame and variant): see movie_variant_result::motion_floor.
+    bool decompose = false;
 };
 // Throws error naming the parameter if any is out of range.
 void validate(const movie_params& params);
@@ -71,6 +74,19 @@ struct movie_variant_result {
     flicker_result flicker;  // against the reference; empty (frames 0) for the reference itself
     double max_error = 0, median_error = 0;  // of the per-frame mean_rel_error
     std::vector<double> u;                   // per frame, the plan's u (1 for the reference)
+    // With movie_params::decompose (NaN without), for frame pairs f-1, f and
+    // TEST'(f) the frame rendered from f's camera with f-1's plan (u, sizes,
+    // contrast: nothing pruned or grown since f-1), both over the reference's
+    // mean Y as flicker is:
+    //   motion_floor: RMS of (Y(TEST'(f)) - Y(REF(f))) - D(f-1): the change
+    //                 the camera's motion alone adds, TEST - REF's pattern
+    //                 moving with the leaves; no fade can lower it;
+    //   step_change:  RMS of Y(TEST(f)) - Y(TEST'(f)): what the plan's step
+    //                 from u(f-1) to u(f) changes at a fixed camera: the
+    //                 pops (t = 0) or fades (t > 0), and the kept leaves'
+    //                 growth.
+    // The two add up to D(f) - D(f-1), so flicker <= motion_floor + step_change.
+    double motion_floor = NAN, step_change = NAN;
     std::string video;                       // the movie written, empty if none
 };
 

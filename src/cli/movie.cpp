@@ -30,6 +30,8 @@ void add_movie(CLI::App& app) {
     c->add_option("--strip", p->strip_frames, "frames of the t = 0.1 area variant in strip.png (0: none)")
         ->capture_default_str();
     c->add_flag("--no-video", *no_video, "no movies, even where ffmpeg is installed");
+    c->add_flag("--decompose", p->decompose,
+                "split each flicker into the camera's motion floor and the pruning step's change (one more render a frame)");
     c->callback([p, no_video] {
         p->video = !*no_video;
         p->progress = true;

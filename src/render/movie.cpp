@@ -12,6 +12,7 @@
 #include "report_format.h"
 #include "sprune/figure7.h"
 #include "sprune/file.h"
+#include "sprune/metrics.h"
 #include "sprune/sequence.h"
 #include "sprune/text_file.h"
 
@@ -59,16 +60,26 @@ std::string table_text(const movie_result& r) {
     const movie_variant_result* abrupt = nullptr;
     for (const auto& v : r.variants)
         if (v.variant.prune && v.variant.transition == 0) abrupt = &v;
-    std::string md = "| variant | pruning | flicker | flicker / t = 0's | mean_rel_error, max | median |\n"
-                     "|---|---|---|---|---|---|\n";
+    bool decomposed = std::any_of(r.variants.begin(), r.variants.end(),
+                                  [](const movie_variant_result& v) { return !std::isnan(v.motion_floor); });
+    std::string md = "| variant | pruning | flicker | flicker / t = 0's | mean_rel_error, max | median |";
+    md += decomposed ? " motion floor | step change | step / t = 0's |\n|---|---|---|---|---|---|---|---|---|\n"
+                     : "\n|---|---|---|---|---|---|\n";
     for (const auto& v : r.variants) {
         if (!v.variant.prune) {
-            md += "| " + v.variant.name + " | " + describe(v.variant) + " | (reference) | | | |\n";
+            md += "| " + v.variant.name + " | " + describe(v.variant) + " | (reference) | | | |" +
+                  (decomposed ? " | | |\n" : "\n");
             continue;
         }
         double relative = abrupt ? v.flicker.flicker / abrupt->flicker.flicker : NAN;
         md += "| " + v.variant.name + " | " + describe(v.variant) + " | " + fmt("%.4f", v.flicker.flicker) + " | " +
-              fmt("%.3f", relative) + " | " + fmt("%.4f", v.max_error) + " | " + fmt("%.4f", v.median_error) + " |\n";
+              fmt("%.3f", relative) + " | " + fmt("%.4f", v.max_error) + " | " + fmt("%.4f", v.median_error) + " |";
+        if (decomposed) {
+            double step_relative = abrupt ? v.step_change / abrupt->step_change : NAN;
+            md += " " + fmt("%.4f", v.motion_floor) + " | " + fmt("%.4f", v.step_change) + " | " +
+                  fmt("%.3f", step_relative) + " |";
+        }
+        md += "\n";
     }
     return md;
 }
@@ -104,12 +115,17 @@ std::string markdown_text(const movie_params& p, const movie_result& r) {
     md += "- flicker: the root mean square, over frames and pixels, of the frame-to-frame change of "
           "Y(pruned) - Y(unpruned), over the unpruned frames' mean Y (`sprune flicker`).\n";
     md += "- mean_rel_error: per frame, |mean Y(pruned) - mean Y(unpruned)| / mean Y(unpruned); its largest "
-          "and its median over the frames.\n\n";
-    md += r.table + "\n";
+          "and its median over the frames.\n";
+    if (p.decompose)
+        md += "- motion floor: the flicker the camera's motion alone adds (frame f rendered with frame f-1's plan "
+              "against frame f-1); step change: what the plan's step from u(f-1) to u(f) changes at frame f's "
+              "camera (pops or fades, and the kept leaves' growth). The two add up to the frame-to-frame change, "
+              "so flicker <= motion floor + step change (`--decompose`).\n";
+    md += "\n" + r.table + "\n";
     md += "Per frame: flicker.csv. Made in " + fmt("%.1f", r.wall_seconds) + " s by `sprune movie recede -o " + p.dir +
           " --frames " + std::to_string(p.frames) + " --width " + std::to_string(p.width) + " --height " +
           std::to_string(p.height) + " --spp " + std::to_string(p.spp) + " --leaves " + std::to_string(p.leaves) +
-          "`.\n";
+          (p.decompose ? " --decompose" : "") + "`.\n";
     if (!r.video_note.empty()) md += "\n" + r.video_note + "\n";
     return md;
 }
@@ -197,17 +213,38 @@ movie_result make_recede_movie(const movie_params& params) {
     std::vector<image> strip;
 
     std::vector<flicker_accumulator> accumulators(result.variants.size());
+    // With decompose: per variant, the sums of squares of motion_floor's and
+    // step_change's differences over frame pairs and pixels.
+    std::vector<double> floor_squares(result.variants.size()), step_squares(result.variants.size());
     for (size_t f = 0; f < result.z.size(); ++f) {
         double z = result.z[f];
         image reference;
+        plane y_reference;
         for (size_t i = 0; i < result.variants.size(); ++i) {
             const movie_variant& v = result.variants[i].variant;
-            render_scene scene = figure7_scene(view, z, v.prune);
-            scene.settings.progress = false;
-            render_object& o = scene.objects.front();
-            o.params.transition = v.transition;
-            o.fade = v.fade;
-            render_result rendered = render(scene);
+            // From this frame's camera; plan_z: the distance the plan is made for.
+            auto render_variant = [&](double plan_z) {
+                render_scene scene = figure7_scene(view, z, v.prune);
+                scene.settings.progress = false;
+                render_object& o = scene.objects.front();
+                if (v.prune) o.z = plan_z;
+                o.params.transition = v.transition;
+                o.fade = v.fade;
+                return render(scene);
+            };
+            render_result rendered = render_variant(z);
+            if (p.decompose && i == 0) y_reference = luminance_plane(rendered.img);
+            if (p.decompose && i > 0 && f > 0) {
+                plane y_test = luminance_plane(rendered.img);
+                plane y_frozen = luminance_plane(render_variant(result.z[f - 1]).img);
+                const std::vector<double>& previous = accumulators[i].previous;  // D(f - 1)
+                for (size_t k = 0; k < y_test.values.size(); ++k) {
+                    double motion = (y_frozen.values[k] - y_reference.values[k]) - previous[k];
+                    double step = y_test.values[k] - y_frozen.values[k];
+                    floor_squares[i] += motion * motion;
+                    step_squares[i] += step * step;
+                }
+            }
             result.variants[i].u.push_back(rendered.stats.objects.front().u);
             if (p.write_frames)
                 write_image((dir / v.name / frame_file_name(frame_pattern, int64_t(f) + 1)).string(), rendered.img);
@@ -228,6 +265,11 @@ movie_result make_recede_movie(const movie_params& params) {
         r.flicker = accumulators[i].result();
         r.max_error = *std::max_element(r.flicker.mean_rel_error.begin(), r.flicker.mean_rel_error.end());
         r.median_error = median_of(r.flicker.mean_rel_error);
+        if (p.decompose) {
+            double count = double(p.frames - 1) * double(p.width) * double(p.height);
+            r.motion_floor = std::sqrt(floor_squares[i] / count) / r.flicker.ref_mean_y;
+            r.step_change = std::sqrt(step_squares[i] / count) / r.flicker.ref_mean_y;
+        }
     }
 
     if (!strip.empty()) write_image((dir / "strip.png").string(), side_by_side(strip));
