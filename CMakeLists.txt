@@ -12,6 +12,7 @@ endif()
 option(SPRUNE_TESTS "Build the tests" ON)
 option(SPRUNE_BENCH "Build the benchmarks" ON)
 option(SPRUNE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(SPRUNE_PYTHON "Build the Python module (when pybind11 is found)" ON)
 
 add_compile_options(-Wall -Wextra -Wshadow)
 if(SPRUNE_SANITIZE)
@@ -57,6 +58,28 @@ add_executable(sprune_cli ${SPRUNE_CLI_SOURCES})
 set_target_properties(sprune_cli PROPERTIES OUTPUT_NAME sprune)
 target_link_libraries(sprune_cli PRIVATE sprune sprune_render CLI11::CLI11 nlohmann_json::nlohmann_json)
 
+# The Python module `sprune` (src/python), over the core library only.
+# pybind11 would take the first python3 on PATH (a pyenv one, say); the module
+# is for Debian's own interpreter unless -DPYTHON_EXECUTABLE says otherwise.
+if(SPRUNE_PYTHON)
+  if(NOT DEFINED PYTHON_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(PYTHON_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python for the sprune module")
+  endif()
+  find_package(pybind11 CONFIG QUIET)
+  if(pybind11_FOUND)
+    file(GLOB SPRUNE_PYTHON_SOURCES CONFIGURE_DEPENDS src/python/*.cpp)
+    # NO_EXTRAS: no link-time optimisation (minutes on two cores, for glue code).
+    pybind11_add_module(sprune_python NO_EXTRAS ${SPRUNE_PYTHON_SOURCES})
+    set_target_properties(sprune_python PROPERTIES OUTPUT_NAME sprune
+      LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
+    target_compile_definitions(sprune_python PRIVATE SPRUNE_VERSION="${PROJECT_VERSION}")
+    target_link_libraries(sprune_python PRIVATE sprune)
+  else()
+    message(STATUS "pybind11 not found: the Python module is not built")
+    set(SPRUNE_PYTHON OFF)
+  endif()
+endif()
+
 if(SPRUNE_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
@@ -69,6 +92,20 @@ if(SPRUNE_TESTS)
   add_dependencies(sprune_tests sprune_cli)
   include(GoogleTest)
   gtest_discover_tests(sprune_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  # The Python module's tests (tests/python), with pytest from Debian.
+  if(SPRUNE_PYTHON)
+    execute_process(COMMAND ${PYTHON_EXECUTABLE} -c "import pytest, numpy"
+      RESULT_VARIABLE SPRUNE_PYTEST_MISSING OUTPUT_QUIET ERROR_QUIET)
+    if(SPRUNE_PYTEST_MISSING)
+      message(STATUS "pytest or numpy missing for ${PYTHON_EXECUTABLE}: no Python tests")
+    else()
+      add_test(NAME python COMMAND ${PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider
+        ${CMAKE_CURRENT_SOURCE_DIR}/tests/python)
+      set_tests_properties(python PROPERTIES TIMEOUT 600 ENVIRONMENT
+        "PYTHONPATH=$<TARGET_FILE_DIR:sprune_python>;SPRUNE_CLI=$<TARGET_FILE:sprune_cli>;PYTHONDONTWRITEBYTECODE=1")
+      add_dependencies(sprune_tests sprune_python)
+    endif()
+  endif()
 endif()
 
 if(SPRUNE_BENCH)
