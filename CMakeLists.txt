@@ -61,6 +61,11 @@ target_link_libraries(sprune_cli PRIVATE sprune sprune_render CLI11::CLI11 nlohm
 # The Python module `sprune` (src/python), over the core library only.
 # pybind11 would take the first python3 on PATH (a pyenv one, say); the module
 # is for Debian's own interpreter unless -DPYTHON_EXECUTABLE says otherwise.
+if(SPRUNE_PYTHON AND SPRUNE_SANITIZE)
+  # An ASan-instrumented module loads only into a python with the runtime preloaded.
+  message(STATUS "SPRUNE_SANITIZE: the Python module is not built")
+  set(SPRUNE_PYTHON OFF)
+endif()
 if(SPRUNE_PYTHON)
   if(NOT DEFINED PYTHON_EXECUTABLE AND EXISTS /usr/bin/python3)
     set(PYTHON_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python for the sprune module")
