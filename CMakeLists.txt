@@ -13,6 +13,9 @@ option(SPRUNE_TESTS "Build the tests" ON)
 option(SPRUNE_BENCH "Build the benchmarks" ON)
 option(SPRUNE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
 add_compile_options(-Wall -Wextra -Wshadow)
 if(SPRUNE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
@@ -31,8 +34,13 @@ file(GLOB SPRUNE_CORE_SOURCES CONFIGURE_DEPENDS src/core/*.cpp src/io/*.cpp src/
 add_library(sprune ${SPRUNE_CORE_SOURCES})
 target_include_directories(sprune PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
-  $<INSTALL_INTERFACE:include>)
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(sprune PRIVATE PkgConfig::XXHASH tinyobjloader::tinyobjloader)
+add_library(sprune::sprune ALIAS sprune)
+if(SPRUNE_SANITIZE)
+  # A sanitized static library needs a sanitized link wherever it is used.
+  target_link_options(sprune INTERFACE $<INSTALL_INTERFACE:-fsanitize=address,undefined>)
+endif()
 
 # The renderer and the image metrics: Embree, TBB and OpenImageIO. Depends on
 # the core, never the other way round. OpenImageIO is linked through
@@ -50,6 +58,8 @@ else()
   add_library(sprune_render INTERFACE)
   target_link_libraries(sprune_render INTERFACE sprune)
 endif()
+set_target_properties(sprune_render PROPERTIES EXPORT_NAME render)
+add_library(sprune::render ALIAS sprune_render)
 
 # The command line: one file per subcommand, thin over the library.
 file(GLOB SPRUNE_CLI_SOURCES CONFIGURE_DEPENDS src/cli/*.cpp)
@@ -78,5 +88,35 @@ if(SPRUNE_BENCH)
   target_link_libraries(sprune_bench PRIVATE sprune sprune_render benchmark::benchmark)
 endif()
 
-install(TARGETS sprune sprune_render sprune_cli)
-install(DIRECTORY include/sprune DESTINATION include)
+# Installing: the headers, the two libraries, the `sprune` program and a CMake
+# package, so that an outside project's find_package(sprune) gives the targets
+# sprune::sprune (the core) and sprune::render (docs/api.md).
+set(SPRUNE_PACKAGE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/sprune)
+install(TARGETS sprune sprune_render EXPORT sprune-targets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(TARGETS sprune_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/sprune DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT sprune-targets NAMESPACE sprune:: DESTINATION ${SPRUNE_PACKAGE_DIR})
+configure_package_config_file(cmake/sprune-config.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/sprune-config.cmake INSTALL_DESTINATION ${SPRUNE_PACKAGE_DIR}
+  PATH_VARS CMAKE_INSTALL_BINDIR)
+# 0.x: a new minor version may change the API, so only the same minor matches.
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/sprune-config-version.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/sprune-config.cmake
+  ${CMAKE_CURRENT_BINARY_DIR}/sprune-config-version.cmake DESTINATION ${SPRUNE_PACKAGE_DIR})
+
+if(SPRUNE_TESTS)
+  # Installs into a temporary prefix, then builds and runs tests/install/ (an
+  # outside project) against it with find_package(sprune).
+  add_test(NAME install_package COMMAND ${CMAKE_COMMAND}
+    -DBUILD_DIR=${CMAKE_CURRENT_BINARY_DIR}
+    -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/tests/install
+    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install-test
+    -DLIBDIR=${CMAKE_INSTALL_LIBDIR}
+    -DCXX_COMPILER=${CMAKE_CXX_COMPILER}
+    -DGENERATOR=${CMAKE_GENERATOR}
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/tests/install/run.cmake)
+  set_tests_properties(install_package PROPERTIES TIMEOUT 600)
+endif()
