@@ -4,7 +4,7 @@
 //   [header 4096 B][type table][chunk checksums][elements][faces][vertices][normals]
 // Each section starts on a 4096-byte boundary. Sections after the checksum
 // table form the body, which is cut into chunks of chunk_bytes; each chunk
-// has an xxh64 checksum. A prefix of N elements lies in a prefix of each of
+// has an XXH3-64 checksum. A prefix of N elements lies in a prefix of each of
 // the elements, faces, vertices and normals sections, so reading it touches
 // only those bytes (plus the header, type table and checksum table).
 #pragma once
