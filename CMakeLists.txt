@@ -36,6 +36,7 @@ target_include_directories(sprune PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(sprune PRIVATE PkgConfig::XXHASH tinyobjloader::tinyobjloader)
+target_compile_features(sprune PUBLIC cxx_std_20)  # the headers use <span>: so must their users
 add_library(sprune::sprune ALIAS sprune)
 if(SPRUNE_SANITIZE)
   # A sanitized static library needs a sanitized link wherever it is used.

@@ -8,5 +8,4 @@ message(STATUS "sprune ${sprune_VERSION} from ${sprune_DIR}")
 message(STATUS "sprune program ${SPRUNE_EXECUTABLE}")
 
 add_executable(prune_example main.cpp)
-target_compile_features(prune_example PRIVATE cxx_std_20)
 target_link_libraries(prune_example PRIVATE sprune::sprune sprune::render)

@@ -63,6 +63,15 @@ endforeach()
 message(STATUS "ok: installed bin/sprune, ${LIBDIR}/libsprune{,_render}.a, "
                "${LIBDIR}/cmake/sprune/, ${header_count} headers")
 
+# The example docs/api.md shows is this main.cpp, as it is.
+file(READ ${SOURCE_DIR}/main.cpp example_source)
+file(READ ${SOURCE_DIR}/../../docs/api.md api_page)
+string(FIND "${api_page}" "```cpp\n${example_source}```" example_at)
+if(example_at EQUAL -1)
+  message(FATAL_ERROR "docs/api.md does not show tests/install/main.cpp as it is")
+endif()
+message(STATUS "ok: docs/api.md shows tests/install/main.cpp")
+
 # 2. Configure and build the outside project against the prefix alone.
 run("configuring the outside project" OUT configure_log COMMAND ${CMAKE_COMMAND}
     -S ${SOURCE_DIR} -B ${WORK_DIR}/build -G ${GENERATOR} -DCMAKE_BUILD_TYPE=Release
