@@ -115,6 +115,10 @@ void add_render(CLI::App& app) {
                   "%d or %0Nd (default: the scene's frames, when it has keyframes or frames)");
     add_view_flags(*c, f->view);
     add_prune_flags(*c, f->params);
+    // Not prune_params' 64: render sets kmax to the samples per pixel unless --kmax is given.
+    c->get_option("--kmax")
+        ->description("most elements one pixel can see (default: the samples per pixel, M * M)")
+        ->default_str("");
     c->add_option("--width", f->width, "image width in pixels (default: the height)");
     c->add_option("--spp", f->spp, "M: M x M samples per pixel (kmax defaults to M * M)")->capture_default_str();
     c->add_option("--seed", f->seed, "sample seed")->capture_default_str();
