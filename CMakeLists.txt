@@ -38,8 +38,10 @@ target_include_directories(sprune PUBLIC
 target_link_libraries(sprune PRIVATE PkgConfig::XXHASH tinyobjloader::tinyobjloader)
 target_compile_features(sprune PUBLIC cxx_std_20)  # the headers use <span>: so must their users
 add_library(sprune::sprune ALIAS sprune)
-if(SPRUNE_SANITIZE)
-  # A sanitized static library needs a sanitized link wherever it is used.
+if(SPRUNE_SANITIZE OR SPRUNE_FUZZ)
+  # A sanitized static library needs a sanitized link wherever it is used
+  # (SPRUNE_FUZZ: the fuzz branch's option, which implies the sanitizers; its
+  # coverage hooks are resolved by the AddressSanitizer runtime).
   target_link_options(sprune INTERFACE $<INSTALL_INTERFACE:-fsanitize=address,undefined>)
 endif()
 
