@@ -25,7 +25,9 @@
 // The section table in the header is redundant: the reader recomputes the
 // layout from the counts and refuses a file whose table disagrees, so a
 // damaged or malicious header cannot point anywhere but the computed layout.
+#include <dirent.h>
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -33,7 +35,9 @@
 
 #include <algorithm>
 #include <bit>
+#include <cctype>
 #include <cerrno>
+#include <charconv>
 #include <cmath>
 #include <cstddef>
 #include <cstdio>
@@ -41,6 +45,7 @@
 #include <filesystem>
 #include <limits>
 #include <random>
+#include <string_view>
 
 #include "sprune/file.h"
 
@@ -212,6 +217,52 @@ void validate_set(const std::string& path, const element_set& set, const write_p
         fail("vertices or faces not owned by any element");
 }
 
+// The temporary a writer of destination `name` in process pid uses: the
+// destination's name hidden, then ".tmp.<pid>.<8 hex digits>".
+std::string temp_name(const std::string& name, long pid, unsigned random) {
+    char suffix[40];
+    std::snprintf(suffix, sizeof suffix, ".tmp.%ld.%08x", pid, random);
+    std::string file = ".";  // piece by piece: GCC 12 warns (-Wrestrict, wrongly) about "." + name
+    file += name;
+    file += suffix;
+    return file;
+}
+
+// The pid in a temporary's name for destination `name`; 0 if the name is
+// not one (another file, or a name that only looks alike).
+long temp_owner(std::string_view file, const std::string& name) {
+    const std::string prefix = "." + name + ".tmp.";
+    if (!file.starts_with(prefix)) return 0;
+    file.remove_prefix(prefix.size());
+    long pid = 0;
+    const auto [end, status] = std::from_chars(file.data(), file.data() + file.size(), pid);
+    const std::string_view rest(end, static_cast<size_t>(file.data() + file.size() - end));
+    if (status != std::errc{} || pid <= 0 || rest.size() != 9 || rest[0] != '.' ||
+        !std::all_of(rest.begin() + 1, rest.end(), [](char c) { return std::isxdigit(static_cast<unsigned char>(c)) != 0; }))
+        return 0;
+    return pid;
+}
+
+// Removes the temporaries of destination `name` in folder left by writers
+// that died (killed, or the machine's power cut) before renaming them. Only
+// those whose process no longer exists: a live process may be writing the
+// same destination now, and the last rename wins as it would have anyway;
+// this process's own other temporaries (another thread's) are left too. A
+// dead writer's pid reused by a new process keeps its temporary until a
+// later write finds it dead. Best effort: a failure to list or remove is
+// not an error of the write, which has already succeeded.
+void remove_stale_temporaries(const std::string& folder, const std::string& name) {
+    DIR* dir = ::opendir(folder.c_str());
+    if (!dir) return;
+    while (const dirent* entry = ::readdir(dir)) {
+        const long pid = temp_owner(entry->d_name, name);
+        if (pid == 0 || pid == static_cast<long>(::getpid())) continue;
+        if (::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;  // alive
+        ::unlinkat(::dirfd(dir), entry->d_name, 0);
+    }
+    ::closedir(dir);
+}
+
 // A temporary file beside the destination: removed unless committed.
 class temp_file {
 public:
@@ -220,11 +271,10 @@ public:
         std::filesystem::path folder = dest.parent_path();
         folder_ = folder.empty() ? "." : folder.string();
         std::random_device entropy;
+        name_ = dest.filename().string();
         for (int attempt = 0; attempt < 16; ++attempt) {
-            char suffix[32];
-            std::snprintf(suffix, sizeof suffix, ".tmp.%ld.%08x", static_cast<long>(getpid()),
-                          static_cast<unsigned>(entropy()));
-            path_ = (std::filesystem::path(folder_) / ("." + dest.filename().string() + suffix))
+            path_ = (std::filesystem::path(folder_) /
+                     temp_name(name_, static_cast<long>(getpid()), static_cast<unsigned>(entropy())))
                         .string();
             fd_ = ::open(path_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
             if (fd_ >= 0 || errno != EEXIST) break;
@@ -268,6 +318,7 @@ public:
         if (::rename(path_.c_str(), destination_.c_str()) != 0)
             throw error(system_error(destination_, "cannot replace"));
         committed_ = true;
+        remove_stale_temporaries(folder_, name_);
         const int folder_fd = ::open(folder_.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
         if (folder_fd < 0) throw error(system_error(destination_, "cannot open folder to fsync"));
         const int rc = ::fsync(folder_fd);
@@ -278,7 +329,7 @@ public:
     }
 
 private:
-    std::string destination_, folder_, path_;
+    std::string destination_, folder_, name_, path_;
     int fd_ = -1;
     bool committed_ = false;
 };

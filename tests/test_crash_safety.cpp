@@ -1,0 +1,254 @@
+// Crash safety of the .sprune writer (issue 6, item 3): `sprune prepare`
+// killed with SIGKILL at random moments while it writes over an existing
+// file leaves the destination either the complete old file or the complete
+// new one, checksums valid; the next successful write removes the
+// temporaries the killed writers left.
+#include <gtest/gtest.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <thread>
+
+#include "cli_util.h"
+#include "sprune/file.h"
+#include "sprune/generate.h"
+#include "test_util.h"
+
+extern char** environ;
+
+using namespace sprune;
+using namespace sprune::testing;
+
+namespace {
+
+using clock_type = std::chrono::steady_clock;
+
+// Starts `sprune ARGS...` with its output discarded; returns its pid.
+pid_t spawn_sprune(const std::vector<std::string>& args) {
+    std::vector<std::string> words = {SPRUNE_CLI_PATH};
+    words.insert(words.end(), args.begin(), args.end());
+    std::vector<char*> argv;
+    for (std::string& w : words) argv.push_back(w.data());
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
+    posix_spawn_file_actions_addopen(&actions, 2, "/dev/null", O_WRONLY, 0);
+    pid_t pid = -1;
+    const int rc = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
+    posix_spawn_file_actions_destroy(&actions);
+    EXPECT_EQ(rc, 0) << "cannot start " << argv[0];
+    return rc == 0 ? pid : -1;
+}
+
+// The temporaries of destination `name` in folder, by the writer's naming.
+std::vector<std::string> temporaries(const std::string& folder, const std::string& name) {
+    std::vector<std::string> found;
+    for (const auto& entry : std::filesystem::directory_iterator(folder)) {
+        const std::string file = entry.path().filename().string();
+        if (file.rfind("." + name + ".tmp.", 0) == 0) found.push_back(file);
+    }
+    return found;
+}
+
+bool verifies(const std::string& path) {
+    try {
+        sprune_reader reader(path);
+        return reader.verify_all();
+    } catch (const error& e) {
+        ADD_FAILURE() << e.what();
+        return false;
+    }
+}
+
+// How one lane of kills went.
+struct lane_result {
+    int landed_old = 0, landed_new = 0, finished = 0, during_write = 0;
+    std::string failure;  // the first check that failed, or ""
+};
+
+// Whether a temporary of destination `name` written by pid exists.
+bool has_temporary(const std::string& folder, const std::string& name, pid_t pid) {
+    const std::string prefix = "." + name + ".tmp." + std::to_string(pid) + ".";
+    for (const std::string& file : temporaries(folder, name))
+        if (file.rfind(prefix, 0) == 0) return true;
+    return false;
+}
+
+// `rounds` kills of prepare writing over dest, which holds versions[0]
+// first. Each round writes the version dest does not hold and kills the
+// writer: even rounds after a delay spread over a whole run (start-up,
+// reading, finding elements, ordering, writing, and a little past),
+// odd rounds once its temporary has appeared, after a delay spread over the
+// write's measured duration and a fifth as much again (so some land after
+// the rename). Then dest must be one version or the other, byte for byte,
+// and verify.
+lane_result kill_lane(const std::string& ply, const std::string& dest, const std::string (&versions)[2],
+                      const std::string (&seeds)[2], int rounds, double run_seconds, double write_seconds,
+                      uint64_t seed) {
+    const std::filesystem::path dest_path(dest);
+    const std::string folder = dest_path.parent_path().string(), name = dest_path.filename().string();
+    std::mt19937_64 random(seed);
+    lane_result r;
+    int current = 0;  // the version dest holds
+    for (int round = 0; round < rounds && r.failure.empty(); ++round) {
+        const int target = 1 - current;
+        const bool in_write = round % 2 == 1;
+        const double delay = std::uniform_real_distribution<double>(
+            0.0, in_write ? 1.2 * write_seconds : 1.1 * run_seconds)(random);
+        const pid_t pid = spawn_sprune({"prepare", ply, "-o", dest, "--seed", seeds[target]});
+        if (pid <= 0) return r;
+        int status = 0;
+        bool reaped = false;
+        if (in_write) {  // wait for the write to begin, or the run to end
+            const auto give_up = clock_type::now() + std::chrono::duration<double>(10 * run_seconds + 10);
+            while (!has_temporary(folder, name, pid) && clock_type::now() < give_up) {
+                if (::waitpid(pid, &status, WNOHANG) == pid) {
+                    reaped = true;
+                    break;
+                }
+                std::this_thread::sleep_for(std::chrono::microseconds(200));
+            }
+        }
+        if (!reaped) {
+            std::this_thread::sleep_for(std::chrono::duration<double>(delay));
+            const bool writing = has_temporary(folder, name, pid);
+            ::kill(pid, SIGKILL);
+            if (::waitpid(pid, &status, 0) != pid) r.failure = "waitpid failed";
+            // The temporary is there after the kill only if the writer had it open.
+            if (writing && has_temporary(folder, name, pid)) ++r.during_write;
+        }
+        if (WIFEXITED(status)) {
+            if (WEXITSTATUS(status) != 0) r.failure = "prepare failed with " + std::to_string(WEXITSTATUS(status));
+            ++r.finished;
+        }
+
+        const std::string now = slurp(dest);
+        const bool is_old = now == versions[current], is_new = now == versions[target];
+        if (!is_old && !is_new)
+            r.failure = "round " + std::to_string(round) + ": the destination is neither file (" +
+                        std::to_string(now.size()) + " bytes)";
+        else if (!verifies(dest))
+            r.failure = "round " + std::to_string(round) + ": the destination does not verify";
+        if (is_new) {
+            ++r.landed_new;
+            current = target;
+        } else {
+            ++r.landed_old;
+        }
+    }
+    return r;
+}
+
+}  // namespace
+
+// A plant of 20,000 leaves (a 3 MB file) is prepared with two seeds: two
+// complete files, A and B, byte-different. Two lanes (one a core, on two
+// destinations) of 25 rounds each: each round starts `sprune prepare` of
+// the version its destination does not hold and SIGKILLs it at a seeded
+// random moment (kill_lane), then checks the destination is byte-identical
+// to the old or the new complete file and passes checksum verification.
+TEST(CrashSafety, KilledPrepareLeavesTheOldOrTheNewFile) {
+    temp_dir dir("crash");
+    const std::string ply = dir / "plant.ply";
+    plant_params plant;
+    plant.leaves = 20000;
+    write_ply(ply, generate_plant(plant));
+
+    // The two complete files, and one run's timings.
+    ASSERT_EQ(run_sprune("prepare " + ply + " -o " + dir / "a.sprune --seed 1", dir).code, 0);
+    const auto started = clock_type::now();
+    run_result timed = run_sprune("prepare " + ply + " -o " + dir / "b.sprune --seed 2 --json", dir);
+    const double run_seconds = std::chrono::duration<double>(clock_type::now() - started).count();
+    ASSERT_EQ(timed.code, 0) << timed.err;
+    const double write_seconds = nlohmann::json::parse(timed.out)["write_seconds"].get<double>();
+    const std::string versions[2] = {slurp(dir / "a.sprune"), slurp(dir / "b.sprune")};
+    const std::string seeds[2] = {"1", "2"};
+    ASSERT_NE(versions[0], versions[1]);
+
+    constexpr int lanes = 2, rounds = 25;
+    std::vector<std::string> dests;
+    std::vector<lane_result> results(lanes);
+    std::vector<std::thread> threads;
+    const auto loop_start = clock_type::now();
+    for (int lane = 0; lane < lanes; ++lane) {
+        dests.push_back(dir / ("dest" + std::to_string(lane)) + ".sprune");
+        std::filesystem::copy_file(dir / "a.sprune", dests.back());
+        threads.emplace_back([&, lane] {
+            results[lane] = kill_lane(ply, dests[lane], versions, seeds, rounds, run_seconds, write_seconds,
+                                      20261215 + lane);
+        });
+    }
+    for (std::thread& t : threads) t.join();
+    const double loop_seconds = std::chrono::duration<double>(clock_type::now() - loop_start).count();
+
+    lane_result total;
+    for (const lane_result& r : results) {
+        EXPECT_EQ(r.failure, "");
+        total.landed_old += r.landed_old;
+        total.landed_new += r.landed_new;
+        total.finished += r.finished;
+        total.during_write += r.during_write;
+    }
+    EXPECT_EQ(total.landed_old + total.landed_new, lanes * rounds);
+    std::printf("[ crash    ] %d kills: %d left the old file, %d the new one (%d of these runs had "
+                "finished), %d killed while writing (temporary left); one run %.2f s, its write %.3f s; "
+                "kills %.1f s\n",
+                lanes * rounds, total.landed_old, total.landed_new, total.finished, total.during_write,
+                run_seconds, write_seconds, loop_seconds);
+    // The kills must reach the write itself, or the test shows nothing.
+    EXPECT_GT(total.during_write, 0);
+
+    // The next successful write replaces the file and removes what the
+    // killed writers left (their processes are gone).
+    for (const std::string& dest : dests) {
+        const bool holds_a = slurp(dest) == versions[0];
+        run_result last = run_sprune("prepare " + ply + " -o " + dest + " --seed " + seeds[holds_a ? 1 : 0], dir);
+        ASSERT_EQ(last.code, 0) << last.err;
+        EXPECT_EQ(slurp(dest), versions[holds_a ? 1 : 0]);
+        EXPECT_TRUE(verifies(dest));
+        const std::string name = std::filesystem::path(dest).filename().string();
+        EXPECT_EQ(temporaries(dir.path.string(), name), std::vector<std::string>{}) << name;
+    }
+}
+
+// What a successful write removes: temporaries of its own destination whose
+// writer is dead. A live writer's (here the test's parent, alive), another
+// destination's, and names that only look alike are left.
+TEST(CrashSafety, OnlyDeadWritersTemporariesAreRemoved) {
+    const std::string dir = test_dir();
+    const pid_t dead = spawn_sprune({"--version"});
+    ASSERT_GT(dead, 0);
+    ASSERT_EQ(::waitpid(dead, nullptr, 0), dead);
+    const auto tmp = [](const std::string& dest, long pid, const std::string& hex) {
+        return "." + dest + ".tmp." + std::to_string(pid) + "." + hex;
+    };
+    const std::string stale = tmp("o.sprune", dead, "0badf00d");
+    const std::vector<std::string> kept = {
+        tmp("o.sprune", ::getppid(), "00000001"),  // a live writer
+        tmp("other.sprune", dead, "00000002"),     // another destination
+        tmp("o.sprune", dead, "nothex!!"),         // not the writer's name
+        tmp("o.sprune", dead, "123"),
+        ".o.sprune.tmp.0.00000003",  // pid 0 would mean "my process group" to kill()
+    };
+    for (const std::string& file : kept) write_file(dir + "/" + file, "x");
+    write_file(dir + "/" + stale, "x");
+
+    element_set set;  // an empty set is a valid file
+    write_sprune(dir + "/o.sprune", set, {});
+    EXPECT_FALSE(std::filesystem::exists(dir + "/" + stale));
+    for (const std::string& file : kept) EXPECT_TRUE(std::filesystem::exists(dir + "/" + file)) << file;
+    // Failed writes remove nothing but their own temporary.
+    write_file(dir + "/" + stale, "x");
+    set.elements.resize(1);  // owns no faces: refused before anything is written
+    EXPECT_THROW(write_sprune(dir + "/o.sprune", set, {}), error);
+    EXPECT_TRUE(std::filesystem::exists(dir + "/" + stale));
+}
