@@ -49,10 +49,10 @@ struct temp_dir {
     std::string operator/(const std::string& file) const { return (path / file).string(); }
 };
 
-// Runs `sprune ARGS` (arguments already shell-quoted where needed).
-inline run_result run_sprune(const std::string& args, const temp_dir& dir) {
+// Runs `PREFIX sprune ARGS` (arguments already shell-quoted where needed).
+inline run_result run_sprune_command(const std::string& prefix, const std::string& args, const temp_dir& dir) {
     std::string out = dir / ".stdout", err = dir / ".stderr";
-    std::string cmd = std::string(SPRUNE_CLI_PATH) + " " + args + " >" + out + " 2>" + err + " </dev/null";
+    std::string cmd = prefix + std::string(SPRUNE_CLI_PATH) + " " + args + " >" + out + " 2>" + err + " </dev/null";
     int status = std::system(cmd.c_str());
     run_result r;
     r.code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
@@ -60,6 +60,9 @@ inline run_result run_sprune(const std::string& args, const temp_dir& dir) {
     r.err = slurp(err);
     return r;
 }
+
+// Runs `sprune ARGS` (arguments already shell-quoted where needed).
+inline run_result run_sprune(const std::string& args, const temp_dir& dir) { return run_sprune_command("", args, dir); }
 
 // The error contract of bad input: exit 1, one line on standard error that
 // starts "sprune: error: " and holds needle.

@@ -26,10 +26,13 @@ struct prepare_params {
 struct prepare_stats {
     uint64_t faces_read = 0;
     uint64_t elements = 0;
+    uint64_t zero_area_skipped = 0;  // elements of zero area, dropped (they draw nothing)
     double import_seconds = 0, elements_seconds = 0, order_seconds = 0, write_seconds = 0;
 };
 
 // Finds the elements of a mesh and puts them in reverse pruning order.
+// Elements of zero area are dropped (counted in stats); a mesh whose every
+// element has zero area is an error.
 element_set prepare_elements(const mesh& input, const prepare_params& params,
                              prepare_stats* stats = nullptr);
 // Reads a mesh file, prepares it and writes the .sprune file (atomically).

@@ -1,5 +1,6 @@
 // sprune: the command line. Every failure is one line on standard error and
-// a non-zero exit: 1 for bad input, 2 for bad usage (CLI11), 70 for a bug.
+// a non-zero exit: 1 for bad input, 2 for bad usage (a flag CLI11 refuses),
+// 70 for a bug.
 #include <cstdio>
 #include <new>
 
@@ -26,8 +27,12 @@ int main(int argc, char** argv) {
     sprune::cli::add_movie(app);
     try {
         app.parse(argc, argv);
-    } catch (const CLI::ParseError& e) {
+    } catch (const CLI::Success& e) {  // --help, --version
         return app.exit(e);
+    } catch (const CLI::ParseError& e) {
+        // CLI11 would add "Run with --help ..." on a second line.
+        std::fprintf(stderr, "sprune: error: %s (see --help)\n", sprune::cli::one_line(e.what()).c_str());
+        return 2;
     } catch (const sprune::error& e) {
         std::fprintf(stderr, "sprune: error: %s\n", e.what());
         return 1;

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <filesystem>
 #include <string>
 
 namespace sprune {
@@ -16,6 +17,8 @@ mesh read_mesh(const std::string& path) {
     std::string lower = extension;
     std::transform(lower.begin(), lower.end(), lower.begin(),
                    [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    std::error_code ec;
+    if (std::filesystem::is_directory(path, ec)) throw error(path + ": not a regular file");
     if (lower == ".ply") return read_ply(path);
     if (lower == ".obj") return read_obj(path);
     throw error(path + ": unsupported mesh format '" + extension + "' (expected .ply or .obj)");

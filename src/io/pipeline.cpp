@@ -2,6 +2,7 @@
 #include "sprune/pipeline.h"
 
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 
 namespace sprune {
@@ -10,12 +11,38 @@ namespace {
 double seconds_since(std::chrono::steady_clock::time_point start) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
+// Elements of zero area (every face degenerate) or of an area too large for
+// a float draw nothing and would only take a place in the order: they are
+// dropped, and their number returned. The drawn ones keep their order.
+uint64_t drop_zero_area(element_set& set) {
+    std::vector<uint32_t> order, dropped;
+    for (uint32_t i = 0; i < set.elements.size(); ++i) {
+        const float area = set.elements[i].area;
+        (area > 0 && std::isfinite(area) ? order : dropped).push_back(i);
+    }
+    if (dropped.empty()) return 0;
+    if (order.empty())
+        throw error("every element has zero or overflowing area (" + std::to_string(dropped.size()) +
+                    " elements): nothing to draw");
+    const size_t kept = order.size();
+    order.insert(order.end(), dropped.begin(), dropped.end());
+    set = reorder(set, order);
+    const element_record& last = set.elements[kept - 1];
+    set.elements.resize(kept);
+    set.vertices.resize(last.first_vertex + last.vertex_count);
+    set.faces.resize(last.first_face + last.face_count);
+    if (!set.normals.empty()) set.normals.resize(set.vertices.size());
+    update_element_stats(set);
+    return dropped.size();
+}
+
 }  // namespace
 
 element_set prepare_elements(const mesh& input, const prepare_params& params,
                              prepare_stats* stats) {
     auto start = std::chrono::steady_clock::now();
     element_set found = find_elements(input, {params.type, params.mode, params.weld});
+    const uint64_t skipped = drop_zero_area(found);
     double found_seconds = seconds_since(start);
     start = std::chrono::steady_clock::now();
     std::vector<vec3f> pivots(found.elements.size());
@@ -25,6 +52,7 @@ element_set prepare_elements(const mesh& input, const prepare_params& params,
     if (stats) {
         stats->faces_read = input.face_count();
         stats->elements = ordered.elements.size();
+        stats->zero_area_skipped = skipped;
         stats->elements_seconds = found_seconds;
         stats->order_seconds = seconds_since(start);
     }
@@ -38,7 +66,12 @@ prepare_stats prepare_file(const std::string& input_path, const std::string& out
     auto start = std::chrono::steady_clock::now();
     mesh input = read_mesh(input_path);
     stats.import_seconds = seconds_since(start);
-    element_set set = prepare_elements(input, params, &stats);
+    element_set set;
+    try {
+        set = prepare_elements(input, params, &stats);
+    } catch (const error& e) {
+        throw error(input_path + ": " + e.what());
+    }
     start = std::chrono::steady_clock::now();
     write_sprune(output_path, set, {params.order, params.seed});
     stats.write_seconds = seconds_since(start);

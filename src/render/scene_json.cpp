@@ -68,6 +68,9 @@ struct scene_reader {
     }
     int integer(const json& j, const std::string& where) const {
         if (!j.is_number_integer() && !j.is_number_unsigned()) fail(where, "expected an integer");
+        if (j.is_number_unsigned() ? j.get<uint64_t>() > uint64_t(INT32_MAX)
+                                   : j.get<int64_t>() < INT32_MIN || j.get<int64_t>() > INT32_MAX)
+            fail(where, "integer out of range");
         return j.get<int>();
     }
     uint64_t unsigned_integer(const json& j, const std::string& where) const {
@@ -197,6 +200,9 @@ struct scene_reader {
 }  // namespace
 
 render_sequence read_sequence_json(const std::string& path) {
+    std::error_code ec;
+    if (std::filesystem::exists(path, ec) && !std::filesystem::is_regular_file(path, ec))
+        throw error(path + ": not a regular file");
     std::ifstream file(path, std::ios::binary);
     if (!file) throw error(path + ": cannot open scene file");
     std::stringstream buffer;

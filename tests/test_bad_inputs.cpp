@@ -1,0 +1,405 @@
+// The table of bad inputs (issue 6, item 5; docs/reliability.md): every kind
+// of bad mesh, .sprune file, scene and flag, run through the command line.
+// Each must give exactly one line on standard error, "sprune: error: ..."
+// holding a stable part of the message, and its exit code (1 bad input, 2 a
+// flag refused at parsing), leave every file it was given unchanged and
+// create nothing; or, where the input is usable, exit 0 with one
+// "sprune: warning: ..." line saying what was skipped. The bad files are
+// made here from good ones.
+//
+// SPRUNE_RELIABILITY_TABLE=FILE writes the table's rows (the messages as
+// this run printed them) to FILE, for docs/reliability.md.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+
+// Header-only: the test reseals crafted headers independently of the library.
+#define XXH_INLINE_ALL
+#include <xxhash.h>
+
+#include "cli_util.h"
+#include "sprune/file.h"
+#include "sprune/generate.h"
+#include "sprune/mesh.h"
+#include "sprune/pipeline.h"
+
+using namespace sprune;
+using namespace sprune::testing;
+
+namespace {
+
+struct bad_input {
+    std::string kind;    // what is wrong, the table's first column
+    std::string args;    // sprune's arguments, paths relative to the case folder
+    int code;            // 1 bad input, 2 flag refused, 0 usable (a warning)
+    std::string needle;  // a stable part of the message
+};
+
+// Header fields of format version 1 (docs/format.md).
+constexpr size_t off_version = 8, off_element_count = 16, off_face_count = 24,
+                 off_vertex_count = 32, off_sections = 96, off_chunk_count = 192,
+                 off_body_offset = 200, off_file_bytes = 208, off_header_checksum = 224;
+enum { sec_types, sec_checksums, sec_elements, sec_faces, sec_vertices, sec_normals };
+
+uint64_t load_u64(const std::string& b, size_t offset) {
+    uint64_t v;
+    std::memcpy(&v, b.data() + offset, 8);
+    return v;
+}
+void store_u64(std::string& b, size_t offset, uint64_t v) { std::memcpy(b.data() + offset, &v, 8); }
+uint64_t section_offset(const std::string& b, int s) { return load_u64(b, off_sections + 16 * s); }
+uint64_t section_middle(const std::string& b, int s) {
+    return section_offset(b, s) + load_u64(b, off_sections + 16 * s + 8) / 2;
+}
+void reseal_header(std::string& b) {
+    store_u64(b, off_header_checksum, 0);
+    store_u64(b, off_header_checksum, XXH3_64bits(b.data(), 4096));
+}
+std::string flipped(std::string b, uint64_t offset) {
+    b[offset] = static_cast<char>(b[offset] ^ 0x10);
+    return b;
+}
+
+// Counts the file cannot hold, with a section table that agrees with them
+// (as docs/format.md lays them out) and a valid header checksum: only the
+// file's size gives the lie.
+std::string claims_huge_counts(std::string b) {
+    const uint64_t page = 4096, chunk = 1 << 16;
+    const auto align = [&](uint64_t x) { return (x + page - 1) / page * page; };
+    const uint64_t n = uint64_t{1} << 32;  // elements, faces and vertices: the most allowed
+    const uint64_t bytes[6] = {72, 0, n * 48, n * 16, n * 24, 0};
+    const uint64_t body = align(bytes[2]) + align(bytes[3]) + align(bytes[4]);
+    const uint64_t chunks = (body + chunk - 1) / chunk;
+    uint64_t offset = 4096;
+    for (int s = 0; s < 6; ++s) {
+        const uint64_t size = s == sec_checksums ? chunks * 8 : bytes[s];
+        store_u64(b, off_sections + 16 * s, offset);
+        store_u64(b, off_sections + 16 * s + 8, size);
+        offset = align(offset + size);
+    }
+    for (size_t field : {off_element_count, off_face_count, off_vertex_count}) store_u64(b, field, n);
+    store_u64(b, off_chunk_count, chunks);
+    store_u64(b, off_body_offset, section_offset(b, sec_elements));
+    store_u64(b, off_file_bytes, offset);
+    reseal_header(b);
+    return b;
+}
+
+// An ASCII PLY of three vertices and the given face lines.
+std::string ascii_ply(const std::string& vertices, int faces, const std::string& face_lines) {
+    return "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+           "property float z\nelement face " +
+           std::to_string(faces) + "\nproperty list uchar int vertex_indices\nend_header\n" + vertices +
+           face_lines;
+}
+const std::string tri = "0 0 0\n1 0 0\n0 1 0\n";
+
+// Every file in the folder and its bytes.
+std::map<std::string, std::string> snapshot(const std::filesystem::path& dir) {
+    std::map<std::string, std::string> files;
+    for (const auto& e : std::filesystem::recursive_directory_iterator(dir))
+        if (e.is_regular_file() && e.path().filename() != ".stdout" && e.path().filename() != ".stderr")
+            files[e.path().lexically_relative(dir).string()] = slurp(e.path().string());
+    return files;
+}
+
+// Runs sprune in the case folder. Commands other than render run with 2 GB
+// of address space: a reader that allocated what a lying header claims
+// would fail with "out of memory" instead of the message expected. (render
+// is left unlimited: Embree and TBB reserve address space up front.)
+run_result run_in(const temp_dir& dir, const std::string& args) {
+    const std::string limit = args.rfind("render", 0) == 0 ? "" : "ulimit -v 2000000 && ";
+    return run_sprune_command("cd '" + dir.path.string() + "' && " + limit, args, dir);
+}
+
+}  // namespace
+
+TEST(BadInputs, Table) {
+    temp_dir dir("bad-inputs");
+    const auto put = [&](const std::string& name, const std::string& bytes) {
+        std::ofstream(dir / name, std::ios::binary) << bytes;
+    };
+
+    // The good inputs the bad ones are made from.
+    plant_params plant;
+    plant.leaves = 300;
+    const mesh leaves = generate_plant(plant);
+    write_ply(dir / "plant.ply", leaves);
+    write_sprune(dir / "plant.sprune", prepare_elements(leaves, {}), {});
+    const std::string ply = slurp(dir / "plant.ply"), file = slurp(dir / "plant.sprune");
+    const size_t header_end = ply.find("end_header\n") + 11;
+    const size_t face_start = header_end + leaves.positions.size() * 15;  // xyz floats, rgb bytes
+    std::filesystem::create_directory(dir / "folder");
+    std::filesystem::create_directory(dir / "folder.obj");
+    std::filesystem::create_directory(dir / "folder.sprune");
+    std::filesystem::create_directory(dir / "folder.json");
+
+    // Meshes.
+    put("text.ply", "this is not a mesh\n");
+    put("cut-header.ply", ply.substr(0, header_end - 20));
+    put("cut-vertices.ply", ply.substr(0, header_end + 100));
+    put("cut-faces.ply", ply.substr(0, face_start + 50));
+    put("cut-last-face.ply", ply.substr(0, ply.size() - 7));
+    std::string renamed = ply;
+    renamed.replace(renamed.find("element face"), 12, "elemenu face");
+    put("flipped-header.ply", renamed);
+    put("huge-vertices.ply",
+        "ply\nformat binary_little_endian 1.0\nelement vertex 1099511627776\nproperty float x\n"
+        "property float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\n"
+        "end_header\n" + std::string(100, '\0'));
+    put("huge-faces.ply",
+        "ply\nformat binary_little_endian 1.0\nelement vertex 0\nproperty float x\nproperty float y\n"
+        "property float z\nelement face 4611686018427387904\nproperty list uchar int vertex_indices\n"
+        "end_header\n" + std::string(100, '\0'));
+    put("huge-list.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+                         "property float y\nproperty float z\nelement face 1\n"
+                         "property list uint int vertex_indices\nend_header\n" +
+                             std::string(36, '\0') + std::string("\xff\xff\xff\xff", 4) + std::string(12, '\0'));
+    put("index-past.ply", ascii_ply(tri, 1, "3 0 1 7\n"));
+    put("index-negative.ply", ascii_ply(tri, 1, "3 0 -1 2\n"));
+    put("nan.ply", ascii_ply("0 0 0\n1 nan 0\n0 1 0\n", 1, "3 0 1 2\n"));
+    put("inf.ply", ascii_ply("0 0 0\n1 0 inf\n0 1 0\n", 1, "3 0 1 2\n"));
+    put("two-corners.ply", ascii_ply(tri, 1, "2 0 1\n"));
+    put("no-faces.ply", ascii_ply(tri, 0, ""));
+    put("format.ply", "ply\nformat binary_middle_endian 1.0\nend_header\n");
+    put("degenerate.ply", "ply\nformat ascii 1.0\nelement vertex 6\nproperty float x\nproperty float y\n"
+                          "property float z\nelement face 2\nproperty list uchar int vertex_indices\n"
+                          "end_header\n0 0 0\n1 0 0\n0 1 0\n5 5 5\n6 6 6\n7 7 7\n3 0 1 2\n3 3 4 5\n");
+    put("all-degenerate.ply", ascii_ply("0 0 0\n1 0 0\n2 0 0\n", 1, "3 0 1 2\n"));
+    put("overflow.ply", "ply\nformat ascii 1.0\nelement vertex 6\nproperty float x\nproperty float y\n"
+                        "property float z\nelement face 2\nproperty list uchar int vertex_indices\n"
+                        "end_header\n0 0 0\n1 0 0\n0 1 0\n0 0 0\n1e30 0 0\n0 1e30 0\n3 0 1 2\n3 3 4 5\n");
+    put("index-past.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n");
+    put("index-negative.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -1 -2 -5\n");
+    put("index-zero.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n");
+    put("nan.obj", "v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n");
+    put("word.obj", "v 0 0 0\nv 1 abc 0\nv 0 1 0\nf 1 2 3\n");
+    put("no-faces.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n");
+    put("empty.obj", "");
+    put("plant.stl", "solid\n");
+
+    // .sprune files.
+    put("empty.sprune", "");
+    put("cut-header.sprune", file.substr(0, 100));
+    put("cut-types.sprune", file.substr(0, section_offset(file, sec_types) + 30));
+    put("cut-checksums.sprune", file.substr(0, section_offset(file, sec_checksums) + 4));
+    put("cut-elements.sprune", file.substr(0, section_middle(file, sec_elements)));
+    put("cut-faces.sprune", file.substr(0, section_middle(file, sec_faces)));
+    put("cut-vertices.sprune", file.substr(0, section_middle(file, sec_vertices)));
+    put("cut-last-byte.sprune", file.substr(0, file.size() - 1));
+    put("trailing.sprune", file + std::string(10, '\0'));
+    put("magic.sprune", flipped(file, 1));
+    std::string future = file;
+    future[off_version] = 2;
+    put("future.sprune", future);
+    std::string zero_version = file;
+    zero_version[off_version] = 0;
+    put("version0.sprune", zero_version);
+    put("flip-header.sprune", flipped(file, 40));
+    put("flip-types.sprune", flipped(file, section_offset(file, sec_types) + 3));
+    put("flip-checksums.sprune", flipped(file, section_offset(file, sec_checksums) + 2));
+    put("flip-elements.sprune", flipped(file, section_middle(file, sec_elements)));
+    put("flip-faces.sprune", flipped(file, section_middle(file, sec_faces)));
+    put("flip-vertices.sprune", flipped(file, section_middle(file, sec_vertices)));
+    std::string overflow = file;
+    store_u64(overflow, off_element_count, uint64_t{1} << 60);
+    reseal_header(overflow);
+    put("overflow.sprune", overflow);
+    std::string disagrees = file;
+    store_u64(disagrees, off_element_count, uint64_t{1} << 40);
+    reseal_header(disagrees);
+    put("table.sprune", disagrees);
+    put("huge.sprune", claims_huge_counts(file));
+
+    // Scenes.
+    const std::string object = "{\"file\": \"plant.sprune\"}";
+    put("syntax.json", "{\n  \"objects\": [\n    {\"file\": \"plant.sprune\",}\n  ]\n}\n");
+    put("array.json", "[1, 2]\n");
+    put("no-objects.json", "{\"camera\": {}}\n");
+    put("no-file.json", "{\"objects\": [{\"u\": 0.5}]}\n");
+    put("missing-file.json", "{\"objects\": [{\"file\": \"nothere.sprune\"}]}\n");
+    put("not-sprune.json", "{\"objects\": [{\"file\": \"plant.ply\"}]}\n");
+    put("wrong-type.json", "{\"objects\": [{\"file\": \"plant.sprune\", \"u\": \"half\"}]}\n");
+    put("unknown-key.json", "{\"objects\": [{\"file\": \"plant.sprune\", \"trasform\": []}]}\n");
+    put("int-range.json", "{\"image\": {\"width\": 10000000000}, \"objects\": [" + object + "]}\n");
+    put("scene-u.json", "{\"objects\": [{\"file\": \"plant.sprune\", \"u\": 2}]}\n");
+    put("transform.json", "{\"objects\": [{\"file\": \"plant.sprune\", \"transform\": [1, 2, 3]}]}\n");
+    put("budget.json", "{\"image\": {\"width\": 16, \"height\": 16, \"memory_budget\": \"1K\"}, \"objects\": [" +
+                           object + "]}\n");
+
+    const std::string render = "render plant.sprune --distance 5 --width 16 --height 16 --spp 1 ";
+    const std::string prune = "prune plant.sprune -o out.ply ";
+    const std::vector<bad_input> table = {
+        // Meshes.
+        {"mesh file missing", "prepare missing.ply -o out.sprune", 1, "missing.ply: cannot open"},
+        {"mesh path is a folder", "prepare folder -o out.sprune", 1, "folder: not a regular file"},
+        {"mesh path is a folder named .obj", "prepare folder.obj -o out.sprune", 1, "not a regular file"},
+        {"mesh of an unknown format", "prepare plant.stl -o out.sprune", 1, "unsupported mesh format '.stl'"},
+        {"PLY that is text", "prepare text.ply -o out.sprune", 1, "not a PLY file"},
+        {"PLY truncated in its header", "prepare cut-header.ply -o out.sprune", 1, "truncated PLY header"},
+        {"PLY truncated in its vertices", "prepare cut-vertices.ply -o out.sprune", 1,
+         "element 'vertex' claims 1200 entries, more than the file can hold"},
+        {"PLY truncated in its faces", "prepare cut-faces.ply -o out.sprune", 1, "element 'face' claims 300 entries, more than the file can hold"},
+        {"PLY truncated in its last face", "prepare cut-last-face.ply -o out.sprune", 1,
+         "truncated: the file ends in face 299 of 300"},
+        {"PLY header keyword damaged", "prepare flipped-header.ply -o out.sprune", 1, "unknown header keyword 'elemenu'"},
+        {"PLY of an unknown format", "prepare format.ply -o out.sprune", 1, "unknown PLY format"},
+        {"PLY claiming 2^40 vertices in 300 bytes", "prepare huge-vertices.ply -o out.sprune", 1,
+         "claims 1099511627776 entries, more than the file can hold"},
+        {"PLY claiming 2^62 faces", "prepare huge-faces.ply -o out.sprune", 1, "more than the file can hold"},
+        {"PLY face list claiming 2^32-1 indices", "prepare huge-list.ply -o out.sprune", 1,
+         "truncated: the file ends in face 0 of 1"},
+        {"PLY face indexing past the vertices", "prepare index-past.ply -o out.sprune", 1,
+         "references vertex 7, but there are only 3 vertices"},
+        {"PLY negative face index", "prepare index-negative.ply -o out.sprune", 1, "invalid vertex index -1"},
+        {"PLY NaN coordinate", "prepare nan.ply -o out.sprune", 1, "nan.ply:11: vertex 1 has a non-finite coordinate"},
+        {"PLY infinite coordinate", "prepare inf.ply -o out.sprune", 1, "inf.ply:11: vertex 1 has a non-finite"},
+        {"PLY face of 2 vertices", "prepare two-corners.ply -o out.sprune", 1, "has 2 vertices (at least 3 needed)"},
+        {"PLY with no faces", "prepare no-faces.ply -o out.sprune", 1, "no elements found: the mesh has no faces"},
+        {"mesh with a zero-area element (usable)", "prepare degenerate.ply -o out.sprune", 0,
+         "skipped 1 elements of zero or overflowing area"},
+        {"mesh with an element whose area overflows (usable)", "prepare overflow.ply -o out2.sprune", 0,
+         "skipped 1 elements of zero or overflowing area"},
+        {"mesh whose every element has zero area", "prepare all-degenerate.ply -o out.sprune", 1,
+         "every element has zero or overflowing area (1 elements): nothing to draw"},
+        {"OBJ face index past the vertices", "prepare index-past.obj -o out.sprune", 1,
+         "references a vertex that does not exist"},
+        {"OBJ negative index before the first vertex", "prepare index-negative.obj -o out.sprune", 1,
+         "references a vertex that does not exist"},
+        {"OBJ face index 0", "prepare index-zero.obj -o out.sprune", 1, "zero value for face index"},
+        {"OBJ NaN coordinate", "prepare nan.obj -o out.sprune", 1, "nan.obj:2: vertex 2 has a non-finite coordinate"},
+        {"OBJ coordinate that is not a number", "prepare word.obj -o out.sprune", 1, "has a bad coordinate 'abc'"},
+        {"OBJ with no faces", "prepare no-faces.obj -o out.sprune", 1, "no elements found"},
+        {"OBJ empty", "prepare empty.obj -o out.sprune", 1, "not an OBJ mesh (no vertices)"},
+        // .sprune files (info verifies every checksum; prune reads a prefix).
+        {".sprune empty", "info empty.sprune", 1, "truncated (expected 4096 bytes, found 0)"},
+        {".sprune truncated in the header", "info cut-header.sprune", 1, "truncated (expected 4096 bytes, found 100)"},
+        {".sprune truncated in the type table", "info cut-types.sprune", 1, "truncated (expected"},
+        {".sprune truncated in the checksum table", "info cut-checksums.sprune", 1, "truncated (expected"},
+        {".sprune truncated in the elements", "info cut-elements.sprune", 1, "truncated (expected"},
+        {".sprune truncated in the faces", "prune cut-faces.sprune --u 1 -o out.ply", 1, "truncated (expected"},
+        {".sprune truncated in the vertices", "info cut-vertices.sprune", 1, "truncated (expected"},
+        {".sprune missing its last byte", "info cut-last-byte.sprune", 1, "truncated (expected"},
+        {".sprune with bytes after the end", "info trailing.sprune", 1, "10 unexpected bytes after the end"},
+        {".sprune with a wrong magic", "info magic.sprune", 1, "not a .sprune file"},
+        {".sprune of a future version", "info future.sprune", 1, "format version 2 is newer than this sprune supports (1)"},
+        {".sprune of version 0", "info version0.sprune", 1, "invalid format version 0"},
+        {".sprune flipped byte in the header", "info flip-header.sprune", 1, "header checksum mismatch"},
+        {".sprune flipped byte in the type table", "info flip-types.sprune", 1, "type or checksum table checksum mismatch"},
+        {".sprune flipped byte in the checksum table", "info flip-checksums.sprune", 1,
+         "type or checksum table checksum mismatch"},
+        {".sprune flipped byte in the elements", "prune flip-elements.sprune --u 1 -o out.ply", 1, "checksum mismatch (file damaged)"},
+        {".sprune flipped byte in the faces", "info flip-faces.sprune", 1, "checksum mismatch (file damaged)"},
+        {".sprune flipped byte in the vertices", "info flip-vertices.sprune", 1, "checksum mismatch (file damaged)"},
+        {".sprune claiming 2^60 elements (sizes overflow)", "info overflow.sprune", 1, "inconsistent header: counts overflow"},
+        {".sprune claiming 2^40 elements, table unchanged", "info table.sprune", 1, "inconsistent header: section table"},
+        {".sprune claiming 2^32 elements, table consistent", "info huge.sprune", 1, "truncated (expected"},
+        {".sprune path is a folder", "info folder.sprune", 1, "folder.sprune: not a regular file"},
+        {".sprune given a mesh", "info plant.ply", 1, "plant.ply: not a .sprune file"},
+        {".sprune missing", "info missing.sprune", 1, "missing.sprune: cannot open"},
+        // Scenes.
+        {"scene JSON syntax error", "render syntax.json -o out.png", 1, "syntax.json:3:"},
+        {"scene not an object", "render array.json -o out.png", 1, "scene: expected an object"},
+        {"scene without objects", "render no-objects.json -o out.png", 1, "objects: expected a non-empty array"},
+        {"scene object without a file", "render no-file.json -o out.png", 1, "objects[0]: missing key 'file'"},
+        {"scene referencing a missing file", "render missing-file.json -o out.png", 1,
+         "objects[0].file: 'nothere.sprune' does not exist or is not a file"},
+        {"scene referencing a mesh, not a .sprune", "render not-sprune.json -o out.png", 1, "not a .sprune file"},
+        {"scene value of the wrong type", "render wrong-type.json -o out.png", 1, "objects[0].u: expected a number"},
+        {"scene key unknown", "render unknown-key.json -o out.png", 1, "objects[0]: unknown key 'trasform'"},
+        {"scene integer out of range", "render int-range.json -o out.png", 1, "image.width: integer out of range"},
+        {"scene u out of range", "render scene-u.json -o out.png", 1, "u must be in (0, 1]"},
+        {"scene transform of 3 numbers", "render transform.json -o out.png", 1, "expected 12 or 16 numbers"},
+        {"scene path is a folder", "render folder.json -o out.png", 1, "folder.json: not a regular file"},
+        {"scene over its memory budget", "render budget.json -o out.png", 1, "over the memory budget"},
+        // Flags.
+        {"--u 0", prune + "--u 0", 2, "u must be in (0, 1] (got 0)"},
+        {"--u 2", prune + "--u 2", 2, "u must be in (0, 1] (got 2)"},
+        {"--u not a number", prune + "--u abc", 2, "u must be a number (got 'abc')"},
+        {"--z negative", prune + "--z -1", 2, "z must be a finite number > 0 (got -1)"},
+        {"--distance negative", prune + "--distance -3", 2, "distance must be a finite number > 0"},
+        {"--u and --z together", prune + "--u 0.5 --z 3", 2, "excludes"},
+        {"--h 1", prune + "--u 0.5 --h 1", 1, "h must be"},
+        {"--transition 0.6", prune + "--u 0.5 --transition 0.6", 1, "transition"},
+        {"--kmax 0.5", prune + "--u 0.5 --kmax 0.5", 1, "kmax"},
+        {"--spp 2.5 (spp is M of M x M: square by construction)", "render plant.sprune --distance 5 --spp 2.5 -o out.png", 2,
+         "Could not convert: --spp = 2.5"},
+        {"--spp 0", "render plant.sprune --distance 5 --spp 0 -o out.png", 1, "spp must be in [1, 64] (got 0)"},
+        {"--spp 65", "render plant.sprune --distance 5 --spp 65 -o out.png", 1, "spp must be in [1, 64] (got 65)"},
+        {"--width 0", "render plant.sprune --distance 5 --width 0 -o out.png", 1, "width must be in [1, 65536]"},
+        {"--memory-budget not a size", render + "--memory-budget lots -o out.png", 1, "memory size"},
+        {"--memory-budget under the render's estimate", render + "--memory-budget 1K -o out.png", 1,
+         "over the memory budget of 1.0 KiB"},
+        {"--weld -1", "prepare plant.ply -o out.sprune --weld -1", 1, "--weld must be >= 0"},
+        {"--order unknown", "prepare plant.ply -o out.sprune --order sorted", 1, "sorted"},
+        {"subcommand unknown", "prepar plant.ply", 2, "A subcommand is required"},
+        // Outputs.
+        {"prepare output is the input", "prepare plant.ply -o plant.ply", 1,
+         "plant.ply: the output is the input; refusing to overwrite it"},
+        {"prune output is the input", "prune plant.sprune --u 0.5 -o plant.sprune", 1, "the output is the input"},
+        {"prepare output folder missing", "prepare plant.ply -o nowhere/out.sprune", 1,
+         "nowhere/out.sprune: cannot create a temporary file: No such file or directory"},
+        {"prune output folder missing", prune.substr(0, prune.find("-o")) + "--u 0.5 -o nowhere/out.ply", 1,
+         "nowhere/out.ply"},
+        {"render output folder missing", render + "-o nowhere/out.png", 1, "folder 'nowhere' does not exist"},
+        {"prepare output is a folder", "prepare plant.ply -o folder", 1, "folder: cannot replace: Is a directory"},
+        {"render output of an unknown format", render + "-o out.xyz", 1, "unsupported image format '.xyz'"},
+    };
+
+    std::ofstream rows;
+    if (const char* table_path = std::getenv("SPRUNE_RELIABILITY_TABLE")) rows.open(table_path);
+    int count = 0;
+    for (const bad_input& row : table) {
+        SCOPED_TRACE(row.kind + ": sprune " + row.args);
+        const auto before = snapshot(dir.path);
+        const run_result r = run_in(dir, row.args);
+        EXPECT_EQ(r.code, row.code) << r.err;
+        const std::string prefix = row.code == 0 ? "sprune: warning: " : "sprune: error: ";
+        EXPECT_EQ(r.err.rfind(prefix, 0), 0u) << r.err;
+        EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+        EXPECT_NE(r.err.find(row.needle), std::string::npos) << r.err;
+        // Nothing given is changed; a refused run creates nothing (no
+        // output, no temporary).
+        auto after = snapshot(dir.path);
+        for (const auto& [name, bytes] : before) {
+            auto it = after.find(name);
+            EXPECT_TRUE(it != after.end() && it->second == bytes) << name << " changed";
+        }
+        for (const auto& [name, bytes] : after) {
+            if (before.count(name)) continue;
+            EXPECT_EQ(row.code, 0) << "a refused run created " << name;
+            std::filesystem::remove(dir / name);
+        }
+        ++count;
+        if (rows.is_open()) {
+            std::string message = r.err.substr(0, r.err.find('\n'));
+            rows << "| " << row.kind << " | `sprune " << row.args << "` | `" << message << "` | " << r.code
+                 << " | test_bad_inputs.cpp:BadInputs.Table |\n";
+        }
+    }
+    EXPECT_GE(count, 25);
+}
+
+// The usable mesh's warning holds: the zero-area element is gone from the
+// file, the other kept; the one whose area overflows a float likewise.
+TEST(BadInputs, ZeroAreaElementsAreSkipped) {
+    temp_dir dir("zero-area");
+    std::ofstream(dir / "m.ply") << "ply\nformat ascii 1.0\nelement vertex 9\nproperty float x\n"
+                                    "property float y\nproperty float z\nelement face 3\n"
+                                    "property list uchar int vertex_indices\nend_header\n"
+                                    "0 0 0\n1 0 0\n0 1 0\n5 5 5\n6 6 6\n7 7 7\n0 0 0\n1e30 0 0\n0 1e30 0\n"
+                                    "3 0 1 2\n3 3 4 5\n3 6 7 8\n";
+    const run_result r = run_in(dir, "prepare m.ply -o m.sprune --json");
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_EQ(r.err, "sprune: warning: m.ply: skipped 2 elements of zero or overflowing area (they draw nothing)\n");
+    const element_set set = read_sprune(dir / "m.sprune");
+    ASSERT_EQ(set.elements.size(), 1u);
+    EXPECT_EQ(set.faces.size(), 1u);
+    EXPECT_EQ(set.vertices.size(), 3u);
+    EXPECT_FLOAT_EQ(set.elements[0].area, 0.5f);
+    EXPECT_EQ(set.types[0].count, 1u);
+    EXPECT_DOUBLE_EQ(set.types[0].total_area, 0.5);
+}
