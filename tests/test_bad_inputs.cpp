@@ -80,7 +80,8 @@ std::string claims_huge_counts(std::string b) {
         store_u64(b, off_sections + 16 * s + 8, size);
         offset = align(offset + size);
     }
-    for (size_t field : {off_element_count, off_face_count, off_vertex_count}) store_u64(b, field, n);
+    for (size_t field : {off_element_count, off_face_count, off_vertex_count})
+        store_u64(b, field, n);
     store_u64(b, off_chunk_count, chunks);
     store_u64(b, off_body_offset, section_offset(b, sec_elements));
     store_u64(b, off_file_bytes, offset);
@@ -92,8 +93,8 @@ std::string claims_huge_counts(std::string b) {
 std::string ascii_ply(const std::string& vertices, int faces, const std::string& face_lines) {
     return "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
            "property float z\nelement face " +
-           std::to_string(faces) + "\nproperty list uchar int vertex_indices\nend_header\n" + vertices +
-           face_lines;
+           std::to_string(faces) + "\nproperty list uchar int vertex_indices\nend_header\n" +
+           vertices + face_lines;
 }
 const std::string tri = "0 0 0\n1 0 0\n0 1 0\n";
 
@@ -101,7 +102,8 @@ const std::string tri = "0 0 0\n1 0 0\n0 1 0\n";
 std::map<std::string, std::string> snapshot(const std::filesystem::path& dir) {
     std::map<std::string, std::string> files;
     for (const auto& e : std::filesystem::recursive_directory_iterator(dir))
-        if (e.is_regular_file() && e.path().filename() != ".stdout" && e.path().filename() != ".stderr")
+        if (e.is_regular_file() && e.path().filename() != ".stdout" &&
+            e.path().filename() != ".stderr")
             files[e.path().lexically_relative(dir).string()] = slurp(e.path().string());
     return files;
 }
@@ -148,16 +150,22 @@ TEST(BadInputs, Table) {
     put("flipped-header.ply", renamed);
     put("huge-vertices.ply",
         "ply\nformat binary_little_endian 1.0\nelement vertex 1099511627776\nproperty float x\n"
-        "property float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\n"
-        "end_header\n" + std::string(100, '\0'));
+        "property float y\nproperty float z\nelement face 1\nproperty list uchar int "
+        "vertex_indices\n"
+        "end_header\n" +
+            std::string(100, '\0'));
     put("huge-faces.ply",
-        "ply\nformat binary_little_endian 1.0\nelement vertex 0\nproperty float x\nproperty float y\n"
-        "property float z\nelement face 4611686018427387904\nproperty list uchar int vertex_indices\n"
-        "end_header\n" + std::string(100, '\0'));
-    put("huge-list.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
-                         "property float y\nproperty float z\nelement face 1\n"
-                         "property list uint int vertex_indices\nend_header\n" +
-                             std::string(36, '\0') + std::string("\xff\xff\xff\xff", 4) + std::string(12, '\0'));
+        "ply\nformat binary_little_endian 1.0\nelement vertex 0\nproperty float x\nproperty float "
+        "y\n"
+        "property float z\nelement face 4611686018427387904\nproperty list uchar int "
+        "vertex_indices\n"
+        "end_header\n" +
+            std::string(100, '\0'));
+    put("huge-list.ply",
+        "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+        "property float y\nproperty float z\nelement face 1\n"
+        "property list uint int vertex_indices\nend_header\n" +
+            std::string(36, '\0') + std::string("\xff\xff\xff\xff", 4) + std::string(12, '\0'));
     put("index-past.ply", ascii_ply(tri, 1, "3 0 1 7\n"));
     put("index-negative.ply", ascii_ply(tri, 1, "3 0 -1 2\n"));
     put("nan.ply", ascii_ply("0 0 0\n1 nan 0\n0 1 0\n", 1, "3 0 1 2\n"));
@@ -165,13 +173,15 @@ TEST(BadInputs, Table) {
     put("two-corners.ply", ascii_ply(tri, 1, "2 0 1\n"));
     put("no-faces.ply", ascii_ply(tri, 0, ""));
     put("format.ply", "ply\nformat binary_middle_endian 1.0\nend_header\n");
-    put("degenerate.ply", "ply\nformat ascii 1.0\nelement vertex 6\nproperty float x\nproperty float y\n"
-                          "property float z\nelement face 2\nproperty list uchar int vertex_indices\n"
-                          "end_header\n0 0 0\n1 0 0\n0 1 0\n5 5 5\n6 6 6\n7 7 7\n3 0 1 2\n3 3 4 5\n");
+    put("degenerate.ply",
+        "ply\nformat ascii 1.0\nelement vertex 6\nproperty float x\nproperty float y\n"
+        "property float z\nelement face 2\nproperty list uchar int vertex_indices\n"
+        "end_header\n0 0 0\n1 0 0\n0 1 0\n5 5 5\n6 6 6\n7 7 7\n3 0 1 2\n3 3 4 5\n");
     put("all-degenerate.ply", ascii_ply("0 0 0\n1 0 0\n2 0 0\n", 1, "3 0 1 2\n"));
-    put("overflow.ply", "ply\nformat ascii 1.0\nelement vertex 6\nproperty float x\nproperty float y\n"
-                        "property float z\nelement face 2\nproperty list uchar int vertex_indices\n"
-                        "end_header\n0 0 0\n1 0 0\n0 1 0\n0 0 0\n1e30 0 0\n0 1e30 0\n3 0 1 2\n3 3 4 5\n");
+    put("overflow.ply",
+        "ply\nformat ascii 1.0\nelement vertex 6\nproperty float x\nproperty float y\n"
+        "property float z\nelement face 2\nproperty list uchar int vertex_indices\n"
+        "end_header\n0 0 0\n1 0 0\n0 1 0\n0 0 0\n1e30 0 0\n0 1e30 0\n3 0 1 2\n3 3 4 5\n");
     put("index-past.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n");
     put("index-negative.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -1 -2 -5\n");
     put("index-zero.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n");
@@ -226,9 +236,11 @@ TEST(BadInputs, Table) {
     put("unknown-key.json", "{\"objects\": [{\"file\": \"plant.sprune\", \"trasform\": []}]}\n");
     put("int-range.json", "{\"image\": {\"width\": 10000000000}, \"objects\": [" + object + "]}\n");
     put("scene-u.json", "{\"objects\": [{\"file\": \"plant.sprune\", \"u\": 2}]}\n");
-    put("transform.json", "{\"objects\": [{\"file\": \"plant.sprune\", \"transform\": [1, 2, 3]}]}\n");
-    put("budget.json", "{\"image\": {\"width\": 16, \"height\": 16, \"memory_budget\": \"1K\"}, \"objects\": [" +
-                           object + "]}\n");
+    put("transform.json",
+        "{\"objects\": [{\"file\": \"plant.sprune\", \"transform\": [1, 2, 3]}]}\n");
+    put("budget.json",
+        "{\"image\": {\"width\": 16, \"height\": 16, \"memory_budget\": \"1K\"}, \"objects\": [" +
+            object + "]}\n");
 
     const std::string render = "render plant.sprune --distance 5 --width 16 --height 16 --spp 1 ";
     const std::string prune = "prune plant.sprune -o out.ply ";
@@ -236,85 +248,122 @@ TEST(BadInputs, Table) {
         // Meshes.
         {"mesh file missing", "prepare missing.ply -o out.sprune", 1, "missing.ply: cannot open"},
         {"mesh path is a folder", "prepare folder -o out.sprune", 1, "folder: not a regular file"},
-        {"mesh path is a folder named .obj", "prepare folder.obj -o out.sprune", 1, "not a regular file"},
-        {"mesh of an unknown format", "prepare plant.stl -o out.sprune", 1, "unsupported mesh format '.stl'"},
+        {"mesh path is a folder named .obj", "prepare folder.obj -o out.sprune", 1,
+         "not a regular file"},
+        {"mesh of an unknown format", "prepare plant.stl -o out.sprune", 1,
+         "unsupported mesh format '.stl'"},
         {"PLY that is text", "prepare text.ply -o out.sprune", 1, "not a PLY file"},
-        {"PLY truncated in its header", "prepare cut-header.ply -o out.sprune", 1, "truncated PLY header"},
+        {"PLY truncated in its header", "prepare cut-header.ply -o out.sprune", 1,
+         "truncated PLY header"},
         {"PLY truncated in its vertices", "prepare cut-vertices.ply -o out.sprune", 1,
          "element 'vertex' claims 1200 entries, more than the file can hold"},
-        {"PLY truncated in its faces", "prepare cut-faces.ply -o out.sprune", 1, "element 'face' claims 300 entries, more than the file can hold"},
+        {"PLY truncated in its faces", "prepare cut-faces.ply -o out.sprune", 1,
+         "element 'face' claims 300 entries, more than the file can hold"},
         {"PLY truncated in its last face", "prepare cut-last-face.ply -o out.sprune", 1,
          "truncated: the file ends in face 299 of 300"},
-        {"PLY header keyword damaged", "prepare flipped-header.ply -o out.sprune", 1, "unknown header keyword 'elemenu'"},
+        {"PLY header keyword damaged", "prepare flipped-header.ply -o out.sprune", 1,
+         "unknown header keyword 'elemenu'"},
         {"PLY of an unknown format", "prepare format.ply -o out.sprune", 1, "unknown PLY format"},
-        {"PLY claiming 2^40 vertices in 300 bytes", "prepare huge-vertices.ply -o out.sprune", 1,
+        {"PLY claiming 2^40 vertices in 281 bytes", "prepare huge-vertices.ply -o out.sprune", 1,
          "claims 1099511627776 entries, more than the file can hold"},
-        {"PLY claiming 2^62 faces", "prepare huge-faces.ply -o out.sprune", 1, "more than the file can hold"},
+        {"PLY claiming 2^62 faces", "prepare huge-faces.ply -o out.sprune", 1,
+         "more than the file can hold"},
         {"PLY face list claiming 2^32-1 indices", "prepare huge-list.ply -o out.sprune", 1,
          "truncated: the file ends in face 0 of 1"},
         {"PLY face indexing past the vertices", "prepare index-past.ply -o out.sprune", 1,
          "references vertex 7, but there are only 3 vertices"},
-        {"PLY negative face index", "prepare index-negative.ply -o out.sprune", 1, "invalid vertex index -1"},
-        {"PLY NaN coordinate", "prepare nan.ply -o out.sprune", 1, "nan.ply:11: vertex 1 has a non-finite coordinate"},
-        {"PLY infinite coordinate", "prepare inf.ply -o out.sprune", 1, "inf.ply:11: vertex 1 has a non-finite"},
-        {"PLY face of 2 vertices", "prepare two-corners.ply -o out.sprune", 1, "has 2 vertices (at least 3 needed)"},
-        {"PLY with no faces", "prepare no-faces.ply -o out.sprune", 1, "no elements found: the mesh has no faces"},
+        {"PLY negative face index", "prepare index-negative.ply -o out.sprune", 1,
+         "invalid vertex index -1"},
+        {"PLY NaN coordinate", "prepare nan.ply -o out.sprune", 1,
+         "nan.ply:11: vertex 1 has a non-finite coordinate"},
+        {"PLY infinite coordinate", "prepare inf.ply -o out.sprune", 1,
+         "inf.ply:11: vertex 1 has a non-finite"},
+        {"PLY face of 2 vertices", "prepare two-corners.ply -o out.sprune", 1,
+         "has 2 vertices (at least 3 needed)"},
+        {"PLY with no faces", "prepare no-faces.ply -o out.sprune", 1,
+         "no elements found: the mesh has no faces"},
         {"mesh with a zero-area element (usable)", "prepare degenerate.ply -o out.sprune", 0,
          "skipped 1 elements of zero or overflowing area"},
-        {"mesh with an element whose area overflows (usable)", "prepare overflow.ply -o out2.sprune", 0,
+        {"mesh with an element whose area overflows (usable)",
+         "prepare overflow.ply -o out2.sprune", 0,
          "skipped 1 elements of zero or overflowing area"},
         {"mesh whose every element has zero area", "prepare all-degenerate.ply -o out.sprune", 1,
          "every element has zero or overflowing area (1 elements): nothing to draw"},
         {"OBJ face index past the vertices", "prepare index-past.obj -o out.sprune", 1,
          "references a vertex that does not exist"},
-        {"OBJ negative index before the first vertex", "prepare index-negative.obj -o out.sprune", 1,
-         "references a vertex that does not exist"},
-        {"OBJ face index 0", "prepare index-zero.obj -o out.sprune", 1, "zero value for face index"},
-        {"OBJ NaN coordinate", "prepare nan.obj -o out.sprune", 1, "nan.obj:2: vertex 2 has a non-finite coordinate"},
-        {"OBJ coordinate that is not a number", "prepare word.obj -o out.sprune", 1, "has a bad coordinate 'abc'"},
+        {"OBJ negative index before the first vertex", "prepare index-negative.obj -o out.sprune",
+         1, "references a vertex that does not exist"},
+        {"OBJ face index 0", "prepare index-zero.obj -o out.sprune", 1,
+         "zero value for face index"},
+        {"OBJ NaN coordinate", "prepare nan.obj -o out.sprune", 1,
+         "nan.obj:2: vertex 2 has a non-finite coordinate"},
+        {"OBJ coordinate that is not a number", "prepare word.obj -o out.sprune", 1,
+         "has a bad coordinate 'abc'"},
         {"OBJ with no faces", "prepare no-faces.obj -o out.sprune", 1, "no elements found"},
         {"OBJ empty", "prepare empty.obj -o out.sprune", 1, "not an OBJ mesh (no vertices)"},
         // .sprune files (info verifies every checksum; prune reads a prefix).
         {".sprune empty", "info empty.sprune", 1, "truncated (expected 4096 bytes, found 0)"},
-        {".sprune truncated in the header", "info cut-header.sprune", 1, "truncated (expected 4096 bytes, found 100)"},
+        {".sprune truncated in the header", "info cut-header.sprune", 1,
+         "truncated (expected 4096 bytes, found 100)"},
         {".sprune truncated in the type table", "info cut-types.sprune", 1, "truncated (expected"},
-        {".sprune truncated in the checksum table", "info cut-checksums.sprune", 1, "truncated (expected"},
+        {".sprune truncated in the checksum table", "info cut-checksums.sprune", 1,
+         "truncated (expected"},
         {".sprune truncated in the elements", "info cut-elements.sprune", 1, "truncated (expected"},
-        {".sprune truncated in the faces", "prune cut-faces.sprune --u 1 -o out.ply", 1, "truncated (expected"},
+        {".sprune truncated in the faces", "prune cut-faces.sprune --u 1 -o out.ply", 1,
+         "truncated (expected"},
         {".sprune truncated in the vertices", "info cut-vertices.sprune", 1, "truncated (expected"},
         {".sprune missing its last byte", "info cut-last-byte.sprune", 1, "truncated (expected"},
-        {".sprune with bytes after the end", "info trailing.sprune", 1, "10 unexpected bytes after the end"},
+        {".sprune with bytes after the end", "info trailing.sprune", 1,
+         "10 unexpected bytes after the end"},
         {".sprune with a wrong magic", "info magic.sprune", 1, "not a .sprune file"},
-        {".sprune of a future version", "info future.sprune", 1, "format version 2 is newer than this sprune supports (1)"},
+        {".sprune of a future version", "info future.sprune", 1,
+         "format version 2 is newer than this sprune supports (1)"},
         {".sprune of version 0", "info version0.sprune", 1, "invalid format version 0"},
-        {".sprune flipped byte in the header", "info flip-header.sprune", 1, "header checksum mismatch"},
-        {".sprune flipped byte in the type table", "info flip-types.sprune", 1, "type or checksum table checksum mismatch"},
+        {".sprune flipped byte in the header", "info flip-header.sprune", 1,
+         "header checksum mismatch"},
+        {".sprune flipped byte in the type table", "info flip-types.sprune", 1,
+         "type or checksum table checksum mismatch"},
         {".sprune flipped byte in the checksum table", "info flip-checksums.sprune", 1,
          "type or checksum table checksum mismatch"},
-        {".sprune flipped byte in the elements", "prune flip-elements.sprune --u 1 -o out.ply", 1, "checksum mismatch (file damaged)"},
-        {".sprune flipped byte in the faces", "info flip-faces.sprune", 1, "checksum mismatch (file damaged)"},
-        {".sprune flipped byte in the vertices", "info flip-vertices.sprune", 1, "checksum mismatch (file damaged)"},
-        {".sprune claiming 2^60 elements (sizes overflow)", "info overflow.sprune", 1, "inconsistent header: counts overflow"},
-        {".sprune claiming 2^40 elements, table unchanged", "info table.sprune", 1, "inconsistent header: section table"},
-        {".sprune claiming 2^32 elements, table consistent", "info huge.sprune", 1, "truncated (expected"},
+        {".sprune flipped byte in the elements", "prune flip-elements.sprune --u 1 -o out.ply", 1,
+         "checksum mismatch (file damaged)"},
+        {".sprune flipped byte in the faces", "info flip-faces.sprune", 1,
+         "checksum mismatch (file damaged)"},
+        {".sprune flipped byte in the vertices", "info flip-vertices.sprune", 1,
+         "checksum mismatch (file damaged)"},
+        {".sprune claiming 2^60 elements (sizes overflow)", "info overflow.sprune", 1,
+         "inconsistent header: counts overflow"},
+        {".sprune claiming 2^40 elements, table unchanged", "info table.sprune", 1,
+         "inconsistent header: section table"},
+        {".sprune claiming 2^32 elements, table consistent", "info huge.sprune", 1,
+         "truncated (expected"},
         {".sprune path is a folder", "info folder.sprune", 1, "folder.sprune: not a regular file"},
         {".sprune given a mesh", "info plant.ply", 1, "plant.ply: not a .sprune file"},
         {".sprune missing", "info missing.sprune", 1, "missing.sprune: cannot open"},
         // Scenes.
         {"scene JSON syntax error", "render syntax.json -o out.png", 1, "syntax.json:3:"},
         {"scene not an object", "render array.json -o out.png", 1, "scene: expected an object"},
-        {"scene without objects", "render no-objects.json -o out.png", 1, "objects: expected a non-empty array"},
-        {"scene object without a file", "render no-file.json -o out.png", 1, "objects[0]: missing key 'file'"},
+        {"scene without objects", "render no-objects.json -o out.png", 1,
+         "objects: expected a non-empty array"},
+        {"scene object without a file", "render no-file.json -o out.png", 1,
+         "objects[0]: missing key 'file'"},
         {"scene referencing a missing file", "render missing-file.json -o out.png", 1,
          "objects[0].file: 'nothere.sprune' does not exist or is not a file"},
-        {"scene referencing a mesh, not a .sprune", "render not-sprune.json -o out.png", 1, "not a .sprune file"},
-        {"scene value of the wrong type", "render wrong-type.json -o out.png", 1, "objects[0].u: expected a number"},
-        {"scene key unknown", "render unknown-key.json -o out.png", 1, "objects[0]: unknown key 'trasform'"},
-        {"scene integer out of range", "render int-range.json -o out.png", 1, "image.width: integer out of range"},
+        {"scene referencing a mesh, not a .sprune", "render not-sprune.json -o out.png", 1,
+         "not a .sprune file"},
+        {"scene value of the wrong type", "render wrong-type.json -o out.png", 1,
+         "objects[0].u: expected a number"},
+        {"scene key unknown", "render unknown-key.json -o out.png", 1,
+         "objects[0]: unknown key 'trasform'"},
+        {"scene integer out of range", "render int-range.json -o out.png", 1,
+         "image.width: integer out of range"},
         {"scene u out of range", "render scene-u.json -o out.png", 1, "u must be in (0, 1]"},
-        {"scene transform of 3 numbers", "render transform.json -o out.png", 1, "expected 12 or 16 numbers"},
-        {"scene path is a folder", "render folder.json -o out.png", 1, "folder.json: not a regular file"},
-        {"scene over its memory budget", "render budget.json -o out.png", 1, "over the memory budget"},
+        {"scene transform of 3 numbers", "render transform.json -o out.png", 1,
+         "expected 12 or 16 numbers"},
+        {"scene path is a folder", "render folder.json -o out.png", 1,
+         "folder.json: not a regular file"},
+        {"scene over its memory budget", "render budget.json -o out.png", 1,
+         "over the memory budget"},
         // Flags.
         {"--u 0", prune + "--u 0", 2, "u must be in (0, 1] (got 0)"},
         {"--u 2", prune + "--u 2", 2, "u must be in (0, 1] (got 2)"},
@@ -325,12 +374,17 @@ TEST(BadInputs, Table) {
         {"--h 1", prune + "--u 0.5 --h 1", 1, "h must be"},
         {"--transition 0.6", prune + "--u 0.5 --transition 0.6", 1, "transition"},
         {"--kmax 0.5", prune + "--u 0.5 --kmax 0.5", 1, "kmax"},
-        {"--spp 2.5 (spp is M of M x M: square by construction)", "render plant.sprune --distance 5 --spp 2.5 -o out.png", 2,
+        {"--spp 2.5 (spp is M of M x M: square by construction)",
+         "render plant.sprune --distance 5 --spp 2.5 -o out.png", 2,
          "Could not convert: --spp = 2.5"},
-        {"--spp 0", "render plant.sprune --distance 5 --spp 0 -o out.png", 1, "spp must be in [1, 64] (got 0)"},
-        {"--spp 65", "render plant.sprune --distance 5 --spp 65 -o out.png", 1, "spp must be in [1, 64] (got 65)"},
-        {"--width 0", "render plant.sprune --distance 5 --width 0 -o out.png", 1, "width must be in [1, 65536]"},
-        {"--memory-budget not a size", render + "--memory-budget lots -o out.png", 1, "memory size"},
+        {"--spp 0", "render plant.sprune --distance 5 --spp 0 -o out.png", 1,
+         "spp must be in [1, 64] (got 0)"},
+        {"--spp 65", "render plant.sprune --distance 5 --spp 65 -o out.png", 1,
+         "spp must be in [1, 64] (got 65)"},
+        {"--width 0", "render plant.sprune --distance 5 --width 0 -o out.png", 1,
+         "width must be in [1, 65536]"},
+        {"--memory-budget not a size", render + "--memory-budget lots -o out.png", 1,
+         "memory size"},
         {"--memory-budget under the render's estimate", render + "--memory-budget 1K -o out.png", 1,
          "over the memory budget of 1.0 KiB"},
         {"--weld -1", "prepare plant.ply -o out.sprune --weld -1", 1, "--weld must be >= 0"},
@@ -339,14 +393,18 @@ TEST(BadInputs, Table) {
         // Outputs.
         {"prepare output is the input", "prepare plant.ply -o plant.ply", 1,
          "plant.ply: the output is the input; refusing to overwrite it"},
-        {"prune output is the input", "prune plant.sprune --u 0.5 -o plant.sprune", 1, "the output is the input"},
+        {"prune output is the input", "prune plant.sprune --u 0.5 -o plant.sprune", 1,
+         "the output is the input"},
         {"prepare output folder missing", "prepare plant.ply -o nowhere/out.sprune", 1,
          "nowhere/out.sprune: cannot create a temporary file: No such file or directory"},
-        {"prune output folder missing", prune.substr(0, prune.find("-o")) + "--u 0.5 -o nowhere/out.ply", 1,
-         "nowhere/out.ply"},
-        {"render output folder missing", render + "-o nowhere/out.png", 1, "folder 'nowhere' does not exist"},
-        {"prepare output is a folder", "prepare plant.ply -o folder", 1, "folder: cannot replace: Is a directory"},
-        {"render output of an unknown format", render + "-o out.xyz", 1, "unsupported image format '.xyz'"},
+        {"prune output folder missing",
+         prune.substr(0, prune.find("-o")) + "--u 0.5 -o nowhere/out.ply", 1, "nowhere/out.ply"},
+        {"render output folder missing", render + "-o nowhere/out.png", 1,
+         "folder 'nowhere' does not exist"},
+        {"prepare output is a folder", "prepare plant.ply -o folder", 1,
+         "folder: cannot replace: Is a directory"},
+        {"render output of an unknown format", render + "-o out.xyz", 1,
+         "unsupported image format '.xyz'"},
     };
 
     std::ofstream rows;
@@ -375,9 +433,13 @@ TEST(BadInputs, Table) {
         }
         ++count;
         if (rows.is_open()) {
-            std::string message = r.err.substr(0, r.err.find('\n'));
-            rows << "| " << row.kind << " | `sprune " << row.args << "` | `" << message << "` | " << r.code
-                 << " | test_bad_inputs.cpp:BadInputs.Table |\n";
+            const std::string message = r.err.substr(0, r.err.find('\n'));
+            // A message holding a backtick is quoted with two.
+            const std::string quoted = message.find('`') == std::string::npos
+                                           ? "`" + message + "`"
+                                           : "`` " + message + " ``";
+            rows << "| " << row.kind << " | `sprune " << row.args << "` | " << quoted << " | "
+                 << r.code << " | test_bad_inputs.cpp:BadInputs.Table |\n";
         }
     }
     EXPECT_GE(count, 25);
@@ -387,14 +449,17 @@ TEST(BadInputs, Table) {
 // file, the other kept; the one whose area overflows a float likewise.
 TEST(BadInputs, ZeroAreaElementsAreSkipped) {
     temp_dir dir("zero-area");
-    std::ofstream(dir / "m.ply") << "ply\nformat ascii 1.0\nelement vertex 9\nproperty float x\n"
-                                    "property float y\nproperty float z\nelement face 3\n"
-                                    "property list uchar int vertex_indices\nend_header\n"
-                                    "0 0 0\n1 0 0\n0 1 0\n5 5 5\n6 6 6\n7 7 7\n0 0 0\n1e30 0 0\n0 1e30 0\n"
-                                    "3 0 1 2\n3 3 4 5\n3 6 7 8\n";
+    std::ofstream(dir / "m.ply")
+        << "ply\nformat ascii 1.0\nelement vertex 9\nproperty float x\n"
+           "property float y\nproperty float z\nelement face 3\n"
+           "property list uchar int vertex_indices\nend_header\n"
+           "0 0 0\n1 0 0\n0 1 0\n5 5 5\n6 6 6\n7 7 7\n0 0 0\n1e30 0 0\n0 1e30 0\n"
+           "3 0 1 2\n3 3 4 5\n3 6 7 8\n";
     const run_result r = run_in(dir, "prepare m.ply -o m.sprune --json");
     ASSERT_EQ(r.code, 0) << r.err;
-    EXPECT_EQ(r.err, "sprune: warning: m.ply: skipped 2 elements of zero or overflowing area (they draw nothing)\n");
+    EXPECT_EQ(r.err,
+              "sprune: warning: m.ply: skipped 2 elements of zero or overflowing area (they draw "
+              "nothing)\n");
     const element_set set = read_sprune(dir / "m.sprune");
     ASSERT_EQ(set.elements.size(), 1u);
     EXPECT_EQ(set.faces.size(), 1u);

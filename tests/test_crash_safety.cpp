@@ -3,8 +3,8 @@
 // file leaves the destination either the complete old file or the complete
 // new one, checksums valid; the next successful write removes the
 // temporaries the killed writers left.
-#include <gtest/gtest.h>
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
@@ -91,11 +91,12 @@ bool has_temporary(const std::string& folder, const std::string& name, pid_t pid
 // write's measured duration and a fifth as much again (so some land after
 // the rename). Then dest must be one version or the other, byte for byte,
 // and verify.
-lane_result kill_lane(const std::string& ply, const std::string& dest, const std::string (&versions)[2],
-                      const std::string (&seeds)[2], int rounds, double run_seconds, double write_seconds,
-                      uint64_t seed) {
+lane_result kill_lane(const std::string& ply, const std::string& dest,
+                      const std::string (&versions)[2], const std::string (&seeds)[2], int rounds,
+                      double run_seconds, double write_seconds, uint64_t seed) {
     const std::filesystem::path dest_path(dest);
-    const std::string folder = dest_path.parent_path().string(), name = dest_path.filename().string();
+    const std::string folder = dest_path.parent_path().string(),
+                      name = dest_path.filename().string();
     std::mt19937_64 random(seed);
     lane_result r;
     int current = 0;  // the version dest holds
@@ -109,7 +110,8 @@ lane_result kill_lane(const std::string& ply, const std::string& dest, const std
         int status = 0;
         bool reaped = false;
         if (in_write) {  // wait for the write to begin, or the run to end
-            const auto give_up = clock_type::now() + std::chrono::duration<double>(10 * run_seconds + 10);
+            const auto give_up =
+                clock_type::now() + std::chrono::duration<double>(10 * run_seconds + 10);
             while (!has_temporary(folder, name, pid) && clock_type::now() < give_up) {
                 if (::waitpid(pid, &status, WNOHANG) == pid) {
                     reaped = true;
@@ -127,7 +129,8 @@ lane_result kill_lane(const std::string& ply, const std::string& dest, const std
             if (writing && has_temporary(folder, name, pid)) ++r.during_write;
         }
         if (WIFEXITED(status)) {
-            if (WEXITSTATUS(status) != 0) r.failure = "prepare failed with " + std::to_string(WEXITSTATUS(status));
+            if (WEXITSTATUS(status) != 0)
+                r.failure = "prepare failed with " + std::to_string(WEXITSTATUS(status));
             ++r.finished;
         }
 
@@ -166,7 +169,8 @@ TEST(CrashSafety, KilledPrepareLeavesTheOldOrTheNewFile) {
     // The two complete files, and one run's timings.
     ASSERT_EQ(run_sprune("prepare " + ply + " -o " + dir / "a.sprune --seed 1", dir).code, 0);
     const auto started = clock_type::now();
-    run_result timed = run_sprune("prepare " + ply + " -o " + dir / "b.sprune --seed 2 --json", dir);
+    run_result timed =
+        run_sprune("prepare " + ply + " -o " + dir / "b.sprune --seed 2 --json", dir);
     const double run_seconds = std::chrono::duration<double>(clock_type::now() - started).count();
     ASSERT_EQ(timed.code, 0) << timed.err;
     const double write_seconds = nlohmann::json::parse(timed.out)["write_seconds"].get<double>();
@@ -183,12 +187,13 @@ TEST(CrashSafety, KilledPrepareLeavesTheOldOrTheNewFile) {
         dests.push_back(dir / ("dest" + std::to_string(lane)) + ".sprune");
         std::filesystem::copy_file(dir / "a.sprune", dests.back());
         threads.emplace_back([&, lane] {
-            results[lane] = kill_lane(ply, dests[lane], versions, seeds, rounds, run_seconds, write_seconds,
-                                      20261215 + lane);
+            results[lane] = kill_lane(ply, dests[lane], versions, seeds, rounds, run_seconds,
+                                      write_seconds, 20261215 + lane);
         });
     }
     for (std::thread& t : threads) t.join();
-    const double loop_seconds = std::chrono::duration<double>(clock_type::now() - loop_start).count();
+    const double loop_seconds =
+        std::chrono::duration<double>(clock_type::now() - loop_start).count();
 
     lane_result total;
     for (const lane_result& r : results) {
@@ -199,11 +204,12 @@ TEST(CrashSafety, KilledPrepareLeavesTheOldOrTheNewFile) {
         total.during_write += r.during_write;
     }
     EXPECT_EQ(total.landed_old + total.landed_new, lanes * rounds);
-    std::printf("[ crash    ] %d kills: %d left the old file, %d the new one (%d of these runs had "
-                "finished), %d killed while writing (temporary left); one run %.2f s, its write %.3f s; "
-                "kills %.1f s\n",
-                lanes * rounds, total.landed_old, total.landed_new, total.finished, total.during_write,
-                run_seconds, write_seconds, loop_seconds);
+    std::printf(
+        "[ crash    ] %d kills: %d left the old file, %d the new one (%d of these runs had "
+        "finished), %d killed while writing (temporary left); one run %.2f s, its write %.3f s; "
+        "kills %.1f s\n",
+        lanes * rounds, total.landed_old, total.landed_new, total.finished, total.during_write,
+        run_seconds, write_seconds, loop_seconds);
     // The kills must reach the write itself, or the test shows nothing.
     EXPECT_GT(total.during_write, 0);
 
@@ -211,7 +217,8 @@ TEST(CrashSafety, KilledPrepareLeavesTheOldOrTheNewFile) {
     // killed writers left (their processes are gone).
     for (const std::string& dest : dests) {
         const bool holds_a = slurp(dest) == versions[0];
-        run_result last = run_sprune("prepare " + ply + " -o " + dest + " --seed " + seeds[holds_a ? 1 : 0], dir);
+        run_result last =
+            run_sprune("prepare " + ply + " -o " + dest + " --seed " + seeds[holds_a ? 1 : 0], dir);
         ASSERT_EQ(last.code, 0) << last.err;
         EXPECT_EQ(slurp(dest), versions[holds_a ? 1 : 0]);
         EXPECT_TRUE(verifies(dest));
@@ -245,7 +252,8 @@ TEST(CrashSafety, OnlyDeadWritersTemporariesAreRemoved) {
     element_set set;  // an empty set is a valid file
     write_sprune(dir + "/o.sprune", set, {});
     EXPECT_FALSE(std::filesystem::exists(dir + "/" + stale));
-    for (const std::string& file : kept) EXPECT_TRUE(std::filesystem::exists(dir + "/" + file)) << file;
+    for (const std::string& file : kept)
+        EXPECT_TRUE(std::filesystem::exists(dir + "/" + file)) << file;
     // Failed writes remove nothing but their own temporary.
     write_file(dir + "/" + stale, "x");
     set.elements.resize(1);  // owns no faces: refused before anything is written

@@ -31,7 +31,8 @@ int main(int argc, char** argv) {
         return app.exit(e);
     } catch (const CLI::ParseError& e) {
         // CLI11 would add "Run with --help ..." on a second line.
-        std::fprintf(stderr, "sprune: error: %s (see --help)\n", sprune::cli::one_line(e.what()).c_str());
+        std::fprintf(stderr, "sprune: error: %s (see --help)\n",
+                     sprune::cli::one_line(e.what()).c_str());
         return 2;
     } catch (const sprune::error& e) {
         std::fprintf(stderr, "sprune: error: %s\n", e.what());

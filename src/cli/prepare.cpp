@@ -30,7 +30,9 @@ void add_prepare(CLI::App& app) {
         if (p->type.empty() || p->type.size() > 31) throw error("--type must be 1 to 31 characters");
         prepare_stats s = prepare_file(*input, *output, *p);
         if (s.zero_area_skipped > 0)
-            std::fprintf(stderr, "sprune: warning: %s: skipped %llu elements of zero or overflowing area (they draw nothing)\n",
+            std::fprintf(stderr,
+                         "sprune: warning: %s: skipped %llu elements of zero or overflowing area "
+                         "(they draw nothing)\n",
                          input->c_str(), (unsigned long long)s.zero_area_skipped);
         if (*json) {
             nlohmann::json j = {{"faces", s.faces_read},

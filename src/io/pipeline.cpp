@@ -22,8 +22,8 @@ uint64_t drop_zero_area(element_set& set) {
     }
     if (dropped.empty()) return 0;
     if (order.empty())
-        throw error("every element has zero or overflowing area (" + std::to_string(dropped.size()) +
-                    " elements): nothing to draw");
+        throw error("every element has zero or overflowing area (" +
+                    std::to_string(dropped.size()) + " elements): nothing to draw");
     const size_t kept = order.size();
     order.insert(order.end(), dropped.begin(), dropped.end());
     set = reorder(set, order);

@@ -238,7 +238,8 @@ long temp_owner(std::string_view file, const std::string& name) {
     const auto [end, status] = std::from_chars(file.data(), file.data() + file.size(), pid);
     const std::string_view rest(end, static_cast<size_t>(file.data() + file.size() - end));
     if (status != std::errc{} || pid <= 0 || rest.size() != 9 || rest[0] != '.' ||
-        !std::all_of(rest.begin() + 1, rest.end(), [](char c) { return std::isxdigit(static_cast<unsigned char>(c)) != 0; }))
+        !std::all_of(rest.begin() + 1, rest.end(),
+                     [](char c) { return std::isxdigit(static_cast<unsigned char>(c)) != 0; }))
         return 0;
     return pid;
 }
@@ -273,8 +274,9 @@ public:
         std::random_device entropy;
         name_ = dest.filename().string();
         for (int attempt = 0; attempt < 16; ++attempt) {
+            const unsigned random = static_cast<unsigned>(entropy());
             path_ = (std::filesystem::path(folder_) /
-                     temp_name(name_, static_cast<long>(getpid()), static_cast<unsigned>(entropy())))
+                     temp_name(name_, static_cast<long>(getpid()), random))
                         .string();
             fd_ = ::open(path_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
             if (fd_ >= 0 || errno != EEXIST) break;
