@@ -24,6 +24,9 @@ pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(tinyobjloader CONFIG REQUIRED)
+# Debian ships tinygltf compiled, as libtinygltf.so (README.Debian): link it,
+# rather than compiling its implementation (and stb's) into the core again.
+find_package(TinyGLTF CONFIG REQUIRED)
 
 # The core library: elements, order, pruning math (src/core), and file I/O
 # (src/io). Nothing heavy: no Embree, no image library.
@@ -32,7 +35,7 @@ add_library(sprune ${SPRUNE_CORE_SOURCES})
 target_include_directories(sprune PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
-target_link_libraries(sprune PRIVATE PkgConfig::XXHASH tinyobjloader::tinyobjloader)
+target_link_libraries(sprune PRIVATE PkgConfig::XXHASH tinyobjloader::tinyobjloader TinyGLTF::TinyGLTF)
 
 # The renderer and the image metrics: Embree, TBB and OpenImageIO. Depends on
 # the core, never the other way round. OpenImageIO is linked through
@@ -69,6 +72,11 @@ if(SPRUNE_TESTS)
   add_dependencies(sprune_tests sprune_cli)
   include(GoogleTest)
   gtest_discover_tests(sprune_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  # sprune's PLY, OBJ and glTF through Blender's importers, and a Blender
+  # tree through sprune (tests/blender): skipped where blender is absent.
+  add_test(NAME blender_roundtrip
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/blender/run.sh $<TARGET_FILE:sprune_cli>)
+  set_tests_properties(blender_roundtrip PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
 endif()
 
 if(SPRUNE_BENCH)

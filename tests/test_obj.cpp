@@ -40,7 +40,8 @@ TEST(Obj, QuadsStayQuads) {
     EXPECT_TRUE(m.face_colors.empty());
 }
 
-TEST(Obj, ReadsVertexColoursAsLinear) {
+// sRGB-encoded, as Blender 3.4's OBJ importer reads them (tests/blender).
+TEST(Obj, ReadsVertexColoursAsSrgb) {
     const std::string path = test_dir() + "/colours.obj";
     write_file(path,
                "v 0 0 0 1 0 0\nv 1 0 0 0 0.5 0\nv 0 1 0 0.25 0.25 1\n"
@@ -48,8 +49,9 @@ TEST(Obj, ReadsVertexColoursAsLinear) {
     const mesh m = read_obj(path);
     ASSERT_EQ(m.colors.size(), 3u);
     expect_same_vec(m.colors[0], {1, 0, 0});
-    expect_same_vec(m.colors[1], {0, 0.5f, 0});
-    expect_same_vec(m.colors[2], {0.25f, 0.25f, 1});
+    expect_same_vec(m.colors[1], {0, srgb_to_linear(0.5f), 0});
+    EXPECT_NEAR(m.colors[1].y, 0.214041f, 1e-6f);  // the sRGB curve's value at 0.5
+    expect_same_vec(m.colors[2], {srgb_to_linear(0.25f), srgb_to_linear(0.25f), 1});
 }
 
 TEST(Obj, NormalsFromTheFirstCornerThatNamesThem) {
@@ -128,7 +130,7 @@ TEST(ReadMesh, DispatchesByExtensionIgnoringCase) {
                "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
     EXPECT_EQ(read_mesh(dir + "/tri.Ply").face_indices, (std::vector<uint32_t>{0, 1, 2}));
     EXPECT_EQ(error_message([&] { read_mesh(dir + "/tri.stl"); }),
-              dir + "/tri.stl: unsupported mesh format '.stl' (expected .ply or .obj)");
+              dir + "/tri.stl: unsupported mesh format '.stl' (expected .ply, .obj, .gltf or .glb)");
     EXPECT_EQ(error_message([&] { read_mesh(dir + "/noextension"); }),
-              dir + "/noextension: unsupported mesh format '' (expected .ply or .obj)");
+              dir + "/noextension: unsupported mesh format '' (expected .ply, .obj, .gltf or .glb)");
 }

@@ -1,10 +1,13 @@
 // sprune: polygon meshes as users have them, and their readers and writers.
 //
-// A mesh is a polygon soup with optional per-vertex colours, per-face colours
-// and per-vertex normals, as read from PLY (ASCII or binary, sprune's own
-// reader) or OBJ (tinyobjloader, without triangulation, so quads stay quads).
-// Colours are linear RGB in [0, 1]: 8-bit colours are decoded from sRGB,
-// float colours are taken as linear.
+// A mesh is a polygon soup with optional per-vertex colours, per-face colours,
+// per-vertex normals and named face groups, as read from PLY (ASCII or
+// binary, sprune's own reader), OBJ (tinyobjloader, without triangulation, so
+// quads stay quads) or glTF 2.0 (.gltf, .glb; Debian's tinygltf).
+// Colours are linear RGB in [0, 1]. On disk they are what tools expect:
+// PLY 8-bit colours and OBJ "v x y z r g b" colours are sRGB-encoded (as
+// Blender and MeshLab read and write them), PLY float colours, OBJ material
+// colours and glTF COLOR_0 and base-colour factors are linear.
 #pragma once
 
 #include <string>
@@ -21,6 +24,10 @@ struct mesh {
     std::vector<uint32_t> face_sizes;    // vertices of each face (>= 3)
     std::vector<uint32_t> face_indices;  // concatenated, face_sizes[i] per face
     std::vector<vec3f> face_colors;  // empty, or one per face
+    // Named groups of faces (OBJ "g"/"o", glTF meshes; written from element
+    // types): empty, or one index into group_names per face.
+    std::vector<uint32_t> face_groups;
+    std::vector<std::string> group_names;
 
     size_t face_count() const { return face_sizes.size(); }
 };
@@ -31,12 +38,42 @@ struct mesh {
 // larger than the file could hold (refused before allocating).
 mesh read_ply(const std::string& path);
 mesh read_obj(const std::string& path);
-// Picks the reader by extension (.ply, .obj), case-insensitive.
+// glTF 2.0, text (.gltf, buffers embedded or beside it) or binary (.glb,
+// told apart by its magic, not its name). The default scene's nodes (every
+// mesh once, untransformed, when the file has no scene) with their
+// transforms applied. Each primitive of mode TRIANGLES, TRIANGLE_STRIP or
+// TRIANGLE_FAN becomes triangles; POINTS and LINES primitives are skipped.
+// POSITION float vec3; NORMAL float vec3 (kept only if every primitive has
+// it); COLOR_0 float, unorm8 or unorm16, vec3 or vec4 (alpha dropped), times
+// the material's baseColorFactor. Base-colour textures are not sampled (nor
+// decoded): only the factor counts. Each glTF mesh becomes a face group
+// named after it. Indices of any unsigned type. Refused with an error: sparse
+// accessors, quantised positions, accessors or buffer views outside their
+// buffers, indices out of range, missing buffers, node cycles, no triangles.
+mesh read_gltf(const std::string& path);
+// Picks the reader by extension (.ply, .obj, .gltf, .glb), case-insensitive.
 mesh read_mesh(const std::string& path);
 
 // Writes binary little-endian PLY with float x,y,z, optional float nx,ny,nz,
 // uchar red,green,blue (sRGB-encoded), and faces as uchar-counted uint lists.
 // Atomic: writes a temporary file beside path, fsyncs, renames.
 void write_ply(const std::string& path, const mesh& m);
+
+// Writes OBJ: "v x y z r g b" (colours sRGB-encoded, 6 decimals) or "v x y
+// z", "vn" normals, and faces under a "g <name>" line per face group (faces
+// reordered so that each group is one run; file order within a group kept).
+// Face colours are not written. Atomic.
+void write_obj(const std::string& path, const mesh& m);
+
+// Writes glTF 2.0: binary (.glb) when binary, else text with the buffer
+// embedded as a data URI. One mesh and node per face group (one in all
+// without groups), named after it, each with one TRIANGLES primitive
+// (polygons fan-split) of its own vertices: POSITION, NORMAL, COLOR_0 (float
+// vec3, linear), uint32 indices. Face colours are not written. Atomic.
+void write_gltf(const std::string& path, const mesh& m, bool binary);
+
+// Picks the writer by extension (.ply, .obj, .glb, .gltf), case-insensitive;
+// throws error naming the path for any other.
+void write_mesh(const std::string& path, const mesh& m);
 
 }  // namespace sprune

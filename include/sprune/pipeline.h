@@ -53,5 +53,8 @@ void refuse_overwrite(const std::string& input, const std::string& output);
 // A polygon mesh of elements' geometry (triangles become 3-vertex faces).
 mesh to_mesh(std::span<const face> faces, std::span<const vertex> vertices,
              std::span<const vec3f> normals);
+// A pruned object as a mesh whose face groups are its element types (types:
+// the file's, info().types), for writers that keep them (OBJ, glTF).
+mesh to_mesh(const pruned_object& pruned, std::span<const element_type> types);
 
 }  // namespace sprune

@@ -14,7 +14,7 @@ void add_prepare(CLI::App& app) {
     auto order = std::make_shared<std::string>("stratified");
     auto mode = std::make_shared<std::string>("auto");
     auto json = std::make_shared<bool>(false);
-    c->add_option("input", *input, "mesh (.ply or .obj)")->required();
+    c->add_option("input", *input, "mesh (.ply, .obj, .gltf or .glb)")->required();
     c->add_option("-o,--output", *output, "output .sprune file")->required();
     c->add_option("--order", *order, "stratified or random")->capture_default_str();
     c->add_option("--seed", p->seed, "random seed of the order")->capture_default_str();

@@ -1,4 +1,4 @@
-// sprune prune: the kept, scaled and recoloured elements as a PLY.
+// sprune prune: the kept, scaled and recoloured elements as a mesh (PLY, OBJ, glTF).
 #include <cstdio>
 
 #include "commands.h"
@@ -14,7 +14,7 @@ void add_prune(CLI::App& app) {
     auto output = std::make_shared<std::string>();
     auto json = std::make_shared<bool>(false);
     c->add_option("input", *input, ".sprune file")->required();
-    c->add_option("-o,--output", *output, "output mesh (.ply)")->required();
+    c->add_option("-o,--output", *output, "output mesh: .ply, .obj, .glb or .gltf, by name")->required();
     add_view_flags(*c, *view);
     add_prune_flags(*c, *params);
     c->add_flag("--json", *json, "print the plan as JSON");
@@ -24,7 +24,7 @@ void add_prune(CLI::App& app) {
         refuse_overwrite(*input, *output);
         sprune_reader file(*input);
         pruned_object pruned = prune_file(file, *view, *params);
-        write_ply(*output, to_mesh(pruned.prefix.faces, pruned.vertices, pruned.normals));
+        write_mesh(*output, to_mesh(pruned, file.info().types));
         const prune_plan& p = pruned.plan;
         if (*json) {
             nlohmann::json j = plan_json(p);

@@ -1,4 +1,4 @@
-// Mesh reader dispatch by file extension.
+// Mesh reader and writer dispatch by file extension.
 #include "sprune/mesh.h"
 
 #include <algorithm>
@@ -6,19 +6,44 @@
 #include <string>
 
 namespace sprune {
+namespace {
 
-mesh read_mesh(const std::string& path) {
+// The extension as written ("" if none) and in lower case.
+struct extension {
+    std::string written, lower;
+};
+
+extension extension_of(const std::string& path) {
     const size_t slash = path.rfind('/');
     const size_t dot = path.rfind('.');
-    std::string extension;
+    extension e;
     if (dot != std::string::npos && (slash == std::string::npos || dot > slash))
-        extension = path.substr(dot);
-    std::string lower = extension;
-    std::transform(lower.begin(), lower.end(), lower.begin(),
+        e.written = path.substr(dot);
+    e.lower = e.written;
+    std::transform(e.lower.begin(), e.lower.end(), e.lower.begin(),
                    [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-    if (lower == ".ply") return read_ply(path);
-    if (lower == ".obj") return read_obj(path);
-    throw error(path + ": unsupported mesh format '" + extension + "' (expected .ply or .obj)");
+    return e;
+}
+
+}  // namespace
+
+mesh read_mesh(const std::string& path) {
+    const extension e = extension_of(path);
+    if (e.lower == ".ply") return read_ply(path);
+    if (e.lower == ".obj") return read_obj(path);
+    if (e.lower == ".gltf" || e.lower == ".glb") return read_gltf(path);
+    throw error(path + ": unsupported mesh format '" + e.written +
+                "' (expected .ply, .obj, .gltf or .glb)");
+}
+
+void write_mesh(const std::string& path, const mesh& m) {
+    const extension e = extension_of(path);
+    if (e.lower == ".ply") return write_ply(path, m);
+    if (e.lower == ".obj") return write_obj(path, m);
+    if (e.lower == ".glb") return write_gltf(path, m, /*binary=*/true);
+    if (e.lower == ".gltf") return write_gltf(path, m, /*binary=*/false);
+    throw error(path + ": cannot write mesh format '" + e.written +
+                "' (expected .ply, .obj, .glb or .gltf)");
 }
 
 }  // namespace sprune

@@ -1,5 +1,5 @@
 // OBJ reader, over tinyobjloader (Debian's compiled library), without
-// triangulation so that quads stay quads.
+// triangulation so that quads stay quads; and OBJ writer.
 //
 // tinyobjloader reads "nan" as 0 and accepts indices past the end with only
 // a warning, so we check both ourselves: a quick scan of the "v" lines for
@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "sprune/mesh.h"
+#include "sprune/text_file.h"
 
 namespace sprune {
 namespace {
@@ -119,11 +120,12 @@ mesh read_obj(const std::string& path) {
             fail(path, "vertex " + std::to_string(i + 1) + " has a non-finite coordinate");
     }
     if (attrib.colors.size() == attrib.vertices.size()) {
+        // sRGB-encoded, as Blender's importer and exporter and MeshLab take them.
         result.colors.resize(vertex_count);
         for (size_t i = 0; i < vertex_count; ++i)
-            result.colors[i] = {clamp_unit(attrib.colors[3 * i]),
-                                clamp_unit(attrib.colors[3 * i + 1]),
-                                clamp_unit(attrib.colors[3 * i + 2])};
+            result.colors[i] = {srgb_to_linear(clamp_unit(attrib.colors[3 * i])),
+                                srgb_to_linear(clamp_unit(attrib.colors[3 * i + 1])),
+                                srgb_to_linear(clamp_unit(attrib.colors[3 * i + 2]))};
     }
 
     const size_t normal_count = attrib.normals.size() / 3;
@@ -131,8 +133,17 @@ mesh read_obj(const std::string& path) {
     bool any_normal = false;
     const bool use_materials = !materials.empty();
     size_t face_number = 0;
+    const bool named = std::any_of(shapes.begin(), shapes.end(),
+                                   [](const tinyobj::shape_t& s) { return !s.name.empty(); });
     for (const tinyobj::shape_t& shape : shapes) {
         const tinyobj::mesh_t& shape_mesh = shape.mesh;
+        uint32_t group = 0;
+        if (named && !shape_mesh.num_face_vertices.empty()) {
+            const std::string name = shape.name.empty() ? "default" : shape.name;
+            auto it = std::find(result.group_names.begin(), result.group_names.end(), name);
+            group = uint32_t(it - result.group_names.begin());
+            if (it == result.group_names.end()) result.group_names.push_back(name);
+        }
         size_t corner = 0;
         for (size_t f = 0; f < shape_mesh.num_face_vertices.size(); ++f, ++face_number) {
             const unsigned corners = shape_mesh.num_face_vertices[f];
@@ -140,6 +151,7 @@ mesh read_obj(const std::string& path) {
                 fail(path, "face " + std::to_string(face_number + 1) + " has " +
                                std::to_string(corners) + " vertices (at least 3 needed)");
             result.face_sizes.push_back(corners);
+            if (named) result.face_groups.push_back(group);
             for (unsigned k = 0; k < corners; ++k, ++corner) {
                 const tinyobj::index_t& index = shape_mesh.indices[corner];
                 if (index.vertex_index < 0 ||
@@ -181,6 +193,88 @@ mesh read_obj(const std::string& path) {
     }
     if (result.face_sizes.empty()) fail(path, "no elements found: the mesh has no faces");
     return result;
+}
+
+void write_obj(const std::string& path, const mesh& m) {
+    const size_t vertex_count = m.positions.size();
+    const size_t face_count = m.face_sizes.size();
+    if (!m.colors.empty() && m.colors.size() != vertex_count)
+        fail(path, "cannot write: mesh has " + std::to_string(m.colors.size()) + " colours for " +
+                       std::to_string(vertex_count) + " vertices");
+    if (!m.normals.empty() && m.normals.size() != vertex_count)
+        fail(path, "cannot write: mesh has " + std::to_string(m.normals.size()) + " normals for " +
+                       std::to_string(vertex_count) + " vertices");
+    const bool grouped = !m.face_groups.empty();
+    if (grouped && m.face_groups.size() != face_count)
+        fail(path, "cannot write: mesh has " + std::to_string(m.face_groups.size()) +
+                       " face groups for " + std::to_string(face_count) + " faces");
+    for (const std::string& name : m.group_names)
+        if (name.empty() || name.find_first_of(" \t\r\n") != std::string::npos)
+            fail(path, "cannot write: group name '" + name + "' is empty or has white space");
+
+    std::vector<size_t> first_corner(face_count);
+    size_t corners = 0;
+    for (size_t f = 0; f < face_count; ++f) {
+        if (m.face_sizes[f] < 3)
+            fail(path, "cannot write: face " + std::to_string(f) + " has fewer than 3 vertices");
+        if (grouped && m.face_groups[f] >= m.group_names.size())
+            fail(path, "cannot write: face " + std::to_string(f) + " names group " +
+                           std::to_string(m.face_groups[f]) + " of " +
+                           std::to_string(m.group_names.size()));
+        first_corner[f] = corners;
+        corners += m.face_sizes[f];
+    }
+    if (corners != m.face_indices.size())
+        fail(path, "cannot write: face sizes add up to " + std::to_string(corners) +
+                       " indices but the mesh has " + std::to_string(m.face_indices.size()));
+    for (uint32_t v : m.face_indices)
+        if (v >= vertex_count)
+            fail(path, "cannot write: index " + std::to_string(v) + " out of range (" +
+                           std::to_string(vertex_count) + " vertices)");
+
+    std::string out = "# written by sprune: vertex colours sRGB-encoded\n";
+    out.reserve(vertex_count * (m.colors.empty() ? 40 : 70) + corners * 12);
+    char line[256];
+    for (size_t i = 0; i < vertex_count; ++i) {
+        const vec3f p = m.positions[i];
+        int n = std::snprintf(line, sizeof line, "v %.9g %.9g %.9g", p.x, p.y, p.z);
+        if (!m.colors.empty()) {
+            const vec3f c = m.colors[i];
+            n += std::snprintf(line + n, sizeof line - size_t(n), " %.6f %.6f %.6f",
+                               linear_to_srgb(std::clamp(c.x, 0.0f, 1.0f)),
+                               linear_to_srgb(std::clamp(c.y, 0.0f, 1.0f)),
+                               linear_to_srgb(std::clamp(c.z, 0.0f, 1.0f)));
+        }
+        out.append(line, size_t(n));
+        out.push_back('\n');
+    }
+    for (const vec3f& normal : m.normals) {
+        int n = std::snprintf(line, sizeof line, "vn %.7g %.7g %.7g\n", normal.x, normal.y, normal.z);
+        out.append(line, size_t(n));
+    }
+    auto write_face = [&](size_t f) {
+        out.push_back('f');
+        for (uint32_t k = 0; k < m.face_sizes[f]; ++k) {
+            const uint32_t v = m.face_indices[first_corner[f] + k] + 1;
+            const int n = m.normals.empty() ? std::snprintf(line, sizeof line, " %u", v)
+                                            : std::snprintf(line, sizeof line, " %u//%u", v, v);
+            out.append(line, size_t(n));
+        }
+        out.push_back('\n');
+    };
+    if (!grouped) {
+        for (size_t f = 0; f < face_count; ++f) write_face(f);
+    } else {
+        // One run per group: faces bucketed by group, file order kept within each.
+        std::vector<std::vector<uint32_t>> members(m.group_names.size());
+        for (size_t f = 0; f < face_count; ++f) members[m.face_groups[f]].push_back(uint32_t(f));
+        for (size_t g = 0; g < members.size(); ++g) {
+            if (members[g].empty()) continue;
+            out += "g " + m.group_names[g] + "\n";
+            for (uint32_t f : members[g]) write_face(f);
+        }
+    }
+    write_text_file(path, out);
 }
 
 }  // namespace sprune

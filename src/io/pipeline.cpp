@@ -84,4 +84,21 @@ mesh to_mesh(std::span<const face> faces, std::span<const vertex> vertices,
     return m;
 }
 
+mesh to_mesh(const pruned_object& pruned, std::span<const element_type> types) {
+    mesh m = to_mesh(pruned.prefix.faces, pruned.vertices, pruned.normals);
+    for (const element_type& type : types) m.group_names.push_back(type.name);
+    m.face_groups.resize(m.face_count());
+    for (const element_record& element : pruned.prefix.elements) {
+        if (element.type >= types.size())
+            throw error("element type " + std::to_string(element.type) + " out of range (" +
+                        std::to_string(types.size()) + " types)");
+        const size_t first = element.first_face - pruned.prefix.elements.front().first_face;
+        if (first + element.face_count > m.face_groups.size())
+            throw error("element faces out of range");
+        std::fill_n(m.face_groups.begin() + ptrdiff_t(first), element.face_count,
+                    uint32_t(element.type));
+    }
+    return m;
+}
+
 }  // namespace sprune

@@ -1,0 +1,436 @@
+// glTF reader and writer, the OBJ writer, write_mesh's dispatch, and
+// `sprune prune -o` in every format.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "cli_util.h"
+#include "sprune/mesh.h"
+#include "test_util.h"
+
+namespace fs = std::filesystem;
+using namespace sprune;
+using namespace sprune::testing;
+using nlohmann::json;
+
+namespace {
+
+// Two groups: a quad and a triangle in "leaf", a pentagon in "petal", no
+// vertex shared between groups (so every writer keeps every vertex once).
+mesh sample_mesh() {
+    mesh m;
+    m.positions = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {2, 0, 0},
+                   {5, 0, 1}, {6, 0, 1}, {6.5f, 1, 1}, {5.5f, 2, 1}, {4.5f, 1, 1}};
+    for (size_t i = 0; i < m.positions.size(); ++i) {
+        m.colors.push_back({0.05f * float(i), 1 - 0.07f * float(i), 0.5f});
+        m.normals.push_back({0, 0, 1});
+    }
+    m.face_sizes = {4, 3, 5};
+    m.face_indices = {0, 1, 2, 3, 1, 4, 2, 5, 6, 7, 8, 9};
+    m.face_groups = {0, 0, 1};
+    m.group_names = {"leaf", "petal"};
+    return m;
+}
+
+// A corner of a triangle, after fan-splitting every polygon as the glTF
+// writer does: what survives any of the formats.
+struct corner {
+    vec3f position, color, normal;
+    uint32_t group;
+};
+
+std::vector<corner> fan_corners(const mesh& m) {
+    std::vector<corner> out;
+    size_t first = 0;
+    for (size_t f = 0; f < m.face_count(); ++f) {
+        for (uint32_t k = 1; k + 1 < m.face_sizes[f]; ++k)
+            for (uint32_t c : {0u, k, k + 1}) {
+                const uint32_t v = m.face_indices[first + c];
+                out.push_back({m.positions[v], m.colors.empty() ? vec3f{} : m.colors[v],
+                               m.normals.empty() ? vec3f{} : m.normals[v],
+                               m.face_groups.empty() ? 0 : m.face_groups[f]});
+            }
+        first += m.face_sizes[f];
+    }
+    return out;
+}
+
+void expect_near(vec3f a, vec3f b, float tolerance, const std::string& what) {
+    EXPECT_NEAR(a.x, b.x, tolerance) << what;
+    EXPECT_NEAR(a.y, b.y, tolerance) << what;
+    EXPECT_NEAR(a.z, b.z, tolerance) << what;
+}
+
+// Written then read back: the same triangles, corner by corner, in order.
+void expect_round_trip(const std::string& path, float color_tolerance) {
+    const mesh original = sample_mesh();
+    write_mesh(path, original);
+    const mesh back = read_mesh(path);
+    EXPECT_EQ(back.group_names, original.group_names) << path;
+    const std::vector<corner> want = fan_corners(original), got = fan_corners(back);
+    ASSERT_EQ(got.size(), want.size()) << path;
+    for (size_t i = 0; i < want.size(); ++i) {
+        const std::string what = path + " corner " + std::to_string(i);
+        expect_near(got[i].position, want[i].position, 0, what);  // float32 exactly
+        expect_near(got[i].color, want[i].color, color_tolerance, what);
+        expect_near(got[i].normal, want[i].normal, 1e-6f, what);
+        EXPECT_EQ(got[i].group, want[i].group) << what;
+    }
+}
+
+std::string base64(const std::vector<unsigned char>& bytes) {
+    static const char* digits = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    std::string out;
+    for (size_t i = 0; i < bytes.size(); i += 3) {
+        uint32_t n = uint32_t(bytes[i]) << 16;
+        if (i + 1 < bytes.size()) n |= uint32_t(bytes[i + 1]) << 8;
+        if (i + 2 < bytes.size()) n |= bytes[i + 2];
+        out += digits[(n >> 18) & 63];
+        out += digits[(n >> 12) & 63];
+        out += i + 1 < bytes.size() ? digits[(n >> 6) & 63] : '=';
+        out += i + 2 < bytes.size() ? digits[n & 63] : '=';
+    }
+    return out;
+}
+
+template <class T>
+void append(std::vector<unsigned char>& bytes, std::initializer_list<T> values) {
+    for (T v : values) {
+        const size_t at = bytes.size();
+        bytes.resize(at + sizeof(T));
+        std::memcpy(bytes.data() + at, &v, sizeof(T));
+    }
+}
+
+// A hand-made glTF: one triangle (three float positions at offset 0), the
+// given extra bytes after them in the same buffer, and JSON to edit.
+struct gltf_builder {
+    std::vector<unsigned char> bytes;
+    json doc;
+
+    gltf_builder() {
+        append<float>(bytes, {0, 0, 0, 1, 0, 0, 0, 1, 0});
+        doc = {{"asset", {{"version", "2.0"}}},
+               {"scenes", {{{"nodes", {0}}}}},
+               {"scene", 0},
+               {"nodes", {{{"mesh", 0}}}},
+               {"meshes", {{{"name", "tri"},
+                            {"primitives", {{{"attributes", {{"POSITION", 0}}}}}}}}},
+               {"bufferViews", {{{"buffer", 0}, {"byteOffset", 0}, {"byteLength", 36}}}},
+               {"accessors",
+                {{{"bufferView", 0}, {"componentType", 5126}, {"count", 3}, {"type", "VEC3"}}}}};
+    }
+    // Appends values as a new buffer view and accessor; returns its index.
+    template <class T>
+    int add(std::initializer_list<T> values, int component_type, const std::string& type,
+            size_t count, bool normalized = false) {
+        while (bytes.size() % 4) bytes.push_back(0);
+        const size_t offset = bytes.size();
+        append<T>(bytes, values);
+        doc["bufferViews"].push_back(
+            {{"buffer", 0}, {"byteOffset", offset}, {"byteLength", bytes.size() - offset}});
+        json accessor = {{"bufferView", doc["bufferViews"].size() - 1},
+                         {"componentType", component_type},
+                         {"count", count},
+                         {"type", type}};
+        if (normalized) accessor["normalized"] = true;
+        doc["accessors"].push_back(accessor);
+        return int(doc["accessors"].size() - 1);
+    }
+    json& primitive() { return doc["meshes"][0]["primitives"][0]; }
+    std::string write(const std::string& path) {
+        doc["buffers"] = {{{"byteLength", bytes.size()},
+                           {"uri", "data:application/octet-stream;base64," + base64(bytes)}}};
+        write_file(path, doc.dump());
+        return path;
+    }
+};
+
+}  // namespace
+
+TEST(MeshFormats, RoundTripsWithinSprune) {
+    const std::string dir = test_dir();
+    // OBJ: colours as 6-decimal sRGB; PLY: 8-bit sRGB codes (half a step
+    // is at most 0.5/255 * the largest slope of the sRGB decoding, 1/12.92
+    // near black ... 2.4/1.055 near white); glTF: float32, exact.
+    expect_round_trip(dir + "/m.glb", 0);
+    expect_round_trip(dir + "/m.gltf", 0);
+    expect_round_trip(dir + "/m.obj", 1e-5f);
+    const std::string ply = dir + "/m.ply";
+    write_mesh(ply, sample_mesh());
+    const mesh back = read_mesh(ply);
+    const mesh original = sample_mesh();
+    ASSERT_EQ(back.positions.size(), original.positions.size());
+    for (size_t i = 0; i < back.positions.size(); ++i) {
+        expect_near(back.positions[i], original.positions[i], 0, "ply");
+        expect_near(back.colors[i], original.colors[i], 0.5f / 255 * 2.4f / 1.055f, "ply");
+    }
+    EXPECT_EQ(back.face_indices, original.face_indices);
+}
+
+TEST(MeshFormats, ObjWritesColouredVerticesAndGroups) {
+    const std::string path = test_dir() + "/m.obj";
+    mesh m = sample_mesh();
+    m.normals.clear();
+    m.face_groups = {1, 0, 1};  // groups interleaved: the writer makes one run of each
+    write_obj(path, m);
+    const std::string text = slurp(path);
+    EXPECT_NE(text.find("\nv 0 0 0 0.000000 1.000000 0.735357\n"), std::string::npos) << text;
+    EXPECT_NE(text.find("\ng leaf\nf 2 5 3\n"), std::string::npos) << text;
+    EXPECT_NE(text.find("\ng petal\nf 1 2 3 4\nf 6 7 8 9 10\n"), std::string::npos) << text;
+    const mesh back = read_obj(path);
+    EXPECT_EQ(back.group_names, (std::vector<std::string>{"leaf", "petal"}));
+    EXPECT_EQ(back.face_groups, (std::vector<uint32_t>{0, 1, 1}));
+    EXPECT_EQ(back.face_sizes, (std::vector<uint32_t>{3, 4, 5}));
+}
+
+TEST(MeshFormats, WriteMeshRefusesUnknownExtensions) {
+    const std::string dir = test_dir();
+    EXPECT_EQ(error_message([&] { write_mesh(dir + "/m.stl", sample_mesh()); }),
+              dir + "/m.stl: cannot write mesh format '.stl' (expected .ply, .obj, .glb or .gltf)");
+    EXPECT_FALSE(fs::exists(dir + "/m.stl"));
+    write_mesh(dir + "/UPPER.GLB", sample_mesh());  // case-insensitive
+    EXPECT_EQ(read_mesh(dir + "/UPPER.GLB").face_count(), 4u);  // quad and pentagon split
+    EXPECT_EQ(fs::directory_iterator(dir) == fs::directory_iterator(), false);
+    for (const auto& entry : fs::directory_iterator(dir))  // no temporary left behind
+        EXPECT_EQ(entry.path().filename(), "UPPER.GLB");
+}
+
+TEST(Gltf, ColourVariantsTimesBaseColourFactor) {
+    const std::string dir = test_dir();
+    struct variant {
+        const char* name;
+        int (*add)(gltf_builder&);
+        vec3f expected[3];
+    };
+    const variant variants[] = {
+        {"float vec3",
+         [](gltf_builder& b) {
+             return b.add<float>({1, 0.5f, 0, 0.25f, 0.25f, 0.25f, 0, 0, 1}, 5126, "VEC3", 3);
+         },
+         {{1, 0.5f, 0}, {0.25f, 0.25f, 0.25f}, {0, 0, 1}}},
+        {"float vec4 (alpha dropped)",
+         [](gltf_builder& b) {
+             return b.add<float>({1, 0.5f, 0, 0.1f, 0.25f, 0.25f, 0.25f, 0.2f, 0, 0, 1, 0.3f}, 5126,
+                                 "VEC4", 3);
+         },
+         {{1, 0.5f, 0}, {0.25f, 0.25f, 0.25f}, {0, 0, 1}}},
+        {"unorm8 vec4",
+         [](gltf_builder& b) {
+             return b.add<uint8_t>({255, 51, 0, 255, 0, 102, 0, 255, 0, 0, 255, 255}, 5121, "VEC4",
+                                   3, true);
+         },
+         {{1, 0.2f, 0}, {0, 0.4f, 0}, {0, 0, 1}}},
+        {"unorm16 vec3",
+         [](gltf_builder& b) {
+             return b.add<uint16_t>({65535, 0, 13107, 0, 65535, 0, 0, 0, 65535, 0, 0}, 5123,
+                                    "VEC3", 3, true);
+         },
+         {{1, 0, 0.2f}, {0, 1, 0}, {0, 0, 1}}},
+    };
+    for (const variant& v : variants) {
+        for (bool with_factor : {false, true}) {
+            gltf_builder b;
+            b.primitive()["attributes"]["COLOR_0"] = v.add(b);
+            const vec3f factor = with_factor ? vec3f{0.5f, 1, 0.25f} : vec3f{1, 1, 1};
+            if (with_factor) {
+                b.doc["materials"] = {
+                    {{"pbrMetallicRoughness", {{"baseColorFactor", {0.5, 1, 0.25, 1}}}}}};
+                b.primitive()["material"] = 0;
+            }
+            const mesh m = read_gltf(b.write(dir + "/c.gltf"));
+            ASSERT_EQ(m.colors.size(), 3u) << v.name;
+            for (int i = 0; i < 3; ++i) {
+                const vec3f e = v.expected[i];
+                expect_near(m.colors[size_t(i)], {e.x * factor.x, e.y * factor.y, e.z * factor.z},
+                            1e-6f, std::string(v.name) + (with_factor ? " with factor" : ""));
+            }
+        }
+    }
+}
+
+TEST(Gltf, BaseColourFactorAloneColoursEveryVertex) {
+    const std::string dir = test_dir();
+    gltf_builder b;
+    b.doc["materials"] = {{{"pbrMetallicRoughness", {{"baseColorFactor", {0.2, 0.4, 0.6, 1}}}}}};
+    b.primitive()["material"] = 0;
+    const mesh m = read_gltf(b.write(dir + "/f.gltf"));
+    ASSERT_EQ(m.colors.size(), 3u);
+    for (const vec3f& c : m.colors) expect_near(c, {0.2f, 0.4f, 0.6f}, 1e-7f, "factor");
+
+    gltf_builder plain;  // neither COLOR_0 nor a material: no colours invented
+    EXPECT_TRUE(read_gltf(plain.write(dir + "/plain.gltf")).colors.empty());
+}
+
+TEST(Gltf, NodeTransformsAndIndexTypes) {
+    const std::string dir = test_dir();
+    for (int component : {5121, 5123, 5125}) {
+        gltf_builder b;
+        int indices = component == 5121   ? b.add<uint8_t>({2, 1, 0}, component, "SCALAR", 3)
+                      : component == 5123 ? b.add<uint16_t>({2, 1, 0}, component, "SCALAR", 3)
+                                          : b.add<uint32_t>({2, 1, 0}, component, "SCALAR", 3);
+        b.primitive()["indices"] = indices;
+        // Parent: translate (10, 0, 0); child: rotate 90 degrees about z, scale 2.
+        b.doc["nodes"] = {{{"children", {1}}, {"translation", {10, 0, 0}}},
+                          {{"mesh", 0}, {"rotation", {0, 0, 0.70710678, 0.70710678}}, {"scale", {2, 2, 2}}}};
+        const mesh m = read_gltf(b.write(dir + "/t.gltf"));
+        EXPECT_EQ(m.face_indices, (std::vector<uint32_t>{2, 1, 0})) << component;
+        ASSERT_EQ(m.positions.size(), 3u);
+        expect_near(m.positions[0], {10, 0, 0}, 1e-5f, "origin");
+        expect_near(m.positions[1], {10, 2, 0}, 1e-5f, "x axis becomes y");
+        expect_near(m.positions[2], {8, 0, 0}, 1e-5f, "y axis becomes -x");
+        EXPECT_EQ(m.group_names, (std::vector<std::string>{"tri"}));
+    }
+    gltf_builder b;  // a matrix: mirror x
+    b.doc["nodes"][0]["matrix"] = {-1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 3, 1};
+    const mesh m = read_gltf(b.write(dir + "/m.gltf"));
+    expect_near(m.positions[1], {-1, 0, 3}, 1e-6f, "matrix");
+}
+
+TEST(Gltf, StripsFansAndSkippedModes) {
+    const std::string dir = test_dir();
+    gltf_builder b;
+    b.bytes.clear();
+    append<float>(b.bytes, {0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 1, 0});
+    b.doc["bufferViews"][0]["byteLength"] = 48;
+    b.doc["accessors"][0]["count"] = 4;
+    b.primitive()["mode"] = 5;  // strip of 4: two triangles, the second flipped back
+    b.doc["meshes"][0]["primitives"].push_back({{"attributes", {{"POSITION", 0}}}, {"mode", 1}});
+    mesh m = read_gltf(b.write(dir + "/s.gltf"));
+    EXPECT_EQ(m.face_indices, (std::vector<uint32_t>{0, 1, 2, 2, 1, 3}));  // lines skipped
+    b.primitive()["mode"] = 6;  // fan of 4
+    m = read_gltf(b.write(dir + "/f.gltf"));
+    EXPECT_EQ(m.face_indices, (std::vector<uint32_t>{0, 1, 2, 0, 2, 3}));
+    b.primitive()["mode"] = 0;  // only points and lines: nothing to prune
+    EXPECT_NE(error_message([&] { read_gltf(b.write(dir + "/p.gltf")); })
+                  .find("no elements found: the glTF scene has no triangles"),
+              std::string::npos);
+}
+
+TEST(Gltf, MalformedFilesRefused) {
+    const std::string dir = test_dir();
+    struct bad {
+        const char* name;
+        void (*edit)(gltf_builder&);
+        const char* message;
+    };
+    const bad cases[] = {
+        {"accessor past its view", [](gltf_builder& b) { b.doc["accessors"][0]["count"] = 4; },
+         "4 values do not fit in buffer view 0 (36 bytes)"},
+        {"offset past its view", [](gltf_builder& b) { b.doc["accessors"][0]["byteOffset"] = 4; },
+         "do not fit in buffer view 0"},
+        {"huge count", [](gltf_builder& b) { b.doc["accessors"][0]["count"] = 4294967295u; },
+         "do not fit in buffer view 0"},
+        {"view past its buffer",
+         [](gltf_builder& b) { b.doc["bufferViews"][0]["byteLength"] = 4000; },
+         "lies outside its buffer"},
+        {"index out of range",
+         [](gltf_builder& b) {
+             b.primitive()["indices"] = b.add<uint16_t>({0, 1, 3}, 5123, "SCALAR", 3);
+         },
+         "index 3 out of range (3 vertices)"},
+        {"indices not a multiple of 3",
+         [](gltf_builder& b) {
+             b.primitive()["indices"] = b.add<uint16_t>({0, 1, 2, 0}, 5123, "SCALAR", 4);
+         },
+         "4 indices for TRIANGLES, not a multiple of 3"},
+        {"missing accessor", [](gltf_builder& b) { b.primitive()["attributes"]["POSITION"] = 7; },
+         "names accessor 7, which does not exist"},
+        {"quantised positions",
+         [](gltf_builder& b) { b.doc["accessors"][0]["componentType"] = 5123; },
+         "unsupported component type 5123"},
+        {"sparse accessor",
+         [](gltf_builder& b) {
+             b.doc["accessors"][0]["sparse"] = {
+                 {"count", 1},
+                 {"indices", {{"bufferView", 0}, {"componentType", 5125}}},
+                 {"values", {{"bufferView", 0}}}};
+         },
+         "is sparse, which sprune does not read"},
+        {"node cycle", [](gltf_builder& b) { b.doc["nodes"][0]["children"] = {0}; },
+         "node 0 is reached twice"},
+        {"colour count differs",
+         [](gltf_builder& b) {
+             b.primitive()["attributes"]["COLOR_0"] = b.add<float>({1, 1, 1}, 5126, "VEC3", 1);
+         },
+         "COLOR_0 has 1 values for 3 vertices"},
+        {"nan position",
+         [](gltf_builder& b) {
+             const float nan = std::nanf("");
+             std::memcpy(b.bytes.data() + 4, &nan, 4);
+         },
+         "vertex 0 has a non-finite coordinate"},
+    };
+    for (const bad& c : cases) {
+        gltf_builder b;
+        c.edit(b);
+        const std::string path = b.write(dir + "/bad.gltf");
+        const std::string message = error_message([&] { read_mesh(path); });
+        EXPECT_EQ(message.rfind(path + ": ", 0), 0u) << c.name << ": " << message;
+        EXPECT_NE(message.find(c.message), std::string::npos) << c.name << ": " << message;
+        EXPECT_EQ(message.find('\n'), std::string::npos) << c.name << ": " << message;
+    }
+
+    // Files that are not glTF at all, or lack their buffers.
+    write_file(dir + "/text.gltf", "{ not json");
+    EXPECT_NE(error_message([&] { read_gltf(dir + "/text.gltf"); }).find(dir + "/text.gltf: "),
+              std::string::npos);
+    gltf_builder external;
+    external.doc["buffers"] = {{{"byteLength", 36}, {"uri", "missing.bin"}}};
+    write_file(dir + "/external.gltf", external.doc.dump());
+    EXPECT_NE(error_message([&] { read_gltf(dir + "/external.gltf"); }).find(dir + "/external.gltf: "),
+              std::string::npos);
+    write_mesh(dir + "/good.glb", sample_mesh());
+    const std::string glb = slurp(dir + "/good.glb");
+    for (size_t cut : {size_t(12), size_t(20), glb.size() / 2, glb.size() - 4}) {
+        write_file(dir + "/cut.glb", glb.substr(0, cut));
+        EXPECT_NE(error_message([&] { read_mesh(dir + "/cut.glb"); }).find(dir + "/cut.glb: "),
+                  std::string::npos)
+            << cut;
+    }
+    EXPECT_NE(error_message([&] { read_gltf(dir + "/absent.glb"); }).find("cannot open"),
+              std::string::npos);
+}
+
+TEST(Gltf, ExternalBufferBesideTheFile) {
+    const std::string dir = test_dir();
+    gltf_builder b;
+    write_file(dir + "/tri.bin", std::string(b.bytes.begin(), b.bytes.end()));
+    b.doc["buffers"] = {{{"byteLength", b.bytes.size()}, {"uri", "tri.bin"}}};
+    write_file(dir + "/tri.gltf", b.doc.dump());
+    const mesh m = read_mesh(dir + "/tri.gltf");
+    ASSERT_EQ(m.positions.size(), 3u);
+    expect_near(m.positions[2], {0, 1, 0}, 0, "external buffer");
+}
+
+TEST(CliPrune, WritesEveryFormatByName) {
+    temp_dir dir("prune-formats");
+    ASSERT_EQ(run_sprune("generate plant --leaves 60 --seed 3 -o " + (dir / "p.ply"), dir).code, 0);
+    ASSERT_EQ(run_sprune("prepare " + (dir / "p.ply") + " -o " + (dir / "p.sprune"), dir).code, 0);
+    for (const char* name : {"o.ply", "o.obj", "o.glb", "o.gltf"}) {
+        const run_result r = run_sprune("prune " + (dir / "p.sprune") + " --u 0.5 -o " + (dir / name), dir);
+        ASSERT_EQ(r.code, 0) << name << r.err;
+    }
+    const mesh ply = read_mesh(dir / "o.ply"), obj = read_mesh(dir / "o.obj"),
+               glb = read_mesh(dir / "o.glb"), gltf = read_mesh(dir / "o.gltf");
+    EXPECT_EQ(obj.face_sizes, ply.face_sizes);
+    EXPECT_EQ(obj.group_names, (std::vector<std::string>{"leaf"}));  // the element type
+    EXPECT_EQ(glb.group_names, (std::vector<std::string>{"leaf"}));
+    size_t triangles = 0;
+    for (uint32_t size : ply.face_sizes) triangles += size - 2;
+    EXPECT_EQ(glb.face_count(), triangles);
+    EXPECT_EQ(gltf.positions.size(), glb.positions.size());
+    EXPECT_EQ(glb.positions.size(), ply.positions.size());
+    for (size_t i = 0; i < ply.positions.size(); ++i) {
+        expect_near(glb.positions[i], ply.positions[i], 0, "glb");
+        expect_near(obj.positions[i], ply.positions[i], 0, "obj");
+        expect_near(obj.colors[i], glb.colors[i], 1e-5f, "obj colour");
+    }
+    const run_result bad = run_sprune("prune " + (dir / "p.sprune") + " --u 0.5 -o " + (dir / "o.stl"), dir);
+    expect_one_line_error(bad, "cannot write mesh format '.stl'");
+    EXPECT_FALSE(fs::exists(dir / "o.stl"));
+}
