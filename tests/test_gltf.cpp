@@ -194,10 +194,10 @@ TEST(MeshFormats, WriteMeshRefusesUnknownExtensions) {
               dir + "/m.stl: cannot write mesh format '.stl' (expected .ply, .obj, .glb or .gltf)");
     EXPECT_FALSE(fs::exists(dir + "/m.stl"));
     write_mesh(dir + "/UPPER.GLB", sample_mesh());  // case-insensitive
-    EXPECT_EQ(read_mesh(dir + "/UPPER.GLB").face_count(), 4u);  // quad and pentagon split
-    EXPECT_EQ(fs::directory_iterator(dir) == fs::directory_iterator(), false);
-    for (const auto& entry : fs::directory_iterator(dir))  // no temporary left behind
-        EXPECT_EQ(entry.path().filename(), "UPPER.GLB");
+    EXPECT_EQ(read_mesh(dir + "/UPPER.GLB").face_count(), 6u);  // 2 + 1 + 3 triangles
+    std::vector<std::string> files;  // the one file, no temporary left behind
+    for (const auto& entry : fs::directory_iterator(dir)) files.push_back(entry.path().filename());
+    EXPECT_EQ(files, (std::vector<std::string>{"UPPER.GLB"}));
 }
 
 TEST(Gltf, ColourVariantsTimesBaseColourFactor) {
