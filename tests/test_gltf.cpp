@@ -351,6 +351,9 @@ TEST(Gltf, MalformedFilesRefused) {
                  {"values", {{"bufferView", 0}}}};
          },
          "is sparse, which sprune does not read"},
+        {"compressed geometry",
+         [](gltf_builder& b) { b.doc["extensionsRequired"] = {"KHR_draco_mesh_compression"}; },
+         "requires extension KHR_draco_mesh_compression, which sprune does not read"},
         {"node cycle", [](gltf_builder& b) { b.doc["nodes"][0]["children"] = {0}; },
          "node 0 is reached twice"},
         {"colour count differs",

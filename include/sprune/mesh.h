@@ -47,9 +47,10 @@ mesh read_obj(const std::string& path);
 // it); COLOR_0 float, unorm8 or unorm16, vec3 or vec4 (alpha dropped), times
 // the material's baseColorFactor. Base-colour textures are not sampled (nor
 // decoded): only the factor counts. Each glTF mesh becomes a face group
-// named after it. Indices of any unsigned type. Refused with an error: sparse
-// accessors, quantised positions, accessors or buffer views outside their
-// buffers, indices out of range, missing buffers, node cycles, no triangles.
+// named after it. Indices of any unsigned type. Refused with an error:
+// sparse accessors, quantised positions, compressed geometry (Draco,
+// meshopt), accessors or buffer views outside their buffers, indices out of
+// range, missing buffers, node cycles, no triangles.
 mesh read_gltf(const std::string& path);
 // Picks the reader by extension (.ply, .obj, .gltf, .glb), case-insensitive.
 mesh read_mesh(const std::string& path);

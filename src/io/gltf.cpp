@@ -135,6 +135,12 @@ public:
         : path_(path), model_(model) {}
 
     mesh read() {
+        // Geometry held in a form sprune does not decode; other required
+        // extensions (materials, texture transforms) change no geometry.
+        for (const std::string& name : model_.extensionsRequired)
+            if (name == "KHR_draco_mesh_compression" || name == "EXT_meshopt_compression" ||
+                name == "KHR_mesh_quantization")
+                fail(path_, "requires extension " + name + ", which sprune does not read");
         std::vector<int> roots;
         if (!model_.scenes.empty()) {
             const int scene = model_.defaultScene >= 0 ? model_.defaultScene : 0;
