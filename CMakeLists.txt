@@ -28,6 +28,9 @@ pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(tinyobjloader CONFIG REQUIRED)
+# Debian ships tinygltf compiled, as libtinygltf.so (README.Debian): link it,
+# rather than compiling its implementation (and stb's) into the core again.
+find_package(TinyGLTF CONFIG REQUIRED)
 
 # The core library: elements, order, pruning math (src/core), and file I/O
 # (src/io). Nothing heavy: no Embree, no image library.
@@ -36,7 +39,7 @@ add_library(sprune ${SPRUNE_CORE_SOURCES})
 target_include_directories(sprune PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(sprune PRIVATE PkgConfig::XXHASH tinyobjloader::tinyobjloader)
+target_link_libraries(sprune PRIVATE PkgConfig::XXHASH tinyobjloader::tinyobjloader TinyGLTF::TinyGLTF)
 target_compile_features(sprune PUBLIC cxx_std_20)  # the headers use <span>: so must their users
 add_library(sprune::sprune ALIAS sprune)
 if(SPRUNE_SANITIZE OR SPRUNE_FUZZ)
@@ -124,6 +127,11 @@ if(SPRUNE_TESTS)
       add_dependencies(sprune_tests sprune_python)
     endif()
   endif()
+  # sprune's PLY, OBJ and glTF through Blender's importers, and a Blender
+  # tree through sprune (tests/blender): skipped where blender is absent.
+  add_test(NAME blender_roundtrip
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/blender/run.sh $<TARGET_FILE:sprune_cli>)
+  set_tests_properties(blender_roundtrip PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
 endif()
 
 if(SPRUNE_BENCH)
