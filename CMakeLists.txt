@@ -12,11 +12,23 @@ endif()
 option(SPRUNE_TESTS "Build the tests" ON)
 option(SPRUNE_BENCH "Build the benchmarks" ON)
 option(SPRUNE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(SPRUNE_FUZZ "Build the libFuzzer targets in fuzz/ (clang; implies SPRUNE_SANITIZE)" OFF)
 
 add_compile_options(-Wall -Wextra -Wshadow)
-if(SPRUNE_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+if(SPRUNE_SANITIZE OR SPRUNE_FUZZ)
+  # Undefined behaviour is an error, not a warning: the first report aborts
+  # (a test or fuzz input that triggers one fails).
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
+endif()
+if(SPRUNE_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "SPRUNE_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++-14")
+  endif()
+  # Coverage instrumentation everywhere, libFuzzer's main only in the fuzz
+  # targets: one build gives both the sanitized tests and the fuzzers.
+  add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
 find_package(PkgConfig REQUIRED)
@@ -76,6 +88,16 @@ if(SPRUNE_BENCH)
   file(GLOB SPRUNE_BENCH_SOURCES CONFIGURE_DEPENDS bench/*.cpp)
   add_executable(sprune_bench ${SPRUNE_BENCH_SOURCES})
   target_link_libraries(sprune_bench PRIVATE sprune sprune_render benchmark::benchmark)
+endif()
+
+if(SPRUNE_FUZZ)
+  # One target per reader: fuzz/fuzz_<name>.cpp, seeds in fuzz/corpus/<name>/
+  # (scripts/fuzz runs them).
+  foreach(name sprune ply obj scene)
+    add_executable(fuzz_${name} fuzz/fuzz_${name}.cpp)
+    target_link_libraries(fuzz_${name} PRIVATE sprune sprune_render PkgConfig::XXHASH)
+    target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
+  endforeach()
 endif()
 
 install(TARGETS sprune sprune_render sprune_cli)

@@ -1,0 +1,15 @@
+// libFuzzer target: OBJ import (tinyobjloader and sprune's checks around it),
+// then element finding and the pruning order on whatever mesh it accepts.
+#include "fuzz_input.h"
+#include "sprune/mesh.h"
+#include "sprune/pipeline.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+    const std::string path = sprune::fuzz::write_input(data, size, "input.obj");
+    try {
+        const sprune::mesh m = sprune::read_obj(path);
+        sprune::prepare_elements(m, {});
+    } catch (const sprune::error&) {
+    }
+    return 0;
+}
