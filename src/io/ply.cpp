@@ -283,13 +283,16 @@ bool has_roles(const element_desc& element, role a, role b, role c) {
     return found[0] && found[1] && found[2];
 }
 
-// A colour channel value of the given type, to linear [0, 1].
+// A colour channel value of the given type, to linear [0, 1]. An ASCII file
+// may give any number for an integer channel (304 for a uchar): clamped to
+// the type's range first (a cast of an out-of-range double is undefined).
 float decode_channel(double value, scalar type) {
     switch (type) {
         case scalar::uint8:
-            return srgb8_to_linear(static_cast<uint8_t>(value));
+            return srgb8_to_linear(static_cast<uint8_t>(std::clamp(value, 0.0, 255.0)));
         case scalar::int8:  // a signed char colour: the same bits as uchar
-            return srgb8_to_linear(static_cast<uint8_t>(static_cast<int8_t>(value)));
+            return srgb8_to_linear(
+                static_cast<uint8_t>(static_cast<int8_t>(std::clamp(value, -128.0, 127.0))));
         case scalar::uint16:
             return srgb_to_linear(static_cast<float>(std::clamp(value / 65535.0, 0.0, 1.0)));
         case scalar::float32:

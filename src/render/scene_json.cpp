@@ -32,6 +32,7 @@
 // Syntax errors name the line ("scene.json:14: ..."); other errors name the
 // key's path ("scene.json: objects[0].transform: ...").
 #include <algorithm>
+#include <climits>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -68,6 +69,10 @@ struct scene_reader {
     }
     int integer(const json& j, const std::string& where) const {
         if (!j.is_number_integer() && !j.is_number_unsigned()) fail(where, "expected an integer");
+        // get<int>() would wrap 4294967396 to 100.
+        if (j.is_number_unsigned() ? j.get<uint64_t>() > uint64_t(INT_MAX)
+                                   : j.get<int64_t>() < INT_MIN || j.get<int64_t>() > INT_MAX)
+            fail(where, "expected an integer from " + std::to_string(INT_MIN) + " to " + std::to_string(INT_MAX));
         return j.get<int>();
     }
     uint64_t unsigned_integer(const json& j, const std::string& where) const {
@@ -207,6 +212,11 @@ render_sequence read_sequence_json(const std::string& path) {
         root = json::parse(text);
     } catch (const json::parse_error& e) {
         syntax_error(path, text, e);
+    } catch (const json::exception& e) {
+        // out_of_range 406, "number overflow parsing '1e999'": no position given.
+        std::string message = e.what();
+        size_t bracket = message.find("] ");
+        throw error(path + ": " + (bracket == std::string::npos ? message : message.substr(bracket + 2)));
     }
 
     scene_reader r{path};

@@ -1,0 +1,69 @@
+// What the fuzzers (fuzz/) found, one test each, on the input written from
+// bytes; the same input is in fuzz/corpus/<target>/ as found-* or
+// nasty-found-* (test_fuzz_corpus.cpp replays it there too).
+#include <string>
+
+#include "sprune/mesh.h"
+#include "sprune/sequence.h"
+#include "test_util.h"
+
+namespace sprune {
+namespace {
+
+std::string write_input(const std::string& name, const std::string& bytes) {
+    const std::string path = testing::test_dir() + "/" + name;
+    testing::write_file(path, bytes);
+    return path;
+}
+
+// fuzz_ply: an ASCII integer colour outside its type's range (uchar 304,
+// char -200) was cast from double to the type unchecked: undefined. Now
+// clamped to the type's range, as a float colour is to [0, 1].
+TEST(FuzzFindings, PlyAsciiColourOutsideItsType) {
+    const std::string path = write_input("colour.ply",
+                                         "ply\nformat ascii 1.0\n"
+                                         "element vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                                         "property uchar red\nproperty uchar green\nproperty char blue\n"
+                                         "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+                                         "0 0 0 304 -5 -200\n1 0 0 255 0 127\n0 1 0 99999 -99999 300\n3 0 1 2\n");
+    const mesh m = read_ply(path);
+    ASSERT_EQ(m.colors.size(), 3u);
+    EXPECT_EQ(m.colors[0].x, 1.0f);                     // 304 -> 255
+    EXPECT_EQ(m.colors[0].y, 0.0f);                     // -5 -> 0
+    EXPECT_EQ(m.colors[0].z, srgb8_to_linear(128));     // char -200 -> -128, bits 0x80
+    EXPECT_EQ(m.colors[1].z, srgb8_to_linear(127));
+    EXPECT_EQ(m.colors[2].x, 1.0f);                     // 99999 -> 255
+    EXPECT_EQ(m.colors[2].y, 0.0f);
+    EXPECT_EQ(m.colors[2].z, srgb8_to_linear(127));     // char 300 -> 127
+}
+
+// fuzz_scene (its first input, the seed nasty-syntax.json): a number too
+// large for a double ("1e999") made nlohmann's parser throw out_of_range,
+// which only parse_error was caught for: it escaped the library, and
+// `sprune render` died with "internal error", exit 70.
+TEST(FuzzFindings, SceneNumberOverflow) {
+    const std::string dir = testing::test_dir();
+    testing::write_file(dir + "/plant.sprune", "");
+    testing::write_file(dir + "/scene.json", "{\"objects\":[{\"file\":\"plant.sprune\",\"z\":1e999}]}");
+    const std::string message = testing::error_message([&] { read_sequence_json(dir + "/scene.json"); });
+    EXPECT_EQ(message, dir + "/scene.json: number overflow parsing '1e999'");
+}
+
+// Found reading the scene reader while fixing the above: an integer key took
+// get<int>() of any JSON integer, so a width of 2^32 + 100 read as 100.
+TEST(FuzzFindings, SceneIntegerOutsideInt) {
+    const std::string dir = testing::test_dir();
+    testing::write_file(dir + "/plant.sprune", "");
+    testing::write_file(dir + "/scene.json",
+                        "{\"image\":{\"width\":4294967396},\"objects\":[{\"file\":\"plant.sprune\"}]}");
+    const std::string message = testing::error_message([&] { read_sequence_json(dir + "/scene.json"); });
+    EXPECT_NE(message.find("image.width: expected an integer from -2147483648 to 2147483647"), std::string::npos)
+        << message;
+    testing::write_file(dir + "/scene.json",
+                        "{\"image\":{\"spp\":-4294967295},\"objects\":[{\"file\":\"plant.sprune\"}]}");
+    EXPECT_NE(testing::error_message([&] { read_sequence_json(dir + "/scene.json"); }).find("image.spp: expected"),
+              std::string::npos);
+}
+
+}  // namespace
+}  // namespace sprune
