@@ -1,6 +1,9 @@
 // What the fuzzers (fuzz/) found, one test each, on the input written from
 // bytes; the same input is in fuzz/corpus/<target>/ as found-* or
 // nasty-found-* (test_fuzz_corpus.cpp replays it there too).
+#include <sys/stat.h>
+
+#include <filesystem>
 #include <string>
 
 #include "sprune/mesh.h"
@@ -35,6 +38,34 @@ TEST(FuzzFindings, PlyAsciiColourOutsideItsType) {
     EXPECT_EQ(m.colors[2].x, 1.0f);                     // 99999 -> 255
     EXPECT_EQ(m.colors[2].y, 0.0f);
     EXPECT_EQ(m.colors[2].z, srgb8_to_linear(127));     // char 300 -> 127
+}
+
+// Found reading tinyobjloader's material reader while writing fuzz_obj, not
+// by the fuzzer: an OBJ whose material library is /dev/zero (a name climbing
+// out of the OBJ's folder) or a FIFO made read_obj read forever (`sprune
+// prepare` hung). Such a library is now skipped as a missing one is.
+TEST(FuzzFindings, ObjMaterialLibraryThatIsNotAFile) {
+    const std::string dir = testing::test_dir();
+    std::string up;
+    for (const auto& part : std::filesystem::path(dir).relative_path()) {
+        (void)part;
+        up += "../";
+    }
+    ASSERT_EQ(::mkfifo((dir + "/fifo.mtl").c_str(), 0600), 0);
+    const auto read_with_library = [&](const std::string& library) {
+        testing::write_file(dir + "/device.obj",
+                            "mtllib " + library + "\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+        return read_obj(dir + "/device.obj");
+    };
+    const mesh missing = read_with_library("absent.mtl");
+    for (const std::string& library : {up + "dev/zero", std::string("fifo.mtl")}) {
+        ASSERT_TRUE(std::filesystem::exists(dir + "/" + library)) << library;
+        const mesh m = read_with_library(library);
+        EXPECT_EQ(m.face_count(), 1u) << library;
+        ASSERT_EQ(m.face_colors.size(), missing.face_colors.size()) << library;
+        for (size_t f = 0; f < m.face_colors.size(); ++f)
+            EXPECT_EQ(m.face_colors[f].x, missing.face_colors[f].x) << library;
+    }
 }
 
 // fuzz_scene (its first input, the seed nasty-syntax.json): a number too

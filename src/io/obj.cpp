@@ -11,7 +11,9 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <string_view>
@@ -81,6 +83,33 @@ std::string first_line(const std::string& text) {
     return line;
 }
 
+// The material libraries an OBJ names ("mtllib"), relative to its folder,
+// read only when they are regular files: tinyobjloader's own reader opens
+// whatever the name leads to, and "mtllib ../../dev/zero" or a FIFO read
+// forever. Anything else is skipped as a missing library is (a warning;
+// the faces grey).
+class regular_material_reader : public tinyobj::MaterialReader {
+public:
+    explicit regular_material_reader(std::string folder) : folder_(std::move(folder)) {}
+    bool operator()(const std::string& name, std::vector<tinyobj::material_t>* materials,
+                    std::map<std::string, int>* names, std::string* warning,
+                    std::string* message) override {
+        const std::string path = folder_ + name;
+        std::error_code ignored;
+        std::ifstream in;
+        if (std::filesystem::is_regular_file(path, ignored)) in.open(path, std::ios::binary);
+        if (!in) {
+            if (warning) *warning += "material library '" + name + "' is not a readable file\n";
+            return false;
+        }
+        tinyobj::LoadMtl(names, materials, &in, warning, message);
+        return true;
+    }
+
+private:
+    std::string folder_;
+};
+
 float clamp_unit(float value) {
     return std::isfinite(value) ? std::clamp(value, 0.0f, 1.0f) : 0.5f;
 }
@@ -94,7 +123,7 @@ mesh read_obj(const std::string& path) {
     std::string folder;
     size_t slash = path.rfind('/');
     if (slash != std::string::npos) folder = path.substr(0, slash + 1);
-    tinyobj::MaterialFileReader material_reader(folder);
+    regular_material_reader material_reader(folder);
 
     tinyobj::attrib_t attrib;
     std::vector<tinyobj::shape_t> shapes;
