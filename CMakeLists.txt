@@ -12,15 +12,27 @@ endif()
 option(SPRUNE_TESTS "Build the tests" ON)
 option(SPRUNE_BENCH "Build the benchmarks" ON)
 option(SPRUNE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(SPRUNE_FUZZ "Build the libFuzzer targets in fuzz/ (clang; implies SPRUNE_SANITIZE)" OFF)
 option(SPRUNE_PYTHON "Build the Python module (when pybind11 is found)" ON)
 
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
 add_compile_options(-Wall -Wextra -Wshadow)
-if(SPRUNE_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+if(SPRUNE_SANITIZE OR SPRUNE_FUZZ)
+  # Undefined behaviour is an error, not a warning: the first report aborts
+  # (a test or fuzz input that triggers one fails).
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
+endif()
+if(SPRUNE_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "SPRUNE_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++-14")
+  endif()
+  # Coverage instrumentation everywhere, libFuzzer's main only in the fuzz
+  # targets: one build gives both the sanitized tests and the fuzzers.
+  add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
 find_package(PkgConfig REQUIRED)
@@ -77,9 +89,9 @@ target_link_libraries(sprune_cli PRIVATE sprune sprune_render CLI11::CLI11 nlohm
 # The Python module `sprune` (src/python), over the core library only.
 # pybind11 would take the first python3 on PATH (a pyenv one, say); the module
 # is for Debian's own interpreter unless -DPYTHON_EXECUTABLE says otherwise.
-if(SPRUNE_PYTHON AND SPRUNE_SANITIZE)
+if(SPRUNE_PYTHON AND (SPRUNE_SANITIZE OR SPRUNE_FUZZ))
   # An ASan-instrumented module loads only into a python with the runtime preloaded.
-  message(STATUS "SPRUNE_SANITIZE: the Python module is not built")
+  message(STATUS "SPRUNE_SANITIZE or SPRUNE_FUZZ: the Python module is not built")
   set(SPRUNE_PYTHON OFF)
 endif()
 if(SPRUNE_PYTHON)
@@ -172,4 +184,14 @@ if(SPRUNE_TESTS)
     -DGENERATOR=${CMAKE_GENERATOR}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/tests/install/run.cmake)
   set_tests_properties(install_package PROPERTIES TIMEOUT 600)
+endif()
+
+if(SPRUNE_FUZZ)
+  # One target per reader: fuzz/fuzz_<name>.cpp, seeds in fuzz/corpus/<name>/
+  # (scripts/fuzz runs them).
+  foreach(name sprune ply obj scene)
+    add_executable(fuzz_${name} fuzz/fuzz_${name}.cpp)
+    target_link_libraries(fuzz_${name} PRIVATE sprune sprune_render PkgConfig::XXHASH)
+    target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
+  endforeach()
 endif()
