@@ -189,7 +189,7 @@ endif()
 if(SPRUNE_FUZZ)
   # One target per reader: fuzz/fuzz_<name>.cpp, seeds in fuzz/corpus/<name>/
   # (scripts/fuzz runs them).
-  foreach(name sprune ply obj scene)
+  foreach(name sprune ply obj gltf scene)
     add_executable(fuzz_${name} fuzz/fuzz_${name}.cpp)
     target_link_libraries(fuzz_${name} PRIVATE sprune sprune_render PkgConfig::XXHASH)
     target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)

@@ -72,6 +72,9 @@ TEST(FuzzCorpus, Ply) {
 TEST(FuzzCorpus, Obj) {
     replay("obj", ".obj", [](const std::string& path) { read_obj(path); });
 }
+TEST(FuzzCorpus, Gltf) {
+    replay("gltf", ".glb", [](const std::string& path) { read_gltf(path); });
+}
 TEST(FuzzCorpus, Scene) {
     replay("scene", ".json", [](const std::string& path) { read_sequence_json(path); });
 }
