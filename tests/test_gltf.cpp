@@ -1,6 +1,7 @@
 // glTF reader and writer, the OBJ writer, write_mesh's dispatch, and
 // `sprune prune -o` in every format.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include <cstring>
 #include <filesystem>
@@ -186,6 +187,41 @@ TEST(MeshFormats, ObjWritesColouredVerticesAndGroups) {
     EXPECT_EQ(back.group_names, (std::vector<std::string>{"leaf", "petal"}));
     EXPECT_EQ(back.face_groups, (std::vector<uint32_t>{0, 1, 1}));
     EXPECT_EQ(back.face_sizes, (std::vector<uint32_t>{3, 4, 5}));
+}
+
+// Type names OBJ's `g` cannot hold as they are (prepare --type takes any
+// name): white space becomes '_', an empty name a numbered one.
+TEST(MeshFormats, ObjGroupNamesMadeOneWord) {
+    const std::string path = test_dir() + "/names.obj";
+    mesh m = sample_mesh();
+    m.group_names = {"my leaf\nx", ""};
+    write_obj(path, m);
+    const std::string text = slurp(path);
+    EXPECT_NE(text.find("\ng my_leaf_x\n"), std::string::npos) << text;
+    EXPECT_NE(text.find("\ng group1\n"), std::string::npos) << text;
+    EXPECT_EQ(read_obj(path).group_names, (std::vector<std::string>{"my_leaf_x", "group1"}));
+}
+
+// A mirroring node transform keeps faces counter-clockwise about their
+// normals: the corners are swapped as glTF asks.
+TEST(Gltf, MirroredNodesKeepTheWinding) {
+    const std::string dir = test_dir();
+    mesh m;
+    m.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+    m.normals = {{0, 0, 1}, {0, 0, 1}, {0, 0, 1}};
+    m.face_sizes = {3};
+    m.face_indices = {0, 1, 2};
+    write_mesh(dir + "/tri.gltf", m);
+    nlohmann::json doc = nlohmann::json::parse(slurp(dir + "/tri.gltf"));
+    doc["nodes"][0]["scale"] = {-1, 1, 1};
+    write_file(dir + "/mirror.gltf", doc.dump());
+    const mesh back = read_gltf(dir + "/mirror.gltf");
+    ASSERT_EQ(back.face_indices.size(), 3u);
+    const vec3f a = back.positions[back.face_indices[0]], b = back.positions[back.face_indices[1]],
+                c = back.positions[back.face_indices[2]];
+    const vec3f e1 = b - a, e2 = c - a;
+    const float geometric_z = e1.x * e2.y - e1.y * e2.x;  // z of the face's cross product
+    EXPECT_GT(geometric_z * back.normals[0].z, 0) << "face winds against its normal";
 }
 
 TEST(MeshFormats, WriteMeshRefusesUnknownExtensions) {
@@ -408,6 +444,28 @@ TEST(Gltf, ExternalBufferBesideTheFile) {
     const mesh m = read_mesh(dir + "/tri.gltf");
     ASSERT_EQ(m.positions.size(), 3u);
     expect_near(m.positions[2], {0, 1, 0}, 0, "external buffer");
+}
+
+// A buffer, or the file itself, that is a FIFO or a device: refused before
+// it is opened (opening a FIFO with no writer would block for ever).
+TEST(Gltf, BuffersThatAreNotRegularFilesRefused) {
+    const std::string dir = test_dir();
+    ASSERT_EQ(::mkfifo((dir + "/fifo.bin").c_str(), 0600), 0);
+    // A FIFO beside the file, and a device named by its absolute path (which
+    // tinygltf looks for inside the file's folder, and does not find).
+    for (const auto& [uri, expected] : {std::pair{"fifo.bin", "fifo.bin: not a regular file"},
+                                        std::pair{"/dev/zero", "File not found"}}) {
+        SCOPED_TRACE(uri);
+        gltf_builder b;
+        b.doc["buffers"] = {{{"byteLength", b.bytes.size()}, {"uri", uri}}};
+        write_file(dir + "/special.gltf", b.doc.dump());
+        const std::string message = error_message([&] { read_mesh(dir + "/special.gltf"); });
+        EXPECT_EQ(message.rfind(dir + "/special.gltf: ", 0), 0u) << message;
+        EXPECT_NE(message.find(expected), std::string::npos) << message;
+    }
+    ASSERT_EQ(::mkfifo((dir + "/fifo.glb").c_str(), 0600), 0);
+    EXPECT_NE(error_message([&] { read_gltf(dir + "/fifo.glb"); }).find("fifo.glb: not a regular file"),
+              std::string::npos);
 }
 
 TEST(CliPrune, WritesEveryFormatByName) {

@@ -5,6 +5,7 @@
 // a byte is read: accessor, buffer view and buffer ranges, strides,
 // component types, index values. Images are never decoded: an image loader
 // that keeps nothing is installed, since only base-colour factors are used.
+#include <sys/stat.h>
 #include <tiny_gltf.h>
 
 #include <algorithm>
@@ -34,13 +35,41 @@ std::string first_line(std::string text) {
     return text;
 }
 
+// Why path cannot be read as a whole file: not a regular file (a FIFO would
+// block the open, a device never end), or larger than glTF's 4 GiB; empty if
+// it can.
+std::string unreadable(const std::string& path) {
+    struct stat st;
+    if (::stat(path.c_str(), &st) != 0) return std::string("cannot open: ") + std::strerror(errno);
+    if (!S_ISREG(st.st_mode)) return "not a regular file";
+    if (uint64_t(st.st_size) > UINT32_MAX) return "larger than 4 GiB";
+    return {};
+}
+
 std::string read_bytes(const std::string& path) {
+    if (std::string why = unreadable(path); !why.empty()) fail(path, why);
     std::ifstream in(path, std::ios::binary);
     if (!in) fail(path, std::string("cannot open: ") + std::strerror(errno));
     std::ostringstream buffer;
     buffer << in.rdbuf();
     if (in.bad()) fail(path, "cannot read");
     return std::move(buffer).str();
+}
+
+// tinygltf's reader of the files a .gltf names (buffers; images are
+// skipped), refusing what unreadable() refuses before opening it.
+bool read_whole_file(std::vector<unsigned char>* out, std::string* err, const std::string& path, void* user) {
+    if (std::string why = unreadable(path); !why.empty()) {
+        if (err) *err = path + ": " + why;
+        return false;
+    }
+    return tinygltf::ReadWholeFile(out, err, path, user);
+}
+
+// tinygltf's own FileExists opens the file, which blocks on a FIFO: stat it.
+bool file_exists(const std::string& path, void*) {
+    struct stat st;
+    return ::stat(path.c_str(), &st) == 0;
 }
 
 // Keeps no pixels: textures are not used, and not decoding them keeps
@@ -102,6 +131,12 @@ mat4 local_transform(const std::string& path, const tinygltf::Node& node, size_t
     return m;
 }
 
+// Of the upper 3x3 (column-major).
+double determinant3(const mat4& m) {
+    return m[0] * (m[5] * m[10] - m[9] * m[6]) - m[4] * (m[1] * m[10] - m[9] * m[2]) +
+           m[8] * (m[1] * m[6] - m[5] * m[2]);
+}
+
 vec3f transform_point(const mat4& m, vec3f p) {
     return {float(m[0] * p.x + m[4] * p.y + m[8] * p.z + m[12]),
             float(m[1] * p.x + m[5] * p.y + m[9] * p.z + m[13]),
@@ -160,21 +195,30 @@ public:
     }
 
 private:
-    void visit(int index, const mat4& parent) {
-        if (index < 0 || size_t(index) >= model_.nodes.size())
-            fail(path_, "node " + std::to_string(index) + " does not exist");
-        if (visited_[size_t(index)])
-            fail(path_, "node " + std::to_string(index) + " is reached twice (a cycle or a shared child)");
-        visited_[size_t(index)] = true;
-        const tinygltf::Node& node = model_.nodes[size_t(index)];
-        const mat4 world = multiply(parent, local_transform(path_, node, size_t(index)));
-        if (node.mesh >= 0) {
-            if (size_t(node.mesh) >= model_.meshes.size())
-                fail(path_, "node " + std::to_string(index) + " names mesh " +
-                                std::to_string(node.mesh) + ", which does not exist");
-            add_mesh(size_t(node.mesh), world);
+    // The node and its descendants, depth first, in the file's order; with
+    // a stack of its own, not the call stack (a chain of 30,000 nodes, 700
+    // KB of JSON, overflowed that).
+    void visit(int root, const mat4& root_parent) {
+        std::vector<std::pair<int, mat4>> pending{{root, root_parent}};
+        while (!pending.empty()) {
+            const auto [index, parent] = pending.back();
+            pending.pop_back();
+            if (index < 0 || size_t(index) >= model_.nodes.size())
+                fail(path_, "node " + std::to_string(index) + " does not exist");
+            if (visited_[size_t(index)])
+                fail(path_, "node " + std::to_string(index) + " is reached twice (a cycle or a shared child)");
+            visited_[size_t(index)] = true;
+            const tinygltf::Node& node = model_.nodes[size_t(index)];
+            const mat4 world = multiply(parent, local_transform(path_, node, size_t(index)));
+            if (node.mesh >= 0) {
+                if (size_t(node.mesh) >= model_.meshes.size())
+                    fail(path_, "node " + std::to_string(index) + " names mesh " +
+                                    std::to_string(node.mesh) + ", which does not exist");
+                add_mesh(size_t(node.mesh), world);
+            }
+            for (auto child = node.children.rbegin(); child != node.children.rend(); ++child)
+                pending.emplace_back(*child, world);
         }
-        for (int child : node.children) visit(child, world);
     }
 
     uint32_t group_of(size_t mesh_index) {
@@ -229,8 +273,10 @@ private:
             out_.normals.resize(base);
             for (size_t i = 0; i < vertex_count; ++i) {
                 const double* n = &normals.values[3 * i];
-                out_.normals.push_back(
-                    transform_normal(world, {float(n[0]), float(n[1]), float(n[2])}));
+                const vec3f transformed = transform_normal(world, {float(n[0]), float(n[1]), float(n[2])});
+                if (!is_finite(transformed))
+                    fail(path_, where + "vertex " + std::to_string(i) + " has a non-finite normal");
+                out_.normals.push_back(transformed);
             }
         }
 
@@ -281,7 +327,19 @@ private:
                 fail(path_, where + "index " + std::to_string(indices[k]) + " out of range (" +
                                 std::to_string(vertex_count) + " vertices)");
 
+        // A mirroring transform (negative determinant) turns the winding
+        // round (glTF 2.0, 3.7.4): swapping two corners keeps the faces
+        // counter-clockwise about their normals.
+        const bool mirrored = determinant3(world) < 0;
+        // Meshes and primitives may share accessors, so a small file can
+        // name many copies: the total is bounded by what a mesh can index.
+        const size_t triangles = mode == TINYGLTF_MODE_TRIANGLES ? indices.size() / 3
+                                 : indices.size() >= 2          ? indices.size() - 2
+                                                                : 0;
+        if (out_.face_sizes.size() + triangles > UINT32_MAX)
+            fail(path_, where + "makes more than 2^32 - 1 triangles in all");
         auto add_triangle = [&](uint32_t a, uint32_t b, uint32_t c) {
+            if (mirrored) std::swap(b, c);
             out_.face_sizes.push_back(3);
             out_.face_indices.insert(out_.face_indices.end(),
                                      {uint32_t(base + a), uint32_t(base + b), uint32_t(base + c)});
@@ -424,13 +482,14 @@ private:
 
 mesh read_gltf(const std::string& path) {
     const std::string bytes = read_bytes(path);
-    if (bytes.size() > UINT32_MAX) fail(path, "glTF file larger than 4 GiB");
     std::string folder = ".";
     if (size_t slash = path.rfind('/'); slash != std::string::npos)
         folder = slash == 0 ? "/" : path.substr(0, slash);
 
     tinygltf::TinyGLTF loader;
     loader.SetImageLoader(skip_image, nullptr);
+    loader.SetFsCallbacks({&file_exists, &tinygltf::ExpandFilePath, &read_whole_file,
+                           &tinygltf::WriteWholeFile, nullptr});
     tinygltf::Model model;
     std::string message, warning;
     bool ok = false;
