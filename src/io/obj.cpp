@@ -227,6 +227,16 @@ mesh read_obj(const std::string& path) {
     return result;
 }
 
+// A group name OBJ can hold: one word (white space and control characters
+// become '_'; an empty name becomes "group<index>").
+static std::string obj_group_name(const std::string& name, size_t index) {
+    if (name.empty()) return "group" + std::to_string(index);
+    std::string word = name;
+    for (char& c : word)
+        if (static_cast<unsigned char>(c) <= ' ' || c == 0x7f) c = '_';
+    return word;
+}
+
 void write_obj(const std::string& path, const mesh& m) {
     const size_t vertex_count = m.positions.size();
     const size_t face_count = m.face_sizes.size();
@@ -240,9 +250,6 @@ void write_obj(const std::string& path, const mesh& m) {
     if (grouped && m.face_groups.size() != face_count)
         fail(path, "cannot write: mesh has " + std::to_string(m.face_groups.size()) +
                        " face groups for " + std::to_string(face_count) + " faces");
-    for (const std::string& name : m.group_names)
-        if (name.empty() || name.find_first_of(" \t\r\n") != std::string::npos)
-            fail(path, "cannot write: group name '" + name + "' is empty or has white space");
 
     std::vector<size_t> first_corner(face_count);
     size_t corners = 0;
@@ -302,7 +309,7 @@ void write_obj(const std::string& path, const mesh& m) {
         for (size_t f = 0; f < face_count; ++f) members[m.face_groups[f]].push_back(uint32_t(f));
         for (size_t g = 0; g < members.size(); ++g) {
             if (members[g].empty()) continue;
-            out += "g " + m.group_names[g] + "\n";
+            out += "g " + obj_group_name(m.group_names[g], g) + "\n";
             for (uint32_t f : members[g]) write_face(f);
         }
     }

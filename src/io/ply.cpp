@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "sprune/mesh.h"
+#include "sprune/text_file.h"
 
 namespace sprune {
 namespace {
@@ -763,46 +764,6 @@ void append_le(std::string& out, T value) {
     append_bytes(out, bytes, sizeof(T));
 }
 
-std::string parent_directory(const std::string& path) {
-    size_t slash = path.rfind('/');
-    if (slash == std::string::npos) return ".";
-    if (slash == 0) return "/";
-    return path.substr(0, slash);
-}
-
-// Writes bytes to path atomically: a temporary file beside it, fsync, rename.
-void write_file_atomically(const std::string& path, const std::string& bytes) {
-    std::string temp = path + ".tmp.XXXXXX";
-    int fd = ::mkstemp(temp.data());
-    if (fd < 0) fail(path, "cannot create a temporary file: " + system_message());
-    auto give_up = [&](const std::string& what) {
-        std::string message = what + ": " + system_message();
-        if (fd >= 0) ::close(fd);
-        ::unlink(temp.c_str());
-        fail(path, message);
-    };
-    if (::fchmod(fd, 0644) != 0) give_up("cannot set permissions");
-    size_t done = 0;
-    while (done < bytes.size()) {
-        ssize_t wrote = ::write(fd, bytes.data() + done, bytes.size() - done);
-        if (wrote < 0 && errno == EINTR) continue;
-        if (wrote <= 0) give_up("cannot write");
-        done += static_cast<size_t>(wrote);
-    }
-    if (::fsync(fd) != 0) give_up("cannot sync");
-    int closed = ::close(fd);
-    fd = -1;
-    if (closed != 0) give_up("cannot close");
-    if (::rename(temp.c_str(), path.c_str()) != 0) give_up("cannot rename into place");
-    // Make the rename itself durable; failing to sync the folder loses nothing
-    // already written, so it is not an error.
-    int folder = ::open(parent_directory(path).c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-    if (folder >= 0) {
-        ::fsync(folder);
-        ::close(folder);
-    }
-}
-
 }  // namespace
 
 void write_ply(const std::string& path, const mesh& m) {
@@ -873,7 +834,7 @@ void write_ply(const std::string& path, const mesh& m) {
         for (uint32_t k = 0; k < m.face_sizes[f]; ++k) append_le(out, m.face_indices[corner++]);
         if (with_face_colors) append_color(m.face_colors[f]);
     }
-    write_file_atomically(path, out);
+    write_text_file(path, out);
 }
 
 }  // namespace sprune

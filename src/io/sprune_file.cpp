@@ -237,9 +237,10 @@ long temp_owner(std::string_view file, const std::string& name) {
     long pid = 0;
     const auto [end, status] = std::from_chars(file.data(), file.data() + file.size(), pid);
     const std::string_view rest(end, static_cast<size_t>(file.data() + file.size() - end));
-    if (status != std::errc{} || pid <= 0 || rest.size() != 9 || rest[0] != '.' ||
+    // As the writer makes them: a pid that fits pid_t, 8 lower-case hex digits.
+    if (status != std::errc{} || pid <= 0 || pid > INT32_MAX || rest.size() != 9 || rest[0] != '.' ||
         !std::all_of(rest.begin() + 1, rest.end(),
-                     [](char c) { return std::isxdigit(static_cast<unsigned char>(c)) != 0; }))
+                     [](char c) { return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'); }))
         return 0;
     return pid;
 }
@@ -250,7 +251,10 @@ long temp_owner(std::string_view file, const std::string& name) {
 // same destination now, and the last rename wins as it would have anyway;
 // this process's own other temporaries (another thread's) are left too. A
 // dead writer's pid reused by a new process keeps its temporary until a
-// later write finds it dead. Best effort: a failure to list or remove is
+// later write finds it dead. The pid is this machine's: writers on other
+// machines sharing the folder (NFS), or in other pid namespaces, look dead
+// here and their temporaries would be removed (their rename then fails; no
+// file is damaged): don't share a destination folder between machines. Best effort: a failure to list or remove is
 // not an error of the write, which has already succeeded.
 void remove_stale_temporaries(const std::string& folder, const std::string& name) {
     DIR* dir = ::opendir(folder.c_str());

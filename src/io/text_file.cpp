@@ -2,9 +2,11 @@
 #include "sprune/text_file.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdlib>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -13,27 +15,42 @@
 
 namespace sprune {
 
+// A temporary beside the destination with a name no one can guess or plant
+// (mkstemp: random, O_EXCL, so a symlink or another writer's file there is
+// never followed or shared), fsync, rename over the destination, fsync the
+// folder. On any failure the temporary is removed and the destination is as
+// it was.
 void write_text_file(const std::string& path, const std::string& text) {
-    std::string tmp = path + ".tmp" + std::to_string(::getpid());
-    int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    if (fd < 0) throw error(path + ": cannot write: " + std::strerror(errno));
-    const char* data = text.data();
-    size_t left = text.size();
-    bool ok = true;
-    while (ok && left > 0) {
-        ssize_t n = ::write(fd, data, left);
-        if (n < 0 && errno == EINTR) continue;
-        ok = n > 0;
-        if (ok) data += n, left -= size_t(n);
+    auto system_message = [] { return std::string(std::strerror(errno ? errno : EIO)); };
+    std::string temp = path + ".tmp.XXXXXX";
+    int fd = ::mkstemp(temp.data());
+    if (fd < 0) throw error(path + ": cannot create a temporary file: " + system_message());
+    auto give_up = [&](const std::string& what) {
+        std::string message = path + ": " + what + ": " + system_message();
+        if (fd >= 0) ::close(fd);
+        ::unlink(temp.c_str());
+        throw error(message);
+    };
+    if (::fchmod(fd, 0644) != 0) give_up("cannot set permissions");
+    size_t done = 0;
+    while (done < text.size()) {
+        ssize_t wrote = ::write(fd, text.data() + done, text.size() - done);
+        if (wrote < 0 && errno == EINTR) continue;
+        if (wrote <= 0) give_up("cannot write");
+        done += static_cast<size_t>(wrote);
     }
-    int saved = errno;
-    ok = ok && ::fsync(fd) == 0;
-    if (!ok) saved = errno;
-    ok = (::close(fd) == 0) && ok;
-    if (ok && std::rename(tmp.c_str(), path.c_str()) != 0) ok = false, saved = errno;
-    if (!ok) {
-        std::remove(tmp.c_str());
-        throw error(path + ": cannot write: " + std::strerror(saved ? saved : EIO));
+    if (::fsync(fd) != 0) give_up("cannot sync");
+    int closed = ::close(fd);
+    fd = -1;
+    if (closed != 0) give_up("cannot close");
+    if (::rename(temp.c_str(), path.c_str()) != 0) give_up("cannot rename into place");
+    // Make the rename itself durable; failing to sync the folder loses nothing
+    // already written, so it is not an error.
+    std::string folder = std::filesystem::path(path).parent_path().string();
+    int folder_fd = ::open(folder.empty() ? "." : folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (folder_fd >= 0) {
+        ::fsync(folder_fd);
+        ::close(folder_fd);
     }
 }
 
