@@ -33,6 +33,9 @@ std::vector<vec3f> vec3_rows(py::handle input, const char* name, bool srgb8) {
         throw error(std::string(name) + " must be numbers (got dtype " +
                     py::str(any.dtype()).cast<std::string>() + ")");
     std::vector<vec3f> rows(size_t(any.shape(0)));
+    if (srgb8 && (kind == 'i' || kind == 'u') && !(kind == 'u' && any.itemsize() == 1))
+        throw error(std::string(name) + " must be floats (linear, in [0, 1]) or uint8 (sRGB codes); got dtype " +
+                    py::str(any.dtype()).cast<std::string>());
     if (srgb8 && kind == 'u' && any.itemsize() == 1) {
         auto codes = py::array_t<uint8_t, py::array::c_style>::ensure(any);
         const uint8_t* c = codes.data();
@@ -112,7 +115,11 @@ void bind_prepare(py::module_& m) {
             read_faces(faces, input);
             input.colors = color_rows(colors, "colors");
             input.face_colors = color_rows(face_colors, "face_colors");
-            if (!normals.is_none()) input.normals = vec3_rows(normals, "normals", false);
+            if (!normals.is_none()) {
+                input.normals = vec3_rows(normals, "normals", false);
+                for (const vec3f& n : input.normals)
+                    if (!is_finite(n)) throw error("normals must be finite");
+            }
             prepare_params params;
             params.order = parse_order_method(order);
             params.seed = seed;
