@@ -108,12 +108,29 @@ std::map<std::string, std::string> snapshot(const std::filesystem::path& dir) {
     return files;
 }
 
+#if defined(__SANITIZE_ADDRESS__)
+#define SPRUNE_TEST_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define SPRUNE_TEST_ASAN 1
+#endif
+#endif
+
 // Runs sprune in the case folder. Commands other than render run with 2 GB
 // of address space: a reader that allocated what a lying header claims
 // would fail with "out of memory" instead of the message expected. (render
-// is left unlimited: Embree and TBB reserve address space up front.)
+// is left unlimited: Embree and TBB reserve address space up front.) Under
+// AddressSanitizer, whose shadow memory reserves terabytes of address space
+// at start-up, the same limit is ASan's largest allocation instead (2000
+// MB: a bigger one is reported, and the report fails test-sanitized), added
+// to the options test-sanitized exports.
 run_result run_in(const temp_dir& dir, const std::string& args) {
+#ifdef SPRUNE_TEST_ASAN
+    const std::string limit =
+        "export ASAN_OPTIONS=\"${ASAN_OPTIONS:+$ASAN_OPTIONS:}max_allocation_size_mb=2000\" && ";
+#else
     const std::string limit = args.rfind("render", 0) == 0 ? "" : "ulimit -v 2000000 && ";
+#endif
     return run_sprune_command("cd '" + dir.path.string() + "' && " + limit, args, dir);
 }
 
@@ -442,7 +459,12 @@ TEST(BadInputs, Table) {
                  << r.code << " | test_bad_inputs.cpp:BadInputs.Table |\n";
         }
     }
-    EXPECT_GE(count, 25);
+    // docs/reliability.md's table is this one: a row for every kind tried.
+    const std::string doc = slurp(std::string(SPRUNE_SOURCE_DIR) + "/docs/reliability.md");
+    for (const bad_input& row : table)
+        EXPECT_NE(doc.find("\n| " + row.kind + " | `sprune " + row.args + "` |"), std::string::npos)
+            << "docs/reliability.md has no row for: " << row.kind;
+    EXPECT_NE(doc.find(std::to_string(count) + " kinds of bad input"), std::string::npos) << count;
 }
 
 // The usable mesh's warning holds: the zero-area element is gone from the

@@ -92,7 +92,7 @@ TEST(FuzzFindings, SceneIntegerOutsideInt) {
         << message;
     testing::write_file(dir + "/scene.json",
                         "{\"image\":{\"spp\":-4294967295},\"objects\":[{\"file\":\"plant.sprune\"}]}");
-    EXPECT_NE(testing::error_message([&] { read_sequence_json(dir + "/scene.json"); }).find("image.spp: expected"),
+    EXPECT_NE(testing::error_message([&] { read_sequence_json(dir + "/scene.json"); }).find("image.spp: integer out of range"),
               std::string::npos);
 }
 
