@@ -390,6 +390,9 @@ TEST(Gltf, MalformedFilesRefused) {
         {"compressed geometry",
          [](gltf_builder& b) { b.doc["extensionsRequired"] = {"KHR_draco_mesh_compression"}; },
          "requires extension KHR_draco_mesh_compression, which sprune does not read"},
+        {"instanced geometry",
+         [](gltf_builder& b) { b.doc["extensionsRequired"] = {"EXT_mesh_gpu_instancing"}; },
+         "requires extension EXT_mesh_gpu_instancing, which sprune does not read"},
         {"node cycle", [](gltf_builder& b) { b.doc["nodes"][0]["children"] = {0}; },
          "node 0 is reached twice"},
         {"colour count differs",
@@ -433,6 +436,16 @@ TEST(Gltf, MalformedFilesRefused) {
     }
     EXPECT_NE(error_message([&] { read_gltf(dir + "/absent.glb"); }).find("cannot open"),
               std::string::npos);
+}
+
+// Required extensions that leave the geometry alone (materials, textures,
+// lights) are read through.
+TEST(Gltf, RequiredMaterialExtensionsRead) {
+    const std::string dir = test_dir();
+    gltf_builder b;
+    b.doc["extensionsUsed"] = {"KHR_materials_unlit", "KHR_texture_transform"};
+    b.doc["extensionsRequired"] = {"KHR_materials_unlit", "KHR_texture_transform"};
+    EXPECT_EQ(read_gltf(b.write(dir + "/unlit.gltf")).positions.size(), 3u);
 }
 
 TEST(Gltf, ExternalBufferBesideTheFile) {

@@ -172,9 +172,13 @@ public:
     mesh read() {
         // Geometry held in a form sprune does not decode; other required
         // extensions (materials, texture transforms) change no geometry.
+        // A required extension must be one that leaves the geometry as the
+        // core spec reads it: materials, textures, lights. Any other
+        // (compression, quantisation, EXT_mesh_gpu_instancing, ...) would be
+        // read wrong, or as one copy: refused.
         for (const std::string& name : model_.extensionsRequired)
-            if (name == "KHR_draco_mesh_compression" || name == "EXT_meshopt_compression" ||
-                name == "KHR_mesh_quantization")
+            if (!name.starts_with("KHR_materials_") && !name.starts_with("KHR_texture_") &&
+                !name.starts_with("EXT_texture_") && name != "KHR_lights_punctual")
                 fail(path_, "requires extension " + name + ", which sprune does not read");
         std::vector<int> roots;
         if (!model_.scenes.empty()) {
@@ -653,6 +657,10 @@ void write_gltf(const std::string& path, const mesh& m, bool binary) {
     model.scenes.push_back(scene);
     model.defaultScene = 0;
 
+    // GLB stores its lengths in 32 bits, which tinygltf does not check: a
+    // buffer near 4 GiB would be written with wrapped lengths.
+    if (binary && model.buffers.front().data.size() > (uint64_t(1) << 32) - (uint64_t(1) << 20))
+        fail(path, "cannot write: the geometry is over 4 GiB, more than a .glb can hold");
     std::ostringstream stream;
     tinygltf::TinyGLTF writer;
     if (!writer.WriteGltfSceneToStream(&model, stream, /*prettyPrint=*/!binary, binary))
