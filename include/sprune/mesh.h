@@ -55,6 +55,12 @@ mesh read_gltf(const std::string& path);
 // Picks the reader by extension (.ply, .obj, .gltf, .glb), case-insensitive.
 mesh read_mesh(const std::string& path);
 
+// The writers' shared check that a mesh's arrays agree: colours and normals
+// either absent or one per vertex; face groups either absent or one per
+// face. Throws error "PATH: cannot write: ..." naming the mismatch.
+void check_vertex_arrays(const std::string& path, const mesh& m);
+void check_face_groups(const std::string& path, const mesh& m);
+
 // Writes binary little-endian PLY with float x,y,z, optional float nx,ny,nz,
 // uchar red,green,blue (sRGB-encoded), and faces as uchar-counted uint lists.
 // Atomic: writes a temporary file beside path, fsyncs, renames.

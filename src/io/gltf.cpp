@@ -536,16 +536,9 @@ void append_values(std::vector<unsigned char>& data, const T* values, size_t cou
 void write_gltf(const std::string& path, const mesh& m, bool binary) {
     const size_t vertex_count = m.positions.size();
     const size_t face_count = m.face_sizes.size();
-    if (!m.colors.empty() && m.colors.size() != vertex_count)
-        fail(path, "cannot write: mesh has " + std::to_string(m.colors.size()) + " colours for " +
-                       std::to_string(vertex_count) + " vertices");
-    if (!m.normals.empty() && m.normals.size() != vertex_count)
-        fail(path, "cannot write: mesh has " + std::to_string(m.normals.size()) + " normals for " +
-                       std::to_string(vertex_count) + " vertices");
+    check_vertex_arrays(path, m);
+    check_face_groups(path, m);
     const bool grouped = !m.face_groups.empty();
-    if (grouped && m.face_groups.size() != face_count)
-        fail(path, "cannot write: mesh has " + std::to_string(m.face_groups.size()) +
-                       " face groups for " + std::to_string(face_count) + " faces");
 
     const size_t group_count = grouped ? m.group_names.size() : 1;
     std::vector<group_geometry> groups(group_count);

@@ -39,6 +39,22 @@ mesh read_mesh(const std::string& path) {
                 "' (expected .ply, .obj, .gltf or .glb)");
 }
 
+void check_vertex_arrays(const std::string& path, const mesh& m) {
+    const size_t vertex_count = m.positions.size();
+    if (!m.colors.empty() && m.colors.size() != vertex_count)
+        throw error(path + ": cannot write: mesh has " + std::to_string(m.colors.size()) + " colours for " +
+                    std::to_string(vertex_count) + " vertices");
+    if (!m.normals.empty() && m.normals.size() != vertex_count)
+        throw error(path + ": cannot write: mesh has " + std::to_string(m.normals.size()) + " normals for " +
+                    std::to_string(vertex_count) + " vertices");
+}
+
+void check_face_groups(const std::string& path, const mesh& m) {
+    if (!m.face_groups.empty() && m.face_groups.size() != m.face_sizes.size())
+        throw error(path + ": cannot write: mesh has " + std::to_string(m.face_groups.size()) +
+                    " face groups for " + std::to_string(m.face_sizes.size()) + " faces");
+}
+
 void write_mesh(const std::string& path, const mesh& m) {
     const extension e = extension_of(path);
     if (e.lower == ".ply") return write_ply(path, m);

@@ -240,16 +240,9 @@ static std::string obj_group_name(const std::string& name, size_t index) {
 void write_obj(const std::string& path, const mesh& m) {
     const size_t vertex_count = m.positions.size();
     const size_t face_count = m.face_sizes.size();
-    if (!m.colors.empty() && m.colors.size() != vertex_count)
-        fail(path, "cannot write: mesh has " + std::to_string(m.colors.size()) + " colours for " +
-                       std::to_string(vertex_count) + " vertices");
-    if (!m.normals.empty() && m.normals.size() != vertex_count)
-        fail(path, "cannot write: mesh has " + std::to_string(m.normals.size()) + " normals for " +
-                       std::to_string(vertex_count) + " vertices");
+    check_vertex_arrays(path, m);
+    check_face_groups(path, m);
     const bool grouped = !m.face_groups.empty();
-    if (grouped && m.face_groups.size() != face_count)
-        fail(path, "cannot write: mesh has " + std::to_string(m.face_groups.size()) +
-                       " face groups for " + std::to_string(face_count) + " faces");
 
     std::vector<size_t> first_corner(face_count);
     size_t corners = 0;

@@ -772,12 +772,7 @@ void write_ply(const std::string& path, const mesh& m) {
     const bool with_colors = !m.colors.empty();
     const bool with_normals = !m.normals.empty();
     const bool with_face_colors = !m.face_colors.empty();
-    if (with_colors && m.colors.size() != vertex_count)
-        fail(path, "cannot write: mesh has " + std::to_string(m.colors.size()) + " colours for " +
-                       std::to_string(vertex_count) + " vertices");
-    if (with_normals && m.normals.size() != vertex_count)
-        fail(path, "cannot write: mesh has " + std::to_string(m.normals.size()) + " normals for " +
-                       std::to_string(vertex_count) + " vertices");
+    check_vertex_arrays(path, m);
     if (with_face_colors && m.face_colors.size() != face_count)
         fail(path, "cannot write: mesh has " + std::to_string(m.face_colors.size()) +
                        " face colours for " + std::to_string(face_count) + " faces");
