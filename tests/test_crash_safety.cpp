@@ -179,13 +179,19 @@ TEST(CrashSafety, KilledPrepareLeavesTheOldOrTheNewFile) {
     ASSERT_NE(versions[0], versions[1]);
 
     constexpr int lanes = 2, rounds = 25;
+    // Every destination exists before any lane starts: a lane holds a
+    // reference to its name, which a push_back while it runs would move
+    // (a use after free: sanitized runs reported it, now and then, and
+    // Release runs read an empty name).
     std::vector<std::string> dests;
+    for (int lane = 0; lane < lanes; ++lane) {
+        dests.push_back(dir / ("dest" + std::to_string(lane)) + ".sprune");
+        std::filesystem::copy_file(dir / "a.sprune", dests.back());
+    }
     std::vector<lane_result> results(lanes);
     std::vector<std::thread> threads;
     const auto loop_start = clock_type::now();
     for (int lane = 0; lane < lanes; ++lane) {
-        dests.push_back(dir / ("dest" + std::to_string(lane)) + ".sprune");
-        std::filesystem::copy_file(dir / "a.sprune", dests.back());
         threads.emplace_back([&, lane] {
             results[lane] = kill_lane(ply, dests[lane], versions, seeds, rounds, run_seconds,
                                       write_seconds, 20261215 + lane);
