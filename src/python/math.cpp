@@ -70,8 +70,13 @@ void bind_math(py::module_& m) {
           "image height (pixels), for elements element_size across.");
     m.def("linear_to_srgb8", py::vectorize(linear_to_srgb8), py::arg("linear"),
           "Linear [0, 1] to 8-bit sRGB codes (clamped), as PLY files get them.");
-    m.def("srgb8_to_linear", py::vectorize(srgb8_to_linear), py::arg("code"),
-          "8-bit sRGB codes to linear [0, 1].");
+    // Taken as wide integers and checked: as uint8_t, numpy would wrap 300 to 44.
+    m.def("srgb8_to_linear", py::vectorize([](int64_t code) {
+              if (code < 0 || code > 255)
+                  throw error("srgb8_to_linear: code " + std::to_string(code) + " is outside [0, 255]");
+              return srgb8_to_linear(static_cast<uint8_t>(code));
+          }),
+          py::arg("code"), "8-bit sRGB codes (integers in [0, 255]) to linear [0, 1].");
 }
 
 }  // namespace sprune::python

@@ -60,10 +60,23 @@ std::vector<vec3f> color_rows(const py::object& input, const char* name) {
     return rows;
 }
 
-uint32_t face_index(int64_t index) {
-    if (index < 0 || index > int64_t(std::numeric_limits<uint32_t>::max()))
+template <class Integer>
+uint32_t face_index(Integer index) {
+    if (index < 0 || uint64_t(index) > uint64_t(std::numeric_limits<uint32_t>::max()))
         throw error("face index " + std::to_string(index) + " is out of range");
     return uint32_t(index);
+}
+
+// Every index of an (F, k) integer array as Integer (int64_t, or uint64_t
+// for unsigned arrays, which int64_t would wrap).
+template <class Integer>
+void uniform_faces(const py::array& uniform, mesh& m) {
+    auto indices = py::array_t<Integer, py::array::c_style | py::array::forcecast>::ensure(uniform);
+    const size_t count = size_t(indices.shape(0)), corners = size_t(indices.shape(1));
+    m.face_sizes.assign(count, uint32_t(corners));
+    m.face_indices.resize(count * corners);
+    std::transform(indices.data(), indices.data() + count * corners, m.face_indices.begin(),
+                   face_index<Integer>);
 }
 
 // faces: an (F, k) integer array (every face k corners) or a sequence of
@@ -75,15 +88,15 @@ void read_faces(py::handle faces, mesh& m) {
         if (kind != 'i' && kind != 'u')
             throw error("faces must be integer indices (got dtype " +
                         py::str(uniform.dtype()).cast<std::string>() + ")");
-        auto indices = py::array_t<int64_t, py::array::c_style | py::array::forcecast>::ensure(uniform);
-        const size_t count = size_t(indices.shape(0)), corners = size_t(indices.shape(1));
-        m.face_sizes.assign(count, uint32_t(corners));
-        m.face_indices.resize(count * corners);
-        std::transform(indices.data(), indices.data() + count * corners, m.face_indices.begin(),
-                       face_index);
+        if (kind == 'u')
+            uniform_faces<uint64_t>(uniform, m);
+        else
+            uniform_faces<int64_t>(uniform, m);
         return;
     }
-    if (uniform && uniform.ndim() != 1)
+    // A generator or other iterable becomes a 0-d object array: iterate it.
+    const bool iterable = uniform && uniform.ndim() == 0 && uniform.dtype().kind() == 'O';
+    if (uniform && uniform.ndim() != 1 && !iterable)
         throw error("faces must be an (F, k) integer array or a list of index lists (got shape " +
                     shape_text(uniform) + ")");
     try {

@@ -91,6 +91,8 @@ def test_bad_prepare_input(tmp_path):
         (dict(positions=np.full((4, 3), np.nan), faces=[[0, 1, 2]]), r"non-finite"),
         (dict(faces=[[0, 1, 10**6]]), r"mesh face index 1000000"),
         (dict(faces=[[0, -1, 2]]), r"face index -1 is out of range"),
+        (dict(faces=np.array([[0, 1, 2**63 + 5]], dtype=np.uint64)),
+         r"face index 9223372036854775813 is out of range"),  # not wrapped to a negative number
         (dict(faces=np.array([[0, 1, 2.5]])), r"faces must be integer indices"),
         (dict(faces=[[0, 1, "a"]]), r"faces must be"),
         (dict(faces=[0, 1, 2]), r"faces must be an \(F, k\) integer array or a list"),

@@ -64,6 +64,11 @@ def test_input_forms(tmp_path):
     f = sprune.prepare(pentagon + [[9, 9, 9], [10, 9, 9], [9, 10, 9]], [[0, 1, 2, 3, 4], [5, 6, 7]],
                        path=tmp_path / "c.sprune")
     assert f.element_count == 2 and f.face_count == 3
+    # Unsigned index arrays, and faces from a generator, as well.
+    f = sprune.prepare(positions, quads.astype(np.uint64), path=tmp_path / "d.sprune")
+    assert f.element_count == 2 and f.faces.shape == (2, 4)
+    f = sprune.prepare(positions, (list(q) for q in quads), path=tmp_path / "e.sprune")
+    assert f.element_count == 2 and f.faces.shape == (2, 4)
 
 
 def test_output_is_replaced_whole(tmp_path):

@@ -108,3 +108,6 @@ def test_math():
                                   [0, 255, 0, 255])
     codes = np.arange(256, dtype=np.uint8)
     np.testing.assert_array_equal(sprune.linear_to_srgb8(sprune.srgb8_to_linear(codes)), codes)
+    for bad in (256, -1, [3, 300]):  # refused, not wrapped to a valid code
+        with pytest.raises(sprune.Error, match="outside"):
+            sprune.srgb8_to_linear(bad)
