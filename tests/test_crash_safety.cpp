@@ -10,9 +10,11 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <thread>
@@ -20,6 +22,9 @@
 #include "cli_util.h"
 #include "sprune/file.h"
 #include "sprune/generate.h"
+#include "sprune/image.h"
+#include "sprune/mesh.h"
+#include "sprune/text_file.h"
 #include "test_util.h"
 
 extern char** environ;
@@ -265,4 +270,55 @@ TEST(CrashSafety, OnlyDeadWritersTemporariesAreRemoved) {
     set.elements.resize(1);  // owns no faces: refused before anything is written
     EXPECT_THROW(write_sprune(dir + "/o.sprune", set, {}), error);
     EXPECT_TRUE(std::filesystem::exists(dir + "/" + stale));
+}
+
+// Every other writer (tables, scenes, meshes, images) goes through the same
+// output_file, with the suffix a program choosing the format by extension
+// needs: each removes its own destination's dead writers' temporaries, and
+// leaves the rest, as write_sprune does.
+TEST(CrashSafety, EveryWriterRemovesDeadWritersTemporaries) {
+    const std::string dir = test_dir();
+    const pid_t dead = spawn_sprune({"--version"});
+    ASSERT_GT(dead, 0);
+    ASSERT_EQ(::waitpid(dead, nullptr, 0), dead);
+    const auto tmp = [](const std::string& dest, long pid, const std::string& suffix) {
+        return "." + dest + ".tmp." + std::to_string(pid) + ".0badf00d" + suffix;
+    };
+    plant_params params;
+    params.leaves = 20;
+    const mesh plant = generate_plant(params);
+    image img(4, 3);
+    struct writer {
+        std::string destination, suffix;
+        std::function<void(const std::string&)> write;
+    };
+    const std::vector<writer> writers = {
+        {"t.txt", "", [](const std::string& p) { write_text_file(p, "text\n"); }},
+        {"m.ply", "", [&](const std::string& p) { write_mesh(p, plant); }},
+        {"m.obj", "", [&](const std::string& p) { write_mesh(p, plant); }},
+        {"m.glb", "", [&](const std::string& p) { write_mesh(p, plant); }},
+        {"i.png", ".png", [&](const std::string& p) { write_image(p, img); }},
+        {"i.exr", ".exr", [&](const std::string& p) { write_image(p, img); }},
+    };
+    for (const writer& w : writers) {
+        const std::string stale = tmp(w.destination, dead, w.suffix);
+        const std::vector<std::string> kept = {
+            tmp(w.destination, ::getppid(), w.suffix),      // a live writer
+            tmp("other" + w.destination, dead, w.suffix),  // another destination
+            tmp(w.destination, dead, w.suffix + "~"),      // not the writer's name
+        };
+        for (const std::string& file : kept) write_file(dir + "/" + file, "x");
+        write_file(dir + "/" + stale, "x");
+        EXPECT_EQ(temporary_owner(stale, w.destination, w.suffix), long(dead)) << stale;
+        w.write(dir + "/" + w.destination);
+        EXPECT_TRUE(std::filesystem::is_regular_file(dir + "/" + w.destination)) << w.destination;
+        EXPECT_FALSE(std::filesystem::exists(dir + "/" + stale)) << stale;
+        for (const std::string& file : kept) EXPECT_TRUE(std::filesystem::exists(dir + "/" + file)) << file;
+        // Nothing of the writer's own is left: only the planted files remain.
+        std::vector<std::string> left = temporaries(dir, w.destination);
+        std::sort(left.begin(), left.end());
+        std::vector<std::string> expected = {kept[0], kept[2]};
+        std::sort(expected.begin(), expected.end());
+        EXPECT_EQ(left, expected) << w.destination;
+    }
 }

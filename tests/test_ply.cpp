@@ -420,7 +420,7 @@ TEST(PlyErrors, WriteFailureNamesTheFileAndLeavesNothing) {
     fs::create_directories(dir + "/occupied");
     write_file(dir + "/occupied/keep", "x");
     const std::string onto = dir + "/occupied";
-    EXPECT_EQ(error_message([&] { write_ply(onto, m); }).rfind(onto + ": cannot rename", 0), 0u);
+    EXPECT_EQ(error_message([&] { write_ply(onto, m); }).rfind(onto + ": cannot replace", 0), 0u);
     size_t entries = 0;
     for ([[maybe_unused]] const auto& entry : fs::directory_iterator(dir)) ++entries;
     EXPECT_EQ(entries, 1u);  // only "occupied"

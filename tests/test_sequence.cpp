@@ -328,7 +328,7 @@ TEST(VideoCli, AssemblesConsecutiveFramesThroughFfmpeg) {
     EXPECT_EQ(slurp(dir / "ffmpeg.inputs"), "f000000.png\nf000001.png\nf000002.png\nf000003.png\n");
     size_t input = args.find("-i ") + 3;
     fs::path scratch = fs::path(args.substr(input, args.find(' ', input) - input)).parent_path();
-    EXPECT_NE(scratch.string().find("sprune-video-"), std::string::npos) << args;
+    EXPECT_EQ(scratch.filename().string().rfind("sprune-video.", 0), 0u) << args;  // mkdtemp's
     EXPECT_FALSE(fs::exists(scratch)) << scratch;
 }
 

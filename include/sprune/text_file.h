@@ -1,16 +1,60 @@
-// sprune: whole-file outputs (tables, scenes, plots' scripts, PLY, OBJ and
-// glTF meshes), written atomically.
+// sprune: every output file (.sprune files, meshes, images, videos, plots,
+// tables, scenes) is written atomically, through output_file.
 #pragma once
 
+#include <cstddef>
+#include <cstdint>
 #include <string>
 
 namespace sprune {
 
-// Writes the bytes of text (any bytes: text or binary) to path through a
-// temporary file beside it (PATH.tmp.XXXXXX, made by mkstemp: a name no one
-// can plant a symlink at), fsync, rename, fsync of the folder: path is
-// either the old file or the complete new one. Throws error naming the
-// path, and leaves no temporary file, on failure.
+// A file being written in place of destination: a temporary beside it,
+// `.NAME.tmp.PID.RANDOM` + suffix, created with O_EXCL (never a file or a
+// symlink someone else put there). commit() makes it the destination:
+// fsync, rename over it, fsync of the folder, so the destination is always
+// either the old file or the complete new one. Destroyed without commit
+// (an exception, a failed write), it removes its temporary.
+//
+// After its rename, commit() removes the temporaries of the same
+// destination (and suffix) left by writers that died before theirs: those
+// whose pid no longer exists on this machine. Live writers' temporaries
+// (the last rename wins, as it would anyway), this process's own, and names
+// that only look alike are kept. Pids are this machine's: writers on other
+// machines sharing the folder (NFS) look dead here; don't share a
+// destination between machines.
+class output_file {
+public:
+    // suffix ends the temporary's name: the extension, for a program that
+    // picks the format by it (OpenImageIO, ffmpeg, gnuplot). Throws error
+    // "DESTINATION: cannot create a temporary file: WHY".
+    explicit output_file(const std::string& destination, const std::string& suffix = "");
+    ~output_file();
+    output_file(const output_file&) = delete;
+    output_file& operator=(const output_file&) = delete;
+
+    // The temporary's path, for a program that writes it by name (it may
+    // replace the file; commit() syncs whatever is there then).
+    const std::string& temp_path() const { return temp_; }
+    int fd() const { return fd_; }
+
+    // Writes all bytes at offset; throws error "DESTINATION: write failed: WHY".
+    void write_at(const void* data, size_t bytes, uint64_t offset);
+    void commit();
+
+private:
+    std::string destination_, folder_, name_, suffix_, temp_;
+    int fd_ = -1;
+    bool committed_ = false;
+};
+
+// The pid in the name `file` of a temporary output_file makes for
+// destination name `name` and suffix; 0 when it is not one (another file,
+// or a name that only looks alike).
+long temporary_owner(const std::string& file, const std::string& name, const std::string& suffix = "");
+
+// Writes the bytes of text (any bytes: text or binary) to path through an
+// output_file. Throws error naming the path, and leaves no temporary file,
+// on failure.
 void write_text_file(const std::string& path, const std::string& text);
 
 // Creates the folder dir and its parents where missing. Throws error

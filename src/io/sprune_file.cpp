@@ -25,9 +25,7 @@
 // The section table in the header is redundant: the reader recomputes the
 // layout from the counts and refuses a file whose table disagrees, so a
 // damaged or malicious header cannot point anywhere but the computed layout.
-#include <dirent.h>
 #include <fcntl.h>
-#include <signal.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -37,17 +35,16 @@
 #include <bit>
 #include <cctype>
 #include <cerrno>
-#include <charconv>
 #include <cmath>
 #include <cstddef>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <limits>
-#include <random>
 #include <string_view>
 
 #include "sprune/file.h"
+#include "sprune/text_file.h"
 
 namespace sprune {
 namespace {
@@ -217,134 +214,11 @@ void validate_set(const std::string& path, const element_set& set, const write_p
         fail("vertices or faces not owned by any element");
 }
 
-// The temporary a writer of destination `name` in process pid uses: the
-// destination's name hidden, then ".tmp.<pid>.<8 hex digits>".
-std::string temp_name(const std::string& name, long pid, unsigned random) {
-    char suffix[40];
-    std::snprintf(suffix, sizeof suffix, ".tmp.%ld.%08x", pid, random);
-    std::string file = ".";  // piece by piece: GCC 12 warns (-Wrestrict, wrongly) about "." + name
-    file += name;
-    file += suffix;
-    return file;
-}
-
-// The pid in a temporary's name for destination `name`; 0 if the name is
-// not one (another file, or a name that only looks alike).
-long temp_owner(std::string_view file, const std::string& name) {
-    const std::string prefix = "." + name + ".tmp.";
-    if (!file.starts_with(prefix)) return 0;
-    file.remove_prefix(prefix.size());
-    long pid = 0;
-    const auto [end, status] = std::from_chars(file.data(), file.data() + file.size(), pid);
-    const std::string_view rest(end, static_cast<size_t>(file.data() + file.size() - end));
-    // As the writer makes them: a pid that fits pid_t, 8 lower-case hex digits.
-    if (status != std::errc{} || pid <= 0 || pid > INT32_MAX || rest.size() != 9 || rest[0] != '.' ||
-        !std::all_of(rest.begin() + 1, rest.end(),
-                     [](char c) { return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'); }))
-        return 0;
-    return pid;
-}
-
-// Removes the temporaries of destination `name` in folder left by writers
-// that died (killed, or the machine's power cut) before renaming them. Only
-// those whose process no longer exists: a live process may be writing the
-// same destination now, and the last rename wins as it would have anyway;
-// this process's own other temporaries (another thread's) are left too. A
-// dead writer's pid reused by a new process keeps its temporary until a
-// later write finds it dead. The pid is this machine's: writers on other
-// machines sharing the folder (NFS), or in other pid namespaces, look dead
-// here and their temporaries would be removed (their rename then fails; no
-// file is damaged): don't share a destination folder between machines. Best effort: a failure to list or remove is
-// not an error of the write, which has already succeeded.
-void remove_stale_temporaries(const std::string& folder, const std::string& name) {
-    DIR* dir = ::opendir(folder.c_str());
-    if (!dir) return;
-    while (const dirent* entry = ::readdir(dir)) {
-        const long pid = temp_owner(entry->d_name, name);
-        if (pid == 0 || pid == static_cast<long>(::getpid())) continue;
-        if (::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;  // alive
-        ::unlinkat(::dirfd(dir), entry->d_name, 0);
-    }
-    ::closedir(dir);
-}
-
-// A temporary file beside the destination: removed unless committed.
-class temp_file {
-public:
-    explicit temp_file(const std::string& destination) : destination_(destination) {
-        const std::filesystem::path dest(destination);
-        std::filesystem::path folder = dest.parent_path();
-        folder_ = folder.empty() ? "." : folder.string();
-        std::random_device entropy;
-        name_ = dest.filename().string();
-        for (int attempt = 0; attempt < 16; ++attempt) {
-            const unsigned random = static_cast<unsigned>(entropy());
-            path_ = (std::filesystem::path(folder_) /
-                     temp_name(name_, static_cast<long>(getpid()), random))
-                        .string();
-            fd_ = ::open(path_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
-            if (fd_ >= 0 || errno != EEXIST) break;
-        }
-        if (fd_ < 0) throw error(system_error(destination_, "cannot create a temporary file"));
-    }
-    ~temp_file() {
-        if (fd_ >= 0) ::close(fd_);
-        if (!committed_) ::unlink(path_.c_str());
-    }
-    temp_file(const temp_file&) = delete;
-    temp_file& operator=(const temp_file&) = delete;
-
-    int fd() const { return fd_; }
-
-    void write_at(const void* data, size_t bytes, uint64_t offset) {
-        const auto* p = static_cast<const uint8_t*>(data);
-        while (bytes > 0) {
-            const ssize_t n =
-                ::pwrite(fd_, p, std::min<size_t>(bytes, 1 << 30), static_cast<off_t>(offset));
-            if (n < 0) {
-                if (errno == EINTR) continue;
-                throw error(system_error(destination_, "write failed"));
-            }
-            if (n == 0) {
-                errno = EIO;
-                throw error(system_error(destination_, "write failed"));
-            }
-            p += n;
-            bytes -= static_cast<size_t>(n);
-            offset += static_cast<uint64_t>(n);
-        }
-    }
-
-    // fsync, close, rename over the destination, fsync the folder.
-    void commit() {
-        if (::fsync(fd_) != 0) throw error(system_error(destination_, "fsync failed"));
-        const int fd = fd_;
-        fd_ = -1;
-        if (::close(fd) != 0) throw error(system_error(destination_, "close failed"));
-        if (::rename(path_.c_str(), destination_.c_str()) != 0)
-            throw error(system_error(destination_, "cannot replace"));
-        committed_ = true;
-        remove_stale_temporaries(folder_, name_);
-        const int folder_fd = ::open(folder_.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-        if (folder_fd < 0) throw error(system_error(destination_, "cannot open folder to fsync"));
-        const int rc = ::fsync(folder_fd);
-        const int saved = errno;
-        ::close(folder_fd);
-        errno = saved;
-        if (rc != 0) throw error(system_error(destination_, "fsync of folder failed"));
-    }
-
-private:
-    std::string destination_, folder_, name_, path_;
-    int fd_ = -1;
-    bool committed_ = false;
-};
-
 // Writes the body sequentially from the caller's arrays (no copy) and
 // checksums it chunk by chunk on the way.
 class body_writer {
 public:
-    body_writer(temp_file& file, uint64_t body_offset, uint64_t chunk_bytes)
+    body_writer(output_file& file, uint64_t body_offset, uint64_t chunk_bytes)
         : file_(file), offset_(body_offset), chunk_bytes_(chunk_bytes) {
         state_ = XXH3_createState();
         if (!state_) throw std::bad_alloc();
@@ -390,7 +264,7 @@ private:
             }
         }
     }
-    temp_file& file_;
+    output_file& file_;
     uint64_t offset_;
     uint64_t chunk_bytes_;
     uint64_t in_chunk_ = 0;
@@ -408,7 +282,7 @@ void write_sprune(const std::string& path, const element_set& set, const write_p
                         set.vertices.size(), has_normals, params.chunk_bytes, layout))
         throw error(path + ": cannot write: the file would be too large");
 
-    temp_file file(path);
+    output_file file(path);
     // Reserve the space up front so that a full disk fails early; not every
     // file system supports it, and then the writes report ENOSPC instead.
     if (::fallocate(file.fd(), 0, 0, static_cast<off_t>(layout.file_bytes)) != 0 &&

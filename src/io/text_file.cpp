@@ -1,57 +1,150 @@
-// Atomic text files.
+// Atomic output files.
 #include "sprune/text_file.h"
 
+#include <dirent.h>
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
-#include <cstdlib>
+#include <charconv>
+#include <climits>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <random>
+#include <string_view>
 
 #include "sprune/common.h"
 
 namespace sprune {
 
-// A temporary beside the destination with a name no one can guess or plant
-// (mkstemp: random, O_EXCL, so a symlink or another writer's file there is
-// never followed or shared), fsync, rename over the destination, fsync the
-// folder. On any failure the temporary is removed and the destination is as
-// it was.
-void write_text_file(const std::string& path, const std::string& text) {
-    auto system_message = [] { return std::string(std::strerror(errno ? errno : EIO)); };
-    std::string temp = path + ".tmp.XXXXXX";
-    int fd = ::mkstemp(temp.data());
-    if (fd < 0) throw error(path + ": cannot create a temporary file: " + system_message());
-    auto give_up = [&](const std::string& what) {
-        std::string message = path + ": " + what + ": " + system_message();
-        if (fd >= 0) ::close(fd);
-        ::unlink(temp.c_str());
-        throw error(message);
-    };
-    if (::fchmod(fd, 0644) != 0) give_up("cannot set permissions");
-    size_t done = 0;
-    while (done < text.size()) {
-        ssize_t wrote = ::write(fd, text.data() + done, text.size() - done);
-        if (wrote < 0 && errno == EINTR) continue;
-        if (wrote <= 0) give_up("cannot write");
-        done += static_cast<size_t>(wrote);
+namespace {
+
+std::string system_error(const std::string& path, const char* what) {
+    return path + ": " + what + ": " + std::strerror(errno ? errno : EIO);
+}
+
+// The temporary of destination name in process pid: the destination's
+// name hidden, ".tmp.<pid>.<8 hex digits>", the suffix.
+std::string temporary_name(const std::string& name, long pid, unsigned random, const std::string& suffix) {
+    char middle[40];
+    std::snprintf(middle, sizeof middle, ".tmp.%ld.%08x", pid, random);
+    std::string file = ".";  // piece by piece: GCC 12 warns (-Wrestrict, wrongly) about "." + name
+    file += name;
+    file += middle;
+    file += suffix;
+    return file;
+}
+
+// Removes the temporaries of destination name (and suffix) in folder whose
+// writer process no longer exists. Best effort: a failure to list or remove
+// is not an error of the write, which has already succeeded.
+void remove_stale_temporaries(const std::string& folder, const std::string& name, const std::string& suffix) {
+    DIR* dir = ::opendir(folder.c_str());
+    if (!dir) return;
+    while (const dirent* entry = ::readdir(dir)) {
+        const long pid = temporary_owner(entry->d_name, name, suffix);
+        if (pid == 0 || pid == static_cast<long>(::getpid())) continue;
+        if (::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;  // alive
+        ::unlinkat(::dirfd(dir), entry->d_name, 0);
     }
-    if (::fsync(fd) != 0) give_up("cannot sync");
-    int closed = ::close(fd);
-    fd = -1;
-    if (closed != 0) give_up("cannot close");
-    if (::rename(temp.c_str(), path.c_str()) != 0) give_up("cannot rename into place");
-    // Make the rename itself durable; failing to sync the folder loses nothing
-    // already written, so it is not an error.
-    std::string folder = std::filesystem::path(path).parent_path().string();
-    int folder_fd = ::open(folder.empty() ? "." : folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    ::closedir(dir);
+}
+
+}  // namespace
+
+long temporary_owner(const std::string& file_name, const std::string& name, const std::string& suffix) {
+    std::string_view file = file_name;
+    const std::string prefix = "." + name + ".tmp.";
+    if (!file.starts_with(prefix) || !file.ends_with(suffix) || file.size() < prefix.size() + suffix.size())
+        return 0;
+    file.remove_prefix(prefix.size());
+    file.remove_suffix(suffix.size());
+    long pid = 0;
+    const auto [end, status] = std::from_chars(file.data(), file.data() + file.size(), pid);
+    const std::string_view rest(end, static_cast<size_t>(file.data() + file.size() - end));
+    // As the writer makes them: a pid that fits pid_t, 8 lower-case hex digits.
+    if (status != std::errc{} || pid <= 0 || pid > INT32_MAX || rest.size() != 9 || rest[0] != '.' ||
+        !std::all_of(rest.begin() + 1, rest.end(),
+                     [](char c) { return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'); }))
+        return 0;
+    return pid;
+}
+
+output_file::output_file(const std::string& destination, const std::string& suffix)
+    : destination_(destination), suffix_(suffix) {
+    const std::filesystem::path dest(destination);
+    const std::filesystem::path folder = dest.parent_path();
+    folder_ = folder.empty() ? "." : folder.string();
+    name_ = dest.filename().string();
+    std::random_device entropy;
+    for (int attempt = 0; attempt < 16; ++attempt) {
+        const unsigned random = static_cast<unsigned>(entropy());
+        temp_ = (std::filesystem::path(folder_) /
+                 temporary_name(name_, static_cast<long>(::getpid()), random, suffix_))
+                    .string();
+        fd_ = ::open(temp_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+        if (fd_ >= 0 || errno != EEXIST) break;
+    }
+    if (fd_ < 0) throw error(system_error(destination_, "cannot create a temporary file"));
+}
+
+output_file::~output_file() {
+    if (fd_ >= 0) ::close(fd_);
+    if (!committed_) ::unlink(temp_.c_str());
+}
+
+void output_file::write_at(const void* data, size_t bytes, uint64_t offset) {
+    const auto* p = static_cast<const uint8_t*>(data);
+    while (bytes > 0) {
+        const ssize_t n = ::pwrite(fd_, p, std::min<size_t>(bytes, 1 << 30), static_cast<off_t>(offset));
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) {
+            if (n == 0) errno = EIO;
+            throw error(system_error(destination_, "write failed"));
+        }
+        p += n;
+        bytes -= static_cast<size_t>(n);
+        offset += static_cast<uint64_t>(n);
+    }
+}
+
+void output_file::commit() {
+    // A program that wrote the temporary by name may have replaced the file
+    // this object created: sync the one there now.
+    const int fd = ::open(temp_.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) throw error(system_error(destination_, "cannot open the temporary file"));
+    const bool synced = ::fsync(fd) == 0;
+    const int saved = errno;
+    ::close(fd);
+    errno = saved;
+    if (!synced) throw error(system_error(destination_, "fsync failed"));
+    if (fd_ >= 0) {
+        const int own = fd_;
+        fd_ = -1;
+        if (::close(own) != 0) throw error(system_error(destination_, "close failed"));
+    }
+    if (::rename(temp_.c_str(), destination_.c_str()) != 0)
+        throw error(system_error(destination_, "cannot replace"));
+    committed_ = true;
+    remove_stale_temporaries(folder_, name_, suffix_);
+    // Make the rename itself durable; failing to sync the folder loses
+    // nothing already written, and the destination is already the new
+    // file, so it is not an error.
+    const int folder_fd = ::open(folder_.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
     if (folder_fd >= 0) {
         ::fsync(folder_fd);
         ::close(folder_fd);
     }
+}
+
+void write_text_file(const std::string& path, const std::string& text) {
+    output_file file(path);
+    file.write_at(text.data(), text.size(), 0);
+    file.commit();
 }
 
 void create_output_folder(const std::string& dir) {

@@ -14,6 +14,7 @@
 #include <sstream>
 
 #include "sprune/common.h"
+#include "sprune/text_file.h"
 
 extern char** environ;
 
@@ -87,24 +88,19 @@ void run_gnuplot(const std::string& script, const std::string& png, const std::s
         throw error("gnuplot not found in PATH: it draws " + png + " (Debian: apt-get install gnuplot)" +
                     missing_note);
     fs::path out = png;
-    fs::path tmp = out, log = out.parent_path() / (out.stem().string() + ".gnuplot.log");
-    tmp += ".tmp" + std::to_string(::getpid());
-    std::string all_vars = (vars.empty() ? "" : vars + "; ") + "png = " + gnuplot_quote(tmp.string());
+    fs::path log = out.parent_path() / (out.stem().string() + ".gnuplot.log");
+    output_file file(png, out.extension().string());
+    const std::string& tmp = file.temp_path();
+    std::string all_vars = (vars.empty() ? "" : vars + "; ") + "png = " + gnuplot_quote(tmp);
     int status = run_program({gnuplot, "-e", all_vars, script}, log.string());
     std::error_code ec;
     if (status != 0 || !fs::is_regular_file(tmp, ec)) {
         std::string first = first_line(log.string());
-        fs::remove(tmp, ec);
         throw error("gnuplot failed on " + script + (first.empty() ? "" : ": " + first) + " (see " + log.string() +
                     ")");
     }
     fs::remove(log, ec);
-    fs::rename(tmp, out, ec);
-    if (ec) {
-        std::error_code ignored;
-        fs::remove(tmp, ignored);
-        throw error(png + ": cannot write: " + ec.message());
-    }
+    file.commit();
 }
 
 }  // namespace sprune::render_detail

@@ -1,12 +1,12 @@
 // Image files through OpenImageIO: EXR linear float, PNG 8-bit sRGB.
 #include <OpenImageIO/imageio.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
 
 #include "sprune/image.h"
+#include "sprune/text_file.h"
 
 namespace sprune {
 
@@ -24,10 +24,8 @@ void write_image(const std::string& path, const image& img) {
     if (!exr && ext != ".png") throw error(path + ": unsupported image format '" + ext + "' (expected .exr or .png)");
     if (img.width <= 0 || img.height <= 0) throw error(path + ": empty image");
     // The temporary keeps the extension: OpenImageIO picks the format by it.
-    std::filesystem::path final_path(path);
-    std::string tmp = (final_path.parent_path() /
-                       ("." + final_path.stem().string() + ".tmp" + std::to_string(getpid()) + ext))
-                          .string();
+    output_file file(path, ext);
+    const std::string& tmp = file.temp_path();
     auto out = OIIO::ImageOutput::create(tmp);
     if (!out) throw error(path + ": cannot create image writer: " + OIIO::geterror());
     OIIO::ImageSpec spec(img.width, img.height, 4, exr ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8);
@@ -48,17 +46,8 @@ void write_image(const std::string& path, const image& img) {
         }
         ok = out->close() && ok;
     }
-    if (!ok) {
-        std::string why = out->geterror();
-        std::remove(tmp.c_str());
-        throw error(path + ": cannot write image: " + why);
-    }
-    std::error_code ec;
-    std::filesystem::rename(tmp, path, ec);
-    if (ec) {
-        std::remove(tmp.c_str());
-        throw error(path + ": cannot write image: " + ec.message());
-    }
+    if (!ok) throw error(path + ": cannot write image: " + out->geterror());
+    file.commit();
 }
 
 image read_image(const std::string& path) {

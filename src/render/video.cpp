@@ -2,12 +2,16 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
 #include <filesystem>
 
 #include "external_tool.h"
 #include "report_format.h"
 #include "sprune/image.h"
+#include "sprune/text_file.h"
 #include "sprune/sequence.h"
 
 namespace sprune {
@@ -16,19 +20,24 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// A folder removed, with what is in it, when the scope ends.
+// A new folder of this process's own under the system's temporary folder
+// (mkdtemp: a name no one can have planted), removed with what is in it
+// when the scope ends.
 struct scratch_folder {
     fs::path path;
-    explicit scratch_folder(fs::path p) : path(std::move(p)) {
+    explicit scratch_folder(const std::string& prefix) {
         std::error_code ec;
-        fs::remove_all(path, ec);
-        fs::create_directories(path, ec);
-        if (ec) throw error(path.string() + ": cannot create folder: " + ec.message());
+        std::string name = (fs::temp_directory_path(ec) / (prefix + ".XXXXXX")).string();
+        if (ec || ::mkdtemp(name.data()) == nullptr)
+            throw error(name + ": cannot create a temporary folder: " + std::strerror(errno ? errno : EIO));
+        path = name;
     }
     ~scratch_folder() {
         std::error_code ec;
         fs::remove_all(path, ec);
     }
+    scratch_folder(const scratch_folder&) = delete;
+    scratch_folder& operator=(const scratch_folder&) = delete;
 };
 
 }  // namespace
@@ -73,7 +82,7 @@ video_result make_video(const video_params& p) {
                         std::to_string(result.first) + " and " + std::to_string(result.last));
 
     // Opaque PNGs numbered from 0, so that ffmpeg's image reader needs no start number.
-    scratch_folder scratch(fs::temp_directory_path() / ("sprune-video-" + std::to_string(::getpid())));
+    scratch_folder scratch("sprune-video");
     for (size_t i = 0; i < frames.size(); ++i) {
         std::string name = (fs::path(p.dir) / frame_file_name(p.pattern, frames[i])).string();
         image img = read_image(name);
@@ -88,9 +97,10 @@ video_result make_video(const video_params& p) {
         write_image((scratch.path / frame_file_name("f%06d.png", int64_t(i))).string(), img);
     }
 
-    // The temporary keeps the extension: ffmpeg picks the container by it.
-    fs::path tmp = output.parent_path() /
-                   ("." + output.stem().string() + ".tmp" + std::to_string(::getpid()) + output.extension().string());
+    // The temporary keeps the extension: ffmpeg picks the container by it
+    // (and, with -y, replaces the empty file output_file made).
+    output_file file(output.string(), output.extension().string());
+    const fs::path tmp = file.temp_path();
     std::string log = (scratch.path / "ffmpeg.log").string();
     std::vector<std::string> args = {result.ffmpeg, "-nostdin", "-y", "-loglevel", "error",
                                      "-framerate", render_detail::fmt("%.6g", p.fps),
@@ -100,16 +110,10 @@ video_result make_video(const video_params& p) {
     int status = render_detail::run_program(args, log);
     if (status != 0 || !fs::is_regular_file(tmp, ec)) {
         std::string first = render_detail::first_line(log);
-        fs::remove(tmp, ec);
         throw error("ffmpeg failed making " + p.output + " (status " + std::to_string(status) + ")" +
                     (first.empty() ? "" : ": " + first));
     }
-    fs::rename(tmp, output, ec);
-    if (ec) {
-        std::error_code ignored;
-        fs::remove(tmp, ignored);
-        throw error(p.output + ": cannot write: " + ec.message());
-    }
+    file.commit();
     return result;
 }
 
