@@ -70,10 +70,10 @@ std::vector<help_flag> flags(const std::string& help) {
 }
 
 // The page's part about one subcommand: from "## sprune CMD SUB" to the next
-// "## ", or the whole page when it has no such heading.
+// "## "; "" when it has no such heading.
 std::string page_section(const std::string& page, const std::string& heading) {
     const size_t start = page.find("\n" + heading + "\n");
-    if (start == std::string::npos) return page;
+    if (start == std::string::npos) return "";
     const size_t end = page.find("\n## ", start + 1);
     return page.substr(start, end == std::string::npos ? std::string::npos : end - start);
 }
@@ -102,7 +102,17 @@ void check_command(const std::vector<std::string>& words, const std::string& pag
         deeper.push_back(sub);
         check_command(deeper, page, page_name, dir, checked);
     }
-    const std::string section = page_section(page, "## sprune " + trim(args));
+    // A command's page is about it; a subcommand ("generate plant") has a
+    // section of its own page, which must be there.
+    std::string section = page;
+    if (words.size() > 1) {
+        const std::string heading = "## sprune " + trim(args);
+        section = page_section(page, heading);
+        if (section.empty()) {
+            ADD_FAILURE() << page_name << " has no heading \"" << heading << "\"";
+            return;
+        }
+    }
     for (const help_flag& flag : flags(help.out)) {
         const std::string cell = table_default(section, flag.name);
         ++checked;
