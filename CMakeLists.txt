@@ -51,7 +51,8 @@ add_library(sprune ${SPRUNE_CORE_SOURCES})
 target_include_directories(sprune PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(sprune PRIVATE PkgConfig::XXHASH tinyobjloader::tinyobjloader TinyGLTF::TinyGLTF)
+target_link_libraries(sprune PRIVATE PkgConfig::XXHASH tinyobjloader::tinyobjloader TinyGLTF::TinyGLTF
+  nlohmann_json::nlohmann_json)
 target_compile_features(sprune PUBLIC cxx_std_20)  # the headers use <span>: so must their users
 add_library(sprune::sprune ALIAS sprune)
 if(SPRUNE_SANITIZE OR SPRUNE_FUZZ)
