@@ -224,6 +224,46 @@ TEST(Gltf, MirroredNodesKeepTheWinding) {
     EXPECT_GT(geometric_z * back.normals[0].z, 0) << "face winds against its normal";
 }
 
+// Every writer runs the same checks (check_faces and friends in mesh.h):
+// a mesh that does not hold together gets the same message from each, and
+// nothing is written.
+TEST(MeshFormats, EveryWriterRefusesTheSameBrokenMeshes) {
+    const std::string dir = test_dir();
+    struct broken {
+        void (*edit)(mesh&);
+        const char* message;
+    };
+    const broken cases[] = {
+        {[](mesh& m) { m.face_sizes[1] = 2, m.face_sizes[0] = 5; }, "face 1 has 2 vertices ("},
+        {[](mesh& m) { m.face_indices.pop_back(); }, "face sizes add up to 12 indices but the mesh has 11"},
+        {[](mesh& m) { m.face_indices[3] = 10; }, "index 10 out of range (10 vertices)"},
+        {[](mesh& m) { m.colors.pop_back(); }, "mesh has 9 colours for 10 vertices"},
+        {[](mesh& m) { m.face_groups[2] = 2; }, "face 2 names group 2 of 2"},
+    };
+    for (const char* ext : {".ply", ".obj", ".glb", ".gltf"}) {
+        for (const broken& b : cases) {
+            mesh m = sample_mesh();
+            b.edit(m);
+            const std::string path = dir + "/m" + ext;
+            // PLY writes no groups, so a bad group is no error there.
+            if (std::string(ext) == ".ply" && std::string(b.message).starts_with("face 2 names")) {
+                EXPECT_NO_THROW(write_mesh(path, m));
+                fs::remove(path);
+                continue;
+            }
+            const std::string message = error_message([&] { write_mesh(path, m); });
+            EXPECT_EQ(message.rfind(path + ": cannot write: " + b.message, 0), 0u) << ext << ": " << message;
+            EXPECT_TRUE(fs::is_empty(dir)) << ext << ": " << b.message;
+        }
+    }
+    mesh wide = sample_mesh();  // PLY counts corners in a uchar
+    wide.face_sizes = {256};
+    wide.face_indices.assign(256, 0);
+    wide.face_groups.clear();
+    EXPECT_EQ(error_message([&] { write_ply(dir + "/w.ply", wide); }),
+              dir + "/w.ply: cannot write: face 0 has 256 vertices (3 to 255 allowed)");
+}
+
 TEST(MeshFormats, WriteMeshRefusesUnknownExtensions) {
     const std::string dir = test_dir();
     EXPECT_EQ(error_message([&] { write_mesh(dir + "/m.stl", sample_mesh()); }),

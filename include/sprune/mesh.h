@@ -55,11 +55,15 @@ mesh read_gltf(const std::string& path);
 // Picks the reader by extension (.ply, .obj, .gltf, .glb), case-insensitive.
 mesh read_mesh(const std::string& path);
 
-// The writers' shared check that a mesh's arrays agree: colours and normals
-// either absent or one per vertex; face groups either absent or one per
-// face. Throws error "PATH: cannot write: ..." naming the mismatch.
+// The writers' shared checks that a mesh holds together, each throwing
+// error "PATH: cannot write: ..." naming what is wrong: colours and normals
+// either absent or one per vertex; face groups either absent or one per face,
+// each naming one of group_names; faces of 3 to max_face_size corners whose
+// sizes add up to the indices, and every index naming a vertex (and at most
+// 2^32 - 1 of each, for 32-bit indices). check_faces returns the corners.
 void check_vertex_arrays(const std::string& path, const mesh& m);
 void check_face_groups(const std::string& path, const mesh& m);
+size_t check_faces(const std::string& path, const mesh& m, uint32_t max_face_size = UINT32_MAX);
 
 // Writes binary little-endian PLY with float x,y,z, optional float nx,ny,nz,
 // uchar red,green,blue (sRGB-encoded), and faces as uchar-counted uint lists.

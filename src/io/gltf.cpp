@@ -538,6 +538,7 @@ void write_gltf(const std::string& path, const mesh& m, bool binary) {
     const size_t face_count = m.face_sizes.size();
     check_vertex_arrays(path, m);
     check_face_groups(path, m);
+    check_faces(path, m);
     const bool grouped = !m.face_groups.empty();
 
     const size_t group_count = grouped ? m.group_names.size() : 1;
@@ -547,19 +548,11 @@ void write_gltf(const std::string& path, const mesh& m, bool binary) {
     size_t corner = 0;
     for (size_t f = 0; f < face_count; ++f) {
         const uint32_t size = m.face_sizes[f];
-        if (size < 3 || corner + size > m.face_indices.size())
-            fail(path, "cannot write: face " + std::to_string(f) + " is malformed");
         const uint32_t g = grouped ? m.face_groups[f] : 0;
-        if (g >= group_count)
-            fail(path, "cannot write: face " + std::to_string(f) + " names group " +
-                           std::to_string(g) + " of " + std::to_string(group_count));
         group_geometry& geometry = groups[g];
         uint32_t corners[3];
         for (uint32_t k = 0; k < size; ++k) {
             const uint32_t v = m.face_indices[corner + k];
-            if (v >= vertex_count)
-                fail(path, "cannot write: index " + std::to_string(v) + " out of range (" +
-                               std::to_string(vertex_count) + " vertices)");
             if (local_group[v] != g) {  // first use of v in this group
                 local_group[v] = g;
                 local[v] = uint32_t(geometry.source_vertex.size());

@@ -50,9 +50,38 @@ void check_vertex_arrays(const std::string& path, const mesh& m) {
 }
 
 void check_face_groups(const std::string& path, const mesh& m) {
-    if (!m.face_groups.empty() && m.face_groups.size() != m.face_sizes.size())
+    if (m.face_groups.empty()) return;
+    if (m.face_groups.size() != m.face_sizes.size())
         throw error(path + ": cannot write: mesh has " + std::to_string(m.face_groups.size()) +
                     " face groups for " + std::to_string(m.face_sizes.size()) + " faces");
+    for (size_t f = 0; f < m.face_groups.size(); ++f)
+        if (m.face_groups[f] >= m.group_names.size())
+            throw error(path + ": cannot write: face " + std::to_string(f) + " names group " +
+                        std::to_string(m.face_groups[f]) + " of " + std::to_string(m.group_names.size()));
+}
+
+size_t check_faces(const std::string& path, const mesh& m, uint32_t max_face_size) {
+    const size_t vertex_count = m.positions.size();
+    if (vertex_count > UINT32_MAX || m.face_sizes.size() > UINT32_MAX)
+        throw error(path + ": cannot write: mesh too large for 32-bit indices");
+    size_t corners = 0;
+    for (size_t f = 0; f < m.face_sizes.size(); ++f) {
+        if (m.face_sizes[f] < 3 || m.face_sizes[f] > max_face_size)
+            throw error(path + ": cannot write: face " + std::to_string(f) + " has " +
+                        std::to_string(m.face_sizes[f]) + " vertices (" +
+                        (max_face_size == UINT32_MAX ? std::string("at least 3")
+                                                     : "3 to " + std::to_string(max_face_size)) +
+                        " allowed)");
+        corners += m.face_sizes[f];
+    }
+    if (corners != m.face_indices.size())
+        throw error(path + ": cannot write: face sizes add up to " + std::to_string(corners) +
+                    " indices but the mesh has " + std::to_string(m.face_indices.size()));
+    for (uint32_t v : m.face_indices)
+        if (v >= vertex_count)
+            throw error(path + ": cannot write: index " + std::to_string(v) + " out of range (" +
+                        std::to_string(vertex_count) + " vertices)");
+    return corners;
 }
 
 void write_mesh(const std::string& path, const mesh& m) {

@@ -242,27 +242,14 @@ void write_obj(const std::string& path, const mesh& m) {
     const size_t face_count = m.face_sizes.size();
     check_vertex_arrays(path, m);
     check_face_groups(path, m);
+    const size_t corners = check_faces(path, m);
     const bool grouped = !m.face_groups.empty();
 
     std::vector<size_t> first_corner(face_count);
-    size_t corners = 0;
-    for (size_t f = 0; f < face_count; ++f) {
-        if (m.face_sizes[f] < 3)
-            fail(path, "cannot write: face " + std::to_string(f) + " has fewer than 3 vertices");
-        if (grouped && m.face_groups[f] >= m.group_names.size())
-            fail(path, "cannot write: face " + std::to_string(f) + " names group " +
-                           std::to_string(m.face_groups[f]) + " of " +
-                           std::to_string(m.group_names.size()));
-        first_corner[f] = corners;
-        corners += m.face_sizes[f];
+    for (size_t f = 0, corner = 0; f < face_count; ++f) {
+        first_corner[f] = corner;
+        corner += m.face_sizes[f];
     }
-    if (corners != m.face_indices.size())
-        fail(path, "cannot write: face sizes add up to " + std::to_string(corners) +
-                       " indices but the mesh has " + std::to_string(m.face_indices.size()));
-    for (uint32_t v : m.face_indices)
-        if (v >= vertex_count)
-            fail(path, "cannot write: index " + std::to_string(v) + " out of range (" +
-                           std::to_string(vertex_count) + " vertices)");
 
     std::string out = "# written by sprune: vertex colours sRGB-encoded\n";
     out.reserve(vertex_count * (m.colors.empty() ? 40 : 70) + corners * 12);

@@ -1,4 +1,4 @@
-// PLY reader and writer (ASCII, binary little- and big-endian).
+// PLY reader (ASCII, binary little- and big-endian); the writer is ply_write.cpp.
 //
 // The reader maps the whole file and parses from memory, no iostreams per
 // value. Every count in the header is
@@ -21,7 +21,6 @@
 #include <vector>
 
 #include "sprune/mesh.h"
-#include "sprune/text_file.h"
 
 namespace sprune {
 namespace {
@@ -745,91 +744,6 @@ mesh read_ply(const std::string& path) {
         }
     }
     return result;
-}
-
-// ---------------------------------------------------------------------------
-// Writer
-
-namespace {
-
-void append_bytes(std::string& out, const void* bytes, size_t size) {
-    out.append(static_cast<const char*>(bytes), size);
-}
-
-template <class T>
-void append_le(std::string& out, T value) {
-    char bytes[sizeof(T)];
-    std::memcpy(bytes, &value, sizeof(T));
-    if constexpr (std::endian::native == std::endian::big) std::reverse(bytes, bytes + sizeof(T));
-    append_bytes(out, bytes, sizeof(T));
-}
-
-}  // namespace
-
-void write_ply(const std::string& path, const mesh& m) {
-    const size_t vertex_count = m.positions.size();
-    const size_t face_count = m.face_sizes.size();
-    const bool with_colors = !m.colors.empty();
-    const bool with_normals = !m.normals.empty();
-    const bool with_face_colors = !m.face_colors.empty();
-    check_vertex_arrays(path, m);
-    if (with_face_colors && m.face_colors.size() != face_count)
-        fail(path, "cannot write: mesh has " + std::to_string(m.face_colors.size()) +
-                       " face colours for " + std::to_string(face_count) + " faces");
-    if (vertex_count > UINT32_MAX || face_count > UINT32_MAX)
-        fail(path, "cannot write: mesh too large for 32-bit indices");
-    size_t corners = 0;
-    for (size_t f = 0; f < face_count; ++f) {
-        if (m.face_sizes[f] < 3 || m.face_sizes[f] > 255)
-            fail(path, "cannot write: face " + std::to_string(f) + " has " +
-                           std::to_string(m.face_sizes[f]) + " vertices (3 to 255 allowed)");
-        corners += m.face_sizes[f];
-    }
-    if (corners != m.face_indices.size())
-        fail(path, "cannot write: face sizes add up to " + std::to_string(corners) +
-                       " indices but the mesh has " + std::to_string(m.face_indices.size()));
-    for (size_t k = 0; k < corners; ++k)
-        if (m.face_indices[k] >= vertex_count)
-            fail(path, "cannot write: index " + std::to_string(m.face_indices[k]) +
-                           " out of range (" + std::to_string(vertex_count) + " vertices)");
-
-    std::string header = "ply\nformat binary_little_endian 1.0\ncomment written by sprune\n";
-    header += "element vertex " + std::to_string(vertex_count) + "\n";
-    header += "property float x\nproperty float y\nproperty float z\n";
-    if (with_normals) header += "property float nx\nproperty float ny\nproperty float nz\n";
-    if (with_colors) header += "property uchar red\nproperty uchar green\nproperty uchar blue\n";
-    header += "element face " + std::to_string(face_count) + "\n";
-    header += "property list uchar uint vertex_indices\n";
-    if (with_face_colors)
-        header += "property uchar red\nproperty uchar green\nproperty uchar blue\n";
-    header += "end_header\n";
-
-    const size_t vertex_bytes = 12 + (with_normals ? 12 : 0) + (with_colors ? 3 : 0);
-    std::string out;
-    out.reserve(header.size() + vertex_count * vertex_bytes + face_count * (1 + 3) + corners * 4);
-    out += header;
-    auto append_color = [&out](vec3f c) {
-        const uint8_t codes[3] = {linear_to_srgb8(c.x), linear_to_srgb8(c.y), linear_to_srgb8(c.z)};
-        append_bytes(out, codes, 3);
-    };
-    for (size_t i = 0; i < vertex_count; ++i) {
-        append_le(out, m.positions[i].x);
-        append_le(out, m.positions[i].y);
-        append_le(out, m.positions[i].z);
-        if (with_normals) {
-            append_le(out, m.normals[i].x);
-            append_le(out, m.normals[i].y);
-            append_le(out, m.normals[i].z);
-        }
-        if (with_colors) append_color(m.colors[i]);
-    }
-    size_t corner = 0;
-    for (size_t f = 0; f < face_count; ++f) {
-        out.push_back(static_cast<char>(m.face_sizes[f]));
-        for (uint32_t k = 0; k < m.face_sizes[f]; ++k) append_le(out, m.face_indices[corner++]);
-        if (with_face_colors) append_color(m.face_colors[f]);
-    }
-    write_text_file(path, out);
 }
 
 }  // namespace sprune
