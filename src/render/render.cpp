@@ -18,6 +18,7 @@
 #include <numbers>
 #include <string>
 
+#include "calibration.h"
 #include "embree_scene.h"
 #include "render_detail.h"
 #include "sprune/chunks.h"
@@ -983,69 +984,10 @@ render_result render(const render_scene& scene) {
         }
         return c;
     };
-    auto coverage_of = [](const image& img) {
-        double sum = 0;
-        for (size_t p = 3; p < img.rgba.size(); p += 4) sum += img.rgba[p];
-        return img.rgba.empty() ? 0.0 : sum / double(img.rgba.size() / 4);
-    };
-    // The pixel noise of luminance: half the mean squared difference of
-    // adjacent pixels (sparse passes: their pairs (2i, 2i + 1); full ones:
-    // every horizontal and vertical neighbour pair), over the pairs the reference
-    // covers fully (inside the object: at its silhouette, coverage noise that
-    // alpha cannot reach dominates). Differences of neighbours cancel the object's
-    // smooth structure (lit and shadowed sides), which pruning does not
-    // change, and keep the pixel-to-pixel variance that sampling fewer
-    // elements adds, from their colours and from their coverage alike.
-    // For the test image it is given as a function of alpha: with shaded
-    // correction a pixel of coverage a and mean hit luminance y becomes
-    //   Y' = a (m_ref + alpha (y - m_test)),
-    // so a pair's difference is A + alpha B, and the noise is
-    //   (E[A^2] + 2 alpha E[AB] + alpha^2 E[B^2]) / 2.
-    struct noise_curve {
-        double aa = 0, ab = 0, bb = 0;
-        double pairs = 0;  // 0: nothing measured (no fully covered neighbours)
-        double at(double alpha) const { return 0.5 * (aa + 2 * alpha * ab + alpha * alpha * bb); }
-    };
-    // A pixel's luminance holds the background for its missed samples: the
-    // hits alone give Y - Y_background (1 - alpha).
+    // Full pre-pass images: every neighbour pair (calibration.h's pixel_noise).
     const double background_y = luminance(s.background);
-    auto hit_sum = [background_y](const float* px) {
-        return luminance({px[0], px[1], px[2]}) - background_y * (1 - px[3]);
-    };
-    auto mean_hit_luminance = [&](const image& img) {
-        double y = 0, a = 0;
-        for (size_t p = 0; p + 3 < img.rgba.size(); p += 4) y += hit_sum(&img.rgba[p]), a += img.rgba[p + 3];
-        return a > 0 ? y / a : 0.0;
-    };
     const bool dense = s.prepass_divisor == 1 || scene.cam.width < 2 * s.prepass_divisor ||
-                       scene.cam.height < 2 * s.prepass_divisor;  // full pre-pass images: every neighbour pair
-    auto pixel_noise = [&](const image& ref, const image& test) {
-        double m_ref = mean_hit_luminance(ref), m_test = mean_hit_luminance(test);
-        noise_curve c;
-        double n = 0;
-        auto parts = [&](const float* px, double& a_part, double& b_part) {
-            double a = px[3], y = a > 0 ? hit_sum(px) / a : 0.0;
-            a_part = a * m_ref;
-            b_part = a * (y - m_test);
-        };
-        auto pair = [&](int x0, int y0, int x1, int y1) {
-            if (ref.pixel(x0, y0)[3] < 1 || ref.pixel(x1, y1)[3] < 1) return;
-            double a0, b0, a1, b1;
-            parts(test.pixel(x0, y0), a0, b0);
-            parts(test.pixel(x1, y1), a1, b1);
-            double da = a0 - a1, db = b0 - b1;
-            c.aa += da * da, c.ab += da * db, c.bb += db * db;
-            n += 1;
-        };
-        for (int y = 0; y < ref.height; ++y)
-            for (int x = 0; x + 1 < ref.width; x += dense ? 1 : 2) {
-                pair(x, y, x + 1, y);
-                if (dense && y + 1 < ref.height) pair(x, y, x, y + 1);
-            }
-        if (n > 0) c.aa /= n, c.ab /= n, c.bb /= n;
-        c.pairs = n;
-        return c;
-    };
+                       scene.cam.height < 2 * s.prepass_divisor;
     render_scene adjusted = scene;
     calibration reference, first;
     double area_factor = 1;
@@ -1069,30 +1011,7 @@ render_result render(const render_scene& scene) {
             start = clock_type::now();
             first = calibrate(trial);
             st.prepass_seconds += seconds_since(start);
-            double target = 0;
-            for (size_t p = 3; p < reference.img.rgba.size(); p += 4) target += reference.img.rgba[p];
-            auto covered = [&](double f) {
-                double sum = 0;
-                for (size_t p = 3; p < first.img.rgba.size(); p += 4)
-                    sum += 1 - std::pow(1 - double(first.img.rgba[p]), f);
-                return sum;
-            };
-            // covered(f) increases with f: bisection on a wide bracket, or
-            // the bracket's end where the target lies beyond it.
-            double lo = 1e-3, hi = 1e3;
-            if (target > 0 && covered(1) > 0) {
-                if (covered(lo) >= target) {
-                    area_factor = lo;
-                } else if (covered(hi) <= target) {
-                    area_factor = hi;
-                } else {
-                    for (int i = 0; i < 80; ++i) {
-                        double mid = std::sqrt(lo * hi);
-                        (covered(mid) < target ? lo : hi) = mid;
-                    }
-                    area_factor = std::sqrt(lo * hi);
-                }
-            }
+            area_factor = solve_area_factor(reference.img, first.img);
             for (size_t o = 0; o < adjusted.objects.size(); ++o) {
                 render_object& spec = adjusted.objects[o];
                 // An object the view does not prune (u = 1) keeps its geometry.
@@ -1114,25 +1033,11 @@ render_result render(const render_scene& scene) {
         st.prepass_seconds += seconds_since(start);
         // alpha in [0, 1] that brings the pruned image's pixel noise to the
         // unpruned one's (the closest, where coverage noise alone exceeds it).
-        noise_curve ref_noise = pixel_noise(reference.img, reference.img);
-        noise_curve now = pixel_noise(reference.img, pruned.img);
-        double v_ref = ref_noise.at(1), v_now = now.at(1), alpha = 1;
+        noise_curve ref_noise = pixel_noise(reference.img, reference.img, background_y, dense);
+        noise_curve now = pixel_noise(reference.img, pruned.img, background_y, dense);
+        double v_ref = ref_noise.at(1), v_now = now.at(1);
         bool measured = ref_noise.pairs > 0 && now.pairs > 0;
-        if (measured && v_now > v_ref) {
-            // now.at(0) < v_ref < now.at(1): bisection keeps a crossing in [lo, hi].
-            double lo = 0, hi = 1;
-            if (now.at(0) >= v_ref) {
-                // Coverage noise alone exceeds the target: the alpha nearest it,
-                // the minimum of the convex curve.
-                alpha = now.bb > 0 ? std::clamp(-now.ab / now.bb, 0.0, 1.0) : 0.0;
-            } else {
-                for (int i = 0; i < 60; ++i) {
-                    double mid = 0.5 * (lo + hi);
-                    (now.at(mid) < v_ref ? lo : hi) = mid;
-                }
-                alpha = 0.5 * (lo + hi);
-            }
-        }
+        double alpha = measured ? solve_alpha(now, v_ref) : 1;
         for (size_t o = 0; o < main_pass.objects.size(); ++o) {
             loaded_object& obj = main_pass.objects[o];
             if (!needs_calibration(scene.objects[o]) || obj.plan.region.u >= 1) {
