@@ -1,4 +1,5 @@
-// Internal to the renderer: what render.cpp and memory.cpp share.
+// Internal to the renderer: what its passes (pass_layout.cpp, build_pass.cpp,
+// render.cpp) and the memory estimate (memory.cpp) share.
 #pragma once
 
 #include <array>
@@ -9,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "sprune/chunks.h"
 #include "sprune/file.h"
 #include "sprune/render.h"
 
@@ -49,12 +51,12 @@ struct object_plan {
     bool unpruned = false;
 };
 
-// An object's plan for a pass, from its file's header alone (render.cpp).
+// An object's plan for a pass, from its file's header alone (pass_layout.cpp).
 object_plan plan_object(const render_object& spec, const render_scene& scene, const file_info& info,
                         pass_kind pass);
 
 // How each object of a pass enters Embree, decided from the headers and plans
-// alone, so that the memory estimate and the build agree (render.cpp).
+// alone, so that the memory estimate and the build agree (pass_layout.cpp).
 struct prototype_spec {
     std::string file;
     prune_plan plan;  // object space, colours uncorrected (instances correct them per hit)
@@ -80,6 +82,9 @@ struct pass_layout {
 };
 struct header_cache;
 pass_layout layout_pass(const render_scene& scene, pass_kind pass, header_cache& headers);
+
+// What a chunked object's chunks are pruned for: the camera and its transform (pass_layout.cpp).
+chunk_view chunk_view_of(const render_object& spec, const render_scene& scene);
 
 // Files opened once per render or estimate, however many objects share them
 // (a reader maps its file; only the pages a prefix touches are read).

@@ -1,0 +1,137 @@
+// A pass planned from its files' headers alone (render_detail.h): each
+// object's prune plan, and how the objects enter Embree (flattened, or
+// instances of shared prototypes). The memory estimate (memory.cpp) and the
+// build (build_pass.cpp) both start from it.
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <string>
+
+#include "render_detail.h"
+#include "sprune/chunks.h"
+#include "sprune/file.h"
+#include "sprune/render.h"
+
+namespace sprune::render_detail {
+
+// The pre-pass plans calibrated objects unpruned (the reference their
+// coverage and mean shaded colour are measured on).
+object_plan plan_object(const render_object& spec, const render_scene& scene, const file_info& info,
+                        pass_kind pass) {
+    object_plan p;
+    affine xf{spec.transform};
+    vec3f centre = xf.apply(info.bounds.center());
+    p.distance = length(centre - scene.cam.position);
+    double total_area = 0;
+    for (const auto& t : info.types) total_area += t.total_area;
+    // The element size make_plan uses, scaled into world units.
+    double element_size = info.element_count > 0 && total_area > 0
+                              ? std::sqrt(total_area / double(info.element_count)) * xf.scale()
+                              : 1;
+
+    prune_params& params = p.params;
+    params = spec.params;
+    int m = scene.settings.spp;
+    if (!spec.kmax_given) params.kmax = double(m) * m;
+    params.contrast = spec.contrast != contrast_mode::off;
+    view_spec view;
+    p.unpruned = !spec.prune || (pass == pass_kind::prepass && needs_calibration(spec));
+    if (spec.u > 0) {
+        view.u = spec.u;
+    } else if (spec.z > 0) {
+        view.z = spec.z;
+    } else {
+        // k1 is scale-free (n over covered pixels, both in element sizes), so
+        // only z needs the world element size; make_plan estimates k1.
+        double z = z_from_distance(p.distance, scene.cam.fov_deg, scene.cam.height, element_size);
+        view.z = std::max(z, 1e-9);  // a camera at the centre: z -> 0, nothing pruned
+    }
+    p.plan = make_plan(info.types, info.element_count, info.bounds, view, params);
+    p.asked = p.plan;
+    if (p.unpruned) p.plan = make_plan(info.types, info.element_count, info.bounds, {.u = 1}, params);
+    return p;
+}
+
+chunk_view chunk_view_of(const render_object& spec, const render_scene& scene) {
+    return {scene.cam.position, spec.transform, scene.cam.fov_deg, scene.cam.height};
+}
+
+namespace {
+// Flattened whatever the mode: calibrated objects (their corrections are
+// measured on their own geometry) and varied ones (unique by design).
+bool instanceable(const render_object& spec) {
+    return !needs_calibration(spec) && !spec.variation.any() && !spec.chunks;
+}
+}  // namespace
+
+pass_layout layout_pass(const render_scene& scene, pass_kind pass, header_cache& headers) {
+    pass_layout layout;
+    layout.objects.reserve(scene.objects.size());
+    const render_settings& s = scene.settings;
+    std::map<std::string, uint64_t> sharing;  // instanceable objects per file
+    for (const render_object& o : scene.objects)
+        if (instanceable(o)) ++sharing[o.file];
+    // What makes two instances' geometry the same: the file, u's level, and
+    // what shapes the pruned elements besides u.
+    struct key {
+        std::string file;
+        int level;
+        double transition, area_factor;
+        bool area, exact_area;
+        fade_mode fade;
+        auto operator<=>(const key&) const = default;
+    };
+    std::map<key, int64_t> index;
+    const double levels = double(s.u_levels);
+    for (size_t i = 0; i < scene.objects.size(); ++i) {
+        const render_object& spec = scene.objects[i];
+        const file_info& info = headers.get(spec.file);
+        object_layout& ol = layout.objects.emplace_back();
+        ol.planned = plan_object(spec, scene, info, pass);
+        if (spec.chunks && !ol.planned.unpruned)  // the prefix its nearest part needs
+            ol.planned.plan.kept = chunked_prefix_count(info, chunk_view_of(spec, scene), ol.planned.params);
+        const bool instance = s.instancing != instancing_mode::off && instanceable(spec) &&
+                              (s.instancing == instancing_mode::on || sharing[spec.file] >= 2);
+        if (!instance) continue;
+        object_plan& p = ol.planned;
+        // u rounded up to its level 2^(-level / levels): at most a factor
+        // 2^(1 / levels) more elements than the view asks for.
+        const double u = p.plan.region.u;
+        const int level = u >= 1 ? 0 : int(std::min(4096.0, std::floor(-levels * std::log2(u) + 1e-9)));
+        const double u_level = std::exp2(-double(level) / levels);
+        prune_params shape = p.params;
+        shape.contrast = false;  // colours stay the file's: each instance corrects its own
+        const double factor = p.unpruned ? 1.0 : spec.area_factor;
+        key k{spec.file, level, shape.transition, shape.area ? factor : 1.0, shape.area, shape.exact_area, spec.fade};
+        auto [it, added] = index.emplace(k, int64_t(layout.prototypes.size()));
+        if (added) {
+            prototype_spec& proto = layout.prototypes.emplace_back();
+            proto.file = spec.file;
+            proto.plan = make_plan(info.types, info.element_count, info.bounds, {.u = u_level}, shape);
+            proto.first_object = i;
+        }
+        prototype_spec& proto = layout.prototypes[size_t(it->second)];
+        ++proto.instances;
+        ol.prototype = it->second;
+        p.plan = proto.plan;
+        if (!p.unpruned && spec.contrast != contrast_mode::off && u_level < 1)
+            ol.alpha = spec.alpha > 0 ? std::min(1.0, spec.alpha)
+                                      : contrast_alpha(u_level, p.asked.z, p.asked.k1, p.params.kmax);
+    }
+    uint64_t flat_objects = 0;
+    double flat_quads = 0;
+    for (size_t i = 0; i < scene.objects.size(); ++i) {
+        if (layout.objects[i].prototype >= 0) continue;
+        const file_info& info = headers.get(scene.objects[i].file);
+        ++flat_objects;
+        if (info.element_count > 0)
+            flat_quads += double(info.face_count) * double(std::min(info.element_count, layout.objects[i].planned.plan.kept)) /
+                          double(info.element_count);
+    }
+    layout.own_bvh = s.instancing != instancing_mode::off && flat_objects >= 2;
+    layout.own_compact = s.compact == compact_mode::on ||
+                         (s.compact == compact_mode::automatic && flat_quads >= double(s.compact_threshold));
+    return layout;
+}
+
+}  // namespace sprune::render_detail

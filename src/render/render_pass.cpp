@@ -1,0 +1,218 @@
+// One pass shot (render_pass.h): m x m stratified jittered samples per
+// pixel, each a camera ray and, where the sun is above the surface, a shadow
+// ray, lit by the sun and the sky; per row, the pre-passes' shaded colours
+// and the counted elements, summed in row order.
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "render_pass.h"
+#include "sprune/random.h"
+
+namespace sprune::render_detail {
+
+namespace {
+
+// Per channel: a colour lit by a light.
+vec3f mul(vec3f a, vec3f b) { return {a.x * b.x, a.y * b.y, a.z * b.z}; }
+
+// The per-pixel sample generator (random.h), seeded by (seed, pixel index).
+struct pixel_rng {
+    splitmix64 bits;
+    pixel_rng(uint64_t seed, uint64_t pixel)
+        : bits{splitmix64_mix(seed * splitmix64_increment + splitmix64_mix(pixel))} {}
+    float next() { return bits.next_float(); }  // uniform in [0, 1)
+};
+
+// The camera's film: a ray direction for each position on it.
+struct camera_frame {
+    vec3f origin, forward, right, up;
+    float tan_half_y, tan_half_x;
+    int width, height;
+
+    camera_frame(const camera& c, int w, int h) : width(w), height(h) {
+        origin = c.position;
+        forward = normalize(c.look_at - c.position);
+        right = normalize(cross(forward, c.up));
+        up = cross(right, forward);
+        tan_half_y = float(std::tan(c.fov_deg * std::numbers::pi / 360));
+        tan_half_x = tan_half_y * float(w) / float(h);
+    }
+    // Film position in pixels, (0, 0) the top left corner.
+    vec3f direction(float px, float py) const {
+        float sx = (2 * px / float(width) - 1) * tan_half_x;
+        float sy = (1 - 2 * py / float(height)) * tan_half_y;
+        return normalize(forward + right * sx + up * sy);
+    }
+};
+
+}  // namespace
+
+image render_pass(const pass_input& in, pass_sums& totals) {
+    const render_scene& scene = *in.scene;
+    const std::vector<loaded_object>& objects = *in.objects;
+    const int m = scene.settings.spp;
+    const int samples = m * m;
+    const float inv_m = 1.0f / float(m), inv_samples = 1.0f / float(samples);
+    // A sparse pass keeps the full frame's pixel footprint (what k depends on).
+    const camera_frame frame(scene.cam, scene.cam.width, scene.cam.height);
+    const int offset = in.stride / 2;
+    const vec3f sun_dir = normalize(scene.sun.direction);
+    image img(in.width, in.height);
+    std::vector<pass_sums> rows(size_t(in.height));
+    if (in.measure_shaded || in.count_elements)
+        for (auto& r : rows) r.resize(objects);
+
+    tbb::parallel_for(tbb::blocked_range<int>(0, in.height), [&](const tbb::blocked_range<int>& range) {
+        RTCIntersectContext context;
+        std::vector<uint64_t> seen;  // counting: (object << 32 | element) per hit sample
+        seen.reserve(size_t(samples));
+        for (int y = range.begin(); y < range.end(); ++y) {
+            pass_sums& row = rows[size_t(y)];
+            for (int x = 0; x < in.width; ++x) {
+                const int fx = in.stride == 1 ? x : std::min(scene.cam.width - 1, (x / 2) * in.stride + offset + x % 2);
+                const int fy = in.stride == 1 ? y : y * in.stride + offset;
+                pixel_rng rng(scene.settings.seed,
+                              uint64_t(fy) * uint64_t(frame.width) + uint64_t(fx));
+                vec3f sum{};
+                int hits = 0;
+                unsigned pixel_object = RTC_INVALID_GEOMETRY_ID;
+                bool one_object = true;
+                seen.clear();
+                for (int j = 0; j < m; ++j) {
+                    for (int i = 0; i < m; ++i) {
+                        float px = float(fx) + (float(i) + rng.next()) * inv_m;
+                        float py = float(fy) + (float(j) + rng.next()) * inv_m;
+                        vec3f dir = frame.direction(px, py);
+                        RTCRayHit rh;
+                        rh.ray.org_x = frame.origin.x;
+                        rh.ray.org_y = frame.origin.y;
+                        rh.ray.org_z = frame.origin.z;
+                        rh.ray.dir_x = dir.x;
+                        rh.ray.dir_y = dir.y;
+                        rh.ray.dir_z = dir.z;
+                        rh.ray.tnear = 0;
+                        rh.ray.tfar = INFINITY;
+                        rh.ray.time = 0;
+                        rh.ray.mask = ~0u;
+                        // The opacity fade's draw for this sample (embree_scene.cpp's filter).
+                        const unsigned ray_id = unsigned(splitmix64_mix(
+                            (uint64_t(fy) * uint64_t(frame.width) + uint64_t(fx)) * uint64_t(samples) +
+                            uint64_t(j * m + i) + scene.settings.seed * splitmix64_increment));
+                        rh.ray.id = ray_id;
+                        rh.ray.flags = 0;
+                        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+                        rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+                        rtcInitIntersectContext(&context);
+                        rtcIntersect1(in.rtc, &context, &rh);
+                        ++row.rays;
+                        if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) {
+                            sum = sum + scene.settings.background;
+                            one_object = false;
+                            continue;
+                        }
+                        ++hits;
+                        // An instance's hit names it in instID[0] (its top-level geometry id,
+                        // which is its object index), a flattened object's in geomID.
+                        const unsigned geom =
+                            rh.hit.instID[0] != RTC_INVALID_GEOMETRY_ID ? rh.hit.instID[0] : rh.hit.geomID;
+                        if (pixel_object == RTC_INVALID_GEOMETRY_ID) pixel_object = geom;
+                        if (geom != pixel_object) one_object = false;
+                        const loaded_object& obj = objects[geom];
+                        const geometry& g = *obj.geom;
+                        const face& f = g.prefix.faces[rh.hit.primID];
+                        // Embree's quad is the triangles (v0, v1, v3) and (v2, v3, v1),
+                        // the second's u, v mirrored to 1 - u, 1 - v: interpolate linearly
+                        // in the triangle that was hit.
+                        float u = rh.hit.u, v = rh.hit.v;
+                        const vertex* vs = g.prefix.vertices.data();  // the file's colours
+                        vec3f albedo = u + v <= 1 ? vs[f.v[0]].color * (1 - u - v) + vs[f.v[1]].color * u +
+                                                        vs[f.v[3]].color * v
+                                                  : vs[f.v[2]].color * (u + v - 1) + vs[f.v[1]].color * (1 - v) +
+                                                        vs[f.v[3]].color * (1 - u);
+                        // Two-sided Lambert: the normal turned toward the viewer.
+                        albedo = obj.albedo(albedo, rh.hit.primID);
+                        vec3f n = normalize(obj.normal_to_world({rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z}));
+                        if (dot(n, dir) > 0) n = n * -1.0f;
+                        float cosine = dot(n, sun_dir);
+                        vec3f light = scene.sky;
+                        if (cosine > 0) {
+                            vec3f p = frame.origin + dir * rh.ray.tfar;
+                            RTCRay shadow;
+                            // Off the surface along its normal: far enough for float error in
+                            // p (which grows with the hit distance), much less than an element.
+                            vec3f start = p + n * (in.shadow_epsilon + 4e-6f * rh.ray.tfar);
+                            shadow.org_x = start.x;
+                            shadow.org_y = start.y;
+                            shadow.org_z = start.z;
+                            shadow.dir_x = sun_dir.x;
+                            shadow.dir_y = sun_dir.y;
+                            shadow.dir_z = sun_dir.z;
+                            shadow.tnear = 0;
+                            shadow.tfar = INFINITY;
+                            shadow.time = 0;
+                            shadow.mask = ~0u;
+                            shadow.id = ray_id ^ 0x5bd1e995u;
+                            shadow.flags = 0;
+                            rtcInitIntersectContext(&context);
+                            rtcOccluded1(in.rtc, &context, &shadow);
+                            ++row.rays;
+                            if (shadow.tfar >= 0) light = light + scene.sun.color * cosine;
+                        }
+                        vec3f c = mul(albedo, light);
+                        if (obj.contrast == contrast_mode::shaded || in.measure_shaded) {
+                            uint16_t type = g.type_of_face(rh.hit.primID);
+                            if (in.measure_shaded) {
+                                double* acc = &row.shaded[geom][4 * size_t(type)];
+                                acc[0] += c.x;
+                                acc[1] += c.y;
+                                acc[2] += c.z;
+                                acc[3] += 1;
+                            } else if (type < obj.mean_known.size() && obj.mean_known[type]) {
+                                // From the pruned mean toward the unpruned one, deviations
+                                // scaled by the measured alpha: corrects the mean shift
+                                // (survivors lose their pruned neighbours' shadows) and the
+                                // contrast together.
+                                c = obj.mean_shaded[type] + (c - obj.mean_pruned[type]) * obj.shade_alpha;
+                            }
+                        }
+                        sum = sum + c;
+                        if (in.count_elements)
+                            seen.push_back(uint64_t(geom) << 32 | g.element_of_face(rh.hit.primID));
+                    }
+                }
+                float* out = img.pixel(x, y);
+                out[0] = sum.x * inv_samples;
+                out[1] = sum.y * inv_samples;
+                out[2] = sum.z * inv_samples;
+                out[3] = float(hits) * inv_samples;
+                if (in.count_elements && hits == samples && one_object) {
+                    // Distinct elements, and the effective number 1 / sum(w_i^2) with w_i
+                    // the fraction of samples element i took (the k of the variance
+                    // argument, which tiny fragments barely raise).
+                    std::sort(seen.begin(), seen.end());
+                    double distinct = 0, sum_w2 = 0;
+                    for (size_t a = 0; a < seen.size();) {
+                        size_t b = a;
+                        while (b < seen.size() && seen[b] == seen[a]) ++b;
+                        double w = double(b - a) / double(samples);
+                        distinct += 1;
+                        sum_w2 += w * w;
+                        a = b;
+                    }
+                    row.counted[pixel_object] += distinct;
+                    row.effective[pixel_object] += 1 / sum_w2;
+                    row.counted_pixels[pixel_object] += 1;
+                }
+            }
+            if (in.progress) in.progress->add(1);
+        }
+    });
+    for (const pass_sums& r : rows) totals.add(r);
+    return img;
+}
+
+}  // namespace sprune::render_detail

@@ -1,0 +1,171 @@
+// Internal to the renderer: one pass, built and shot. build_pass.cpp loads
+// a pass's objects (pruned prefixes, flattened or as instances of shared
+// prototypes) and builds the Embree scene over them; render_pass.cpp shoots
+// its image and adds up what the calibration and counting measure. render()
+// (render.cpp) runs the pre-passes and the image pass through them.
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "embree_scene.h"
+#include "render_detail.h"
+#include "sprune/file.h"
+#include "sprune/image.h"
+#include "sprune/progress.h"
+#include "sprune/render.h"
+
+namespace sprune::render_detail {
+
+// v scaled to unit length (v itself when it is zero).
+inline vec3f normalize(vec3f v) {
+    float len = length(v);
+    return len > 0 ? v * (1 / len) : v;
+}
+
+// A pruned prefix of a file, ready for Embree: a flattened object's own
+// (world space), or a prototype shared by instances (object space).
+struct geometry {
+    std::shared_ptr<sprune_reader> reader;
+    prune_plan plan;  // what was applied to the positions (colours: see loaded_object::albedo)
+    element_prefix prefix;
+    // The kept vertices' positions, pruned (and varied, and placed), one
+    // padding position at the end: Embree's vertex buffer. Colours are not
+    // copied: they are read from the prefix (the file's mapping) and corrected per hit.
+    std::vector<vec3f> positions;
+    bool single_type = true;
+    // Chunked objects: the kept faces and vertices (recoloured) are copies,
+    // prefix.faces and prefix.vertices point at them, and each face's element.
+    std::vector<face> own_faces;
+    std::vector<vertex> own_vertices;
+    std::vector<uint32_t> face_element;
+    uint64_t chunks = 0;
+    double chunk_u_min = 1, chunk_u_max = 1;
+    // Opacity fade: per face, its element's opacity s(x) / s_max (empty: all opaque).
+    std::vector<float> face_opacity;
+    // Computed once (finish()), not per instance: thousands of instances share it.
+    bounds3f bounds;         // of positions
+    uint64_t triangles = 0;  // quads count twice
+
+    void finish() {
+        for (size_t v = 0; v + 1 < positions.size(); ++v) bounds.add(positions[v]);
+        for (const face& f : prefix.faces) triangles += f.is_triangle() ? 1 : 2;
+    }
+
+    uint32_t element_of_face(uint32_t face_index) const {
+        if (!face_element.empty()) return face_element[face_index];
+        // Elements own consecutive face ranges in order: the last one starting at or before it.
+        auto it = std::upper_bound(prefix.elements.begin(), prefix.elements.end(), face_index,
+                                   [](uint32_t f, const element_record& e) { return f < e.first_face; });
+        return uint32_t(it - prefix.elements.begin()) - 1;
+    }
+    uint16_t type_of_face(uint32_t face_index) const {
+        return single_type ? 0 : prefix.elements[element_of_face(face_index)].type;
+    }
+};
+
+// One object of a pass: its geometry (its own, or its prototype's) and what
+// is applied to it per hit.
+struct loaded_object {
+    const geometry* geom = nullptr;  // owned by the pass
+    prune_plan plan;                 // the object's: its geometry's, with its own alpha
+    bool instanced = false;
+    std::array<float, 9> normal_matrix{};  // instances: object to world for normals (the cofactors)
+    float albedo_alpha = 1;  // albedo contrast (equation 8) applied per hit to the file's colours
+    contrast_mode contrast = contrast_mode::off;
+    float shade_alpha = 1;                  // shaded contrast: alpha applied to shaded colours
+    std::vector<vec3f> mean_shaded;         // shaded contrast: per type, the unpruned mean (the target)
+    std::vector<vec3f> mean_pruned;         // shaded contrast: per type, the pruned mean (the origin)
+    std::vector<uint8_t> mean_known;        // per type: the pre-pass saw it
+    object_render_stats stats;
+
+    // The albedo at a hit: the file's, corrected by the object's alpha.
+    vec3f albedo(vec3f c, uint32_t face_index) const {
+        if (albedo_alpha == 1) return c;
+        const auto& means = geom->plan.type_means;
+        const uint16_t type = geom->type_of_face(face_index);
+        if (means.empty()) return c;
+        vec3f mean = means[type < means.size() ? type : 0];
+        return c * albedo_alpha + mean * (1 - albedo_alpha);
+    }
+    vec3f normal_to_world(vec3f n) const {
+        if (!instanced) return n;
+        const auto& m = normal_matrix;
+        return {m[0] * n.x + m[1] * n.y + m[2] * n.z, m[3] * n.x + m[4] * n.y + m[5] * n.z,
+                m[6] * n.x + m[7] * n.y + m[8] * n.z};
+    }
+};
+
+// What a pass adds up besides its image: per object and type the shaded
+// colour of hit samples (pre-pass), and the distinct elements of fully
+// covered pixels (counting). Kept per row and summed in row order, so that
+// the totals do not depend on how rows were shared among threads.
+struct pass_sums {
+    std::vector<std::vector<double>> shaded;  // [object][4 * type]: r, g, b, samples
+    std::vector<double> counted;              // [object]: sum of distinct elements
+    std::vector<double> effective;            // [object]: sum of effective element counts
+    std::vector<uint64_t> counted_pixels;     // [object]
+    uint64_t rays = 0;
+
+    void resize(const std::vector<loaded_object>& objects) {
+        shaded.resize(objects.size());
+        for (size_t o = 0; o < objects.size(); ++o)
+            shaded[o].assign(4 * std::max<size_t>(1, objects[o].geom->reader->info().types.size()), 0.0);
+        counted.assign(objects.size(), 0.0);
+        effective.assign(objects.size(), 0.0);
+        counted_pixels.assign(objects.size(), 0);
+    }
+    // A row that measured nothing per object holds no per-object sums (with
+    // thousands of objects they would cost rows x objects of memory).
+    void add(const pass_sums& row) {
+        for (size_t o = 0; o < shaded.size() && !row.shaded.empty(); ++o)
+            for (size_t i = 0; i < shaded[o].size(); ++i) shaded[o][i] += row.shaded[o][i];
+        for (size_t o = 0; o < counted.size() && !row.counted.empty(); ++o) {
+            counted[o] += row.counted[o];
+            effective[o] += row.effective[o];
+            counted_pixels[o] += row.counted_pixels[o];
+        }
+        rays += row.rays;
+    }
+};
+
+// A pass to shoot: the scene and its Embree scene, the size of the image, and
+// what to add up besides it.
+struct pass_input {
+    const render_scene* scene;
+    RTCScene rtc;
+    const std::vector<loaded_object>* objects;
+    int width, height;
+    bool measure_shaded;  // pre-pass: add up shaded colours per type
+    bool count_elements;
+    float shadow_epsilon;
+    // > 1: a sparse pass over pairs of horizontally adjacent pixels, one pair
+    // every stride pixels of the full frame (pass column 2i and 2i + 1 are
+    // full-frame columns stride i + stride / 2 and the one after it).
+    int stride = 1;
+    progress_bar* progress = nullptr;  // counts rows done
+};
+
+// Shoots a pass: its image, and what it adds up added to totals (render_pass.cpp).
+image render_pass(const pass_input& in, pass_sums& totals);
+
+// A built pass: its objects and the Embree scene over them.
+struct built_pass {
+    std::vector<std::unique_ptr<geometry>> geometries;  // prototypes and flattened objects' own
+    std::vector<std::unique_ptr<embree_scene>> object_scenes;  // prototypes', then flattened objects' own
+    std::vector<loaded_object> objects;
+    std::unique_ptr<embree_scene> rtc;
+    bool compact = false;  // any of its BVHs built compact
+    float shadow_epsilon = 0;
+    uint64_t vertex_bytes = 0, mapped_bytes = 0;  // measured: the vertex copies, the file bytes touched
+    uint64_t prototypes = 0, instances = 0, elements_stored = 0;
+};
+
+// Loads a pass's objects as layout_pass places them and builds the Embree
+// scene over them (build_pass.cpp).
+built_pass build_pass(const render_scene& scene, embree_device& device, pass_kind pass);
+
+}  // namespace sprune::render_detail
