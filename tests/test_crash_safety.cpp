@@ -306,6 +306,10 @@ TEST(CrashSafety, EveryWriterRemovesDeadWritersTemporaries) {
             tmp(w.destination, ::getppid(), w.suffix),      // a live writer
             tmp("other" + w.destination, dead, w.suffix),  // another destination
             tmp(w.destination, dead, w.suffix + "~"),      // not the writer's name
+            // Other destinations whose names begin like this one's temporaries
+            // (with a dead pid: parsed as this one's, they would be removed).
+            tmp(w.destination + ".tmp." + std::to_string(dead), dead, w.suffix),
+            tmp(w.destination + ".tmp." + std::to_string(dead) + ".00000000" + w.suffix, dead, w.suffix),
         };
         for (const std::string& file : kept) write_file(dir + "/" + file, "x");
         write_file(dir + "/" + stale, "x");
@@ -317,7 +321,7 @@ TEST(CrashSafety, EveryWriterRemovesDeadWritersTemporaries) {
         // Nothing of the writer's own is left: only the planted files remain.
         std::vector<std::string> left = temporaries(dir, w.destination);
         std::sort(left.begin(), left.end());
-        std::vector<std::string> expected = {kept[0], kept[2]};
+        std::vector<std::string> expected = {kept[0], kept[2], kept[3], kept[4]};
         std::sort(expected.begin(), expected.end());
         EXPECT_EQ(left, expected) << w.destination;
     }

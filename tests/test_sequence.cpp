@@ -359,6 +359,24 @@ TEST(VideoCli, BadInputIsOneLineErrors) {
     EXPECT_FALSE(fs::exists(dir / "m.mp4"));
 }
 
+// An ffmpeg that succeeds without writing its output: the (empty) temporary
+// must not replace the movie already there.
+TEST(VideoCli, AnFfmpegThatWritesNothingFails) {
+    temp_dir dir("video-silent");
+    fs::create_directories(dir.path / "bin");
+    const std::string tool = dir / "bin/ffmpeg";
+    testing::write_file(tool, "#!/bin/sh\nexit 0\n");
+    fs::permissions(tool, fs::perms::owner_all);
+    write_frames(dir.path / "frames", "frame.%04d.png", 1, 2);
+    testing::write_file(dir / "m.mp4", "the old movie");
+    expect_one_line_error(
+        run_sprune_with_path("video " + (dir / "frames") + " -o " + (dir / "m.mp4"), dir, (dir.path / "bin").string()),
+        "ffmpeg failed making " + (dir / "m.mp4") + " (status 0): it wrote nothing");
+    EXPECT_EQ(slurp(dir / "m.mp4"), "the old movie");
+    for (const auto& entry : fs::directory_iterator(dir.path))  // no temporary left
+        EXPECT_EQ(entry.path().filename().string().find(".tmp."), std::string::npos) << entry.path();
+}
+
 TEST(VideoCli, RealFfmpegMakesAMovie) {
     if (!testing::have_program("ffmpeg")) GTEST_SKIP() << "ffmpeg is not installed";
     temp_dir dir("video-real");

@@ -43,9 +43,11 @@ std::string temporary_name(const std::string& name, long pid, unsigned random, c
 // writer process no longer exists. Best effort: a failure to list or remove
 // is not an error of the write, which has already succeeded.
 void remove_stale_temporaries(const std::string& folder, const std::string& name, const std::string& suffix) {
+    const std::string prefix = "." + name + ".tmp.";
     DIR* dir = ::opendir(folder.c_str());
     if (!dir) return;
     while (const dirent* entry = ::readdir(dir)) {
+        if (std::string_view(entry->d_name).rfind(prefix, 0) != 0) continue;  // most files: no string made
         const long pid = temporary_owner(entry->d_name, name, suffix);
         if (pid == 0 || pid == static_cast<long>(::getpid())) continue;
         if (::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;  // alive
@@ -114,23 +116,38 @@ void output_file::write_at(const void* data, size_t bytes, uint64_t offset) {
 
 void output_file::commit() {
     // A program that wrote the temporary by name may have replaced the file
-    // this object created: sync the one there now.
-    const int fd = ::open(temp_.c_str(), O_RDONLY | O_CLOEXEC);
-    if (fd < 0) throw error(system_error(destination_, "cannot open the temporary file"));
-    const bool synced = ::fsync(fd) == 0;
-    const int saved = errno;
-    ::close(fd);
-    errno = saved;
-    if (!synced) throw error(system_error(destination_, "fsync failed"));
+    // this object created: sync our descriptor when the name still holds
+    // our file, else the regular file there now (opened without following
+    // a symlink or blocking on a FIFO; read access alone suffices).
+    struct stat own{}, named{};
+    if (::lstat(temp_.c_str(), &named) != 0) throw error(system_error(destination_, "the temporary file is gone"));
+    if (fd_ >= 0 && ::fstat(fd_, &own) == 0 && own.st_dev == named.st_dev && own.st_ino == named.st_ino) {
+        if (::fsync(fd_) != 0) throw error(system_error(destination_, "fsync failed"));
+    } else {
+        if (!S_ISREG(named.st_mode)) {
+            errno = EINVAL;
+            throw error(system_error(destination_, "the temporary file is not a regular file"));
+        }
+        const int fd = ::open(temp_.c_str(), O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC);
+        if (fd < 0) throw error(system_error(destination_, "cannot open the temporary file"));
+        const bool synced = ::fsync(fd) == 0;
+        const int saved = errno;
+        ::close(fd);
+        errno = saved;
+        if (!synced) throw error(system_error(destination_, "fsync failed"));
+    }
     if (fd_ >= 0) {
-        const int own = fd_;
+        const int fd = fd_;
         fd_ = -1;
-        if (::close(own) != 0) throw error(system_error(destination_, "close failed"));
+        if (::close(fd) != 0) throw error(system_error(destination_, "close failed"));
     }
     if (::rename(temp_.c_str(), destination_.c_str()) != 0)
         throw error(system_error(destination_, "cannot replace"));
     committed_ = true;
-    remove_stale_temporaries(folder_, name_, suffix_);
+    try {
+        remove_stale_temporaries(folder_, name_, suffix_);
+    } catch (...) {  // out of memory: the write itself has succeeded
+    }
     // Make the rename itself durable; failing to sync the folder loses
     // nothing already written, and the destination is already the new
     // file, so it is not an error.

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <limits>
 #include <optional>
+#include <type_traits>
 
 #include "python.h"
 #include "sprune/pipeline.h"
@@ -62,7 +63,9 @@ std::vector<vec3f> color_rows(const py::object& input, const char* name) {
 
 template <class Integer>
 uint32_t face_index(Integer index) {
-    if (index < 0 || uint64_t(index) > uint64_t(std::numeric_limits<uint32_t>::max()))
+    bool negative = false;
+    if constexpr (std::is_signed_v<Integer>) negative = index < 0;
+    if (negative || uint64_t(index) > uint64_t(std::numeric_limits<uint32_t>::max()))
         throw error("face index " + std::to_string(index) + " is out of range");
     return uint32_t(index);
 }

@@ -27,8 +27,10 @@ struct scratch_folder {
     fs::path path;
     explicit scratch_folder(const std::string& prefix) {
         std::error_code ec;
-        std::string name = (fs::temp_directory_path(ec) / (prefix + ".XXXXXX")).string();
-        if (ec || ::mkdtemp(name.data()) == nullptr)
+        const fs::path system = fs::temp_directory_path(ec);
+        if (ec) throw error("no temporary folder for the video's frames: " + ec.message());
+        std::string name = (system / (prefix + ".XXXXXX")).string();
+        if (::mkdtemp(name.data()) == nullptr)
             throw error(name + ": cannot create a temporary folder: " + std::strerror(errno ? errno : EIO));
         path = name;
     }
@@ -108,10 +110,11 @@ video_result make_video(const video_params& p) {
                                      "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-pix_fmt", "yuv420p",
                                      tmp.string()};
     int status = render_detail::run_program(args, log);
-    if (status != 0 || !fs::is_regular_file(tmp, ec)) {
+    // The temporary exists before ffmpeg runs: an empty one means it wrote nothing.
+    if (status != 0 || !fs::is_regular_file(tmp, ec) || fs::file_size(tmp, ec) == 0 || ec) {
         std::string first = render_detail::first_line(log);
         throw error("ffmpeg failed making " + p.output + " (status " + std::to_string(status) + ")" +
-                    (first.empty() ? "" : ": " + first));
+                    (first.empty() ? (status == 0 ? std::string(": it wrote nothing") : std::string()) : ": " + first));
     }
     file.commit();
     return result;
