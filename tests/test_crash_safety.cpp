@@ -54,6 +54,14 @@ pid_t spawn_sprune(const std::vector<std::string>& args) {
     return rc == 0 ? pid : -1;
 }
 
+// The pid of a process that has ended (a `sprune --version` run and
+// reaped), for temporaries of a dead writer; -1 if it could not be run.
+pid_t dead_pid() {
+    const pid_t pid = spawn_sprune({"--version"});
+    if (pid <= 0 || ::waitpid(pid, nullptr, 0) != pid) return -1;
+    return pid;
+}
+
 // The temporaries of destination `name` in folder, by the writer's naming.
 std::vector<std::string> temporaries(const std::string& folder, const std::string& name) {
     std::vector<std::string> found;
@@ -243,9 +251,8 @@ TEST(CrashSafety, KilledPrepareLeavesTheOldOrTheNewFile) {
 // destination's, and names that only look alike are left.
 TEST(CrashSafety, OnlyDeadWritersTemporariesAreRemoved) {
     const std::string dir = test_dir();
-    const pid_t dead = spawn_sprune({"--version"});
+    const pid_t dead = dead_pid();
     ASSERT_GT(dead, 0);
-    ASSERT_EQ(::waitpid(dead, nullptr, 0), dead);
     const auto tmp = [](const std::string& dest, long pid, const std::string& hex) {
         return "." + dest + ".tmp." + std::to_string(pid) + "." + hex;
     };
@@ -278,9 +285,8 @@ TEST(CrashSafety, OnlyDeadWritersTemporariesAreRemoved) {
 // leaves the rest, as write_sprune does.
 TEST(CrashSafety, EveryWriterRemovesDeadWritersTemporaries) {
     const std::string dir = test_dir();
-    const pid_t dead = spawn_sprune({"--version"});
+    const pid_t dead = dead_pid();
     ASSERT_GT(dead, 0);
-    ASSERT_EQ(::waitpid(dead, nullptr, 0), dead);
     const auto tmp = [](const std::string& dest, long pid, const std::string& suffix) {
         return "." + dest + ".tmp." + std::to_string(pid) + ".0badf00d" + suffix;
     };

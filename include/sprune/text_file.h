@@ -5,6 +5,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include <string_view>
 
 namespace sprune {
 
@@ -36,6 +37,9 @@ public:
     // replace the file; commit() syncs whatever is there then).
     const std::string& temp_path() const { return temp_; }
     int fd() const { return fd_; }
+    // Whether the temporary is a regular file with something in it: it is
+    // created empty, so a program that exits 0 without writing leaves it so.
+    bool written() const;
 
     // Writes all bytes at offset; throws error "DESTINATION: write failed: WHY".
     void write_at(const void* data, size_t bytes, uint64_t offset);
@@ -50,7 +54,7 @@ private:
 // The pid in the name `file` of a temporary output_file makes for
 // destination name `name` and suffix; 0 when it is not one (another file,
 // or a name that only looks alike).
-long temporary_owner(const std::string& file, const std::string& name, const std::string& suffix = "");
+long temporary_owner(std::string_view file, const std::string& name, const std::string& suffix = "");
 
 // Writes the bytes of text (any bytes: text or binary) to path through an
 // output_file. Throws error naming the path, and leaves no temporary file,

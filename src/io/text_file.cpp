@@ -39,28 +39,10 @@ std::string temporary_name(const std::string& name, long pid, unsigned random, c
     return file;
 }
 
-// Removes the temporaries of destination name (and suffix) in folder whose
-// writer process no longer exists. Best effort: a failure to list or remove
-// is not an error of the write, which has already succeeded.
-void remove_stale_temporaries(const std::string& folder, const std::string& name, const std::string& suffix) {
-    const std::string prefix = "." + name + ".tmp.";
-    DIR* dir = ::opendir(folder.c_str());
-    if (!dir) return;
-    while (const dirent* entry = ::readdir(dir)) {
-        if (std::string_view(entry->d_name).rfind(prefix, 0) != 0) continue;  // most files: no string made
-        const long pid = temporary_owner(entry->d_name, name, suffix);
-        if (pid == 0 || pid == static_cast<long>(::getpid())) continue;
-        if (::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;  // alive
-        ::unlinkat(::dirfd(dir), entry->d_name, 0);
-    }
-    ::closedir(dir);
-}
+std::string temporary_prefix(const std::string& name) { return "." + name + ".tmp."; }
 
-}  // namespace
-
-long temporary_owner(const std::string& file_name, const std::string& name, const std::string& suffix) {
-    std::string_view file = file_name;
-    const std::string prefix = "." + name + ".tmp.";
+// temporary_owner, with the destination's prefix made once.
+long owner_of(std::string_view file, std::string_view prefix, std::string_view suffix) {
     if (!file.starts_with(prefix) || !file.ends_with(suffix) || file.size() < prefix.size() + suffix.size())
         return 0;
     file.remove_prefix(prefix.size());
@@ -74,6 +56,28 @@ long temporary_owner(const std::string& file_name, const std::string& name, cons
                      [](char c) { return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'); }))
         return 0;
     return pid;
+}
+
+// Removes the temporaries of destination name (and suffix) in folder whose
+// writer process no longer exists. Best effort: a failure to list or remove
+// is not an error of the write, which has already succeeded.
+void remove_stale_temporaries(const std::string& folder, const std::string& name, const std::string& suffix) {
+    const std::string prefix = temporary_prefix(name);
+    DIR* dir = ::opendir(folder.c_str());
+    if (!dir) return;
+    while (const dirent* entry = ::readdir(dir)) {
+        const long pid = owner_of(entry->d_name, prefix, suffix);
+        if (pid == 0 || pid == static_cast<long>(::getpid())) continue;
+        if (::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;  // alive
+        ::unlinkat(::dirfd(dir), entry->d_name, 0);
+    }
+    ::closedir(dir);
+}
+
+}  // namespace
+
+long temporary_owner(std::string_view file, const std::string& name, const std::string& suffix) {
+    return owner_of(file, temporary_prefix(name), suffix);
 }
 
 output_file::output_file(const std::string& destination, const std::string& suffix)
@@ -112,6 +116,11 @@ void output_file::write_at(const void* data, size_t bytes, uint64_t offset) {
         bytes -= static_cast<size_t>(n);
         offset += static_cast<uint64_t>(n);
     }
+}
+
+bool output_file::written() const {
+    struct stat st{};
+    return ::lstat(temp_.c_str(), &st) == 0 && S_ISREG(st.st_mode) && st.st_size > 0;
 }
 
 void output_file::commit() {

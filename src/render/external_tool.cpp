@@ -94,8 +94,7 @@ void run_gnuplot(const std::string& script, const std::string& png, const std::s
     std::string all_vars = (vars.empty() ? "" : vars + "; ") + "png = " + gnuplot_quote(tmp);
     int status = run_program({gnuplot, "-e", all_vars, script}, log.string());
     std::error_code ec;
-    // The temporary exists before gnuplot runs: an empty one means it wrote nothing.
-    if (status != 0 || !fs::is_regular_file(tmp, ec) || fs::file_size(tmp, ec) == 0 || ec) {
+    if (status != 0 || !file.written()) {
         std::string first = first_line(log.string());
         if (first.empty() && status == 0) first = "it wrote no picture";
         throw error("gnuplot failed on " + script + (first.empty() ? "" : ": " + first) + " (see " + log.string() +

@@ -110,8 +110,7 @@ video_result make_video(const video_params& p) {
                                      "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-pix_fmt", "yuv420p",
                                      tmp.string()};
     int status = render_detail::run_program(args, log);
-    // The temporary exists before ffmpeg runs: an empty one means it wrote nothing.
-    if (status != 0 || !fs::is_regular_file(tmp, ec) || fs::file_size(tmp, ec) == 0 || ec) {
+    if (status != 0 || !file.written()) {
         std::string first = render_detail::first_line(log);
         throw error("ffmpeg failed making " + p.output + " (status " + std::to_string(status) + ")" +
                     (first.empty() ? (status == 0 ? std::string(": it wrote nothing") : std::string()) : ": " + first));
