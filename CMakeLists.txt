@@ -81,11 +81,21 @@ endif()
 set_target_properties(sprune_render PROPERTIES EXPORT_NAME render)
 add_library(sprune::render ALIAS sprune_render)
 
+# The lab: the paper's experiments and studies (figures, baseline, movie,
+# plots) and the tools they drive (ffmpeg, gnuplot, forked children, report
+# tables), over the renderer. The renderer never links the lab, and no file
+# of the core or the renderer includes a lab header (tests/test_layout.cpp).
+file(GLOB SPRUNE_LAB_SOURCES CONFIGURE_DEPENDS src/lab/*.cpp)
+add_library(sprune_lab ${SPRUNE_LAB_SOURCES})
+target_link_libraries(sprune_lab PUBLIC sprune_render PRIVATE PkgConfig::OIIO nlohmann_json::nlohmann_json)
+set_target_properties(sprune_lab PROPERTIES EXPORT_NAME lab)
+add_library(sprune::lab ALIAS sprune_lab)
+
 # The command line: one file per subcommand, thin over the library.
 file(GLOB SPRUNE_CLI_SOURCES CONFIGURE_DEPENDS src/cli/*.cpp)
 add_executable(sprune_cli ${SPRUNE_CLI_SOURCES})
 set_target_properties(sprune_cli PROPERTIES OUTPUT_NAME sprune)
-target_link_libraries(sprune_cli PRIVATE sprune sprune_render CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(sprune_cli PRIVATE sprune sprune_render sprune_lab CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 # The Python module `sprune` (src/python), over the core library only.
 # pybind11 would take the first python3 on PATH (a pyenv one, say); the module
@@ -119,11 +129,16 @@ if(SPRUNE_TESTS)
   find_package(GTest REQUIRED)
   file(GLOB SPRUNE_TEST_SOURCES CONFIGURE_DEPENDS tests/*.cpp)
   add_executable(sprune_tests ${SPRUNE_TEST_SOURCES})
-  target_link_libraries(sprune_tests PRIVATE sprune sprune_render GTest::gtest_main nlohmann_json::nlohmann_json)
+  target_link_libraries(sprune_tests PRIVATE sprune sprune_render sprune_lab GTest::gtest_main nlohmann_json::nlohmann_json)
   target_compile_definitions(sprune_tests PRIVATE
     SPRUNE_CLI_PATH="$<TARGET_FILE:sprune_cli>"
     SPRUNE_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   add_dependencies(sprune_tests sprune_cli)
+  # The renderer without the lab: every object of sprune_render linked, and
+  # not sprune_lab, so that a use of the lab in the renderer fails the build.
+  add_executable(sprune_render_alone tests/layout/render_alone.cpp)
+  target_link_libraries(sprune_render_alone PRIVATE "$<LINK_LIBRARY:WHOLE_ARCHIVE,sprune_render>")
+  add_dependencies(sprune_tests sprune_render_alone)
   include(GoogleTest)
   gtest_discover_tests(sprune_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
   # The Python module's tests (tests/python), with pytest from Debian.
@@ -154,11 +169,12 @@ if(SPRUNE_BENCH)
   target_link_libraries(sprune_bench PRIVATE sprune sprune_render benchmark::benchmark)
 endif()
 
-# Installing: the headers, the two libraries, the `sprune` program and a CMake
-# package, so that an outside project's find_package(sprune) gives the targets
-# sprune::sprune (the core) and sprune::render (docs/api.md).
+# Installing: the headers, the three libraries, the `sprune` program and a
+# CMake package, so that an outside project's find_package(sprune) gives the
+# targets sprune::sprune (the core), sprune::render (the renderer) and
+# sprune::lab (the experiments) (docs/api.md).
 set(SPRUNE_PACKAGE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/sprune)
-install(TARGETS sprune sprune_render EXPORT sprune-targets
+install(TARGETS sprune sprune_render sprune_lab EXPORT sprune-targets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(TARGETS sprune_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

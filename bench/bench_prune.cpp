@@ -8,7 +8,7 @@
 #include <memory>
 #include <vector>
 
-#include "sprune/generate.h"
+#include "sprune/plant.h"
 #include "sprune/pipeline.h"
 
 using namespace sprune;

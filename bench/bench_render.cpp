@@ -8,9 +8,9 @@
 #include <unistd.h>
 
 #include "sprune/file.h"
-#include "sprune/generate.h"
+#include "sprune/plant.h"
 #include "sprune/pipeline.h"
-#include "sprune/render.h"
+#include "sprune/render/render.h"
 
 using namespace sprune;
 

@@ -4,7 +4,7 @@
 // "plant.sprune", which the target places beside the scene (empty: the
 // reader checks only that it is a file).
 #include "fuzz_input.h"
-#include "sprune/sequence.h"
+#include "sprune/render/sequence.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     static const std::string object = sprune::fuzz::write_input(nullptr, 0, "plant.sprune");

@@ -22,7 +22,7 @@
 
 #include "cli_util.h"
 #include "sprune/file.h"
-#include "sprune/generate.h"
+#include "sprune/plant.h"
 #include "sprune/mesh.h"
 #include "sprune/pipeline.h"
 

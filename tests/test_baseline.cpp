@@ -9,7 +9,7 @@
 #include <memory>
 
 #include "cli_util.h"
-#include "sprune/baseline.h"
+#include "sprune/lab/baseline.h"
 #include "sprune/landscape.h"
 #include "test_util.h"
 

@@ -21,8 +21,8 @@
 
 #include "cli_util.h"
 #include "sprune/file.h"
-#include "sprune/generate.h"
-#include "sprune/image.h"
+#include "sprune/plant.h"
+#include "sprune/render/image.h"
 #include "sprune/mesh.h"
 #include "sprune/text_file.h"
 #include "test_util.h"

@@ -8,7 +8,7 @@
 #include <filesystem>
 
 #include "cli_util.h"
-#include "sprune/plots.h"
+#include "sprune/lab/plots.h"
 #include "sprune/prune.h"
 #include "test_util.h"
 

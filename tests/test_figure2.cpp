@@ -7,7 +7,7 @@
 #include <filesystem>
 
 #include "cli_util.h"
-#include "sprune/figures.h"
+#include "sprune/lab/figure2.h"
 
 using namespace sprune;
 

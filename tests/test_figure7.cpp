@@ -9,8 +9,8 @@
 #include <sstream>
 
 #include "cli_util.h"
-#include "sprune/figure7.h"
-#include "sprune/generate.h"
+#include "sprune/lab/figure7.h"
+#include "sprune/plant.h"
 #include "sprune/pipeline.h"
 #include "test_util.h"
 

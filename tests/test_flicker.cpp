@@ -10,8 +10,8 @@
 #include <nlohmann/json.hpp>
 
 #include "cli_util.h"
-#include "sprune/flicker.h"
-#include "sprune/metrics.h"
+#include "sprune/render/flicker.h"
+#include "sprune/render/metrics.h"
 #include "test_util.h"
 
 namespace sprune {

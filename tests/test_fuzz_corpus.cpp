@@ -13,7 +13,7 @@
 #include "../fuzz/sprune_reseal.h"
 #include "sprune/file.h"
 #include "sprune/mesh.h"
-#include "sprune/sequence.h"
+#include "sprune/render/sequence.h"
 #include "test_util.h"
 
 namespace sprune {

@@ -7,7 +7,7 @@
 #include <string>
 
 #include "sprune/mesh.h"
-#include "sprune/sequence.h"
+#include "sprune/render/sequence.h"
 #include "test_util.h"
 
 namespace sprune {

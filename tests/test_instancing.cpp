@@ -13,11 +13,11 @@
 #include "cli_util.h"
 #include "test_util.h"
 #include "sprune/file.h"
-#include "sprune/generate.h"
+#include "sprune/plant.h"
 #include "sprune/landscape.h"
-#include "sprune/metrics.h"
+#include "sprune/render/metrics.h"
 #include "sprune/pipeline.h"
-#include "sprune/render.h"
+#include "sprune/render/render.h"
 
 using namespace sprune;
 using namespace sprune::testing;

@@ -9,7 +9,7 @@
 #include "cli_util.h"
 #include "sprune/file.h"
 #include "sprune/landscape.h"
-#include "sprune/render.h"
+#include "sprune/render/render.h"
 #include "test_util.h"
 
 namespace sprune {

@@ -8,8 +8,8 @@
 #include <random>
 
 #include "cli_util.h"
-#include "sprune/image.h"
-#include "sprune/metrics.h"
+#include "sprune/render/image.h"
+#include "sprune/render/metrics.h"
 
 using namespace sprune;
 using namespace sprune::testing;

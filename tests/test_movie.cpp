@@ -7,8 +7,8 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "sprune/image.h"
-#include "sprune/movie.h"
+#include "sprune/render/image.h"
+#include "sprune/lab/movie.h"
 #include "test_util.h"
 
 namespace sprune {

@@ -11,7 +11,7 @@
 #include <set>
 #include <vector>
 
-#include "sprune/generate.h"
+#include "sprune/plant.h"
 #include "sprune/order.h"
 
 using namespace sprune;

@@ -11,10 +11,10 @@
 #include "cli_util.h"
 #include "test_util.h"
 #include "sprune/file.h"
-#include "sprune/generate.h"
+#include "sprune/plant.h"
 #include "sprune/pipeline.h"
-#include "sprune/progress.h"
-#include "sprune/render.h"
+#include "sprune/render/progress.h"
+#include "sprune/render/render.h"
 
 using namespace sprune;
 using namespace sprune::testing;

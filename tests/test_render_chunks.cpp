@@ -12,9 +12,9 @@
 #include "test_util.h"
 #include "sprune/field.h"
 #include "sprune/file.h"
-#include "sprune/metrics.h"
+#include "sprune/render/metrics.h"
 #include "sprune/pipeline.h"
-#include "sprune/render.h"
+#include "sprune/render/render.h"
 
 using namespace sprune;
 using namespace sprune::testing;

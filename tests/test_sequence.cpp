@@ -10,9 +10,9 @@
 #include <fstream>
 
 #include "cli_util.h"
-#include "sprune/generate.h"
+#include "sprune/plant.h"
 #include "sprune/pipeline.h"
-#include "sprune/sequence.h"
+#include "sprune/render/sequence.h"
 #include "test_util.h"
 
 namespace sprune {

@@ -22,7 +22,7 @@
 #include <string>
 #include <vector>
 
-#include "sprune/generate.h"
+#include "sprune/plant.h"
 
 namespace sprune {
 

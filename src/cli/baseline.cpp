@@ -4,7 +4,7 @@
 #include <cstdio>
 
 #include "commands.h"
-#include "sprune/baseline.h"
+#include "sprune/lab/baseline.h"
 
 namespace sprune::cli {
 

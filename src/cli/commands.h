@@ -7,7 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "sprune/image.h"
+#include "sprune/render/image.h"
 #include "sprune/prune.h"
 
 namespace sprune::cli {

@@ -4,8 +4,8 @@
 #include <filesystem>
 
 #include "commands.h"
-#include "sprune/image.h"
-#include "sprune/metrics.h"
+#include "sprune/render/image.h"
+#include "sprune/render/metrics.h"
 
 namespace sprune::cli {
 

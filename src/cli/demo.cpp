@@ -5,7 +5,7 @@
 #include <filesystem>
 
 #include "commands.h"
-#include "sprune/generate.h"
+#include "sprune/plant.h"
 #include "sprune/pipeline.h"
 
 namespace sprune::cli {

@@ -2,7 +2,7 @@
 #include <cstdio>
 
 #include "commands.h"
-#include "sprune/figures.h"
+#include "sprune/lab/figure2.h"
 
 namespace sprune::cli {
 

@@ -5,8 +5,8 @@
 #include <filesystem>
 
 #include "commands.h"
-#include "sprune/flicker.h"
-#include "sprune/plots.h"
+#include "sprune/render/flicker.h"
+#include "sprune/lab/plots.h"
 #include "sprune/text_file.h"
 
 namespace sprune::cli {

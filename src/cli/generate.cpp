@@ -3,7 +3,7 @@
 #include <cstdio>
 
 #include "commands.h"
-#include "sprune/generate.h"
+#include "sprune/plant.h"
 #include "sprune/landscape.h"
 
 namespace sprune::cli {

@@ -3,7 +3,7 @@
 #include <cstdio>
 
 #include "commands.h"
-#include "sprune/movie.h"
+#include "sprune/lab/movie.h"
 
 namespace sprune::cli {
 

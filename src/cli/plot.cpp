@@ -2,7 +2,7 @@
 #include <cstdio>
 
 #include "commands.h"
-#include "sprune/plots.h"
+#include "sprune/lab/plots.h"
 
 namespace sprune::cli {
 

@@ -5,7 +5,7 @@
 #include <cstdio>
 
 #include "commands.h"
-#include "sprune/figure7.h"
+#include "sprune/lab/figure7.h"
 
 namespace sprune::cli {
 

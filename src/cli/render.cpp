@@ -7,8 +7,8 @@
 
 #include "commands.h"
 #include "sprune/file.h"
-#include "sprune/render.h"
-#include "sprune/sequence.h"
+#include "sprune/render/render.h"
+#include "sprune/render/sequence.h"
 #include "sprune/text_file.h"
 
 namespace sprune::cli {

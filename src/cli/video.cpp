@@ -2,7 +2,7 @@
 #include <cstdio>
 
 #include "commands.h"
-#include "sprune/sequence.h"
+#include "sprune/lab/video.h"
 
 namespace sprune::cli {
 

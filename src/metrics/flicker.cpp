@@ -1,11 +1,11 @@
 // Flicker: the frame-to-frame change that pruning adds to a sequence.
-#include "sprune/flicker.h"
+#include "sprune/render/flicker.h"
 
 #include <cmath>
 #include <cstdio>
 #include <limits>
 
-#include "sprune/metrics.h"
+#include "sprune/render/metrics.h"
 
 namespace sprune {
 

@@ -1,7 +1,7 @@
 // Image metrics: luminance statistics, the detail (high-pass) contrast over
 // an eroded mask, RMSE, PSNR and SSIM. All arithmetic in double; the images
 // are small enough (a few megapixels) that direct loops suffice.
-#include "sprune/metrics.h"
+#include "sprune/render/metrics.h"
 
 #include <algorithm>
 #include <array>

@@ -3,7 +3,7 @@
 // luminance, the visible-area factor and the shaded contrast's alpha.
 #pragma once
 
-#include "sprune/image.h"
+#include "sprune/render/image.h"
 
 namespace sprune::render_detail {
 

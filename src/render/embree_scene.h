@@ -13,7 +13,7 @@
 #include <string>
 
 #include "sprune/elements.h"
-#include "sprune/progress.h"
+#include "sprune/render/progress.h"
 
 namespace sprune::render_detail {
 

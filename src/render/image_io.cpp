@@ -5,7 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "sprune/image.h"
+#include "sprune/render/image.h"
 #include "sprune/text_file.h"
 
 namespace sprune {

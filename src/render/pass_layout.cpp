@@ -10,7 +10,7 @@
 #include "render_detail.h"
 #include "sprune/chunks.h"
 #include "sprune/file.h"
-#include "sprune/render.h"
+#include "sprune/render/render.h"
 
 namespace sprune::render_detail {
 

@@ -1,5 +1,5 @@
 // The progress bar: atomics for the count, one drawer per interval.
-#include "sprune/progress.h"
+#include "sprune/render/progress.h"
 
 #include <unistd.h>
 

@@ -22,8 +22,8 @@
 #include "render_detail.h"
 #include "render_pass.h"
 #include "sprune/file.h"
-#include "sprune/progress.h"
-#include "sprune/render.h"
+#include "sprune/render/progress.h"
+#include "sprune/render/render.h"
 
 namespace sprune {
 

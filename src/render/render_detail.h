@@ -12,7 +12,7 @@
 
 #include "sprune/chunks.h"
 #include "sprune/file.h"
-#include "sprune/render.h"
+#include "sprune/render/render.h"
 
 namespace sprune::render_detail {
 

@@ -14,9 +14,9 @@
 #include "embree_scene.h"
 #include "render_detail.h"
 #include "sprune/file.h"
-#include "sprune/image.h"
-#include "sprune/progress.h"
-#include "sprune/render.h"
+#include "sprune/render/image.h"
+#include "sprune/render/progress.h"
+#include "sprune/render/render.h"
 
 namespace sprune::render_detail {
 

@@ -40,8 +40,8 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "sprune/render.h"
-#include "sprune/sequence.h"
+#include "sprune/render/render.h"
+#include "sprune/render/sequence.h"
 
 namespace sprune {
 

@@ -1,5 +1,5 @@
 // Sequences: the camera along its keyframes, frame ranges and frame names.
-#include "sprune/sequence.h"
+#include "sprune/render/sequence.h"
 
 #include <algorithm>
 #include <cmath>

@@ -4,7 +4,7 @@
 #include <numbers>
 #include <vector>
 
-#include "sprune/generate.h"
+#include "sprune/plant.h"
 #include "sprune/random.h"
 
 namespace sprune {

@@ -9,3 +9,8 @@ message(STATUS "sprune program ${SPRUNE_EXECUTABLE}")
 
 add_executable(prune_example main.cpp)
 target_link_libraries(prune_example PRIVATE sprune::sprune sprune::render)
+foreach(target sprune::sprune sprune::render sprune::lab)
+  if(NOT TARGET ${target})
+    message(FATAL_ERROR "the package gives no target ${target}")
+  endif()
+endforeach()

@@ -4,7 +4,7 @@
 //
 //   prune_example FILE.sprune U
 #include <sprune/pipeline.h>
-#include <sprune/render.h>
+#include <sprune/render/render.h>
 
 #include <algorithm>
 #include <cstdio>

@@ -42,12 +42,12 @@ endfunction()
 # 1. Install, and check that everything is where the package says.
 run("cmake --install" COMMAND ${CMAKE_COMMAND} --install ${BUILD_DIR} --prefix ${prefix})
 file(REAL_PATH ${SOURCE_DIR}/../../include include_dir)
-file(GLOB headers RELATIVE ${include_dir} ${include_dir}/sprune/*.h)
+file(GLOB_RECURSE headers RELATIVE ${include_dir} ${include_dir}/sprune/*.h)
 list(LENGTH headers header_count)
 if(header_count EQUAL 0)
   message(FATAL_ERROR "no headers found in the source tree")
 endif()
-foreach(path bin/sprune ${LIBDIR}/libsprune.a ${LIBDIR}/libsprune_render.a
+foreach(path bin/sprune ${LIBDIR}/libsprune.a ${LIBDIR}/libsprune_render.a ${LIBDIR}/libsprune_lab.a
         ${LIBDIR}/cmake/sprune/sprune-config.cmake
         ${LIBDIR}/cmake/sprune/sprune-config-version.cmake
         ${LIBDIR}/cmake/sprune/sprune-targets.cmake)
@@ -60,7 +60,7 @@ foreach(header ${headers})
     message(FATAL_ERROR "header not installed: ${prefix}/include/${header}")
   endif()
 endforeach()
-message(STATUS "ok: installed bin/sprune, ${LIBDIR}/libsprune{,_render}.a, "
+message(STATUS "ok: installed bin/sprune, ${LIBDIR}/libsprune{,_render,_lab}.a, "
                "${LIBDIR}/cmake/sprune/, ${header_count} headers")
 
 # The example docs/api.md shows is this main.cpp, as it is.

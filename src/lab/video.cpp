@@ -10,9 +10,10 @@
 
 #include "external_tool.h"
 #include "report_format.h"
-#include "sprune/image.h"
+#include "sprune/render/image.h"
 #include "sprune/text_file.h"
-#include "sprune/sequence.h"
+#include "sprune/lab/video.h"
+#include "sprune/render/sequence.h"
 
 namespace sprune {
 
@@ -61,7 +62,7 @@ video_result make_video(const video_params& p) {
         throw error(p.output + ": folder '" + output.parent_path().string() + "' does not exist");
 
     video_result result;
-    result.ffmpeg = render_detail::find_in_path("ffmpeg");
+    result.ffmpeg = lab_detail::find_in_path("ffmpeg");
     if (result.ffmpeg.empty())
         throw error("ffmpeg not found in PATH: it assembles " + p.output +
                     " (Debian: apt-get install ffmpeg); the frames are untouched");
@@ -105,13 +106,13 @@ video_result make_video(const video_params& p) {
     const fs::path tmp = file.temp_path();
     std::string log = (scratch.path / "ffmpeg.log").string();
     std::vector<std::string> args = {result.ffmpeg, "-nostdin", "-y", "-loglevel", "error",
-                                     "-framerate", render_detail::fmt("%.6g", p.fps),
+                                     "-framerate", lab_detail::fmt("%.6g", p.fps),
                                      "-i", (scratch.path / "f%06d.png").string(),
                                      "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-pix_fmt", "yuv420p",
                                      tmp.string()};
-    int status = render_detail::run_program(args, log);
+    int status = lab_detail::run_program(args, log);
     if (status != 0 || !file.written()) {
-        std::string first = render_detail::first_line(log);
+        std::string first = lab_detail::first_line(log);
         throw error("ffmpeg failed making " + p.output + " (status " + std::to_string(status) + ")" +
                     (first.empty() ? (status == 0 ? std::string(": it wrote nothing") : std::string()) : ": " + first));
     }

@@ -25,7 +25,7 @@
 #include <string>
 #include <vector>
 
-#include "sprune/image.h"
+#include "sprune/render/image.h"
 #include "sprune/prune.h"
 
 namespace sprune {
@@ -152,7 +152,7 @@ struct render_settings {
     uint64_t memory_budget = 0;
     instancing_mode instancing = instancing_mode::automatic;
     int u_levels = 4;      // instancing: levels of u per halving, >= 1 (u is rounded up to 2^(-i / u_levels))
-    bool progress = true;  // progress bars on standard error, when it is a terminal (sprune/progress.h)
+    bool progress = true;  // progress bars on standard error, when it is a terminal (sprune/render/progress.h)
 };
 
 struct render_scene {

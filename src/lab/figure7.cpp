@@ -1,6 +1,6 @@
 // Figure 7 of the paper, measured: the plant receding, unpruned and pruned,
 // each render in a child process of its own so that its peak RSS is its own.
-#include "sprune/figure7.h"
+#include "sprune/lab/figure7.h"
 #include "sprune/text_file.h"
 
 #include <algorithm>
@@ -13,17 +13,17 @@
 #include "child_process.h"
 #include "external_tool.h"
 #include "report_format.h"
-#include "sprune/generate.h"
+#include "sprune/plant.h"
 #include "sprune/pipeline.h"
 
 namespace sprune {
 
 namespace fs = std::filesystem;
-using render_detail::fmt;
-using render_detail::gnuplot_quote;
-using render_detail::in_child;
-using render_detail::ratio;
-using render_detail::seconds_since;
+using lab_detail::fmt;
+using lab_detail::gnuplot_quote;
+using lab_detail::in_child;
+using lab_detail::ratio;
+using lab_detail::seconds_since;
 
 namespace {
 
@@ -45,7 +45,7 @@ std::string gnuplot_script(const figure7_params& p, size_t distances) {
     return "# sprune recede: Figure 7 (regenerate with: gnuplot figure7.gp, in this folder)\n"
            "if (!exists(\"csv\")) csv = 'figure7.csv'\n"
            "if (!exists(\"png\")) png = 'figure7.png'\n"
-           + render_detail::gnuplot_png_terminal(960, 640) +
+           + lab_detail::gnuplot_png_terminal(960, 640) +
            "set datafile separator ','\n"
            "set logscale xy\n"
            "set xrange [0.9:110]\n"
@@ -64,7 +64,7 @@ std::string gnuplot_script(const figure7_params& p, size_t distances) {
 
 // Runs gnuplot on dir/figure7.gp, writing dir/figure7.png (external_tool.h).
 void plot(const fs::path& dir) {
-    render_detail::run_gnuplot((dir / "figure7.gp").string(), (dir / "figure7.png").string(),
+    lab_detail::run_gnuplot((dir / "figure7.gp").string(), (dir / "figure7.png").string(),
                                "csv = " + gnuplot_quote((dir / "figure7.csv").string()),
                                "; or --no-plot; the tables are written");
 }

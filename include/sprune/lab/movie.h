@@ -2,7 +2,7 @@
 // plant moves away from z = 1 to z = 50, rendered unpruned and pruned three
 // ways (t = 0, abrupt; t = 0.1 fading by area; t = 0.1 fading by opacity),
 // and the popping each pruned variant adds is measured against the unpruned
-// one (sprune/flicker.h).
+// one (sprune/render/flicker.h).
 //
 // The distances are evenly spaced in log z. u(z) = z^(-log_h 2) (equation
 // 1), so d(ln u) = -log_h 2 d(ln z): a constant step in log z prunes the same
@@ -24,8 +24,8 @@
 #include <string>
 #include <vector>
 
-#include "sprune/flicker.h"
-#include "sprune/render.h"
+#include "sprune/render/flicker.h"
+#include "sprune/render/render.h"
 
 namespace sprune {
 

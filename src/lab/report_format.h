@@ -7,7 +7,7 @@
 #include <cstdio>
 #include <string>
 
-namespace sprune::render_detail {
+namespace sprune::lab_detail {
 
 inline double seconds_since(std::chrono::steady_clock::time_point start) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -24,4 +24,4 @@ inline std::string fmt(const char* spec, double v) {
     return buf;
 }
 
-}  // namespace sprune::render_detail
+}  // namespace sprune::lab_detail

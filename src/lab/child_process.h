@@ -23,7 +23,7 @@
 
 #include "sprune/common.h"
 
-namespace sprune::render_detail {
+namespace sprune::lab_detail {
 
 // Writes all size bytes to fd (retrying short writes and EINTR); false on failure.
 inline bool write_all(int fd, const void* data, size_t size) {
@@ -113,4 +113,4 @@ Measure in_child(const std::string& what, Work&& work, uint64_t* peak_rss_bytes)
     return report.measure;
 }
 
-}  // namespace sprune::render_detail
+}  // namespace sprune::lab_detail

@@ -1,6 +1,6 @@
 // The honest baseline: a scene unpruned and flattened, unpruned and
 // instanced, and pruned, each render in a child process of its own.
-#include "sprune/baseline.h"
+#include "sprune/lab/baseline.h"
 
 #include <unistd.h>
 
@@ -17,10 +17,10 @@
 namespace sprune {
 
 namespace fs = std::filesystem;
-using render_detail::fmt;
-using render_detail::in_child;
-using render_detail::ratio;
-using render_detail::seconds_since;
+using lab_detail::fmt;
+using lab_detail::in_child;
+using lab_detail::ratio;
+using lab_detail::seconds_since;
 
 namespace {
 

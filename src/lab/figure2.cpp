@@ -11,8 +11,8 @@
 #include <nlohmann/json.hpp>
 #include <numbers>
 
-#include "sprune/figures.h"
-#include "sprune/generate.h"
+#include "sprune/lab/figure2.h"
+#include "sprune/plant.h"
 #include "sprune/pipeline.h"
 #include "sprune/text_file.h"
 

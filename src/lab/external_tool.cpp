@@ -18,7 +18,7 @@
 
 extern char** environ;
 
-namespace sprune::render_detail {
+namespace sprune::lab_detail {
 
 namespace fs = std::filesystem;
 
@@ -104,4 +104,4 @@ void run_gnuplot(const std::string& script, const std::string& png, const std::s
     file.commit();
 }
 
-}  // namespace sprune::render_detail
+}  // namespace sprune::lab_detail

@@ -1,6 +1,6 @@
 // The receding plant as a movie: every frame unpruned and pruned three ways,
 // and the flicker each pruned variant adds, measured against the unpruned.
-#include "sprune/movie.h"
+#include "sprune/lab/movie.h"
 
 #include <algorithm>
 #include <chrono>
@@ -10,17 +10,18 @@
 
 #include "external_tool.h"
 #include "report_format.h"
-#include "sprune/figure7.h"
+#include "sprune/lab/figure7.h"
+#include "sprune/lab/video.h"
 #include "sprune/file.h"
-#include "sprune/metrics.h"
-#include "sprune/sequence.h"
+#include "sprune/render/metrics.h"
+#include "sprune/render/sequence.h"
 #include "sprune/text_file.h"
 
 namespace sprune {
 
 namespace fs = std::filesystem;
-using render_detail::fmt;
-using render_detail::seconds_since;
+using lab_detail::fmt;
+using lab_detail::seconds_since;
 
 namespace {
 
@@ -274,7 +275,7 @@ movie_result make_recede_movie(const movie_params& params) {
 
     if (!strip.empty()) write_image((dir / "strip.png").string(), side_by_side(strip));
     if (p.video && p.write_frames) {
-        if (render_detail::find_in_path("ffmpeg").empty()) {
+        if (lab_detail::find_in_path("ffmpeg").empty()) {
             result.video_note = "No movies: ffmpeg is not in PATH (Debian: apt-get install ffmpeg); the frames are "
                                 "in the variants' folders.";
         } else {

@@ -1,5 +1,5 @@
 // The paper's curves and a sequence's flicker, as CSV, gnuplot scripts and PNGs.
-#include "sprune/plots.h"
+#include "sprune/lab/plots.h"
 
 #include <algorithm>
 #include <cmath>
@@ -14,8 +14,8 @@
 namespace sprune {
 
 namespace fs = std::filesystem;
-using render_detail::gnuplot_png_terminal;
-using render_detail::gnuplot_quote;
+using lab_detail::gnuplot_png_terminal;
+using lab_detail::gnuplot_quote;
 
 namespace {
 
@@ -125,7 +125,7 @@ std::vector<std::string> write_curves(const curves_params& p) {
         written.push_back(gp);
         if (p.plot) {
             std::string png = (dir / (name + ".png")).string();
-            render_detail::run_gnuplot(gp, png, "csv = " + gnuplot_quote(csv), "; or --no-plot; the data files are written");
+            lab_detail::run_gnuplot(gp, png, "csv = " + gnuplot_quote(csv), "; or --no-plot; the data files are written");
             written.push_back(png);
         }
     };
@@ -207,7 +207,7 @@ void plot_flicker(const flicker_result& r, const std::string& png, const std::st
                          "     $data using 1:3 axes x1y2 with linespoints lw 2 pt 5 lc rgb '#d62728' title "
                          "'change (flicker^2 = mean of its squares)'\n";
     write_text_file(gp.string(), script);
-    render_detail::run_gnuplot(gp.string(), png, "");
+    lab_detail::run_gnuplot(gp.string(), png, "");
 }
 
 }  // namespace sprune

@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-namespace sprune::render_detail {
+namespace sprune::lab_detail {
 
 // The first executable called name in PATH, or empty.
 std::string find_in_path(const std::string& name);
@@ -38,4 +38,4 @@ std::string first_line(const std::string& path);
 void run_gnuplot(const std::string& script, const std::string& png, const std::string& vars,
                  const std::string& missing_note = "");
 
-}  // namespace sprune::render_detail
+}  // namespace sprune::lab_detail

@@ -4,8 +4,8 @@
 #include <string>
 #include <vector>
 
-#include "sprune/metrics.h"
-#include "sprune/render.h"
+#include "sprune/render/metrics.h"
+#include "sprune/render/render.h"
 
 namespace sprune {
 

@@ -25,8 +25,8 @@
 #include <string>
 #include <vector>
 
-#include "sprune/metrics.h"
-#include "sprune/render.h"
+#include "sprune/render/metrics.h"
+#include "sprune/render/render.h"
 
 namespace sprune {
 

@@ -14,7 +14,7 @@
 #include <string>
 #include <vector>
 
-#include "sprune/image.h"
+#include "sprune/render/image.h"
 
 namespace sprune {
 

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "sprune/flicker.h"
+#include "sprune/render/flicker.h"
 
 namespace sprune {
 

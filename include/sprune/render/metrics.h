@@ -16,7 +16,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "sprune/image.h"
+#include "sprune/render/image.h"
 
 namespace sprune {
 

@@ -1,6 +1,6 @@
-// sprune: animation sequences (issue 5, item 1). A camera path given by
-// keyframes, a frame range, printf-style frame file names, and a movie
-// assembled from rendered frames by ffmpeg.
+// sprune: animation sequences. A camera path given by keyframes, a frame
+// range and printf-style frame file names (the movie assembled from the
+// rendered frames by ffmpeg is the lab's, sprune/lab/video.h).
 //
 // Each frame is independent: frame f's scene is the scene with the camera
 // at camera_at(path, f), so a render farm can run one frame per job
@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include "sprune/render.h"
+#include "sprune/render/render.h"
 
 namespace sprune {
 
@@ -80,30 +80,5 @@ render_sequence read_sequence_json(const std::string& path);
 // The scene of one frame: the camera at that frame (camera_at of
 // {scene.cam, keys}), and the seed.
 render_scene sequence_frame(const render_sequence& sequence, int64_t frame);
-
-// A movie from a folder of frames (`sprune video`).
-struct video_params {
-    std::string dir;                         // the frames' folder
-    std::string output;                      // the movie; ffmpeg picks the container by its extension
-    double fps = 24;                         // frames per second, (0, 1000]
-    std::string pattern = "frame.%04d.png";  // the frames' names in dir: .png or .exr
-};
-struct video_result {
-    int64_t first = 0, last = 0;  // the frames found, all of first..last
-    int width = 0, height = 0;
-    std::string ffmpeg;           // the program that ran
-};
-// Finds ffmpeg in PATH (throws error "ffmpeg not found in PATH ..." when it
-// is not there), collects dir's files named by pattern (they must be
-// consecutive frames of one size: a gap throws error naming the missing
-// file), converts each to an opaque 8-bit sRGB PNG in a temporary folder
-// (the colour as rendered, over the render's background: the alpha of
-// coverage is dropped, and an EXR's linear colour is encoded the way
-// `sprune render -o x.png` encodes it), and runs ffmpeg on them with the
-// container's default codec (H.264 for .mp4 in Debian's ffmpeg) in
-// yuv420p, which players expect, the image padded to even sizes, which
-// yuv420p needs. The movie is written through a temporary file
-// and renamed. Throws error, with the first line of ffmpeg's log, if it fails.
-video_result make_video(const video_params& params);
 
 }  // namespace sprune

@@ -20,7 +20,7 @@
 #include <string>
 #include <vector>
 
-#include "sprune/render.h"
+#include "sprune/render/render.h"
 
 namespace sprune {
 
