@@ -534,6 +534,9 @@ TEST_F(File, DamageInEachSectionIsReportedWhereItIsRead) {
     }
     // Damage in the padding after the last section is caught too.
     bytes_t b = good;
+    // Not empty, said to GCC as well: without it, GCC 12 warns, falsely, that
+    // back() may index -1 (-Warray-bounds).
+    ASSERT_FALSE(b.empty());
     b.back() ^= 0x80;
     write_bytes(file, b);
     sprune::sprune_reader reader(file);

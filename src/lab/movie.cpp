@@ -57,6 +57,14 @@ std::string describe(const movie_variant& v) {
     return "t = " + fmt("%g", v.transition) + ", by " + to_string(v.fade);
 }
 
+// The report tables are strings joined with operator+. GCC 12 warns, falsely,
+// that the inlined copy of a literal plus a temporary string may overlap
+// itself (-Wrestrict, GCC bug 105329): silenced here, where it arises (clang
+// has no -Wrestrict).
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wrestrict"
+#endif
 std::string table_text(const movie_result& r) {
     const movie_variant_result* abrupt = nullptr;
     for (const auto& v : r.variants)
@@ -130,6 +138,9 @@ std::string markdown_text(const movie_params& p, const movie_result& r) {
     if (!r.video_note.empty()) md += "\n" + r.video_note + "\n";
     return md;
 }
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#endif
 
 }  // namespace
 
