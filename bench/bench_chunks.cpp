@@ -1,4 +1,4 @@
-// prune_chunked on the grass field of issue 4 item 6: one object of a
+// prune_chunked on the built-in grass field: one object of a
 // million blades, 200 m long, seen from 2 m before its near edge at 1280 x
 // 720, fov 40 (h = 3, kmax 64). Prints what is read, the chunk count, what is
 // kept, and the kept fraction near (first 10 m) and far (last 100 m).

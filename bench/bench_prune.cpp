@@ -1,6 +1,6 @@
 // Pruning throughput from the mapped prefix of a ten-million-element file into
 // an output buffer, beside a plain memcpy of the same bytes in the same run.
-// The goal (issue 2): at least half of memcpy's rate.
+// The goal: at least half of memcpy's rate.
 #include <benchmark/benchmark.h>
 
 #include <cstring>

@@ -1,5 +1,5 @@
 // Rays per second of the renderer on the built-in 320,000-leaf plant, unpruned
-// and pruned to u = 0.1, same camera, small image (issue 3 item 6). The rate
+// and pruned to u = 0.1, same camera, small image. The rate
 // counts primary and shadow rays of the image's pass only (not the build);
 // build_s is the time to read, prune and build Embree's BVH.
 #include <benchmark/benchmark.h>

@@ -1,4 +1,4 @@
-// The table of bad inputs (issue 6, item 5; docs/reliability.md): every kind
+// The table of bad inputs (docs/reliability.md): every kind
 // of bad mesh, .sprune file, scene and flag, run through the command line.
 // Each must give exactly one line on standard error, "sprune: error: ..."
 // holding a stable part of the message, and its exit code (1 bad input, 2 a

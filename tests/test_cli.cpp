@@ -1,4 +1,4 @@
-// The command line end to end, and every bad input of issue 2 item 8: a clear
+// The command line end to end, and every bad input of the command line: a clear
 // one-line error on standard error, a non-zero exit, and no crash or hang.
 #include <gtest/gtest.h>
 

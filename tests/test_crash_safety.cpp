@@ -1,4 +1,4 @@
-// Crash safety of the .sprune writer (issue 6, item 3): `sprune prepare`
+// Crash safety of the .sprune writer: `sprune prepare`
 // killed with SIGKILL at random moments while it writes over an existing
 // file leaves the destination either the complete old file or the complete
 // new one, checksums valid; the next successful write removes the

@@ -1,4 +1,4 @@
-// The paper's curves (issue 5, item 5): every value in the data files is the
+// The paper's curves: every value in the data files is the
 // library's function at that point, the area scale integrates to 1, the
 // PNGs are drawn where gnuplot is installed, and bad input is refused.
 #include <gtest/gtest.h>

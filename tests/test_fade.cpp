@@ -1,4 +1,4 @@
-// The two ways to fade (issue 5, item 2): by area (elements shrink across the
+// The two ways to fade: by area (elements shrink across the
 // transition region) and by opacity (full size, stochastic transparency).
 // Both keep the expected covered area; they differ in how.
 #include <gtest/gtest.h>

@@ -1,4 +1,4 @@
-// Figure 2's claims, made exact (issue 3 item 4), checked on the figure's own
+// Figure 2's claims, made exact, checked on the figure's own
 // configuration: the 320,000-leaf plant at u = 0.1, 8 x 8 samples (kmax 64),
 // a 96-pixel distant view. Two seeds (plant and samples): the numbers move
 // with them by a few hundredths, and every claim must hold for each.

@@ -844,7 +844,7 @@ TEST_F(File, WriterRejectsInvalidSetsAndLeavesInputAlone) {
     expect_same_set(sprune::read_sprune(path("good.sprune")), set);
 }
 
-// The requirement: a prefix of u = 0.01 of a file of ten million
+// The requirement: a prefix of u = 0.01 of a file of ten million
 // elements touches at most 2% of its pages.
 TEST(FileLarge, PrefixTouchesFewPages) {
     const std::string dir = test_folder();

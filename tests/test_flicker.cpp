@@ -1,4 +1,4 @@
-// Flicker (issue 5, item 3): identical sequences give 0, a bias that holds
+// Flicker: identical sequences give 0, a bias that holds
 // still gives 0, a pop of c in one frame flickers sqrt(m) times more than the
 // same change spread over m frames, sizes and counts are checked, and
 // `sprune flicker` agrees with the library.

@@ -1,4 +1,4 @@
-// Instancing (issue 4, item 3): objects sharing a file drawn as Embree
+// Instancing: objects sharing a file drawn as Embree
 // instances of one pruned prototype must look like their flattened copies,
 // hold each prototype once, and round u up to its level; varied objects are
 // never instanced, and their variation is deterministic and prefix-stable.
@@ -234,7 +234,7 @@ TEST_F(Instancing, BadSettingsAreCleanErrors) {
     EXPECT_NE(error_message([] { parse_instancing_mode("sometimes"); }).find("instancing"), std::string::npos);
 }
 
-// Determinism (issue 6, item 4) on the paths of this issue: a landscape's
+// Determinism on the paths of this file: a landscape's
 // files are byte-identical when written twice, and its renders instanced,
 // varied (a BVH per object) and faded by opacity are identical with 1 and 2
 // threads.

@@ -1,5 +1,5 @@
-// The receding plant as a movie (issue 5, item 4): the distances, bad
-// input, the files a small run writes, and the issue's two checks on the
+// The receding plant as a movie: the distances, bad
+// input, the files a small run writes, and the two checks set for it, on the
 // flicker and the per-frame error at a small resolution.
 #include <gtest/gtest.h>
 
@@ -104,7 +104,7 @@ movie_params measured_only(uint64_t leaves, int frames, int size, int spp) {
     return p;
 }
 
-// The issue's checks, at a small resolution: the plant of 40,000 leaves (53
+// The two checks, at a small resolution: the plant of 40,000 leaves (53
 // pixels tall at z = 1, 1 at z = 50) over 40 frames, 64x64, 16x16 samples.
 // The sample seed is the same in every frame (movie.h says why).
 movie_result small_movie() { return make_recede_movie(measured_only(40000, 40, 64, 16)); }
@@ -152,7 +152,7 @@ TEST(Movie, DecomposesFlicker) {
     EXPECT_NE(r.table.find("motion floor"), std::string::npos);
 }
 
-// The issue's thresholds as it states them. Disabled: at this size they are
+// The thresholds set for the fades, as stated. Disabled: at this size they are
 // missed: t = 0.1's flicker is 0.86 of t = 0's (0.565 and 0.568 against
 // 0.655), not 0.5, and the per-frame error reaches 0.145 (area) and 0.247
 // (opacity) where the plant is 1 or 2 pixels tall (z > 25). --decompose says
@@ -162,7 +162,7 @@ TEST(Movie, DecomposesFlicker) {
 // the plan's step at a fixed camera, which the fade is for, is 0.289 at
 // t = 0 and 0.175 and 0.176 with it (0.61). Run with
 // --gtest_also_run_disabled_tests.
-TEST(Movie, DISABLED_IssueThresholds) {
+TEST(Movie, DISABLED_StatedThresholds) {
     movie_result r = small_movie();
     const movie_variant_result &abrupt = r.variants[1], &area = r.variants[2], &opacity = r.variants[3];
     EXPECT_LE(area.flicker.flicker, 0.5 * abrupt.flicker.flicker);

@@ -267,7 +267,7 @@ TEST(Render, PruneOffEqualsUOne) {
     EXPECT_EQ(read_image(dir / "off.exr").rgba, read_image(dir / "u1.exr").rgba);
 }
 
-// The stats file carries every key the issue asks for, with sane values.
+// The stats file carries every key it documents, with sane values.
 TEST(Render, StatsKeysPresent) {
     temp_dir dir("render-stats");
     std::string plant = plant_file(dir, 3000);
@@ -385,7 +385,7 @@ TEST(Render, KEstimateMatchesCountedElements) {
     for (double z : {1.0, 1.25, 2.0}) {
         object_render_stats st = count_at(z);
         double predicted = k1 * z * z;
-        // The issue's bound: the estimate within 30% of the counted mean.
+        // The bound set for k1 z^2: within 30% of the counted mean.
         EXPECT_NEAR(predicted / st.counted_k, 1.0, 0.3)
             << "z " << z << ": k1 z^2 = " << predicted << ", counted " << st.counted_k;
         std::printf("z %.2f: k1 z^2 %.2f (k1 %.2f measured at z %.1f), counted %.2f (effective %.2f) over %llu "

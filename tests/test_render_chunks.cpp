@@ -1,4 +1,4 @@
-// Objects that span many distances (issue 4, item 6) in the renderer: a grass
+// Objects that span many distances in the renderer: a grass
 // field as one mesh, pruned with a z per chunk, against one z for the whole
 // field and against the field unpruned.
 #include <gtest/gtest.h>

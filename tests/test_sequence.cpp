@@ -1,4 +1,4 @@
-// Sequences (issue 5, item 1): the camera between its keyframes, frame ranges
+// Sequences: the camera between its keyframes, frame ranges
 // and frame names, sequence scenes, `sprune render --frames` (a frame alone
 // is the same image as in its range), and `sprune video` against a stand-in
 // ffmpeg (and the real one where it is installed).

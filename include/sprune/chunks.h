@@ -1,4 +1,4 @@
-// sprune: objects that span many distances, pruned chunk by chunk (issue 4 item 6).
+// sprune: objects that span many distances, pruned chunk by chunk.
 //
 // One z for a whole object is wrong for an object that reaches from the
 // camera to the horizon (a field of grass as one mesh): its centre's z prunes

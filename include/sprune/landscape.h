@@ -1,5 +1,5 @@
 // sprune: a landscape of plant instances, written as a JSON scene for
-// `sprune render` (issue 4, item 2).
+// `sprune render`.
 //
 // A few plant shapes (species: built-in plants of different seed, height and
 // leaf size) are each prepared once into a .sprune file; the landscape is
@@ -40,7 +40,7 @@ struct landscape_params {
     // Per-instance variation (render.h's element_variation), 0: none. V > 0
     // gives each instance a wind bend of V * 0.2 * [0.5, 1.5) of its height
     // and a jitter of V * 0.5, with a seed of its own: every instance unique,
-    // so instancing no longer applies (issue 4, item 5).
+    // so instancing no longer applies.
     double variation = 0;
 };
 

@@ -1,4 +1,4 @@
-// sprune: an honest baseline for pruning (issue 4, item 5). A ray tracer with
+// sprune: an honest baseline for pruning. A ray tracer with
 // instancing holds an unpruned forest of repeated shapes in little memory,
 // which the paper's renderer could not; so a scene is rendered three ways:
 //   unpruned, flattened: every object whole (prune = false), each its own

@@ -1,4 +1,4 @@
-// sprune: the receding plant as a movie (issue 5, item 4). The built-in
+// sprune: the receding plant as a movie. The built-in
 // plant moves away from z = 1 to z = 50, rendered unpruned and pruned three
 // ways (t = 0, abrupt; t = 0.1 fading by area; t = 0.1 fading by opacity),
 // and the popping each pruned variant adds is measured against the unpruned

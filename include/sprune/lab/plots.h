@@ -1,5 +1,5 @@
 // sprune: plots drawn by gnuplot from the library's own numbers: the
-// paper's curves (issue 5, item 5) and a sequence's flicker (item 3). Each
+// paper's curves and a sequence's flicker. Each
 // plot is a CSV of the values, a gnuplot script beside it that reads it
 // (`gnuplot NAME.gp` in its folder redraws NAME.png), and the PNG.
 #pragma once

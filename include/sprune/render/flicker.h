@@ -1,4 +1,4 @@
-// sprune: popping, measured (issue 5, item 3). For a sequence rendered
+// sprune: popping, measured. For a sequence rendered
 // pruned (TEST) and unpruned (REF) along the same camera path, the change
 // between frames that pruning adds:
 //

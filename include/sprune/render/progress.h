@@ -1,4 +1,4 @@
-// sprune: a progress bar for long renders and builds (issue 4, item 7).
+// sprune: a progress bar for long renders and builds.
 //
 // Drawn on a terminal only: progress_stream() gives standard error when it is
 // one and the caller wants progress, else nullptr, and a bar made on nullptr

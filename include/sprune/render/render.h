@@ -1,4 +1,4 @@
-// sprune: the Embree ray tracer that renders pruned objects (issue 3).
+// sprune: the Embree ray tracer that renders pruned objects.
 //
 // A scene is a camera, a sun, a sky and objects, each a .sprune file placed
 // by an affine transform and pruned for the view: z comes from the camera's
@@ -59,7 +59,7 @@ enum class compact_mode { automatic, on, off };
 const char* to_string(compact_mode mode);
 compact_mode parse_compact_mode(const std::string& text);  // "auto", "on", "off"; throws error
 
-// How elements in the transition region fade out (issue 5, item 2; the
+// How elements in the transition region fade out (the
 // paper's section 2.4: "more transparent or smaller").
 //   area:    by size: element i's area scales by s(x_i) (prune.h, Figure 4b);
 //   opacity: by transparency: every kept element takes the full scale
@@ -71,7 +71,7 @@ enum class fade_mode { area, opacity };
 const char* to_string(fade_mode mode);
 fade_mode parse_fade_mode(const std::string& text);  // "area", "opacity"; throws error
 
-// How objects that share a file enter Embree (issue 4, item 3).
+// How objects that share a file enter Embree.
 //   automatic: instanced where two or more objects share a file;
 //   on:        every object that can be, instanced;
 //   off:       every object flattened: its own world-space copy of what it
