@@ -124,6 +124,10 @@ if(SPRUNE_TESTS)
     SPRUNE_CLI_PATH="$<TARGET_FILE:sprune_cli>"
     SPRUNE_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   add_dependencies(sprune_tests sprune_cli)
+  # LD_PRELOAD fault injector for the output tests (tests/test_full_disk.cpp).
+  add_library(sprune_fail_rename MODULE tests/shim/fail_rename.cpp)
+  add_dependencies(sprune_tests sprune_fail_rename)
+  target_compile_definitions(sprune_tests PRIVATE SPRUNE_FAIL_RENAME_LIB="$<TARGET_FILE:sprune_fail_rename>")
   include(GoogleTest)
   gtest_discover_tests(sprune_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
   # The Python module's tests (tests/python), with pytest from Debian.

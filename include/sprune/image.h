@@ -28,5 +28,9 @@ void write_image(const std::string& path, const image& img);
 // Reads any format OpenImageIO reads; 8-bit formats are taken as sRGB and
 // decoded to linear. Images with 3 channels get alpha 1. Throws error.
 image read_image(const std::string& path);
+// Whether the bytes are a whole PNG stream: the signature, then chunks whose
+// lengths fit, ending with IEND and nothing after it. A program that ignores
+// its write errors (gnuplot on a full disk) leaves a truncated one.
+bool is_complete_png(const std::string& bytes);
 
 }  // namespace sprune

@@ -1,7 +1,9 @@
 // sprune: the command line. Every failure is one line on standard error and
 // a non-zero exit: 1 for bad input, 2 for bad usage (a flag CLI11 refuses),
 // 70 for a bug.
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <new>
 
 #include "commands.h"
@@ -43,6 +45,14 @@ int main(int argc, char** argv) {
     } catch (const std::exception& e) {
         std::fprintf(stderr, "sprune: internal error: %s\n", e.what());
         return 70;
+    }
+    // What was printed is an output too: standard output redirected to a
+    // full disk (or /dev/full) must not end in a success.
+    errno = 0;
+    if (std::fflush(stdout) != 0 || std::ferror(stdout)) {
+        std::fprintf(stderr, "sprune: error: standard output: write failed: %s\n",
+                     std::strerror(errno ? errno : EIO));
+        return 1;
     }
     return 0;
 }

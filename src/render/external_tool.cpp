@@ -11,9 +11,11 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 
 #include "sprune/common.h"
+#include "sprune/image.h"
 #include "sprune/text_file.h"
 
 extern char** environ;
@@ -100,6 +102,13 @@ void run_gnuplot(const std::string& script, const std::string& png, const std::s
         throw error("gnuplot failed on " + script + (first.empty() ? "" : ": " + first) + " (see " + log.string() +
                     ")");
     }
+    // gnuplot's PNG terminals ignore write errors (a full disk): a picture
+    // cut short must not replace the old one.
+    std::ifstream written(tmp, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(written)), std::istreambuf_iterator<char>());
+    if (!written.good() && !written.eof()) throw error(png + ": cannot read back gnuplot's picture");
+    if (!is_complete_png(bytes))
+        throw error(png + ": gnuplot wrote an incomplete picture (is the disk full?); the old file is kept");
     fs::remove(log, ec);
     file.commit();
 }

@@ -1,4 +1,5 @@
 // Image files through OpenImageIO: EXR linear float, PNG 8-bit sRGB.
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
@@ -23,15 +24,20 @@ void write_image(const std::string& path, const image& img) {
     bool exr = ext == ".exr";
     if (!exr && ext != ".png") throw error(path + ": unsupported image format '" + ext + "' (expected .exr or .png)");
     if (img.width <= 0 || img.height <= 0) throw error(path + ": empty image");
-    // The temporary keeps the extension: OpenImageIO picks the format by it.
-    output_file file(path, ext);
-    const std::string& tmp = file.temp_path();
-    auto out = OIIO::ImageOutput::create(tmp);
+    // Encoded in memory, then written through output_file, which checks
+    // every write: OpenImageIO's PNG writer ignores its stdio errors, so a
+    // full disk would leave a truncated picture reported as written.
+    std::vector<unsigned char> encoded;
+    OIIO::Filesystem::IOVecOutput proxy(encoded);
+    auto out = OIIO::ImageOutput::create(path);
     if (!out) throw error(path + ": cannot create image writer: " + OIIO::geterror());
+    if (!out->supports("ioproxy")) throw error(path + ": this OpenImageIO cannot encode " + ext + " in memory");
     OIIO::ImageSpec spec(img.width, img.height, 4, exr ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8);
     spec.alpha_channel = 3;
     if (exr) spec.attribute("compression", "zip");
-    bool ok = out->open(tmp, spec);
+    void* proxy_ptr = &proxy;
+    spec.attribute("oiio:ioproxy", OIIO::TypeDesc::PTR, &proxy_ptr);
+    bool ok = out->open(path, spec);
     if (ok) {
         if (exr) {
             ok = out->write_image(OIIO::TypeDesc::FLOAT, img.rgba.data());
@@ -47,7 +53,26 @@ void write_image(const std::string& path, const image& img) {
         ok = out->close() && ok;
     }
     if (!ok) throw error(path + ": cannot write image: " + out->geterror());
+    if (encoded.empty()) throw error(path + ": cannot write image: the encoder produced nothing");
+    // The temporary keeps the extension, as every image writer's does.
+    output_file file(path, ext);
+    file.write_at(encoded.data(), encoded.size(), 0);
     file.commit();
+}
+
+bool is_complete_png(const std::string& bytes) {
+    static const char signature[] = "\x89PNG\r\n\x1a\n";
+    if (bytes.size() < 8 || bytes.compare(0, 8, signature, 8) != 0) return false;
+    size_t at = 8;
+    while (bytes.size() - at >= 12) {
+        const auto byte = [&](size_t i) { return uint32_t(uint8_t(bytes[at + i])); };
+        const uint64_t length = (byte(0) << 24) | (byte(1) << 16) | (byte(2) << 8) | byte(3);
+        if (length > bytes.size() - at - 12) return false;
+        const bool end = bytes.compare(at + 4, 4, "IEND") == 0;
+        at += 12 + size_t(length);
+        if (end) return at == bytes.size();
+    }
+    return false;
 }
 
 image read_image(const std::string& path) {
