@@ -10,6 +10,10 @@
 // SPRUNE_RELIABILITY_TABLE=FILE writes the table's rows (the messages as
 // this run printed them) to FILE, for docs/reliability.md.
 #include <gtest/gtest.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/un.h>
+#include <unistd.h>
 
 #include <cstring>
 #include <filesystem>
@@ -131,7 +135,8 @@ run_result run_in(const temp_dir& dir, const std::string& args) {
 #else
     const std::string limit = args.rfind("render", 0) == 0 ? "" : "ulimit -v 2000000 && ";
 #endif
-    return run_sprune_command("cd '" + dir.path.string() + "' && " + limit, args, dir);
+    // A run that hangs (a reader blocked on a FIFO) fails its row, as exit 124.
+    return run_sprune_command("cd '" + dir.path.string() + "' && " + limit + "timeout -k 5 60 ", args, dir);
 }
 
 }  // namespace
@@ -155,6 +160,25 @@ TEST(BadInputs, Table) {
     std::filesystem::create_directory(dir / "folder.obj");
     std::filesystem::create_directory(dir / "folder.sprune");
     std::filesystem::create_directory(dir / "folder.json");
+    std::filesystem::create_directory(dir / "folder.png");
+    // Inputs that are not regular files: each is refused at once (a FIFO
+    // opened to read would block until a writer came; a device never ends).
+    for (const char* name : {"fifo.sprune", "fifo.ply", "fifo.obj", "fifo.gltf", "fifo.glb", "fifo.json",
+                             "fifo.png", "fifo.bin"})
+        ASSERT_EQ(::mkfifo((dir / name).c_str(), 0600), 0) << name;
+    for (const char* name : {"socket.sprune", "socket.ply", "socket.json", "socket.png"}) {
+        const int sock = ::socket(AF_UNIX, SOCK_STREAM, 0);
+        ASSERT_GE(sock, 0);
+        sockaddr_un address{};
+        address.sun_family = AF_UNIX;
+        const std::string path = dir / name;
+        ASSERT_LT(path.size(), sizeof address.sun_path) << path;
+        std::memcpy(address.sun_path, path.c_str(), path.size() + 1);
+        ASSERT_EQ(::bind(sock, reinterpret_cast<const sockaddr*>(&address), sizeof address), 0) << name;
+        ::close(sock);
+    }
+    for (const char* name : {"device.sprune", "device.ply", "device.obj", "device.json", "device.png"})
+        std::filesystem::create_symlink("/dev/zero", dir / name);
 
     // Meshes.
     put("text.ply", "this is not a mesh\n");
@@ -255,6 +279,10 @@ TEST(BadInputs, Table) {
     put("scene-u.json", "{\"objects\": [{\"file\": \"plant.sprune\", \"u\": 2}]}\n");
     put("transform.json",
         "{\"objects\": [{\"file\": \"plant.sprune\", \"transform\": [1, 2, 3]}]}\n");
+    put("fifo-object.json", "{\"objects\": [{\"file\": \"fifo.sprune\"}]}\n");
+    put("folder-object.json", "{\"objects\": [{\"file\": \"folder.sprune\"}]}\n");
+    put("fifo-buffer.gltf",
+        "{\"asset\": {\"version\": \"2.0\"}, \"buffers\": [{\"uri\": \"fifo.bin\", \"byteLength\": 12}]}\n");
     put("budget.json",
         "{\"image\": {\"width\": 16, \"height\": 16, \"memory_budget\": \"1K\"}, \"objects\": [" +
             object + "]}\n");
@@ -379,8 +407,45 @@ TEST(BadInputs, Table) {
          "expected 12 or 16 numbers"},
         {"scene path is a folder", "render folder.json -o out.png", 1,
          "folder.json: not a regular file"},
+        {"scene naming a FIFO", "render fifo-object.json -o out.png", 1,
+         "objects[0].file: 'fifo.sprune' does not exist or is not a file"},
+        {"scene naming a folder", "render folder-object.json -o out.png", 1,
+         "objects[0].file: 'folder.sprune' does not exist or is not a file"},
         {"scene over its memory budget", "render budget.json -o out.png", 1,
          "over the memory budget"},
+        // Paths that are not regular files, each refused at once.
+        {".sprune path is a FIFO (info)", "info fifo.sprune", 1, "fifo.sprune: not a regular file (a FIFO)"},
+        {".sprune path is a FIFO (prune)", "prune fifo.sprune --u 0.5 -o out.ply", 1,
+         "fifo.sprune: not a regular file (a FIFO)"},
+        {".sprune path is a FIFO (render)", "render fifo.sprune --u 0.5 --height 16 -o out.png", 1,
+         "fifo.sprune: not a regular file (a FIFO)"},
+        {".sprune path is a socket", "info socket.sprune", 1, "socket.sprune: not a regular file (a socket)"},
+        {".sprune path is a character device", "info device.sprune", 1,
+         "device.sprune: not a regular file (a character device)"},
+        {"PLY path is a FIFO", "prepare fifo.ply -o out.sprune", 1, "fifo.ply: not a regular file (a FIFO)"},
+        {"PLY path is a socket", "prepare socket.ply -o out.sprune", 1,
+         "socket.ply: not a regular file (a socket)"},
+        {"PLY path is a character device", "prepare device.ply -o out.sprune", 1,
+         "device.ply: not a regular file (a character device)"},
+        {"OBJ path is a FIFO", "prepare fifo.obj -o out.sprune", 1, "fifo.obj: not a regular file (a FIFO)"},
+        {"OBJ path is a character device", "prepare device.obj -o out.sprune", 1,
+         "device.obj: not a regular file (a character device)"},
+        {"glTF path is a FIFO", "prepare fifo.gltf -o out.sprune", 1, "fifo.gltf: not a regular file (a FIFO)"},
+        {"GLB path is a FIFO", "prepare fifo.glb -o out.sprune", 1, "fifo.glb: not a regular file (a FIFO)"},
+        {"glTF buffer is a FIFO", "prepare fifo-buffer.gltf -o out.sprune", 1,
+         "fifo.bin: not a regular file (a FIFO)"},
+        {"scene path is a FIFO", "render fifo.json -o out.png", 1, "fifo.json: not a regular file (a FIFO)"},
+        {"scene path is a socket", "render socket.json -o out.png", 1,
+         "socket.json: not a regular file (a socket)"},
+        {"scene path is a character device", "render device.json -o out.png", 1,
+         "device.json: not a regular file (a character device)"},
+        {"image to compare is a FIFO", "compare fifo.png fifo.png", 1, "fifo.png: not a regular file (a FIFO)"},
+        {"image to compare is a socket", "compare socket.png socket.png", 1,
+         "socket.png: not a regular file (a socket)"},
+        {"image to compare is a character device", "compare device.png device.png", 1,
+         "device.png: not a regular file (a character device)"},
+        {"image to compare is a folder", "compare folder.png folder.png", 1,
+         "folder.png: not a regular file (a folder)"},
         // Flags.
         {"--u 0", prune + "--u 0", 2, "u must be in (0, 1] (got 0)"},
         {"--u 2", prune + "--u 2", 2, "u must be in (0, 1] (got 2)"},

@@ -12,6 +12,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstring>
 #include <cstdio>
 #include <filesystem>
 #include <functional>
@@ -331,4 +332,81 @@ TEST(CrashSafety, EveryWriterRemovesDeadWritersTemporaries) {
         std::sort(expected.begin(), expected.end());
         EXPECT_EQ(left, expected) << w.destination;
     }
+}
+
+// Ctrl-C (SIGINT) or a kill (SIGTERM, SIGHUP) during a write: the process
+// removes its temporary and ends by that signal; the old file stays.
+TEST(CrashSafety, InterruptedPrepareRemovesItsTemporary) {
+    const std::string dir = test_dir();
+    plant_params params;
+    params.leaves = 200000;
+    write_mesh(dir + "/plant.ply", generate_plant(params));
+    const std::string dest = dir + "/plant.sprune";
+    write_file(dest, "the old file\n");
+    for (const int signal_number : {SIGINT, SIGTERM, SIGHUP}) {
+        SCOPED_TRACE(strsignal(signal_number));
+        const pid_t pid = spawn_sprune({"prepare", dir + "/plant.ply", "-o", dest});
+        ASSERT_GT(pid, 0);
+        int status = 0;
+        bool reaped = false;
+        const auto give_up = clock_type::now() + std::chrono::seconds(60);
+        while (!has_temporary(dir, "plant.sprune", pid) && clock_type::now() < give_up) {
+            if (::waitpid(pid, &status, WNOHANG) == pid) {
+                reaped = true;
+                break;
+            }
+            std::this_thread::sleep_for(std::chrono::microseconds(200));
+        }
+        ASSERT_FALSE(reaped) << "prepare ended before its temporary was seen";
+        ASSERT_TRUE(has_temporary(dir, "plant.sprune", pid)) << "no temporary within 60 s";
+        ::kill(pid, signal_number);
+        ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+        if (WIFEXITED(status) && WEXITSTATUS(status) == 0) {
+            // The signal came after the rename: the new file is complete.
+            EXPECT_TRUE(verifies(dest));
+            write_file(dest, "the old file\n");
+        } else {
+            EXPECT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == signal_number) << status;
+            EXPECT_EQ(slurp(dest), "the old file\n");
+        }
+        EXPECT_EQ(temporaries(dir, "plant.sprune"), std::vector<std::string>{});
+    }
+}
+
+// The same for a run that writes through an external program: `sprune
+// video` killed while "ffmpeg" (a stand-in that waits) runs removes the
+// movie's temporary and its scratch folder of frames.
+TEST(CrashSafety, InterruptedVideoRemovesItsTemporaries) {
+    const std::string dir = test_dir();
+    std::filesystem::create_directories(dir + "/frames");
+    std::filesystem::create_directories(dir + "/bin");
+    std::filesystem::create_directories(dir + "/tmp");
+    for (int f = 1; f <= 2; ++f) write_image(dir + "/frames/frame.000" + std::to_string(f) + ".png", image(8, 8));
+    write_file(dir + "/bin/ffmpeg", "#!/bin/sh\nexec sleep 5\n");
+    std::filesystem::permissions(dir + "/bin/ffmpeg", std::filesystem::perms::owner_all);
+    write_file(dir + "/m.mp4", "the old movie\n");
+    const std::string old_path = std::getenv("PATH") ? std::getenv("PATH") : "";
+    const char* old_tmp = std::getenv("TMPDIR");
+    const std::string saved_tmp = old_tmp ? old_tmp : "";
+    ::setenv("PATH", (dir + "/bin:" + old_path).c_str(), 1);
+    ::setenv("TMPDIR", (dir + "/tmp").c_str(), 1);
+    const pid_t pid = spawn_sprune({"video", dir + "/frames", "-o", dir + "/m.mp4"});
+    ::setenv("PATH", old_path.c_str(), 1);
+    if (old_tmp)
+        ::setenv("TMPDIR", saved_tmp.c_str(), 1);
+    else
+        ::unsetenv("TMPDIR");
+    ASSERT_GT(pid, 0);
+    const auto give_up = clock_type::now() + std::chrono::seconds(30);
+    while (!has_temporary(dir, "m.mp4", pid) && clock_type::now() < give_up)
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    ASSERT_TRUE(has_temporary(dir, "m.mp4", pid));
+    EXPECT_FALSE(std::filesystem::is_empty(dir + "/tmp")) << "no scratch folder";
+    ::kill(pid, SIGTERM);
+    int status = 0;
+    ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+    EXPECT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGTERM) << status;
+    EXPECT_EQ(slurp(dir + "/m.mp4"), "the old movie\n");
+    EXPECT_EQ(temporaries(dir, "m.mp4"), std::vector<std::string>{});
+    EXPECT_TRUE(std::filesystem::is_empty(dir + "/tmp")) << "the scratch folder is left";
 }

@@ -23,6 +23,30 @@ namespace sprune {
 // that only look alike are kept. Pids are this machine's: writers on other
 // machines sharing the folder (NFS) look dead here; don't share a
 // destination between machines.
+// A path removed if the process is interrupted while the object lives (see
+// remove_temporaries_on_signals): a file, or a folder with the files in it.
+class interrupt_cleanup {
+public:
+    interrupt_cleanup() = default;
+    interrupt_cleanup(const std::string& path, bool folder) { cover(path, folder); }
+    ~interrupt_cleanup() { release(); }
+    interrupt_cleanup(const interrupt_cleanup&) = delete;
+    interrupt_cleanup& operator=(const interrupt_cleanup&) = delete;
+    // Covers path (and no longer the one covered before).
+    void cover(const std::string& path, bool folder);
+    // Stops covering the path (it has been renamed into place, or removed).
+    void release();
+
+private:
+    int slot_ = -1;
+};
+
+// Installs handlers of SIGINT, SIGTERM and SIGHUP that remove every live
+// output_file's temporary and every interrupt_cleanup's path, then end the
+// process by the same signal. For a program (the CLI); a library user
+// (Python) keeps its own handlers.
+void remove_temporaries_on_signals();
+
 class output_file {
 public:
     // suffix ends the temporary's name: the extension, for a program that
@@ -49,6 +73,7 @@ private:
     std::string destination_, folder_, name_, suffix_, temp_;
     int fd_ = -1;
     bool committed_ = false;
+    interrupt_cleanup cleanup_;
 };
 
 // The pid in the name `file` of a temporary output_file makes for
@@ -60,6 +85,21 @@ long temporary_owner(std::string_view file, const std::string& name, const std::
 // output_file. Throws error naming the path, and leaves no temporary file,
 // on failure.
 void write_text_file(const std::string& path, const std::string& text);
+
+// Opens path for reading, refusing at once what is not a regular file: a
+// FIFO (which would block until a writer came), a socket, a device, a
+// folder. Opened without blocking, then checked by fstat, so there is no
+// moment between the check and the open. Returns the descriptor
+// (close-on-exec, blocking reads again); the caller closes it. Throws error
+// "PATH: not a regular file (a FIFO)" (or a socket, ...), or
+// "PATH: cannot open: WHY".
+int open_regular_file(const std::string& path);
+// The whole of a regular file, opened by open_regular_file. Throws error
+// naming the path.
+std::string read_regular_file(const std::string& path);
+// For a library that opens files by name itself (OpenImageIO): throws
+// open_regular_file's error where it would refuse path.
+void check_regular_file(const std::string& path);
 
 // Creates the folder dir and its parents where missing. Throws error
 // "DIR: cannot create folder: WHY" when that fails or dir is not a folder.

@@ -8,8 +8,11 @@
 
 #include "commands.h"
 #include "sprune/common.h"
+#include "sprune/text_file.h"
 
 int main(int argc, char** argv) {
+    // Ctrl-C or a kill leaves no temporary file behind.
+    sprune::remove_temporaries_on_signals();
     CLI::App app{"sprune: stochastic pruning of objects made of many small elements"};
     app.require_subcommand(1);
     app.set_version_flag("--version", "sprune 0.1.0");

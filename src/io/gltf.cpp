@@ -35,25 +35,19 @@ std::string first_line(std::string text) {
     return text;
 }
 
-// Why path cannot be read as a whole file: not a regular file (a FIFO would
-// block the open, a device never end), or larger than glTF's 4 GiB; empty if
-// it can.
+// Why path cannot be read as a whole file: missing, or larger than glTF's
+// 4 GiB; empty if it can (read_regular_file then refuses, at once, what is
+// not a regular file: a FIFO would block the open, a device never end).
 std::string unreadable(const std::string& path) {
     struct stat st;
     if (::stat(path.c_str(), &st) != 0) return std::string("cannot open: ") + std::strerror(errno);
-    if (!S_ISREG(st.st_mode)) return "not a regular file";
-    if (uint64_t(st.st_size) > UINT32_MAX) return "larger than 4 GiB";
+    if (S_ISREG(st.st_mode) && uint64_t(st.st_size) > UINT32_MAX) return "larger than 4 GiB";
     return {};
 }
 
 std::string read_bytes(const std::string& path) {
     if (std::string why = unreadable(path); !why.empty()) fail(path, why);
-    std::ifstream in(path, std::ios::binary);
-    if (!in) fail(path, std::string("cannot open: ") + std::strerror(errno));
-    std::ostringstream buffer;
-    buffer << in.rdbuf();
-    if (in.bad()) fail(path, "cannot read");
-    return std::move(buffer).str();
+    return read_regular_file(path);
 }
 
 // tinygltf's reader of the files a .gltf names (buffers; images are
@@ -63,7 +57,15 @@ bool read_whole_file(std::vector<unsigned char>* out, std::string* err, const st
         if (err) *err = path + ": " + why;
         return false;
     }
-    return tinygltf::ReadWholeFile(out, err, path, user);
+    (void)user;
+    try {
+        const std::string bytes = read_regular_file(path);
+        out->assign(bytes.begin(), bytes.end());
+    } catch (const error& e) {
+        if (err) *err = e.what();
+        return false;
+    }
+    return true;
 }
 
 // tinygltf's own FileExists opens the file, which blocks on a FIFO: stat it.

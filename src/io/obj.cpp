@@ -29,17 +29,7 @@ namespace {
     throw error(path + ": " + message);
 }
 
-std::string read_text_file(const std::string& path) {
-    std::error_code ec;
-    if (std::filesystem::exists(path, ec) && !std::filesystem::is_regular_file(path, ec))
-        fail(path, "not a regular file");
-    std::ifstream in(path, std::ios::binary);
-    if (!in) fail(path, std::string("cannot open: ") + std::strerror(errno));
-    std::ostringstream buffer;
-    buffer << in.rdbuf();
-    if (in.bad()) fail(path, "cannot read");
-    return std::move(buffer).str();
-}
+std::string read_text_file(const std::string& path) { return read_regular_file(path); }
 
 bool is_blank(char c) { return c == ' ' || c == '\t' || c == '\r'; }
 
@@ -99,10 +89,10 @@ public:
                     std::map<std::string, int>* names, std::string* warning,
                     std::string* message) override {
         const std::string path = folder_ + name;
-        std::error_code ignored;
-        std::ifstream in;
-        if (std::filesystem::is_regular_file(path, ignored)) in.open(path, std::ios::binary);
-        if (!in) {
+        std::istringstream in;
+        try {
+            in.str(read_regular_file(path));
+        } catch (const error&) {
             if (warning) *warning += "material library '" + name + "' is not a readable file\n";
             return false;
         }

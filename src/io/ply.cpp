@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "sprune/mesh.h"
+#include "sprune/text_file.h"
 
 namespace sprune {
 namespace {
@@ -40,17 +41,12 @@ std::string system_message() { return std::strerror(errno); }
 class mapped_file {
 public:
     explicit mapped_file(const std::string& path) {
-        int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-        if (fd < 0) fail(path, "cannot open: " + system_message());
+        int fd = open_regular_file(path);
         struct stat info {};
         if (::fstat(fd, &info) != 0) {
             std::string message = system_message();
             ::close(fd);
             fail(path, "cannot stat: " + message);
-        }
-        if (!S_ISREG(info.st_mode)) {
-            ::close(fd);
-            fail(path, "not a regular file");
         }
         size_ = static_cast<size_t>(info.st_size);
         if (size_ > 0) {

@@ -354,8 +354,7 @@ void write_sprune(const std::string& path, const element_set& set, const write_p
 }
 
 sprune_reader::sprune_reader(const std::string& path) : path_(path) {
-    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-    if (fd < 0) throw error(system_error(path, "cannot open"));
+    const int fd = open_regular_file(path);
     struct fd_closer {
         int fd;
         ~fd_closer() { ::close(fd); }

@@ -3,11 +3,15 @@
 
 #include <dirent.h>
 #include <fcntl.h>
+#include <pthread.h>
 #include <signal.h>
 #include <sys/stat.h>
+#include <sys/syscall.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
+#include <iterator>
 #include <cerrno>
 #include <charconv>
 #include <climits>
@@ -74,7 +78,87 @@ void remove_stale_temporaries(const std::string& folder, const std::string& name
     ::closedir(dir);
 }
 
+// The paths interrupt_cleanup covers, in fixed slots a signal handler can
+// read: a slot is claimed (1) while its path is copied in, live (2) once
+// complete.
+struct cleanup_slot {
+    std::atomic<int> state{0};
+    bool folder = false;
+    char path[PATH_MAX] = {};
+};
+cleanup_slot cleanup_slots[64];
+
+// Removes the files of folder (one level) and the folder: system calls alone,
+// as a signal handler may make.
+void remove_folder_in_handler(const char* folder) {
+    const int fd = ::open(folder, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (fd >= 0) {
+        alignas(8) char buffer[4096];
+        for (;;) {
+            const long n = ::syscall(SYS_getdents64, fd, buffer, sizeof buffer);
+            if (n <= 0) break;
+            for (long at = 0; at < n;) {
+                struct entry {
+                    uint64_t inode;
+                    int64_t offset;
+                    unsigned short length;
+                    unsigned char type;
+                    char name[1];
+                };
+                const auto* e = reinterpret_cast<const entry*>(buffer + at);
+                const bool dots = e->name[0] == '.' && (e->name[1] == 0 || (e->name[1] == '.' && e->name[2] == 0));
+                if (!dots) ::unlinkat(fd, e->name, 0);
+                at += e->length;
+            }
+        }
+        ::close(fd);
+    }
+    ::rmdir(folder);
+}
+
+extern "C" void remove_temporaries_and_die(int signal_number) {
+    const int saved = errno;
+    for (cleanup_slot& slot : cleanup_slots) {
+        if (slot.state.load() != 2) continue;
+        if (slot.folder)
+            remove_folder_in_handler(slot.path);
+        else
+            ::unlink(slot.path);
+    }
+    errno = saved;
+    // The handler was reset (SA_RESETHAND): the signal, pending until this
+    // returns, ends the process as it would have.
+    ::raise(signal_number);
+}
+
 }  // namespace
+
+void interrupt_cleanup::cover(const std::string& path, bool folder) {
+    release();
+    if (path.size() >= PATH_MAX) return;  // not covered; too long a name to be made anyway
+    for (int i = 0; i < int(std::size(cleanup_slots)); ++i) {
+        int expected = 0;
+        if (!cleanup_slots[i].state.compare_exchange_strong(expected, 1)) continue;
+        std::memcpy(cleanup_slots[i].path, path.c_str(), path.size() + 1);
+        cleanup_slots[i].folder = folder;
+        cleanup_slots[i].state.store(2);
+        slot_ = i;
+        return;
+    }
+}
+
+void interrupt_cleanup::release() {
+    if (slot_ >= 0) cleanup_slots[slot_].state.store(0);
+    slot_ = -1;
+}
+
+void remove_temporaries_on_signals() {
+    struct sigaction action{};
+    action.sa_handler = remove_temporaries_and_die;
+    sigemptyset(&action.sa_mask);
+    action.sa_flags = SA_RESETHAND;
+    for (int signal_number : {SIGINT, SIGTERM, SIGHUP}) ::sigaction(signal_number, &action, nullptr);
+}
 
 long temporary_owner(std::string_view file, const std::string& name, const std::string& suffix) {
     return owner_of(file, temporary_prefix(name), suffix);
@@ -87,6 +171,12 @@ output_file::output_file(const std::string& destination, const std::string& suff
     folder_ = folder.empty() ? "." : folder.string();
     name_ = dest.filename().string();
     std::random_device entropy;
+    // No interrupt between creating the temporary and covering it: the
+    // handler would leave it behind.
+    sigset_t interrupts, before;
+    sigemptyset(&interrupts);
+    for (int signal_number : {SIGINT, SIGTERM, SIGHUP}) sigaddset(&interrupts, signal_number);
+    pthread_sigmask(SIG_BLOCK, &interrupts, &before);
     for (int attempt = 0; attempt < 16; ++attempt) {
         const unsigned random = static_cast<unsigned>(entropy());
         temp_ = (std::filesystem::path(folder_) /
@@ -95,12 +185,17 @@ output_file::output_file(const std::string& destination, const std::string& suff
         fd_ = ::open(temp_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
         if (fd_ >= 0 || errno != EEXIST) break;
     }
+    const int saved = errno;
+    if (fd_ >= 0) cleanup_.cover(temp_, false);
+    pthread_sigmask(SIG_SETMASK, &before, nullptr);
+    errno = saved;
     if (fd_ < 0) throw error(system_error(destination_, "cannot create a temporary file"));
 }
 
 output_file::~output_file() {
     if (fd_ >= 0) ::close(fd_);
     if (!committed_) ::unlink(temp_.c_str());
+    cleanup_.release();  // after the unlink: an interrupt before it removes the file
 }
 
 void output_file::write_at(const void* data, size_t bytes, uint64_t offset) {
@@ -153,6 +248,7 @@ void output_file::commit() {
     if (::rename(temp_.c_str(), destination_.c_str()) != 0)
         throw error(system_error(destination_, "cannot replace"));
     committed_ = true;
+    cleanup_.release();
     try {
         remove_stale_temporaries(folder_, name_, suffix_);
     } catch (...) {  // out of memory: the write itself has succeeded
@@ -172,6 +268,71 @@ void write_text_file(const std::string& path, const std::string& text) {
     file.write_at(text.data(), text.size(), 0);
     file.commit();
 }
+
+namespace {
+
+const char* file_kind(mode_t mode) {
+    if (S_ISFIFO(mode)) return "a FIFO";
+    if (S_ISSOCK(mode)) return "a socket";
+    if (S_ISCHR(mode)) return "a character device";
+    if (S_ISBLK(mode)) return "a block device";
+    if (S_ISDIR(mode)) return "a folder";
+    return "not a file";
+}
+
+}  // namespace
+
+int open_regular_file(const std::string& path) {
+    const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
+    if (fd < 0) {
+        const int saved = errno;
+        struct stat st{};
+        // A socket cannot be opened at all (ENXIO): say what it is.
+        if (::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode))
+            throw error(path + ": not a regular file (" + file_kind(st.st_mode) + ")");
+        errno = saved;
+        throw error(system_error(path, "cannot open"));
+    }
+    struct stat st{};
+    if (::fstat(fd, &st) != 0) {
+        const std::string message = system_error(path, "cannot stat");
+        ::close(fd);
+        throw error(message);
+    }
+    if (!S_ISREG(st.st_mode)) {
+        ::close(fd);
+        throw error(path + ": not a regular file (" + file_kind(st.st_mode) + ")");
+    }
+    const int flags = ::fcntl(fd, F_GETFL);
+    if (flags >= 0) ::fcntl(fd, F_SETFL, flags & ~O_NONBLOCK);
+    return fd;
+}
+
+std::string read_regular_file(const std::string& path) {
+    const int fd = open_regular_file(path);
+    std::string text;
+    char buffer[1 << 16];
+    for (;;) {
+        const ssize_t n = ::read(fd, buffer, sizeof buffer);
+        if (n < 0 && errno == EINTR) continue;
+        if (n < 0) {
+            const std::string message = system_error(path, "cannot read");
+            ::close(fd);
+            throw error(message);
+        }
+        if (n == 0) break;
+        try {
+            text.append(buffer, static_cast<size_t>(n));
+        } catch (...) {
+            ::close(fd);
+            throw;
+        }
+    }
+    ::close(fd);
+    return text;
+}
+
+void check_regular_file(const std::string& path) { ::close(open_regular_file(path)); }
 
 void create_output_folder(const std::string& dir) {
     std::error_code ec;

@@ -76,6 +76,7 @@ bool is_complete_png(const std::string& bytes) {
 }
 
 image read_image(const std::string& path) {
+    check_regular_file(path);  // OpenImageIO would block on a FIFO
     auto in = OIIO::ImageInput::open(path);
     if (!in) throw error(path + ": cannot read image: " + OIIO::geterror());
     const OIIO::ImageSpec& spec = in->spec();

@@ -42,6 +42,7 @@
 
 #include "sprune/render.h"
 #include "sprune/sequence.h"
+#include "sprune/text_file.h"
 
 namespace sprune {
 
@@ -202,14 +203,7 @@ struct scene_reader {
 }  // namespace
 
 render_sequence read_sequence_json(const std::string& path) {
-    std::error_code ec;
-    if (std::filesystem::exists(path, ec) && !std::filesystem::is_regular_file(path, ec))
-        throw error(path + ": not a regular file");
-    std::ifstream file(path, std::ios::binary);
-    if (!file) throw error(path + ": cannot open scene file");
-    std::stringstream buffer;
-    buffer << file.rdbuf();
-    std::string text = buffer.str();
+    std::string text = read_regular_file(path);
     json root;
     try {
         root = json::parse(text);

@@ -33,11 +33,14 @@ struct scratch_folder {
         if (::mkdtemp(name.data()) == nullptr)
             throw error(name + ": cannot create a temporary folder: " + std::strerror(errno ? errno : EIO));
         path = name;
+        cleanup.cover(name, true);
     }
     ~scratch_folder() {
+        cleanup.release();
         std::error_code ec;
         fs::remove_all(path, ec);
     }
+    interrupt_cleanup cleanup;  // removes the folder if the run is interrupted
     scratch_folder(const scratch_folder&) = delete;
     scratch_folder& operator=(const scratch_folder&) = delete;
 };
