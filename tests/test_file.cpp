@@ -269,7 +269,7 @@ TEST_F(File, RoundTripIsExact) {
 
         sprune::sprune_reader reader(file);
         const sprune::file_info& info = reader.info();
-        EXPECT_EQ(info.version, sprune::file_format_version);
+        EXPECT_EQ(info.version, 1u);  // no calibration section: written as version 1
         EXPECT_EQ(info.element_count, set.elements.size());
         EXPECT_EQ(info.face_count, set.faces.size());
         EXPECT_EQ(info.vertex_count, set.vertices.size());
@@ -574,10 +574,26 @@ TEST_F(File, NewerVersionIsRefused) {
     const std::string file = path("small.sprune");
     sprune::write_sprune(file, make_small_set(false), {});
     bytes_t b = read_bytes(file);
-    store<uint32_t>(b, off_version, 2);
+    store<uint32_t>(b, off_version, 3);
     reseal_header(b);
     write_bytes(file, b);
-    EXPECT_EQ(open_error(file), file + ": format version 2 is newer than this sprune supports (1)");
+    EXPECT_EQ(open_error(file), file + ": format version 3 is newer than this sprune supports (2)");
+}
+
+TEST_F(File, VersionTwoNeedsItsCalibrationSectionAndVersionOneNone) {
+    const std::string file = path("small.sprune");
+    sprune::write_sprune(file, make_small_set(false), {});
+    const bytes_t good = read_bytes(file);
+    bytes_t b = good;
+    store<uint32_t>(b, off_version, 2);  // a version 2 header with no section
+    reseal_header(b);
+    write_bytes(file, b);
+    EXPECT_EQ(open_error(file), file + ": inconsistent header: calibration section (file damaged)");
+    b = good;
+    store<uint64_t>(b, 240, 64);  // a version 1 header naming a section
+    reseal_header(b);
+    write_bytes(file, b);
+    EXPECT_EQ(open_error(file), file + ": inconsistent header: calibration section in a version 1 file (file damaged)");
 }
 
 TEST_F(File, OtherFilesAreNotSpruneFiles) {

@@ -15,12 +15,15 @@
 #include <string>
 #include <vector>
 
+#include "sprune/calibration_table.h"
 #include "sprune/elements.h"
 #include "sprune/order.h"
 
 namespace sprune {
 
-inline constexpr uint32_t file_format_version = 1;
+// The newest version this sprune reads and writes: 2 adds the calibration
+// section; a file without one is written as version 1.
+inline constexpr uint32_t file_format_version = 2;
 
 struct file_info {
     uint32_t version = file_format_version;
@@ -33,6 +36,8 @@ struct file_info {
     uint64_t seed = 0;
     uint64_t chunk_bytes = 0;
     uint64_t file_bytes = 0;
+    uint64_t calibration_bytes = 0;  // 0: no calibration section
+    std::shared_ptr<const calibration_table> calibration;  // its table, or null
     std::vector<element_type> types;
 };
 
@@ -43,6 +48,7 @@ struct write_params {
     order_method order = order_method::stratified;  // recorded in the header
     uint64_t seed = 0;                              // recorded in the header
     uint64_t chunk_bytes = 1 << 16;                 // checksum granularity, multiple of 4096
+    const calibration_table* calibration = nullptr; // stored as the calibration section, if given
 };
 void write_sprune(const std::string& path, const element_set& set, const write_params& params);
 
@@ -68,6 +74,8 @@ public:
     sprune_reader& operator=(const sprune_reader&) = delete;
 
     const file_info& info() const { return info_; }
+    // The calibration section's table (checked when the file was opened), or null.
+    const calibration_table* calibration() const { return info_.calibration.get(); }
     const std::string& path() const { return path_; }
 
     // The first count elements (clamped to element_count), checksums verified.
@@ -89,6 +97,7 @@ private:
     const uint8_t* data_ = nullptr;
     uint64_t size_ = 0;
     uint64_t body_offset_ = 0;
+    uint64_t body_end_ = 0;  // the body's end: the calibration section, if any, follows
     uint64_t sections_[4][2] = {};  // offset, bytes: elements, faces, vertices, normals
     const uint64_t* checksums_ = nullptr;
     std::unique_ptr<std::atomic<uint8_t>[]> verified_;  // per chunk: 0 unknown, 1 good

@@ -24,6 +24,7 @@ struct prune_params {
     bool area = true;         // scale kept elements' area (section 2.2)
     bool contrast = true;     // pull kept colours toward the type mean (section 2.3)
     bool exact_area = false;  // renormalise so each type's kept area equals its total exactly
+    bool use_table = true;    // where the file has a calibration table, its area factor and alpha (prune_file)
 };
 // Throws error naming the parameter if any is out of range.
 void validate(const prune_params& params);

@@ -124,6 +124,14 @@ struct render_object {
     // (clumped elements overlap their neighbours; once pruned they overlap
     // less, and 1/u alone then over-covers). See render() in render.cpp.
     bool visible_area = true;
+    // Where the object's file has a calibration table (sprune calibrate), the
+    // table replaces the pre-passes that visible_area and shaded contrast
+    // would run: the area factor, the shaded means and alpha come from it,
+    // measured once per file, and no unpruned geometry is built. false: the
+    // pre-passes even so (the measured reference).
+    bool use_table = true;
+    // Set by render() (not an input): the table is in use for this object.
+    bool table_in_use = false;
     double area_factor = 1;  // a further area scale of the kept elements (visible_area finds its own)
     double alpha = 0;        // > 0: force this contrast alpha (albedo contrast), instead of equation 17's
     element_variation variation;
@@ -180,6 +188,11 @@ struct object_render_stats {
     // with 1/u alone, and pruned with the factor.
     double area_factor = 1;
     std::array<double, 3> prepass_coverage{0, 0, 0};
+    // Which corrections were used: "table" (the file's calibration table),
+    // "measured" (the pre-passes), or "formula" (1/u and equation 17 from
+    // the header's k1 estimate).
+    std::string calibration = "formula";
+    double table_k_unpruned = 0, table_k_pruned = 0;  // the table's k at this z (table only)
     // count_elements: the mean number of distinct elements seen by the pixels
     // whose every sample hit this object, and how many such pixels there were.
     // effective_k: the mean over those pixels of 1 / sum(w_i^2), w_i the

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "sprune/calibrate.h"
 #include "sprune/image.h"
 #include "sprune/prune.h"
 
@@ -27,6 +28,12 @@ void add_video(CLI::App& app);
 void add_flicker(CLI::App& app);
 void add_plot(CLI::App& app);
 void add_movie(CLI::App& app);  // `movie recede`
+void add_calibrate(CLI::App& app);
+
+// Measures input's calibration table and writes input with it to output
+// (calibrate.cpp; prepare --calibrate uses it too).
+void calibrate_into(const std::string& input, const std::string& output, const calibrate_params& params, bool quiet);
+void add_calibrate_flags(CLI::App& command, calibrate_params& params);
 
 // read_image with its error on one line (OpenImageIO's may span several),
 // and "PATH: no such file" when it is missing (compare.cpp).

@@ -59,7 +59,8 @@ nlohmann::json plan_json(const prune_plan& p) {
     return {{"u", p.region.u},   {"kept", p.kept},       {"total", p.total},
             {"alpha", p.alpha},  {"k", p.k},             {"k1", p.k1},
             {"z", p.z},          {"t", p.region.t},      {"s_max", p.region.s_max},
-            {"s_min", p.region.s_min}};
+            {"s_min", p.region.s_min},
+            {"area_factor", p.type_factor.empty() ? 1.0 : p.type_factor[0]}};
 }
 
 }  // namespace sprune::cli

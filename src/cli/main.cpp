@@ -13,6 +13,7 @@ int main(int argc, char** argv) {
     app.set_version_flag("--version", "sprune 0.1.0");
     sprune::cli::add_generate(app);
     sprune::cli::add_prepare(app);
+    sprune::cli::add_calibrate(app);
     sprune::cli::add_info(app);
     sprune::cli::add_prune(app);
     sprune::cli::add_demo(app);

@@ -14,6 +14,8 @@ void add_prepare(CLI::App& app) {
     auto order = std::make_shared<std::string>("stratified");
     auto mode = std::make_shared<std::string>("auto");
     auto json = std::make_shared<bool>(false);
+    auto calibrate = std::make_shared<bool>(false);
+    auto cp = std::make_shared<calibrate_params>();
     c->add_option("input", *input, "mesh (.ply, .obj, .gltf or .glb)")->required();
     c->add_option("-o,--output", *output, "output .sprune file")->required();
     c->add_option("--order", *order, "stratified or random")->capture_default_str();
@@ -23,12 +25,16 @@ void add_prepare(CLI::App& app) {
     c->add_option("--weld", p->weld, "merge vertices closer than this before finding elements")
         ->capture_default_str();
     c->add_flag("--json", *json, "print statistics as JSON");
+    c->add_flag("--calibrate", *calibrate,
+                "measure the calibration table too (sprune calibrate), so that renders need no pre-pass");
+    add_calibrate_flags(*c, *cp);
     c->callback([=] {
         p->order = parse_order_method(*order);
         p->mode = parse_scale_mode(*mode);
         if (!(p->weld >= 0)) throw error("--weld must be >= 0");
         if (p->type.empty() || p->type.size() > 31) throw error("--type must be 1 to 31 characters");
         prepare_stats s = prepare_file(*input, *output, *p);
+        if (*calibrate) calibrate_into(*output, *output, *cp, *json);
         if (s.zero_area_skipped > 0)
             std::fprintf(stderr,
                          "sprune: warning: %s: skipped %llu elements of zero or overflowing area "

@@ -17,6 +17,8 @@ void add_prune(CLI::App& app) {
     c->add_option("-o,--output", *output, "output mesh: .ply, .obj, .glb or .gltf, by name")->required();
     add_view_flags(*c, *view);
     add_prune_flags(*c, *params);
+    c->add_flag("--no-table{false}", params->use_table,
+                "ignore the file's calibration table (1/u and equation 17 with the estimated k1)");
     c->add_flag("--json", *json, "print the plan as JSON");
     c->callback([=] {
         if (view->u == 0 && view->z == 0 && view->distance == 0)

@@ -21,6 +21,7 @@ struct render_flags {
     view_spec view;
     int width = 0, spp = 8;
     uint64_t seed = 1;
+    std::string calibration = "table";
     std::string prune = "on", area = "visible", contrast = "shaded", compact = "auto", instancing = "auto", fade = "area";
     int u_levels = 4;
     int threads = 0, prepass_divisor = 4;
@@ -126,6 +127,11 @@ void add_render(CLI::App& app) {
     c->add_option("--area", f->area, "area correction: on (1/u), visible (coverage-calibrated) or off")
         ->capture_default_str();
     c->add_option("--contrast", f->contrast, "contrast correction: off, albedo or shaded")->capture_default_str();
+    c->add_option("--calibration", f->calibration,
+                  "where visible area and shaded contrast come from: table (the file's calibration table, "
+                  "measured once by sprune calibrate; the pre-passes for a file without one) or measured "
+                  "(pre-passes over the unpruned object, every render)")
+        ->capture_default_str();
     c->add_option("--compact", f->compact, "Embree's compact BVH: auto, on or off")->capture_default_str();
     c->add_option("--instancing", f->instancing,
                   "objects sharing a file drawn as Embree instances of one pruned prototype: auto (where two "
@@ -203,7 +209,10 @@ void add_render(CLI::App& app) {
         bool visible = f->area == "visible";
         bool area = visible || on_off(f->area, "--area");
         contrast_mode contrast = parse_contrast_mode(f->contrast);
+        if (f->calibration != "table" && f->calibration != "measured")
+            throw error("--calibration must be table or measured (got '" + f->calibration + "')");
         for (render_object& o : scene.objects) {
+            if (!json_scene || c->count("--calibration")) o.use_table = f->calibration == "table";
             if (!json_scene || c->count("--prune")) o.prune = o.prune && prune;
             if (c->count("--area") || !f->params.area) o.params.area = area && f->params.area;
             if (!json_scene || c->count("--area")) o.visible_area = visible;

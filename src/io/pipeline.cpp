@@ -84,6 +84,7 @@ pruned_object prune_file(sprune_reader& file, const view_spec& view, const prune
     out.plan = make_plan(info.types, info.element_count, info.bounds, view, params);
     out.prefix = file.prefix(out.plan.kept);
     if (params.exact_area) apply_exact_area(out.plan, info.types, out.prefix.elements);
+    if (params.use_table && info.calibration) apply_calibration(out.plan, *info.calibration, params);
     out.vertices.resize(out.prefix.vertices.size());
     out.normals.resize(out.prefix.normals.size());
     prune_vertices(out.plan, out.prefix.elements, out.prefix.vertices, out.prefix.normals,

@@ -90,8 +90,10 @@ struct raw_header {
     uint64_t file_bytes;          // 208
     uint64_t tables_checksum;     // 216
     uint64_t header_checksum;     // 224
+    raw_section calibration;      // 232: version 2: the calibration section (offset, bytes); version 1: zero
+    uint64_t calibration_checksum;  // 248: XXH3-64 of the calibration section's bytes
 };
-static_assert(sizeof(raw_header) == 232);
+static_assert(sizeof(raw_header) == 256);
 static_assert(offsetof(raw_header, sections) == 96);
 static_assert(offsetof(raw_header, header_checksum) == 224);
 
@@ -282,10 +284,19 @@ void write_sprune(const std::string& path, const element_set& set, const write_p
                         set.vertices.size(), has_normals, params.chunk_bytes, layout))
         throw error(path + ": cannot write: the file would be too large");
 
+    // The calibration section, if any, follows the body: its own offset, size
+    // and checksum in the header, outside the chunked body.
+    std::vector<uint8_t> calibration;
+    if (params.calibration) calibration = serialize(*params.calibration);
+    uint64_t total_bytes = layout.file_bytes;
+    if (!calibration.empty() && (!checked_add(total_bytes, calibration.size(), total_bytes) ||
+                                 !checked_align(total_bytes, total_bytes)))
+        throw error(path + ": cannot write: the file would be too large");
+
     output_file file(path);
     // Reserve the space up front so that a full disk fails early; not every
     // file system supports it, and then the writes report ENOSPC instead.
-    if (::fallocate(file.fd(), 0, 0, static_cast<off_t>(layout.file_bytes)) != 0 &&
+    if (::fallocate(file.fd(), 0, 0, static_cast<off_t>(total_bytes)) != 0 &&
         errno != EOPNOTSUPP && errno != ENOSYS && errno != EINVAL)
         throw error(system_error(path, "cannot reserve space"));
 
@@ -325,7 +336,8 @@ void write_sprune(const std::string& path, const element_set& set, const write_p
 
     raw_header header{};
     std::memcpy(header.magic, file_magic, sizeof file_magic);
-    header.version = file_format_version;
+    // Version 1 where there is no calibration, so that older readers read it.
+    header.version = calibration.empty() ? 1 : file_format_version;
     header.header_bytes = header_bytes;
     header.element_count = set.elements.size();
     header.face_count = set.faces.size();
@@ -343,12 +355,20 @@ void write_sprune(const std::string& path, const element_set& set, const write_p
     header.chunk_count = layout.chunk_count;
     header.body_offset = layout.body_offset;
     header.file_bytes = layout.file_bytes;
+    if (!calibration.empty()) {
+        header.calibration = {layout.file_bytes, calibration.size()};
+        header.calibration_checksum = XXH3_64bits(calibration.data(), calibration.size());
+    }
     header.tables_checksum =
         XXH3_64bits(front.data() + header_bytes, layout.body_offset - header_bytes);
     std::memcpy(front.data(), &header, sizeof header);
     header.header_checksum = XXH3_64bits(front.data(), header_bytes);
     std::memcpy(front.data(), &header, sizeof header);
 
+    if (!calibration.empty()) {
+        calibration.resize(total_bytes - layout.file_bytes, 0);  // zeros to the aligned end
+        file.write_at(calibration.data(), calibration.size(), layout.file_bytes);
+    }
     file.write_at(front.data(), front.size(), 0);
     file.commit();
 }
@@ -421,15 +441,27 @@ sprune_reader::sprune_reader(const std::string& path) : path_(path) {
         layout.chunk_count != header.chunk_count || layout.body_offset != header.body_offset ||
         layout.file_bytes != header.file_bytes)
         throw inconsistent("section table");
-    if (actual_bytes < layout.file_bytes) throw truncated(layout.file_bytes);
-    if (actual_bytes > layout.file_bytes)
-        throw error(path + ": " + std::to_string(actual_bytes - layout.file_bytes) +
+    // Version 2 adds the calibration section right after the body.
+    uint64_t total_bytes = layout.file_bytes;
+    if (header.version < 2) {
+        if (header.calibration.offset != 0 || header.calibration.bytes != 0 || header.calibration_checksum != 0)
+            throw inconsistent("calibration section in a version 1 file");
+    } else {
+        if (header.calibration.offset != layout.file_bytes || header.calibration.bytes == 0 ||
+            header.calibration.bytes > (uint64_t{1} << 30) ||
+            !checked_add(total_bytes, header.calibration.bytes, total_bytes) ||
+            !checked_align(total_bytes, total_bytes))
+            throw inconsistent("calibration section");
+    }
+    if (actual_bytes < total_bytes) throw truncated(total_bytes);
+    if (actual_bytes > total_bytes)
+        throw error(path + ": " + std::to_string(actual_bytes - total_bytes) +
                     " unexpected bytes after the end of the data (file damaged)");
 
-    void* mapping = ::mmap(nullptr, layout.file_bytes, PROT_READ, MAP_SHARED, fd, 0);
+    void* mapping = ::mmap(nullptr, total_bytes, PROT_READ, MAP_SHARED, fd, 0);
     if (mapping == MAP_FAILED) throw error(system_error(path, "cannot map"));
     data_ = static_cast<const uint8_t*>(mapping);
-    size_ = layout.file_bytes;
+    size_ = total_bytes;
     // From here on the destructor does not run if we throw: unmap by hand.
     try {
         // Access is by prefix: no speculative read-ahead; prefix() asks the
@@ -450,7 +482,15 @@ sprune_reader::sprune_reader(const std::string& path) : path_(path) {
         info_.order = static_cast<order_method>(header.order);
         info_.seed = header.seed;
         info_.chunk_bytes = header.chunk_bytes;
-        info_.file_bytes = header.file_bytes;
+        info_.file_bytes = total_bytes;
+        if (header.calibration.bytes > 0) {
+            const uint8_t* bytes = data_ + header.calibration.offset;
+            if (XXH3_64bits(bytes, header.calibration.bytes) != header.calibration_checksum)
+                throw error(path + ": calibration section checksum mismatch (file damaged)");
+            info_.calibration = std::make_shared<const calibration_table>(
+                parse_calibration({bytes, header.calibration.bytes}, path));
+            info_.calibration_bytes = header.calibration.bytes;
+        }
         info_.types.reserve(header.type_count);
         for (uint64_t t = 0; t < header.type_count; ++t) {
             raw_type record;
@@ -471,6 +511,7 @@ sprune_reader::sprune_reader(const std::string& path) : path_(path) {
             info_.types.push_back(std::move(type));
         }
         body_offset_ = layout.body_offset;
+        body_end_ = layout.file_bytes;
         for (int s = 0; s < 4; ++s) {
             sections_[s][0] = layout.sections[sec_elements + s].offset;
             sections_[s][1] = layout.sections[sec_elements + s].bytes;
@@ -489,7 +530,7 @@ sprune_reader::~sprune_reader() {
 }
 
 uint64_t sprune_reader::chunk_total() const {
-    const uint64_t body_bytes = size_ - body_offset_;
+    const uint64_t body_bytes = body_end_ - body_offset_;
     return body_bytes / info_.chunk_bytes + (body_bytes % info_.chunk_bytes != 0);
 }
 
@@ -512,12 +553,12 @@ void sprune_reader::verify_range(uint64_t begin, uint64_t end) {
     while (hi > lo && verified_[hi - 1].load(std::memory_order_acquire)) --hi;
     if (lo == hi) return;
     const uint64_t advise_begin = body_offset_ + lo * chunk_bytes;
-    const uint64_t advise_end = std::min(size_, body_offset_ + hi * chunk_bytes);
+    const uint64_t advise_end = std::min(body_end_, body_offset_ + hi * chunk_bytes);
     ::madvise(const_cast<uint8_t*>(data_) + advise_begin, advise_end - advise_begin, MADV_WILLNEED);
     for (uint64_t k = lo; k < hi; ++k) {
         if (verified_[k].load(std::memory_order_acquire)) continue;
         const uint64_t chunk_begin = body_offset_ + k * chunk_bytes;
-        const uint64_t chunk_end = std::min(size_, chunk_begin + chunk_bytes);
+        const uint64_t chunk_end = std::min(body_end_, chunk_begin + chunk_bytes);
         if (XXH3_64bits(data_ + chunk_begin, chunk_end - chunk_begin) != checksums_[k])
             throw error(path_ + ": chunk " + std::to_string(k) +
                         " checksum mismatch (file damaged)");
@@ -595,7 +636,7 @@ element_prefix sprune_reader::prefix(uint64_t count) {
 bool sprune_reader::verify_all() {
     try {
         prefix(info_.element_count);
-        verify_range(body_offset_, size_);
+        verify_range(body_offset_, body_end_);
         return true;
     } catch (const error&) {
         return false;

@@ -27,6 +27,8 @@ std::array<float, 9> cofactors(const std::array<float, 12>& t) {
     return m;
 }
 
+}  // namespace
+
 // Reads and prunes a prefix: the plan's kept elements, their area scaled by
 // it (exact area and a further area factor applied first), with the
 // object's variation, then moved by xf. Only positions are kept: the pruned
@@ -67,6 +69,8 @@ std::unique_ptr<geometry> load_geometry(std::shared_ptr<sprune_reader> reader, p
     g->finish();
     return g;
 }
+
+namespace {
 
 // An object spanning distances, pruned chunk by chunk (sprune/chunks.h),
 // then moved by its transform. planned.plan.kept is the prefix its nearest
@@ -125,6 +129,28 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
     const prune_plan& asked = planned.asked;
     const prune_params& params = planned.params;
     const bool unpruned = planned.unpruned;
+    // The file's calibration table, where it replaces the pre-passes: the
+    // albedo is pulled toward its type's mean by the table's alpha (equation
+    // 8 with the counted k: it keeps the mean albedo exactly), and the shaded
+    // colour then moves by m_u - m_p, the unpruned and pruned mean shaded
+    // colours m = albedo (sky + sun sunlit) of the table for this scene's sky
+    // and sun (a difference, so that the table's own interpolation error,
+    // common to both, cancels; shade_alpha stays 1).
+    const bool table = planned.table && !unpruned && planned.plan.region.u < 1;
+    const calibration_lookup& look = planned.lookup;
+    auto use_table_means = [&] {
+        obj.contrast = contrast_mode::shaded;
+        obj.mean_shaded.resize(look.albedo_unpruned.size());
+        obj.mean_pruned.resize(look.albedo_pruned.size());
+        for (size_t t = 0; t < look.albedo_unpruned.size(); ++t) {
+            obj.mean_shaded[t] = mul(look.albedo_unpruned[t], scene.sky + scene.sun.color * float(look.sunlit_unpruned[t]));
+            obj.mean_pruned[t] = mul(look.albedo_pruned[t], scene.sky + scene.sun.color * float(look.sunlit_pruned[t]));
+        }
+        obj.mean_known.assign(obj.mean_shaded.size(), 1);
+        obj.albedo_means = look.albedo_pruned;
+        obj.stats.mean_shaded = obj.mean_shaded;
+        obj.stats.mean_pruned = obj.mean_pruned;
+    };
     obj.contrast = spec.contrast;
     double alpha = 1;
     if (prototype) {
@@ -135,11 +161,20 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
         alpha = layout.alpha;
         obj.albedo_alpha = float(alpha);
         obj.plan.alpha = alpha;
+        if (table && spec.contrast == contrast_mode::shaded) use_table_means();
     } else {
         prune_plan plan = planned.plan;
         if (spec.alpha > 0 && params.contrast && !unpruned) plan.alpha = std::min(1.0, spec.alpha);
+        else if (table && params.contrast) plan.alpha = look.alpha;
         alpha = plan.alpha;
-        if (spec.contrast == contrast_mode::shaded) {
+        // Alone in the scene, every hit of the image is this object's: its
+        // shaded colours can be pulled toward the image's own mean hit colour
+        // after the pass, which needs no estimate of that mean.
+        if (table && spec.contrast == contrast_mode::shaded && scene.objects.size() == 1 && !spec.chunks) {
+            obj.image_alpha = plan.alpha;
+            plan.alpha = 1;
+        }
+        if (spec.contrast == contrast_mode::shaded && !table) {
             obj.shade_alpha = float(alpha);
             plan.alpha = 1;  // vertex colours untouched; the shaded colour is corrected instead
         }
@@ -149,9 +184,11 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
             if (obj.contrast == contrast_mode::shaded) obj.contrast = contrast_mode::albedo;
             obj.albedo_alpha = 1;
         } else {
-            owned.push_back(load_geometry(headers.reader(spec.file), plan, params, unpruned ? 1.0 : spec.area_factor,
-                                          spec.variation, affine{spec.transform}, spec.fade));
+            const double factor = unpruned ? 1.0 : spec.area_factor * (table && spec.visible_area ? look.area_factor : 1.0);
+            owned.push_back(load_geometry(headers.reader(spec.file), plan, params, factor, spec.variation,
+                                          affine{spec.transform}, spec.fade));
             obj.albedo_alpha = float(plan.alpha);
+            if (table && spec.contrast == contrast_mode::shaded) use_table_means();
         }
         obj.geom = owned.back().get();
         obj.plan = obj.geom->plan;
@@ -174,6 +211,12 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
         s.chunk_u_max = g.chunk_u_max;
     }
     s.alpha = alpha;
+    if (table) {
+        s.calibration = "table";
+        s.area_factor = spec.visible_area ? (prototype ? mean_area_factor(*planned.table, g.plan.region.u) : look.area_factor) : 1.0;
+        s.table_k_unpruned = look.k_unpruned;
+        s.table_k_pruned = look.k_pruned;
+    }
     s.k = asked.k;
     s.k1 = asked.k1;
     s.z = asked.z;

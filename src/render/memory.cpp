@@ -207,7 +207,8 @@ using render_detail::header_cache;
 using render_detail::needs_calibration;
 using render_detail::pass_kind;
 
-memory_estimate estimate_render_memory(const render_scene& scene, bool unpruned) {
+memory_estimate estimate_render_memory(const render_scene& input, bool unpruned) {
+    const render_scene scene = render_detail::resolve_tables(input);
     header_cache headers;
     if (unpruned) {
         render_scene whole = scene;

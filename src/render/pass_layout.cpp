@@ -14,6 +14,62 @@
 
 namespace sprune::render_detail {
 
+namespace {
+vec3f unit(vec3f v) {
+    float len = length(v);
+    return len > 0 ? v * (1 / len) : v;
+}
+
+// The element size make_plan uses (the square root of the mean element
+// area), scaled into world units.
+double world_element_size(const file_info& info, const affine& xf) {
+    double total_area = 0;
+    for (const auto& t : info.types) total_area += t.total_area;
+    return info.element_count > 0 && total_area > 0 ? std::sqrt(total_area / double(info.element_count)) * xf.scale()
+                                                    : 1;
+}
+
+// A world direction in an object's frame: the inverse of the transform's
+// linear part applied to it, normalised.
+vec3f object_direction(const affine& xf, vec3f d) {
+    const auto& m = xf.m;
+    const double a = m[0], b = m[1], c = m[2], e = m[4], f = m[5], g = m[6], h = m[8], i = m[9], j = m[10];
+    const double det = a * (f * j - g * i) - b * (e * j - g * h) + c * (e * i - f * h);
+    if (!(std::fabs(det) > 0)) return d;
+    const double x = ((f * j - g * i) * d.x - (b * j - c * i) * d.y + (b * g - c * f) * d.z) / det;
+    const double y = (-(e * j - g * h) * d.x + (a * j - c * h) * d.y - (a * g - c * e) * d.z) / det;
+    const double z = ((e * i - f * h) * d.x - (a * i - b * h) * d.y + (a * f - b * e) * d.z) / det;
+    return unit(vec3f{float(x), float(y), float(z)});
+}
+}  // namespace
+
+void look_up_table(object_plan& p, const render_object& spec, const render_scene& scene, const file_info& info,
+                   double u) {
+    affine xf{spec.transform};
+    vec3f centre = xf.apply(info.bounds.center());
+    vec3f to_camera = scene.cam.position - centre;
+    vec3f view = length(to_camera) > 0 ? object_direction(xf, to_camera) : vec3f{0, 0, 1};
+    vec3f sun = object_direction(xf, unit(scene.sun.direction));
+    // The pixel's footprint in element sizes from the camera, even where u
+    // is forced: k depends on what a pixel covers, not on how u was chosen.
+    const double element_size = world_element_size(info, xf);
+    const double footprint =
+        std::max(1e-9, z_from_distance(std::max(1e-9, double(length(to_camera))), scene.cam.fov_deg, scene.cam.height,
+                                       element_size));
+    p.table = info.calibration;
+    p.lookup = look_up(*info.calibration, u, footprint, p.params.kmax, view, sun);
+}
+
+render_scene resolve_tables(const render_scene& scene) {
+    render_scene out = scene;
+    header_cache headers;
+    for (render_object& o : out.objects) {
+        const bool wants = o.contrast == contrast_mode::shaded || (o.visible_area && o.params.area);
+        o.table_in_use = o.use_table && o.prune && !o.chunks && wants && headers.get(o.file).calibration != nullptr;
+    }
+    return out;
+}
+
 // The pre-pass plans calibrated objects unpruned (the reference their
 // coverage and mean shaded colour are measured on).
 object_plan plan_object(const render_object& spec, const render_scene& scene, const file_info& info,
@@ -22,12 +78,7 @@ object_plan plan_object(const render_object& spec, const render_scene& scene, co
     affine xf{spec.transform};
     vec3f centre = xf.apply(info.bounds.center());
     p.distance = length(centre - scene.cam.position);
-    double total_area = 0;
-    for (const auto& t : info.types) total_area += t.total_area;
-    // The element size make_plan uses, scaled into world units.
-    double element_size = info.element_count > 0 && total_area > 0
-                              ? std::sqrt(total_area / double(info.element_count)) * xf.scale()
-                              : 1;
+    const double element_size = world_element_size(info, xf);
 
     prune_params& params = p.params;
     params = spec.params;
@@ -49,6 +100,7 @@ object_plan plan_object(const render_object& spec, const render_scene& scene, co
     p.plan = make_plan(info.types, info.element_count, info.bounds, view, params);
     p.asked = p.plan;
     if (p.unpruned) p.plan = make_plan(info.types, info.element_count, info.bounds, {.u = 1}, params);
+    if (spec.table_in_use && !p.unpruned) look_up_table(p, spec, scene, info, p.plan.region.u);
     return p;
 }
 
@@ -101,7 +153,13 @@ pass_layout layout_pass(const render_scene& scene, pass_kind pass, header_cache&
         const double u_level = std::exp2(-double(level) / levels);
         prune_params shape = p.params;
         shape.contrast = false;  // colours stay the file's: each instance corrects its own
-        const double factor = p.unpruned ? 1.0 : spec.area_factor;
+        // A table's area factor depends on the view: instances share their
+        // level's mean over the table's directions, their colours their own view's.
+        double factor = p.unpruned ? 1.0 : spec.area_factor;
+        if (p.table && u_level < 1) {
+            look_up_table(p, spec, scene, info, u_level);
+            if (spec.visible_area) factor *= mean_area_factor(*p.table, u_level);
+        }
         key k{spec.file, level, shape.transition, shape.area ? factor : 1.0, shape.area, shape.exact_area, spec.fade};
         auto [it, added] = index.emplace(k, int64_t(layout.prototypes.size()));
         if (added) {
@@ -116,6 +174,7 @@ pass_layout layout_pass(const render_scene& scene, pass_kind pass, header_cache&
         p.plan = proto.plan;
         if (!p.unpruned && spec.contrast != contrast_mode::off && u_level < 1)
             ol.alpha = spec.alpha > 0 ? std::min(1.0, spec.alpha)
+                       : p.table      ? p.lookup.alpha
                                       : contrast_alpha(u_level, p.asked.z, p.asked.k1, p.params.kmax);
     }
     uint64_t flat_objects = 0;

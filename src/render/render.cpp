@@ -95,6 +95,31 @@ using namespace render_detail;
 using render_detail::embree_device;
 using clock_type = std::chrono::steady_clock;
 
+// Shaded contrast about the image's own mean, for a lone object: a pixel
+// with coverage a (hits h of N samples) holds (sum of hit colours + (N - h)
+// background) / N, so pulling every hit colour c to m + alpha (c - m), m the
+// mean hit colour over the whole image, makes it
+//   alpha P + (1 - alpha) (a m + (1 - a) background),
+// exactly what the per-hit correction would give with the exact mean.
+void contrast_about_image_mean(image& img, double alpha, vec3f background) {
+    double sum[3] = {0, 0, 0}, hits = 0;
+    for (size_t p = 0; p + 3 < img.rgba.size(); p += 4) {
+        const double a = img.rgba[p + 3];
+        sum[0] += img.rgba[p] - (1 - a) * background.x;
+        sum[1] += img.rgba[p + 1] - (1 - a) * background.y;
+        sum[2] += img.rgba[p + 2] - (1 - a) * background.z;
+        hits += a;
+    }
+    if (!(hits > 0)) return;
+    const double mean[3] = {sum[0] / hits, sum[1] / hits, sum[2] / hits};
+    const double bg[3] = {background.x, background.y, background.z};
+    for (size_t p = 0; p + 3 < img.rgba.size(); p += 4) {
+        const double a = img.rgba[p + 3];
+        for (int c = 0; c < 3; ++c)
+            img.rgba[p + size_t(c)] = float(alpha * img.rgba[p + size_t(c)] + (1 - alpha) * (a * mean[c] + (1 - a) * bg[c]));
+    }
+}
+
 double seconds_since(clock_type::time_point start) {
     return std::chrono::duration<double>(clock_type::now() - start).count();
 }
@@ -138,8 +163,10 @@ void validate(const render_scene& scene) {
 
 }  // namespace
 
-render_result render(const render_scene& scene) {
-    validate(scene);
+render_result render(const render_scene& input) {
+    validate(input);
+    // Objects whose file has a calibration table take their corrections from it.
+    const render_scene scene = resolve_tables(input);
     render_result result;
     render_stats& st = result.stats;
     const render_settings& s = scene.settings;
@@ -294,6 +321,7 @@ render_result render(const render_scene& scene) {
                 if (obj.contrast == contrast_mode::shaded) obj.contrast = contrast_mode::off;  // unpruned
                 continue;
             }
+            obj.stats.calibration = "measured";
             obj.stats.area_factor = obj.plan.area ? adjusted.objects[o].area_factor : 1;
             double by_inverse_u = first.img.rgba.empty() ? coverage_of(pruned.img) : coverage_of(first.img);
             obj.stats.prepass_coverage = {coverage_of(reference.img), by_inverse_u, coverage_of(pruned.img)};
@@ -323,6 +351,8 @@ render_result render(const render_scene& scene) {
     arena.execute([&] { result.img = render_pass(in, sums); });
     bar.finish();
     device.check("rendering");
+    if (main_pass.objects.size() == 1 && main_pass.objects[0].image_alpha < 1)
+        contrast_about_image_mean(result.img, main_pass.objects[0].image_alpha, s.background);
     st.render_seconds = seconds_since(start);
 
     for (size_t o = 0; o < main_pass.objects.size(); ++o) {

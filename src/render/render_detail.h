@@ -39,8 +39,18 @@ struct affine {
 enum class pass_kind { image, prepass };
 
 inline bool needs_calibration(const render_object& o) {
-    return o.prune && !o.chunks && (o.contrast == contrast_mode::shaded || (o.visible_area && o.params.area));
+    return o.prune && !o.chunks && !o.table_in_use &&
+           (o.contrast == contrast_mode::shaded || (o.visible_area && o.params.area));
 }
+
+// The scene with each object's table_in_use set: objects whose file has a
+// calibration table take their corrections from it (render.h's use_table).
+render_scene resolve_tables(const render_scene& scene);
+// Sets p.table and p.lookup: the object's table at u for the scene's view
+// and sun, turned into the object's frame (pass_layout.cpp).
+struct object_plan;
+void look_up_table(object_plan& p, const render_object& spec, const render_scene& scene, const file_info& info,
+                   double u);
 
 // An object's plan for a pass, from its file's header alone.
 struct object_plan {
@@ -49,6 +59,9 @@ struct object_plan {
     prune_params params;
     double distance = 0;
     bool unpruned = false;
+    // table_in_use: the table's values for this view (instances: at their u level).
+    std::shared_ptr<const calibration_table> table;
+    calibration_lookup lookup;
 };
 
 // An object's plan for a pass, from its file's header alone (pass_layout.cpp).

@@ -17,7 +17,6 @@ namespace sprune::render_detail {
 namespace {
 
 // Per channel: a colour lit by a light.
-vec3f mul(vec3f a, vec3f b) { return {a.x * b.x, a.y * b.y, a.z * b.z}; }
 
 // The per-pixel sample generator (random.h), seeded by (seed, pixel index).
 struct pixel_rng {

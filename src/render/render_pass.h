@@ -67,6 +67,14 @@ struct geometry {
     }
 };
 
+// Reads and prunes a prefix: the plan's kept elements, their area scaled by
+// it (exact area and a further area factor applied first), with the
+// object's variation, then moved by xf (build_pass.cpp; calibrate.cpp builds
+// its levels through it, so that they are the renderer's geometry).
+std::unique_ptr<geometry> load_geometry(std::shared_ptr<sprune_reader> reader, prune_plan plan,
+                                        const prune_params& params, double area_factor,
+                                        const element_variation& variation, const affine& xf, fade_mode fade);
+
 // One object of a pass: its geometry (its own, or its prototype's) and what
 // is applied to it per hit.
 struct loaded_object {
@@ -80,12 +88,19 @@ struct loaded_object {
     std::vector<vec3f> mean_shaded;         // shaded contrast: per type, the unpruned mean (the target)
     std::vector<vec3f> mean_pruned;         // shaded contrast: per type, the pruned mean (the origin)
     std::vector<uint8_t> mean_known;        // per type: the pre-pass saw it
+    // Per type, what albedo contrast pulls toward, where not the file's type
+    // means: the table's mean albedo of the hits this view sees.
+    std::vector<vec3f> albedo_means;
+    // A lone object with a table's shaded contrast: alpha applied to the
+    // image afterwards, around the mean hit colour the image itself has
+    // (render.cpp's contrast_about_image_mean); 1: none.
+    double image_alpha = 1;
     object_render_stats stats;
 
     // The albedo at a hit: the file's, corrected by the object's alpha.
     vec3f albedo(vec3f c, uint32_t face_index) const {
         if (albedo_alpha == 1) return c;
-        const auto& means = geom->plan.type_means;
+        const auto& means = albedo_means.empty() ? geom->plan.type_means : albedo_means;
         const uint16_t type = geom->type_of_face(face_index);
         if (means.empty()) return c;
         vec3f mean = means[type < means.size() ? type : 0];

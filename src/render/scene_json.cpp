@@ -141,7 +141,7 @@ struct scene_reader {
     render_object object(const json& j, const std::string& where, const std::filesystem::path& folder) const {
         only_keys(j, where,
                   {"file", "transform", "prune", "u", "z", "h", "transition", "kmax", "k1", "area",
-                   "exact_area", "contrast", "visible_area", "variation", "chunks", "fade"});
+                   "exact_area", "contrast", "visible_area", "use_table", "variation", "chunks", "fade"});
         render_object o;
         if (!j.contains("file")) fail(where, "missing key 'file'");
         std::filesystem::path file(text(j["file"], where + ".file"));
@@ -163,6 +163,7 @@ struct scene_reader {
         if (j.contains("k1")) o.params.k1 = number(j["k1"], where + ".k1");
         if (j.contains("area")) o.params.area = boolean(j["area"], where + ".area");
         if (j.contains("visible_area")) o.visible_area = boolean(j["visible_area"], where + ".visible_area");
+        if (j.contains("use_table")) o.use_table = boolean(j["use_table"], where + ".use_table");
         if (j.contains("chunks")) o.chunks = boolean(j["chunks"], where + ".chunks");
         if (j.contains("fade")) o.fade = choice(j["fade"], where + ".fade", parse_fade_mode);
         if (j.contains("exact_area")) o.params.exact_area = boolean(j["exact_area"], where + ".exact_area");
@@ -343,6 +344,11 @@ std::string stats_json(const render_stats& s) {
             j["area_factor"] = o.area_factor;
             j["prepass_coverage"] = {o.prepass_coverage[0], o.prepass_coverage[1], o.prepass_coverage[2]};
             j["prepass_variance"] = {o.prepass_variance[0], o.prepass_variance[1]};
+        }
+        j["calibration"] = o.calibration;
+        if (o.calibration == "table") {
+            j["area_factor"] = o.area_factor;
+            j["table_k"] = {o.table_k_unpruned, o.table_k_pruned};
         }
         if (o.chunks > 0) {
             j["chunks"] = o.chunks;

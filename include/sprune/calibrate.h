@@ -1,0 +1,37 @@
+// sprune: measuring a file's calibration table (calibration_table.h) with
+// the renderer's own geometry and ray tracer, once per file. No image
+// library: `sprune calibrate` and `sprune prepare` use it.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "sprune/calibration_table.h"
+
+namespace sprune {
+
+struct calibrate_params {
+    int directions = 26;       // view (and sun) directions over the whole sphere
+    int resolution = 128;      // coverage samples per view: resolution^2 over the object's square
+    int shading_hits = 2048;   // visible hits per view that trace a shadow ray toward every direction
+    int k_pixels = 32;         // fully covered pixels per footprint and view whose elements are counted
+    int k_samples = 16;        // their samples per axis (16 x 16: k counted up to 256)
+    double min_u = 1.0 / 256;  // the smallest level
+    uint64_t min_kept = 16;    // levels keep at least this many elements
+    double transition = 0.1;   // the transition half-size the levels are pruned with
+    int threads = 0;           // 0: all
+};
+
+struct calibrate_report {
+    double seconds = 0;
+    uint64_t rays = 0;
+    uint64_t builds = 0;
+};
+
+// Measures the table of the .sprune file at path (docs/calibration.md).
+// Deterministic: the same file and parameters give the same table, whatever
+// the thread count. Throws error naming the file.
+calibration_table calibrate(const std::string& path, const calibrate_params& params,
+                            calibrate_report* report = nullptr);
+
+}  // namespace sprune

@@ -1,0 +1,104 @@
+// sprune: an object's calibration table, measured once per file (sprune
+// calibrate, or sprune prepare) and stored in the .sprune file's calibration
+// section (docs/format.md), so that a render needs no unpruned pre-pass.
+//
+// Why these quantities (docs/calibration.md has the argument in full):
+//  - coverage: pruning to u and scaling the survivors' area by 1/u keeps the
+//    total area, not the area of the union that the viewer sees. Survivors
+//    grow about their pivots, past the object's silhouette and over each
+//    other, so the pruned object covers a different fraction of the view than
+//    the unpruned one. The table holds, per u level and view direction, the
+//    further area factor f that makes the projected coverage equal again;
+//  - shading: a survivor's shadows come from fewer, larger neighbours, and
+//    the visible survivors are a different subset of the elements (those
+//    near the silhouette weigh more), so the mean shaded colour moves. The
+//    table holds, per type, the mean albedo of visible hits and the mean
+//    sunlit fraction (albedo luminance times the sun's cosine times its
+//    visibility, over the albedo luminance) per view and sun direction, for
+//    the unpruned object and each level: with any sky and sun colour, the
+//    mean shaded colour is albedo * (sky + sun * sunlit);
+//  - k: the distinct elements a fully covered pixel sees, counted, as a
+//    function of the pixel's footprint (pixel size over element size, the
+//    z of the pruning math), unpruned and at each level: equation 17's
+//    alpha^2 = min(k_pruned, kmax) / min(k_unpruned, kmax) from counts.
+// Everything is in the object's own space: a renderer turns its view and sun
+// directions into the object's frame before looking them up.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "sprune/elements.h"
+
+namespace sprune {
+
+struct calibration_table {
+    // The grid. levels[0] is 1 (the unpruned object); then decreasing u.
+    std::vector<float> levels;
+    std::vector<vec3f> directions;  // unit vectors toward the viewer (and toward the sun)
+    std::vector<float> footprints;  // pixel size / element size, increasing
+    uint32_t type_count = 0;
+    float transition = 0.1f;  // the transition half-size the levels were pruned with
+
+    // Per level l and direction d (row-major in that order of indices).
+    std::vector<float> coverage;     // [L][D] projected coverage of the view's square (at f)
+    std::vector<float> area_factor;  // [L][D] f (1 at level 0)
+    std::vector<float> k;            // [L][F][D] distinct elements per fully covered pixel
+    std::vector<float> albedo;       // [L][T][D][3] mean albedo of the type's visible hits
+    std::vector<float> hit_share;    // [L][T][D] fraction of the visible hits of that type
+    std::vector<float> sunlit;       // [L][T][D view][D sun]
+
+    size_t level_count() const { return levels.size(); }
+    size_t direction_count() const { return directions.size(); }
+    size_t footprint_count() const { return footprints.size(); }
+    // Resizes every array for the grid's counts (zeros).
+    void allocate();
+    // Throws error(what + ": ...") unless every size, value and range is valid.
+    void validate(const std::string& what) const;
+};
+
+// The table's bytes in the file (docs/format.md, "Calibration section"):
+// deterministic, the same table gives the same bytes.
+std::vector<uint8_t> serialize(const calibration_table& table);
+// Parses and validates; throws error(what + ": ...") on any malformed byte.
+calibration_table parse_calibration(std::span<const uint8_t> bytes, const std::string& what);
+
+// A lookup of the table for one view: what a renderer (or prune) applies to
+// an object seen from view_dir, lit from sun_dir (both unit, object space,
+// pointing away from the object), at fraction u and footprint z. A zero
+// direction: every direction weighs the same (no particular view or sun).
+struct calibration_lookup {
+    double area_factor = 1;  // further area factor of the kept elements
+    double alpha = 1;        // equation 17's alpha from the counted k
+    double k_unpruned = 0, k_pruned = 0;
+    // Per type: mean albedo of visible hits and sunlit fraction, unpruned and pruned.
+    std::vector<vec3f> albedo_unpruned, albedo_pruned;
+    std::vector<double> sunlit_unpruned, sunlit_pruned;
+    bool clamped_u = false;  // u below the table's smallest level: its values used
+};
+calibration_lookup look_up(const calibration_table& table, double u, double z, double kmax, vec3f view_dir,
+                           vec3f sun_dir);
+
+// A plan for no particular view (sprune prune, the Python module: geometry
+// for another renderer) corrected by the table: its area factor and its
+// alpha (from the counted k at plan.z) averaged over every direction, and
+// plan.k the table's k. Nothing where plan's u is 1.
+struct prune_plan;
+struct prune_params;
+void apply_calibration(prune_plan& plan, const calibration_table& table, const prune_params& params);
+
+// The area factor at u averaged (geometrically) over every direction: what
+// instances that share one pruned prototype take.
+double mean_area_factor(const calibration_table& table, double u);
+
+// The direction weights look_up uses: a smooth kernel over the table's
+// directions (each weight >= 0, summing to 1), exposed for tests.
+std::vector<double> direction_weights(std::span<const vec3f> directions, vec3f dir);
+
+// The directions sprune calibrate measures: count points of a Fibonacci
+// sphere (deterministic, nearly uniform).
+std::vector<vec3f> sphere_directions(int count);
+
+}  // namespace sprune

@@ -1,0 +1,305 @@
+// The calibration table: its bytes and its lookup (calibration_table.h).
+#include "sprune/calibration_table.h"
+
+#include "sprune/prune.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <numbers>
+
+namespace sprune {
+
+namespace {
+
+constexpr char table_magic[8] = {'S', 'P', 'R', 'C', 'A', 'L', 'I', 'B'};
+constexpr uint32_t table_version = 1;
+// Bounds on the grid: far above what calibrate writes, low enough that a
+// crafted count cannot ask for a huge allocation before the size check.
+constexpr uint32_t max_levels = 64, max_directions = 256, max_footprints = 32, max_types = 1024;
+
+size_t sizes_of(const calibration_table& t, size_t out[6]) {
+    const size_t L = t.levels.size(), D = t.directions.size(), F = t.footprints.size(), T = t.type_count;
+    out[0] = L * D;          // coverage
+    out[1] = L * D;          // area_factor
+    out[2] = L * F * D;      // k
+    out[3] = L * T * D * 3;  // albedo
+    out[4] = L * T * D;      // hit_share
+    out[5] = L * T * D * D;  // sunlit
+    size_t total = 0;
+    for (int i = 0; i < 6; ++i) total += out[i];
+    return total;
+}
+
+std::vector<float>* arrays_of(calibration_table& t, int i) {
+    std::vector<float>* a[6] = {&t.coverage, &t.area_factor, &t.k, &t.albedo, &t.hit_share, &t.sunlit};
+    return a[i];
+}
+
+// Linear interpolation position of x in an increasing sequence: index i and
+// weight w of element i + 1 (clamped at the ends).
+void bracket(std::span<const double> xs, double x, size_t& i, double& w) {
+    if (xs.size() < 2 || x <= xs.front()) {
+        i = 0, w = 0;
+        return;
+    }
+    if (x >= xs.back()) {
+        i = xs.size() - 2, w = 1;
+        return;
+    }
+    i = size_t(std::upper_bound(xs.begin(), xs.end(), x) - xs.begin()) - 1;
+    w = (x - xs[i]) / (xs[i + 1] - xs[i]);
+}
+
+// u's place among the levels: linear in log u between the bracketing
+// levels smaller (weight 1 - w) and larger (weight w); clamped at the ends.
+void level_bracket(const calibration_table& t, double u, size_t& smaller, size_t& larger, double& w) {
+    const size_t L = t.levels.size();
+    std::vector<double> log_u(L);  // increasing: log_u[i] is level L - 1 - i
+    for (size_t l = 0; l < L; ++l) log_u[L - 1 - l] = std::log(double(t.levels[l]));
+    size_t i;
+    bracket(log_u, std::log(std::clamp(u, 1e-30, 1.0)), i, w);
+    smaller = L < 2 ? 0 : L - 1 - i;
+    larger = L < 2 ? 0 : L - 2 - i;
+}
+
+}  // namespace
+
+double mean_area_factor(const calibration_table& t, double u) {
+    if (u >= 1) return 1;
+    const size_t D = t.directions.size();
+    size_t smaller, larger;
+    double w;
+    level_bracket(t, u, smaller, larger, w);
+    auto mean_log = [&](size_t l) {
+        double s = 0;
+        for (size_t d = 0; d < D; ++d) s += std::log(double(t.area_factor[l * D + d]));
+        return s / double(D);
+    };
+    return std::exp((1 - w) * mean_log(smaller) + w * mean_log(larger));
+}
+
+void calibration_table::allocate() {
+    size_t sizes[6];
+    sizes_of(*this, sizes);
+    for (int i = 0; i < 6; ++i) arrays_of(*this, i)->assign(sizes[i], 0.0f);
+}
+
+void calibration_table::validate(const std::string& what) const {
+    auto bad = [&](const std::string& why) { return error(what + ": invalid calibration table: " + why); };
+    if (levels.empty() || levels.size() > max_levels) throw bad("level count");
+    if (directions.empty() || directions.size() > max_directions) throw bad("direction count");
+    if (footprints.empty() || footprints.size() > max_footprints) throw bad("footprint count");
+    if (type_count == 0 || type_count > max_types) throw bad("type count");
+    if (levels[0] != 1) throw bad("the first level must be u = 1");
+    for (size_t l = 1; l < levels.size(); ++l)
+        if (!(levels[l] > 0 && levels[l] < levels[l - 1])) throw bad("levels must decrease in (0, 1]");
+    for (vec3f d : directions)
+        if (!(is_finite(d) && std::fabs(length(d) - 1) < 1e-3f)) throw bad("directions must be unit vectors");
+    for (size_t f = 0; f < footprints.size(); ++f)
+        if (!(footprints[f] > 0 && std::isfinite(footprints[f]) && (f == 0 || footprints[f] > footprints[f - 1])))
+            throw bad("footprints must increase, > 0");
+    if (!(transition >= 0 && transition <= 0.5f)) throw bad("transition");
+    size_t sizes[6];
+    sizes_of(*this, sizes);
+    calibration_table& self = const_cast<calibration_table&>(*this);
+    for (int i = 0; i < 6; ++i) {
+        const std::vector<float>& a = *arrays_of(self, i);
+        if (a.size() != sizes[i]) throw bad("array size");
+        for (float v : a)
+            if (!(std::isfinite(v) && v >= 0)) throw bad("values must be finite and >= 0");
+    }
+    for (float f : area_factor)
+        if (!(f > 0)) throw bad("area factors must be > 0");
+}
+
+std::vector<uint8_t> serialize(const calibration_table& t) {
+    t.validate("calibration table");
+    std::vector<uint8_t> out;
+    auto put = [&](const void* p, size_t n) {
+        if (n == 0) return;
+        const size_t at = out.size();
+        out.resize(at + n);
+        std::memcpy(out.data() + at, p, n);
+    };
+    auto put_u32 = [&](uint32_t v) { put(&v, 4); };
+    put(table_magic, 8);
+    put_u32(table_version);
+    put_u32(uint32_t(t.levels.size()));
+    put_u32(uint32_t(t.directions.size()));
+    put_u32(uint32_t(t.footprints.size()));
+    put_u32(t.type_count);
+    put(&t.transition, 4);
+    put(t.levels.data(), 4 * t.levels.size());
+    put(t.directions.data(), 12 * t.directions.size());
+    put(t.footprints.data(), 4 * t.footprints.size());
+    calibration_table& self = const_cast<calibration_table&>(t);
+    for (int i = 0; i < 6; ++i) put(arrays_of(self, i)->data(), 4 * arrays_of(self, i)->size());
+    return out;
+}
+
+calibration_table parse_calibration(std::span<const uint8_t> bytes, const std::string& what) {
+    size_t at = 0;
+    auto bad = [&](const std::string& why) { return error(what + ": invalid calibration section: " + why); };
+    auto get = [&](void* p, size_t n) {
+        if (bytes.size() - at < n) throw bad("truncated");
+        std::memcpy(p, bytes.data() + at, n);
+        at += n;
+    };
+    char magic[8];
+    get(magic, 8);
+    if (std::memcmp(magic, table_magic, 8) != 0) throw bad("wrong magic");
+    uint32_t version, L, D, F, T;
+    get(&version, 4);
+    if (version != table_version)
+        throw bad("table version " + std::to_string(version) + " (this sprune reads " +
+                  std::to_string(table_version) + ")");
+    get(&L, 4), get(&D, 4), get(&F, 4), get(&T, 4);
+    if (L == 0 || L > max_levels || D == 0 || D > max_directions || F == 0 || F > max_footprints || T == 0 ||
+        T > max_types)
+        throw bad("grid counts");
+    calibration_table t;
+    get(&t.transition, 4);
+    t.levels.resize(L);
+    t.directions.resize(D);
+    t.footprints.resize(F);
+    t.type_count = T;
+    get(t.levels.data(), 4 * size_t(L));
+    get(t.directions.data(), 12 * size_t(D));
+    get(t.footprints.data(), 4 * size_t(F));
+    size_t sizes[6];
+    sizes_of(t, sizes);
+    for (int i = 0; i < 6; ++i) {
+        arrays_of(t, i)->resize(sizes[i]);
+        get(arrays_of(t, i)->data(), 4 * sizes[i]);
+    }
+    if (at != bytes.size()) throw bad(std::to_string(bytes.size() - at) + " bytes after the table");
+    t.validate(what);
+    return t;
+}
+
+std::vector<vec3f> sphere_directions(int count) {
+    std::vector<vec3f> out;
+    const double golden = std::numbers::pi * (3 - std::sqrt(5.0));
+    for (int i = 0; i < count; ++i) {
+        double z = 1 - (2 * i + 1) / double(count);
+        double r = std::sqrt(std::max(0.0, 1 - z * z));
+        double phi = golden * i;
+        out.push_back({float(r * std::cos(phi)), float(r * std::sin(phi)), float(z)});
+    }
+    return out;
+}
+
+std::vector<double> direction_weights(std::span<const vec3f> directions, vec3f dir) {
+    if (!(length(dir) > 0)) return std::vector<double>(directions.size(), 1.0 / double(std::max<size_t>(1, directions.size())));
+    // A kernel of angular radius about twice the grid's spacing: smooth in
+    // dir, and always at least the nearest few directions.
+    const double spacing = std::sqrt(4 * std::numbers::pi / double(std::max<size_t>(1, directions.size())));
+    const double cos_radius = std::cos(std::min(std::numbers::pi, 1.6 * spacing));
+    std::vector<double> w(directions.size(), 0.0);
+    double sum = 0;
+    size_t nearest = 0;
+    for (size_t d = 0; d < directions.size(); ++d) {
+        double c = dot(directions[d], dir);
+        if (c > dot(directions[nearest], dir)) nearest = d;
+        double x = std::max(0.0, (c - cos_radius) / (1 - cos_radius));
+        w[d] = x * x * x;
+        sum += w[d];
+    }
+    if (!(sum > 0)) {
+        std::fill(w.begin(), w.end(), 0.0);
+        if (!w.empty()) w[nearest] = 1;
+        return w;
+    }
+    for (double& v : w) v /= sum;
+    return w;
+}
+
+calibration_lookup look_up(const calibration_table& t, double u, double z, double kmax, vec3f view_dir,
+                           vec3f sun_dir) {
+    calibration_lookup r;
+    const size_t D = t.directions.size(), F = t.footprints.size(), T = t.type_count;
+    const std::vector<double> wv = direction_weights(t.directions, view_dir);
+    const std::vector<double> ws = direction_weights(t.directions, sun_dir);
+    size_t smaller, larger;
+    double w;
+    r.clamped_u = u < t.levels.back();
+    level_bracket(t, u, smaller, larger, w);
+    auto per_level = [&](auto&& value) { return (1 - w) * value(smaller) + w * value(larger); };
+    auto over_view = [&](size_t stride_base, const std::vector<float>& a) {
+        double s = 0;
+        for (size_t d = 0; d < D; ++d) s += wv[d] * a[stride_base + d];
+        return s;
+    };
+    r.area_factor = std::exp(per_level([&](size_t l) {
+        double s = 0;
+        for (size_t d = 0; d < D; ++d) s += wv[d] * std::log(double(t.area_factor[l * D + d]));
+        return s;
+    }));
+    if (u >= 1) r.area_factor = 1;
+    // k at footprint z: linear in log-log between footprints; beyond the
+    // largest, k grows as z^2 (a pixel's area in elements); below the
+    // smallest, as measured there.
+    std::vector<double> log_f(F);
+    for (size_t f = 0; f < F; ++f) log_f[f] = std::log(double(t.footprints[f]));
+    auto k_at = [&](size_t l) {
+        auto k_of = [&](size_t f) { return std::max(1e-6, over_view((l * F + f) * D, t.k)); };
+        double zz = std::max(z, 1e-9);
+        if (zz > t.footprints.back()) return k_of(F - 1) * (zz / t.footprints.back()) * (zz / t.footprints.back());
+        size_t fi;
+        double fw;
+        bracket(log_f, std::log(zz), fi, fw);
+        if (F < 2) return k_of(0);
+        return std::exp((1 - fw) * std::log(k_of(fi)) + fw * std::log(k_of(fi + 1)));
+    };
+    r.k_unpruned = k_at(0);
+    r.k_pruned = std::exp(per_level([&](size_t l) { return std::log(k_at(l)); }));
+    if (u >= 1) r.k_pruned = r.k_unpruned;
+    const double cap = std::max(1.0, kmax);
+    r.alpha = std::sqrt(std::min(1.0, std::min(r.k_pruned, cap) / std::min(r.k_unpruned, cap)));
+    r.albedo_unpruned.resize(T), r.albedo_pruned.resize(T);
+    r.sunlit_unpruned.resize(T), r.sunlit_pruned.resize(T);
+    for (size_t type = 0; type < T; ++type) {
+        auto albedo_at = [&](size_t l, int c) {
+            double s = 0, share = 0;
+            for (size_t d = 0; d < D; ++d) {
+                double h = wv[d] * t.hit_share[(l * T + type) * D + d];
+                s += h * t.albedo[((l * T + type) * D + d) * 3 + c];
+                share += h;
+            }
+            return share > 0 ? s / share : 0.0;
+        };
+        auto sunlit_at = [&](size_t l) {
+            double s = 0, share = 0;
+            for (size_t d = 0; d < D; ++d) {
+                double h = wv[d] * t.hit_share[(l * T + type) * D + d];
+                if (!(h > 0)) continue;
+                double lit = 0;
+                for (size_t j = 0; j < D; ++j) lit += ws[j] * t.sunlit[((l * T + type) * D + d) * D + j];
+                s += h * lit;
+                share += h;
+            }
+            return share > 0 ? s / share : 0.0;
+        };
+        r.albedo_unpruned[type] = {float(albedo_at(0, 0)), float(albedo_at(0, 1)), float(albedo_at(0, 2))};
+        r.albedo_pruned[type] = {float(per_level([&](size_t l) { return albedo_at(l, 0); })),
+                                 float(per_level([&](size_t l) { return albedo_at(l, 1); })),
+                                 float(per_level([&](size_t l) { return albedo_at(l, 2); }))};
+        r.sunlit_unpruned[type] = sunlit_at(0);
+        r.sunlit_pruned[type] = per_level(sunlit_at);
+        if (u >= 1) r.albedo_pruned[type] = r.albedo_unpruned[type], r.sunlit_pruned[type] = r.sunlit_unpruned[type];
+    }
+    return r;
+}
+
+void apply_calibration(prune_plan& plan, const calibration_table& table, const prune_params& params) {
+    const double u = plan.region.u;
+    if (u >= 1) return;
+    const calibration_lookup look = look_up(table, u, plan.z, params.kmax, {}, {});
+    if (params.area)
+        for (double& f : plan.type_factor) f *= look.area_factor;
+    if (params.contrast) plan.alpha = look.alpha;
+    plan.k = look.k_unpruned;
+}
+
+}  // namespace sprune

@@ -1,0 +1,383 @@
+// Measuring a file's calibration table (sprune/calibrate.h): orthographic
+// views of the object from directions over the whole sphere, unpruned and
+// pruned at each level, traced through the renderer's own geometry
+// (load_geometry) and Embree. docs/calibration.md gives the reasoning.
+#include "sprune/calibrate.h"
+
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "render_pass.h"
+#include "sprune/prune.h"
+#include "sprune/random.h"
+
+namespace sprune {
+
+namespace {
+
+using namespace render_detail;
+
+// The orthographic view along -d of the object's bounding sphere.
+struct view_frame {
+    vec3f d, e1, e2, centre;
+    float radius = 1;
+    vec3f origin(float sx, float sy) const {
+        return centre + e1 * (sx * radius) + e2 * (sy * radius) + d * (2 * radius);
+    }
+};
+
+view_frame frame_of(vec3f d, vec3f centre, float radius) {
+    view_frame f;
+    f.d = d;
+    vec3f helper = std::fabs(d.z) < 0.9f ? vec3f{0, 0, 1} : vec3f{1, 0, 0};
+    f.e1 = normalize(cross(helper, d));
+    f.e2 = cross(d, f.e1);
+    f.centre = centre;
+    f.radius = radius;
+    return f;
+}
+
+// A uniform draw in [0, 1) from a key: the sample patterns depend on the
+// direction, cell and purpose alone (the same across builds, so that two
+// builds' coverages differ by geometry, not by sampling).
+float draw(uint64_t key) { return float(splitmix64_mix(key) >> 40) * 0x1.0p-24f; }
+
+struct traced {
+    bool hit = false;
+    uint32_t element = 0;
+    uint16_t type = 0;
+    float t = 0;
+    vec3f albedo, normal;
+};
+
+struct tracer {
+    RTCScene scene;
+    const geometry* g;
+    uint64_t* rays;
+
+    traced trace(vec3f org, vec3f dir, float tfar) const {
+        RTCIntersectContext context;
+        rtcInitIntersectContext(&context);
+        RTCRayHit rh{};
+        rh.ray.org_x = org.x, rh.ray.org_y = org.y, rh.ray.org_z = org.z;
+        rh.ray.dir_x = dir.x, rh.ray.dir_y = dir.y, rh.ray.dir_z = dir.z;
+        rh.ray.tnear = 0, rh.ray.tfar = tfar, rh.ray.mask = ~0u;
+        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+        rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+        rtcIntersect1(scene, &context, &rh);
+        ++*rays;
+        traced out;
+        if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return out;
+        out.hit = true;
+        out.t = rh.ray.tfar;
+        out.element = g->element_of_face(rh.hit.primID);
+        out.type = g->prefix.elements[out.element].type;
+        const face& f = g->prefix.faces[rh.hit.primID];
+        const vertex* vs = g->prefix.vertices.data();
+        const float u = rh.hit.u, v = rh.hit.v;
+        // As the renderer interpolates (render_pass.cpp): Embree's two triangles of a quad.
+        out.albedo = u + v <= 1 ? vs[f.v[0]].color * (1 - u - v) + vs[f.v[1]].color * u + vs[f.v[3]].color * v
+                                : vs[f.v[2]].color * (u + v - 1) + vs[f.v[1]].color * (1 - v) +
+                                      vs[f.v[3]].color * (1 - u);
+        out.normal = normalize(vec3f{rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z});
+        if (dot(out.normal, dir) > 0) out.normal = out.normal * -1.0f;  // two-sided, toward the viewer
+        return out;
+    }
+    bool occluded(vec3f org, vec3f dir) const {
+        RTCIntersectContext context;
+        rtcInitIntersectContext(&context);
+        RTCRay ray{};
+        ray.org_x = org.x, ray.org_y = org.y, ray.org_z = org.z;
+        ray.dir_x = dir.x, ray.dir_y = dir.y, ray.dir_z = dir.z;
+        ray.tnear = 0, ray.tfar = INFINITY, ray.mask = ~0u;
+        rtcOccluded1(scene, &context, &ray);
+        ++*rays;
+        return ray.tfar < 0;
+    }
+};
+
+// What one view of one build measures.
+struct view_measure {
+    double coverage = 0;
+    std::vector<double> hits, albedo, lum, sunlit;  // [T], [T][3], [T], [T][D]
+    std::vector<double> k;                          // [F]
+    uint64_t rays = 0;
+};
+
+struct measure_setup {
+    const calibrate_params* params;
+    const std::vector<vec3f>* directions;
+    const std::vector<float>* footprints;
+    vec3f centre;
+    float radius;
+    double element_size;
+    float shadow_epsilon;
+    size_t types;
+};
+
+view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry& g, size_t d, bool full) {
+    view_measure out;
+    tracer tr{scene, &g, &out.rays};
+    const view_frame fr = frame_of((*m.directions)[d], m.centre, m.radius);
+    const vec3f dir = fr.d * -1.0f;
+    const float tfar = 4 * m.radius;
+    const int R = m.params->resolution;
+    const size_t D = m.directions->size(), T = m.types, F = m.footprints->size();
+    std::vector<std::pair<float, float>> hit_cells;  // view-plane positions of hits
+    uint64_t hit_count = 0;
+    for (int y = 0; y < R; ++y)
+        for (int x = 0; x < R; ++x) {
+            const uint64_t key = (uint64_t(d) * R + y) * R + x;
+            float sx = -1 + 2 * (x + draw(key * 4 + 0)) / R, sy = -1 + 2 * (y + draw(key * 4 + 1)) / R;
+            traced h = tr.trace(fr.origin(sx, sy), dir, tfar);
+            if (!h.hit) continue;
+            ++hit_count;
+            if (full) hit_cells.push_back({sx, sy});
+        }
+    out.coverage = double(hit_count) / (double(R) * R);
+    if (!full) return out;
+
+    // Shading: a deterministic subset of the hits, each with a shadow ray toward every direction.
+    out.hits.assign(T, 0), out.albedo.assign(3 * T, 0), out.lum.assign(T, 0), out.sunlit.assign(T * D, 0);
+    const size_t shade_stride = std::max<size_t>(1, hit_cells.size() / size_t(std::max(1, m.params->shading_hits)));
+    for (size_t i = 0; i < hit_cells.size(); i += shade_stride) {
+        traced h = tr.trace(fr.origin(hit_cells[i].first, hit_cells[i].second), dir, tfar);
+        if (!h.hit) continue;
+        const size_t type = std::min<size_t>(h.type, T - 1);
+        out.hits[type] += 1;
+        out.albedo[3 * type] += h.albedo.x, out.albedo[3 * type + 1] += h.albedo.y, out.albedo[3 * type + 2] += h.albedo.z;
+        const double lum = luminance(h.albedo);
+        out.lum[type] += lum;
+        const vec3f p = fr.origin(hit_cells[i].first, hit_cells[i].second) + dir * h.t;
+        const vec3f start = p + h.normal * (m.shadow_epsilon + 4e-6f * h.t);
+        for (size_t j = 0; j < D; ++j) {
+            const vec3f sun = (*m.directions)[j];
+            const float cosine = dot(h.normal, sun);
+            if (cosine <= 0) continue;
+            if (!tr.occluded(start, sun)) out.sunlit[type * D + j] += lum * cosine;
+        }
+    }
+    // k: distinct elements of fully covered pixels, footprint by footprint,
+    // pixels centred on hits spread over the view.
+    out.k.assign(F, 0);
+    const int S = m.params->k_samples;
+    const size_t pixel_stride = std::max<size_t>(1, hit_cells.size() / size_t(std::max(1, m.params->k_pixels)));
+    std::vector<uint32_t> seen;
+    for (size_t f = 0; f < F; ++f) {
+        const double side = (*m.footprints)[f] * m.element_size / m.radius;  // in view-plane units
+        double sum = 0;
+        uint64_t pixels = 0;
+        for (size_t i = pixel_stride / 2; i < hit_cells.size(); i += pixel_stride) {
+            seen.clear();
+            bool full_pixel = true;
+            for (int a = 0; a < S && full_pixel; ++a)
+                for (int b = 0; b < S; ++b) {
+                    const uint64_t key = ((((uint64_t(d) * F + f) * hit_cells.size() + i) * S + a) * S + b) * 2;
+                    float sx = hit_cells[i].first + float(side * ((a + draw(key)) / S - 0.5));
+                    float sy = hit_cells[i].second + float(side * ((b + draw(key + 1)) / S - 0.5));
+                    traced h = tr.trace(fr.origin(sx, sy), dir, tfar);
+                    if (!h.hit) {
+                        full_pixel = false;
+                        break;
+                    }
+                    seen.push_back(h.element);
+                }
+            if (!full_pixel) continue;
+            std::sort(seen.begin(), seen.end());
+            sum += double(std::unique(seen.begin(), seen.end()) - seen.begin());
+            ++pixels;
+        }
+        out.k[f] = pixels > 0 ? sum / double(pixels) : 0;
+    }
+    return out;
+}
+
+// One build of the object: pruned to u (1: unpruned) with area factor f.
+struct build {
+    std::unique_ptr<geometry> g;
+    std::unique_ptr<embree_scene> scene;
+};
+
+build make_build(embree_device& device, const std::shared_ptr<sprune_reader>& reader, double u, double f,
+                 const prune_params& params) {
+    const file_info& info = reader->info();
+    build b;
+    prune_plan plan = make_plan(info.types, info.element_count, info.bounds, {.u = u}, params);
+    b.g = load_geometry(reader, plan, params, u < 1 ? f : 1.0, {}, affine{}, fade_mode::area);
+    b.scene = std::make_unique<embree_scene>(device, false);
+    b.scene->add_quads(b.g->prefix.faces, b.g->positions.data(), b.g->positions.size() - 1);
+    b.scene->commit();
+    return b;
+}
+
+// The f at which coverage reaches target, from coverages measured at a few
+// factors: linear in log-log between the measured points that bracket the
+// target, else along the nearest segment (its slope kept positive).
+double solve_factor(std::vector<std::pair<double, double>> points, double target) {
+    std::sort(points.begin(), points.end());
+    auto log_of = [](double v) { return std::log(std::max(v, 1e-12)); };
+    const double t = log_of(target);
+    for (size_t i = 0; i + 1 < points.size(); ++i) {
+        double c0 = log_of(points[i].second), c1 = log_of(points[i + 1].second);
+        if ((t - c0) * (t - c1) <= 0 && c0 != c1) {
+            double w = (t - c0) / (c1 - c0);
+            return std::exp((1 - w) * std::log(points[i].first) + w * std::log(points[i + 1].first));
+        }
+    }
+    // Outside the measured range: extrapolate from the end nearest the target.
+    const bool below = t < log_of(points.front().second);
+    const auto& a = below ? points[0] : points[points.size() - 2];
+    const auto& b = below ? points[1] : points.back();
+    double slope = (log_of(b.second) - log_of(a.second)) / (std::log(b.first) - std::log(a.first));
+    slope = std::clamp(std::isfinite(slope) ? slope : 0.2, 0.02, 2.0);
+    const auto& from = below ? a : b;
+    return std::exp(std::log(from.first) + (t - log_of(from.second)) / slope);
+}
+
+}  // namespace
+
+calibration_table calibrate(const std::string& path, const calibrate_params& params, calibrate_report* report) {
+    auto start = std::chrono::steady_clock::now();
+    if (params.directions < 4 || params.directions > 256) throw error("calibrate: directions must be in [4, 256]");
+    if (params.resolution < 16 || params.resolution > 2048) throw error("calibrate: resolution must be in [16, 2048]");
+    auto reader = std::make_shared<sprune_reader>(path);
+    const file_info& info = reader->info();
+    if (info.element_count == 0) throw error(path + ": cannot calibrate an object with no elements");
+    double total_area = 0;
+    for (const element_type& t : info.types) total_area += t.total_area;
+    if (!(total_area > 0)) throw error(path + ": cannot calibrate an object with no area");
+
+    calibration_table table;
+    table.type_count = uint32_t(std::max<size_t>(1, info.types.size()));
+    table.transition = float(params.transition);
+    table.directions = sphere_directions(params.directions);
+    table.footprints = {1, 2, 4, 8, 16, 32};
+    table.levels = {1};
+    for (int l = 1; l <= 64; ++l) {
+        double u = std::exp2(-0.5 * l);
+        if (u < params.min_u * (1 - 1e-9)) break;
+        transition_region region = make_transition(u, params.transition);
+        if (kept_count(region, info.element_count) < params.min_kept) break;
+        table.levels.push_back(float(u));
+    }
+    table.allocate();
+    const size_t L = table.level_count(), D = table.direction_count(), F = table.footprint_count(), T = table.type_count;
+
+    prune_params pp;
+    pp.transition = params.transition;
+    pp.area = true;
+    pp.contrast = false;
+    measure_setup setup;
+    setup.params = &params;
+    setup.directions = &table.directions;
+    setup.footprints = &table.footprints;
+    setup.centre = info.bounds.center();
+    const vec3f extent = info.bounds.hi - info.bounds.lo;
+    setup.types = T;
+    setup.element_size = std::sqrt(total_area / double(info.element_count));
+    setup.shadow_epsilon = 1e-4f * std::max({extent.x, extent.y, extent.z, 1e-3f});
+
+    embree_device device;
+    tbb::task_arena arena(params.threads > 0 ? params.threads : tbb::task_arena::automatic);
+    calibrate_report rep;
+    // Views of one build, in parallel; their order of summation fixed.
+    auto measure_all = [&](const build& b, bool full) {
+        std::vector<view_measure> views(D);
+        arena.execute([&] {
+            tbb::parallel_for(size_t(0), D, [&](size_t d) {
+                views[d] = measure_view(setup, b.scene->get(), *b.g, d, full);
+            });
+        });
+        device.check("calibrating");
+        for (const view_measure& v : views) rep.rays += v.rays;
+        ++rep.builds;
+        return views;
+    };
+    auto store = [&](size_t l, const std::vector<view_measure>& views) {
+        for (size_t d = 0; d < D; ++d) {
+            const view_measure& v = views[d];
+            table.coverage[l * D + d] = float(v.coverage);
+            double all_hits = 0;
+            for (size_t t = 0; t < T; ++t) all_hits += v.hits[t];
+            for (size_t f = 0; f < F; ++f) {
+                // No fully covered pixel at this footprint (an object smaller than
+                // the pixel): a pixel's elements grow with its area from the last count.
+                double k = v.k[f];
+                if (!(k > 0)) {
+                    double prev = f > 0 ? table.k[(l * F + f - 1) * D + d] : 1.0;
+                    double ratio = f > 0 ? table.footprints[f] / table.footprints[f - 1] : 1.0;
+                    k = std::max(1.0, prev * ratio * ratio);
+                }
+                table.k[(l * F + f) * D + d] = float(k);
+            }
+            for (size_t t = 0; t < T; ++t) {
+                const double h = v.hits[t];
+                table.hit_share[(l * T + t) * D + d] = all_hits > 0 ? float(h / all_hits) : 0.0f;
+                for (int c = 0; c < 3; ++c)
+                    table.albedo[((l * T + t) * D + d) * 3 + size_t(c)] = h > 0 ? float(v.albedo[3 * t + size_t(c)] / h) : 0.0f;
+                for (size_t j = 0; j < D; ++j)
+                    table.sunlit[((l * T + t) * D + d) * D + j] =
+                        v.lum[t] > 0 ? float(v.sunlit[t * D + j] / v.lum[t]) : 0.0f;
+            }
+        }
+    };
+
+    // Prefer the parallel build of a fresh arena: every build is one object.
+    const float radius = std::max(1e-6f, 0.5f * length(extent)) * 1.02f + float(setup.element_size);
+    setup.radius = radius;
+    std::vector<double> unpruned_coverage(D);
+    {
+        build b;
+        arena.execute([&] { b = make_build(device, reader, 1.0, 1.0, pp); });
+        auto views = measure_all(b, true);
+        store(0, views);
+        for (size_t d = 0; d < D; ++d) {
+            unpruned_coverage[d] = views[d].coverage;
+            table.area_factor[d] = 1;
+        }
+    }
+    for (size_t l = 1; l < L; ++l) {
+        const double u = table.levels[l];
+        std::vector<std::vector<std::pair<double, double>>> points(D);  // per direction: (f, coverage)
+        auto add_points = [&](double f, const std::vector<view_measure>& views) {
+            for (size_t d = 0; d < D; ++d) points[d].push_back({f, views[d].coverage});
+        };
+        auto mean_log_solution = [&] {
+            double s = 0;
+            for (size_t d = 0; d < D; ++d)
+                s += std::log(std::clamp(solve_factor(points[d], unpruned_coverage[d]), 1.0 / 64, 64.0));
+            return std::exp(s / double(D));
+        };
+        auto coverage_build = [&](double f) {
+            build b;
+            arena.execute([&] { b = make_build(device, reader, u, f, pp); });
+            add_points(f, measure_all(b, false));
+        };
+        coverage_build(1.0);
+        // A first guess with coverage ~ f^0.2 (a silhouette that grows with the
+        // survivors), then the solution of the two measurements.
+        double ratio = 0;
+        for (size_t d = 0; d < D; ++d) ratio += std::log(std::max(unpruned_coverage[d], 1e-9) / std::max(points[d][0].second, 1e-9));
+        double f2 = std::clamp(std::exp(ratio / double(D) / 0.2), 1.0 / 64, 64.0);
+        if (std::fabs(std::log(f2)) < 0.02) f2 = f2 >= 1 ? 1.05 : 0.95;
+        coverage_build(f2);
+        const double f3 = mean_log_solution();
+        build b;
+        arena.execute([&] { b = make_build(device, reader, u, f3, pp); });
+        auto views = measure_all(b, true);
+        add_points(f3, views);
+        store(l, views);
+        for (size_t d = 0; d < D; ++d)
+            table.area_factor[l * D + d] = float(std::clamp(solve_factor(points[d], unpruned_coverage[d]), 1.0 / 64, 64.0));
+    }
+    rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (report) *report = rep;
+    table.validate(path);
+    return table;
+}
+
+}  // namespace sprune

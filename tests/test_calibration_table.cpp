@@ -1,0 +1,176 @@
+// The calibration table: its lookup and bytes (calibration_table.h), and
+// sprune calibrate end to end: a calibrated file renders without pre-passes,
+// faithful from views the calibration did not use.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <nlohmann/json.hpp>
+
+#include "cli_util.h"
+#include "test_util.h"
+#include "sprune/calibration_table.h"
+#include "sprune/file.h"
+
+namespace {
+
+using sprune::calibration_table;
+using sprune::vec3f;
+using namespace sprune::testing;
+
+// A table whose values are a function of the level alone.
+calibration_table level_table() {
+    calibration_table t;
+    t.levels = {1, 0.5f, 0.25f};
+    t.directions = sprune::sphere_directions(12);
+    t.footprints = {1, 4};
+    t.type_count = 1;
+    t.allocate();
+    const size_t D = 12;
+    for (size_t l = 0; l < 3; ++l)
+        for (size_t d = 0; d < D; ++d) {
+            t.area_factor[l * D + d] = l == 0 ? 1.0f : l == 1 ? 0.8f : 0.5f;
+            t.coverage[l * D + d] = 0.3f;
+            t.hit_share[l * D + d] = 1;
+            for (int c = 0; c < 3; ++c) t.albedo[(l * D + d) * 3 + size_t(c)] = 0.1f * float(l + 1);
+            for (size_t j = 0; j < D; ++j) t.sunlit[(l * D + d) * D + j] = 0.2f + 0.1f * float(l);
+            // k: 10 at footprint 1, 160 at footprint 4 (a pixel's area), halved each level.
+            t.k[(l * 2 + 0) * D + d] = 10.0f / float(1 << l);
+            t.k[(l * 2 + 1) * D + d] = 160.0f / float(1 << l);
+        }
+    return t;
+}
+
+TEST(CalibrationTable, DirectionWeightsAreAPartitionOfUnity) {
+    const auto dirs = sprune::sphere_directions(26);
+    for (vec3f d : dirs) EXPECT_NEAR(sprune::length(d), 1.0f, 1e-5f);
+    for (int i = 0; i < 50; ++i) {
+        const double a = 0.7 * i, b = std::acos(1 - 2 * (i + 0.5) / 50);
+        vec3f v{float(std::sin(b) * std::cos(a)), float(std::sin(b) * std::sin(a)), float(std::cos(b))};
+        const auto w = sprune::direction_weights(dirs, v);
+        double sum = 0;
+        int used = 0;
+        for (double x : w) {
+            EXPECT_GE(x, 0);
+            sum += x;
+            used += x > 0;
+        }
+        EXPECT_NEAR(sum, 1.0, 1e-12);
+        EXPECT_GE(used, 2) << "the kernel reaches past the nearest direction";
+    }
+}
+
+TEST(CalibrationTable, LookupInterpolatesLevelsInLogUAndKInLogLog) {
+    const calibration_table t = level_table();
+    const vec3f view{0, 0, 1}, sun{0, 0.6f, 0.8f};
+    auto at = [&](double u, double z) { return sprune::look_up(t, u, z, 64, view, sun); };
+    EXPECT_NEAR(at(0.5, 1).area_factor, 0.8, 1e-6);
+    EXPECT_NEAR(at(0.25, 1).area_factor, 0.5, 1e-6);
+    // Midway in log u between 0.5 and 0.25: the geometric mean of the factors.
+    EXPECT_NEAR(at(std::sqrt(0.125), 1).area_factor, std::sqrt(0.8 * 0.5), 1e-6);
+    EXPECT_TRUE(at(0.1, 1).clamped_u);
+    EXPECT_NEAR(at(0.1, 1).area_factor, 0.5, 1e-6);
+    EXPECT_EQ(at(1, 1).area_factor, 1);
+    // k at footprint 2: log-log between 10 and 160 gives 40; beyond 4, k grows as z^2.
+    EXPECT_NEAR(at(0.5, 2).k_unpruned, 40, 1e-4);
+    EXPECT_NEAR(at(0.5, 8).k_unpruned, 640, 1e-3);
+    // alpha^2 = min(k_p, kmax) / min(k_u, kmax): at z = 1, 5 / 10.
+    EXPECT_NEAR(at(0.5, 1).alpha, std::sqrt(0.5), 1e-6);
+    // At z = 4 both exceed kmax = 64: nothing to correct.
+    EXPECT_NEAR(at(0.5, 4).alpha, 1.0, 1e-6);
+    EXPECT_NEAR(at(0.5, 1).sunlit_unpruned[0], 0.2, 1e-6);
+    EXPECT_NEAR(at(0.5, 1).sunlit_pruned[0], 0.3, 1e-6);
+    EXPECT_NEAR(at(0.5, 1).albedo_pruned[0].y, 0.2, 1e-6);
+}
+
+TEST(CalibrationTable, BytesRoundTripAndDamageIsRefused) {
+    const calibration_table t = level_table();
+    const std::vector<uint8_t> bytes = sprune::serialize(t);
+    EXPECT_EQ(sprune::serialize(sprune::parse_calibration(bytes, "x")), bytes);
+    std::vector<uint8_t> cut(bytes.begin(), bytes.end() - 4);
+    EXPECT_THROW(sprune::parse_calibration(cut, "x"), sprune::error);
+    std::vector<uint8_t> longer = bytes;
+    longer.push_back(0);
+    EXPECT_THROW(sprune::parse_calibration(longer, "x"), sprune::error);
+    std::vector<uint8_t> magic = bytes;
+    magic[0] ^= 1;
+    EXPECT_THROW(sprune::parse_calibration(magic, "x"), sprune::error);
+    calibration_table negative = t;
+    negative.area_factor[3] = -1;
+    EXPECT_THROW(sprune::serialize(negative), sprune::error);
+}
+
+nlohmann::json metrics(const temp_dir& dir, const std::string& ref, const std::string& test) {
+    run_result r = run_sprune("compare " + dir / ref + " " + dir / test + " --json", dir);
+    EXPECT_EQ(r.code, 0) << r.err;
+    return nlohmann::json::parse(r.out);
+}
+
+// A plant calibrated once, rendered from views and suns the calibration's
+// direction set does not contain, at u = 0.1: the table's render against the
+// unpruned one, and the pruned render with the formula's corrections (1/u,
+// equation 17) beside it.
+TEST(CalibrationTable, CalibratedPlantRendersFaithfullyWithoutPrepass) {
+    temp_dir dir("calibration-table");
+    ASSERT_EQ(run_sprune("generate plant --leaves 20000 -o " + dir / "p.ply", dir).code, 0);
+    run_result prep = run_sprune("prepare " + dir / "p.ply" + " -o " + dir / "p.sprune", dir);
+    ASSERT_EQ(prep.code, 0) << prep.err;
+    {
+        sprune::sprune_reader plain(dir / "p.sprune");
+        EXPECT_EQ(plain.info().version, 1u);
+        EXPECT_EQ(plain.calibration(), nullptr);
+    }
+    run_result cal = run_sprune("calibrate " + dir / "p.sprune" + " -o " + dir / "c.sprune", dir);
+    ASSERT_EQ(cal.code, 0) << cal.err;
+    run_result again = run_sprune("calibrate " + dir / "p.sprune" + " -o " + dir / "c2.sprune", dir);
+    ASSERT_EQ(again.code, 0) << again.err;
+    EXPECT_EQ(slurp(dir / "c.sprune"), slurp(dir / "c2.sprune")) << "calibration is deterministic";
+    {
+        sprune::sprune_reader calibrated(dir / "c.sprune");
+        EXPECT_EQ(calibrated.info().version, 2u);
+        ASSERT_NE(calibrated.calibration(), nullptr);
+        EXPECT_LE(double(calibrated.info().calibration_bytes), 0.05 * double(calibrated.info().file_bytes));
+        EXPECT_TRUE(calibrated.verify_all());
+        // The body is the uncalibrated file's, byte for byte.
+        const std::string plain = slurp(dir / "p.sprune"), with = slurp(dir / "c.sprune");
+        EXPECT_EQ(with.compare(4096, plain.size() - 4096, plain, 4096, plain.size() - 4096), 0);
+    }
+    struct view {
+        double elevation, azimuth;
+        vec3f sun;
+    };
+    // Elevations and azimuths between the calibration's directions' and Figure 2's.
+    const view views[] = {{-25, 200, {-0.6f, 0.2f, 0.5f}}, {50, 65, {0.8f, 0.5f, 0.3f}}};
+    int i = 0;
+    for (const view& v : views) {
+        const double e = v.elevation * M_PI / 180, a = v.azimuth * M_PI / 180, d = 4;
+        const double cx = 0, cy = -0.04, cz = 1.18;
+        nlohmann::json camera = {{"position", {cx + d * std::cos(e) * std::sin(a), cy - d * std::cos(e) * std::cos(a),
+                                               cz + d * std::sin(e)}},
+                                 {"look_at", {cx, cy, cz}}};
+        auto scene = [&](const std::string& name, nlohmann::json object) {
+            object["file"] = dir / "c.sprune";
+            nlohmann::json s = {{"camera", camera},
+                                {"image", {{"width", 96}, {"height", 96}, {"spp", 6}}},
+                                {"sun", {{"direction", {v.sun.x, v.sun.y, v.sun.z}}}},
+                                {"objects", {object}}};
+            write_file(dir / (name + ".json"), s.dump());
+            run_result r = run_sprune("render " + dir / (name + ".json") + " -o " + dir / (name + ".exr") +
+                                          " --quiet --stats " + dir / (name + ".stats.json"),
+                                      dir);
+            EXPECT_EQ(r.code, 0) << r.err;
+            return nlohmann::json::parse(slurp(dir / (name + ".stats.json")));
+        };
+        const std::string tag = "v" + std::to_string(i++);
+        scene(tag + "ref", {{"prune", false}});
+        nlohmann::json table = scene(tag + "table", {{"u", 0.1}});
+        nlohmann::json cheap = scene(tag + "cheap", {{"u", 0.1}, {"visible_area", false}, {"contrast", "albedo"}});
+        EXPECT_EQ(table["objects"][0]["calibration"], "table");
+        EXPECT_EQ(table["prepass_seconds"].get<double>(), 0.0) << "no pre-pass";
+        EXPECT_LE(table["embree_bytes"].get<double>(), 1.1 * cheap["embree_bytes"].get<double>());
+        nlohmann::json m = metrics(dir, tag + "ref.exr", tag + "table.exr");
+        nlohmann::json c = metrics(dir, tag + "ref.exr", tag + "cheap.exr");
+        EXPECT_LE(m["mean_rel_error"].get<double>(), 0.02) << tag << " (formula's: " << c["mean_rel_error"] << ")";
+    }
+}
+
+}  // namespace
