@@ -244,7 +244,7 @@ TEST(BadInputs, Table) {
     put("trailing.sprune", file + std::string(10, '\0'));
     put("magic.sprune", flipped(file, 1));
     std::string future = file;
-    future[off_version] = 2;
+    future[off_version] = 3;
     put("future.sprune", future);
     std::string zero_version = file;
     zero_version[off_version] = 0;
@@ -362,7 +362,7 @@ TEST(BadInputs, Table) {
          "10 unexpected bytes after the end"},
         {".sprune with a wrong magic", "info magic.sprune", 1, "not a .sprune file"},
         {".sprune of a future version", "info future.sprune", 1,
-         "format version 2 is newer than this sprune supports (1)"},
+         "format version 3 is newer than this sprune supports (2)"},
         {".sprune of version 0", "info version0.sprune", 1, "invalid format version 0"},
         {".sprune flipped byte in the header", "info flip-header.sprune", 1,
          "header checksum mismatch"},

@@ -10,6 +10,7 @@
 #include "test_util.h"
 #include "sprune/calibration_table.h"
 #include "sprune/file.h"
+#include "sprune/render/image.h"
 
 namespace {
 
@@ -36,6 +37,8 @@ calibration_table level_table() {
             // k: 10 at footprint 1, 160 at footprint 4 (a pixel's area), halved each level.
             t.k[(l * 2 + 0) * D + d] = 10.0f / float(1 << l);
             t.k[(l * 2 + 1) * D + d] = 160.0f / float(1 << l);
+            t.k_effective[(l * 2 + 0) * D + d] = 5.0f / float(1 << l);
+            t.k_effective[(l * 2 + 1) * D + d] = 80.0f / float(1 << l);
         }
     return t;
 }
@@ -73,10 +76,11 @@ TEST(CalibrationTable, LookupInterpolatesLevelsInLogUAndKInLogLog) {
     // k at footprint 2: log-log between 10 and 160 gives 40; beyond 4, k grows as z^2.
     EXPECT_NEAR(at(0.5, 2).k_unpruned, 40, 1e-4);
     EXPECT_NEAR(at(0.5, 8).k_unpruned, 640, 1e-3);
-    // alpha^2 = min(k_p, kmax) / min(k_u, kmax): at z = 1, 5 / 10.
-    EXPECT_NEAR(at(0.5, 1).alpha, std::sqrt(0.5), 1e-6);
-    // At z = 4 both exceed kmax = 64: nothing to correct.
-    EXPECT_NEAR(at(0.5, 4).alpha, 1.0, 1e-6);
+    // alpha^2: the pixel variances (1 - 1/64) / k_eff + 1/64 of 64 samples,
+    // unpruned over pruned: at z = 1 k_eff is 5 and 2.5, at z = 4 80 and 40.
+    EXPECT_NEAR(at(0.5, 1).alpha, std::sqrt((63.0 / 64 / 5 + 1.0 / 64) / (63.0 / 64 / 2.5 + 1.0 / 64)), 1e-6);
+    EXPECT_NEAR(at(0.5, 4).alpha, std::sqrt((63.0 / 64 / 80 + 1.0 / 64) / (63.0 / 64 / 40 + 1.0 / 64)), 1e-6);
+    EXPECT_NEAR(at(0.5, 4).k_effective_unpruned, 80, 1e-4);
     EXPECT_NEAR(at(0.5, 1).sunlit_unpruned[0], 0.2, 1e-6);
     EXPECT_NEAR(at(0.5, 1).sunlit_pruned[0], 0.3, 1e-6);
     EXPECT_NEAR(at(0.5, 1).albedo_pruned[0].y, 0.2, 1e-6);
@@ -85,6 +89,7 @@ TEST(CalibrationTable, LookupInterpolatesLevelsInLogUAndKInLogLog) {
 TEST(CalibrationTable, BytesRoundTripAndDamageIsRefused) {
     const calibration_table t = level_table();
     const std::vector<uint8_t> bytes = sprune::serialize(t);
+    EXPECT_EQ(bytes.size(), sprune::serialized_bytes(t));
     EXPECT_EQ(sprune::serialize(sprune::parse_calibration(bytes, "x")), bytes);
     std::vector<uint8_t> cut(bytes.begin(), bytes.end() - 4);
     EXPECT_THROW(sprune::parse_calibration(cut, "x"), sprune::error);
@@ -170,6 +175,36 @@ TEST(CalibrationTable, CalibratedPlantRendersFaithfullyWithoutPrepass) {
         nlohmann::json m = metrics(dir, tag + "ref.exr", tag + "table.exr");
         nlohmann::json c = metrics(dir, tag + "ref.exr", tag + "cheap.exr");
         EXPECT_LE(m["mean_rel_error"].get<double>(), 0.02) << tag << " (formula's: " << c["mean_rel_error"] << ")";
+    }
+}
+
+size_t covered_pixels(const std::string& path) {
+    const sprune::image img = sprune::read_image(path);
+    size_t n = 0;
+    for (size_t p = 3; p < img.rgba.size(); p += 4) n += img.rgba[p] > 0;
+    return n;
+}
+
+// No correction may leave its range silently at few samples: at every
+// sample count the pruned plant covers as many pixels as the unpruned one
+// (within 10%), with the pre-passes (an uncalibrated file) and with a table.
+TEST(CalibrationTable, CoverageHoldsAtEverySampleCount) {
+    temp_dir dir("calibration-spp");
+    ASSERT_EQ(run_sprune("generate plant --leaves 20000 -o " + dir / "p.ply", dir).code, 0);
+    ASSERT_EQ(run_sprune("prepare " + dir / "p.ply" + " -o " + dir / "p.sprune", dir).code, 0);
+    ASSERT_EQ(run_sprune("calibrate " + dir / "p.sprune" + " -o " + dir / "c.sprune --directions 12", dir).code, 0);
+    for (int spp : {1, 2, 3, 4, 6, 8, 12, 16}) {
+        const std::string flags = " --u 0.5 --width 64 --height 64 --quiet --spp " + std::to_string(spp);
+        ASSERT_EQ(run_sprune("render " + dir / "p.sprune" + flags + " --prune off -o " + dir / "ref.exr", dir).code, 0);
+        const double reference = double(covered_pixels(dir / "ref.exr"));
+        ASSERT_GT(reference, 100);
+        for (const char* file : {"p.sprune", "c.sprune"}) {
+            run_result r = run_sprune("render " + dir / file + flags + " -o " + dir / "test.exr", dir);
+            ASSERT_EQ(r.code, 0) << r.err;
+            const double covered = double(covered_pixels(dir / "test.exr"));
+            EXPECT_NEAR(covered / reference, 1.0, 0.1) << file << " at spp " << spp << ": " << covered << " pixels, "
+                                                       << reference << " unpruned";
+        }
     }
 }
 

@@ -17,10 +17,13 @@
 //    visibility, over the albedo luminance) per view and sun direction, for
 //    the unpruned object and each level: with any sky and sun colour, the
 //    mean shaded colour is albedo * (sky + sun * sunlit);
-//  - k: the distinct elements a fully covered pixel sees, counted, as a
-//    function of the pixel's footprint (pixel size over element size, the
-//    z of the pruning math), unpruned and at each level: equation 17's
-//    alpha^2 = min(k_pruned, kmax) / min(k_unpruned, kmax) from counts.
+//  - k: the distinct elements a fully covered pixel sees, counted, and the
+//    effective number 1 / sum(w_i^2) (w_i: element i's share of the
+//    pixel), as functions of the pixel's footprint (pixel size over element
+//    size, the z of the pruning math), unpruned and at each level. A pixel
+//    mean of N samples over elements of colour variance s^2 has variance
+//    s^2 ((1 - 1/N) / k_eff + 1/N): equation 17's min(k, kmax) made exact,
+//    and alpha^2 the ratio of the unpruned to the pruned variance.
 // Everything is in the object's own space: a renderer turns its view and sun
 // directions into the object's frame before looking them up.
 #pragma once
@@ -46,6 +49,7 @@ struct calibration_table {
     std::vector<float> coverage;     // [L][D] projected coverage of the view's square (at f)
     std::vector<float> area_factor;  // [L][D] f (1 at level 0)
     std::vector<float> k;            // [L][F][D] distinct elements per fully covered pixel
+    std::vector<float> k_effective;  // [L][F][D] mean of 1 / sum(w_i^2), w_i element i's share of the pixel
     std::vector<float> albedo;       // [L][T][D][3] mean albedo of the type's visible hits
     std::vector<float> hit_share;    // [L][T][D] fraction of the visible hits of that type
     std::vector<float> sunlit;       // [L][T][D view][D sun]
@@ -62,6 +66,8 @@ struct calibration_table {
 // The table's bytes in the file (docs/format.md, "Calibration section"):
 // deterministic, the same table gives the same bytes.
 std::vector<uint8_t> serialize(const calibration_table& table);
+// The size serialize gives a table of this grid (its counts alone).
+size_t serialized_bytes(const calibration_table& table);
 // Parses and validates; throws error(what + ": ...") on any malformed byte.
 calibration_table parse_calibration(std::span<const uint8_t> bytes, const std::string& what);
 
@@ -72,7 +78,8 @@ calibration_table parse_calibration(std::span<const uint8_t> bytes, const std::s
 struct calibration_lookup {
     double area_factor = 1;  // further area factor of the kept elements
     double alpha = 1;        // equation 17's alpha from the counted k
-    double k_unpruned = 0, k_pruned = 0;
+    double k_unpruned = 0, k_pruned = 0;                    // distinct elements per pixel
+    double k_effective_unpruned = 0, k_effective_pruned = 0;  // 1 / sum(w_i^2)
     // Per type: mean albedo of visible hits and sunlit fraction, unpruned and pruned.
     std::vector<vec3f> albedo_unpruned, albedo_pruned;
     std::vector<double> sunlit_unpruned, sunlit_pruned;

@@ -34,7 +34,7 @@ void calibrate_into(const std::string& input, const std::string& output, const c
 }
 
 void add_calibrate_flags(CLI::App& c, calibrate_params& p) {
-    c.add_option("--directions", p.directions, "view and sun directions over the sphere, [4, 256]")->capture_default_str();
+    c.add_option("--directions", p.directions, "view and sun directions over the sphere, [4, 256]; 0: the most of 42, 26, 12 and 6 whose table stays within 5% of the file")->capture_default_str();
     c.add_option("--resolution", p.resolution, "coverage samples per view: this squared, [16, 2048]")
         ->capture_default_str();
     c.add_option("--calibrate-threads", p.threads, "threads (0: all)")->capture_default_str();

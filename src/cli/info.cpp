@@ -41,7 +41,13 @@ void add_info(CLI::App& app) {
                             {"chunk_bytes", f.chunk_bytes},
                             {"chunks", file.chunk_total()},
                             {"file_bytes", f.file_bytes},
+                            {"calibration_bytes", f.calibration_bytes},
                             {"checksums_ok", ok}};
+        if (const calibration_table* t = file.calibration())
+            j["calibration"] = {{"levels", t->level_count()},
+                                {"smallest_u", t->levels.back()},
+                                {"directions", t->direction_count()},
+                                {"footprints", t->footprint_count()}};
         if (*json) {
             std::printf("%s\n", j.dump(2).c_str());
         } else {
@@ -58,6 +64,12 @@ void add_info(CLI::App& app) {
                             "mean area %.6g\n",
                             t.name.c_str(), (unsigned long long)t.count, to_string(t.mode),
                             t.mean_color.x, t.mean_color.y, t.mean_color.z, t.mean_area);
+            if (const calibration_table* t = file.calibration())
+                std::printf("  calibration: %zu levels down to u = %.4g, %zu directions, %zu footprints (%llu bytes)\n",
+                            t->level_count(), double(t->levels.back()), t->direction_count(), t->footprint_count(),
+                            (unsigned long long)f.calibration_bytes);
+            else
+                std::printf("  calibration: none (renders run pre-passes or use the formula's corrections)\n");
             std::printf("  checksums: %s (%llu chunks)\n", ok ? "all good" : "DAMAGED",
                         (unsigned long long)file.chunk_total());
         }

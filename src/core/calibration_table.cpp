@@ -18,7 +18,9 @@ constexpr uint32_t table_version = 1;
 // crafted count cannot ask for a huge allocation before the size check.
 constexpr uint32_t max_levels = 64, max_directions = 256, max_footprints = 32, max_types = 1024;
 
-size_t sizes_of(const calibration_table& t, size_t out[6]) {
+constexpr int array_count = 7;
+
+size_t sizes_of(const calibration_table& t, size_t out[array_count]) {
     const size_t L = t.levels.size(), D = t.directions.size(), F = t.footprints.size(), T = t.type_count;
     out[0] = L * D;          // coverage
     out[1] = L * D;          // area_factor
@@ -26,13 +28,15 @@ size_t sizes_of(const calibration_table& t, size_t out[6]) {
     out[3] = L * T * D * 3;  // albedo
     out[4] = L * T * D;      // hit_share
     out[5] = L * T * D * D;  // sunlit
+    out[6] = L * F * D;      // k_effective
     size_t total = 0;
-    for (int i = 0; i < 6; ++i) total += out[i];
+    for (int i = 0; i < array_count; ++i) total += out[i];
     return total;
 }
 
 std::vector<float>* arrays_of(calibration_table& t, int i) {
-    std::vector<float>* a[6] = {&t.coverage, &t.area_factor, &t.k, &t.albedo, &t.hit_share, &t.sunlit};
+    std::vector<float>* a[array_count] = {&t.coverage, &t.area_factor, &t.k,          &t.albedo,
+                                          &t.hit_share, &t.sunlit,     &t.k_effective};
     return a[i];
 }
 
@@ -80,9 +84,9 @@ double mean_area_factor(const calibration_table& t, double u) {
 }
 
 void calibration_table::allocate() {
-    size_t sizes[6];
+    size_t sizes[array_count];
     sizes_of(*this, sizes);
-    for (int i = 0; i < 6; ++i) arrays_of(*this, i)->assign(sizes[i], 0.0f);
+    for (int i = 0; i < array_count; ++i) arrays_of(*this, i)->assign(sizes[i], 0.0f);
 }
 
 void calibration_table::validate(const std::string& what) const {
@@ -100,10 +104,10 @@ void calibration_table::validate(const std::string& what) const {
         if (!(footprints[f] > 0 && std::isfinite(footprints[f]) && (f == 0 || footprints[f] > footprints[f - 1])))
             throw bad("footprints must increase, > 0");
     if (!(transition >= 0 && transition <= 0.5f)) throw bad("transition");
-    size_t sizes[6];
+    size_t sizes[array_count];
     sizes_of(*this, sizes);
     calibration_table& self = const_cast<calibration_table&>(*this);
-    for (int i = 0; i < 6; ++i) {
+    for (int i = 0; i < array_count; ++i) {
         const std::vector<float>& a = *arrays_of(self, i);
         if (a.size() != sizes[i]) throw bad("array size");
         for (float v : a)
@@ -111,6 +115,12 @@ void calibration_table::validate(const std::string& what) const {
     }
     for (float f : area_factor)
         if (!(f > 0)) throw bad("area factors must be > 0");
+}
+
+size_t serialized_bytes(const calibration_table& t) {
+    size_t sizes[array_count];
+    const size_t values = sizes_of(t, sizes);
+    return 8 + 5 * 4 + 4 + 4 * (t.levels.size() + 3 * t.directions.size() + t.footprints.size() + values);
 }
 
 std::vector<uint8_t> serialize(const calibration_table& t) {
@@ -134,7 +144,7 @@ std::vector<uint8_t> serialize(const calibration_table& t) {
     put(t.directions.data(), 12 * t.directions.size());
     put(t.footprints.data(), 4 * t.footprints.size());
     calibration_table& self = const_cast<calibration_table&>(t);
-    for (int i = 0; i < 6; ++i) put(arrays_of(self, i)->data(), 4 * arrays_of(self, i)->size());
+    for (int i = 0; i < array_count; ++i) put(arrays_of(self, i)->data(), 4 * arrays_of(self, i)->size());
     return out;
 }
 
@@ -167,9 +177,9 @@ calibration_table parse_calibration(std::span<const uint8_t> bytes, const std::s
     get(t.levels.data(), 4 * size_t(L));
     get(t.directions.data(), 12 * size_t(D));
     get(t.footprints.data(), 4 * size_t(F));
-    size_t sizes[6];
+    size_t sizes[array_count];
     sizes_of(t, sizes);
-    for (int i = 0; i < 6; ++i) {
+    for (int i = 0; i < array_count; ++i) {
         arrays_of(t, i)->resize(sizes[i]);
         get(arrays_of(t, i)->data(), 4 * sizes[i]);
     }
@@ -242,8 +252,8 @@ calibration_lookup look_up(const calibration_table& t, double u, double z, doubl
     // smallest, as measured there.
     std::vector<double> log_f(F);
     for (size_t f = 0; f < F; ++f) log_f[f] = std::log(double(t.footprints[f]));
-    auto k_at = [&](size_t l) {
-        auto k_of = [&](size_t f) { return std::max(1e-6, over_view((l * F + f) * D, t.k)); };
+    auto k_at = [&](size_t l, const std::vector<float>& counts) {
+        auto k_of = [&](size_t f) { return std::max(1e-6, over_view((l * F + f) * D, counts)); };
         double zz = std::max(z, 1e-9);
         if (zz > t.footprints.back()) return k_of(F - 1) * (zz / t.footprints.back()) * (zz / t.footprints.back());
         size_t fi;
@@ -252,11 +262,15 @@ calibration_lookup look_up(const calibration_table& t, double u, double z, doubl
         if (F < 2) return k_of(0);
         return std::exp((1 - fw) * std::log(k_of(fi)) + fw * std::log(k_of(fi + 1)));
     };
-    r.k_unpruned = k_at(0);
-    r.k_pruned = std::exp(per_level([&](size_t l) { return std::log(k_at(l)); }));
-    if (u >= 1) r.k_pruned = r.k_unpruned;
-    const double cap = std::max(1.0, kmax);
-    r.alpha = std::sqrt(std::min(1.0, std::min(r.k_pruned, cap) / std::min(r.k_unpruned, cap)));
+    r.k_unpruned = k_at(0, t.k);
+    r.k_pruned = std::exp(per_level([&](size_t l) { return std::log(k_at(l, t.k)); }));
+    r.k_effective_unpruned = k_at(0, t.k_effective);
+    r.k_effective_pruned = std::exp(per_level([&](size_t l) { return std::log(k_at(l, t.k_effective)); }));
+    if (u >= 1) r.k_pruned = r.k_unpruned, r.k_effective_pruned = r.k_effective_unpruned;
+    // A pixel's variance over its N = kmax samples: s^2 ((1 - 1/N) / k_eff + 1/N).
+    const double n = std::max(1.0, kmax);
+    auto variance = [&](double k_eff) { return (1 - 1 / n) / std::max(1.0, k_eff) + 1 / n; };
+    r.alpha = std::sqrt(std::min(1.0, variance(r.k_effective_unpruned) / variance(r.k_effective_pruned)));
     r.albedo_unpruned.resize(T), r.albedo_pruned.resize(T);
     r.sunlit_unpruned.resize(T), r.sunlit_pruned.resize(T);
     for (size_t type = 0; type < T; ++type) {

@@ -41,6 +41,7 @@ py::dict plan_dict(const prune_plan& p) {
     d["t"] = p.region.t;
     d["s_max"] = p.region.s_max;
     d["s_min"] = p.region.s_min;
+    d["area_factor"] = p.type_factor.empty() ? 1.0 : p.type_factor[0];
     return d;
 }
 
@@ -137,7 +138,7 @@ scale are computed copies.)");
         [](py::object self, std::optional<double> u, std::optional<double> z,
            std::optional<double> distance, double fov, int height, double h,
            std::optional<double> transition, std::optional<double> t, double kmax,
-           std::optional<double> k1, bool area, bool contrast, bool exact_area) {
+           std::optional<double> k1, bool area, bool contrast, bool exact_area, bool table) {
             if (transition && t) throw error("give transition or t, not both");
             view_spec view;
             view.u = given(u, "u", [](double x) { return x > 0 && x <= 1; }, "in (0, 1]");
@@ -154,6 +155,7 @@ scale are computed copies.)");
             params.area = area;
             params.contrast = contrast;
             params.exact_area = exact_area;
+            params.use_table = table;
             sprune_reader& reader = *self.cast<open_file&>().reader;
             pruned_result result{self, {}};
             {
@@ -168,6 +170,7 @@ scale are computed copies.)");
         py::arg("transition") = py::none(), py::arg("t") = py::none(),
         py::arg("kmax") = prune_params{}.kmax, py::arg("k1") = py::none(),
         py::arg("area") = true, py::arg("contrast") = true, py::arg("exact_area") = false,
+        py::arg("table") = true,
         R"(Prunes the file as `sprune prune` does; returns a sprune.Pruned.
 
 Give exactly one of u (fraction kept, (0, 1]), z (scaled distance, > 0) or
@@ -176,7 +179,8 @@ keywords are the command line's flags with its defaults: h (z where half the
 elements are pruned, > 1), transition or its alias t (half-size of the
 transition region, [0, 0.5], default 0.1), kmax (most elements a pixel sees),
 k1 (elements per pixel at z = 1; None estimates it), area=False is --no-area,
-contrast=False is --no-contrast, exact_area=True is --exact-area.
+contrast=False is --no-contrast, exact_area=True is --exact-area,
+table=False is --no-table (the file's calibration table ignored).
 Reads only the kept prefix of the file. Raises sprune.Error on bad values.)");
 }
 

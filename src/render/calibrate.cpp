@@ -104,7 +104,7 @@ struct tracer {
 struct view_measure {
     double coverage = 0;
     std::vector<double> hits, albedo, lum, sunlit;  // [T], [T][3], [T], [T][D]
-    std::vector<double> k;                          // [F]
+    std::vector<double> k, k_effective;             // [F]
     uint64_t rays = 0;
 };
 
@@ -164,12 +164,13 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
     // k: distinct elements of fully covered pixels, footprint by footprint,
     // pixels centred on hits spread over the view.
     out.k.assign(F, 0);
+    out.k_effective.assign(F, 0);
     const int S = m.params->k_samples;
     const size_t pixel_stride = std::max<size_t>(1, hit_cells.size() / size_t(std::max(1, m.params->k_pixels)));
     std::vector<uint32_t> seen;
     for (size_t f = 0; f < F; ++f) {
         const double side = (*m.footprints)[f] * m.element_size / m.radius;  // in view-plane units
-        double sum = 0;
+        double sum = 0, sum_effective = 0;
         uint64_t pixels = 0;
         for (size_t i = pixel_stride / 2; i < hit_cells.size(); i += pixel_stride) {
             seen.clear();
@@ -188,10 +189,21 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
                 }
             if (!full_pixel) continue;
             std::sort(seen.begin(), seen.end());
-            sum += double(std::unique(seen.begin(), seen.end()) - seen.begin());
+            double distinct = 0, sum_w2 = 0;
+            for (size_t a = 0; a < seen.size();) {
+                size_t b = a;
+                while (b < seen.size() && seen[b] == seen[a]) ++b;
+                const double w = double(b - a) / double(seen.size());
+                distinct += 1;
+                sum_w2 += w * w;
+                a = b;
+            }
+            sum += distinct;
+            sum_effective += 1 / sum_w2;
             ++pixels;
         }
         out.k[f] = pixels > 0 ? sum / double(pixels) : 0;
+        out.k_effective[f] = pixels > 0 ? sum_effective / double(pixels) : 0;
     }
     return out;
 }
@@ -242,7 +254,8 @@ double solve_factor(std::vector<std::pair<double, double>> points, double target
 
 calibration_table calibrate(const std::string& path, const calibrate_params& params, calibrate_report* report) {
     auto start = std::chrono::steady_clock::now();
-    if (params.directions < 4 || params.directions > 256) throw error("calibrate: directions must be in [4, 256]");
+    if (params.directions != 0 && (params.directions < 4 || params.directions > 256))
+        throw error("calibrate: directions must be 0 (automatic) or in [4, 256]");
     if (params.resolution < 16 || params.resolution > 2048) throw error("calibrate: resolution must be in [16, 2048]");
     auto reader = std::make_shared<sprune_reader>(path);
     const file_info& info = reader->info();
@@ -254,7 +267,6 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
     calibration_table table;
     table.type_count = uint32_t(std::max<size_t>(1, info.types.size()));
     table.transition = float(params.transition);
-    table.directions = sphere_directions(params.directions);
     table.footprints = {1, 2, 4, 8, 16, 32};
     table.levels = {1};
     for (int l = 1; l <= 64; ++l) {
@@ -264,6 +276,17 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
         if (kept_count(region, info.element_count) < params.min_kept) break;
         table.levels.push_back(float(u));
     }
+    // Automatic: the most directions whose table stays within 5% of the file
+    // (the sun table grows with their square, the file with its elements).
+    int directions = params.directions;
+    if (directions == 0) {
+        for (int candidate : {42, 26, 12, 6}) {
+            directions = candidate;
+            table.directions = sphere_directions(candidate);
+            if (double(serialized_bytes(table)) <= 0.05 * double(info.file_bytes)) break;
+        }
+    }
+    table.directions = sphere_directions(directions);
     table.allocate();
     const size_t L = table.level_count(), D = table.direction_count(), F = table.footprint_count(), T = table.type_count;
 
@@ -306,13 +329,14 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
             for (size_t f = 0; f < F; ++f) {
                 // No fully covered pixel at this footprint (an object smaller than
                 // the pixel): a pixel's elements grow with its area from the last count.
-                double k = v.k[f];
-                if (!(k > 0)) {
-                    double prev = f > 0 ? table.k[(l * F + f - 1) * D + d] : 1.0;
+                auto counted = [&](double measured, const std::vector<float>& a) {
+                    if (measured > 0) return measured;
+                    double prev = f > 0 ? a[(l * F + f - 1) * D + d] : 1.0;
                     double ratio = f > 0 ? table.footprints[f] / table.footprints[f - 1] : 1.0;
-                    k = std::max(1.0, prev * ratio * ratio);
-                }
-                table.k[(l * F + f) * D + d] = float(k);
+                    return std::max(1.0, prev * ratio * ratio);
+                };
+                table.k[(l * F + f) * D + d] = float(counted(v.k[f], table.k));
+                table.k_effective[(l * F + f) * D + d] = float(counted(v.k_effective[f], table.k_effective));
             }
             for (size_t t = 0; t < T; ++t) {
                 const double h = v.hits[t];

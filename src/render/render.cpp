@@ -95,30 +95,59 @@ using namespace render_detail;
 using render_detail::embree_device;
 using clock_type = std::chrono::steady_clock;
 
-// Shaded contrast about the image's own mean, for a lone object: a pixel
-// with coverage a (hits h of N samples) holds (sum of hit colours + (N - h)
-// background) / N, so pulling every hit colour c to m + alpha (c - m), m the
-// mean hit colour over the whole image, makes it
+// Shaded contrast for a lone object, about the image's own local mean hit
+// colour. A pixel of coverage a (hits h of N samples) holds (sum of hit
+// colours + (N - h) background) / N. Pruning adds noise that is independent
+// from pixel to pixel (each pixel averages its own, fewer, elements), while
+// the object's shading (lit and shadowed sides) is smooth over pixels: so
+// each hit colour c is pulled toward m, the mean hit colour of the pixels
+// within contrast_radius (coverage-weighted), as m + alpha (c - m), which
+// turns the pixel into
 //   alpha P + (1 - alpha) (a m + (1 - a) background),
-// exactly what the per-hit correction would give with the exact mean.
-void contrast_about_image_mean(image& img, double alpha, vec3f background) {
-    double sum[3] = {0, 0, 0}, hits = 0;
-    for (size_t p = 0; p + 3 < img.rgba.size(); p += 4) {
-        const double a = img.rgba[p + 3];
-        sum[0] += img.rgba[p] - (1 - a) * background.x;
-        sum[1] += img.rgba[p + 1] - (1 - a) * background.y;
-        sum[2] += img.rgba[p + 2] - (1 - a) * background.z;
-        hits += a;
-    }
-    if (!(hits > 0)) return;
-    const double mean[3] = {sum[0] / hits, sum[1] / hits, sum[2] / hits};
+// exactly what the per-hit correction gives with that mean, and needs no
+// estimate of it. The window's mean of 25 pixels carries 1/25 of a pixel's
+// noise; structure wider than it is kept.
+constexpr int contrast_radius = 2;
+
+void contrast_about_local_mean(image& img, double alpha, vec3f background) {
+    const int w = img.width, h = img.height;
+    const size_t n = size_t(w) * size_t(h);
+    // Per pixel: hit colour sums (r, g, b) and coverage; then box sums of them.
+    std::vector<double> hit(4 * n), row(4 * n), box(4 * n);
     const double bg[3] = {background.x, background.y, background.z};
-    for (size_t p = 0; p + 3 < img.rgba.size(); p += 4) {
-        const double a = img.rgba[p + 3];
-        for (int c = 0; c < 3; ++c)
-            img.rgba[p + size_t(c)] = float(alpha * img.rgba[p + size_t(c)] + (1 - alpha) * (a * mean[c] + (1 - a) * bg[c]));
+    for (size_t p = 0; p < n; ++p) {
+        const double a = img.rgba[4 * p + 3];
+        for (int c = 0; c < 3; ++c) hit[4 * p + size_t(c)] = img.rgba[4 * p + size_t(c)] - (1 - a) * bg[c];
+        hit[4 * p + 3] = a;
+    }
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x)
+            for (int c = 0; c < 4; ++c) {
+                double sum = 0;
+                for (int dx = std::max(0, x - contrast_radius); dx <= std::min(w - 1, x + contrast_radius); ++dx)
+                    sum += hit[4 * (size_t(y) * size_t(w) + size_t(dx)) + size_t(c)];
+                row[4 * (size_t(y) * size_t(w) + size_t(x)) + size_t(c)] = sum;
+            }
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x)
+            for (int c = 0; c < 4; ++c) {
+                double sum = 0;
+                for (int dy = std::max(0, y - contrast_radius); dy <= std::min(h - 1, y + contrast_radius); ++dy)
+                    sum += row[4 * (size_t(dy) * size_t(w) + size_t(x)) + size_t(c)];
+                box[4 * (size_t(y) * size_t(w) + size_t(x)) + size_t(c)] = sum;
+            }
+    for (size_t p = 0; p < n; ++p) {
+        const double a = img.rgba[4 * p + 3], covered = box[4 * p + 3];
+        if (!(a > 0 && covered > 0)) continue;
+        for (int c = 0; c < 3; ++c) {
+            const double mean = box[4 * p + size_t(c)] / covered;
+            float& v = img.rgba[4 * p + size_t(c)];
+            v = float(alpha * v + (1 - alpha) * (a * mean + (1 - a) * bg[c]));
+        }
     }
 }
+
+constexpr int min_prepass_spp = 4;
 
 double seconds_since(clock_type::time_point start) {
     return std::chrono::duration<double>(clock_type::now() - start).count();
@@ -227,6 +256,11 @@ render_result render(const render_scene& input) {
         std::vector<std::vector<vec3f>> mean;  // [object][type]
         std::vector<std::vector<uint8_t>> known;
     };
+    // The pre-passes shoot at least 4 x 4 samples a pixel, whatever the image's:
+    // the visible-area solve needs fractional coverage per pixel (at one sample
+    // a pixel is covered or not, and no factor moves it).
+    render_scene prepass_scene = scene;
+    prepass_scene.settings.spp = std::max(scene.settings.spp, min_prepass_spp);
     auto calibrate = [&](built_pass& pass) {
         // Sparse pairs need room: a frame under two strides is shot whole.
         int stride = s.prepass_divisor;
@@ -235,7 +269,7 @@ render_result render(const render_scene& input) {
         int h = stride == 1 ? scene.cam.height : std::max(1, scene.cam.height / stride);
         pass_sums sums;
         sums.resize(pass.objects);
-        pass_input in{&scene, pass.rtc->get(), &pass.objects, w, h, true, false, pass.shadow_epsilon, stride};
+        pass_input in{&prepass_scene, pass.rtc->get(), &pass.objects, w, h, true, false, pass.shadow_epsilon, stride};
         ++prepasses_done;
         progress_bar bar(progress_out,
                          "calibrating (pre-pass " + std::to_string(prepasses_done) + " of " +
@@ -352,7 +386,7 @@ render_result render(const render_scene& input) {
     bar.finish();
     device.check("rendering");
     if (main_pass.objects.size() == 1 && main_pass.objects[0].image_alpha < 1)
-        contrast_about_image_mean(result.img, main_pass.objects[0].image_alpha, s.background);
+        contrast_about_local_mean(result.img, main_pass.objects[0].image_alpha, s.background);
     st.render_seconds = seconds_since(start);
 
     for (size_t o = 0; o < main_pass.objects.size(); ++o) {

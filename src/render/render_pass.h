@@ -92,8 +92,8 @@ struct loaded_object {
     // means: the table's mean albedo of the hits this view sees.
     std::vector<vec3f> albedo_means;
     // A lone object with a table's shaded contrast: alpha applied to the
-    // image afterwards, around the mean hit colour the image itself has
-    // (render.cpp's contrast_about_image_mean); 1: none.
+    // image afterwards, around the local mean hit colour the image itself has
+    // (render.cpp's contrast_about_local_mean); 1: none.
     double image_alpha = 1;
     object_render_stats stats;
 

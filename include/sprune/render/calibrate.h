@@ -11,7 +11,9 @@
 namespace sprune {
 
 struct calibrate_params {
-    int directions = 26;       // view (and sun) directions over the whole sphere
+    // View (and sun) directions over the whole sphere; 0: the most of 42, 26,
+    // 12 and 6 whose table stays within 5% of the file.
+    int directions = 0;
     int resolution = 128;      // coverage samples per view: resolution^2 over the object's square
     int shading_hits = 2048;   // visible hits per view that trace a shadow ray toward every direction
     int k_pixels = 32;         // fully covered pixels per footprint and view whose elements are counted
