@@ -634,8 +634,28 @@ element_prefix sprune_reader::prefix(uint64_t count) {
 
 bool sprune_reader::verify_all() {
     try {
+        // The chunks not verified yet, a window at a time, each window's
+        // pages handed back after its checksums (they stay in the page cache,
+        // a later read maps them again): checking a large file keeps a few MiB
+        // of it resident, not all of it (`sprune info` on a large file).
+        const uint64_t page = static_cast<uint64_t>(::sysconf(_SC_PAGESIZE));
+        const uint64_t window = std::max<uint64_t>(1, (uint64_t{4} << 20) / info_.chunk_bytes) * info_.chunk_bytes;
+        for (uint64_t begin = body_offset_; begin < body_end_; begin += window) {
+            const uint64_t end = std::min(body_end_, begin + window);
+            const uint64_t first = (begin - body_offset_) / info_.chunk_bytes;
+            const uint64_t last = (end - 1 - body_offset_) / info_.chunk_bytes;
+            bool fresh = false;
+            for (uint64_t k = first; k <= last && !fresh; ++k)
+                fresh = !verified_[k].load(std::memory_order_acquire);
+            if (!fresh) continue;
+            verify_range(begin, end);
+            const uint64_t release_begin = (begin + page - 1) / page * page;
+            const uint64_t release_end = end / page * page;
+            if (release_begin < release_end)
+                ::madvise(const_cast<uint8_t*>(data_) + release_begin, release_end - release_begin, MADV_DONTNEED);
+        }
+        // Then the records, checked once (prefix keeps their pages).
         prefix(info_.element_count);
-        verify_range(body_offset_, body_end_);
         return true;
     } catch (const error&) {
         return false;
