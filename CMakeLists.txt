@@ -91,11 +91,51 @@ target_link_libraries(sprune_lab PUBLIC sprune_render PRIVATE PkgConfig::OIIO nl
 set_target_properties(sprune_lab PROPERTIES EXPORT_NAME lab)
 add_library(sprune::lab ALIAS sprune_lab)
 
-# The command line: one file per subcommand, thin over the library.
-file(GLOB SPRUNE_CLI_SOURCES CONFIGURE_DEPENDS src/cli/*.cpp)
-add_executable(sprune_cli ${SPRUNE_CLI_SOURCES})
+# The command line: one file per subcommand, thin over the library, built
+# into three programs so that a command loads only the libraries it uses
+# (src/cli/programs.h): `sprune`, the core's commands alone (no Embree, no
+# OpenImageIO: it starts in milliseconds); sprune-calibrate, with Embree and
+# TBB for calibrate and prepare --calibrate; sprune-full, every command. A
+# program hands a command it lacks to the one that has it (exec). The helpers
+# sit beside `sprune` in the build folder and are installed in
+# libexec/sprune; main.cpp is built into each with SPRUNE_CLI_PROGRAM.
+set(SPRUNE_CLI_CORE_SOURCES src/cli/demo.cpp src/cli/flags.cpp src/cli/generate.cpp
+  src/cli/generate_field.cpp src/cli/info.cpp src/cli/prepare.cpp src/cli/programs.cpp src/cli/prune.cpp)
+set(SPRUNE_CLI_CALIBRATE_SOURCES src/cli/calibrate.cpp)
+file(GLOB SPRUNE_CLI_FULL_SOURCES CONFIGURE_DEPENDS src/cli/*.cpp)
+list(REMOVE_ITEM SPRUNE_CLI_FULL_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/cli/main.cpp)
+foreach(source ${SPRUNE_CLI_CORE_SOURCES} ${SPRUNE_CLI_CALIBRATE_SOURCES})
+  list(REMOVE_ITEM SPRUNE_CLI_FULL_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/${source})
+endforeach()
+set(SPRUNE_LIBEXEC_DIR ${CMAKE_INSTALL_LIBEXECDIR}/sprune)
+file(RELATIVE_PATH SPRUNE_LIBEXEC_FROM_BIN ${CMAKE_INSTALL_FULL_BINDIR}
+  ${CMAKE_INSTALL_FULL_LIBEXECDIR}/sprune)
+add_library(sprune_cli_core OBJECT ${SPRUNE_CLI_CORE_SOURCES})
+target_link_libraries(sprune_cli_core PUBLIC sprune CLI11::CLI11 nlohmann_json::nlohmann_json)
+set_source_files_properties(src/cli/programs.cpp PROPERTIES
+  COMPILE_DEFINITIONS SPRUNE_LIBEXEC_FROM_BIN="${SPRUNE_LIBEXEC_FROM_BIN}")
+add_library(sprune_cli_calibrate_objects OBJECT ${SPRUNE_CLI_CALIBRATE_SOURCES})
+target_link_libraries(sprune_cli_calibrate_objects PUBLIC sprune_cli_core sprune_render)
+add_library(sprune_cli_full_objects OBJECT ${SPRUNE_CLI_FULL_SOURCES})
+target_link_libraries(sprune_cli_full_objects PUBLIC sprune_cli_core sprune_render sprune_lab)
+
+add_executable(sprune_cli src/cli/main.cpp)
 set_target_properties(sprune_cli PROPERTIES OUTPUT_NAME sprune)
-target_link_libraries(sprune_cli PRIVATE sprune sprune_render sprune_lab CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_compile_definitions(sprune_cli PRIVATE SPRUNE_CLI_PROGRAM=0)
+target_link_libraries(sprune_cli PRIVATE sprune_cli_core)
+add_executable(sprune_cli_calibrate src/cli/main.cpp)
+set_target_properties(sprune_cli_calibrate PROPERTIES OUTPUT_NAME sprune-calibrate)
+target_compile_definitions(sprune_cli_calibrate PRIVATE SPRUNE_CLI_PROGRAM=1)
+target_link_libraries(sprune_cli_calibrate PRIVATE sprune_cli_core sprune_cli_calibrate_objects)
+# sprune_render's link line names OpenImageIO, which calibrate's objects never
+# use: --as-needed leaves it out of this program.
+target_link_options(sprune_cli_calibrate PRIVATE LINKER:--as-needed)
+add_executable(sprune_cli_full src/cli/main.cpp)
+set_target_properties(sprune_cli_full PROPERTIES OUTPUT_NAME sprune-full)
+target_compile_definitions(sprune_cli_full PRIVATE SPRUNE_CLI_PROGRAM=2)
+target_link_libraries(sprune_cli_full PRIVATE sprune_cli_core sprune_cli_calibrate_objects sprune_cli_full_objects)
+# Building `sprune` builds the programs it hands commands to.
+add_dependencies(sprune_cli sprune_cli_calibrate sprune_cli_full)
 
 # The Python module `sprune` (src/python), over the core library only.
 # pybind11 would take the first python3 on PATH (a pyenv one, say); the module
@@ -182,6 +222,7 @@ install(TARGETS sprune sprune_render sprune_lab EXPORT sprune-targets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(TARGETS sprune_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS sprune_cli_calibrate sprune_cli_full RUNTIME DESTINATION ${SPRUNE_LIBEXEC_DIR})
 install(DIRECTORY include/sprune DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(EXPORT sprune-targets NAMESPACE sprune:: DESTINATION ${SPRUNE_PACKAGE_DIR})
 configure_package_config_file(cmake/sprune-config.cmake.in
@@ -201,6 +242,7 @@ if(SPRUNE_TESTS)
     -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/tests/install
     -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install-test
     -DLIBDIR=${CMAKE_INSTALL_LIBDIR}
+    -DLIBEXECDIR=${CMAKE_INSTALL_LIBEXECDIR}
     -DCXX_COMPILER=${CMAKE_CXX_COMPILER}
     -DGENERATOR=${CMAKE_GENERATOR}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/tests/install/run.cmake)

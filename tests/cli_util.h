@@ -49,16 +49,22 @@ struct temp_dir {
     std::string operator/(const std::string& file) const { return (path / file).string(); }
 };
 
-// Runs `PREFIX sprune ARGS` (arguments already shell-quoted where needed).
-inline run_result run_sprune_command(const std::string& prefix, const std::string& args, const temp_dir& dir) {
+// Runs `PREFIX PROGRAM ARGS` (arguments already shell-quoted where needed).
+inline run_result run_program(const std::string& prefix, const std::string& program, const std::string& args,
+                              const temp_dir& dir) {
     std::string out = dir / ".stdout", err = dir / ".stderr";
-    std::string cmd = prefix + std::string(SPRUNE_CLI_PATH) + " " + args + " >" + out + " 2>" + err + " </dev/null";
+    std::string cmd = prefix + program + " " + args + " >" + out + " 2>" + err + " </dev/null";
     int status = std::system(cmd.c_str());
     run_result r;
     r.code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
     r.out = slurp(out);
     r.err = slurp(err);
     return r;
+}
+
+// Runs `PREFIX sprune ARGS` (arguments already shell-quoted where needed).
+inline run_result run_sprune_command(const std::string& prefix, const std::string& args, const temp_dir& dir) {
+    return run_program(prefix, SPRUNE_CLI_PATH, args, dir);
 }
 
 // Runs `sprune ARGS` (arguments already shell-quoted where needed).

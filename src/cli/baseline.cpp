@@ -8,9 +8,8 @@
 
 namespace sprune::cli {
 
-void add_baseline(CLI::App& app) {
-    auto* c = app.add_subcommand(
-        "baseline", "a JSON scene unpruned flattened, unpruned instanced and pruned: memory, time and noise");
+void add_baseline(CLI::App& command) {
+    CLI::App* c = &command;
     auto p = std::make_shared<baseline_params>();
     auto budget = std::make_shared<std::string>();
     c->add_option("scene", p->scene, "JSON scene (e.g. from `sprune generate landscape`)")->required();

@@ -33,17 +33,8 @@ void calibrate_into(const std::string& input, const std::string& output, const c
     }
 }
 
-void add_calibrate_flags(CLI::App& c, calibrate_params& p) {
-    c.add_option("--directions", p.directions, "view and sun directions over the sphere, [4, 256]")->capture_default_str();
-    c.add_option("--resolution", p.resolution, "coverage samples per view: this squared, [16, 2048]")
-        ->capture_default_str();
-    c.add_option("--calibrate-threads", p.threads, "threads (0: all)")->capture_default_str();
-}
-
-void add_calibrate(CLI::App& app) {
-    auto* c = app.add_subcommand("calibrate",
-                                 "measure a .sprune file's corrections once (coverage, shading, elements per pixel) "
-                                 "and store them in it, so that renders need no unpruned pre-pass");
+void add_calibrate(CLI::App& command) {
+    CLI::App* c = &command;
     auto p = std::make_shared<calibrate_params>();
     auto input = std::make_shared<std::string>();
     auto output = std::make_shared<std::string>();

@@ -13,32 +13,35 @@
 
 namespace sprune::cli {
 
-void add_generate(CLI::App& app);
+// Each add_NAME fills in the subcommand NAME, already added to the app with
+// its description (main.cpp's table of commands).
+void add_generate(CLI::App& command);
 void add_generate_field(CLI::App& generate);  // `generate field`, under generate
-void add_prepare(CLI::App& app);
-void add_info(CLI::App& app);
-void add_prune(CLI::App& app);
-void add_demo(CLI::App& app);
-void add_figure2(CLI::App& app);
-void add_render(CLI::App& app);
-void add_compare(CLI::App& app);
-void add_recede(CLI::App& app);
-void add_baseline(CLI::App& app);
-void add_video(CLI::App& app);
-void add_flicker(CLI::App& app);
-void add_plot(CLI::App& app);
-void add_movie(CLI::App& app);  // `movie recede`
-void add_calibrate(CLI::App& app);
+void add_prepare(CLI::App& command);
+void add_info(CLI::App& command);
+void add_prune(CLI::App& command);
+void add_demo(CLI::App& command);
+void add_figure2(CLI::App& command);
+void add_render(CLI::App& command);
+void add_compare(CLI::App& command);
+void add_recede(CLI::App& command);
+void add_baseline(CLI::App& command);
+void add_video(CLI::App& command);
+void add_flicker(CLI::App& command);
+void add_plot(CLI::App& command);
+void add_movie(CLI::App& command);  // `movie recede`
+void add_calibrate(CLI::App& command);
 
 // Measures input's calibration table and writes input with it to output
-// (calibrate.cpp; prepare --calibrate uses it too).
+// (calibrate.cpp; prepare --calibrate uses it too, after
+// run_in(program::calibrate)).
 void calibrate_into(const std::string& input, const std::string& output, const calibrate_params& params, bool quiet);
 void add_calibrate_flags(CLI::App& command, calibrate_params& params);
 
 // read_image with its error on one line (OpenImageIO's may span several),
 // and "PATH: no such file" when it is missing (compare.cpp).
 image read_image_one_line(const std::string& path);
-// A message with its line breaks turned into spaces, trailing ones dropped.
+// A message with its line breaks turned into spaces, trailing ones dropped (flags.cpp).
 std::string one_line(std::string message);
 
 // The pruning flags of `prune` (and later `render`): h, transition, kmax, k1,

@@ -9,13 +9,6 @@
 
 namespace sprune::cli {
 
-std::string one_line(std::string what) {
-    while (!what.empty() && (what.back() == '\n' || what.back() == ' ')) what.pop_back();
-    for (char& ch : what)
-        if (ch == '\n' || ch == '\r') ch = ' ';
-    return what;
-}
-
 // The error contract is one line: OpenImageIO's messages may span several.
 image read_image_one_line(const std::string& path) {
     std::error_code ec;
@@ -55,8 +48,8 @@ void print_line(const char* key, double v, const std::string& undefined) {
 
 }  // namespace
 
-void add_compare(CLI::App& app) {
-    auto* c = app.add_subcommand("compare", "image metrics of a test render against a reference");
+void add_compare(CLI::App& command) {
+    CLI::App* c = &command;
     auto ref_path = std::make_shared<std::string>();
     auto test_path = std::make_shared<std::string>();
     auto json = std::make_shared<bool>(false);

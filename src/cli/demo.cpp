@@ -10,8 +10,8 @@
 
 namespace sprune::cli {
 
-void add_demo(CLI::App& app) {
-    auto* c = app.add_subcommand("demo", "generate, prepare and prune the built-in plant");
+void add_demo(CLI::App& command) {
+    CLI::App* c = &command;
     auto dir = std::make_shared<std::string>("out/demo");
     auto plant = std::make_shared<plant_params>();
     auto params = std::make_shared<prune_params>();

@@ -6,8 +6,8 @@
 
 namespace sprune::cli {
 
-void add_figure2(CLI::App& app) {
-    auto* c = app.add_subcommand("figure2", "the plant far away: unpruned, pruned, area- and contrast-corrected");
+void add_figure2(CLI::App& command) {
+    CLI::App* c = &command;
     auto p = std::make_shared<figure2_params>();
     c->add_option("-o,--output", p->dir, "output folder")->capture_default_str();
     c->add_option("--leaves", p->leaves, "leaves of the built-in plant")->capture_default_str();

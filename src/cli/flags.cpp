@@ -1,8 +1,9 @@
-// Flags shared by the subcommands that prune.
+// Flags shared by the subcommands that prune (and calibrate), and the one-line messages.
 #include <cmath>
 #include <stdexcept>
 
 #include "commands.h"
+#include "sprune/render/calibrate.h"
 
 namespace sprune::cli {
 
@@ -53,6 +54,20 @@ void add_view_flags(CLI::App& c, view_spec& v) {
         ->capture_default_str();
     c.add_option("--height", v.height_px, "image height in pixels (with --distance)")
         ->capture_default_str();
+}
+
+void add_calibrate_flags(CLI::App& c, calibrate_params& p) {
+    c.add_option("--directions", p.directions, "view and sun directions over the sphere, [4, 256]")->capture_default_str();
+    c.add_option("--resolution", p.resolution, "coverage samples per view: this squared, [16, 2048]")
+        ->capture_default_str();
+    c.add_option("--calibrate-threads", p.threads, "threads (0: all)")->capture_default_str();
+}
+
+std::string one_line(std::string what) {
+    while (!what.empty() && (what.back() == '\n' || what.back() == ' ')) what.pop_back();
+    for (char& ch : what)
+        if (ch == '\n' || ch == '\r') ch = ' ';
+    return what;
 }
 
 nlohmann::json plan_json(const prune_plan& p) {

@@ -47,10 +47,8 @@ void check_parent(const std::string& file, const char* flag) {
 
 }  // namespace
 
-void add_flicker(CLI::App& app) {
-    auto* c = app.add_subcommand("flicker",
-                                 "the frame-to-frame change a pruned sequence adds: frames of TESTDIR against "
-                                 "REFDIR's, matched by sorted file name");
+void add_flicker(CLI::App& command) {
+    CLI::App* c = &command;
     struct flags {
         std::string ref_dir, test_dir, csv, plot;
         bool json = false;

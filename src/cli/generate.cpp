@@ -8,8 +8,8 @@
 
 namespace sprune::cli {
 
-void add_generate(CLI::App& app) {
-    auto* generate = app.add_subcommand("generate", "make a built-in model");
+void add_generate(CLI::App& command) {
+    CLI::App* generate = &command;
     generate->require_subcommand(1);
     auto* plant = generate->add_subcommand("plant", "a bush of leaves on branching stems (Figure 1)");
     auto params = std::make_shared<plant_params>();

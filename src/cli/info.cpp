@@ -10,8 +10,8 @@ namespace {
 nlohmann::json vec_json(vec3f v) { return {v.x, v.y, v.z}; }
 }  // namespace
 
-void add_info(CLI::App& app) {
-    auto* c = app.add_subcommand("info", "describe a .sprune file and verify its checksums");
+void add_info(CLI::App& command) {
+    CLI::App* c = &command;
     auto input = std::make_shared<std::string>();
     auto json = std::make_shared<bool>(false);
     c->add_option("input", *input, ".sprune file")->required();

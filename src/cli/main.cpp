@@ -1,36 +1,106 @@
 // sprune: the command line. Every failure is one line on standard error and
 // a non-zero exit: 1 for bad input, 2 for bad usage (a flag CLI11 refuses),
-// 70 for a bug.
+// 70 for a bug. This file is built into each of the three programs
+// (programs.h), SPRUNE_CLI_PROGRAM saying which: 0 sprune, 1 sprune-calibrate,
+// 2 sprune-full.
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <new>
+#include <stdexcept>
 
 #include "commands.h"
+#include "programs.h"
 #include "sprune/common.h"
 #include "sprune/text_file.h"
+
+#if SPRUNE_CLI_PROGRAM >= 1
+#define SPRUNE_IF_CALIBRATE(add) add
+#else
+#define SPRUNE_IF_CALIBRATE(add) nullptr
+#endif
+#if SPRUNE_CLI_PROGRAM >= 2
+#define SPRUNE_IF_FULL(add) add
+#else
+#define SPRUNE_IF_FULL(add) nullptr
+#endif
+
+namespace sprune::cli {
+
+namespace {
+
+// Every command, in the order --help lists them, with the program that has
+// it; add is null in the programs without it.
+struct command_entry {
+    const char* name;
+    const char* description;
+    program needs;
+    void (*add)(CLI::App& command);
+};
+
+constexpr command_entry commands[] = {
+    {"generate", "make a built-in model", program::core, add_generate},
+    {"prepare", "find the elements of a mesh and store them in reverse pruning order",
+     program::core, add_prepare},
+    {"calibrate",
+     "measure a .sprune file's corrections once (coverage, shading, elements per pixel) and store "
+     "them in it, so that renders need no unpruned pre-pass",
+     program::calibrate, SPRUNE_IF_CALIBRATE(add_calibrate)},
+    {"info", "describe a .sprune file and verify its checksums", program::core, add_info},
+    {"prune", "keep the elements that survive at a distance, corrected", program::core, add_prune},
+    {"demo", "generate, prepare and prune the built-in plant", program::core, add_demo},
+    {"figure2", "the plant far away: unpruned, pruned, area- and contrast-corrected", program::full,
+     SPRUNE_IF_FULL(add_figure2)},
+    {"render", "ray trace a pruned .sprune file or a JSON scene", program::full,
+     SPRUNE_IF_FULL(add_render)},
+    {"compare", "image metrics of a test render against a reference", program::full,
+     SPRUNE_IF_FULL(add_compare)},
+    {"recede", "Figure 7: time and memory, pruned / unpruned, as the plant recedes", program::full,
+     SPRUNE_IF_FULL(add_recede)},
+    {"baseline",
+     "a JSON scene unpruned flattened, unpruned instanced and pruned: memory, time and noise",
+     program::full, SPRUNE_IF_FULL(add_baseline)},
+    {"video", "assemble a folder of frames into a movie with ffmpeg (if installed)", program::full,
+     SPRUNE_IF_FULL(add_video)},
+    {"flicker",
+     "the frame-to-frame change a pruned sequence adds: frames of TESTDIR against REFDIR's, "
+     "matched by sorted file name",
+     program::full, SPRUNE_IF_FULL(add_flicker)},
+    {"plot", "draw plots with gnuplot", program::full, SPRUNE_IF_FULL(add_plot)},
+    {"movie", "movies that measure popping", program::full, SPRUNE_IF_FULL(add_movie)},
+};
+
+}  // namespace
+
+#if SPRUNE_CLI_PROGRAM < 1
+// prepare --calibrate hands itself to sprune-calibrate (run_in) before it
+// starts, so that this program's prepare never gets here.
+void calibrate_into(const std::string&, const std::string&, const calibrate_params&, bool) {
+    throw std::logic_error("calibrate_into called in a program without the renderer");
+}
+#endif
+
+}  // namespace sprune::cli
 
 int main(int argc, char** argv) {
     // Ctrl-C or a kill leaves no temporary file behind.
     sprune::remove_temporaries_on_signals();
+    sprune::cli::set_program(static_cast<sprune::cli::program>(SPRUNE_CLI_PROGRAM), argv);
     CLI::App app{"sprune: stochastic pruning of objects made of many small elements"};
     app.require_subcommand(1);
     app.set_version_flag("--version", "sprune 0.1.0");
-    sprune::cli::add_generate(app);
-    sprune::cli::add_prepare(app);
-    sprune::cli::add_calibrate(app);
-    sprune::cli::add_info(app);
-    sprune::cli::add_prune(app);
-    sprune::cli::add_demo(app);
-    sprune::cli::add_figure2(app);
-    sprune::cli::add_render(app);
-    sprune::cli::add_compare(app);
-    sprune::cli::add_recede(app);
-    sprune::cli::add_baseline(app);
-    sprune::cli::add_video(app);
-    sprune::cli::add_flicker(app);
-    sprune::cli::add_plot(app);
-    sprune::cli::add_movie(app);
+    for (const sprune::cli::command_entry& entry : sprune::cli::commands) {
+        CLI::App* command = app.add_subcommand(entry.name, entry.description);
+        if (entry.add) {
+            entry.add(*command);
+        } else {
+            // Another program has it: all that follows its name, --help
+            // included, is for that program to read.
+            command->set_help_flag();
+            command->prefix_command();
+            command->callback([&entry] { sprune::cli::run_in(entry.needs, entry.name); });
+        }
+    }
     try {
         app.parse(argc, argv);
     } catch (const CLI::Success& e) {  // --help, --version

@@ -7,8 +7,8 @@
 
 namespace sprune::cli {
 
-void add_movie(CLI::App& app) {
-    auto* movie = app.add_subcommand("movie", "movies that measure popping");
+void add_movie(CLI::App& command) {
+    CLI::App* movie = &command;
     movie->require_subcommand(1);
     auto* c = movie->add_subcommand(
         "recede", "the plant from z = 1 to 50: unpruned, t = 0, t = 0.1 by area and by opacity; flicker of each");

@@ -6,8 +6,8 @@
 
 namespace sprune::cli {
 
-void add_plot(CLI::App& app) {
-    auto* plot = app.add_subcommand("plot", "draw plots with gnuplot");
+void add_plot(CLI::App& command) {
+    CLI::App* plot = &command;
     plot->require_subcommand(1);
     auto* curves = plot->add_subcommand(
         "curves", "the paper's Figure 3 (u against z), 4 (s against x) and 6 (alpha against z), as CSV and PNG");

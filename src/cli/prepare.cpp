@@ -2,12 +2,13 @@
 #include <cstdio>
 
 #include "commands.h"
+#include "programs.h"
 #include "sprune/pipeline.h"
 
 namespace sprune::cli {
 
-void add_prepare(CLI::App& app) {
-    auto* c = app.add_subcommand("prepare", "find the elements of a mesh and store them in reverse pruning order");
+void add_prepare(CLI::App& command) {
+    CLI::App* c = &command;
     auto p = std::make_shared<prepare_params>();
     auto input = std::make_shared<std::string>();
     auto output = std::make_shared<std::string>();
@@ -29,6 +30,9 @@ void add_prepare(CLI::App& app) {
                 "measure the calibration table too (sprune calibrate), so that renders need no pre-pass");
     add_calibrate_flags(*c, *cp);
     c->callback([=] {
+        // Calibrating is the renderer's (Embree): this program hands the
+        // whole command to sprune-calibrate before it does anything.
+        if (*calibrate) run_in(program::calibrate, "prepare --calibrate");
         p->order = parse_order_method(*order);
         p->mode = parse_scale_mode(*mode);
         if (!(p->weld >= 0)) throw error("--weld must be >= 0");

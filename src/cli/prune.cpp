@@ -6,8 +6,8 @@
 
 namespace sprune::cli {
 
-void add_prune(CLI::App& app) {
-    auto* c = app.add_subcommand("prune", "keep the elements that survive at a distance, corrected");
+void add_prune(CLI::App& command) {
+    CLI::App* c = &command;
     auto params = std::make_shared<prune_params>();
     auto view = std::make_shared<view_spec>();
     auto input = std::make_shared<std::string>();

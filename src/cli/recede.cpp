@@ -9,8 +9,8 @@
 
 namespace sprune::cli {
 
-void add_recede(CLI::App& app) {
-    auto* c = app.add_subcommand("recede", "Figure 7: time and memory, pruned / unpruned, as the plant recedes");
+void add_recede(CLI::App& command) {
+    CLI::App* c = &command;
     auto p = std::make_shared<figure7_params>();
     auto no_plot = std::make_shared<bool>(false);
     c->add_option("-o,--output", p->dir, "output folder")->capture_default_str();

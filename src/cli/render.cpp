@@ -103,8 +103,8 @@ void print_summary(const render_stats& s, const std::string& output) {
 
 }  // namespace
 
-void add_render(CLI::App& app) {
-    auto* c = app.add_subcommand("render", "ray trace a pruned .sprune file or a JSON scene");
+void add_render(CLI::App& command) {
+    CLI::App* c = &command;
     auto f = std::make_shared<render_flags>();
     c->add_option("input", f->input, ".sprune file (camera by flags) or .json scene")->required();
     c->add_option("-o,--output", f->output,

@@ -6,8 +6,8 @@
 
 namespace sprune::cli {
 
-void add_video(CLI::App& app) {
-    auto* c = app.add_subcommand("video", "assemble a folder of frames into a movie with ffmpeg (if installed)");
+void add_video(CLI::App& command) {
+    CLI::App* c = &command;
     auto p = std::make_shared<video_params>();
     c->add_option("dir", p->dir, "the frames' folder (every frame from the first to the last must be there)")
         ->required();

@@ -5,10 +5,10 @@
 # the installed `sprune` itself does.
 #
 #   cmake -DBUILD_DIR=... -DSOURCE_DIR=.../tests/install -DWORK_DIR=... -DLIBDIR=lib
-#         -DCXX_COMPILER=... -DGENERATOR=... -P run.cmake
+#         -DLIBEXECDIR=libexec -DCXX_COMPILER=... -DGENERATOR=... -P run.cmake
 cmake_minimum_required(VERSION 3.25)
 
-foreach(var BUILD_DIR SOURCE_DIR WORK_DIR LIBDIR CXX_COMPILER GENERATOR)
+foreach(var BUILD_DIR SOURCE_DIR WORK_DIR LIBDIR LIBEXECDIR CXX_COMPILER GENERATOR)
   if(NOT DEFINED ${var})
     message(FATAL_ERROR "run.cmake: -D${var}=... is required")
   endif()
@@ -47,7 +47,8 @@ list(LENGTH headers header_count)
 if(header_count EQUAL 0)
   message(FATAL_ERROR "no headers found in the source tree")
 endif()
-foreach(path bin/sprune ${LIBDIR}/libsprune.a ${LIBDIR}/libsprune_render.a ${LIBDIR}/libsprune_lab.a
+foreach(path bin/sprune ${LIBEXECDIR}/sprune/sprune-calibrate ${LIBEXECDIR}/sprune/sprune-full
+        ${LIBDIR}/libsprune.a ${LIBDIR}/libsprune_render.a ${LIBDIR}/libsprune_lab.a
         ${LIBDIR}/cmake/sprune/sprune-config.cmake
         ${LIBDIR}/cmake/sprune/sprune-config-version.cmake
         ${LIBDIR}/cmake/sprune/sprune-targets.cmake)
@@ -60,7 +61,8 @@ foreach(header ${headers})
     message(FATAL_ERROR "header not installed: ${prefix}/include/${header}")
   endif()
 endforeach()
-message(STATUS "ok: installed bin/sprune, ${LIBDIR}/libsprune{,_render,_lab}.a, "
+message(STATUS "ok: installed bin/sprune, ${LIBEXECDIR}/sprune/sprune-{calibrate,full}, "
+               "${LIBDIR}/libsprune{,_render,_lab}.a, "
                "${LIBDIR}/cmake/sprune/, ${header_count} headers")
 
 # The example docs/api.md shows is this main.cpp, as it is.
@@ -97,6 +99,17 @@ expect("elements (sprune info)" "${elements}" 2000)
 if(NOT kept GREATER 0 OR NOT kept LESS elements)
   message(FATAL_ERROR "sprune prune kept ${kept} of ${elements} at u = ${u}")
 endif()
+
+# The installed `sprune` hands render and calibrate to the programs in
+# libexec/sprune.
+run("sprune render" COMMAND ${sprune} render plant.sprune --u ${u} --width 16 --spp 1 --quiet -o render.png)
+if(NOT EXISTS ${WORK_DIR}/render.png)
+  message(FATAL_ERROR "the installed sprune render wrote no render.png")
+endif()
+run("sprune calibrate" COMMAND ${sprune} calibrate plant.sprune --directions 4 --resolution 16 -o calibrated.sprune)
+run("sprune info of the calibrated file" OUT calibrated_json COMMAND ${sprune} info calibrated.sprune --json)
+string(JSON calibrated_version GET "${calibrated_json}" version)
+expect("version of the calibrated file" "${calibrated_version}" 2)
 
 run("the outside program" OUT example COMMAND ${WORK_DIR}/build/prune_example plant.sprune ${u})
 message(STATUS "prune_example printed:\n${example}")
