@@ -110,13 +110,14 @@ nlohmann::json metrics(const temp_dir& dir, const std::string& ref, const std::s
     return nlohmann::json::parse(r.out);
 }
 
-// A plant calibrated once, rendered from views and suns the calibration's
-// direction set does not contain, at u = 0.1: the table's render against the
-// unpruned one, and the pruned render with the formula's corrections (1/u,
-// equation 17) beside it.
+// The built-in plant (320,000 leaves) calibrated once, rendered at 320 x 320
+// from views and suns the calibration's direction set does not contain, at
+// u = 0.1: the table's render against the unpruned one (the goals: mean
+// error at most 0.02, detail contrast within 15%), the formula's beside it.
+// scripts/lab/heldout measures the whole held-out table.
 TEST(CalibrationTable, CalibratedPlantRendersFaithfullyWithoutPrepass) {
     temp_dir dir("calibration-table");
-    ASSERT_EQ(run_sprune("generate plant --leaves 20000 -o " + dir / "p.ply", dir).code, 0);
+    ASSERT_EQ(run_sprune("generate plant -o " + dir / "p.ply", dir).code, 0);
     run_result prep = run_sprune("prepare " + dir / "p.ply" + " -o " + dir / "p.sprune", dir);
     ASSERT_EQ(prep.code, 0) << prep.err;
     {
@@ -126,9 +127,6 @@ TEST(CalibrationTable, CalibratedPlantRendersFaithfullyWithoutPrepass) {
     }
     run_result cal = run_sprune("calibrate " + dir / "p.sprune" + " -o " + dir / "c.sprune", dir);
     ASSERT_EQ(cal.code, 0) << cal.err;
-    run_result again = run_sprune("calibrate " + dir / "p.sprune" + " -o " + dir / "c2.sprune", dir);
-    ASSERT_EQ(again.code, 0) << again.err;
-    EXPECT_EQ(slurp(dir / "c.sprune"), slurp(dir / "c2.sprune")) << "calibration is deterministic";
     {
         sprune::sprune_reader calibrated(dir / "c.sprune");
         EXPECT_EQ(calibrated.info().version, 2u);
@@ -155,7 +153,7 @@ TEST(CalibrationTable, CalibratedPlantRendersFaithfullyWithoutPrepass) {
         auto scene = [&](const std::string& name, nlohmann::json object) {
             object["file"] = dir / "c.sprune";
             nlohmann::json s = {{"camera", camera},
-                                {"image", {{"width", 96}, {"height", 96}, {"spp", 6}}},
+                                {"image", {{"width", 320}, {"height", 320}, {"spp", 8}}},
                                 {"sun", {{"direction", {v.sun.x, v.sun.y, v.sun.z}}}},
                                 {"objects", {object}}};
             write_file(dir / (name + ".json"), s.dump());
@@ -175,6 +173,8 @@ TEST(CalibrationTable, CalibratedPlantRendersFaithfullyWithoutPrepass) {
         nlohmann::json m = metrics(dir, tag + "ref.exr", tag + "table.exr");
         nlohmann::json c = metrics(dir, tag + "ref.exr", tag + "cheap.exr");
         EXPECT_LE(m["mean_rel_error"].get<double>(), 0.02) << tag << " (formula's: " << c["mean_rel_error"] << ")";
+        EXPECT_GE(m["detail_contrast_ratio"].get<double>(), 0.85) << tag << " (formula's: " << c["detail_contrast_ratio"] << ")";
+        EXPECT_LE(m["detail_contrast_ratio"].get<double>(), 1.15) << tag << " (formula's: " << c["detail_contrast_ratio"] << ")";
     }
 }
 
@@ -193,6 +193,8 @@ TEST(CalibrationTable, CoverageHoldsAtEverySampleCount) {
     ASSERT_EQ(run_sprune("generate plant --leaves 20000 -o " + dir / "p.ply", dir).code, 0);
     ASSERT_EQ(run_sprune("prepare " + dir / "p.ply" + " -o " + dir / "p.sprune", dir).code, 0);
     ASSERT_EQ(run_sprune("calibrate " + dir / "p.sprune" + " -o " + dir / "c.sprune --directions 12", dir).code, 0);
+    ASSERT_EQ(run_sprune("calibrate " + dir / "p.sprune" + " -o " + dir / "c2.sprune --directions 12 --calibrate-threads 1", dir).code, 0);
+    EXPECT_EQ(slurp(dir / "c.sprune"), slurp(dir / "c2.sprune")) << "calibration is deterministic, whatever the threads";
     for (int spp : {1, 2, 3, 4, 6, 8, 12, 16}) {
         const std::string flags = " --u 0.5 --width 64 --height 64 --quiet --spp " + std::to_string(spp);
         ASSERT_EQ(run_sprune("render " + dir / "p.sprune" + flags + " --prune off -o " + dir / "ref.exr", dir).code, 0);
