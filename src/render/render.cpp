@@ -120,22 +120,22 @@ void contrast_about_local_mean(image& img, double alpha, vec3f background) {
         for (int c = 0; c < 3; ++c) hit[4 * p + size_t(c)] = img.rgba[4 * p + size_t(c)] - (1 - a) * bg[c];
         hit[4 * p + 3] = a;
     }
-    for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x)
-            for (int c = 0; c < 4; ++c) {
-                double sum = 0;
-                for (int dx = std::max(0, x - contrast_radius); dx <= std::min(w - 1, x + contrast_radius); ++dx)
-                    sum += hit[4 * (size_t(y) * size_t(w) + size_t(dx)) + size_t(c)];
-                row[4 * (size_t(y) * size_t(w) + size_t(x)) + size_t(c)] = sum;
+    // Box sums of radius contrast_radius, along x (step 1) then along y (step w).
+    auto box_pass = [&](const std::vector<double>& from, std::vector<double>& to, bool along_x) {
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x) {
+                const int at = along_x ? x : y, size = along_x ? w : h;
+                const ptrdiff_t step = along_x ? 1 : w, here = ptrdiff_t(y) * w + x;
+                for (int c = 0; c < 4; ++c) {
+                    double sum = 0;
+                    for (int d = std::max(0, at - contrast_radius); d <= std::min(size - 1, at + contrast_radius); ++d)
+                        sum += from[size_t(4 * (here + (d - at) * step) + c)];
+                    to[size_t(4 * here + c)] = sum;
+                }
             }
-    for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x)
-            for (int c = 0; c < 4; ++c) {
-                double sum = 0;
-                for (int dy = std::max(0, y - contrast_radius); dy <= std::min(h - 1, y + contrast_radius); ++dy)
-                    sum += row[4 * (size_t(dy) * size_t(w) + size_t(x)) + size_t(c)];
-                box[4 * (size_t(y) * size_t(w) + size_t(x)) + size_t(c)] = sum;
-            }
+    };
+    box_pass(hit, row, true);
+    box_pass(row, box, false);
     for (size_t p = 0; p < n; ++p) {
         const double a = img.rgba[4 * p + 3], covered = box[4 * p + 3];
         if (!(a > 0 && covered > 0)) continue;
