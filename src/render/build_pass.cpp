@@ -130,12 +130,14 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
     const prune_params& params = planned.params;
     const bool unpruned = planned.unpruned;
     // The file's calibration table, where it replaces the pre-passes: the
-    // albedo is pulled toward its type's mean by the table's alpha (equation
-    // 8 with the counted k: it keeps the mean albedo exactly), and the shaded
-    // colour then moves by m_u - m_p, the unpruned and pruned mean shaded
-    // colours m = albedo (sky + sun sunlit) of the table for this scene's sky
-    // and sun (a difference, so that the table's own interpolation error,
-    // common to both, cancels; shade_alpha stays 1).
+    // albedo is pulled toward the mean albedo of the hits this view sees by
+    // the table's alpha (equation 8 with the counted effective k), and the
+    // shaded colour then moves by m_u - m_p, the unpruned and pruned mean
+    // shaded colours m = albedo (sky + sun sunlit) of the table for this
+    // scene's sky and sun (a difference, so that the table's own
+    // interpolation error, common to both, cancels; shade_alpha stays 1). A
+    // type the table's views near this one never saw keeps its colours and
+    // the file's type mean.
     const bool table = planned.table && !unpruned && planned.plan.region.u < 1;
     const calibration_lookup& look = planned.lookup;
     auto use_table_means = [&] {
@@ -146,8 +148,13 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
             obj.mean_shaded[t] = mul(look.albedo_unpruned[t], scene.sky + scene.sun.color * float(look.sunlit_unpruned[t]));
             obj.mean_pruned[t] = mul(look.albedo_pruned[t], scene.sky + scene.sun.color * float(look.sunlit_pruned[t]));
         }
-        obj.mean_known.assign(obj.mean_shaded.size(), 1);
+        const std::vector<element_type>& types = headers.get(spec.file).types;
+        obj.mean_known.assign(obj.mean_shaded.size(), 0);
         obj.albedo_means = look.albedo_pruned;
+        for (size_t t = 0; t < obj.mean_known.size(); ++t) {
+            obj.mean_known[t] = luminance(look.albedo_unpruned[t]) > 0 && luminance(look.albedo_pruned[t]) > 0;
+            if (!obj.mean_known[t] && t < types.size()) obj.albedo_means[t] = types[t].mean_color;
+        }
         obj.stats.mean_shaded = obj.mean_shaded;
         obj.stats.mean_pruned = obj.mean_pruned;
     };
@@ -168,8 +175,8 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
         else if (table && params.contrast) plan.alpha = look.alpha;
         alpha = plan.alpha;
         // Alone in the scene, every hit of the image is this object's: its
-        // shaded colours can be pulled toward the image's own mean hit colour
-        // after the pass, which needs no estimate of that mean.
+        // shaded colours can be pulled toward the image's own local mean hit
+        // colour after the pass, which needs no estimate of that mean.
         if (table && spec.contrast == contrast_mode::shaded && scene.objects.size() == 1 && !spec.chunks) {
             obj.image_alpha = plan.alpha;
             plan.alpha = 1;
