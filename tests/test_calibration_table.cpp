@@ -178,6 +178,46 @@ TEST(CalibrationTable, CalibratedPlantRendersFaithfullyWithoutPrepass) {
     }
 }
 
+// Instances of a calibrated file share a pruned prototype per u level, built
+// with the table's area factor for that level (averaged over directions):
+// four plants at four distances, against the unpruned scene.
+TEST(CalibrationTable, InstancesTakeTheTablesAreaFactor) {
+    temp_dir dir("calibration-instances");
+    ASSERT_EQ(run_sprune("generate plant --leaves 20000 -o " + dir / "p.ply", dir).code, 0);
+    ASSERT_EQ(run_sprune("prepare " + dir / "p.ply" + " -o " + dir / "p.sprune", dir).code, 0);
+    ASSERT_EQ(run_sprune("calibrate " + dir / "p.sprune", dir).code, 0);
+    auto scene = [&](const std::string& name, nlohmann::json extra) {
+        nlohmann::json objects = nlohmann::json::array();
+        const double xs[] = {-2.5, 0, 2.5, 5};
+        for (int i = 0; i < 4; ++i) {
+            nlohmann::json o = extra;
+            o["file"] = dir / "p.sprune";
+            o["transform"] = {1, 0, 0, xs[i], 0, 1, 0, 2.0 * i, 0, 0, 1, 0};
+            objects.push_back(o);
+        }
+        nlohmann::json s = {{"camera", {{"position", {1, -14, 3}}, {"look_at", {1.2, 2, 1}}}},
+                            {"image", {{"width", 200}, {"height", 120}, {"spp", 6}}},
+                            {"sun", {{"direction", {0.6, -0.3, 0.7}}}},
+                            {"objects", objects}};
+        write_file(dir / (name + ".json"), s.dump());
+        run_result r = run_sprune("render " + dir / (name + ".json") + " -o " + dir / (name + ".exr") + " --quiet --stats " +
+                                      dir / (name + ".stats.json"),
+                                  dir);
+        EXPECT_EQ(r.code, 0) << r.err;
+        return nlohmann::json::parse(slurp(dir / (name + ".stats.json")));
+    };
+    scene("ref", {{"prune", false}});
+    nlohmann::json table = scene("table", {{"h", 1.5}});
+    EXPECT_EQ(table["instances"], 4);
+    for (const auto& o : table["objects"]) {
+        EXPECT_EQ(o["calibration"], "table");
+        EXPECT_LT(o["u"].get<double>(), 1.0);
+        EXPECT_LT(o["area_factor"].get<double>(), 1.0) << "this plant's survivors over-cover at 1/u";
+    }
+    nlohmann::json m = metrics(dir, "ref.exr", "table.exr");
+    EXPECT_LE(m["mean_rel_error"].get<double>(), 0.02);
+}
+
 size_t covered_pixels(const std::string& path) {
     const sprune::image img = sprune::read_image(path);
     size_t n = 0;

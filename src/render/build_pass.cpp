@@ -270,8 +270,8 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
         for (const prototype_spec& p : layout.prototypes) {
             const render_object& first = scene.objects[p.first_object];
             const object_plan& planned = layout.objects[p.first_object].planned;
-            b.geometries.push_back(load_geometry(headers.reader(p.file), p.plan, planned.params,
-                                                 planned.unpruned ? 1.0 : first.area_factor, {}, affine{}, first.fade));
+            b.geometries.push_back(load_geometry(headers.reader(p.file), p.plan, planned.params, p.area_factor, {},
+                                                 affine{}, first.fade));
             const geometry& g = *b.geometries.back();
             prototypes.push_back(&g);
             quads += g.prefix.faces.size();

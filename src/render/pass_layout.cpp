@@ -167,6 +167,7 @@ pass_layout layout_pass(const render_scene& scene, pass_kind pass, header_cache&
             proto.file = spec.file;
             proto.plan = make_plan(info.types, info.element_count, info.bounds, {.u = u_level}, shape);
             proto.first_object = i;
+            proto.area_factor = k.area_factor;
         }
         prototype_spec& proto = layout.prototypes[size_t(it->second)];
         ++proto.instances;

@@ -74,6 +74,7 @@ struct prototype_spec {
     std::string file;
     prune_plan plan;  // object space, colours uncorrected (instances correct them per hit)
     uint64_t first_object = 0;  // the first instance's index (its spec gives the params)
+    double area_factor = 1;     // the further area factor of its kept elements (the key's)
     uint64_t instances = 0;
 };
 struct object_layout {
