@@ -34,9 +34,11 @@ size_t sizes_of(const calibration_table& t, size_t out[array_count]) {
     return total;
 }
 
-std::vector<float>* arrays_of(calibration_table& t, int i) {
-    std::vector<float>* a[array_count] = {&t.coverage, &t.area_factor, &t.k,          &t.albedo,
-                                          &t.hit_share, &t.sunlit,     &t.k_effective};
+// The table's arrays in their order in the file (const or not, one list).
+template <class Table>
+auto* arrays_of(Table& t, int i) {
+    decltype(&t.coverage) a[array_count] = {&t.coverage,  &t.area_factor, &t.k,          &t.albedo,
+                                             &t.hit_share, &t.sunlit,      &t.k_effective};
     return a[i];
 }
 
@@ -106,9 +108,8 @@ void calibration_table::validate(const std::string& what) const {
     if (!(transition >= 0 && transition <= 0.5f)) throw bad("transition");
     size_t sizes[array_count];
     sizes_of(*this, sizes);
-    calibration_table& self = const_cast<calibration_table&>(*this);
     for (int i = 0; i < array_count; ++i) {
-        const std::vector<float>& a = *arrays_of(self, i);
+        const std::vector<float>& a = *arrays_of(*this, i);
         if (a.size() != sizes[i]) throw bad("array size");
         for (float v : a)
             if (!(std::isfinite(v) && v >= 0)) throw bad("values must be finite and >= 0");
@@ -143,8 +144,7 @@ std::vector<uint8_t> serialize(const calibration_table& t) {
     put(t.levels.data(), 4 * t.levels.size());
     put(t.directions.data(), 12 * t.directions.size());
     put(t.footprints.data(), 4 * t.footprints.size());
-    calibration_table& self = const_cast<calibration_table&>(t);
-    for (int i = 0; i < array_count; ++i) put(arrays_of(self, i)->data(), 4 * arrays_of(self, i)->size());
+    for (int i = 0; i < array_count; ++i) put(arrays_of(t, i)->data(), 4 * arrays_of(t, i)->size());
     return out;
 }
 
