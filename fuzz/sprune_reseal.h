@@ -48,8 +48,8 @@ inline void reseal(std::vector<uint8_t>& file) {
         for (uint64_t k = 0; k < chunk_count && k < chunks_in_file; ++k) {
             const uint64_t begin = body_offset + k * chunk_bytes;
             if (begin >= size) break;
-            const uint64_t end = std::min(size, begin + chunk_bytes);
-            store_u64(file, checksums_offset + 8 * k, XXH3_64bits(file.data() + begin, end - begin));
+            const uint64_t length = std::min(size - begin, chunk_bytes);  // begin + chunk_bytes may wrap
+            store_u64(file, checksums_offset + 8 * k, XXH3_64bits(file.data() + begin, length));
         }
     }
     if (tables_fit)

@@ -3,9 +3,15 @@
 // nasty-found-* (test_fuzz_corpus.cpp replays it there too).
 #include <sys/stat.h>
 
+#include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <string>
+#include <vector>
 
+#include "../fuzz/sprune_reseal.h"
+#include "sprune/file.h"
 #include "sprune/mesh.h"
 #include "sprune/render/sequence.h"
 #include "test_util.h"
@@ -94,6 +100,23 @@ TEST(FuzzFindings, SceneIntegerOutsideInt) {
                         "{\"image\":{\"spp\":-4294967295},\"objects\":[{\"file\":\"plant.sprune\"}]}");
     EXPECT_NE(testing::error_message([&] { read_sequence_json(dir + "/scene.json"); }).find("image.spp: integer out of range"),
               std::string::npos);
+}
+
+// fuzz_sprune, in the fuzzer's own resealer (fuzz/sprune_reseal.h), not the
+// library: a chunk size near 2^64 made begin + chunk_bytes wrap, so the
+// checksum of the last chunk was taken over an end before its begin (a read
+// far past the input, SEGV). The resealer now takes at most what is left.
+TEST(FuzzFindings, ResealOfAChunkSizeThatWraps) {
+    std::ifstream in(std::string(SPRUNE_SOURCE_DIR) + "/fuzz/corpus/sprune/plant12-reseal.sprune", std::ios::binary);
+    std::vector<uint8_t> bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+    ASSERT_GE(bytes.size(), 4096u + 4096u);
+    const uint64_t chunk_bytes = ~uint64_t{0} - 4095;  // header offset 80 (docs/format.md)
+    std::memcpy(bytes.data() + 80, &chunk_bytes, sizeof chunk_bytes);
+    ASSERT_TRUE(fuzz::wants_reseal(bytes));
+    fuzz::reseal(bytes);
+    const std::string path = write_input("wrap.sprune", std::string(bytes.begin(), bytes.end()));
+    const std::string message = testing::error_message([&] { sprune_reader reader(path); });
+    EXPECT_EQ(message, path + ": inconsistent header: chunk size (file damaged)");
 }
 
 }  // namespace
