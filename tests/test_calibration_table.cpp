@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <tuple>
 #include <nlohmann/json.hpp>
 
 #include "cli_util.h"
@@ -216,6 +217,50 @@ TEST(CalibrationTable, InstancesTakeTheTablesAreaFactor) {
     }
     nlohmann::json m = metrics(dir, "ref.exr", "table.exr");
     EXPECT_LE(m["mean_rel_error"].get<double>(), 0.02);
+}
+
+// The table's k against the renderer's counter (--count-elements), from the
+// default view (not one the table was measured from), at footprints 2 and 4,
+// unpruned and pruned: its effective k, counted among 16 x 16 samples, within
+// 15% of what a render of 16 x 16 samples counts (the spread of 20-150
+// counted pixels; measured 0.97-1.09, docs/results.md); and the alpha the
+// render takes from it, at the default 8 x 8 samples, within 0.05 (a third of
+// the detail-contrast goal's 15%; measured within 0.03) of the alpha of the
+// shares the render counts: alpha^2 is the ratio of the pixel variances, whose
+// factor is the pixels' mean sum(w_i^2) = 1 / pooled_k.
+TEST(CalibrationTable, EffectiveKMatchesTheCounter) {
+    temp_dir dir("calibration-k");
+    ASSERT_EQ(run_sprune("generate plant --leaves 20000 -o " + dir / "p.ply", dir).code, 0);
+    ASSERT_EQ(run_sprune("prepare " + dir / "p.ply" + " -o " + dir / "p.sprune", dir).code, 0);
+    ASSERT_EQ(run_sprune("calibrate " + dir / "p.sprune --directions 12", dir).code, 0);
+    auto render = [&](double distance, int spp, bool prune) {
+        const std::string stats = dir / "k.json";
+        run_result r = run_sprune("render " + dir / "p.sprune" + " --distance " + std::to_string(distance) +
+                                      " --height 96 --quiet --count-elements --spp " + std::to_string(spp) +
+                                      (prune ? "" : " --prune off") + " -o " + dir / "k.exr --stats " + stats,
+                                  dir);
+        EXPECT_EQ(r.code, 0) << r.err;
+        return nlohmann::json::parse(slurp(stats))["objects"][0];
+    };
+    const double z_at_5 = render(5, 2, true)["z"].get<double>();
+    for (double z : {2.0, 4.0}) {
+        const double distance = 5 * z / z_at_5;
+        const nlohmann::json pruned = render(distance, 16, true), unpruned = render(distance, 16, false);
+        ASSERT_EQ(pruned["calibration"], "table");
+        const nlohmann::json& table = pruned["table_k_effective"];
+        for (const auto& [name, table_k, o] :
+             {std::tuple{"unpruned", table[0].get<double>(), unpruned}, std::tuple{"pruned", table[1].get<double>(), pruned}}) {
+            ASSERT_GE(o["counted_pixels"].get<int>(), 10) << name << " z " << z;
+            EXPECT_NEAR(table_k / o["effective_k"].get<double>(), 1.0, 0.15)
+                << name << " at z " << z << ": table " << table_k << ", counted " << o["effective_k"];
+        }
+        const nlohmann::json pruned8 = render(distance, 8, true), unpruned8 = render(distance, 8, false);
+        ASSERT_GE(std::min(pruned8["counted_pixels"].get<int>(), unpruned8["counted_pixels"].get<int>()), 10);
+        const double shares_alpha =
+            std::min(1.0, std::sqrt(pruned8["pooled_k"].get<double>() / unpruned8["pooled_k"].get<double>()));
+        EXPECT_LT(shares_alpha, 0.95) << "at z " << z << " pruning must leave something for alpha to correct";
+        EXPECT_NEAR(pruned8["alpha"].get<double>(), shares_alpha, 0.05) << "at z " << z;
+    }
 }
 
 size_t covered_pixels(const std::string& path) {

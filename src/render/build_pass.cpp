@@ -223,6 +223,8 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
         s.area_factor = spec.visible_area ? (prototype ? mean_area_factor(*planned.table, g.plan.region.u) : look.area_factor) : 1.0;
         s.table_k_unpruned = look.k_unpruned;
         s.table_k_pruned = look.k_pruned;
+        s.table_k_effective_unpruned = look.k_effective_unpruned;
+        s.table_k_effective_pruned = look.k_effective_pruned;
     }
     s.k = asked.k;
     s.k1 = asked.k1;

@@ -395,6 +395,7 @@ render_result render(const render_scene& input) {
             os.counted_pixels = sums.counted_pixels[o];
             os.counted_k = os.counted_pixels > 0 ? sums.counted[o] / double(os.counted_pixels) : 0;
             os.effective_k = os.counted_pixels > 0 ? sums.effective[o] / double(os.counted_pixels) : 0;
+            os.pooled_k = sums.share_squared[o] > 0 ? double(os.counted_pixels) / sums.share_squared[o] : 0;
         }
         st.elements_total += os.elements_total;
         st.elements_loaded += os.elements_loaded;

@@ -204,6 +204,7 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                     }
                     row.counted[pixel_object] += distinct;
                     row.effective[pixel_object] += 1 / sum_w2;
+                    row.share_squared[pixel_object] += sum_w2;
                     row.counted_pixels[pixel_object] += 1;
                 }
             }

@@ -122,6 +122,7 @@ struct pass_sums {
     std::vector<std::vector<double>> shaded;  // [object][4 * type]: r, g, b, samples
     std::vector<double> counted;              // [object]: sum of distinct elements
     std::vector<double> effective;            // [object]: sum of effective element counts
+    std::vector<double> share_squared;        // [object]: sum of sum(w_i^2)
     std::vector<uint64_t> counted_pixels;     // [object]
     uint64_t rays = 0;
 
@@ -131,6 +132,7 @@ struct pass_sums {
             shaded[o].assign(4 * std::max<size_t>(1, objects[o].geom->reader->info().types.size()), 0.0);
         counted.assign(objects.size(), 0.0);
         effective.assign(objects.size(), 0.0);
+        share_squared.assign(objects.size(), 0.0);
         counted_pixels.assign(objects.size(), 0);
     }
     // A row that measured nothing per object holds no per-object sums (with
@@ -141,6 +143,7 @@ struct pass_sums {
         for (size_t o = 0; o < counted.size() && !row.counted.empty(); ++o) {
             counted[o] += row.counted[o];
             effective[o] += row.effective[o];
+            share_squared[o] += row.share_squared[o];
             counted_pixels[o] += row.counted_pixels[o];
         }
         rays += row.rays;

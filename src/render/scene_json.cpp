@@ -343,6 +343,7 @@ std::string stats_json(const render_stats& s) {
         if (o.calibration == "table") {
             j["area_factor"] = o.area_factor;
             j["table_k"] = {o.table_k_unpruned, o.table_k_pruned};
+            j["table_k_effective"] = {o.table_k_effective_unpruned, o.table_k_effective_pruned};
         }
         if (o.chunks > 0) {
             j["chunks"] = o.chunks;
@@ -351,6 +352,7 @@ std::string stats_json(const render_stats& s) {
         if (s.counted) {
             j["counted_k"] = o.counted_k;
             j["effective_k"] = o.effective_k;
+            j["pooled_k"] = o.pooled_k;
             j["counted_pixels"] = o.counted_pixels;
         }
         return j;
@@ -384,6 +386,7 @@ std::string stats_json(const render_stats& s) {
     if (s.counted) {
         j["counted_k"] = first.counted_k;
         j["effective_k"] = first.effective_k;
+        j["pooled_k"] = first.pooled_k;
         j["counted_pixels"] = first.counted_pixels;
     }
     json list = json::array();

@@ -193,11 +193,16 @@ struct object_render_stats {
     // the header's k1 estimate).
     std::string calibration = "formula";
     double table_k_unpruned = 0, table_k_pruned = 0;  // the table's k at this z (table only)
+    // The table's effective k (1 / sum(w_i^2), counted among its 16 x 16
+    // samples) at this z, unpruned and pruned: what alpha is computed from.
+    double table_k_effective_unpruned = 0, table_k_effective_pruned = 0;
     // count_elements: the mean number of distinct elements seen by the pixels
     // whose every sample hit this object, and how many such pixels there were.
     // effective_k: the mean over those pixels of 1 / sum(w_i^2), w_i the
     // fraction of the pixel's samples that saw element i.
-    double counted_k = 0, effective_k = 0;
+    // pooled_k: 1 / the mean over those pixels of sum(w_i^2), the factor of
+    // their mean colour variance (alpha^2 is its pruned over unpruned ratio).
+    double counted_k = 0, effective_k = 0, pooled_k = 0;
     uint64_t counted_pixels = 0;
     // Chunked objects: the chunks, and the range of their u (u above is the
     // fraction of the object's elements kept over all chunks).
