@@ -247,6 +247,7 @@ TEST(CalibrationTable, EffectiveKMatchesTheCounter) {
         const double distance = 5 * z / z_at_5;
         const nlohmann::json pruned = render(distance, 16, true), unpruned = render(distance, 16, false);
         ASSERT_EQ(pruned["calibration"], "table");
+        EXPECT_EQ(unpruned["calibration"], "none") << "drawn whole, nothing corrected";
         const nlohmann::json& table = pruned["table_k_effective"];
         for (const auto& [name, table_k, o] :
              {std::tuple{"unpruned", table[0].get<double>(), unpruned}, std::tuple{"pruned", table[1].get<double>(), pruned}}) {

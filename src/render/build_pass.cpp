@@ -226,6 +226,7 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
         s.table_k_effective_unpruned = look.k_effective_unpruned;
         s.table_k_effective_pruned = look.k_effective_pruned;
     }
+    if (!spec.prune || s.u >= 1) s.calibration = "none";  // drawn whole: nothing to correct
     s.k = asked.k;
     s.k1 = asked.k1;
     s.z = asked.z;

@@ -189,8 +189,8 @@ struct object_render_stats {
     double area_factor = 1;
     std::array<double, 3> prepass_coverage{0, 0, 0};
     // Which corrections were used: "table" (the file's calibration table),
-    // "measured" (the pre-passes), or "formula" (1/u and equation 17 from
-    // the header's k1 estimate).
+    // "measured" (the pre-passes), "formula" (1/u and equation 17 from the
+    // header's k1 estimate), or "none" (drawn whole: prune off, or u = 1).
     std::string calibration = "formula";
     double table_k_unpruned = 0, table_k_pruned = 0;  // the table's k at this z (table only)
     // The table's effective k (1 / sum(w_i^2), counted among its 16 x 16
