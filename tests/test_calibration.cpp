@@ -96,13 +96,44 @@ TEST(Calibration, AreaFactorReproducesTargetCoverage) {
     EXPECT_NEAR(covered_with(reference, g), covered_with(trial, 1), 1e-9 * target);
 }
 
-TEST(Calibration, AreaFactorAtTheBracketOrOne) {
+// Uniform images have the model's closed form: every pixel of the trial at
+// coverage c must reach the reference's r, 1 - (1 - c)^f = r, so
+// f = ln(1 - r) / ln(1 - c). The values are exact in float (the images'
+// type), so the only error is the bisection's: 80 halvings of a bracket
+// 10^6 wide in log, far under the 1e-12 allowed.
+TEST(Calibration, AreaFactorMatchesTheClosedFormInsideTheBracket) {
+    struct coverages {
+        float trial, reference;
+    };
+    for (coverages c : {coverages{0.25f, 0.75f}, coverages{0.75f, 0.25f}, coverages{0.5f, 0.875f},
+                        coverages{0.125f, 0.0625f}}) {
+        SCOPED_TRACE(testing::Message() << "trial " << c.trial << ", reference " << c.reference);
+        image trial = uniform_image(4, 4, {1, 1, 1}, {0, 0, 0}, c.trial);
+        image reference = uniform_image(4, 4, {1, 1, 1}, {0, 0, 0}, c.reference);
+        const double expected = std::log(1 - double(c.reference)) / std::log(1 - double(c.trial));
+        const double f = solve_area_factor(reference, trial);
+        EXPECT_NEAR(f, expected, 1e-12 * expected);
+        // Strictly inside the bracket [1e-3, 1e3]: an answer at its end is a clamp, not a solution.
+        EXPECT_GT(f, 1e-3);
+        EXPECT_LT(f, 1e3);
+    }
+    // ln(0.25) / ln(0.75) = 4.8188...: the first case, written out.
+    EXPECT_NEAR(solve_area_factor(uniform_image(4, 4, {1, 1, 1}, {0, 0, 0}, 0.75f),
+                                  uniform_image(4, 4, {1, 1, 1}, {0, 0, 0}, 0.25f)),
+                4.818841679306, 1e-9);
+}
+
+// Where no finite factor in the bracket reaches the target, the solver
+// clamps to the bracket's end (the caller sees a factor of 1e3 or 1e-3, not a
+// solution); where either image covers nothing, it leaves the area alone.
+TEST(Calibration, AreaFactorClampsAtTheBracketOrOne) {
     image full = uniform_image(4, 4, {1, 1, 1}, {0, 0, 0}, 1);
     image faint = uniform_image(4, 4, {1, 1, 1}, {0, 0, 0}, 1e-6f);
     image empty(4, 4);
-    EXPECT_EQ(solve_area_factor(full, faint), 1e3);  // out of reach: the bracket's end
-    EXPECT_EQ(solve_area_factor(empty, faint), 1);   // nothing to match
-    EXPECT_EQ(solve_area_factor(full, empty), 1);    // nothing to scale
+    EXPECT_EQ(solve_area_factor(full, faint), 1e3);   // out of reach above
+    EXPECT_EQ(solve_area_factor(faint, full), 1e-3);  // a covered pixel stays covered for every f > 0
+    EXPECT_EQ(solve_area_factor(empty, faint), 1);    // nothing to match
+    EXPECT_EQ(solve_area_factor(full, empty), 1);     // nothing to scale
 }
 
 TEST(Calibration, AlphaBringsNoiseToTarget) {

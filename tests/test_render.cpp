@@ -3,6 +3,7 @@
 // elements, and every bad input a clean sprune::error.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -312,6 +313,56 @@ static render_scene calibrated_plant_scene(const std::string& plant) {
     return s;
 }
 
+// The visible-area factor the coverage model asks of a calibrated scene,
+// solved here, apart from the renderer's solver: the object rendered
+// unpruned (prune off) and pruned with 1/u alone (visible area off), both
+// through render() at the pre-passes' samples (at least 4 x 4), and the
+// pixels the pre-passes shoot picked from the full frames (every pixel at
+// divisor 1; else a pair (x, x + 1) every `divisor` pixels, x = divisor i +
+// divisor / 2, on rows divisor j + divisor / 2: render_pass.h). A pixel's
+// samples depend on the seed and its full-frame index alone, so these are
+// the pre-passes' own coverages. The model: a pruned pixel of coverage C
+// covers 1 - (1 - C)^f with a further factor f; f makes the pruned pixels'
+// sum the unpruned one's. Bisection on ln f over [1e-6, 1e6].
+static double expected_area_factor(render_scene s) {
+    s.settings.spp = std::max(s.settings.spp, 4);
+    int stride = s.settings.prepass_divisor;
+    const int width = s.cam.width, height = s.cam.height;
+    if (width < 2 * stride || height < 2 * stride) stride = 1;
+    for (render_object& o : s.objects) {
+        o.contrast = contrast_mode::off;
+        o.visible_area = false;
+    }
+    const image trial = render(s).img;
+    for (render_object& o : s.objects) o.prune = false;
+    const image reference = render(s).img;
+    std::vector<double> pruned;
+    double target = 0;
+    auto take = [&](int x, int y) {
+        target += reference.pixel(x, y)[3];
+        pruned.push_back(trial.pixel(x, y)[3]);
+    };
+    if (stride == 1) {
+        for (int y = 0; y < height; ++y)
+            for (int x = 0; x < width; ++x) take(x, y);
+    } else {
+        for (int j = 0; j < std::max(1, height / stride); ++j)
+            for (int i = 0; i < std::max(1, width / stride); ++i)
+                for (int dx : {0, 1}) take(std::min(width - 1, stride * i + stride / 2 + dx), stride * j + stride / 2);
+    }
+    auto covered = [&](double f) {
+        double sum = 0;
+        for (double c : pruned) sum += 1 - std::pow(1 - c, f);
+        return sum;
+    };
+    double lo = std::log(1e-6), hi = std::log(1e6);
+    for (int i = 0; i < 200; ++i) {
+        const double mid = 0.5 * (lo + hi);
+        (covered(std::exp(mid)) < target ? lo : hi) = mid;
+    }
+    return std::exp(0.5 * (lo + hi));
+}
+
 // Shaded contrast pulls each hit's shaded colour toward the type's mean: with
 // alpha < 1 the covered pixels vary less than without correction.
 TEST(Render, ShadedContrastLowersVariance) {
@@ -488,15 +539,59 @@ TEST(Render, CalibrationEdgeCases) {
     s.objects[0].u = 0.01;  // 1/u over-covers most here: the factor must move, not stay 1
     render_result strong = render(s);
     const object_render_stats& st = strong.stats.objects[0];
-    EXPECT_LT(st.area_factor, 0.9);
+    // The model's factor, solved apart from the renderer on the same pixels
+    // and samples: the two agree to the bisections' precision and float sums.
+    const double expected = expected_area_factor(s);
+    EXPECT_NEAR(st.area_factor, expected, 1e-6 * expected);
+    EXPECT_LT(expected, 0.9);  // the case is a strong one: 1/u over-covers
+    EXPECT_GT(st.area_factor, 1e-3);  // strictly inside the solver's bracket [1e-3, 1e3]
+    EXPECT_LT(st.area_factor, 1e3);
     EXPECT_LT(std::fabs(st.prepass_coverage[2] - st.prepass_coverage[0]),
               std::fabs(st.prepass_coverage[1] - st.prepass_coverage[0]));
+    std::printf("u 0.01: area factor %.6g (the model's %.6g), coverage unpruned %.4f, 1/u %.4f, factor %.4f\n",
+                st.area_factor, expected, st.prepass_coverage[0], st.prepass_coverage[1], st.prepass_coverage[2]);
 
     s.objects[0].u = 0.1;
     s.settings.prepass_divisor = 4;
     s.cam.height = 1;  // under two strides of the pre-pass: shot whole
     render_result thin = render(s);
     EXPECT_GT(thin.stats.objects[0].prepass_coverage[0], 0);
+}
+
+// The calibration as shipped: the defaults' pre-pass divisor (a pixel pair
+// every 4 pixels) and samples (8 x 8), on the plant of the other calibrated
+// tests. The factor is the model's on the pixels the sparse pre-passes
+// shoot (solved here), inside the bracket, and the pruned pre-pass then
+// covers nearer what the unpruned one does than by 1/u alone.
+TEST(Render, CalibrationWithTheShippedDefaults) {
+    temp_dir dir("render-calibration-defaults");
+    std::string plant = plant_file(dir, 40000);
+    render_scene s = calibrated_plant_scene(plant);
+    s.settings = render_settings{};
+    ASSERT_EQ(s.settings.prepass_divisor, 4);
+    ASSERT_EQ(s.settings.spp, 8);
+    ASSERT_TRUE(s.objects[0].visible_area);
+    ASSERT_EQ(s.objects[0].contrast, contrast_mode::shaded);
+    s.settings.threads = 2;
+    render_result r = render(s);
+    const object_render_stats& st = r.stats.objects[0];
+    EXPECT_EQ(st.calibration, "measured");
+    const double expected = expected_area_factor(s);
+    EXPECT_NEAR(st.area_factor, expected, 1e-6 * expected);
+    EXPECT_GT(st.area_factor, 1e-3);
+    EXPECT_LT(st.area_factor, 1e3);
+    EXPECT_NE(st.area_factor, 1.0);
+    // With the factor the pruned pre-pass covers nearer what the unpruned
+    // one does than by 1/u alone (measured here: 0.0608 and 0.0660 against
+    // 0.0628: the model predicts the rebuilt geometry's coverage only to a few
+    // percent).
+    EXPECT_LT(std::fabs(st.prepass_coverage[2] - st.prepass_coverage[0]),
+              std::fabs(st.prepass_coverage[1] - st.prepass_coverage[0]));
+    EXPECT_GT(st.alpha, 0.0);
+    EXPECT_LE(st.alpha, 1.0);
+    std::printf("defaults: area factor %.6f (expected %.6f), coverage unpruned %.4f, 1/u %.4f, factor %.4f, alpha %.4f\n",
+                st.area_factor, expected, st.prepass_coverage[0], st.prepass_coverage[1], st.prepass_coverage[2],
+                st.alpha);
 }
 
 // Sizes for --memory-budget and image.memory_budget: bytes, K, M, G, T as powers of 1024.
