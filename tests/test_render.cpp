@@ -446,6 +446,133 @@ TEST(Render, KEstimateMatchesCountedElements) {
     }
 }
 
+// Distinct elements per fully covered pixel, counted apart from the
+// renderer: every face of the file projected by the pinhole camera of
+// film_x / film_y (right = forward x up, film y down), rasterized into a
+// depth buffer of m x m samples a pixel at the strata's centres, the nearest
+// face kept (1 / depth is linear on the film); then, over the pixels whose
+// every sample hit, the mean number of distinct elements among their samples.
+struct visible_count {
+    double k = 0;
+    uint64_t pixels = 0;
+};
+static vec3f unit(vec3f v) { return v * (1 / length(v)); }
+static visible_count count_visible_elements(const std::string& path, const camera& cam, int m) {
+    sprune_reader file(path);
+    element_prefix all = file.prefix(file.info().element_count);
+    const vec3f forward = unit(cam.look_at - cam.position);
+    const vec3f right = unit(cross(forward, cam.up));
+    const vec3f up = cross(right, forward);
+    const double tan_half = std::tan(cam.fov_deg * M_PI / 360), aspect = double(cam.width) / cam.height;
+    const int sw = cam.width * m, sh = cam.height * m;  // the sample grid
+    struct projected {
+        double x, y, w;  // sample units; w = 1 / depth
+    };
+    auto project = [&](vec3f p) {
+        const vec3f d = p - cam.position;
+        const double depth = dot(d, forward);
+        const double fx = cam.width / 2.0 * (1 + dot(d, right) / (depth * tan_half * aspect));
+        const double fy = cam.height / 2.0 * (1 - dot(d, up) / (depth * tan_half));
+        return projected{fx * m, fy * m, 1 / depth};
+    };
+    std::vector<float> nearest(size_t(sw) * size_t(sh), 0);
+    std::vector<uint32_t> owner(nearest.size(), UINT32_MAX);
+    auto triangle = [&](projected a, projected b, projected c, uint32_t element) {
+        const double area = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+        if (area == 0 || a.w <= 0 || b.w <= 0 || c.w <= 0) return;
+        const int x0 = std::max(0, int(std::floor(std::min({a.x, b.x, c.x}) - 0.5)));
+        const int x1 = std::min(sw - 1, int(std::ceil(std::max({a.x, b.x, c.x}))));
+        const int y0 = std::max(0, int(std::floor(std::min({a.y, b.y, c.y}) - 0.5)));
+        const int y1 = std::min(sh - 1, int(std::ceil(std::max({a.y, b.y, c.y}))));
+        for (int y = y0; y <= y1; ++y)
+            for (int x = x0; x <= x1; ++x) {
+                const double px = x + 0.5, py = y + 0.5;
+                const double wa = ((b.x - px) * (c.y - py) - (b.y - py) * (c.x - px)) / area;
+                const double wb = ((c.x - px) * (a.y - py) - (c.y - py) * (a.x - px)) / area;
+                const double wc = 1 - wa - wb;
+                if (wa < 0 || wb < 0 || wc < 0) continue;
+                const float w = float(wa * a.w + wb * b.w + wc * c.w);
+                const size_t i = size_t(y) * size_t(sw) + size_t(x);
+                if (w > nearest[i]) nearest[i] = w, owner[i] = element;
+            }
+    };
+    for (uint32_t e = 0; e < all.elements.size(); ++e) {
+        const element_record& r = all.elements[e];
+        for (uint32_t f = r.first_face; f < r.first_face + r.face_count; ++f) {
+            const face& fc = all.faces[f];
+            projected v[4];
+            for (int c = 0; c < 4; ++c) v[c] = project(all.vertices[fc.v[c]].position);
+            triangle(v[0], v[1], v[2], e);
+            if (!fc.is_triangle()) triangle(v[0], v[2], v[3], e);
+        }
+    }
+    visible_count count;
+    double sum = 0;
+    std::vector<uint32_t> ids;
+    for (int py = 0; py < cam.height; ++py)
+        for (int px = 0; px < cam.width; ++px) {
+            ids.clear();
+            for (int j = 0; j < m; ++j)
+                for (int i = 0; i < m; ++i) ids.push_back(owner[size_t(py * m + j) * size_t(sw) + size_t(px * m + i)]);
+            if (std::find(ids.begin(), ids.end(), UINT32_MAX) != ids.end()) continue;
+            std::sort(ids.begin(), ids.end());
+            sum += double(std::unique(ids.begin(), ids.end()) - ids.begin());
+            ++count.pixels;
+        }
+    count.k = count.pixels ? sum / double(count.pixels) : 0;
+    return count;
+}
+
+// The k a calibrated render uses for equation 17 (the table's: k counted
+// among 16 x 16 samples of fully covered pixels from 12 directions,
+// interpolated over directions and footprints) against the independent count
+// above, from a view between the table's directions, at three distances:
+// within 15% (measured 1.00, 0.94, 0.91 of the count at z = 1, 1.5, 2: the
+// interpolation's error). The renderer's own count (count_elements, the
+// object unpruned) within 5% (measured 1.00, 1.00, 0.98: jittered samples
+// against the strata's centres). The header-only estimate k1 z^2 that an
+// uncalibrated file's render uses is printed beside them: it is 0.42 to
+// 0.67 of the count (docs/results.md, "The k estimate").
+TEST(Render, KUsedMatchesAnIndependentCount) {
+    temp_dir dir("render-k-independent");
+    std::string plant = plant_file(dir, 40000);
+    ASSERT_EQ(run_sprune("calibrate " + plant + " -o " + dir / "calibrated.sprune --directions 12", dir).code, 0);
+    sprune_reader file(plant);
+    const double element_size = std::sqrt(file.info().types[0].total_area / 40000);
+    const vec3f centre = file.info().bounds.center();
+    for (double z : {1.0, 1.5, 2.0}) {
+        render_scene s;
+        s.cam.width = s.cam.height = 96;
+        // z = distance * pixel angle / element size (z_from_distance) solved for distance.
+        const double distance = z * element_size * s.cam.height / (2 * std::tan(40 * M_PI / 360));
+        s.cam.position = centre - vec3f{0.3f * float(distance), 0.954f * float(distance), 0.0f};
+        s.cam.look_at = centre;
+        s.settings.spp = 16;
+        s.settings.count_elements = true;
+        s.settings.threads = 2;
+        render_object o;
+        o.file = dir / "calibrated.sprune";
+        s.objects.push_back(o);
+        const visible_count independent = count_visible_elements(plant, s.cam, 16);
+        ASSERT_GT(independent.pixels, 200u) << "z " << z;
+        render_result calibrated = render(s);
+        const object_render_stats& table = calibrated.stats.objects[0];
+        ASSERT_EQ(table.calibration, "table");
+        EXPECT_NEAR(table.z, z, 1e-3 * z);
+        EXPECT_NEAR(table.table_k_unpruned / independent.k, 1.0, 0.15)
+            << "z " << z << ": table k " << table.table_k_unpruned << ", counted here " << independent.k;
+        // The uncalibrated file unpruned: the renderer counts the same elements.
+        s.objects[0].file = plant;
+        s.objects[0].prune = false;
+        const object_render_stats header = render(s).stats.objects[0];
+        EXPECT_NEAR(header.counted_k / independent.k, 1.0, 0.05) << "z " << z;
+        std::printf("z %.2f: counted here %.2f over %llu pixels; table k %.2f; renderer's count %.2f over %llu "
+                    "pixels; header estimate k1 z^2 %.2f\n",
+                    z, independent.k, (unsigned long long)independent.pixels, table.table_k_unpruned,
+                    header.counted_k, (unsigned long long)header.counted_pixels, header.k);
+    }
+}
+
 // Bad input: each a clean sprune::error naming what is wrong.
 TEST(Render, BadInputsAreCleanErrors) {
     temp_dir dir("render-bad");
