@@ -110,13 +110,33 @@ TEST_F(Instancing, PrunedAtALevelMatchesFlattenedWithPerInstanceContrast) {
         EXPECT_NEAR(flat.stats.objects[i].u, 0.5, 1e-12);
         EXPECT_DOUBLE_EQ(inst.stats.objects[i].u, 0.5);
         EXPECT_NEAR(inst.stats.objects[i].alpha, flat.stats.objects[i].alpha, 1e-9);
-        EXPECT_LT(inst.stats.objects[i].alpha, 1.0);  // contrast is corrected at all
+        // Equation 17 with kmax above k and u k: alpha^2 = u k / k = u = 1/2.
+        EXPECT_NEAR(inst.stats.objects[i].alpha, 0.70710678118654752, 1e-9);
     }
     EXPECT_LT(relative_difference(flat.img, inst.img), 1e-4);
     // Without the per-hit correction the image would differ: the check sees colour.
     for (auto& o : s.objects) o.contrast = contrast_mode::off;
     render_result uncorrected = render(s);
     EXPECT_GT(relative_difference(flat.img, uncorrected.img), 1e-3);
+}
+
+// Albedo contrast's alpha follows u as equation 17 says when kmax is out of
+// reach (alpha^2 = u k / k = u): sqrt(1/2), 1/2, sqrt(1/8) for u = 1/2, 1/4,
+// 1/8, levels of u (2^(-i / 4)), so no rounding moves them.
+TEST_F(Instancing, AlbedoAlphaIsTheSquareRootOfU) {
+    struct expected {
+        double u, alpha;
+    };
+    for (expected e : {expected{0.5, 0.70710678118654752}, expected{0.25, 0.5}, expected{0.125, 0.35355339059327376}}) {
+        render_scene s = row_scene(plant_, 1, 0);
+        s.cam.width = s.cam.height = 16;
+        s.objects[0].u = e.u;
+        s.objects[0].kmax_given = true;
+        s.objects[0].params.kmax = 1e9;
+        render_result r = render(s);
+        EXPECT_DOUBLE_EQ(r.stats.objects[0].u, e.u);
+        EXPECT_NEAR(r.stats.objects[0].alpha, e.alpha, 1e-12) << "u " << e.u;
+    }
 }
 
 // Distances differ along a receding row: each instance's u is rounded up to

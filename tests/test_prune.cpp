@@ -217,6 +217,80 @@ TEST(Prune, AlphaMatchesEquation17) {
     EXPECT_NEAR(worst_z, std::sqrt(kmax / k1), 0.2);
 }
 
+// Equation 17 through make_plan, the numbers worked by hand from
+// FORMULAS.md (h = 3, so u(z) = z^(-ln 2 / ln 3): u(3) = 1/2, u(9) = 1/4,
+// u(27) = 1/8, u(81) = 1/16; k1 = 1, kmax = 121, so k = z^2):
+//   z = 3:  k = 9,    u k = 4.5:    alpha^2 = 4.5 / 9 = 1/2
+//   z = 9:  k = 81,   u k = 20.25:  alpha^2 = 20.25 / 81 = 1/4
+//   z = 27: k = 729 (kmax 121), u k = 91.125: alpha^2 = 91.125 / 121
+//   z = 81: k = 6561, u k = 410 (both kmax): alpha = 1
+// and with kmax out of reach, alpha = sqrt(u) for each u asked.
+TEST(Prune, AlphaScalesWithUAsEquation17) {
+    std::vector<element_type> types(1);
+    types[0].total_area = 1;
+    bounds3f b;
+    b.add({0, 0, 0});
+    b.add({1, 1, 1});
+    prune_params p;
+    p.h = 3;
+    p.k1 = 1;
+    p.kmax = 121;
+    struct expected {
+        double z, u, alpha;
+    };
+    for (expected e : {expected{3, 0.5, 0.70710678118654752}, expected{9, 0.25, 0.5},
+                       expected{27, 0.125, 0.86781286781985380}, expected{81, 0.0625, 1}}) {
+        prune_plan plan = make_plan(types, 1000, b, {.z = e.z}, p);
+        EXPECT_NEAR(plan.region.u, e.u, 1e-14) << "z " << e.z;
+        EXPECT_NEAR(plan.k, e.z * e.z, 1e-9) << "z " << e.z;
+        EXPECT_NEAR(plan.alpha, e.alpha, 1e-14) << "z " << e.z;
+    }
+    p.kmax = 1e9;
+    for (expected e : {expected{0, 0.5, 0.70710678118654752}, expected{0, 0.25, 0.5}, expected{0, 0.09, 0.3},
+                       expected{0, 0.01, 0.1}}) {
+        prune_plan plan = make_plan(types, 1000, b, {.u = e.u}, p);
+        EXPECT_NEAR(plan.alpha, e.alpha, 1e-14) << "u " << e.u;
+    }
+    // Contrast off: alpha stays 1 whatever u.
+    p.contrast = false;
+    EXPECT_EQ(make_plan(types, 1000, b, {.u = 0.01}, p).alpha, 1.0);
+}
+
+// element_scale against s(x) worked by hand (FORMULAS.md 3 and 5), n = 200,
+// u = 0.3, trans = 0.1: t = 0.1, s_max = 1/u = 10/3, s_min = 0, kept =
+// ceil(0.4 * 200) = 80, x_i = (i + 0.5) / 200. Below u - t = 0.2 (i <= 39)
+// s = 10/3; in the ramp s = s_max (u + t - x) / (2t) = (10/3) (0.4 - x_i) / 0.2
+// = (79.5 - i) / 12. So s_i = min(10/3, (79.5 - i) / 12): s_40 = 79/24,
+// s_79 = 1/24. Without area correction s / s_max = min(1, (79.5 - i) / 40);
+// exact area multiplies each type's s by its factor.
+TEST(Prune, ElementScaleIsSOfXWorkedByHand) {
+    std::vector<element_type> types(2);
+    types[0].total_area = types[1].total_area = 1;
+    bounds3f b;
+    b.add({0, 0, 0});
+    b.add({1, 1, 1});
+    prune_params p;
+    p.transition = 0.1;
+    prune_plan plan = make_plan(types, 200, b, {.u = 0.3}, p);
+    ASSERT_EQ(plan.kept, 80u);
+    EXPECT_DOUBLE_EQ(element_scale(plan, 0, 0), 10.0 / 3);
+    EXPECT_DOUBLE_EQ(element_scale(plan, 39, 0), 10.0 / 3);
+    EXPECT_NEAR(element_scale(plan, 40, 0), 79.0 / 24, 1e-13);
+    EXPECT_NEAR(element_scale(plan, 60, 0), 19.5 / 12, 1e-13);
+    EXPECT_NEAR(element_scale(plan, 79, 0), 1.0 / 24, 1e-13);  // (0.4 - x) rounds in x
+    for (uint64_t i = 0; i < plan.kept; ++i)
+        EXPECT_NEAR(element_scale(plan, i, 0), std::min(10.0 / 3, (79.5 - double(i)) / 12), 1e-13) << i;
+    plan.type_factor = {1, 1.5};  // what exact area sets per type
+    EXPECT_DOUBLE_EQ(element_scale(plan, 10, 1), 5.0);
+    EXPECT_NEAR(element_scale(plan, 40, 1), 1.5 * 79.0 / 24, 1e-13);
+    p.area = false;
+    prune_plan unscaled = make_plan(types, 200, b, {.u = 0.3}, p);
+    for (uint64_t i = 0; i < unscaled.kept; ++i)
+        EXPECT_NEAR(element_scale(unscaled, i, 0), std::min(1.0, (79.5 - double(i)) / 40), 1e-13) << i;
+    // u = 1: every element keeps its size.
+    EXPECT_EQ(element_scale(make_plan(types, 200, b, {.u = 1}, {}), 150, 0), 1.0);
+}
+
 TEST(Prune, ParametersOutOfRangeAreRefused) {
     prune_params p;
     p.h = 1;
@@ -286,11 +360,14 @@ TEST(Prune, WrittenGeometryHasTheScaledArea) {
     bounds3f b;
     for (auto& v : o.vertices) b.add(v.position);
     prune_plan plan = make_plan(o.types, o.elements.size(), b, {.u = 0.3}, {});
+    ASSERT_EQ(plan.kept, 80u);
     std::vector<vertex> out(o.vertices.size());
     prune_vertices(plan, o.elements, o.vertices, {}, out, {});
     for (uint64_t i = 0; i < plan.kept; ++i) {
         const auto& e = o.elements[i];
-        double s = element_scale(plan, i, e.type);
+        // n = 200, u = 0.3, t = 0.1: s_i = min(10/3, (79.5 - i) / 12)
+        // (Prune.ElementScaleIsSOfXWorkedByHand has the derivation).
+        double s = std::min(10.0 / 3, (79.5 - double(i)) / 12);
         EXPECT_NEAR(quad_area(&out[e.first_vertex]), s * e.area, 1e-5 * (1 + s * e.area)) << i;
         // Width scaling keeps the extent along the axis.
         if (e.axis.y == 1) {
