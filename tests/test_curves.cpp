@@ -1,6 +1,7 @@
-// The paper's curves: every value in the data files is the
-// library's function at that point, the area scale integrates to 1, the
-// PNGs are drawn where gnuplot is installed, and bad input is refused.
+// The paper's curves: every value in the data files is FORMULAS.md's
+// formula at that point, written out here (not the library's functions that
+// wrote them), the area scale integrates to 1, the PNGs are drawn where
+// gnuplot is installed, and bad input is refused.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -9,7 +10,6 @@
 
 #include "cli_util.h"
 #include "sprune/lab/plots.h"
-#include "sprune/prune.h"
 #include "test_util.h"
 
 namespace sprune {
@@ -41,7 +41,34 @@ table read_csv(const std::string& path) {
     return t;
 }
 
-TEST(Curves, DataFilesHoldTheLibrarysValues) {
+// FORMULAS.md 2: u = 1 for z <= 1, else z^(-ln 2 / ln h).
+double u_formula(double z, double h) { return z <= 1 ? 1 : std::pow(z, -std::log(2.0) / std::log(h)); }
+
+// FORMULAS.md 5, for the four curves of Figure 4 (u + trans < 1 in each, so
+// t = min(u, trans), s_max = 1/u, s_min = 0): 1/u below u - t, the ramp
+// (u + t - x) / (2t) / u to u + t, 0 beyond; trans = 0 is a step at u.
+double s_formula(double u, double trans, double x) {
+    double t = std::min(u, trans);
+    if (t == 0) return x < u ? 1 / u : 0;
+    if (x < u - t) return 1 / u;
+    if (x < u + t) return (u + t - x) / (2 * t) / u;
+    return 0;
+}
+
+// FORMULAS.md 4 with k1 = 1: alpha^2 = min(u z^2, kmax) / min(z^2, kmax).
+double alpha_formula(double z, double h, double kmax) {
+    double u = u_formula(z, h);
+    return std::sqrt(std::min(u * z * z, kmax) / std::min(z * z, kmax));
+}
+
+// The CSVs print 17 significant digits: a value and the formula here agree
+// to a few units in the last place of a double (the library's arithmetic
+// may round differently from this file's).
+void expect_close(double value, double formula, const char* what, double at) {
+    EXPECT_NEAR(value, formula, 1e-13 * std::max(1.0, std::fabs(formula))) << what << " at " << at;
+}
+
+TEST(Curves, DataFilesHoldTheFormulasValues) {
     curves_params p;
     p.dir = test_dir();
     p.plot = false;
@@ -54,7 +81,11 @@ TEST(Curves, DataFilesHoldTheLibrarysValues) {
     EXPECT_EQ(f3.rows.front()[0], 1);
     EXPECT_EQ(f3.rows.back()[0], 100);
     for (const auto& row : f3.rows)
-        for (size_t i = 0; i < p.h.size(); ++i) EXPECT_EQ(row[1 + i], unpruned_fraction(row[0], p.h[i])) << row[0];
+        for (size_t i = 0; i < p.h.size(); ++i) expect_close(row[1 + i], u_formula(row[0], p.h[i]), "u", row[0]);
+    ASSERT_EQ(p.h, (std::vector<double>{2, 3, 5, 10}));
+    // Two points by hand: u(100) with h = 10 is 100^(-log_10 2) = 1/4, with h = 2 it is 1/100.
+    EXPECT_NEAR(f3.rows.back()[4], 0.25, 1e-15);
+    EXPECT_NEAR(f3.rows.back()[1], 0.01, 1e-15);
     // h is where half are pruned: the z = h rows hold 1/2 (z = 10 is on the grid).
     bool found_ten = false;
     for (const auto& row : f3.rows) {
@@ -66,12 +97,11 @@ TEST(Curves, DataFilesHoldTheLibrarysValues) {
 
     table f4 = read_csv(p.dir + "/figure4.csv");
     EXPECT_EQ(f4.header, (std::vector<std::string>{"x", "s_t0_u0.3", "s_t0_u0.5", "s_t0.1_u0.3", "s_t0.1_u0.5"}));
-    transition_region regions[4] = {make_transition(0.3, 0), make_transition(0.5, 0), make_transition(0.3, 0.1),
-                                    make_transition(0.5, 0.1)};
+    const double curve_u[4] = {0.3, 0.5, 0.3, 0.5}, curve_t[4] = {0, 0, 0.1, 0.1};
     std::vector<double> integral(4, 0.0);
     for (size_t r = 0; r < f4.rows.size(); ++r) {
         for (size_t i = 0; i < 4; ++i) {
-            EXPECT_EQ(f4.rows[r][1 + i], area_scale(regions[i], f4.rows[r][0]));
+            expect_close(f4.rows[r][1 + i], s_formula(curve_u[i], curve_t[i], f4.rows[r][0]), "s", f4.rows[r][0]);
             if (r > 0) {
                 double dx = f4.rows[r][0] - f4.rows[r - 1][0];
                 integral[i] += 0.5 * dx * (f4.rows[r][1 + i] + f4.rows[r - 1][1 + i]);
@@ -96,7 +126,9 @@ TEST(Curves, DataFilesHoldTheLibrarysValues) {
     ASSERT_EQ(f6.rows.size(), 201u);
     for (const auto& row : f6.rows)
         for (size_t i = 0; i < p.h.size(); ++i)
-            EXPECT_EQ(row[1 + i], contrast_alpha(unpruned_fraction(row[0], p.h[i]), row[0], 1, 121)) << row[0];
+            expect_close(row[1 + i], alpha_formula(row[0], p.h[i], 121), "alpha", row[0]);
+    // z = 10 with h = 10 (u = 1/2, k = 100 < 121): alpha = sqrt(1/2).
+    EXPECT_NEAR(f6.rows[100][4], 0.70710678118654752, 1e-12);
     // Contrast holds near (no pruning) and far (kmax elements either way).
     EXPECT_EQ(f6.rows.front()[2], 1);
     EXPECT_LT(f6.rows[100][1], 0.5);  // z = 10, h = 2: the middle distance

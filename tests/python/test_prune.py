@@ -69,8 +69,14 @@ def test_result_arrays(opened):
     # The scales follow s(x): s_max first, never increasing, none above s_max.
     assert r.scale[0] == pytest.approx(r.plan["s_max"])
     assert np.all(np.diff(r.scale) <= 1e-12)
+    # s(x) from FORMULAS.md 5, written out (u = 0.25, trans = 0.1: t = 0.1,
+    # s_max = 1/u = 4, s_min = 0): 4 below u - t = 0.15, the ramp
+    # 4 (0.35 - x) / 0.2 to u + t = 0.35, nothing read beyond.
+    assert (r.u, r.t) == (0.25, pytest.approx(0.1))
+    assert kept == int(np.ceil(0.35 * r.total - 1e-9))
     x = (np.arange(kept) + 0.5) / r.total
-    np.testing.assert_allclose(r.scale, sprune.area_scale(x, r.u, r.t), rtol=1e-12)
+    expected = np.where(x < 0.15, 4.0, 4.0 * (0.35 - x) / 0.2)
+    np.testing.assert_allclose(r.scale, expected, rtol=1e-12, atol=1e-12)
 
 
 def test_near_keeps_everything_bit_for_bit(opened):
@@ -101,6 +107,12 @@ def test_math():
     for u, t in ((0.5, 0.1), (0.05, 0.3), (0.9, 0.5), (0.3, 0)):
         assert sprune.area_scale(x, u, t).mean() == pytest.approx(1, abs=1e-4)
     assert sprune.kept_count(0.1, 2000, 0.1) == 400  # ceil((0.1 + 0.1) * 2000)
+    # Equation 1 and 17 against numbers worked by hand, not the module's own
+    # functions: u(z) = z^(-ln 2 / ln h); alpha^2 = min(u k1 z^2, kmax) / min(k1 z^2, kmax).
+    assert sprune.u_of_z(27, h=3) == pytest.approx(0.125, rel=1e-14)
+    assert sprune.u_of_z(100, h=10) == pytest.approx(0.25, rel=1e-14)
+    assert sprune.contrast_alpha(0.5, 3, 1, 121) == pytest.approx(0.5 ** 0.5, rel=1e-14)
+    assert sprune.contrast_alpha(0.125, 27, 1, 121) == pytest.approx((91.125 / 121) ** 0.5, rel=1e-14)
     assert sprune.contrast_alpha(1, 5, 2) == 1
     assert sprune.contrast_alpha(0.25, 100, 1, 64) == pytest.approx(1.0)  # both clamped at kmax
     assert sprune.contrast_alpha(0.25, 1, 1, 64) == pytest.approx(0.5)
