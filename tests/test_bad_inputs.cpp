@@ -39,7 +39,7 @@ struct bad_input {
     std::string kind;    // what is wrong, the table's first column
     std::string args;    // sprune's arguments, paths relative to the case folder
     int code;            // 1 bad input, 2 flag refused, 0 usable (a warning)
-    std::string needle;  // a stable part of the message
+    std::string needle;  // a distinctive full phrase of the message (the whole message is the doc's row)
 };
 
 // Header fields of format version 1 (docs/format.md).
@@ -297,7 +297,7 @@ TEST(BadInputs, Table) {
          "not a regular file"},
         {"mesh of an unknown format", "prepare plant.stl -o out.sprune", 1,
          "unsupported mesh format '.stl'"},
-        {"PLY that is text", "prepare text.ply -o out.sprune", 1, "not a PLY file"},
+        {"PLY that is text", "prepare text.ply -o out.sprune", 1, "not a PLY file (it does not start with 'ply')"},
         {"PLY truncated in its header", "prepare cut-header.ply -o out.sprune", 1,
          "truncated PLY header"},
         {"PLY truncated in its vertices", "prepare cut-vertices.ply -o out.sprune", 1,
@@ -308,11 +308,11 @@ TEST(BadInputs, Table) {
          "truncated: the file ends in face 299 of 300"},
         {"PLY header keyword damaged", "prepare flipped-header.ply -o out.sprune", 1,
          "unknown header keyword 'elemenu'"},
-        {"PLY of an unknown format", "prepare format.ply -o out.sprune", 1, "unknown PLY format"},
+        {"PLY of an unknown format", "prepare format.ply -o out.sprune", 1, "unknown PLY format 'binary_middle_endian'"},
         {"PLY claiming 2^40 vertices in 281 bytes", "prepare huge-vertices.ply -o out.sprune", 1,
          "claims 1099511627776 entries, more than the file can hold"},
         {"PLY claiming 2^62 faces", "prepare huge-faces.ply -o out.sprune", 1,
-         "more than the file can hold"},
+         "element 'face' claims 4611686018427387904 entries, more than the file can hold"},
         {"PLY face list claiming 2^32-1 indices", "prepare huge-list.ply -o out.sprune", 1,
          "truncated: the file ends in face 0 of 1"},
         {"PLY face indexing past the vertices", "prepare index-past.ply -o out.sprune", 1,
@@ -344,23 +344,28 @@ TEST(BadInputs, Table) {
          "nan.obj:2: vertex 2 has a non-finite coordinate"},
         {"OBJ coordinate that is not a number", "prepare word.obj -o out.sprune", 1,
          "has a bad coordinate 'abc'"},
-        {"OBJ with no faces", "prepare no-faces.obj -o out.sprune", 1, "no elements found"},
+        {"OBJ with no faces", "prepare no-faces.obj -o out.sprune", 1,
+         "no elements found: the mesh has no faces"},
         {"OBJ empty", "prepare empty.obj -o out.sprune", 1, "not an OBJ mesh (no vertices)"},
         // .sprune files (info verifies every checksum; prune reads a prefix).
         {".sprune empty", "info empty.sprune", 1, "truncated (expected 4096 bytes, found 0)"},
         {".sprune truncated in the header", "info cut-header.sprune", 1,
          "truncated (expected 4096 bytes, found 100)"},
-        {".sprune truncated in the type table", "info cut-types.sprune", 1, "truncated (expected"},
+        {".sprune truncated in the type table", "info cut-types.sprune", 1,
+         "truncated (expected 69632 bytes, found 4126)"},
         {".sprune truncated in the checksum table", "info cut-checksums.sprune", 1,
-         "truncated (expected"},
-        {".sprune truncated in the elements", "info cut-elements.sprune", 1, "truncated (expected"},
+         "truncated (expected 69632 bytes, found 8196)"},
+        {".sprune truncated in the elements", "info cut-elements.sprune", 1,
+         "truncated (expected 69632 bytes, found 19488)"},
         {".sprune truncated in the faces", "prune cut-faces.sprune --u 1 -o out.ply", 1,
-         "truncated (expected"},
-        {".sprune truncated in the vertices", "info cut-vertices.sprune", 1, "truncated (expected"},
-        {".sprune missing its last byte", "info cut-last-byte.sprune", 1, "truncated (expected"},
+         "truncated (expected 69632 bytes, found 31072)"},
+        {".sprune truncated in the vertices", "info cut-vertices.sprune", 1,
+         "truncated (expected 69632 bytes, found 51264)"},
+        {".sprune missing its last byte", "info cut-last-byte.sprune", 1,
+         "truncated (expected 69632 bytes, found 69631)"},
         {".sprune with bytes after the end", "info trailing.sprune", 1,
          "10 unexpected bytes after the end"},
-        {".sprune with a wrong magic", "info magic.sprune", 1, "not a .sprune file"},
+        {".sprune with a wrong magic", "info magic.sprune", 1, "magic.sprune: not a .sprune file"},
         {".sprune of a future version", "info future.sprune", 1,
          "format version 3 is newer than this sprune supports (2)"},
         {".sprune of version 0", "info version0.sprune", 1, "invalid format version 0"},
@@ -381,12 +386,13 @@ TEST(BadInputs, Table) {
         {".sprune claiming 2^40 elements, table unchanged", "info table.sprune", 1,
          "inconsistent header: section table"},
         {".sprune claiming 2^32 elements, table consistent", "info huge.sprune", 1,
-         "truncated (expected"},
+         "truncated (expected 378003267584 bytes, found 69632)"},
         {".sprune path is a folder", "info folder.sprune", 1, "folder.sprune: not a regular file"},
         {".sprune given a mesh", "info plant.ply", 1, "plant.ply: not a .sprune file"},
         {".sprune missing", "info missing.sprune", 1, "missing.sprune: cannot open"},
         // Scenes.
-        {"scene JSON syntax error", "render syntax.json -o out.png", 1, "syntax.json:3:"},
+        {"scene JSON syntax error", "render syntax.json -o out.png", 1,
+         "syntax.json:3: syntax error while parsing object key"},
         {"scene not an object", "render array.json -o out.png", 1, "scene: expected an object"},
         {"scene without objects", "render no-objects.json -o out.png", 1,
          "objects: expected a non-empty array"},
@@ -395,7 +401,7 @@ TEST(BadInputs, Table) {
         {"scene referencing a missing file", "render missing-file.json -o out.png", 1,
          "objects[0].file: 'nothere.sprune' does not exist or is not a file"},
         {"scene referencing a mesh, not a .sprune", "render not-sprune.json -o out.png", 1,
-         "not a .sprune file"},
+         "plant.ply: not a .sprune file"},
         {"scene value of the wrong type", "render wrong-type.json -o out.png", 1,
          "objects[0].u: expected a number"},
         {"scene key unknown", "render unknown-key.json -o out.png", 1,
@@ -412,7 +418,8 @@ TEST(BadInputs, Table) {
         {"scene naming a folder", "render folder-object.json -o out.png", 1,
          "objects[0].file: 'folder.sprune' does not exist or is not a file"},
         {"scene over its memory budget", "render budget.json -o out.png", 1,
-         "over the memory budget"},
+         "needs an estimated 166.1 KiB (1 object, 0.0006 million triangles kept) "
+         "over the memory budget of 1.0 KiB; skip it with --area on --contrast albedo, lower the resolution, or raise --memory-budget"},
         // Paths that are not regular files, each refused at once.
         {".sprune path is a FIFO (info)", "info fifo.sprune", 1, "fifo.sprune: not a regular file (a FIFO)"},
         {".sprune path is a FIFO (prune)", "prune fifo.sprune --u 0.5 -o out.ply", 1,
@@ -452,10 +459,11 @@ TEST(BadInputs, Table) {
         {"--u not a number", prune + "--u abc", 2, "u must be a number (got 'abc')"},
         {"--z negative", prune + "--z -1", 2, "z must be a finite number > 0 (got -1)"},
         {"--distance negative", prune + "--distance -3", 2, "distance must be a finite number > 0"},
-        {"--u and --z together", prune + "--u 0.5 --z 3", 2, "excludes"},
-        {"--h 1", prune + "--u 0.5 --h 1", 1, "h must be"},
-        {"--transition 0.6", prune + "--u 0.5 --transition 0.6", 1, "transition"},
-        {"--kmax 0.5", prune + "--u 0.5 --kmax 0.5", 1, "kmax"},
+        {"--u and --z together", prune + "--u 0.5 --z 3", 2, "--u excludes --z (see --help)"},
+        {"--h 1", prune + "--u 0.5 --h 1", 1, "h must be a finite number greater than 1 (got 1)"},
+        {"--transition 0.6", prune + "--u 0.5 --transition 0.6", 1,
+         "transition must be in [0, 0.5] (got 0.6)"},
+        {"--kmax 0.5", prune + "--u 0.5 --kmax 0.5", 1, "kmax must be a finite number >= 1 (got 0.5)"},
         {"--spp 2.5 (spp is M of M x M: square by construction)",
          "render plant.sprune --distance 5 --spp 2.5 -o out.png", 2,
          "Could not convert: --spp = 2.5"},
@@ -466,21 +474,23 @@ TEST(BadInputs, Table) {
         {"--width 0", "render plant.sprune --distance 5 --width 0 -o out.png", 1,
          "width must be in [1, 65536]"},
         {"--memory-budget not a size", render + "--memory-budget lots -o out.png", 1,
-         "memory size"},
+         "memory size must be a number of bytes, optionally with K, M, G or T (got 'lots')"},
         {"--memory-budget under the render's estimate", render + "--memory-budget 1K -o out.png", 1,
-         "over the memory budget of 1.0 KiB"},
+         "over the memory budget of 1.0 KiB; skip it with --area on --contrast albedo, lower the resolution, or raise --memory-budget"},
         {"--weld -1", "prepare plant.ply -o out.sprune --weld -1", 1, "--weld must be >= 0"},
-        {"--order unknown", "prepare plant.ply -o out.sprune --order sorted", 1, "sorted"},
+        {"--order unknown", "prepare plant.ply -o out.sprune --order sorted", 1,
+         "unknown order 'sorted' (expected stratified or random)"},
         {"subcommand unknown", "prepar plant.ply", 2, "A subcommand is required"},
         // Outputs.
         {"prepare output is the input", "prepare plant.ply -o plant.ply", 1,
          "plant.ply: the output is the input; refusing to overwrite it"},
         {"prune output is the input", "prune plant.sprune --u 0.5 -o plant.sprune", 1,
-         "the output is the input"},
+         "plant.sprune: the output is the input; refusing to overwrite it"},
         {"prepare output folder missing", "prepare plant.ply -o nowhere/out.sprune", 1,
          "nowhere/out.sprune: cannot create a temporary file: No such file or directory"},
         {"prune output folder missing",
-         prune.substr(0, prune.find("-o")) + "--u 0.5 -o nowhere/out.ply", 1, "nowhere/out.ply"},
+         prune.substr(0, prune.find("-o")) + "--u 0.5 -o nowhere/out.ply", 1,
+         "nowhere/out.ply: cannot create a temporary file: No such file or directory"},
         {"render output folder missing", render + "-o nowhere/out.png", 1,
          "folder 'nowhere' does not exist"},
         {"prepare output is a folder", "prepare plant.ply -o folder", 1,
@@ -492,6 +502,7 @@ TEST(BadInputs, Table) {
     std::ofstream rows;
     if (const char* table_path = std::getenv("SPRUNE_RELIABILITY_TABLE")) rows.open(table_path);
     int count = 0;
+    std::map<std::string, std::pair<std::string, int>> printed;  // kind: the one line and the exit code
     for (const bad_input& row : table) {
         SCOPED_TRACE(row.kind + ": sprune " + row.args);
         const auto before = snapshot(dir.path);
@@ -514,8 +525,9 @@ TEST(BadInputs, Table) {
             std::filesystem::remove(dir / name);
         }
         ++count;
+        const std::string message = r.err.substr(0, r.err.find('\n'));
+        printed[row.kind] = {message, r.code};
         if (rows.is_open()) {
-            const std::string message = r.err.substr(0, r.err.find('\n'));
             // A message holding a backtick is quoted with two.
             const std::string quoted = message.find('`') == std::string::npos
                                            ? "`" + message + "`"
@@ -524,11 +536,33 @@ TEST(BadInputs, Table) {
                  << r.code << " | test_bad_inputs.cpp:BadInputs.Table |\n";
         }
     }
-    // docs/reliability.md's table is this one: a row for every kind tried.
+    // docs/reliability.md's table is this one: a row for every kind tried,
+    // whose message (in `...`, or `` ... `` where it holds a backtick) and
+    // exit code are the ones this run printed.
     const std::string doc = slurp(std::string(SPRUNE_SOURCE_DIR) + "/docs/reliability.md");
-    for (const bad_input& row : table)
-        EXPECT_NE(doc.find("\n| " + row.kind + " | `sprune " + row.args + "` |"), std::string::npos)
-            << "docs/reliability.md has no row for: " << row.kind;
+    for (const bad_input& row : table) {
+        SCOPED_TRACE("docs/reliability.md, row: " + row.kind);
+        const std::string start = "\n| " + row.kind + " | `sprune " + row.args + "` | ";
+        const size_t at = doc.find(start);
+        if (at == std::string::npos) {
+            ADD_FAILURE() << "docs/reliability.md has no row for: " << row.kind;
+            continue;
+        }
+        const size_t cell = at + start.size();
+        const std::string line = doc.substr(cell, doc.find('\n', cell) - cell);
+        const bool doubled = line.rfind("`` ", 0) == 0;
+        const std::string open = doubled ? "`` " : "`", close = doubled ? " `` | " : "` | ";
+        const size_t end = line.find(close, open.size());
+        if (line.rfind(open, 0) != 0 || end == std::string::npos) {
+            ADD_FAILURE() << "not a message in backticks and an exit code: " << line;
+            continue;
+        }
+        const std::string documented = line.substr(open.size(), end - open.size());
+        const std::string rest = line.substr(end + close.size());
+        const std::string documented_code = rest.substr(0, rest.find(" |"));
+        EXPECT_EQ(documented, printed[row.kind].first);
+        EXPECT_EQ(documented_code, std::to_string(printed[row.kind].second));
+    }
     EXPECT_NE(doc.find(std::to_string(count) + " kinds of bad input"), std::string::npos) << count;
 }
 
