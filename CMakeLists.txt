@@ -13,7 +13,7 @@ option(SPRUNE_TESTS "Build the tests" ON)
 option(SPRUNE_BENCH "Build the benchmarks" ON)
 option(SPRUNE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(SPRUNE_FUZZ "Build the libFuzzer targets in fuzz/ (clang; implies SPRUNE_SANITIZE)" OFF)
-option(SPRUNE_PYTHON "Build the Python module (when pybind11 is found)" ON)
+option(SPRUNE_PYTHON "Build the Python module and, with SPRUNE_TESTS, its pytest tests (an error if pybind11, pytest or numpy is missing; OFF builds without them)" ON)
 
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
@@ -159,8 +159,10 @@ if(SPRUNE_PYTHON)
     target_compile_definitions(sprune_python PRIVATE SPRUNE_VERSION="${PROJECT_VERSION}")
     target_link_libraries(sprune_python PRIVATE sprune)
   else()
-    message(STATUS "pybind11 not found: the Python module is not built")
-    set(SPRUNE_PYTHON OFF)
+    # Not silently skipped: a build without the module would also run
+    # without its tests, and pass.
+    message(FATAL_ERROR "pybind11 not found (for ${PYTHON_EXECUTABLE}): install it with scripts/install-deps "
+      "(pybind11-dev), or configure with -DSPRUNE_PYTHON=OFF to build without the Python module and its tests")
   endif()
 endif()
 
@@ -190,14 +192,15 @@ if(SPRUNE_TESTS)
     execute_process(COMMAND ${PYTHON_EXECUTABLE} -c "import pytest, numpy"
       RESULT_VARIABLE SPRUNE_PYTEST_MISSING OUTPUT_QUIET ERROR_QUIET)
     if(SPRUNE_PYTEST_MISSING)
-      message(STATUS "pytest or numpy missing for ${PYTHON_EXECUTABLE}: no Python tests")
-    else()
-      add_test(NAME python COMMAND ${PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider
-        ${CMAKE_CURRENT_SOURCE_DIR}/tests/python)
-      set_tests_properties(python PROPERTIES TIMEOUT 600 ENVIRONMENT
-        "PYTHONPATH=$<TARGET_FILE_DIR:sprune_python>;SPRUNE_CLI=$<TARGET_FILE:sprune_cli>;PYTHONDONTWRITEBYTECODE=1")
-      add_dependencies(sprune_tests sprune_python)
+      message(FATAL_ERROR "pytest or numpy missing for ${PYTHON_EXECUTABLE}: the Python tests cannot run. Install "
+        "them with scripts/install-deps (python3-pytest, python3-numpy), or configure with -DSPRUNE_PYTHON=OFF "
+        "to build without the Python module and its tests")
     endif()
+    add_test(NAME python COMMAND ${PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider
+      ${CMAKE_CURRENT_SOURCE_DIR}/tests/python)
+    set_tests_properties(python PROPERTIES TIMEOUT 600 ENVIRONMENT
+      "PYTHONPATH=$<TARGET_FILE_DIR:sprune_python>;SPRUNE_CLI=$<TARGET_FILE:sprune_cli>;PYTHONDONTWRITEBYTECODE=1")
+    add_dependencies(sprune_tests sprune_python)
   endif()
   # sprune's PLY, OBJ and glTF through Blender's importers, and a Blender
   # tree through sprune (tests/blender): skipped where blender is absent.
