@@ -150,7 +150,18 @@ TEST(Figure7, SmallRunFollowsUAndShrinksMemory) {
         if (x.z > 3) {
             EXPECT_LT(x.embree_ratio, 1);
         }
+        // Embree holds memory in proportion to the quads it is given: the
+        // pruned object's share of the unpruned one's is the kept share, to
+        // within 0.1 (measured: within 0.03 at every z).
+        EXPECT_NEAR(x.embree_ratio, double(x.kept) / double(x.total), 0.1);
     }
+    // Pruning is cheaper in time where it keeps a quarter or less: over the
+    // rows z >= 10 the pruned renders' fastest times add up to less than the
+    // unpruned ones' (measured: 0.38 and 0.49 of them in two runs).
+    double pruned_seconds = 0, unpruned_seconds = 0;
+    for (const row& x : rows)
+        if (x.z >= 10) pruned_seconds += x.time_pruned, unpruned_seconds += x.time_unpruned;
+    EXPECT_LT(pruned_seconds, unpruned_seconds);
     EXPECT_EQ(rows.front().kept, rows.front().total);  // z = 1: nothing pruned
     EXPECT_LT(rows.back().embree_ratio, rows.front().embree_ratio);
     EXPECT_LT(rows.back().embree_ratio, 0.5);  // 2u(100) = 0.11 of the leaves, plus fixed costs
@@ -163,6 +174,13 @@ TEST(Figure7, SmallRunFollowsUAndShrinksMemory) {
     for (size_t i : {size_t(1), rows.size() - 1}) {
         render_result here = render(figure7_scene(view, rows[i].z, true));
         EXPECT_EQ(here.stats.objects.front().elements_loaded, rows[i].kept) << rows[i].z;
+        // And it is cheaper than the unpruned scene at the same distance: fewer
+        // triangles (every leaf is a quad, two triangles) and less Embree memory.
+        render_result whole = render(figure7_scene(view, rows[i].z, false));
+        EXPECT_EQ(whole.stats.objects.front().elements_loaded, rows[i].total);
+        EXPECT_EQ(here.stats.triangles, 2 * rows[i].kept) << rows[i].z;
+        EXPECT_EQ(whole.stats.triangles, 2 * rows[i].total) << rows[i].z;
+        EXPECT_LT(here.stats.embree_bytes, whole.stats.embree_bytes) << rows[i].z;
     }
 
     if (!plot) GTEST_SKIP() << "gnuplot is not installed: figure7.png not checked";
