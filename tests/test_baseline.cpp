@@ -118,9 +118,14 @@ TEST_F(Baseline, ThreeVariantsRenderedAndMeasured) {
     EXPECT_TRUE(std::isnan(number(rows, "unpruned-instanced", "mean_rel_error")));
     EXPECT_LT(number(rows, "unpruned-flattened", "mean_rel_error"), 1e-3);
     EXPECT_NEAR(number(rows, "unpruned-flattened", "detail_contrast_ratio"), 1, 0.01);
+    // The pruned image against the reference: the renders are deterministic
+    // (fixed seeds), and measured 0.00030 and a detail contrast of 1.042 here;
+    // the bounds are twice that error and contrast within [0.95, 1.10]. With
+    // alpha forced to 0.5 (contrast over-corrected) they were 0.00083 and 0.866.
     double pruned_error = number(rows, "pruned", "mean_rel_error");
-    EXPECT_TRUE(std::isfinite(pruned_error) && pruned_error < 0.2) << pruned_error;
-    EXPECT_TRUE(std::isfinite(number(rows, "pruned", "detail_contrast_ratio")));
+    EXPECT_TRUE(std::isfinite(pruned_error) && pruned_error < 0.0006) << pruned_error;
+    double pruned_contrast = number(rows, "pruned", "detail_contrast_ratio");
+    EXPECT_TRUE(pruned_contrast >= 0.95 && pruned_contrast <= 1.10) << pruned_contrast;
 
     std::string md = slurp(out + "/baseline.md");
     EXPECT_NE(md.find("| unpruned, flattened | rendered |"), std::string::npos) << md;
