@@ -60,6 +60,14 @@ element_set make_big_set(uint64_t n) {
     return s;
 }
 
+// The bytes prune_vertices reads for a plan: the kept records and their
+// vertices; but where nothing is pruned or recoloured (u = 1, alpha = 1) it
+// copies the vertices alone, bit for bit, and reads no record (prune.h).
+uint64_t bytes_read(const prune_plan& plan, const element_prefix& prefix) {
+    const bool straight_copy = plan.region.u >= 1 && plan.alpha == 1;
+    return (straight_copy ? 0 : prefix.elements.size_bytes()) + prefix.vertices.size_bytes();
+}
+
 sprune_reader& big_file() {
     static std::unique_ptr<sprune_reader> reader = [] {
         std::string path = (std::filesystem::temp_directory_path() / "sprune-bench-10M.sprune").string();
@@ -87,20 +95,21 @@ void BM_Prune(benchmark::State& state) {
         benchmark::DoNotOptimize(out.data());
         benchmark::ClobberMemory();
     }
-    uint64_t bytes = prefix.elements.size_bytes() + prefix.vertices.size_bytes();
+    uint64_t bytes = bytes_read(plan, prefix);
     state.SetItemsProcessed(int64_t(state.iterations() * plan.kept));
     state.SetBytesProcessed(int64_t(state.iterations() * bytes));
     state.counters["kept"] = double(plan.kept);
 }
 
-// memcpy of exactly the bytes the prune loop reads (records and vertices).
+// memcpy of exactly the bytes the prune loop reads (records and vertices;
+// the vertices alone at u = 1, as the loop's straight copy).
 void BM_MemcpyBaseline(benchmark::State& state) {
     sprune_reader& file = big_file();
     double u = double(state.range(0)) / 1000;
     prune_plan plan = make_plan(file.info().types, file.info().element_count, file.info().bounds,
                                 {.u = u}, {});
     element_prefix prefix = file.prefix(plan.kept);
-    uint64_t records = prefix.elements.size_bytes(), verts = prefix.vertices.size_bytes();
+    uint64_t verts = prefix.vertices.size_bytes(), records = bytes_read(plan, prefix) - verts;
     std::vector<uint8_t> out(records + verts);
     for (auto _ : state) {
         std::memcpy(out.data(), prefix.elements.data(), records);
