@@ -3,6 +3,7 @@
 // elements, and every bad input a clean sprune::error.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -312,6 +313,56 @@ static render_scene calibrated_plant_scene(const std::string& plant) {
     return s;
 }
 
+// The visible-area factor the coverage model asks of a calibrated scene,
+// solved here, apart from the renderer's solver: the object rendered
+// unpruned (prune off) and pruned with 1/u alone (visible area off), both
+// through render() at the pre-passes' samples (at least 4 x 4), and the
+// pixels the pre-passes shoot picked from the full frames (every pixel at
+// divisor 1; else a pair (x, x + 1) every `divisor` pixels, x = divisor i +
+// divisor / 2, on rows divisor j + divisor / 2: render_pass.h). A pixel's
+// samples depend on the seed and its full-frame index alone, so these are
+// the pre-passes' own coverages. The model: a pruned pixel of coverage C
+// covers 1 - (1 - C)^f with a further factor f; f makes the pruned pixels'
+// sum the unpruned one's. Bisection on ln f over [1e-6, 1e6].
+static double expected_area_factor(render_scene s) {
+    s.settings.spp = std::max(s.settings.spp, 4);
+    int stride = s.settings.prepass_divisor;
+    const int width = s.cam.width, height = s.cam.height;
+    if (width < 2 * stride || height < 2 * stride) stride = 1;
+    for (render_object& o : s.objects) {
+        o.contrast = contrast_mode::off;
+        o.visible_area = false;
+    }
+    const image trial = render(s).img;
+    for (render_object& o : s.objects) o.prune = false;
+    const image reference = render(s).img;
+    std::vector<double> pruned;
+    double target = 0;
+    auto take = [&](int x, int y) {
+        target += reference.pixel(x, y)[3];
+        pruned.push_back(trial.pixel(x, y)[3]);
+    };
+    if (stride == 1) {
+        for (int y = 0; y < height; ++y)
+            for (int x = 0; x < width; ++x) take(x, y);
+    } else {
+        for (int j = 0; j < std::max(1, height / stride); ++j)
+            for (int i = 0; i < std::max(1, width / stride); ++i)
+                for (int dx : {0, 1}) take(std::min(width - 1, stride * i + stride / 2 + dx), stride * j + stride / 2);
+    }
+    auto covered = [&](double f) {
+        double sum = 0;
+        for (double c : pruned) sum += 1 - std::pow(1 - c, f);
+        return sum;
+    };
+    double lo = std::log(1e-6), hi = std::log(1e6);
+    for (int i = 0; i < 200; ++i) {
+        const double mid = 0.5 * (lo + hi);
+        (covered(std::exp(mid)) < target ? lo : hi) = mid;
+    }
+    return std::exp(0.5 * (lo + hi));
+}
+
 // Shaded contrast pulls each hit's shaded colour toward the type's mean: with
 // alpha < 1 the covered pixels vary less than without correction.
 TEST(Render, ShadedContrastLowersVariance) {
@@ -392,6 +443,133 @@ TEST(Render, KEstimateMatchesCountedElements) {
                     "pixels; header estimate %.2f\n",
                     z, predicted, k1, z_ref, st.counted_k, st.effective_k, (unsigned long long)st.counted_pixels,
                     st.k);
+    }
+}
+
+// Distinct elements per fully covered pixel, counted apart from the
+// renderer: every face of the file projected by the pinhole camera of
+// film_x / film_y (right = forward x up, film y down), rasterized into a
+// depth buffer of m x m samples a pixel at the strata's centres, the nearest
+// face kept (1 / depth is linear on the film); then, over the pixels whose
+// every sample hit, the mean number of distinct elements among their samples.
+struct visible_count {
+    double k = 0;
+    uint64_t pixels = 0;
+};
+static vec3f unit(vec3f v) { return v * (1 / length(v)); }
+static visible_count count_visible_elements(const std::string& path, const camera& cam, int m) {
+    sprune_reader file(path);
+    element_prefix all = file.prefix(file.info().element_count);
+    const vec3f forward = unit(cam.look_at - cam.position);
+    const vec3f right = unit(cross(forward, cam.up));
+    const vec3f up = cross(right, forward);
+    const double tan_half = std::tan(cam.fov_deg * M_PI / 360), aspect = double(cam.width) / cam.height;
+    const int sw = cam.width * m, sh = cam.height * m;  // the sample grid
+    struct projected {
+        double x, y, w;  // sample units; w = 1 / depth
+    };
+    auto project = [&](vec3f p) {
+        const vec3f d = p - cam.position;
+        const double depth = dot(d, forward);
+        const double fx = cam.width / 2.0 * (1 + dot(d, right) / (depth * tan_half * aspect));
+        const double fy = cam.height / 2.0 * (1 - dot(d, up) / (depth * tan_half));
+        return projected{fx * m, fy * m, 1 / depth};
+    };
+    std::vector<float> nearest(size_t(sw) * size_t(sh), 0);
+    std::vector<uint32_t> owner(nearest.size(), UINT32_MAX);
+    auto triangle = [&](projected a, projected b, projected c, uint32_t element) {
+        const double area = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+        if (area == 0 || a.w <= 0 || b.w <= 0 || c.w <= 0) return;
+        const int x0 = std::max(0, int(std::floor(std::min({a.x, b.x, c.x}) - 0.5)));
+        const int x1 = std::min(sw - 1, int(std::ceil(std::max({a.x, b.x, c.x}))));
+        const int y0 = std::max(0, int(std::floor(std::min({a.y, b.y, c.y}) - 0.5)));
+        const int y1 = std::min(sh - 1, int(std::ceil(std::max({a.y, b.y, c.y}))));
+        for (int y = y0; y <= y1; ++y)
+            for (int x = x0; x <= x1; ++x) {
+                const double px = x + 0.5, py = y + 0.5;
+                const double wa = ((b.x - px) * (c.y - py) - (b.y - py) * (c.x - px)) / area;
+                const double wb = ((c.x - px) * (a.y - py) - (c.y - py) * (a.x - px)) / area;
+                const double wc = 1 - wa - wb;
+                if (wa < 0 || wb < 0 || wc < 0) continue;
+                const float w = float(wa * a.w + wb * b.w + wc * c.w);
+                const size_t i = size_t(y) * size_t(sw) + size_t(x);
+                if (w > nearest[i]) nearest[i] = w, owner[i] = element;
+            }
+    };
+    for (uint32_t e = 0; e < all.elements.size(); ++e) {
+        const element_record& r = all.elements[e];
+        for (uint32_t f = r.first_face; f < r.first_face + r.face_count; ++f) {
+            const face& fc = all.faces[f];
+            projected v[4];
+            for (int c = 0; c < 4; ++c) v[c] = project(all.vertices[fc.v[c]].position);
+            triangle(v[0], v[1], v[2], e);
+            if (!fc.is_triangle()) triangle(v[0], v[2], v[3], e);
+        }
+    }
+    visible_count count;
+    double sum = 0;
+    std::vector<uint32_t> ids;
+    for (int py = 0; py < cam.height; ++py)
+        for (int px = 0; px < cam.width; ++px) {
+            ids.clear();
+            for (int j = 0; j < m; ++j)
+                for (int i = 0; i < m; ++i) ids.push_back(owner[size_t(py * m + j) * size_t(sw) + size_t(px * m + i)]);
+            if (std::find(ids.begin(), ids.end(), UINT32_MAX) != ids.end()) continue;
+            std::sort(ids.begin(), ids.end());
+            sum += double(std::unique(ids.begin(), ids.end()) - ids.begin());
+            ++count.pixels;
+        }
+    count.k = count.pixels ? sum / double(count.pixels) : 0;
+    return count;
+}
+
+// The k a calibrated render uses for equation 17 (the table's: k counted
+// among 16 x 16 samples of fully covered pixels from 12 directions,
+// interpolated over directions and footprints) against the independent count
+// above, from a view between the table's directions, at three distances:
+// within 15% (measured 1.00, 0.94, 0.91 of the count at z = 1, 1.5, 2: the
+// interpolation's error). The renderer's own count (count_elements, the
+// object unpruned) within 5% (measured 1.00, 1.00, 0.98: jittered samples
+// against the strata's centres). The header-only estimate k1 z^2 that an
+// uncalibrated file's render uses is printed beside them: it is 0.42 to
+// 0.67 of the count (docs/results.md, "The k estimate").
+TEST(Render, KUsedMatchesAnIndependentCount) {
+    temp_dir dir("render-k-independent");
+    std::string plant = plant_file(dir, 40000);
+    ASSERT_EQ(run_sprune("calibrate " + plant + " -o " + dir / "calibrated.sprune --directions 12", dir).code, 0);
+    sprune_reader file(plant);
+    const double element_size = std::sqrt(file.info().types[0].total_area / 40000);
+    const vec3f centre = file.info().bounds.center();
+    for (double z : {1.0, 1.5, 2.0}) {
+        render_scene s;
+        s.cam.width = s.cam.height = 96;
+        // z = distance * pixel angle / element size (z_from_distance) solved for distance.
+        const double distance = z * element_size * s.cam.height / (2 * std::tan(40 * M_PI / 360));
+        s.cam.position = centre - vec3f{0.3f * float(distance), 0.954f * float(distance), 0.0f};
+        s.cam.look_at = centre;
+        s.settings.spp = 16;
+        s.settings.count_elements = true;
+        s.settings.threads = 2;
+        render_object o;
+        o.file = dir / "calibrated.sprune";
+        s.objects.push_back(o);
+        const visible_count independent = count_visible_elements(plant, s.cam, 16);
+        ASSERT_GT(independent.pixels, 200u) << "z " << z;
+        render_result calibrated = render(s);
+        const object_render_stats& table = calibrated.stats.objects[0];
+        ASSERT_EQ(table.calibration, "table");
+        EXPECT_NEAR(table.z, z, 1e-3 * z);
+        EXPECT_NEAR(table.table_k_unpruned / independent.k, 1.0, 0.15)
+            << "z " << z << ": table k " << table.table_k_unpruned << ", counted here " << independent.k;
+        // The uncalibrated file unpruned: the renderer counts the same elements.
+        s.objects[0].file = plant;
+        s.objects[0].prune = false;
+        const object_render_stats header = render(s).stats.objects[0];
+        EXPECT_NEAR(header.counted_k / independent.k, 1.0, 0.05) << "z " << z;
+        std::printf("z %.2f: counted here %.2f over %llu pixels; table k %.2f; renderer's count %.2f over %llu "
+                    "pixels; header estimate k1 z^2 %.2f\n",
+                    z, independent.k, (unsigned long long)independent.pixels, table.table_k_unpruned,
+                    header.counted_k, (unsigned long long)header.counted_pixels, header.k);
     }
 }
 
@@ -488,15 +666,59 @@ TEST(Render, CalibrationEdgeCases) {
     s.objects[0].u = 0.01;  // 1/u over-covers most here: the factor must move, not stay 1
     render_result strong = render(s);
     const object_render_stats& st = strong.stats.objects[0];
-    EXPECT_LT(st.area_factor, 0.9);
+    // The model's factor, solved apart from the renderer on the same pixels
+    // and samples: the two agree to the bisections' precision and float sums.
+    const double expected = expected_area_factor(s);
+    EXPECT_NEAR(st.area_factor, expected, 1e-6 * expected);
+    EXPECT_LT(expected, 0.9);  // the case is a strong one: 1/u over-covers
+    EXPECT_GT(st.area_factor, 1e-3);  // strictly inside the solver's bracket [1e-3, 1e3]
+    EXPECT_LT(st.area_factor, 1e3);
     EXPECT_LT(std::fabs(st.prepass_coverage[2] - st.prepass_coverage[0]),
               std::fabs(st.prepass_coverage[1] - st.prepass_coverage[0]));
+    std::printf("u 0.01: area factor %.6g (the model's %.6g), coverage unpruned %.4f, 1/u %.4f, factor %.4f\n",
+                st.area_factor, expected, st.prepass_coverage[0], st.prepass_coverage[1], st.prepass_coverage[2]);
 
     s.objects[0].u = 0.1;
     s.settings.prepass_divisor = 4;
     s.cam.height = 1;  // under two strides of the pre-pass: shot whole
     render_result thin = render(s);
     EXPECT_GT(thin.stats.objects[0].prepass_coverage[0], 0);
+}
+
+// The calibration as shipped: the defaults' pre-pass divisor (a pixel pair
+// every 4 pixels) and samples (8 x 8), on the plant of the other calibrated
+// tests. The factor is the model's on the pixels the sparse pre-passes
+// shoot (solved here), inside the bracket, and the pruned pre-pass then
+// covers nearer what the unpruned one does than by 1/u alone.
+TEST(Render, CalibrationWithTheShippedDefaults) {
+    temp_dir dir("render-calibration-defaults");
+    std::string plant = plant_file(dir, 40000);
+    render_scene s = calibrated_plant_scene(plant);
+    s.settings = render_settings{};
+    ASSERT_EQ(s.settings.prepass_divisor, 4);
+    ASSERT_EQ(s.settings.spp, 8);
+    ASSERT_TRUE(s.objects[0].visible_area);
+    ASSERT_EQ(s.objects[0].contrast, contrast_mode::shaded);
+    s.settings.threads = 2;
+    render_result r = render(s);
+    const object_render_stats& st = r.stats.objects[0];
+    EXPECT_EQ(st.calibration, "measured");
+    const double expected = expected_area_factor(s);
+    EXPECT_NEAR(st.area_factor, expected, 1e-6 * expected);
+    EXPECT_GT(st.area_factor, 1e-3);
+    EXPECT_LT(st.area_factor, 1e3);
+    EXPECT_NE(st.area_factor, 1.0);
+    // With the factor the pruned pre-pass covers nearer what the unpruned
+    // one does than by 1/u alone (measured here: 0.0608 and 0.0660 against
+    // 0.0628: the model predicts the rebuilt geometry's coverage only to a few
+    // percent).
+    EXPECT_LT(std::fabs(st.prepass_coverage[2] - st.prepass_coverage[0]),
+              std::fabs(st.prepass_coverage[1] - st.prepass_coverage[0]));
+    EXPECT_GT(st.alpha, 0.0);
+    EXPECT_LE(st.alpha, 1.0);
+    std::printf("defaults: area factor %.6f (expected %.6f), coverage unpruned %.4f, 1/u %.4f, factor %.4f, alpha %.4f\n",
+                st.area_factor, expected, st.prepass_coverage[0], st.prepass_coverage[1], st.prepass_coverage[2],
+                st.alpha);
 }
 
 // Sizes for --memory-budget and image.memory_budget: bytes, K, M, G, T as powers of 1024.
