@@ -155,13 +155,8 @@ TEST(Figure7, SmallRunFollowsUAndShrinksMemory) {
         // within 0.1 (measured: within 0.03 at every z).
         EXPECT_NEAR(x.embree_ratio, double(x.kept) / double(x.total), 0.1);
     }
-    // Pruning is cheaper in time where it keeps a quarter or less: over the
-    // rows z >= 10 the pruned renders' fastest times add up to less than the
-    // unpruned ones' (measured: 0.38 and 0.49 of them in two runs).
-    double pruned_seconds = 0, unpruned_seconds = 0;
-    for (const row& x : rows)
-        if (x.z >= 10) pruned_seconds += x.time_pruned, unpruned_seconds += x.time_unpruned;
-    EXPECT_LT(pruned_seconds, unpruned_seconds);
+    // Time is not asserted here (a unit test on a shared machine is no timer):
+    // scripts/lab and figure7's own CSV report it; memory and triangles are.
     EXPECT_EQ(rows.front().kept, rows.front().total);  // z = 1: nothing pruned
     EXPECT_LT(rows.back().embree_ratio, rows.front().embree_ratio);
     EXPECT_LT(rows.back().embree_ratio, 0.5);  // 2u(100) = 0.11 of the leaves, plus fixed costs
