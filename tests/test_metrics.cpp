@@ -1,5 +1,6 @@
 // The image metrics on images whose answers are known, the image files'
 // round trip, and `sprune compare` end to end.
+#include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -331,6 +332,9 @@ TEST(Metrics, BadSizesThrow) {
     EXPECT_THROW(compare_images(broken, image(4, 4)), error);
 }
 
+// Transparent or opaque, an EXR gives back what was written: an opaque one's
+// coverage travels in a channel that is not alpha, so that readers show the
+// picture opaque and the metrics still find the object's mask.
 TEST(ImageIo, ExrRoundTripIsExact) {
     temp_dir dir("metrics-exr");
     image img(7, 5);
@@ -338,29 +342,74 @@ TEST(ImageIo, ExrRoundTripIsExact) {
     std::uniform_real_distribution<float> value(-0.5f, 40.0f);
     for (float& v : img.rgba) v = value(rng);
     std::string path = dir / "a.exr";
-    write_image(path, img);
-    image back = read_image(path);
-    ASSERT_EQ(back.width, 7);
-    ASSERT_EQ(back.height, 5);
-    EXPECT_EQ(back.rgba, img.rgba);  // 32-bit float, lossless compression
+    for (bool opaque : {false, true}) {
+        img.opaque = opaque;
+        write_image(path, img);
+        image back = read_image(path);
+        ASSERT_EQ(back.width, 7);
+        ASSERT_EQ(back.height, 5);
+        EXPECT_EQ(back.opaque, opaque);
+        EXPECT_EQ(back.rgba, img.rgba);  // 32-bit float, lossless compression
+        auto in = OIIO::ImageInput::open(path);
+        ASSERT_TRUE(in);
+        EXPECT_EQ(in->spec().alpha_channel, opaque ? -1 : 3);
+        EXPECT_EQ(in->spec().channel_name(3), opaque ? "coverage" : "A");
+    }
+}
+
+// PNG's alpha is unassociated: the file holds the sRGB code of colour over
+// alpha (read here as stored, without OpenImageIO's association), and an
+// opaque image is RGB, its coverage dropped.
+TEST(ImageIo, PngHoldsUnassociatedColour) {
+    temp_dir dir("metrics-png-bytes");
+    image img(2, 1);
+    float* edge = img.pixel(0, 0);  // associated 0.2 at coverage 0.5, stored as alpha 128
+    edge[0] = edge[1] = edge[2] = 0.2f, edge[3] = 0.5f;
+    float* inside = img.pixel(1, 0);
+    inside[0] = 0.3f, inside[1] = 0.6f, inside[2] = 0.9f, inside[3] = 1;
+    const std::string path = dir / "a.png";
+    for (bool opaque : {false, true}) {
+        img.opaque = opaque;
+        write_image(path, img);
+        OIIO::ImageSpec config;
+        config.attribute("oiio:UnassociatedAlpha", 1);
+        auto in = OIIO::ImageInput::open(path, &config);
+        ASSERT_TRUE(in);
+        const int channels = in->spec().nchannels;
+        ASSERT_EQ(channels, opaque ? 3 : 4);
+        EXPECT_EQ(in->spec().alpha_channel, opaque ? -1 : 3);
+        std::vector<uint8_t> bytes(size_t(2 * channels));
+        ASSERT_TRUE(in->read_image(0, 0, 0, channels, OIIO::TypeDesc::UINT8, bytes.data()));
+        const uint8_t edge_code = linear_to_srgb8(opaque ? 0.2f : 0.2f * 255 / 128);
+        for (int c = 0; c < 3; ++c) {
+            EXPECT_EQ(bytes[size_t(c)], edge_code) << c;
+            EXPECT_EQ(bytes[size_t(channels + c)], linear_to_srgb8(inside[c])) << c;
+        }
+        if (!opaque) {
+            EXPECT_EQ(bytes[3], 128);
+            EXPECT_EQ(bytes[7], 255);
+        }
+        const image back = read_image(path);
+        EXPECT_EQ(back.opaque, opaque);
+        EXPECT_EQ(back.pixel(0, 0)[3], opaque ? 1.0f : 128 / 255.0f);
+    }
 }
 
 // PNG stores 8-bit sRGB: each channel comes back within half a code of the
 // sRGB encoding of what was written (plus float slack), alpha within half a
-// code linearly. Colour is checked on opaque pixels and alpha on black ones:
-// where 0 < alpha < 1 OpenImageIO divides colour by alpha on writing a PNG
-// and multiplies it back on reading (its associated-alpha default), which is
-// not an identity there (clamping, two roundings).
+// code linearly. Where 0 < alpha < 1 the colour is associated: unassociated
+// by the stored alpha on writing, associated again on reading, so it comes
+// back within half a code of its unassociated value, times alpha.
 TEST(ImageIo, PngRoundTripWithinQuantisation) {
     temp_dir dir("metrics-png");
     image img(9, 6);
     std::mt19937 rng(12);
     std::uniform_real_distribution<float> value(0.0f, 1.0f);
     for (size_t i = 0; i < img.rgba.size(); ++i) img.rgba[i] = i % 4 == 3 ? 1.0f : value(rng);
-    for (int x = 0; x < 9; ++x) {  // the top row: black, with every kind of coverage
+    for (int x = 0; x < 9; ++x) {  // the top row: every kind of coverage, its colour associated
         float* p = img.pixel(x, 0);
-        p[0] = p[1] = p[2] = 0;
         p[3] = x / 8.0f;
+        for (int c = 0; c < 3; ++c) p[c] *= p[3];
     }
     std::string path = dir / "a.png";
     write_image(path, img);
@@ -368,11 +417,16 @@ TEST(ImageIo, PngRoundTripWithinQuantisation) {
     ASSERT_EQ(back.width, 9);
     ASSERT_EQ(back.height, 6);
     const float half_code = 0.5f / 255.0f + 1e-5f;
-    for (size_t i = 0; i < img.rgba.size(); ++i) {
-        if (i % 4 == 3)
-            EXPECT_NEAR(back.rgba[i], img.rgba[i], half_code) << i;
-        else
-            EXPECT_NEAR(linear_to_srgb(back.rgba[i]), linear_to_srgb(img.rgba[i]), half_code) << i;
+    for (size_t p = 0; p < img.rgba.size(); p += 4) {
+        const float stored_alpha = back.rgba[p + 3];
+        EXPECT_NEAR(stored_alpha, img.rgba[p + 3], half_code) << p;
+        for (size_t c = p; c < p + 3; ++c) {
+            if (stored_alpha == 0)
+                EXPECT_EQ(back.rgba[c], 0.0f) << c;
+            else
+                EXPECT_NEAR(linear_to_srgb(back.rgba[c] / stored_alpha), linear_to_srgb(img.rgba[c] / stored_alpha),
+                            half_code) << c;
+        }
     }
 }
 

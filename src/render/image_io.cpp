@@ -19,6 +19,9 @@ std::string lower_extension(const std::string& path) {
 }
 }  // namespace
 
+// The name of the EXR channel that keeps an opaque image's coverage.
+constexpr const char* coverage_channel = "coverage";
+
 void write_image(const std::string& path, const image& img) {
     std::string ext = lower_extension(path);
     bool exr = ext == ".exr";
@@ -32,8 +35,18 @@ void write_image(const std::string& path, const image& img) {
     auto out = OIIO::ImageOutput::create(path);
     if (!out) throw error(path + ": cannot create image writer: " + OIIO::geterror());
     if (!out->supports("ioproxy")) throw error(path + ": this OpenImageIO cannot encode " + ext + " in memory");
-    OIIO::ImageSpec spec(img.width, img.height, 4, exr ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8);
-    spec.alpha_channel = 3;
+    // An opaque PNG drops alpha; an opaque EXR keeps the coverage, not as alpha.
+    const int channels = img.opaque && !exr ? 3 : 4;
+    OIIO::ImageSpec spec(img.width, img.height, channels, exr ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8);
+    if (img.opaque) {
+        spec.alpha_channel = -1;
+        if (exr) spec.channelnames = {"R", "G", "B", coverage_channel};
+    } else {
+        spec.alpha_channel = 3;
+        // The PNG bytes below are unassociated already: OpenImageIO must not
+        // divide them by alpha again (it would, in sRGB, without this).
+        if (!exr) spec.attribute("oiio:UnassociatedAlpha", 1);
+    }
     if (exr) spec.attribute("compression", "zip");
     void* proxy_ptr = &proxy;
     spec.attribute("oiio:ioproxy", OIIO::TypeDesc::PTR, &proxy_ptr);
@@ -42,11 +55,19 @@ void write_image(const std::string& path, const image& img) {
         if (exr) {
             ok = out->write_image(OIIO::TypeDesc::FLOAT, img.rgba.data());
         } else {
-            std::vector<uint8_t> bytes(img.rgba.size());
-            for (size_t i = 0; i < img.rgba.size(); ++i) {
-                float v = img.rgba[i];
-                bytes[i] = (i % 4 == 3) ? uint8_t(std::lround(std::clamp(v, 0.0f, 1.0f) * 255))
-                                        : linear_to_srgb8(v);
+            const size_t pixels = size_t(img.width) * size_t(img.height);
+            std::vector<uint8_t> bytes(pixels * size_t(channels));
+            for (size_t p = 0; p < pixels; ++p) {
+                const float* from = &img.rgba[4 * p];
+                uint8_t* to = &bytes[p * size_t(channels)];
+                // Unassociated by the alpha as stored, so that a decoder's
+                // colour times its alpha gives back the associated colour.
+                float scale = 1;
+                if (!img.opaque) {
+                    to[3] = uint8_t(std::lround(std::clamp(from[3], 0.0f, 1.0f) * 255));
+                    scale = to[3] > 0 ? 255.0f / float(to[3]) : 0.0f;
+                }
+                for (int c = 0; c < 3; ++c) to[c] = linear_to_srgb8(from[c] * scale);
             }
             ok = out->write_image(OIIO::TypeDesc::UINT8, bytes.data());
         }
@@ -77,7 +98,11 @@ bool is_complete_png(const std::string& bytes) {
 
 image read_image(const std::string& path) {
     check_regular_file(path);  // OpenImageIO would block on a FIFO
-    auto in = OIIO::ImageInput::open(path);
+    // Unassociated alpha (PNG's) is kept as stored, to be decoded from sRGB
+    // before it multiplies: OpenImageIO would multiply the sRGB values.
+    OIIO::ImageSpec config;
+    config.attribute("oiio:UnassociatedAlpha", 1);
+    auto in = OIIO::ImageInput::open(path, &config);
     if (!in) throw error(path + ": cannot read image: " + OIIO::geterror());
     const OIIO::ImageSpec& spec = in->spec();
     if (spec.width <= 0 || spec.height <= 0 || spec.nchannels < 1 || spec.width > 1 << 16 ||
@@ -90,14 +115,19 @@ image read_image(const std::string& path) {
         throw error(path + ": cannot read image: " + in->geterror());
     image img(spec.width, spec.height);
     int alpha = spec.alpha_channel >= 0 ? spec.alpha_channel : (channels == 4 ? 3 : -1);
+    const int coverage = spec.channelindex(coverage_channel);
+    if (coverage >= 0 && spec.alpha_channel < 0) alpha = coverage;
+    img.opaque = alpha < 0 || alpha == coverage;
+    const bool unassociated = !img.opaque && spec.get_int_attribute("oiio:UnassociatedAlpha", 0) != 0;
     for (size_t p = 0; p < size_t(spec.width) * spec.height; ++p) {
         const float* src = &data[p * channels];
         float* dst = &img.rgba[4 * p];
+        dst[3] = alpha >= 0 ? src[alpha] : 1.0f;
         for (int c = 0; c < 3; ++c) {
             float v = src[channels >= 3 ? c : 0];
             dst[c] = eight_bit ? srgb_to_linear(v) : v;
+            if (unassociated) dst[c] *= dst[3];
         }
-        dst[3] = alpha >= 0 ? src[alpha] : 1.0f;
     }
     return img;
 }

@@ -3,10 +3,12 @@
 // mean brightness holds) and contrast preservation (the variation holds).
 //
 // Everything is measured on luminance, Y = 0.2126 R + 0.7152 G + 0.0722 B
-// (Rec. 709), of the stored linear RGB as is. Alpha does not enter Y: the
-// renderer writes colour already composited over its background (black by
-// default) with alpha = coverage, so a pixel's RGB is what one sees. Alpha is
-// used only for the object's mask: REF's pixels with alpha > 0.5.
+// (Rec. 709), of the stored linear RGB as is. Alpha does not enter Y: a
+// render's colour is the picture over its background, or, with none, the
+// hits over black (image.h), so two renders with the same background
+// compare what one sees. Alpha, the coverage, is used only for the object's
+// mask: REF's pixels with alpha > 0.5 (an opaque PNG keeps no coverage:
+// read_image gives it alpha 1, the mask the whole frame).
 //
 // Undefined values are NaN, never an exception: a ratio whose reference is
 // zero (zero mean, zero spread, an empty mask), SSIM on an image smaller than
