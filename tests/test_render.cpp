@@ -1,6 +1,7 @@
 // The renderer: closed-form images (a lit quad, a shadow), determinism across
 // thread counts, the Figure 2 switches, stats, the k estimate against counted
 // elements, and every bad input a clean sprune::error.
+#include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -148,6 +149,62 @@ TEST(Render, LitQuadIsExact) {
     uint64_t hit_samples = 0;
     for (int i = 0; i < 40 * 32; ++i) hit_samples += uint64_t(std::lround(r.img.rgba[4 * size_t(i) + 3] * 16));
     EXPECT_EQ(r.stats.rays, uint64_t(40 * 32 * 16) + hit_samples);
+}
+
+// A quad over a sky-blue background, and the same quad with none, each
+// written as PNG and EXR and composited over that background by oiiotool, a
+// standard reader of both formats' alpha: no pixel may be brighter, in any
+// channel, than both the object and the background. An edge pixel mixes the
+// two; one that counted the background twice (colour holding the sky, alpha
+// the coverage), or whose PNG colour was divided by alpha in sRGB, is a
+// white fringe.
+TEST(Render, SilhouettesHaveNoFringeOverTheBackground) {
+    if (!have_program("oiiotool")) GTEST_SKIP() << "oiiotool is not installed (scripts/install-deps installs it)";
+    temp_dir dir("render-fringe");
+    write_quads(dir / "quad.sprune", {quad_y(0, -0.77f, 0.63f, -0.71f, 0.58f, {0.1f, 0.45f, 0.05f})});
+    const vec3f sky_blue{0.55f, 0.7f, 0.9f};
+    image behind(16, 16);
+    for (size_t p = 0; p < behind.rgba.size(); p += 4)
+        behind.rgba[p] = sky_blue.x, behind.rgba[p + 1] = sky_blue.y, behind.rgba[p + 2] = sky_blue.z, behind.rgba[p + 3] = 1;
+    for (bool drawn : {true, false}) {
+        render_scene s = facing_scene(dir / "quad.sprune", 16, 16, 4);
+        s.sun = {{0, -1, 0}, {1, 1, 1}};
+        s.sky = {0, 0, 0};
+        if (drawn) s.settings.background = sky_blue;
+        const image img = render(s).img;
+        int edges = 0;
+        for (size_t p = 3; p < img.rgba.size(); p += 4) edges += img.rgba[p] > 0 && img.rgba[p] < 1;
+        ASSERT_GT(edges, 10);
+        const int centre_x = int((film_x(s, -0.77) + film_x(s, 0.63)) / 2);
+        const int centre_y = int((film_y(s, 0.58) + film_y(s, -0.71)) / 2);
+        ASSERT_EQ(img.pixel(centre_x, centre_y)[3], 1.0f);
+        for (std::string ext : {".png", ".exr"}) {
+            const std::string fg = dir / ("fg" + ext), bg = dir / ("bg" + ext), over = dir / "over.exr";
+            write_image(fg, img);
+            write_image(bg, behind);
+            // A file without alpha is opaque: over anything, it is itself.
+            auto in = OIIO::ImageInput::open(fg);
+            ASSERT_TRUE(in) << fg;
+            const std::string opaque = in->spec().alpha_channel < 0 ? " --ch R,G,B,A=1" : "";
+            run_result r = run_program("", "oiiotool", fg + opaque + " " + bg + " --over -o " + over, dir);
+            ASSERT_EQ(r.code, 0) << r.err;
+            // Values as oiiotool reads and composites them: PNG's sRGB codes, EXR's linear.
+            std::vector<float> sky(16 * 4);  // the first row of bg, RGBA
+            auto behind_in = OIIO::ImageInput::open(bg);
+            ASSERT_TRUE(behind_in && behind_in->spec().nchannels == 4) << bg;
+            ASSERT_TRUE(behind_in->read_scanline(0, 0, OIIO::TypeDesc::FLOAT, sky.data())) << bg;
+            const image composite = read_image(over);
+            const float* object = composite.pixel(centre_x, centre_y);
+            const float slack = ext == ".png" ? 2.0f / 255 : 1e-5f;  // 8-bit codes: a rounding each side
+            for (int c = 0; c < 3; ++c) EXPECT_NEAR(composite.pixel(0, 0)[c], sky[c], slack) << ext << " the sky";
+            for (int y = 0; y < 16; ++y)
+                for (int x = 0; x < 16; ++x)
+                    for (int c = 0; c < 3; ++c)
+                        EXPECT_LE(composite.pixel(x, y)[c], std::max(object[c], sky[c]) + slack)
+                            << ext << (drawn ? " with" : " without") << " a background, pixel " << x << "," << y
+                            << " channel " << c << " (coverage " << img.pixel(x, y)[3] << ")";
+        }
+    }
 }
 
 // An occluder between the sun and a receiver: the receiver's shadowed pixels

@@ -159,7 +159,7 @@ void add_render(CLI::App& command) {
     c->add_option("--sun-dir", f->sun_dir, "direction toward the sun, x,y,z")->delimiter(',')->expected(3);
     c->add_option("--sun-color", f->sun_color, "sun colour, r,g,b")->delimiter(',')->expected(3);
     c->add_option("--sky", f->sky, "constant sky (ambient) colour, r,g,b")->delimiter(',')->expected(3);
-    c->add_option("--background", f->background, "background colour, r,g,b")->delimiter(',')->expected(3);
+    c->add_option("--background", f->background, "background colour, r,g,b (an opaque image; default: the scene's, else none, a transparent image)")->delimiter(',')->expected(3);
     c->callback([f, c] {
         render_scene scene;
         render_sequence sequence;
@@ -203,7 +203,7 @@ void add_render(CLI::App& command) {
         scene.sun.direction = triple(f->sun_dir, scene.sun.direction);
         scene.sun.color = triple(f->sun_color, scene.sun.color);
         scene.sky = triple(f->sky, scene.sky);
-        scene.settings.background = triple(f->background, scene.settings.background);
+        if (f->background.size() == 3) scene.settings.background = triple(f->background, {});
         // The Figure 2 switches (and --no-area / --no-contrast) apply to every object.
         bool prune = on_off(f->prune, "--prune");
         bool visible = f->area == "visible";

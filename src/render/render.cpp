@@ -169,7 +169,8 @@ void validate(const render_scene& scene) {
         throw error("camera up must not be parallel to the view direction");
     if (!is_finite(scene.sun.direction) || !(length(scene.sun.direction) > 0))
         throw error("sun direction must be finite and not zero");
-    if (!is_finite(scene.sun.color) || !is_finite(scene.sky) || !is_finite(s.background))
+    if (!is_finite(scene.sun.color) || !is_finite(scene.sky) ||
+        (s.background && !is_finite(*s.background)))
         throw error("sun, sky and background colours must be finite");
     if (s.prepass_divisor < 1) throw error("prepass divisor must be at least 1");
     if (s.threads < 0) throw error("threads must be >= 0");
@@ -296,7 +297,8 @@ render_result render(const render_scene& input) {
         return c;
     };
     // Full pre-pass images: every neighbour pair (calibration.h's pixel_noise).
-    const double background_y = luminance(s.background);
+    const vec3f miss = s.background.value_or(vec3f{0, 0, 0});
+    const double background_y = luminance(miss);
     const bool dense = s.prepass_divisor == 1 || scene.cam.width < 2 * s.prepass_divisor ||
                        scene.cam.height < 2 * s.prepass_divisor;
     render_scene adjusted = scene;
@@ -386,7 +388,7 @@ render_result render(const render_scene& input) {
     bar.finish();
     device.check("rendering");
     if (main_pass.objects.size() == 1 && main_pass.objects[0].image_alpha < 1)
-        contrast_about_local_mean(result.img, main_pass.objects[0].image_alpha, s.background);
+        contrast_about_local_mean(result.img, main_pass.objects[0].image_alpha, miss);
     st.render_seconds = seconds_since(start);
 
     for (size_t o = 0; o < main_pass.objects.size(); ++o) {

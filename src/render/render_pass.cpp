@@ -61,6 +61,8 @@ image render_pass(const pass_input& in, pass_sums& totals) {
     const int offset = in.stride / 2;
     const vec3f sun_dir = normalize(scene.sun.direction);
     image img(in.width, in.height);
+    img.opaque = scene.settings.background.has_value();
+    const vec3f miss = scene.settings.background.value_or(vec3f{0, 0, 0});
     std::vector<pass_sums> rows(size_t(in.height));
     if (in.measure_shaded || in.count_elements)
         for (auto& r : rows) r.resize(objects);
@@ -109,7 +111,7 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                         rtcIntersect1(in.rtc, &context, &rh);
                         ++row.rays;
                         if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) {
-                            sum = sum + scene.settings.background;
+                            sum = sum + miss;
                             one_object = false;
                             continue;
                         }

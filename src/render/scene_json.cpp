@@ -11,7 +11,8 @@
 //                        frames within the keys' span; a scene without keys is frame 1);
 //     "seed_per_frame": false   (true: frame f samples with seed + f; default: the same seed
 //                                every frame, so that only the camera changes between frames);
-//     "image":  {"width": 256, "height": 256, "spp": 8, "seed": 1, "background": [0, 0, 0],
+//     "image":  {"width": 256, "height": 256, "spp": 8, "seed": 1, "background": [r, g, b]
+//                (absent: none, a transparent image),
 //                "compact": "auto", "prepass_divisor": 4, "instancing": "auto" | "on" | "off",
 //                "u_levels": 4 (instancing: u rounded up to 2^(-i / u_levels)),
 //                "memory_budget": 0 (bytes, or a string such as "8G"; 0: 80% of physical memory)},

@@ -11,10 +11,11 @@
 //         where n is the geometric normal turned toward the viewer (two-sided
 //         Lambert), visible is 0 or 1 from a shadow ray toward the sun, and
 //         the sky term is a constant ambient light (no occlusion);
-//   miss: background.
-// The image's RGB is the average of its samples, background included (with
-// the default black background that is the colour premultiplied by
-// coverage); alpha is coverage, the fraction of samples that hit geometry.
+//   miss: the background, or black when there is none.
+// The image's RGB is the average of its samples; alpha is coverage, the
+// fraction of samples that hit geometry. With a background the image is
+// opaque (image::opaque); with none it is transparent, its colour that of
+// the hits alone, associated with alpha (sprune/render/image.h).
 //
 // Deterministic: each pixel's samples come from a generator seeded by
 // (seed, pixel index), so the image does not depend on the thread count.
@@ -22,6 +23,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -149,7 +151,9 @@ struct render_object {
 struct render_settings {
     int spp = 8;          // m: m x m samples per pixel (kmax = m * m), >= 1
     uint64_t seed = 1;
-    vec3f background{0, 0, 0};
+    // The colour of rays that miss, drawn into an opaque image; none: the
+    // image is transparent.
+    std::optional<vec3f> background;
     compact_mode compact = compact_mode::automatic;
     uint64_t compact_threshold = 1u << 20;  // automatic: compact from this many quads on
     int threads = 0;                         // 0: all the machine's
