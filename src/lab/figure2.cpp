@@ -184,7 +184,9 @@ figure2_result make_figure2(const figure2_params& p) {
 
         // The side-by-side picture: distant views above (enlarged), close-ups below.
         const int size = p.closeup, gap = 8, label = 24;
+        // Opaque, black: the transparent renders' colours (associated) are over black.
         image canvas(4 * size + 5 * gap, 2 * (size + label) + 3 * gap);
+        canvas.opaque = true;
         for (size_t i = 3; i < canvas.rgba.size(); i += 4) canvas.rgba[i] = 1;
         OIIO::ImageSpec spec(canvas.width, canvas.height, 4, OIIO::TypeDesc::FLOAT);
         OIIO::ImageBuf buf(spec, canvas.rgba.data());

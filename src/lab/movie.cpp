@@ -34,9 +34,10 @@ double median_of(std::vector<double> values) {
     return n % 2 ? values[n / 2] : (values[n / 2 - 1] + values[n / 2]) / 2;
 }
 
-// Frames side by side, opaque (the colour is already over the background).
+// Frames side by side, opaque (a transparent frame's colour, associated, over black).
 image side_by_side(const std::vector<image>& frames) {
     image strip;
+    strip.opaque = true;
     if (frames.empty()) return strip;
     int w = frames.front().width, h = frames.front().height;
     strip.width = w * int(frames.size());

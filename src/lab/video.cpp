@@ -97,9 +97,9 @@ video_result make_video(const video_params& p) {
             throw error(name + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) +
                         ", but the first frame is " + std::to_string(result.width) + "x" +
                         std::to_string(result.height));
-        // The renderer's colour is already over its background (associated
-        // with alpha): dropping alpha shows the frame as it was rendered.
-        for (size_t a = 3; a < img.rgba.size(); a += 4) img.rgba[a] = 1;
+        // Opaque: a frame with a background as it was rendered, a
+        // transparent one (its colour associated) over black.
+        img.opaque = true;
         write_image((scratch.path / frame_file_name("f%06d.png", int64_t(i))).string(), img);
     }
 

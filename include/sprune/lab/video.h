@@ -23,8 +23,8 @@ struct video_result {
 // is not there), collects dir's files named by pattern (they must be
 // consecutive frames of one size: a gap throws error naming the missing
 // file), converts each to an opaque 8-bit sRGB PNG in a temporary folder
-// (the colour as rendered, over the render's background: the alpha of
-// coverage is dropped, and an EXR's linear colour is encoded the way
+// (the colour as rendered: over the render's background, or over black for
+// a transparent frame, and an EXR's linear colour is encoded the way
 // `sprune render -o x.png` encodes it), and runs ffmpeg on them with the
 // container's default codec (H.264 for .mp4 in Debian's ffmpeg) in
 // yuv420p, which players expect, the image padded to even sizes, which
