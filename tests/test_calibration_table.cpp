@@ -264,6 +264,37 @@ TEST(CalibrationTable, EffectiveKMatchesTheCounter) {
     }
 }
 
+// 4,096 coincident unit quads: pruned to u, the survivors still cover one
+// quad, each grown by 1/u, so the factor that keeps the unpruned coverage is
+// u itself, below the stored range's 1/64 for the table's last levels (down
+// to 16 kept: u = 1/256). calibrate says so, naming the file, and stores the
+// range's end; it does not fail (the other levels are right).
+TEST(CalibrationTable, AFactorOutsideTheRangeIsSaid) {
+    temp_dir dir("calibration-clamp");
+    std::string ply = "ply\nformat ascii 1.0\nelement vertex 16384\nproperty float x\nproperty float y\nproperty float z\n"
+                      "element face 4096\nproperty list uchar int vertex_indices\nend_header\n";
+    for (int i = 0; i < 4096; ++i) ply += "0 0 0\n1 0 0\n1 1 0\n0 1 0\n";
+    for (int i = 0; i < 4096; ++i)
+        ply += "4 " + std::to_string(4 * i) + " " + std::to_string(4 * i + 1) + " " + std::to_string(4 * i + 2) + " " +
+               std::to_string(4 * i + 3) + "\n";
+    write_file(dir / "q.ply", ply);
+    ASSERT_EQ(run_sprune("prepare " + dir / "q.ply" + " -o " + dir / "q.sprune", dir).code, 0);
+    run_result r = run_sprune("calibrate " + dir / "q.sprune --directions 6", dir);
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(r.err.find("sprune: warning: " + dir / "q.sprune" + ": the area factor that matches the unpruned "
+                         "coverage is outside [1/64, 64]"),
+              std::string::npos)
+        << r.err;
+    sprune::sprune_reader reader(dir / "q.sprune");
+    const calibration_table* t = reader.calibration();
+    ASSERT_NE(t, nullptr);
+    ASSERT_LT(t->levels.back(), 1.0 / 64);
+    float smallest = 64;
+    for (size_t d = 0; d < t->direction_count(); ++d)
+        smallest = std::min(smallest, t->area_factor[(t->level_count() - 1) * t->direction_count() + d]);
+    EXPECT_EQ(smallest, 1.0f / 64) << "the range's end, stored";
+}
+
 size_t covered_pixels(const std::string& path) {
     const sprune::image img = sprune::read_image(path);
     size_t n = 0;

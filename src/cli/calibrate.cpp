@@ -22,6 +22,13 @@ void calibrate_into(const std::string& input, const std::string& output, const c
     set = read_sprune(input);
     wp.calibration = &table;
     write_sprune(output, set, wp);
+    if (report.clamped_factors > 0)
+        std::fprintf(stderr,
+                     "sprune: warning: %s: the area factor that matches the unpruned coverage is outside "
+                     "[1/64, 64] for %llu of %llu levels and directions (u <= %.4g); stored clamped, so "
+                     "renders at those u do not match its coverage\n",
+                     input.c_str(), (unsigned long long)report.clamped_factors,
+                     (unsigned long long)report.solved_factors, report.clamped_largest_u);
     if (!quiet) {
         sprune_reader written(output);
         std::printf("%s: calibrated in %.1f s (%zu levels down to u = %.4g, %zu directions, %llu builds, %.3g M rays); "

@@ -100,6 +100,9 @@ struct tracer {
     }
 };
 
+// The range of a stored area factor.
+constexpr double min_factor = 1.0 / 64, max_factor = 64;
+
 // What one view of one build measures.
 struct view_measure {
     double coverage = 0;
@@ -373,7 +376,7 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
         auto mean_log_solution = [&] {
             double s = 0;
             for (size_t d = 0; d < D; ++d)
-                s += std::log(std::clamp(solve_factor(points[d], unpruned_coverage[d]), 1.0 / 64, 64.0));
+                s += std::log(std::clamp(solve_factor(points[d], unpruned_coverage[d]), min_factor, max_factor));
             return std::exp(s / double(D));
         };
         auto coverage_build = [&](double f) {
@@ -386,7 +389,7 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
         // survivors), then the solution of the two measurements.
         double ratio = 0;
         for (size_t d = 0; d < D; ++d) ratio += std::log(std::max(unpruned_coverage[d], 1e-9) / std::max(points[d][0].second, 1e-9));
-        double f2 = std::clamp(std::exp(ratio / double(D) / 0.2), 1.0 / 64, 64.0);
+        double f2 = std::clamp(std::exp(ratio / double(D) / 0.2), min_factor, max_factor);
         if (std::fabs(std::log(f2)) < 0.02) f2 = f2 >= 1 ? 1.05 : 0.95;
         coverage_build(f2);
         const double f3 = mean_log_solution();
@@ -395,8 +398,16 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
         auto views = measure_all(b, true);
         add_points(f3, views);
         store(l, views);
-        for (size_t d = 0; d < D; ++d)
-            table.area_factor[l * D + d] = float(std::clamp(solve_factor(points[d], unpruned_coverage[d]), 1.0 / 64, 64.0));
+        for (size_t d = 0; d < D; ++d) {
+            const double solved = solve_factor(points[d], unpruned_coverage[d]);
+            const double kept = std::clamp(solved, min_factor, max_factor);
+            ++rep.solved_factors;
+            if (kept != solved) {
+                ++rep.clamped_factors;
+                rep.clamped_largest_u = std::max(rep.clamped_largest_u, u);
+            }
+            table.area_factor[l * D + d] = float(kept);
+        }
     }
     rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (report) *report = rep;

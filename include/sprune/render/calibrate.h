@@ -28,6 +28,12 @@ struct calibrate_report {
     double seconds = 0;
     uint64_t rays = 0;
     uint64_t builds = 0;
+    // Area factors whose solution fell outside [1/64, 64] and were stored
+    // clamped to it (that level and direction's coverage is then not
+    // matched), of level_count - 1 levels times the directions; and the
+    // largest u among them (0: none).
+    uint64_t clamped_factors = 0, solved_factors = 0;
+    double clamped_largest_u = 0;
 };
 
 // Measures the table of the .sprune file at path (docs/calibration.md).
