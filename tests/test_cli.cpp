@@ -162,3 +162,35 @@ TEST(Cli, BadParameters) {
     expect_clean_error(run_sprune("prune " + p.file + " --u 0.5 -o " + d / "no/such/folder/o.ply", d), "o.ply");
     EXPECT_FALSE(std::filesystem::exists(d / "o.ply"));
 }
+
+// Coordinates near 1e24 are legal (their squares overflow a float): render,
+// given no distance, places the camera by the object's size; a scene may
+// scale a plant by 1e30.
+TEST(Cli, HugeCoordinatesRender) {
+    temp_dir d("range-ends");
+    // Two triangles 1e18 across, 2e24 apart: areas and positions fit a float.
+    std::ofstream(d / "huge.ply") << "ply\nformat ascii 1.0\nelement vertex 6\nproperty float x\n"
+                                     "property float y\nproperty float z\nelement face 2\n"
+                                     "property list uchar int vertex_indices\nend_header\n"
+                                     "-1e24 0 0\n-1e24 1e18 0\n-1e24 0 1e18\n"
+                                     "1e24 0 0\n1e24 1e18 0\n1e24 0 1e18\n3 0 1 2\n3 3 4 5\n";
+    run_result r = run_sprune("prepare " + d / "huge.ply" + " -o " + d / "huge.sprune", d);
+    ASSERT_EQ(r.code, 0) << r.err;
+    r = run_sprune("render " + d / "huge.sprune" + " --u 1 --height 8 --spp 1 -o " + d / "huge.png", d);
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_EQ(r.err, "");
+    EXPECT_TRUE(std::filesystem::is_regular_file(d / "huge.png"));
+    // A plant scaled by 1e30 in a scene, likewise.
+    r = run_sprune("generate plant --leaves 50 -o " + d / "plant.ply", d);
+    ASSERT_EQ(r.code, 0) << r.err;
+    r = run_sprune("prepare " + d / "plant.ply" + " -o " + d / "plant.sprune", d);
+    ASSERT_EQ(r.code, 0) << r.err;
+    std::ofstream(d / "scaled.json") << "{\"objects\": [{\"file\": \"plant.sprune\", \"transform\": "
+                                        "[1e30, 0, 0, 0, 0, 1e30, 0, 0, 0, 0, 1e30, 0]}],"
+                                        " \"image\": {\"width\": 8, \"height\": 8, \"spp\": 1}}\n";
+    r = run_sprune("render " + d / "scaled.json" + " -o " + d / "scaled.png", d);
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_EQ(r.err, "");
+    EXPECT_FLOAT_EQ(length(vec3f{1e24f, 1e24f, 0}), 1.41421356e24f);
+    EXPECT_FLOAT_EQ(length(vec3f{3e-30f, 4e-30f, 0}), 5e-30f);
+}

@@ -38,7 +38,15 @@ inline float dot(vec3f a, vec3f b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 inline vec3f cross(vec3f a, vec3f b) {
     return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
-inline float length(vec3f a) { return std::sqrt(dot(a, a)); }
+// Without overflow or underflow in the squares: where their float sum is not
+// a normal number (a coordinate past about 1e19, or all below 1e-19) it is
+// summed again in double, so |(1e24, 1e24, 0)| is 1.41e24, not infinity.
+inline float length(vec3f a) {
+    const float squared = dot(a, a);
+    if (std::isnormal(squared)) return std::sqrt(squared);
+    const double x = a.x, y = a.y, z = a.z;
+    return static_cast<float>(std::sqrt(x * x + y * y + z * z));
+}
 inline bool is_finite(vec3f a) {
     return std::isfinite(a.x) && std::isfinite(a.y) && std::isfinite(a.z);
 }
