@@ -334,6 +334,47 @@ TEST(CrashSafety, EveryWriterRemovesDeadWritersTemporaries) {
     }
 }
 
+// A destination name of up to 255 bytes is legal; its temporary, 25 bytes
+// and a suffix longer, takes a shortened name that still tells this
+// destination's temporaries (and their writers) from another long name's.
+TEST(CrashSafety, LongNamesGetTemporariesThatFit) {
+    const std::string dir = test_dir();
+    const pid_t dead = dead_pid();
+    ASSERT_GT(dead, 0);
+    const std::string start(240, 'n');
+    for (const auto& [name, suffix] : std::vector<std::pair<std::string, std::string>>{
+             {start + "-first.txt", ""}, {start + "-first.png", ".png"}, {std::string(255, 'x'), ""}}) {
+        const std::string stem = name_within_limit(name, 25 + suffix.size());
+        EXPECT_LE(1 + stem.size() + 5 + 10 + 9 + suffix.size(), 255u) << name;
+        const std::string stale = "." + stem + ".tmp." + std::to_string(dead) + ".0badf00d" + suffix;
+        // Another long name that begins alike: its dead writer's temporary stays.
+        const std::string other =
+            "." + name_within_limit(start + "-other.txt", 25 + suffix.size()) + ".tmp." + std::to_string(dead) +
+            ".0badf00d" + suffix;
+        EXPECT_EQ(temporary_owner(stale, name, suffix), long(dead)) << stale;
+        EXPECT_EQ(temporary_owner(other, name, suffix), 0) << other;
+        write_file(dir + "/" + stale, "x");
+        write_file(dir + "/" + other, "x");
+        if (suffix.empty())
+            write_text_file(dir + "/" + name, "text\n");
+        else
+            write_image(dir + "/" + name, image(2, 2));
+        EXPECT_TRUE(std::filesystem::is_regular_file(dir + "/" + name)) << name;
+        EXPECT_FALSE(std::filesystem::exists(dir + "/" + stale)) << stale;
+        EXPECT_TRUE(std::filesystem::exists(dir + "/" + other)) << other;
+        std::filesystem::remove(dir + "/" + other);
+    }
+    // Through the command line: prepare to a 250-byte name.
+    const std::string plant = dir + "/plant.ply", out = dir + "/" + std::string(243, 'p') + ".sprune";
+    plant_params params;
+    params.leaves = 20;
+    write_ply(plant, generate_plant(params));
+    temp_dir run("long-name");
+    const run_result r = run_sprune("prepare " + plant + " -o " + out, run);
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_TRUE(std::filesystem::is_regular_file(out));
+}
+
 // Ctrl-C (SIGINT) or a kill (SIGTERM, SIGHUP) during a write: the process
 // removes its temporary and ends by that signal; the old file stays.
 TEST(CrashSafety, InterruptedPrepareRemovesItsTemporary) {

@@ -10,7 +10,8 @@
 namespace sprune {
 
 // A file being written in place of destination: a temporary beside it,
-// `.NAME.tmp.PID.RANDOM` + suffix, created with O_EXCL (never a file or a
+// `.NAME.tmp.PID.RANDOM` + suffix (NAME shortened by name_within_limit
+// where the whole would pass 255 bytes), created with O_EXCL (never a file or a
 // symlink someone else put there). commit() makes it the destination:
 // fsync, rename over it, fsync of the folder, so the destination is always
 // either the old file or the complete new one. Destroyed without commit
@@ -75,6 +76,14 @@ private:
     bool committed_ = false;
     interrupt_cleanup cleanup_;
 };
+
+// A name to which `added` bytes can be appended within NAME_MAX (255
+// bytes): name itself where it fits, else its first bytes (cut at a UTF-8
+// character's start), "~" and 16 hex digits of a hash of the whole name, so
+// that two long names sharing their start stay apart. Temporaries spell a
+// long destination name so (".NAME.tmp.PID.RANDOM" adds up to 25 bytes and
+// the suffix), and so does a file named after an output (gnuplot's log).
+std::string name_within_limit(const std::string& name, size_t added);
 
 // The pid in the name `file` of a temporary output_file makes for
 // destination name `name` and suffix; 0 when it is not one (another file,

@@ -31,19 +31,32 @@ std::string system_error(const std::string& path, const char* what) {
     return path + ": " + what + ": " + std::strerror(errno ? errno : EIO);
 }
 
+// The most a temporary adds to the name it stands for: "." before it,
+// ".tmp.", a pid of up to 10 digits, "." and 8 hex digits after it.
+constexpr size_t temporary_overhead = 1 + 5 + 10 + 9;
+
+std::string temporary_stem(const std::string& name, const std::string& suffix) {
+    return name_within_limit(name, temporary_overhead + suffix.size());
+}
+
 // The temporary of destination name in process pid: the destination's
-// name hidden, ".tmp.<pid>.<8 hex digits>", the suffix.
+// name (its stem) hidden, ".tmp.<pid>.<8 hex digits>", the suffix.
 std::string temporary_name(const std::string& name, long pid, unsigned random, const std::string& suffix) {
     char middle[40];
     std::snprintf(middle, sizeof middle, ".tmp.%ld.%08x", pid, random);
     std::string file = ".";  // piece by piece: GCC 12 warns (-Wrestrict, wrongly) about "." + name
-    file += name;
+    file += temporary_stem(name, suffix);
     file += middle;
     file += suffix;
     return file;
 }
 
-std::string temporary_prefix(const std::string& name) { return "." + name + ".tmp."; }
+std::string temporary_prefix(const std::string& name, const std::string& suffix) {
+    std::string prefix = ".";  // piece by piece, as above (-Wrestrict)
+    prefix += temporary_stem(name, suffix);
+    prefix += ".tmp.";
+    return prefix;
+}
 
 // temporary_owner, with the destination's prefix made once.
 long owner_of(std::string_view file, std::string_view prefix, std::string_view suffix) {
@@ -66,7 +79,7 @@ long owner_of(std::string_view file, std::string_view prefix, std::string_view s
 // writer process no longer exists. Best effort: a failure to list or remove
 // is not an error of the write, which has already succeeded.
 void remove_stale_temporaries(const std::string& folder, const std::string& name, const std::string& suffix) {
-    const std::string prefix = temporary_prefix(name);
+    const std::string prefix = temporary_prefix(name, suffix);
     DIR* dir = ::opendir(folder.c_str());
     if (!dir) return;
     while (const dirent* entry = ::readdir(dir)) {
@@ -160,8 +173,21 @@ void remove_temporaries_on_signals() {
     for (int signal_number : {SIGINT, SIGTERM, SIGHUP}) ::sigaction(signal_number, &action, nullptr);
 }
 
+std::string name_within_limit(const std::string& name, size_t added) {
+    constexpr size_t name_max = 255, hash_digits = 17;  // NAME_MAX; "~" and 16 hex digits
+    const size_t room = name_max - std::min(name_max, added);
+    if (name.size() <= room) return name;
+    uint64_t hash = 14695981039346656037ull;  // FNV-1a
+    for (unsigned char c : name) hash = (hash ^ c) * 1099511628211ull;
+    size_t keep = room > hash_digits ? room - hash_digits : 0;
+    while (keep > 0 && (static_cast<unsigned char>(name[keep]) & 0xc0) == 0x80) --keep;
+    char digits[hash_digits + 1];
+    std::snprintf(digits, sizeof digits, "~%016llx", static_cast<unsigned long long>(hash));
+    return name.substr(0, keep) + digits;
+}
+
 long temporary_owner(std::string_view file, const std::string& name, const std::string& suffix) {
-    return owner_of(file, temporary_prefix(name), suffix);
+    return owner_of(file, temporary_prefix(name, suffix), suffix);
 }
 
 output_file::output_file(const std::string& destination, const std::string& suffix)

@@ -90,7 +90,7 @@ void run_gnuplot(const std::string& script, const std::string& png, const std::s
         throw error("gnuplot not found in PATH: it draws " + png + " (Debian: apt-get install gnuplot)" +
                     missing_note);
     fs::path out = png;
-    fs::path log = out.parent_path() / (out.stem().string() + ".gnuplot.log");
+    fs::path log = out.parent_path() / (name_within_limit(out.stem().string(), 12) + ".gnuplot.log");
     output_file file(png, out.extension().string());
     const std::string& tmp = file.temp_path();
     std::string all_vars = (vars.empty() ? "" : vars + "; ") + "png = " + gnuplot_quote(tmp);
