@@ -367,6 +367,21 @@ TEST(Gltf, NodeTransformsAndIndexTypes) {
     expect_near(m.positions[1], {-1, 0, 3}, 1e-6f, "matrix");
 }
 
+// NORMAL on one primitive of two: that one's kept, the other's computed
+// from its triangle (rather than every normal dropped).
+TEST(Gltf, MissingNormalsAreComputedFromTheFaces) {
+    gltf_builder b;
+    const int normals = b.add<float>({0, 0, 1, 0, 0, 1, 0, 0, 1}, 5126, "VEC3", 3);
+    const int mirrored = b.add<float>({0, 0, 5, 0, 1, 5, 1, 0, 5}, 5126, "VEC3", 3);  // z = 5, wound clockwise
+    b.primitive()["attributes"]["NORMAL"] = normals;
+    b.doc["meshes"][0]["primitives"].push_back({{"attributes", {{"POSITION", mirrored}}}});
+    const mesh m = read_gltf(b.write(test_dir() + "/some-normals.gltf"));
+    ASSERT_EQ(m.positions.size(), 6u);
+    ASSERT_EQ(m.normals.size(), 6u);
+    for (size_t v = 0; v < 3; ++v) expect_near(m.normals[v], {0, 0, 1}, 0, "given");
+    for (size_t v = 3; v < 6; ++v) expect_near(m.normals[v], {0, 0, -1}, 0, "computed");
+}
+
 TEST(Gltf, StripsFansAndSkippedModes) {
     const std::string dir = test_dir();
     gltf_builder b;

@@ -67,6 +67,21 @@ TEST(Obj, NormalsFromTheFirstCornerThatNamesThem) {
     expect_same_vec(m.normals[3], {0, 0, -1});
 }
 
+// "vn" on some faces only: the vertices no face gives a normal get their
+// faces' (area-weighted, unit), not (0, 0, 0).
+TEST(Obj, MissingNormalsAreComputedFromTheFaces) {
+    const std::string path = test_dir() + "/some-normals.obj";
+    write_file(path,
+               "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 5 0 0\nv 5 0 1\nv 5 1 0\nv 5 1 1\n"
+               "vn 0 0 1\n"
+               "f 1//1 2//1 3//1\n"
+               "f 4 5 7 6\n");
+    const mesh m = read_obj(path);
+    ASSERT_EQ(m.normals.size(), 7u);
+    for (int v = 0; v < 3; ++v) expect_same_vec(m.normals[size_t(v)], {0, 0, 1});
+    for (int v = 3; v < 7; ++v) expect_same_vec(m.normals[size_t(v)], {-1, 0, 0});  // the quad in x = 5
+}
+
 TEST(Obj, MaterialDiffuseBecomesFaceColour) {
     const std::string dir = test_dir();
     write_file(dir + "/leaf.mtl",

@@ -43,8 +43,8 @@ mesh read_obj(const std::string& path);
 // mesh once, untransformed, when the file has no scene) with their
 // transforms applied. Each primitive of mode TRIANGLES, TRIANGLE_STRIP or
 // TRIANGLE_FAN becomes triangles; POINTS and LINES primitives are skipped.
-// POSITION float vec3; NORMAL float vec3 (kept only if every primitive has
-// it); COLOR_0 float, unorm8 or unorm16, vec3 or vec4 (alpha dropped), times
+// POSITION float vec3; NORMAL float vec3 (where only some primitives have
+// it, the others' computed by complete_normals); COLOR_0 float, unorm8 or unorm16, vec3 or vec4 (alpha dropped), times
 // the material's baseColorFactor. Base-colour textures are not sampled (nor
 // decoded): only the factor counts. Each glTF mesh becomes a face group
 // named after it. Indices of any unsigned type. Refused with an error:
@@ -64,6 +64,13 @@ mesh read_mesh(const std::string& path);
 void check_vertex_arrays(const std::string& path, const mesh& m);
 void check_face_groups(const std::string& path, const mesh& m);
 size_t check_faces(const std::string& path, const mesh& m, uint32_t max_face_size = UINT32_MAX);
+
+// Where a file gives normals for some vertices only (OBJ "vn" on some faces,
+// glTF NORMAL on some primitives): the normal of each vertex without one
+// (given[v] false), the area-weighted mean of the normals of the faces
+// around it, unit length; +z for a vertex only on faces of zero area. m's
+// normals are one per vertex, those given kept as they are.
+void complete_normals(mesh& m, const std::vector<bool>& given);
 
 // Writes binary little-endian PLY with float x,y,z, optional float nx,ny,nz,
 // uchar red,green,blue (sRGB-encoded), and faces as uchar-counted uint lists.

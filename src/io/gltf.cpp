@@ -195,7 +195,11 @@ public:
         }
         if (out_.face_sizes.empty())
             fail(path_, "no elements found: the glTF scene has no triangles");
-        if (!all_normals_) out_.normals.clear();
+        // Normals where some primitives give them: the others' computed.
+        if (std::find(normal_given_.begin(), normal_given_.end(), true) == normal_given_.end())
+            out_.normals.clear();
+        else if (std::find(normal_given_.begin(), normal_given_.end(), false) != normal_given_.end())
+            complete_normals(out_, normal_given_);
         if (!any_color_) out_.colors.clear();
         return std::move(out_);
     }
@@ -271,9 +275,8 @@ private:
         }
 
         auto normal = primitive.attributes.find("NORMAL");
-        if (normal == primitive.attributes.end()) {
-            all_normals_ = false;
-        } else {
+        normal_given_.resize(base + vertex_count, normal != primitive.attributes.end());
+        if (normal != primitive.attributes.end()) {
             const accessor_values normals = read_vertex_attribute(
                 normal->second, where + "NORMAL", {TINYGLTF_COMPONENT_TYPE_FLOAT}, {3}, vertex_count);
             out_.normals.resize(base);
@@ -480,7 +483,7 @@ private:
     const tinygltf::Model& model_;
     mesh out_;
     std::vector<bool> visited_;
-    bool all_normals_ = true;
+    std::vector<bool> normal_given_;  // per vertex: whether its primitive has NORMAL
     bool any_color_ = false;
 };
 

@@ -2,7 +2,9 @@
 #include "sprune/mesh.h"
 
 #include <algorithm>
+#include <array>
 #include <cctype>
+#include <cmath>
 #include <filesystem>
 #include <string>
 
@@ -82,6 +84,35 @@ size_t check_faces(const std::string& path, const mesh& m, uint32_t max_face_siz
             throw error(path + ": cannot write: index " + std::to_string(v) + " out of range (" +
                         std::to_string(vertex_count) + " vertices)");
     return corners;
+}
+
+void complete_normals(mesh& m, const std::vector<bool>& given) {
+    const size_t vertex_count = m.positions.size();
+    m.normals.resize(vertex_count);
+    std::vector<std::array<double, 3>> sum(vertex_count, {0, 0, 0});
+    size_t corner = 0;
+    for (uint32_t corners : m.face_sizes) {
+        const uint32_t* face = m.face_indices.data() + corner;
+        corner += corners;
+        // Newell's method: twice the area times the unit normal, for any
+        // polygon; in double, so that large coordinates do not overflow.
+        std::array<double, 3> normal{0, 0, 0};
+        for (uint32_t k = 0; k < corners; ++k) {
+            const vec3f a = m.positions[face[k]], b = m.positions[face[(k + 1) % corners]];
+            normal[0] += (double(a.y) - b.y) * (double(a.z) + b.z);
+            normal[1] += (double(a.z) - b.z) * (double(a.x) + b.x);
+            normal[2] += (double(a.x) - b.x) * (double(a.y) + b.y);
+        }
+        for (uint32_t k = 0; k < corners; ++k)
+            for (int axis = 0; axis < 3; ++axis) sum[face[k]][size_t(axis)] += normal[size_t(axis)];
+    }
+    for (size_t v = 0; v < vertex_count; ++v) {
+        if (v < given.size() && given[v]) continue;
+        const std::array<double, 3>& n = sum[v];
+        const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        m.normals[v] = len > 0 && std::isfinite(len) ? vec3f{float(n[0] / len), float(n[1] / len), float(n[2] / len)}
+                                                     : vec3f{0, 0, 1};
+    }
 }
 
 void write_mesh(const std::string& path, const mesh& m) {

@@ -214,6 +214,8 @@ mesh read_obj(const std::string& path) {
         }
     }
     if (result.face_sizes.empty()) fail(path, "no elements found: the mesh has no faces");
+    if (any_normal && std::find(has_normal.begin(), has_normal.end(), false) != has_normal.end())
+        complete_normals(result, has_normal);
     return result;
 }
 
