@@ -153,6 +153,11 @@ TEST(BadInputs, Table) {
     const mesh leaves = generate_plant(plant);
     write_ply(dir / "plant.ply", leaves);
     write_sprune(dir / "plant.sprune", prepare_elements(leaves, {}), {});
+    mesh triangle;
+    triangle.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+    triangle.face_sizes = {3};
+    triangle.face_indices = {0, 1, 2};
+    write_sprune(dir / "one.sprune", prepare_elements(triangle, {}), {});
     const std::string ply = slurp(dir / "plant.ply"), file = slurp(dir / "plant.sprune");
     const size_t header_end = ply.find("end_header\n") + 11;
     const size_t face_start = header_end + leaves.positions.size() * 15;  // xyz floats, rgb bytes
@@ -283,6 +288,22 @@ TEST(BadInputs, Table) {
     put("folder-object.json", "{\"objects\": [{\"file\": \"folder.sprune\"}]}\n");
     put("fifo-buffer.gltf",
         "{\"asset\": {\"version\": \"2.0\"}, \"buffers\": [{\"uri\": \"fifo.bin\", \"byteLength\": 12}]}\n");
+    put("width-negative.json", "{\"image\": {\"width\": -16}, \"objects\": [" + object + "]}\n");
+    put("spp-zero.json", "{\"image\": {\"spp\": 0}, \"objects\": [" + object + "]}\n");
+    put("fov-zero.json", "{\"camera\": {\"fov\": 0}, \"objects\": [" + object + "]}\n");
+    put("sun-zero.json", "{\"sun\": {\"direction\": [0, 0, 0]}, \"objects\": [" + object + "]}\n");
+    put("float-range.json",
+        "{\"camera\": {\"position\": [0, -1e39, 1]}, \"objects\": [" + object + "]}\n");
+    put("transform-range.json",
+        "{\"objects\": [{\"file\": \"plant.sprune\", \"transform\": [1e39, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0]}]}\n");
+    put("transform-scale.json",
+        "{\"objects\": [{\"file\": \"plant.sprune\", \"transform\": [3e38, 0, 0, 0, 0, 3e38, 0, 0, 0, 0, 3e38, 0]}]}\n");
+    // The camera reaches its look-at point at frame 3 of 1 to 5.
+    put("path.json",
+        "{\"camera\": {\"keyframes\": [{\"frame\": 1, \"position\": [0, -10, 1], \"look_at\": [0, 0, 1]},"
+        " {\"frame\": 5, \"position\": [0, 10, 1], \"look_at\": [0, 0, 1]}]},"
+        " \"image\": {\"width\": 16, \"height\": 16, \"spp\": 1}, \"objects\": [" +
+            object + "]}\n");
     put("budget.json",
         "{\"image\": {\"width\": 16, \"height\": 16, \"memory_budget\": \"1K\"}, \"objects\": [" +
             object + "]}\n");
@@ -402,7 +423,22 @@ TEST(BadInputs, Table) {
          "objects[0]: unknown key 'trasform'"},
         {"scene integer out of range", "render int-range.json -o out.png", 1,
          "image.width: integer out of range"},
-        {"scene u out of range", "render scene-u.json -o out.png", 1, "u must be in (0, 1]"},
+        {"scene u out of range", "render scene-u.json -o out.png", 1,
+         "scene-u.json: objects[0].u: must be in (0, 1] (got 2)"},
+        {"scene image width negative", "render width-negative.json -o out.png", 1,
+         "width-negative.json: image.width: must be in [1, 65536] (got -16)"},
+        {"scene spp 0", "render spp-zero.json -o out.png", 1, "spp-zero.json: image.spp: must be in [1, 64] (got 0)"},
+        {"scene fov 0", "render fov-zero.json -o out.png", 1,
+         "fov-zero.json: camera.fov: must be in (0, 180) degrees (got 0)"},
+        {"scene sun direction zero", "render sun-zero.json -o out.png", 1, "sun-zero.json: sun.direction: must not be zero"},
+        {"scene number beyond a float", "render float-range.json -o out.png", 1,
+         "float-range.json: camera.position: numbers must be within a float's range"},
+        {"scene transform beyond a float", "render transform-range.json -o out.png", 1,
+         "transform-range.json: objects[0].transform: must be finite"},
+        {"scene transform taking the object past a float's range", "render transform-scale.json -o out.png", 1,
+         "transform-scale.json: objects[0].transform: takes the object's bounds beyond a float's range"},
+        {"scene camera path reaching its look-at point at frame 3", "render path.json -o frame.%02d.png", 1,
+         "path.json: camera.keyframes: frame 3: camera look_at must differ from its position"},
         {"scene transform of 3 numbers", "render transform.json -o out.png", 1,
          "expected 12 or 16 numbers"},
         {"scene path is a folder", "render folder.json -o out.png", 1,
@@ -471,7 +507,20 @@ TEST(BadInputs, Table) {
          "over the memory budget of 1.0 KiB"},
         {"--weld -1", "prepare plant.ply -o out.sprune --weld -1", 1, "--weld must be >= 0"},
         {"--order unknown", "prepare plant.ply -o out.sprune --order sorted", 1, "sorted"},
-        {"subcommand unknown", "prepar plant.ply", 2, "A subcommand is required"},
+        {"subcommand unknown", "prepar plant.ply", 2, "unknown command 'prepar' (sprune has generate, prepare,"},
+        {"subcommand of generate unknown", "generate bush -o out.ply", 2,
+         "unknown command 'bush' (sprune generate has plant, landscape, field)"},
+        {"negative count (--leaves -5)", "generate plant --leaves -5 -o out.ply", 2,
+         "--leaves: must not be negative (got -5)"},
+        {"negative seed (--seed -1)", "prepare plant.ply -o out.sprune --seed -1", 2,
+         "--seed: must not be negative (got -1)"},
+        {"--u subnormal, every element pruned (usable)", prune + "--u 1e-310", 0,
+         "plant.sprune: u = 1e-310 prunes every element (300 in the file): nothing is drawn"},
+        {"one-element object pruned whole by prune (usable)", "prune one.sprune --u 0.3 -o out.ply", 0,
+         "one.sprune: u = 0.3 prunes every element (1 in the file): nothing is drawn"},
+        {"one-element object pruned whole by render (usable)",
+         "render one.sprune --u 0.3 --height 16 --spp 1 -o out.png", 0,
+         "one.sprune: u = 0.3 prunes every element (1 in the file): nothing is drawn"},
         // Outputs.
         {"prepare output is the input", "prepare plant.ply -o plant.ply", 1,
          "plant.ply: the output is the input; refusing to overwrite it"},

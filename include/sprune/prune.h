@@ -48,6 +48,12 @@ double area_scale(const transition_region& region, double x);
 // Elements that must be read: ceil((u + t) n), at most n; 0 for n = 0.
 uint64_t kept_count(const transition_region& region, uint64_t n);
 
+// Whether the region leaves none of n > 0 elements drawn: the first, at x =
+// 1 / (2n), already has s = 0 (it lies past u + t, u - t when t = 0). A
+// one-element object goes at u + t <= 1/2 (u <= 0.4 with t = 0.1); the
+// command line warns of it.
+bool prunes_every_element(const transition_region& region, uint64_t n);
+
 // alpha, equation 17: sqrt(min(u k1 z^2, kmax) / min(k1 z^2, kmax)).
 double contrast_alpha(double u, double z, double k1, double kmax);
 

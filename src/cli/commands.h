@@ -41,6 +41,13 @@ void add_calibrate_flags(CLI::App& command, calibrate_params& params);
 // read_image with its error on one line (OpenImageIO's may span several),
 // and "PATH: no such file" when it is missing (compare.cpp).
 image read_image_one_line(const std::string& path);
+// Gives every unsigned option of app and its subcommands a check that
+// refuses a negative value, which CLI11 would wrap (flags.cpp).
+void refuse_negative_counts(CLI::App& app);
+// After a failed parse: "unknown command 'WORD' (sprune has generate, ...)"
+// where the deepest command parsed needs a subcommand and WORD, given in its
+// place, names none; else "" (flags.cpp).
+std::string unknown_command(const CLI::App& app);
 // A message with its line breaks turned into spaces, trailing ones dropped (flags.cpp).
 std::string one_line(std::string message);
 
@@ -48,6 +55,11 @@ std::string one_line(std::string message);
 // no-area, no-contrast, exact-area; and the view: u, z, distance, fov, height.
 void add_prune_flags(CLI::App& command, prune_params& params);
 void add_view_flags(CLI::App& command, view_spec& view);
+
+// "sprune: warning: FILE: u = U prunes every element (N in the file):
+// nothing is drawn" on standard error where region leaves none of n drawn
+// (flags.cpp).
+void warn_if_pruned_whole(const std::string& file, const transition_region& region, uint64_t n);
 
 // The plan as JSON: u, kept, total, alpha, k, k1, z, t, s_max, s_min.
 nlohmann::json plan_json(const prune_plan& plan);

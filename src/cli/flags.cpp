@@ -1,5 +1,8 @@
 // Flags shared by the subcommands that prune (and calibrate), and the one-line messages.
+#include <charconv>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <stdexcept>
 
 #include "commands.h"
@@ -25,14 +28,16 @@ namespace {
 CLI::Validator number_check(bool (*ok)(double), const std::string& name, const std::string& rule) {
     return CLI::Validator(
         [=](std::string& text) -> std::string {
+            // from_chars, not stod: stod refuses a subnormal (1e-310) as out
+            // of range.
+            const char* first = text.data() + (text.starts_with('+') ? 1 : 0);
+            const char* last = text.data() + text.size();
             double value = 0;
-            try {
-                size_t used = 0;
-                value = std::stod(text, &used);
-                if (used != text.size()) throw std::invalid_argument(text);
-            } catch (const std::exception&) {
+            const auto [end, status] = std::from_chars(first, last, value);
+            if (end != last || first == last || (status != std::errc{} && status != std::errc::result_out_of_range))
                 return name + " must be a number (got '" + text + "')";
-            }
+            // Out of range: strtod tells overflow (infinite) from underflow (0).
+            if (status == std::errc::result_out_of_range) value = std::strtod(text.c_str(), nullptr);
             return ok(value) ? std::string() : name + " must be " + rule + " (got " + text + ")";
         },
         rule);
@@ -64,6 +69,44 @@ void add_calibrate_flags(CLI::App& c, calibrate_params& p) {
     c.add_option("--resolution", p.resolution, "coverage samples per view: this squared, [16, 2048]")
         ->capture_default_str();
     c.add_option("--calibrate-threads", p.threads, "threads (0: all)")->capture_default_str();
+}
+
+void refuse_negative_counts(CLI::App& app) {
+    // CLI11 converts with strtoull, which takes "-5" as 2^64 - 5.
+    const CLI::Validator not_negative(
+        [](std::string& text) -> std::string {
+            const size_t first = text.find_first_not_of(" \t");
+            return first != std::string::npos && text[first] == '-' ? "must not be negative (got " + text + ")"
+                                                                    : std::string();
+        },
+        "");
+    for (CLI::Option* option : app.get_options())
+        if (option->get_type_name().rfind("UINT", 0) == 0) option->check(not_negative);
+    for (CLI::App* command : app.get_subcommands([](CLI::App*) { return true; })) refuse_negative_counts(*command);
+}
+
+std::string unknown_command(const CLI::App& app) {
+    const CLI::App* at = &app;
+    std::string path = "sprune";
+    while (!at->get_subcommands().empty()) {
+        at = at->get_subcommands().front();
+        path += " " + at->get_name();
+    }
+    if (at->get_require_subcommand_min() == 0) return "";
+    for (const std::string& word : at->remaining()) {
+        if (word.starts_with('-')) continue;
+        std::string names;
+        for (const CLI::App* command : at->get_subcommands([](const CLI::App*) { return true; }))
+            names += (names.empty() ? "" : ", ") + command->get_name();
+        return "unknown command '" + word + "' (" + path + " has " + names + ")";
+    }
+    return "";
+}
+
+void warn_if_pruned_whole(const std::string& file, const transition_region& region, uint64_t n) {
+    if (prunes_every_element(region, n))
+        std::fprintf(stderr, "sprune: warning: %s: u = %s prunes every element (%llu in the file): nothing is drawn\n",
+                     file.c_str(), short_number(region.u).c_str(), static_cast<unsigned long long>(n));
 }
 
 std::string one_line(std::string what) {

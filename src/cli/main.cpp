@@ -8,6 +8,7 @@
 #include <cstring>
 #include <new>
 #include <stdexcept>
+#include <string>
 
 #include "commands.h"
 #include "programs.h"
@@ -101,14 +102,17 @@ int main(int argc, char** argv) {
             command->callback([&entry] { sprune::cli::run_in(entry.needs, entry.name); });
         }
     }
+    sprune::cli::refuse_negative_counts(app);
     try {
         app.parse(argc, argv);
     } catch (const CLI::Success& e) {  // --help, --version
         return app.exit(e);
     } catch (const CLI::ParseError& e) {
-        // CLI11 would add "Run with --help ..." on a second line.
-        std::fprintf(stderr, "sprune: error: %s (see --help)\n",
-                     sprune::cli::one_line(e.what()).c_str());
+        // CLI11 would add "Run with --help ..." on a second line; for a
+        // misspelt command it says only "A subcommand is required".
+        std::string message = sprune::cli::unknown_command(app);
+        if (message.empty()) message = sprune::cli::one_line(e.what());
+        std::fprintf(stderr, "sprune: error: %s (see --help)\n", message.c_str());
         return 2;
     } catch (const sprune::error& e) {
         std::fprintf(stderr, "sprune: error: %s\n", e.what());

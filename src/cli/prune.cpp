@@ -28,6 +28,7 @@ void add_prune(CLI::App& command) {
         pruned_object pruned = prune_file(file, *view, *params);
         write_mesh(*output, to_mesh(pruned, file.info().types));
         const prune_plan& p = pruned.plan;
+        warn_if_pruned_whole(*input, p.region, p.total);
         if (*json) {
             nlohmann::json j = plan_json(p);
             j["output"] = *output;

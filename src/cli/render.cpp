@@ -237,6 +237,10 @@ void add_render(CLI::App& command) {
         if (named_frames && !f->stats.empty() && !is_frame_pattern(f->stats))
             throw error("--stats: rendering frames writes one stats file each: it needs a frame number pattern "
                         "such as stats.%04d.json (got '" + f->stats + "')");
+        // Every frame's camera is checked before the first is rendered.
+        if (json_scene)
+            if (const std::string problem = camera_path_problem(sequence, range); !problem.empty())
+                throw error(f->input + ": " + (sequence.keys.empty() ? "camera" : "camera.keyframes") + ": " + problem);
         auto name = [named_frames](const std::string& pattern, int64_t frame) {
             return named_frames && !pattern.empty() ? frame_file_name(pattern, frame) : pattern;
         };
@@ -253,6 +257,11 @@ void add_render(CLI::App& command) {
         for (int64_t frame = range.first; frame <= range.last; ++frame) {
             render_result r = render(named_frames || sequence.animated() ? sequence_frame(sequence, frame) : scene);
             write_image(name(f->output, frame), r.img);
+            if (!json_scene && !r.stats.objects.empty() && r.stats.objects.front().chunks == 0) {
+                const object_render_stats& o = r.stats.objects.front();
+                warn_if_pruned_whole(f->input, make_transition(o.u, scene.objects.front().params.transition),
+                                     o.elements_total);
+            }
             if (!f->stats.empty()) write_text_file(name(f->stats, frame), stats_json(r.stats) + "\n");
             if (named_frames) std::printf("frame %lld: ", (long long)frame);
             print_summary(r.stats, name(f->output, frame));

@@ -68,6 +68,10 @@ uint64_t kept_count(const transition_region& r, uint64_t n) {
     return std::min<uint64_t>(n, static_cast<uint64_t>(std::max(0.0, kept)));
 }
 
+bool prunes_every_element(const transition_region& r, uint64_t n) {
+    return n > 0 && !(area_scale(r, 0.5 / static_cast<double>(n)) > 0);
+}
+
 // Equation 17; at u = 1 it is exactly 1.
 double contrast_alpha(double u, double z, double k1, double kmax) {
     if (u >= 1) return 1;

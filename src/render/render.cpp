@@ -153,36 +153,33 @@ double seconds_since(clock_type::time_point start) {
     return std::chrono::duration<double>(clock_type::now() - start).count();
 }
 
+// Throws "NAME PROBLEM" where there is a problem.
+void check(const std::string& name, const std::string& problem) {
+    if (!problem.empty()) throw error(name + " " + problem);
+}
+
 void validate(const render_scene& scene) {
     const camera& c = scene.cam;
     const render_settings& s = scene.settings;
-    if (s.spp < 1 || s.spp > 64) throw error("spp must be in [1, 64] (got " + std::to_string(s.spp) + ")");
-    if (c.width < 1 || c.width > 1 << 16) throw error("width must be in [1, 65536] (got " + std::to_string(c.width) + ")");
-    if (c.height < 1 || c.height > 1 << 16)
-        throw error("height must be in [1, 65536] (got " + std::to_string(c.height) + ")");
-    if (!(c.fov_deg > 0 && c.fov_deg < 180)) throw error("fov must be in (0, 180) degrees");
-    if (!is_finite(c.position) || !is_finite(c.look_at) || !is_finite(c.up))
-        throw error("camera position, look_at and up must be finite");
-    vec3f forward = c.look_at - c.position;
-    if (!(length(forward) > 0)) throw error("camera look_at must differ from its position");
-    if (!(length(cross(normalize(forward), normalize(c.up))) > 1e-6f))
-        throw error("camera up must not be parallel to the view direction");
+    check("spp", spp_problem(s.spp));
+    check("width", image_side_problem(c.width));
+    check("height", image_side_problem(c.height));
+    check("fov", fov_problem(c.fov_deg));
+    check("camera", camera_problem(c));
     if (!is_finite(scene.sun.direction) || !(length(scene.sun.direction) > 0))
         throw error("sun direction must be finite and not zero");
     if (!is_finite(scene.sun.color) || !is_finite(scene.sky) || !is_finite(s.background))
         throw error("sun, sky and background colours must be finite");
-    if (s.prepass_divisor < 1) throw error("prepass divisor must be at least 1");
+    check("prepass divisor", prepass_divisor_problem(s.prepass_divisor));
     if (s.threads < 0) throw error("threads must be >= 0");
-    if (s.u_levels < 1 || s.u_levels > 64) throw error("u levels must be in [1, 64] (got " + std::to_string(s.u_levels) + ")");
+    check("u levels", u_levels_problem(s.u_levels));
     for (const render_object& o : scene.objects) {
         if (o.u != 0 && !(o.u > 0 && o.u <= 1)) throw error(o.file + ": u must be in (0, 1]");
         if (o.z != 0 && !(o.z > 0 && std::isfinite(o.z))) throw error(o.file + ": z must be > 0");
         if (!(o.alpha >= 0 && o.alpha <= 1)) throw error(o.file + ": alpha must be in (0, 1], or 0 for the formula");
         if (!(o.area_factor > 0 && std::isfinite(o.area_factor)))
             throw error(o.file + ": area factor must be a finite number > 0");
-        for (float v : o.transform)
-            if (!std::isfinite(v)) throw error(o.file + ": transform must be finite");
-        if (!(affine{o.transform}.scale() > 0)) throw error(o.file + ": transform must be invertible");
+        check(o.file + ": transform", transform_problem(o.transform));
         if (!(o.variation.bend >= 0 && o.variation.bend <= 10 && o.variation.jitter >= 0 && o.variation.jitter <= 10))
             throw error(o.file + ": variation bend and jitter must be in [0, 10]");
         if (o.chunks && o.variation.any()) throw error(o.file + ": a chunked object cannot be varied");
@@ -191,6 +188,42 @@ void validate(const render_scene& scene) {
 }
 
 }  // namespace
+
+std::string spp_problem(int spp) {
+    return spp >= 1 && spp <= 64 ? "" : "must be in [1, 64] (got " + std::to_string(spp) + ")";
+}
+
+std::string image_side_problem(int pixels) {
+    return pixels >= 1 && pixels <= 1 << 16 ? "" : "must be in [1, 65536] (got " + std::to_string(pixels) + ")";
+}
+
+std::string fov_problem(double degrees) {
+    return degrees > 0 && degrees < 180 ? "" : "must be in (0, 180) degrees (got " + short_number(degrees) + ")";
+}
+
+std::string camera_problem(const camera& c) {
+    if (!is_finite(c.position) || !is_finite(c.look_at) || !is_finite(c.up))
+        return "position, look_at and up must be finite";
+    vec3f forward = c.look_at - c.position;
+    if (!(length(forward) > 0)) return "look_at must differ from its position";
+    if (!(length(cross(normalize(forward), normalize(c.up))) > 1e-6f))
+        return "up must not be parallel to the view direction";
+    return "";
+}
+
+std::string transform_problem(const std::array<float, 12>& m) {
+    for (float v : m)
+        if (!std::isfinite(v)) return "must be finite";
+    return affine{m}.scale() > 0 ? "" : "must be invertible";
+}
+
+std::string u_levels_problem(int levels) {
+    return levels >= 1 && levels <= 64 ? "" : "must be in [1, 64] (got " + std::to_string(levels) + ")";
+}
+
+std::string prepass_divisor_problem(int divisor) {
+    return divisor >= 1 ? "" : "must be at least 1 (got " + std::to_string(divisor) + ")";
+}
 
 render_result render(const render_scene& input) {
     validate(input);

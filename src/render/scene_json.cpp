@@ -32,14 +32,17 @@
 // Syntax errors name the line ("scene.json:14: ..."); other errors name the
 // key's path ("scene.json: objects[0].transform: ...").
 #include <algorithm>
+#include <cfloat>
 #include <climits>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <initializer_list>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "sprune/file.h"
 #include "sprune/render/render.h"
 #include "sprune/render/sequence.h"
 #include "sprune/text_file.h"
@@ -52,6 +55,29 @@ using json = nlohmann::json;
 
 struct scene_reader {
     std::string path;
+    mutable std::map<std::string, bounds3f> bounds;  // each object file's, read once
+
+    // The file's bounds moved by the transform must stay within a float's
+    // range, where the renderer works (a scale of 1e30 is fine for a plant
+    // a few units tall; one that takes a corner past 3.4e38 is not).
+    void check_world_bounds(const render_object& o, const std::string& where) const {
+        auto it = bounds.find(o.file);
+        if (it == bounds.end()) it = bounds.emplace(o.file, sprune_reader(o.file).info().bounds).first;
+        const bounds3f& b = it->second;
+        if (b.empty()) return;
+        const std::array<float, 12>& m = o.transform;
+        for (int corner = 0; corner < 8; ++corner) {
+            const double p[3] = {corner & 1 ? b.hi.x : b.lo.x, corner & 2 ? b.hi.y : b.lo.y,
+                                 corner & 4 ? b.hi.z : b.lo.z};
+            for (int row = 0; row < 3; ++row) {
+                double v = m[size_t(4 * row + 3)];
+                for (int k = 0; k < 3; ++k) v += double(m[size_t(4 * row + k)]) * p[k];
+                if (!(std::fabs(v) <= FLT_MAX))
+                    fail(where, "takes the object's bounds beyond a float's range (a coordinate of " +
+                                    short_number(v) + ")");
+            }
+        }
+    }
 
     [[noreturn]] void fail(const std::string& where, const std::string& what) const {
         throw error(path + ": " + where + ": " + what);
@@ -101,7 +127,13 @@ struct scene_reader {
     }
     vec3f vector3(const json& j, const std::string& where) const {
         if (!j.is_array() || j.size() != 3) fail(where, "expected an array of 3 numbers");
-        return {float(number(j[0], where)), float(number(j[1], where)), float(number(j[2], where))};
+        const vec3f v{float(number(j[0], where)), float(number(j[1], where)), float(number(j[2], where))};
+        if (!is_finite(v)) fail(where, "numbers must be within a float's range (about 3.4e38)");
+        return v;
+    }
+    // render()'s rule for a value (spp_problem, ...), broken: names the key.
+    void check(const std::string& where, const std::string& problem) const {
+        if (!problem.empty()) fail(where, problem);
     }
     // Numbers flat or in rows; 3x4 or 4x4 (the last row must be 0 0 0 1).
     std::array<float, 12> transform(const json& j, const std::string& where) const {
@@ -120,6 +152,7 @@ struct scene_reader {
             fail(where, "the last row of a 4x4 transform must be 0 0 0 1 (affine only)");
         std::array<float, 12> m;
         for (int i = 0; i < 12; ++i) m[size_t(i)] = float(flat[size_t(i)]);
+        check(where, transform_problem(m));
         return m;
     }
 
@@ -151,10 +184,15 @@ struct scene_reader {
         std::error_code ec;
         if (!std::filesystem::is_regular_file(file, ec))
             fail(where + ".file", "'" + o.file + "' does not exist or is not a file");
-        if (j.contains("transform")) o.transform = transform(j["transform"], where + ".transform");
+        if (j.contains("transform")) {
+            o.transform = transform(j["transform"], where + ".transform");
+            check_world_bounds(o, where + ".transform");
+        }
         if (j.contains("prune")) o.prune = boolean(j["prune"], where + ".prune");
         if (j.contains("u")) o.u = number(j["u"], where + ".u");
+        if (o.u != 0 && !(o.u > 0 && o.u <= 1)) fail(where + ".u", "must be in (0, 1] (got " + short_number(o.u) + ")");
         if (j.contains("z")) o.z = number(j["z"], where + ".z");
+        if (o.z < 0) fail(where + ".z", "must be > 0 (got " + short_number(o.z) + ")");
         if (j.contains("h")) o.params.h = number(j["h"], where + ".h");
         if (j.contains("transition")) o.params.transition = number(j["transition"], where + ".transition");
         if (j.contains("kmax")) {
@@ -217,7 +255,7 @@ render_sequence read_sequence_json(const std::string& path) {
         throw error(path + ": " + (bracket == std::string::npos ? message : message.substr(bracket + 2)));
     }
 
-    scene_reader r{path};
+    scene_reader r{path, {}};
     render_sequence sequence;
     render_scene& scene = sequence.scene;
     r.only_keys(root, "scene", {"camera", "image", "sun", "sky", "objects", "frames", "seed_per_frame"});
@@ -228,6 +266,7 @@ render_sequence read_sequence_json(const std::string& path) {
         if (c.contains("look_at")) scene.cam.look_at = r.vector3(c["look_at"], "camera.look_at");
         if (c.contains("up")) scene.cam.up = r.vector3(c["up"], "camera.up");
         if (c.contains("fov")) scene.cam.fov_deg = r.number(c["fov"], "camera.fov");
+        r.check("camera.fov", fov_problem(scene.cam.fov_deg));
         if (c.contains("keyframes")) {
             if (c.contains("position") || c.contains("look_at"))
                 r.fail("camera", "give either position and look_at, or keyframes, not both");
@@ -241,6 +280,8 @@ render_sequence read_sequence_json(const std::string& path) {
                                                  short_number(sequence.keys[i].frame) + " follows frame " +
                                                  short_number(sequence.keys[i - 1].frame) + ")");
             }
+        } else {
+            r.check("camera", camera_problem(scene.cam));
         }
     }
     if (root.contains("frames")) {
@@ -265,12 +306,16 @@ render_sequence read_sequence_json(const std::string& path) {
                     {"width", "height", "spp", "seed", "background", "compact", "prepass_divisor", "memory_budget",
                      "instancing", "u_levels"});
         if (im.contains("width")) scene.cam.width = r.integer(im["width"], "image.width");
+        r.check("image.width", image_side_problem(scene.cam.width));
         if (im.contains("height")) scene.cam.height = r.integer(im["height"], "image.height");
+        r.check("image.height", image_side_problem(scene.cam.height));
         if (im.contains("spp")) scene.settings.spp = r.integer(im["spp"], "image.spp");
+        r.check("image.spp", spp_problem(scene.settings.spp));
         if (im.contains("seed")) scene.settings.seed = r.unsigned_integer(im["seed"], "image.seed");
         if (im.contains("instancing"))
             scene.settings.instancing = r.choice(im["instancing"], "image.instancing", parse_instancing_mode);
         if (im.contains("u_levels")) scene.settings.u_levels = r.integer(im["u_levels"], "image.u_levels");
+        r.check("image.u_levels", u_levels_problem(scene.settings.u_levels));
         if (im.contains("background")) scene.settings.background = r.vector3(im["background"], "image.background");
         if (im.contains("compact")) scene.settings.compact = r.choice(im["compact"], "image.compact", parse_compact_mode);
         if (im.contains("memory_budget")) {
@@ -293,11 +338,13 @@ render_sequence read_sequence_json(const std::string& path) {
         }
         if (im.contains("prepass_divisor"))
             scene.settings.prepass_divisor = r.integer(im["prepass_divisor"], "image.prepass_divisor");
+        r.check("image.prepass_divisor", prepass_divisor_problem(scene.settings.prepass_divisor));
     }
     if (root.contains("sun")) {
         const json& s = root["sun"];
         r.only_keys(s, "sun", {"direction", "color"});
         if (s.contains("direction")) scene.sun.direction = r.vector3(s["direction"], "sun.direction");
+        if (!(length(scene.sun.direction) > 0)) r.fail("sun.direction", "must not be zero");
         if (s.contains("color")) scene.sun.color = r.vector3(s["color"], "sun.color");
     }
     if (root.contains("sky")) {

@@ -139,6 +139,19 @@ int64_t frame_of_file_name(const std::string& pattern, const std::string& name) 
     return digits(p, frame) == middle ? frame : -1;
 }
 
+std::string camera_path_problem(const render_sequence& sequence, frame_range range) {
+    const camera_path path{sequence.scene.cam, sequence.keys};
+    // Without keys every frame has the one camera.
+    if (sequence.keys.empty()) range.last = range.first;
+    for (int64_t frame = range.first; frame <= range.last; ++frame) {
+        const camera c = camera_at(path, double(frame));
+        const std::string at = "frame " + std::to_string(frame) + ": ";
+        if (const std::string problem = fov_problem(c.fov_deg); !problem.empty()) return at + "fov " + problem;
+        if (const std::string problem = camera_problem(c); !problem.empty()) return at + "camera " + problem;
+    }
+    return "";
+}
+
 render_scene sequence_frame(const render_sequence& sequence, int64_t frame) {
     render_scene scene = sequence.scene;
     scene.cam = camera_at(camera_path{sequence.scene.cam, sequence.keys}, double(frame));

@@ -238,6 +238,18 @@ struct render_result {
     render_stats stats;
 };
 
+// render()'s rules for the values a scene holds, shared with the scene
+// reader, which names the key that breaks one. Each returns "" where the
+// value is allowed, else what is wrong, such as "must be in [1, 64] (got 0)"
+// (render() prefixes the setting's name: "spp must be ...").
+std::string spp_problem(int spp);                // [1, 64]
+std::string image_side_problem(int pixels);      // width or height, [1, 65536]
+std::string fov_problem(double degrees);         // (0, 180)
+std::string camera_problem(const camera& c);     // finite; look_at apart from position; up not along the view
+std::string transform_problem(const std::array<float, 12>& m);  // finite, invertible
+std::string u_levels_problem(int levels);        // [1, 64]
+std::string prepass_divisor_problem(int divisor);  // >= 1
+
 // Renders the scene. Throws error for invalid settings, unreadable files,
 // Embree failures (its error callback records them; they are checked after
 // each commit and after rendering), and a pass estimated over the memory

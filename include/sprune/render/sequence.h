@@ -77,6 +77,12 @@ struct render_sequence {
 // path ("scene.json: camera.keyframes[2].frame: ...").
 render_sequence read_sequence_json(const std::string& path);
 
+// Where a frame of range has a camera render() would refuse (camera_problem,
+// fov_problem): "frame 3: camera look_at must differ from its position",
+// for the first such frame; "" where every frame's camera is good. A
+// sequence is checked whole before its first frame is rendered.
+std::string camera_path_problem(const render_sequence& sequence, frame_range range);
+
 // The scene of one frame: the camera at that frame (camera_at of
 // {scene.cam, keys}), and the seed.
 render_scene sequence_frame(const render_sequence& sequence, int64_t frame);
