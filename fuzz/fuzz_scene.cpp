@@ -2,7 +2,7 @@
 // is read_sequence_json's first frame), and the scene at the first and last
 // frame of the sequence. Objects' files must exist: the seeds name
 // "plant.sprune", which the target places beside the scene (empty: the
-// reader checks only that it is a file).
+// reader needs a file; a header it cannot read is left to the renderer).
 #include "fuzz_input.h"
 #include "sprune/render/sequence.h"
 

@@ -59,10 +59,19 @@ struct scene_reader {
 
     // The file's bounds moved by the transform must stay within a float's
     // range, where the renderer works (a scale of 1e30 is fine for a plant
-    // a few units tall; one that takes a corner past 3.4e38 is not).
+    // a few units tall; one that takes a corner past 3.4e38 is not). A file
+    // whose header cannot be read is left to the renderer, which reports it
+    // when it opens the file.
     void check_world_bounds(const render_object& o, const std::string& where) const {
         auto it = bounds.find(o.file);
-        if (it == bounds.end()) it = bounds.emplace(o.file, sprune_reader(o.file).info().bounds).first;
+        if (it == bounds.end()) {
+            bounds3f file_bounds;
+            try {
+                file_bounds = sprune_reader(o.file).info().bounds;
+            } catch (const error&) {
+            }
+            it = bounds.emplace(o.file, file_bounds).first;
+        }
         const bounds3f& b = it->second;
         if (b.empty()) return;
         const std::array<float, 12>& m = o.transform;
