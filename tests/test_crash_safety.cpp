@@ -12,6 +12,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdlib>
 #include <cstring>
 #include <cstdio>
 #include <filesystem>
@@ -416,14 +417,15 @@ TEST(CrashSafety, InterruptedPrepareRemovesItsTemporary) {
 
 // The same for a run that writes through an external program: `sprune
 // video` killed while "ffmpeg" (a stand-in that waits) runs removes the
-// movie's temporary and its scratch folder of frames.
+// movie's temporary and its scratch folder of frames, and stops that ffmpeg
+// (a kill of sprune alone would have left it running its 30 s).
 TEST(CrashSafety, InterruptedVideoRemovesItsTemporaries) {
     const std::string dir = test_dir();
     std::filesystem::create_directories(dir + "/frames");
     std::filesystem::create_directories(dir + "/bin");
     std::filesystem::create_directories(dir + "/tmp");
     for (int f = 1; f <= 2; ++f) write_image(dir + "/frames/frame.000" + std::to_string(f) + ".png", image(8, 8));
-    write_file(dir + "/bin/ffmpeg", "#!/bin/sh\nexec sleep 5\n");
+    write_file(dir + "/bin/ffmpeg", "#!/bin/sh\necho $$ > " + dir + "/ffmpeg.pid\nexec sleep 30\n");
     std::filesystem::permissions(dir + "/bin/ffmpeg", std::filesystem::perms::owner_all);
     write_file(dir + "/m.mp4", "the old movie\n");
     const std::string old_path = std::getenv("PATH") ? std::getenv("PATH") : "";
@@ -443,6 +445,11 @@ TEST(CrashSafety, InterruptedVideoRemovesItsTemporaries) {
         std::this_thread::sleep_for(std::chrono::milliseconds(1));
     ASSERT_TRUE(has_temporary(dir, "m.mp4", pid));
     EXPECT_FALSE(std::filesystem::is_empty(dir + "/tmp")) << "no scratch folder";
+    // ffmpeg starts after the movie's temporary is made: kill once it runs.
+    while (slurp(dir + "/ffmpeg.pid").empty() && clock_type::now() < give_up)
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    const long ffmpeg = std::atol(slurp(dir + "/ffmpeg.pid").c_str());
+    ASSERT_GT(ffmpeg, 0) << "the stand-in ffmpeg never ran";
     ::kill(pid, SIGTERM);
     int status = 0;
     ASSERT_EQ(::waitpid(pid, &status, 0), pid);
@@ -450,4 +457,14 @@ TEST(CrashSafety, InterruptedVideoRemovesItsTemporaries) {
     EXPECT_EQ(slurp(dir + "/m.mp4"), "the old movie\n");
     EXPECT_EQ(temporaries(dir, "m.mp4"), std::vector<std::string>{});
     EXPECT_TRUE(std::filesystem::is_empty(dir + "/tmp")) << "the scratch folder is left";
+    // Gone, or a zombie waiting for a reaper that is not sprune: stopped.
+    auto running = [ffmpeg] {
+        const std::string stat = slurp("/proc/" + std::to_string(ffmpeg) + "/stat");
+        const size_t paren = stat.rfind(')');
+        return paren != std::string::npos && paren + 2 < stat.size() && stat[paren + 2] != 'Z';
+    };
+    const auto stop_by = clock_type::now() + std::chrono::seconds(5);
+    while (running() && clock_type::now() < stop_by) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    EXPECT_FALSE(running()) << "ffmpeg (pid " << ffmpeg << ") still runs after sprune was killed";
+    if (running()) ::kill(static_cast<pid_t>(ffmpeg), SIGKILL);
 }

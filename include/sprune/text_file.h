@@ -2,6 +2,8 @@
 // tables, scenes) is written atomically, through output_file.
 #pragma once
 
+#include <signal.h>
+
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -42,7 +44,43 @@ private:
     int slot_ = -1;
 };
 
-// Installs handlers of SIGINT, SIGTERM and SIGHUP that remove every live
+// A child process (ffmpeg, gnuplot, a forked measurement) that the handlers
+// below pass SIGINT, SIGTERM and SIGHUP on to while it is covered, so that a
+// kill of sprune alone does not leave it running (Ctrl-C reaches the whole
+// process group anyway). Start the child and cover it while interrupts are
+// held (interrupts_held), the child itself with the mask from before; keep
+// it covered until it has been waited for. At most 64 at once.
+class interrupt_child {
+public:
+    interrupt_child() = default;
+    ~interrupt_child() { release(); }
+    interrupt_child(const interrupt_child&) = delete;
+    interrupt_child& operator=(const interrupt_child&) = delete;
+    void cover(long pid);
+    void release();
+
+private:
+    int slot_ = -1;
+};
+
+// SIGINT, SIGTERM and SIGHUP held (pending, not lost) in this thread while
+// alive: what must not be split by the handlers (a temporary made and
+// covered, a child started and covered). previous_mask() is the mask from
+// before, for a child to start with.
+class interrupts_held {
+public:
+    interrupts_held();
+    ~interrupts_held();
+    interrupts_held(const interrupts_held&) = delete;
+    interrupts_held& operator=(const interrupts_held&) = delete;
+    const sigset_t& previous_mask() const { return before_; }
+
+private:
+    sigset_t before_;
+};
+
+// Installs handlers of SIGINT, SIGTERM and SIGHUP that stop every covered
+// child (interrupt_child) and remove every live
 // output_file's temporary and every interrupt_cleanup's path, then end the
 // process by the same signal. For a program (the CLI); a library user
 // (Python) keeps its own handlers.

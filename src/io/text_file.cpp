@@ -18,6 +18,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <optional>
 #include <random>
 #include <string_view>
 
@@ -129,8 +130,13 @@ void remove_folder_in_handler(const char* folder) {
     ::rmdir(folder);
 }
 
+// The children interrupt_child covers: a pid, or 0 for a free slot.
+std::atomic<long> child_slots[64];
+
 extern "C" void remove_temporaries_and_die(int signal_number) {
     const int saved = errno;
+    for (std::atomic<long>& child : child_slots)
+        if (const long pid = child.load(); pid > 0) ::kill(static_cast<pid_t>(pid), signal_number);
     for (cleanup_slot& slot : cleanup_slots) {
         if (slot.state.load() != 2) continue;
         if (slot.folder)
@@ -164,6 +170,31 @@ void interrupt_cleanup::release() {
     if (slot_ >= 0) cleanup_slots[slot_].state.store(0);
     slot_ = -1;
 }
+
+void interrupt_child::cover(long pid) {
+    release();
+    for (int i = 0; i < int(std::size(child_slots)) && pid > 0; ++i) {
+        long expected = 0;
+        if (child_slots[i].compare_exchange_strong(expected, pid)) {
+            slot_ = i;
+            return;
+        }
+    }
+}
+
+void interrupt_child::release() {
+    if (slot_ >= 0) child_slots[slot_].store(0);
+    slot_ = -1;
+}
+
+interrupts_held::interrupts_held() {
+    sigset_t interrupts;
+    sigemptyset(&interrupts);
+    for (int signal_number : {SIGINT, SIGTERM, SIGHUP}) sigaddset(&interrupts, signal_number);
+    pthread_sigmask(SIG_BLOCK, &interrupts, &before_);
+}
+
+interrupts_held::~interrupts_held() { pthread_sigmask(SIG_SETMASK, &before_, nullptr); }
 
 void remove_temporaries_on_signals() {
     struct sigaction action{};
@@ -199,10 +230,7 @@ output_file::output_file(const std::string& destination, const std::string& suff
     std::random_device entropy;
     // No interrupt between creating the temporary and covering it: the
     // handler would leave it behind.
-    sigset_t interrupts, before;
-    sigemptyset(&interrupts);
-    for (int signal_number : {SIGINT, SIGTERM, SIGHUP}) sigaddset(&interrupts, signal_number);
-    pthread_sigmask(SIG_BLOCK, &interrupts, &before);
+    std::optional<interrupts_held> held(std::in_place);
     for (int attempt = 0; attempt < 16; ++attempt) {
         const unsigned random = static_cast<unsigned>(entropy());
         temp_ = (std::filesystem::path(folder_) /
@@ -213,7 +241,7 @@ output_file::output_file(const std::string& destination, const std::string& suff
     }
     const int saved = errno;
     if (fd_ >= 0) cleanup_.cover(temp_, false);
-    pthread_sigmask(SIG_SETMASK, &before, nullptr);
+    held.reset();
     errno = saved;
     if (fd_ < 0) throw error(system_error(destination_, "cannot create a temporary file"));
 }

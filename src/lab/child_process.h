@@ -18,10 +18,12 @@
 #include <cstdio>
 #include <cstring>
 #include <new>
+#include <optional>
 #include <string>
 #include <type_traits>
 
 #include "sprune/common.h"
+#include "sprune/text_file.h"
 
 namespace sprune::lab_detail {
 
@@ -70,7 +72,17 @@ Measure in_child(const std::string& what, Work&& work, uint64_t* peak_rss_bytes)
     int fds[2];
     if (::pipe(fds) != 0) throw error(system_message(what + ": cannot make a pipe"));
     std::fflush(nullptr);  // or the child's exit would not, but its copy of the buffers might be written twice
+    // Covered before an interrupt can be handled (see interrupt_child); the
+    // child restores the mask from before.
+    interrupt_child stop_with_us;
+    std::optional<interrupts_held> held(std::in_place);
     pid_t pid = ::fork();
+    if (pid == 0) {
+        pthread_sigmask(SIG_SETMASK, &held->previous_mask(), nullptr);
+    } else {
+        if (pid > 0) stop_with_us.cover(pid);
+        held.reset();
+    }
     if (pid < 0) {
         int saved = errno;
         ::close(fds[0]), ::close(fds[1]);

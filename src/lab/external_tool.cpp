@@ -65,8 +65,22 @@ int run_program(const std::vector<std::string>& args, const std::string& log) {
     posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
     posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     posix_spawn_file_actions_adddup2(&actions, 1, 2);
+    // The child is covered before an interrupt can be handled (one that came
+    // while it started would otherwise leave it running), and starts with the
+    // mask from before, so that the handler's signal reaches it.
+    posix_spawnattr_t attributes;
+    posix_spawnattr_init(&attributes);
     pid_t pid = 0;
-    int rc = posix_spawn(&pid, args[0].c_str(), &actions, nullptr, argv.data(), environ);
+    int rc = 0;
+    interrupt_child stop_with_us;
+    {
+        interrupts_held held;
+        posix_spawnattr_setsigmask(&attributes, &held.previous_mask());
+        posix_spawnattr_setflags(&attributes, POSIX_SPAWN_SETSIGMASK);
+        rc = posix_spawn(&pid, args[0].c_str(), &actions, &attributes, argv.data(), environ);
+        if (rc == 0) stop_with_us.cover(pid);
+    }
+    posix_spawnattr_destroy(&attributes);
     posix_spawn_file_actions_destroy(&actions);
     if (rc != 0) throw error(args[0] + ": cannot run: " + std::strerror(rc));
     int status = 0;
