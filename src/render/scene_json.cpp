@@ -192,8 +192,16 @@ struct scene_reader {
         if (file.is_relative()) file = folder / file;
         o.file = file.string();
         std::error_code ec;
-        if (!std::filesystem::is_regular_file(file, ec))
-            fail(where + ".file", "'" + o.file + "' does not exist or is not a file");
+        switch (std::filesystem::status(file, ec).type()) {
+        case std::filesystem::file_type::regular: break;
+        case std::filesystem::file_type::not_found: fail(where + ".file", "'" + o.file + "' does not exist");
+        case std::filesystem::file_type::fifo: fail(where + ".file", "'" + o.file + "' is not a regular file (a FIFO)");
+        case std::filesystem::file_type::socket: fail(where + ".file", "'" + o.file + "' is not a regular file (a socket)");
+        case std::filesystem::file_type::directory: fail(where + ".file", "'" + o.file + "' is not a regular file (a folder)");
+        case std::filesystem::file_type::character:
+        case std::filesystem::file_type::block: fail(where + ".file", "'" + o.file + "' is not a regular file (a device)");
+        default: fail(where + ".file", "'" + o.file + "' cannot be read (" + (ec ? ec.message() : "not a file") + ")");
+        }
         if (j.contains("transform")) {
             o.transform = transform(j["transform"], where + ".transform");
             check_world_bounds(o, where + ".transform");
