@@ -43,6 +43,11 @@ inline bool is_finite(vec3f a) {
     return std::isfinite(a.x) && std::isfinite(a.y) && std::isfinite(a.z);
 }
 inline float component(vec3f a, int axis) { return axis == 0 ? a.x : axis == 1 ? a.y : a.z; }
+// a scaled to unit length (a itself when it is zero).
+inline vec3f normalize(vec3f a) {
+    float len = length(a);
+    return len > 0 ? a * (1 / len) : a;
+}
 
 // Axis-aligned bounds; empty() until a point is added.
 struct bounds3f {

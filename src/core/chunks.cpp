@@ -6,22 +6,11 @@
 #include <limits>
 #include <queue>
 
+#include "sprune/transform.h"
+
 namespace sprune {
 
 namespace {
-
-vec3f apply(const std::array<float, 12>& m, vec3f p) {
-    return {m[0] * p.x + m[1] * p.y + m[2] * p.z + m[3], m[4] * p.x + m[5] * p.y + m[6] * p.z + m[7],
-            m[8] * p.x + m[9] * p.y + m[10] * p.z + m[11]};
-}
-
-// The transform's length scale: cube root of its linear part's |determinant|.
-double length_scale(const std::array<float, 12>& m) {
-    double det = double(m[0]) * (double(m[5]) * m[10] - double(m[6]) * m[9]) -
-                 double(m[1]) * (double(m[4]) * m[10] - double(m[6]) * m[8]) +
-                 double(m[2]) * (double(m[4]) * m[9] - double(m[5]) * m[8]);
-    return std::cbrt(std::fabs(det));
-}
 
 double diagonal(const bounds3f& b) { return b.empty() ? 0 : double(length(b.extent())); }
 
@@ -55,7 +44,7 @@ void validate(const chunk_view& view) {
     if (!is_finite(view.camera)) throw error("the camera position must be finite");
     for (float v : view.transform)
         if (!std::isfinite(v)) throw error("the object's transform must be finite");
-    double scale = length_scale(view.transform);
+    double scale = affine{view.transform}.scale();
     if (!(scale > 0) || !std::isfinite(scale))
         throw error("the object's transform must not flatten space (its determinant is " +
                     short_number(scale * scale * scale) + ")");
@@ -75,7 +64,7 @@ double world_element_size(const file_info& info, const chunk_view& view) {
     double total_area = 0;
     for (const auto& t : info.types) total_area += t.total_area;
     return info.element_count > 0 && total_area > 0
-               ? std::sqrt(total_area / double(info.element_count)) * length_scale(view.transform)
+               ? std::sqrt(total_area / double(info.element_count)) * affine{view.transform}.scale()
                : 1;
 }
 
@@ -83,12 +72,7 @@ prune_plan nearest_plan(const file_info& info, const chunk_view& view, const pru
     validate(view);
     // The world bounds of the transformed box hold every transformed point,
     // so no element is nearer than their nearest point.
-    bounds3f world;
-    const bounds3f& b = info.bounds;
-    if (!b.empty())
-        for (int corner = 0; corner < 8; ++corner)
-            world.add(apply(view.transform, {corner & 1 ? b.hi.x : b.lo.x, corner & 2 ? b.hi.y : b.lo.y,
-                                             corner & 4 ? b.hi.z : b.lo.z}));
+    const bounds3f world = affine{view.transform}.apply(info.bounds);
     double distance = 0;
     if (!world.empty()) {
         vec3f c = view.camera;
@@ -128,7 +112,8 @@ chunk_layout form_chunks(const file_info& info, const element_prefix& prefix, co
         uint32_t rank;
     };
     std::vector<item> items(count);
-    for (uint64_t i = 0; i < count; ++i) items[i] = {apply(view.transform, prefix.elements[i].pivot), uint32_t(i)};
+    const affine xf{view.transform};
+    for (uint64_t i = 0; i < count; ++i) items[i] = {xf.apply(prefix.elements[i].pivot), uint32_t(i)};
     std::vector<node> nodes;
     auto make_node = [&](uint64_t begin, uint64_t end) {
         node n;

@@ -11,24 +11,6 @@
 
 namespace sprune::render_detail {
 
-namespace {
-
-// The cofactor matrix of a transform's linear part: normals map by it (the
-// inverse transpose times the determinant; its sign and size do not matter
-// to a two-sided normal that is normalised).
-std::array<float, 9> cofactors(const std::array<float, 12>& t) {
-    auto a = [&](int r, int c) { return double(t[size_t(4 * r + c)]); };
-    std::array<float, 9> m;
-    for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) {
-            int r1 = (r + 1) % 3, r2 = (r + 2) % 3, c1 = (c + 1) % 3, c2 = (c + 2) % 3;
-            m[size_t(3 * r + c)] = float(a(r1, c1) * a(r2, c2) - a(r1, c2) * a(r2, c1));
-        }
-    return m;
-}
-
-}  // namespace
-
 // Reads and prunes a prefix: the plan's kept elements, their area scaled by
 // it (exact area and a further area factor applied first), with the
 // object's variation, then moved by xf. Only positions are kept: the pruned
@@ -163,7 +145,7 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
     if (prototype) {
         obj.geom = prototype;
         obj.instanced = true;
-        obj.normal_matrix = cofactors(spec.transform);
+        obj.normal_matrix = affine{spec.transform}.normal_matrix();
         obj.plan = prototype->plan;
         alpha = layout.alpha;
         obj.albedo_alpha = float(alpha);
@@ -291,12 +273,8 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
             const geometry& g = *o.geom;
             if (o.instanced) {
                 // The prototype's bounds, placed: enough for the shadow offset's scale.
-                const bounds3f& local = g.bounds;
-                affine xf{scene.objects[i].transform};
-                if (!local.empty())
-                    for (int corner = 0; corner < 8; ++corner)
-                        world.add(xf.apply({corner & 1 ? local.hi.x : local.lo.x, corner & 2 ? local.hi.y : local.lo.y,
-                                            corner & 4 ? local.hi.z : local.lo.z}));
+                const bounds3f placed = affine{scene.objects[i].transform}.apply(g.bounds);
+                if (!placed.empty()) world.add(placed.lo), world.add(placed.hi);
                 ++b.instances;
             } else {
                 quads += g.prefix.faces.size();

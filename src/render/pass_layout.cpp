@@ -15,11 +15,6 @@
 namespace sprune::render_detail {
 
 namespace {
-vec3f unit(vec3f v) {
-    float len = length(v);
-    return len > 0 ? v * (1 / len) : v;
-}
-
 // The element size make_plan uses (the square root of the mean element
 // area), scaled into world units.
 double world_element_size(const file_info& info, const affine& xf) {
@@ -28,19 +23,6 @@ double world_element_size(const file_info& info, const affine& xf) {
     return info.element_count > 0 && total_area > 0 ? std::sqrt(total_area / double(info.element_count)) * xf.scale()
                                                     : 1;
 }
-
-// A world direction in an object's frame: the inverse of the transform's
-// linear part applied to it, normalised.
-vec3f object_direction(const affine& xf, vec3f d) {
-    const auto& m = xf.m;
-    const double a = m[0], b = m[1], c = m[2], e = m[4], f = m[5], g = m[6], h = m[8], i = m[9], j = m[10];
-    const double det = a * (f * j - g * i) - b * (e * j - g * h) + c * (e * i - f * h);
-    if (!(std::fabs(det) > 0)) return d;
-    const double x = ((f * j - g * i) * d.x - (b * j - c * i) * d.y + (b * g - c * f) * d.z) / det;
-    const double y = (-(e * j - g * h) * d.x + (a * j - c * h) * d.y - (a * g - c * e) * d.z) / det;
-    const double z = ((e * i - f * h) * d.x - (a * i - b * h) * d.y + (a * f - b * e) * d.z) / det;
-    return unit(vec3f{float(x), float(y), float(z)});
-}
 }  // namespace
 
 void look_up_table(object_plan& p, const render_object& spec, const render_scene& scene, const file_info& info,
@@ -48,8 +30,8 @@ void look_up_table(object_plan& p, const render_object& spec, const render_scene
     affine xf{spec.transform};
     vec3f centre = xf.apply(info.bounds.center());
     vec3f to_camera = scene.cam.position - centre;
-    vec3f view = length(to_camera) > 0 ? object_direction(xf, to_camera) : vec3f{0, 0, 1};
-    vec3f sun = object_direction(xf, unit(scene.sun.direction));
+    vec3f view = length(to_camera) > 0 ? xf.inverse_direction(to_camera) : vec3f{0, 0, 1};
+    vec3f sun = xf.inverse_direction(normalize(scene.sun.direction));
     // The pixel's footprint in element sizes from the camera, even where u
     // is forced: k depends on what a pixel covers, not on how u was chosen.
     const double element_size = world_element_size(info, xf);

@@ -13,28 +13,9 @@
 #include "sprune/chunks.h"
 #include "sprune/file.h"
 #include "sprune/render/render.h"
+#include "sprune/transform.h"
 
 namespace sprune::render_detail {
-
-// Affine object-to-world map, row-major 3x4.
-struct affine {
-    std::array<float, 12> m{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};  // default: the identity
-    vec3f apply(vec3f p) const {
-        return {m[0] * p.x + m[1] * p.y + m[2] * p.z + m[3], m[4] * p.x + m[5] * p.y + m[6] * p.z + m[7],
-                m[8] * p.x + m[9] * p.y + m[10] * p.z + m[11]};
-    }
-    bool identity() const {
-        static constexpr std::array<float, 12> id{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
-        return m == id;
-    }
-    // The length scale: cube root of the linear part's |determinant|.
-    double scale() const {
-        double det = double(m[0]) * (double(m[5]) * m[10] - double(m[6]) * m[9]) -
-                     double(m[1]) * (double(m[4]) * m[10] - double(m[6]) * m[8]) +
-                     double(m[2]) * (double(m[4]) * m[9] - double(m[5]) * m[8]);
-        return std::cbrt(std::fabs(det));
-    }
-};
 
 enum class pass_kind { image, prepass };
 

@@ -20,12 +20,6 @@
 
 namespace sprune::render_detail {
 
-// v scaled to unit length (v itself when it is zero).
-inline vec3f normalize(vec3f v) {
-    float len = length(v);
-    return len > 0 ? v * (1 / len) : v;
-}
-
 // A pruned prefix of a file, ready for Embree: a flattened object's own
 // (world space), or a prototype shared by instances (object space).
 struct geometry {
@@ -81,7 +75,7 @@ struct loaded_object {
     const geometry* geom = nullptr;  // owned by the pass
     prune_plan plan;                 // the object's: its geometry's, with its own alpha
     bool instanced = false;
-    std::array<float, 9> normal_matrix{};  // instances: object to world for normals (the cofactors)
+    std::array<float, 9> normal_matrix{};  // instances: object to world for normals (affine::normal_matrix)
     float albedo_alpha = 1;  // albedo contrast (equation 8) applied per hit to the file's colours
     contrast_mode contrast = contrast_mode::off;
     float shade_alpha = 1;                  // shaded contrast: alpha applied to shaded colours

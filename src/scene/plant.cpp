@@ -22,15 +22,13 @@ struct rng {
     }
 };
 
-vec3f normalize(vec3f v) {
-    float len = length(v);
-    return len > 0 ? v * (1 / len) : vec3f{0, 0, 1};
-}
+// v at unit length; up (+z) for a zero v.
+vec3f unit_or_up(vec3f v) { return length(v) > 0 ? normalize(v) : vec3f{0, 0, 1}; }
 
 // A perpendicular to d, rotated by angle around it.
 vec3f perpendicular(vec3f d, float angle) {
     vec3f helper = std::fabs(d.z) < 0.9f ? vec3f{0, 0, 1} : vec3f{1, 0, 0};
-    vec3f a = normalize(cross(d, helper)), b = cross(d, a);
+    vec3f a = unit_or_up(cross(d, helper)), b = cross(d, a);
     return a * std::cos(angle) + b * std::sin(angle);
 }
 
@@ -53,8 +51,8 @@ void grow(std::vector<stem>& out, const stem& parent, int max_depth, rng& r) {
         float along = parent.depth == 0 ? r.range(0.3f, 0.95f) : r.range(0.2f, 0.95f);
         float lean = r.range(0.5f, 1.0f);  // radians from the parent
         vec3f side = perpendicular(parent.direction, phase + golden * float(c));
-        vec3f dir = normalize(parent.direction * std::cos(lean) + side * std::sin(lean));
-        dir = normalize(dir + vec3f{0, 0, 0.25f});  // phototropism: a little upward
+        vec3f dir = unit_or_up(parent.direction * std::cos(lean) + side * std::sin(lean));
+        dir = unit_or_up(dir + vec3f{0, 0, 0.25f});  // phototropism: a little upward
         float shrink = parent.depth == 0 ? 0.75f * (1.1f - 0.5f * along) : 0.55f;
         stem child{parent.start + parent.direction * (parent.length * along), dir,
                    parent.length * shrink * r.range(0.8f, 1.2f), parent.depth + 1};
@@ -110,8 +108,8 @@ mesh generate_plant(const plant_params& params) {
         // Leaves point outward from the stem and a little toward the light,
         // with a random roll: orientations vary widely, as on a real bush.
         vec3f out = perpendicular(s.direction, r.range(0, 6.3f));
-        vec3f dir = normalize(out * 0.8f + s.direction * 0.4f + r.direction() * 0.35f);
-        vec3f side = normalize(cross(dir, normalize(r.direction() + vec3f{0, 0, 1.5f})));
+        vec3f dir = unit_or_up(out * 0.8f + s.direction * 0.4f + r.direction() * 0.35f);
+        vec3f side = unit_or_up(cross(dir, unit_or_up(r.direction() + vec3f{0, 0, 1.5f})));
         float len = leaf_length * r.range(0.6f, 1.4f);
         float width = len * r.range(0.3f, 0.45f);
         base = base + out * (0.2f * len);
