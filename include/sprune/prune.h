@@ -51,6 +51,13 @@ uint64_t kept_count(const transition_region& region, uint64_t n);
 // alpha, equation 17: sqrt(min(u k1 z^2, kmax) / min(k1 z^2, kmax)).
 double contrast_alpha(double u, double z, double k1, double kmax);
 
+// The area of every element of an object: its types' total areas summed.
+double total_area(std::span<const element_type> types);
+// The element size z is measured in: the square root of the mean element
+// area of an object of n elements, times length_scale (a transform's, for
+// world units); 1 where there are no elements or no area.
+double element_size(std::span<const element_type> types, uint64_t n, double length_scale = 1);
+
 // z from a camera: z = 1 where an element of size element_size (world units,
 // e.g. sqrt of the mean element area) spans one pixel of an image height_px
 // high with vertical field of view fov_deg, at the given distance.

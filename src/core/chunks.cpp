@@ -61,11 +61,7 @@ void validate(const chunk_params& params) {
 }
 
 double world_element_size(const file_info& info, const chunk_view& view) {
-    double total_area = 0;
-    for (const auto& t : info.types) total_area += t.total_area;
-    return info.element_count > 0 && total_area > 0
-               ? std::sqrt(total_area / double(info.element_count)) * affine{view.transform}.scale()
-               : 1;
+    return element_size(info.types, info.element_count, affine{view.transform}.scale());
 }
 
 prune_plan nearest_plan(const file_info& info, const chunk_view& view, const prune_params& params) {

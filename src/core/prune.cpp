@@ -90,13 +90,16 @@ double estimate_k1(uint64_t n, const bounds3f& bounds, double element_size) {
     return std::max(1e-6, double(n) / covered_pixels);
 }
 
-namespace {
-double typical_element_size(std::span<const element_type> types, uint64_t n) {
+double total_area(std::span<const element_type> types) {
     double total = 0;
     for (const auto& t : types) total += t.total_area;
-    return n > 0 && total > 0 ? std::sqrt(total / double(n)) : 1;
+    return total;
 }
-}  // namespace
+
+double element_size(std::span<const element_type> types, uint64_t n, double length_scale) {
+    const double total = total_area(types);
+    return n > 0 && total > 0 ? std::sqrt(total / double(n)) * length_scale : 1;
+}
 
 prune_plan make_plan(std::span<const element_type> types, uint64_t n, const bounds3f& bounds,
                      const view_spec& view, const prune_params& params) {
@@ -116,7 +119,7 @@ prune_plan make_plan(std::span<const element_type> types, uint64_t n, const boun
 
     prune_plan plan;
     plan.total = n;
-    double size = typical_element_size(types, n);
+    double size = element_size(types, n);
     plan.k1 = params.k1 > 0 ? params.k1 : estimate_k1(n, bounds, size);
     double u;
     if (view.u != 0) {

@@ -116,9 +116,7 @@ figure2_result make_figure2(const figure2_params& p) {
     }
     sprune_reader reader(file);
     const file_info& info = reader.info();
-    double total_area = 0;
-    for (const auto& t : info.types) total_area += t.total_area;
-    double element = std::sqrt(total_area / double(info.element_count));
+    double element = element_size(info.types, info.element_count);
     const double fov = 40, tan_half = std::tan(fov * std::numbers::pi / 360);
     vec3f centre = info.bounds.center();
     // z = distance * (2 tan(fov / 2) / height) / element size, solved for the distance.

@@ -215,13 +215,11 @@ figure7_view make_figure7_view(const std::string& file, const figure7_params& p)
     sprune_reader reader(file);  // the header: bounds and areas
     const file_info& info = reader.info();
     if (info.element_count == 0) throw error(file + ": no elements");
-    double total_area = 0;
-    for (const auto& t : info.types) total_area += t.total_area;
-    if (!(total_area > 0)) throw error(file + ": the elements have no area");
+    if (!(total_area(info.types) > 0)) throw error(file + ": the elements have no area");
     figure7_view v;
     v.file = file;
     v.centre = info.bounds.center();
-    v.element_size = std::sqrt(total_area / double(info.element_count));
+    v.element_size = element_size(info.types, info.element_count);
     v.width = p.width, v.height = p.height, v.spp = p.spp, v.threads = p.threads;
     v.h = p.h;
     v.seed = p.seed;

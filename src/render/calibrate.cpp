@@ -260,9 +260,7 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
     auto reader = std::make_shared<sprune_reader>(path);
     const file_info& info = reader->info();
     if (info.element_count == 0) throw error(path + ": cannot calibrate an object with no elements");
-    double total_area = 0;
-    for (const element_type& t : info.types) total_area += t.total_area;
-    if (!(total_area > 0)) throw error(path + ": cannot calibrate an object with no area");
+    if (!(total_area(info.types) > 0)) throw error(path + ": cannot calibrate an object with no area");
 
     calibration_table table;
     table.type_count = uint32_t(std::max<size_t>(1, info.types.size()));
@@ -301,7 +299,7 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
     setup.centre = info.bounds.center();
     const vec3f extent = info.bounds.hi - info.bounds.lo;
     setup.types = T;
-    setup.element_size = std::sqrt(total_area / double(info.element_count));
+    setup.element_size = element_size(info.types, info.element_count);
     setup.shadow_epsilon = 1e-4f * std::max({extent.x, extent.y, extent.z, 1e-3f});
 
     embree_device device;

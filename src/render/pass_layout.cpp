@@ -14,17 +14,6 @@
 
 namespace sprune::render_detail {
 
-namespace {
-// The element size make_plan uses (the square root of the mean element
-// area), scaled into world units.
-double world_element_size(const file_info& info, const affine& xf) {
-    double total_area = 0;
-    for (const auto& t : info.types) total_area += t.total_area;
-    return info.element_count > 0 && total_area > 0 ? std::sqrt(total_area / double(info.element_count)) * xf.scale()
-                                                    : 1;
-}
-}  // namespace
-
 void look_up_table(object_plan& p, const render_object& spec, const render_scene& scene, const file_info& info,
                    double u) {
     affine xf{spec.transform};
@@ -34,7 +23,7 @@ void look_up_table(object_plan& p, const render_object& spec, const render_scene
     vec3f sun = xf.inverse_direction(normalize(scene.sun.direction));
     // The pixel's footprint in element sizes from the camera, even where u
     // is forced: k depends on what a pixel covers, not on how u was chosen.
-    const double element_size = world_element_size(info, xf);
+    const double element_size = sprune::element_size(info.types, info.element_count, xf.scale());
     const double footprint =
         std::max(1e-9, z_from_distance(std::max(1e-9, double(length(to_camera))), scene.cam.fov_deg, scene.cam.height,
                                        element_size));
@@ -60,7 +49,7 @@ object_plan plan_object(const render_object& spec, const render_scene& scene, co
     affine xf{spec.transform};
     vec3f centre = xf.apply(info.bounds.center());
     p.distance = length(centre - scene.cam.position);
-    const double element_size = world_element_size(info, xf);
+    const double element_size = sprune::element_size(info.types, info.element_count, xf.scale());
 
     prune_params& params = p.params;
     params = spec.params;
