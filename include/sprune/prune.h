@@ -9,6 +9,7 @@
 
 #include <cstdint>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "sprune/elements.h"
@@ -93,6 +94,28 @@ struct view_spec {
 // Throws error on invalid parameters (u outside (0,1], negative distance ...).
 prune_plan make_plan(std::span<const element_type> types, uint64_t n, const bounds3f& bounds,
                      const view_spec& view, const prune_params& params);
+
+// How elements in the transition region fade out (the paper's section 2.4:
+// "more transparent or smaller").
+//   area:    by size: element i's area scales by s(x_i) (Figure 4b);
+//   opacity: by transparency: every kept element takes the full scale
+//            s_max, and its opacity is s(x_i) / s_max (element_opacity): the
+//            same expected area times opacity, without the shrinking. The
+//            renderer applies it by stochastic transparency (an Embree
+//            filter accepts a ray's hit with that probability, drawn from
+//            the ray and the element).
+enum class fade_mode { area, opacity };
+const char* to_string(fade_mode mode);
+fade_mode parse_fade_mode(const std::string& text);  // "area", "opacity"; throws error
+
+// Whether the plan's elements fade by opacity: the opacity fade, and a
+// transition region whose elements would shrink (u < 1, s_min < s_max).
+bool fades_by_opacity(const prune_plan& plan, fade_mode fade);
+// The plan the kept elements' positions are scaled by: plan itself, or under
+// the opacity fade every element at the full scale s_max.
+prune_plan faded_shape(const prune_plan& plan, fade_mode fade);
+// Element i's (0-based) opacity under the opacity fade: s(x_i) / s_max.
+double element_opacity(const prune_plan& plan, uint64_t i);
 
 // Exact-area renormalisation: given the plan and the first plan.kept element
 // records, sets plan.type_factor so that, per type, sum(s_i a_i) over the kept

@@ -152,6 +152,28 @@ double element_scale(const prune_plan& plan, uint64_t i, uint16_t type) {
     return s * (type < plan.type_factor.size() ? plan.type_factor[type] : 1.0);
 }
 
+const char* to_string(fade_mode mode) { return mode == fade_mode::opacity ? "opacity" : "area"; }
+
+fade_mode parse_fade_mode(const std::string& text) {
+    if (text == "area") return fade_mode::area;
+    if (text == "opacity") return fade_mode::opacity;
+    throw error("fade must be area or opacity (got '" + text + "')");
+}
+
+bool fades_by_opacity(const prune_plan& plan, fade_mode fade) {
+    return fade == fade_mode::opacity && plan.region.u < 1 && plan.region.s_min < plan.region.s_max;
+}
+
+prune_plan faded_shape(const prune_plan& plan, fade_mode fade) {
+    prune_plan shape = plan;
+    if (fades_by_opacity(plan, fade)) shape.region.s_min = shape.region.s_max;
+    return shape;
+}
+
+double element_opacity(const prune_plan& plan, uint64_t i) {
+    return area_scale(plan.region, (double(i) + 0.5) / double(plan.total)) / plan.region.s_max;
+}
+
 void apply_exact_area(prune_plan& plan, std::span<const element_type> types,
                       std::span<const element_record> kept_elements) {
     std::vector<double> kept_area(types.size(), 0.0);

@@ -27,16 +27,13 @@ std::unique_ptr<geometry> load_geometry(std::shared_ptr<sprune_reader> reader, p
     if (params.area && area_factor != 1)
         for (double& f : plan.type_factor) f *= area_factor;
     g->plan = plan;
-    prune_plan shape = plan;
+    prune_plan shape = faded_shape(plan, fade);
     shape.alpha = 1;  // colours are corrected per hit
-    const transition_region& region = plan.region;
-    if (fade == fade_mode::opacity && region.u < 1 && region.s_min < region.s_max) {
-        // Every kept element at the full scale; the transition is in its opacity.
-        shape.region.s_min = shape.region.s_max;
+    if (fades_by_opacity(plan, fade)) {
         g->face_opacity.assign(g->prefix.faces.size(), 1.0f);
         for (size_t i = 0; i < g->prefix.elements.size(); ++i) {
             const element_record& e = g->prefix.elements[i];
-            float opacity = float(area_scale(region, (double(i) + 0.5) / double(plan.total)) / region.s_max);
+            float opacity = float(element_opacity(plan, i));
             for (uint32_t f = 0; f < e.face_count && e.first_face + f < g->face_opacity.size(); ++f)
                 g->face_opacity[e.first_face + f] = opacity;
         }

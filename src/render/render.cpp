@@ -52,14 +52,6 @@ const char* to_string(compact_mode mode) {
     return "?";
 }
 
-const char* to_string(fade_mode mode) { return mode == fade_mode::opacity ? "opacity" : "area"; }
-
-fade_mode parse_fade_mode(const std::string& text) {
-    if (text == "area") return fade_mode::area;
-    if (text == "opacity") return fade_mode::opacity;
-    throw error("fade must be area or opacity (got '" + text + "')");
-}
-
 const char* to_string(instancing_mode mode) {
     switch (mode) {
         case instancing_mode::automatic: return "auto";

@@ -26,7 +26,7 @@
 //       "contrast": "off" | "albedo" | "shaded" (default shaded),
 //       "variation": {"bend": 0, "jitter": 0, "seed": 0}   (render.h's element_variation),
 //       "chunks": false   (true: z per chunk of elements, for an object spanning distances),
-//       "fade": "area" | "opacity"   (how the transition region fades, render.h's fade_mode)
+//       "fade": "area" | "opacity"   (how the transition region fades, prune.h's fade_mode)
 //     }]
 //   }
 // Syntax errors name the line ("scene.json:14: ..."); other errors name the

@@ -59,18 +59,6 @@ enum class compact_mode { automatic, on, off };
 const char* to_string(compact_mode mode);
 compact_mode parse_compact_mode(const std::string& text);  // "auto", "on", "off"; throws error
 
-// How elements in the transition region fade out (the
-// paper's section 2.4: "more transparent or smaller").
-//   area:    by size: element i's area scales by s(x_i) (prune.h, Figure 4b);
-//   opacity: by transparency: every kept element takes the full scale
-//            s_max, and its opacity is s(x_i) / s_max, applied by stochastic
-//            transparency (an Embree filter accepts a ray's hit with that
-//            probability, drawn from the ray and the element): the same
-//            expected area times opacity, without the shrinking.
-enum class fade_mode { area, opacity };
-const char* to_string(fade_mode mode);
-fade_mode parse_fade_mode(const std::string& text);  // "area", "opacity"; throws error
-
 // How objects that share a file enter Embree.
 //   automatic: instanced where two or more objects share a file;
 //   on:        every object that can be, instanced;
