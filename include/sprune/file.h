@@ -104,6 +104,17 @@ private:
     std::atomic<uint64_t> validated_elements_{0};  // records [0, this) checked by prefix()
 };
 
+// The layout's arithmetic, from a header's counts alone (for estimates of
+// what a reader will touch before it reads anything):
+// the bytes that are not the body (header, type table, checksum table and
+// the calibration section: read at open);
+uint64_t table_bytes(const file_info& info);
+// and the bytes a prefix touches (what sprune_reader::prefix maps and
+// verifies): those, and each checksum chunk of the body that the prefix's
+// part of a section reaches; the prefix is `elements` elements owning
+// `faces` faces and `vertices` vertices. At most the file's size.
+uint64_t prefix_bytes(const file_info& info, uint64_t elements, uint64_t faces, uint64_t vertices);
+
 // Reads the whole file into an element_set (copy), verifying everything.
 element_set read_sprune(const std::string& path);
 

@@ -662,6 +662,39 @@ bool sprune_reader::verify_all() {
     }
 }
 
+namespace {
+// A file's layout from its header's counts (a file that opened has one).
+file_layout layout_of(const file_info& info) {
+    file_layout layout;
+    compute_layout(info.types.size(), info.element_count, info.face_count, info.vertex_count, info.has_normals,
+                   std::max(page_bytes, info.chunk_bytes), layout);
+    return layout;
+}
+}  // namespace
+
+uint64_t table_bytes(const file_info& info) {
+    const file_layout layout = layout_of(info);
+    return info.file_bytes - std::min(info.file_bytes, layout.file_bytes - layout.body_offset);
+}
+
+uint64_t prefix_bytes(const file_info& info, uint64_t elements, uint64_t faces, uint64_t vertices) {
+    const file_layout layout = layout_of(info);
+    const uint64_t prefix_section_bytes[4] = {elements * sizeof(element_record), faces * sizeof(face),
+                                              vertices * sizeof(vertex),
+                                              info.has_normals ? vertices * sizeof(vec3f) : 0};
+    const uint64_t chunk = std::max(page_bytes, info.chunk_bytes);
+    uint64_t chunks = 0, last_chunk = UINT64_MAX;  // the last chunk counted
+    for (int i = 0; i < 4; ++i) {
+        if (prefix_section_bytes[i] == 0) continue;
+        const uint64_t offset = layout.sections[sec_elements + i].offset - layout.body_offset;
+        uint64_t first = offset / chunk, end = (offset + prefix_section_bytes[i] - 1) / chunk + 1;
+        if (first == last_chunk) ++first;  // shared with the previous section's prefix
+        if (end > first) chunks += end - first;
+        last_chunk = end - 1;
+    }
+    return std::min(info.file_bytes, table_bytes(info) + chunks * chunk);
+}
+
 element_set read_sprune(const std::string& path) {
     sprune_reader reader(path);
     // prefix() of every element verifies every chunk that holds data (a

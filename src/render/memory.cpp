@@ -42,46 +42,6 @@ constexpr uint64_t embree_object_bytes = 2048;
 // sizeof about 0.6 KiB), and its reader's byte per checksum chunk (added below).
 constexpr uint64_t object_bytes = 1024;
 
-
-
-}  // namespace
-
-uint64_t table_bytes(const file_info& info) {
-    uint64_t body_bytes = 0;
-    for (uint64_t bytes : {info.element_count * sizeof(element_record), info.face_count * sizeof(face),
-                           info.vertex_count * sizeof(vertex), info.has_normals ? info.vertex_count * sizeof(vec3f) : 0})
-        body_bytes += (bytes + 4095) / 4096 * 4096;
-    return info.file_bytes - std::min(info.file_bytes, body_bytes);
-}
-
-namespace {
-
-// The file bytes a prefix of kept elements touches: the header and tables
-// (everything before the body; read at open), and each checksum chunk of the
-// body that one of the four sections' prefixes reaches (file.h's layout:
-// sections start on 4096-byte boundaries, chunks cut the body from its start).
-uint64_t mapped_prefix_bytes(const file_info& info, uint64_t kept, uint64_t faces, uint64_t vertices) {
-    auto align = [](uint64_t bytes) { return (bytes + 4095) / 4096 * 4096; };
-    const uint64_t section_bytes[4] = {info.element_count * sizeof(element_record), info.face_count * sizeof(face),
-                                       info.vertex_count * sizeof(vertex),
-                                       info.has_normals ? info.vertex_count * sizeof(vec3f) : 0};
-    const uint64_t prefix_bytes[4] = {kept * sizeof(element_record), faces * sizeof(face),
-                                      vertices * sizeof(vertex), info.has_normals ? vertices * sizeof(vec3f) : 0};
-    const uint64_t tables = table_bytes(info);
-    const uint64_t chunk = std::max<uint64_t>(4096, info.chunk_bytes);
-    uint64_t offset = 0, chunks = 0, last_chunk = UINT64_MAX;  // the last chunk counted
-    for (int i = 0; i < 4; ++i) {
-        if (prefix_bytes[i] > 0) {
-            uint64_t first = offset / chunk, end = (offset + prefix_bytes[i] - 1) / chunk + 1;
-            if (first == last_chunk) ++first;  // shared with the previous section's prefix
-            if (end > first) chunks += end - first;
-            last_chunk = end - 1;
-        }
-        offset += align(section_bytes[i]);
-    }
-    return std::min(info.file_bytes, tables + chunks * chunk);
-}
-
 std::string bytes_text(uint64_t bytes) {
     char text[32];
     if (bytes >= (uint64_t(1) << 30))
@@ -162,7 +122,7 @@ memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_
     }
     for (const auto& [file, l] : largest) {
         const file_info& info = headers.get(file);
-        e.mapped_bytes += mapped_prefix_bytes(info, l.kept, l.faces, l.vertices);
+        e.mapped_bytes += prefix_bytes(info, l.kept, l.faces, l.vertices);
         e.fixed_bytes += info.chunk_bytes > 0 ? info.file_bytes / info.chunk_bytes + 1 : 0;  // the reader's chunk flags
     }
     e.fixed_bytes += scratch;

@@ -100,9 +100,6 @@ struct header_cache {
 void apply_variation(const element_variation& variation, std::span<const element_record> elements,
                      std::span<vertex> vertices, const bounds3f& bounds);
 
-// The bytes of a file before its body: header and tables, read at open (memory.cpp).
-uint64_t table_bytes(const file_info& info);
-
 // The memory a pass needs, from the headers and plans (memory.cpp).
 memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_cache& headers);
 // Throws error when e is over budget, saying which pass (memory.cpp).
