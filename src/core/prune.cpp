@@ -94,13 +94,16 @@ double estimate_k1(uint64_t n, const bounds3f& bounds, double element_size) {
     return std::max(1e-6, double(n) / covered_pixels);
 }
 
-namespace {
-double typical_element_size(std::span<const element_type> types, uint64_t n) {
+double total_area(std::span<const element_type> types) {
     double total = 0;
     for (const auto& t : types) total += t.total_area;
-    return n > 0 && total > 0 ? std::sqrt(total / double(n)) : 1;
+    return total;
 }
-}  // namespace
+
+double element_size(std::span<const element_type> types, uint64_t n, double length_scale) {
+    const double total = total_area(types);
+    return n > 0 && total > 0 ? std::sqrt(total / double(n)) * length_scale : 1;
+}
 
 prune_plan make_plan(std::span<const element_type> types, uint64_t n, const bounds3f& bounds,
                      const view_spec& view, const prune_params& params) {
@@ -120,7 +123,7 @@ prune_plan make_plan(std::span<const element_type> types, uint64_t n, const boun
 
     prune_plan plan;
     plan.total = n;
-    double size = typical_element_size(types, n);
+    double size = element_size(types, n);
     plan.k1 = params.k1 > 0 ? params.k1 : estimate_k1(n, bounds, size);
     double u;
     if (view.u != 0) {
@@ -151,6 +154,28 @@ double element_scale(const prune_plan& plan, uint64_t i, uint16_t type) {
     // still fades them (s / s_max runs from 1 down to s_min / s_max).
     if (!plan.area) return s / plan.region.s_max;
     return s * (type < plan.type_factor.size() ? plan.type_factor[type] : 1.0);
+}
+
+const char* to_string(fade_mode mode) { return mode == fade_mode::opacity ? "opacity" : "area"; }
+
+fade_mode parse_fade_mode(const std::string& text) {
+    if (text == "area") return fade_mode::area;
+    if (text == "opacity") return fade_mode::opacity;
+    throw error("fade must be area or opacity (got '" + text + "')");
+}
+
+bool fades_by_opacity(const prune_plan& plan, fade_mode fade) {
+    return fade == fade_mode::opacity && plan.region.u < 1 && plan.region.s_min < plan.region.s_max;
+}
+
+prune_plan faded_shape(const prune_plan& plan, fade_mode fade) {
+    prune_plan shape = plan;
+    if (fades_by_opacity(plan, fade)) shape.region.s_min = shape.region.s_max;
+    return shape;
+}
+
+double element_opacity(const prune_plan& plan, uint64_t i) {
+    return area_scale(plan.region, (double(i) + 0.5) / double(plan.total)) / plan.region.s_max;
 }
 
 void apply_exact_area(prune_plan& plan, std::span<const element_type> types,
