@@ -193,4 +193,11 @@ TEST(Cli, HugeCoordinatesRender) {
     EXPECT_EQ(r.err, "");
     EXPECT_FLOAT_EQ(length(vec3f{1e24f, 1e24f, 0}), 1.41421356e24f);
     EXPECT_FLOAT_EQ(length(vec3f{3e-30f, 4e-30f, 0}), 5e-30f);
+    // A length that is not zero normalizes to a unit vector, however small
+    // (1 / 5e-40 is past a float: a sun direction of that size was lost).
+    for (const vec3f tiny : {vec3f{3e-40f, 4e-40f, 0}, vec3f{1e-44f, 0, 0}, vec3f{3e-30f, 4e-30f, 0}}) {
+        const vec3f unit = normalize(tiny);
+        EXPECT_TRUE(is_finite(unit)) << tiny.x;
+        EXPECT_NEAR(length(unit), 1.0f, 1e-3f) << tiny.x;
+    }
 }

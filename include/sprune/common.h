@@ -51,10 +51,15 @@ inline bool is_finite(vec3f a) {
     return std::isfinite(a.x) && std::isfinite(a.y) && std::isfinite(a.z);
 }
 inline float component(vec3f a, int axis) { return axis == 0 ? a.x : axis == 1 ? a.y : a.z; }
-// a scaled to unit length (a itself when it is zero).
+// a scaled to unit length (a itself when it is zero). Below a length of
+// about 3e-39, 1 / length overflows a float: the division is then in double.
 inline vec3f normalize(vec3f a) {
-    float len = length(a);
-    return len > 0 ? a * (1 / len) : a;
+    const float len = length(a);
+    if (!(len > 0)) return a;
+    const float inverse = 1 / len;
+    if (std::isfinite(inverse)) return a * inverse;
+    const double l = len;
+    return {static_cast<float>(a.x / l), static_cast<float>(a.y / l), static_cast<float>(a.z / l)};
 }
 
 // Axis-aligned bounds; empty() until a point is added.

@@ -205,7 +205,8 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
         s.table_k_effective_unpruned = look.k_effective_unpruned;
         s.table_k_effective_pruned = look.k_effective_pruned;
     }
-    if (!spec.prune || s.u >= 1) s.calibration = "none";  // drawn whole: nothing to correct
+    // Drawn whole, nothing corrected: unpruned, or every chunk at u = 1.
+    if (!spec.prune || (g.chunks > 0 ? g.chunk_u_min >= 1 : g.plan.region.u >= 1)) s.calibration = "none";
     s.k = asked.k;
     s.k1 = asked.k1;
     s.z = asked.z;
