@@ -201,3 +201,33 @@ TEST(Cli, HugeCoordinatesRender) {
         EXPECT_NEAR(length(unit), 1.0f, 1e-3f) << tiny.x;
     }
 }
+
+// Flags given explicitly override a scene's values, so a value a flag
+// replaces is not refused; one it does not replace still is, naming the key.
+TEST(Cli, FlagsOverrideTheSceneValuesTheyReplace) {
+    temp_dir d("scene-overrides");
+    ASSERT_EQ(run_sprune("generate plant --leaves 50 -o " + d / "plant.ply", d).code, 0);
+    ASSERT_EQ(run_sprune("prepare " + d / "plant.ply" + " -o " + d / "plant.sprune", d).code, 0);
+    std::ofstream(d / "scene.json") << "{\"objects\": [{\"file\": \"plant.sprune\"}], \"camera\": {\"fov\": 200},"
+                                       " \"sun\": {\"direction\": [0, 0, 0]},"
+                                       " \"image\": {\"width\": 0, \"height\": 0, \"spp\": 100, \"u_levels\": 0,"
+                                       " \"prepass_divisor\": 0}}\n";
+    const std::string flags = " --spp 1 --width 8 --height 8 --fov 40 --sun-dir 0,0,1 --u-levels 4 --prepass-divisor 1";
+    run_result r = run_sprune("render " + d / "scene.json" + flags + " -o " + d / "scene.png", d);
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_TRUE(std::filesystem::is_regular_file(d / "scene.png"));
+    // Each key is still the scene's to break where its flag is left out.
+    const std::pair<const char*, const char*> cases[] = {
+        {"--spp 1", "image.spp: must be in [1, 64] (got 100)"}, {"--width 8", "image.width"},
+        {"--height 8", "image.height"},  {"--fov 40", "camera.fov"},
+        {"--sun-dir 0,0,1", "sun.direction: must not be zero"}, {"--u-levels 4", "image.u_levels"},
+        {"--prepass-divisor 1", "image.prepass_divisor"}};
+    for (auto [flag, message] : cases) {
+        std::string without = flags;
+        without.erase(without.find(std::string(" ") + flag), std::string(flag).size() + 1);
+        r = run_sprune("render " + d / "scene.json" + without + " -o " + d / "refused.png", d);
+        expect_clean_error(r, message);
+        EXPECT_NE(r.err.find("scene.json: "), std::string::npos) << r.err;
+    }
+    EXPECT_FALSE(std::filesystem::exists(d / "refused.png"));
+}

@@ -4,6 +4,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <set>
+#include <utility>
 
 #include "commands.h"
 #include "sprune/file.h"
@@ -174,7 +176,14 @@ void add_render(CLI::App& command) {
                 if (c->count(flag))
                     throw error(std::string(flag) + " applies to a .sprune input; set it in the scene " +
                                 f->input + " instead");
-            sequence = read_sequence_json(f->input);
+            // A value a flag replaces is not the scene's to break.
+            std::set<std::string> overridden;
+            for (auto [flag, key] : {std::pair{"--spp", "image.spp"}, {"--height", "image.height"},
+                                     {"--width", "image.width"}, {"--fov", "camera.fov"},
+                                     {"--u-levels", "image.u_levels"}, {"--prepass-divisor", "image.prepass_divisor"},
+                                     {"--sun-dir", "sun.direction"}})
+                if (c->count(flag)) overridden.insert(key);
+            sequence = read_sequence_json(f->input, overridden);
             scene = sequence.scene;
             if (c->count("--spp")) scene.settings.spp = f->spp;
             if (c->count("--seed")) scene.settings.seed = f->seed;

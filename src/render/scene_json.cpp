@@ -40,6 +40,7 @@
 #include <fstream>
 #include <initializer_list>
 #include <map>
+#include <set>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -57,6 +58,8 @@ using json = nlohmann::json;
 struct scene_reader {
     std::string path;
     mutable std::map<std::string, bounds3f> bounds;  // each object file's, read once
+    // Keys whose value the caller replaces (read_sequence_json's overridden).
+    const std::set<std::string>& overridden;
 
     // The file's bounds moved by the transform must stay within a float's
     // range, where the renderer works (a scale of 1e30 is fine for a plant
@@ -142,8 +145,10 @@ struct scene_reader {
         return v;
     }
     // render()'s rule for a value (spp_problem, ...), broken: names the key.
+    // A value the caller overrides is never used, so its range is not held
+    // against the file (its type still is).
     void check(const std::string& where, const std::string& problem) const {
-        if (!problem.empty()) fail(where, problem);
+        if (!problem.empty() && !overridden.contains(where)) fail(where, problem);
     }
     // Numbers flat or in rows; 3x4 or 4x4 (the last row must be 0 0 0 1).
     std::array<float, 12> transform(const json& j, const std::string& where) const {
@@ -259,7 +264,7 @@ struct scene_reader {
 
 }  // namespace
 
-render_sequence read_sequence_json(const std::string& path) {
+render_sequence read_sequence_json(const std::string& path, const std::set<std::string>& overridden) {
     std::string text = read_regular_file(path);
     json root;
     try {
@@ -273,7 +278,7 @@ render_sequence read_sequence_json(const std::string& path) {
         throw error(path + ": " + (bracket == std::string::npos ? message : message.substr(bracket + 2)));
     }
 
-    scene_reader r{path, {}};
+    scene_reader r{path, {}, overridden};
     render_sequence sequence;
     render_scene& scene = sequence.scene;
     r.only_keys(root, "scene", {"camera", "image", "sun", "sky", "objects", "frames", "seed_per_frame"});
@@ -362,7 +367,7 @@ render_sequence read_sequence_json(const std::string& path) {
         const json& s = root["sun"];
         r.only_keys(s, "sun", {"direction", "color"});
         if (s.contains("direction")) scene.sun.direction = r.vector3(s["direction"], "sun.direction");
-        if (!(length(scene.sun.direction) > 0)) r.fail("sun.direction", "must not be zero");
+        if (!(length(scene.sun.direction) > 0)) r.check("sun.direction", "must not be zero");
         if (s.contains("color")) scene.sun.color = r.vector3(s["color"], "sun.color");
     }
     if (root.contains("sky")) {
@@ -381,7 +386,9 @@ render_sequence read_sequence_json(const std::string& path) {
     return sequence;
 }
 
-render_scene read_scene_json(const std::string& path) { return read_sequence_json(path).scene; }
+render_scene read_scene_json(const std::string& path, const std::set<std::string>& overridden) {
+    return read_sequence_json(path, overridden).scene;
+}
 
 std::string stats_json(const render_stats& s) {
     auto object = [&s](const object_render_stats& o) {

@@ -24,6 +24,7 @@
 #include <array>
 #include <cstdint>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -295,7 +296,10 @@ uint64_t parse_byte_size(const std::string& text);
 // Reads a JSON scene (docs: see the comment at the top of scene_json.cpp).
 // Object file names are relative to the scene file's folder. Errors name the
 // file, and the line for syntax errors: "scene.json:14: ...".
-render_scene read_scene_json(const std::string& path);
+// overridden: keys ("image.spp", "camera.fov", "sun.direction", ...) whose
+// values the caller replaces, as the command line's flags do: their type is
+// checked, their range is not (a scene's "spp": 100 rendered with --spp 8).
+render_scene read_scene_json(const std::string& path, const std::set<std::string>& overridden = {});
 
 // The stats as a JSON document: the first object's u, alpha, k, k1, z, kmax
 // at the top level beside the totals, and every object under "objects".

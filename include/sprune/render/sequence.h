@@ -75,7 +75,8 @@ struct render_sequence {
 };
 // Throws error as read_scene_json does; errors name the file and the key's
 // path ("scene.json: camera.keyframes[2].frame: ...").
-render_sequence read_sequence_json(const std::string& path);
+// overridden: as read_scene_json's.
+render_sequence read_sequence_json(const std::string& path, const std::set<std::string>& overridden = {});
 
 // Where a frame of range has a camera render() would refuse (camera_problem,
 // fov_problem): "frame 3: camera look_at must differ from its position",
