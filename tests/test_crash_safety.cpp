@@ -415,6 +415,43 @@ TEST(CrashSafety, InterruptedPrepareRemovesItsTemporary) {
     }
 }
 
+// A signal that another thread takes while a thread holds interrupts (a
+// temporary made but not yet covered, a child started but not yet covered)
+// waits for the holder: handled at once, the cleanup would miss what the
+// holder is about to cover. Here a forked process covers a file, holds
+// interrupts in a second thread and sends itself SIGTERM, which the main
+// thread (not holding) receives; the holder then writes a mark. The process
+// must end by SIGTERM after the mark, with the covered file removed.
+TEST(CrashSafety, AnInterruptOnAnotherThreadWaitsForTheHolder) {
+    const std::string dir = test_dir();
+    const std::string covered = dir + "/covered", mark = dir + "/held-to-the-end";
+    for (const int signal_number : {SIGINT, SIGTERM, SIGHUP}) {
+        SCOPED_TRACE(strsignal(signal_number));
+        write_file(covered, "a temporary\n");
+        std::filesystem::remove(mark);
+        const pid_t pid = ::fork();
+        ASSERT_GE(pid, 0);
+        if (pid == 0) {
+            remove_temporaries_on_signals();
+            interrupt_cleanup cleanup(covered, false);
+            std::thread holder([&] {
+                interrupts_held held;
+                ::kill(::getpid(), signal_number);
+                std::this_thread::sleep_for(std::chrono::milliseconds(300));
+                const int fd = ::open(mark.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0666);
+                if (fd >= 0) ::close(fd);
+            });
+            holder.join();
+            ::_exit(3);  // not reached: the holder's end raises the signal
+        }
+        int status = 0;
+        ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+        EXPECT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == signal_number) << status;
+        EXPECT_TRUE(std::filesystem::exists(mark)) << "the handler ran while the other thread held interrupts";
+        EXPECT_FALSE(std::filesystem::exists(covered)) << "the covered file was left";
+    }
+}
+
 // The same for a run that writes through an external program: `sprune
 // video` killed while "ffmpeg" (a stand-in that waits) runs removes the
 // movie's temporary and its scratch folder of frames, and stops that ffmpeg

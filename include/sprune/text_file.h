@@ -63,10 +63,13 @@ private:
     int slot_ = -1;
 };
 
-// SIGINT, SIGTERM and SIGHUP held (pending, not lost) in this thread while
-// alive: what must not be split by the handlers (a temporary made and
-// covered, a child started and covered). previous_mask() is the mask from
-// before, for a child to start with.
+// SIGINT, SIGTERM and SIGHUP held (pending, not lost) while alive: what
+// must not be split by the handlers (a temporary made and covered, a child
+// started and covered). Blocked in this thread, and deferred in every other:
+// a handler that runs on another thread (a TBB worker) while any holder is
+// alive returns at once, and the last holder to end raises the signal again.
+// previous_mask() is the mask from before, for a spawned child to start
+// with; a forked child calls in_child() first.
 class interrupts_held {
 public:
     interrupts_held();
@@ -74,9 +77,13 @@ public:
     interrupts_held(const interrupts_held&) = delete;
     interrupts_held& operator=(const interrupts_held&) = delete;
     const sigset_t& previous_mask() const { return before_; }
+    // In a forked child, its one thread: holds nothing any more (the count
+    // and any deferred signal were the parent's) and restores the mask.
+    void in_child();
 
 private:
     sigset_t before_;
+    bool held_ = true;
 };
 
 // Installs handlers of SIGINT, SIGTERM and SIGHUP that stop every covered

@@ -7,6 +7,7 @@
 #include <signal.h>
 #include <sys/stat.h>
 #include <sys/syscall.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -17,6 +18,7 @@
 #include <climits>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <optional>
 #include <random>
@@ -133,10 +135,47 @@ void remove_folder_in_handler(const char* folder) {
 // The children interrupt_child covers: a pid, or 0 for a free slot.
 std::atomic<long> child_slots[64];
 
+// interrupts_held alive in the process, and a signal that arrived on a
+// thread not holding while one was: the last holder raises it.
+std::atomic<int> holders{0};
+std::atomic<int> deferred_signal{0};
+static_assert(std::atomic<int>::is_always_lock_free && std::atomic<long>::is_always_lock_free);
+
+// A signalled child is given this long to end before the temporaries go, so
+// that one that makes its output anew as it dies cannot leave it behind.
+constexpr int child_wait_ms = 2000;
+
+void wait_for_signalled_children() {
+    for (int waited = 0; waited < child_wait_ms; waited += 10) {
+        bool running = false;
+        for (std::atomic<long>& child : child_slots) {
+            const long pid = child.load();
+            if (pid <= 0) continue;
+            // Looked at, not reaped (WNOWAIT): the thread that started it waits for it.
+            siginfo_t info{};
+            if (::waitid(P_PID, static_cast<id_t>(pid), &info, WEXITED | WNOHANG | WNOWAIT) == 0 && info.si_pid == 0)
+                running = true;
+        }
+        if (!running) return;
+        const timespec tick{0, 10 * 1000 * 1000};
+        ::nanosleep(&tick, nullptr);
+    }
+}
+
 extern "C" void remove_temporaries_and_die(int signal_number) {
     const int saved = errno;
+    deferred_signal.store(signal_number);
+    // A holder on another thread is between making and covering: it
+    // raises the signal again when it ends. If it ended meanwhile and took
+    // the signal, it raises it.
+    if (holders.load() > 0 || deferred_signal.exchange(0) == 0) {
+        errno = saved;
+        return;
+    }
+    bool signalled = false;
     for (std::atomic<long>& child : child_slots)
-        if (const long pid = child.load(); pid > 0) ::kill(static_cast<pid_t>(pid), signal_number);
+        if (const long pid = child.load(); pid > 0) signalled = ::kill(static_cast<pid_t>(pid), signal_number) == 0 || signalled;
+    if (signalled) wait_for_signalled_children();
     for (cleanup_slot& slot : cleanup_slots) {
         if (slot.state.load() != 2) continue;
         if (slot.folder)
@@ -144,10 +183,21 @@ extern "C" void remove_temporaries_and_die(int signal_number) {
         else
             ::unlink(slot.path);
     }
+    // The signal, pending until this returns (the handler masks all three),
+    // ends the process as it would have.
+    struct sigaction fallback{};
+    fallback.sa_handler = SIG_DFL;
+    sigemptyset(&fallback.sa_mask);
+    ::sigaction(signal_number, &fallback, nullptr);
     errno = saved;
-    // The handler was reset (SA_RESETHAND): the signal, pending until this
-    // returns, ends the process as it would have.
     ::raise(signal_number);
+}
+
+sigset_t interrupt_signals() {
+    sigset_t interrupts;
+    sigemptyset(&interrupts);
+    for (int signal_number : {SIGINT, SIGTERM, SIGHUP}) sigaddset(&interrupts, signal_number);
+    return interrupts;
 }
 
 }  // namespace
@@ -188,19 +238,29 @@ void interrupt_child::release() {
 }
 
 interrupts_held::interrupts_held() {
-    sigset_t interrupts;
-    sigemptyset(&interrupts);
-    for (int signal_number : {SIGINT, SIGTERM, SIGHUP}) sigaddset(&interrupts, signal_number);
+    const sigset_t interrupts = interrupt_signals();
     pthread_sigmask(SIG_BLOCK, &interrupts, &before_);
+    holders.fetch_add(1);
 }
 
-interrupts_held::~interrupts_held() { pthread_sigmask(SIG_SETMASK, &before_, nullptr); }
+interrupts_held::~interrupts_held() {
+    if (!held_) return;
+    const int deferred = holders.fetch_sub(1) == 1 ? deferred_signal.exchange(0) : 0;
+    pthread_sigmask(SIG_SETMASK, &before_, nullptr);
+    if (deferred != 0) ::raise(deferred);
+}
+
+void interrupts_held::in_child() {
+    holders.store(0);
+    deferred_signal.store(0);
+    held_ = false;
+    pthread_sigmask(SIG_SETMASK, &before_, nullptr);
+}
 
 void remove_temporaries_on_signals() {
     struct sigaction action{};
     action.sa_handler = remove_temporaries_and_die;
-    sigemptyset(&action.sa_mask);
-    action.sa_flags = SA_RESETHAND;
+    action.sa_mask = interrupt_signals();
     for (int signal_number : {SIGINT, SIGTERM, SIGHUP}) ::sigaction(signal_number, &action, nullptr);
 }
 

@@ -78,7 +78,7 @@ Measure in_child(const std::string& what, Work&& work, uint64_t* peak_rss_bytes)
     std::optional<interrupts_held> held(std::in_place);
     pid_t pid = ::fork();
     if (pid == 0) {
-        pthread_sigmask(SIG_SETMASK, &held->previous_mask(), nullptr);
+        held->in_child();
     } else {
         if (pid > 0) stop_with_us.cover(pid);
         held.reset();
