@@ -19,9 +19,11 @@ void add_figure2(CLI::App& command) {
     c->add_option("--seed", p->seed, "seed of the plant and the samples")->capture_default_str();
     c->callback([p] {
         figure2_result r = make_figure2(*p);
-        std::printf("Figure 2: %llu leaves, u = %g at z = %g (h = %.4g, distance %.4g), %dx%d spp\n\n%s\n",
+        std::printf("Figure 2: %llu leaves, u = %g at z = %g (h = %.4g, distance %.4g), %dx%d spp; the plant "
+                    "calibrated in %.1f s (%llu builds, %.3g M rays)\n\n%s\n",
                     (unsigned long long)p->leaves, p->u, p->z, r.h, r.distance, p->spp, p->spp,
-                    r.markdown.c_str());
+                    r.calibration.seconds, (unsigned long long)r.calibration.builds,
+                    double(r.calibration.rays) * 1e-6, r.markdown.c_str());
         std::printf("wrote %s/figure2.png (the picture), figure2.md and figure2.json (the table), and "
                     "the images as EXR\n", p->dir.c_str());
     });

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <numbers>
 
+#include "calibrated_file.h"
 #include "sprune/lab/figure2.h"
 #include "sprune/plant.h"
 #include "sprune/pipeline.h"
@@ -25,14 +26,18 @@ struct variant {
     const char* label;
     const char* area;      // off, on (1/u), visible
     const char* contrast;  // off, albedo, shaded
+    bool measured = false;  // visible area and shaded contrast from the unpruned pre-passes, not the table
 };
 
-// The figure's four, then the steps between them.
+// The figure's four, then the measured reference for (d) and the steps
+// between them. visible and shaded take the file's calibration table (the
+// renderer's defaults) unless measured.
 constexpr variant variants[] = {
     {"a", "(a) unpruned", "-", "-"},
     {"b", "(b) pruned, no correction", "off", "off"},
     {"c", "(c) area correction", "visible", "off"},
     {"d", "(d) area and contrast correction", "visible", "shaded"},
+    {"dm", "(d) measured (pre-passes)", "visible", "shaded", true},
     {"c1", "step: area 1/u only (the paper's)", "on", "off"},
     {"d1", "step: area 1/u, albedo contrast (the paper's)", "on", "albedo"},
     {"d2", "step: visible area, albedo contrast", "visible", "albedo"},
@@ -52,6 +57,7 @@ render_object make_object(const std::string& file, double h, const variant& v) {
     o.params.area = area != "off";
     o.visible_area = area == "visible";
     o.contrast = parse_contrast_mode(contrast);
+    o.use_table = !v.measured;
     return o;
 }
 
@@ -112,7 +118,7 @@ figure2_result make_figure2(const figure2_params& p) {
         plant_params plant;
         plant.leaves = p.leaves;
         plant.seed = p.seed;
-        write_sprune(file, prepare_elements(generate_plant(plant), {}), {});
+        result.calibration = lab_detail::write_calibrated_sprune(file, prepare_elements(generate_plant(plant), {}), {});
     }
     sprune_reader reader(file);
     const file_info& info = reader.info();
@@ -142,6 +148,7 @@ figure2_result make_figure2(const figure2_params& p) {
         row.area = v.area;
         row.contrast = v.contrast;
         const object_render_stats& o = r.stats.objects.front();
+        row.calibration = o.calibration;
         row.kept = o.elements_loaded;
         row.total = o.elements_total;
         row.alpha = o.alpha;
@@ -207,14 +214,15 @@ figure2_result make_figure2(const figure2_params& p) {
     }
 
     // The table.
-    std::string md = "| variant | area | contrast | kept | mean_rel_error | contrast_ratio | "
+    std::string md = "| variant | area | contrast | corrections | kept | mean_rel_error | contrast_ratio | "
                      "detail_contrast_ratio | rmse | psnr | ssim | alpha | area factor | seconds | "
-                     "embree MiB | peak RSS MiB |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+                     "embree MiB | peak RSS MiB |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     nlohmann::json rows = nlohmann::json::array();
     for (const figure2_row& r : result.rows) {
         bool ref = r.id == "a";
         const image_metrics& m = r.metrics;
-        md += "| " + r.label + " | " + r.area + " | " + r.contrast + " | " + std::to_string(r.kept) + " | " +
+        md += "| " + r.label + " | " + r.area + " | " + r.contrast + " | " + r.calibration + " | " +
+              std::to_string(r.kept) + " | " +
               (ref ? "" : fmt(m.mean_rel_error)) + " | " + (ref ? "" : fmt(m.contrast_ratio, "%.3f")) + " | " +
               (ref ? "" : fmt(m.detail_contrast_ratio, "%.3f")) + " | " + (ref ? "" : fmt(m.rmse, "%.2e")) + " | " +
               (ref ? "" : fmt(m.psnr, "%.1f")) + " | " + (ref ? "" : fmt(m.ssim)) + " | " + fmt(r.alpha, "%.3f") +
@@ -223,6 +231,7 @@ figure2_result make_figure2(const figure2_params& p) {
               fmt(double(r.peak_rss_bytes) / (1 << 20), "%.0f") + " |\n";
         nlohmann::json j = {{"id", r.id},           {"label", r.label},
                             {"area", r.area},       {"contrast", r.contrast},
+                            {"calibration", r.calibration},
                             {"kept", r.kept},       {"total", r.total},
                             {"u", r.u},             {"alpha", r.alpha},
                             {"area_factor", r.area_factor}, {"seconds", r.seconds},
@@ -242,6 +251,7 @@ figure2_result make_figure2(const figure2_params& p) {
         nlohmann::json doc = {{"leaves", p.leaves}, {"u", p.u},           {"z", p.z},
                               {"h", result.h},      {"distance", result.distance},
                               {"height", p.height}, {"spp", p.spp},       {"kmax", p.spp * p.spp},
+                              {"calibration_seconds", result.calibration.seconds},
                               {"rows", rows}};
         write_text_file((fs::path(p.dir) / "figure2.json").string(), doc.dump(2) + "\n");
         write_text_file((fs::path(p.dir) / "figure2.md").string(), md);

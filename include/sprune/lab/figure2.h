@@ -4,6 +4,7 @@
 #include <string>
 #include <vector>
 
+#include "sprune/render/calibrate.h"
 #include "sprune/render/metrics.h"
 #include "sprune/render/render.h"
 
@@ -12,8 +13,11 @@ namespace sprune {
 // Figure 2: the built-in plant from a distance at which a fraction u of its
 // leaves survive, rendered (a) unpruned, (b) pruned with no correction, (c)
 // with area correction, (d) with area and contrast correction, each with a
-// close-up of the same pruned geometry; plus the intermediate steps of the
-// method, measured against (a).
+// close-up of the same pruned geometry; plus (d) with its corrections
+// measured by the unpruned pre-passes, and the intermediate steps of the
+// method, measured against (a). The plant is written calibrated (sprune
+// calibrate), so that (c) and (d) are the renderer's defaults: their
+// corrections come from the file's table, with no unpruned geometry built.
 struct figure2_params {
     std::string dir = "out/figure2";  // written: images, figure2.png, figure2.md, figure2.json
     uint64_t leaves = 320000;
@@ -29,8 +33,9 @@ struct figure2_params {
 };
 
 struct figure2_row {
-    std::string id, label;     // "a", "b", "c", "d", and the steps "c1", "d1", "d2"
+    std::string id, label;     // "a", "b", "c", "d", "dm" ((d) measured), and the steps "c1", "d1", "d2"
     std::string area, contrast;  // how the image was made
+    std::string calibration;     // where its corrections came from: object_render_stats::calibration
     image_metrics metrics;     // against (a); unset for (a) itself
     uint64_t kept = 0, total = 0;
     double alpha = 1, area_factor = 1, u = 1;
@@ -40,7 +45,8 @@ struct figure2_row {
 
 struct figure2_result {
     double h = 0, distance = 0;
-    std::vector<figure2_row> rows;  // a, b, c, d, then the steps
+    calibrate_report calibration;   // measuring the plant's table
+    std::vector<figure2_row> rows;  // a, b, c, d, dm, then the steps
     std::string markdown;           // the table
 };
 
