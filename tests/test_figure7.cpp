@@ -26,7 +26,7 @@ using testing::test_dir;
 
 const char* csv_header =
     "z,u,kept,total,time_unpruned,time_pruned,time_ratio,embree_unpruned,embree_pruned,embree_ratio,"
-    "rss_unpruned,rss_pruned,rss_ratio";
+    "rss_unpruned,rss_pruned,rss_ratio,pruned_corrections";
 
 TEST(Figure7, DistancesAreLogEvenFromOneToHundredWithTen) {
     for (int frames = 2; frames <= 20; ++frames) {
@@ -90,10 +90,12 @@ TEST(Figure7, SceneIsAtItsScaledDistance) {
             ASSERT_EQ(scene.objects.size(), 1u);
             const render_object& o = scene.objects.front();
             EXPECT_EQ(o.prune, pruned);
-            EXPECT_FALSE(o.visible_area);  // no unpruned calibration pre-pass in either variant
-            EXPECT_FALSE(o.kmax_given);    // kmax = spp^2
+            // Pruned: the renderer's defaults, corrected by the file's table.
+            EXPECT_EQ(o.visible_area, pruned);
+            EXPECT_TRUE(o.use_table);
+            EXPECT_FALSE(o.kmax_given);  // kmax = spp^2
             EXPECT_EQ(o.params.h, 3.0);
-            EXPECT_EQ(o.contrast, pruned ? contrast_mode::albedo : contrast_mode::off);
+            EXPECT_EQ(o.contrast, pruned ? contrast_mode::shaded : contrast_mode::off);
         }
     }
 }
@@ -119,14 +121,15 @@ TEST(Figure7, SmallRunFollowsUAndShrinksMemory) {
         uint64_t kept, total;
         double time_unpruned, time_pruned, embree_ratio, rss_ratio;
         uint64_t embree_unpruned, embree_pruned, rss_unpruned, rss_pruned;
+        std::string corrections;
     };
     std::vector<row> rows;
     for (size_t i = 1; i < lines.size(); ++i) {
         std::vector<std::string> f = split(lines[i], ',');
-        ASSERT_EQ(f.size(), 13u) << lines[i];
+        ASSERT_EQ(f.size(), 14u) << lines[i];
         rows.push_back({std::stod(f[0]), std::stod(f[1]), std::stoull(f[2]), std::stoull(f[3]), std::stod(f[4]),
                         std::stod(f[5]), std::stod(f[9]), std::stod(f[12]), std::stoull(f[7]), std::stoull(f[8]),
-                        std::stoull(f[10]), std::stoull(f[11])});
+                        std::stoull(f[10]), std::stoull(f[11]), f[13]});
     }
     EXPECT_EQ(rows.front().z, 1.0);
     EXPECT_EQ(rows[2].z, 10.0);
@@ -147,6 +150,9 @@ TEST(Figure7, SmallRunFollowsUAndShrinksMemory) {
         EXPECT_GT(x.embree_pruned, 0u);
         EXPECT_GT(x.rss_unpruned, 0u);
         EXPECT_GT(x.rss_pruned, 0u);
+        // The plant is written calibrated: every pruned render takes the
+        // table's corrections (none at z = 1, where nothing is pruned).
+        EXPECT_EQ(x.corrections, i == 0 ? "none" : "table");
         if (x.z > 3) {
             EXPECT_LT(x.embree_ratio, 1);
         }

@@ -37,12 +37,13 @@ void add_recede(CLI::App& command) {
             };
         figure7_result r = make_figure7(*p);
         double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-        std::printf("Figure 7: %llu leaves receding from z = 1 to 100, %dx%d, %dx%d spp, h = %g; pruned renders use "
-                    "albedo contrast and no visible-area calibration (its unpruned pre-pass would hide what is "
-                    "measured); each render in its own child process\n\n%s\n%s\n",
+        std::printf("Figure 7: %llu leaves receding from z = 1 to 100, %dx%d, %dx%d spp, h = %g; pruned renders on "
+                    "the defaults, corrected by the plant's calibration table (no unpruned pre-pass); each render "
+                    "in its own child process\n\n%s\n%s\n",
                     (unsigned long long)p->leaves, p->width, p->height, p->spp, p->spp, p->h, r.table.c_str(),
                     r.comparison.c_str());
-        std::printf("plant generated in %.1f s; whole run %.1f s\n", r.generate_seconds, wall);
+        std::printf("plant generated, prepared and calibrated in %.1f s (calibration %.1f s); whole run %.1f s\n",
+                    r.generate_seconds, r.calibration.seconds, wall);
         std::printf("wrote %s/figure7.csv, figure7.md, figure7.gp%s\n", p->dir.c_str(),
                     p->plot ? ", figure7.png" : "");
     });

@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <numbers>
 
+#include "calibrated_file.h"
 #include "child_process.h"
 #include "external_tool.h"
 #include "report_format.h"
@@ -77,15 +78,15 @@ const figure7_row* row_at(const figure7_result& r, double z) {
 
 std::string csv_text(const figure7_result& r) {
     std::string out = "z,u,kept,total,time_unpruned,time_pruned,time_ratio,embree_unpruned,embree_pruned,"
-                      "embree_ratio,rss_unpruned,rss_pruned,rss_ratio\n";
+                      "embree_ratio,rss_unpruned,rss_pruned,rss_ratio,pruned_corrections\n";
     for (const figure7_row& row : r.rows) {
         char line[512];
-        std::snprintf(line, sizeof line, "%.9g,%.9g,%llu,%llu,%.6f,%.6f,%.6g,%llu,%llu,%.6g,%llu,%llu,%.6g\n", row.z,
+        std::snprintf(line, sizeof line, "%.9g,%.9g,%llu,%llu,%.6f,%.6f,%.6g,%llu,%llu,%.6g,%llu,%llu,%.6g,%s\n", row.z,
                       row.pruned.u, (unsigned long long)row.pruned.kept, (unsigned long long)row.pruned.total,
                       row.unpruned.seconds(), row.pruned.seconds(), row.time_ratio(),
                       (unsigned long long)row.unpruned.embree_bytes, (unsigned long long)row.pruned.embree_bytes,
                       row.embree_ratio(), (unsigned long long)row.unpruned.peak_rss_bytes,
-                      (unsigned long long)row.pruned.peak_rss_bytes, row.rss_ratio());
+                      (unsigned long long)row.pruned.peak_rss_bytes, row.rss_ratio(), row.pruned.calibration);
         out += line;
     }
     return out;
@@ -94,8 +95,8 @@ std::string csv_text(const figure7_result& r) {
 std::string table_text(const figure7_result& r) {
     std::string md = "| z | u(z) | kept | time unpruned s | time pruned s | time ratio | Embree MiB unpruned | "
                      "Embree MiB pruned | Embree ratio | peak RSS MiB unpruned | peak RSS MiB pruned | RSS ratio | "
-                     "coverage unpruned / pruned |\n"
-                     "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+                     "coverage unpruned / pruned | pruned corrections |\n"
+                     "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for (const figure7_row& row : r.rows)
         md += "| " + fmt("%.3g", row.z) + " | " + fmt("%.4f", row.pruned.u) + " | " +
               std::to_string(row.pruned.kept) + " | " + fmt("%.3f", row.unpruned.seconds()) + " | " +
@@ -103,7 +104,8 @@ std::string table_text(const figure7_result& r) {
               mib(row.unpruned.embree_bytes) + " | " + mib(row.pruned.embree_bytes) + " | " +
               fmt("%.4f", row.embree_ratio()) + " | " + mib(row.unpruned.peak_rss_bytes) + " | " +
               mib(row.pruned.peak_rss_bytes) + " | " + fmt("%.4f", row.rss_ratio()) + " | " +
-              fmt("%.3f", row.unpruned.coverage) + " / " + fmt("%.3f", row.pruned.coverage) + " |\n";
+              fmt("%.3f", row.unpruned.coverage) + " / " + fmt("%.3f", row.pruned.coverage) + " | " +
+              row.pruned.calibration + " |\n";
     return md;
 }
 
@@ -145,12 +147,13 @@ std::string markdown_text(const figure7_params& p, const figure7_result& r) {
           " (z = 10 among them), " + std::to_string(p.width) + "x" + std::to_string(p.height) + " pixels, " +
           std::to_string(p.spp) + "x" + std::to_string(p.spp) + " samples per pixel (kmax = " +
           std::to_string(p.spp * p.spp) + "), h = " + fmt("%g", p.h) + ", transition 0.1, fov 40 degrees.\n\n";
-    md += "- Unpruned: every element, no correction. Pruned: u(z) kept (plus the transition region), area "
-          "scaled by 1/u, contrast by the paper's albedo correction (equation 8). The renderer's calibrated "
-          "defaults (shaded contrast, visible area) are off here: they render the object unpruned first, a "
-          "pre-pass whose cost would hide exactly what this figure measures.\n";
+    md += "- Unpruned: every element, no correction. Pruned: u(z) kept (plus the transition region), on the "
+          "renderer's defaults (visible area, shaded contrast), whose corrections come from the plant's "
+          "calibration table (measured once, in " + fmt("%.1f", r.calibration.seconds) +
+          " s, before any render): no unpruned geometry is built for them. The last column says where each "
+          "pruned render's corrections came from (table; none where u = 1).\n";
     md += "- Time: build (reading the kept prefix, pruning, Embree's build) plus render seconds, from the "
-          "renderer's own stats (no pre-pass runs with these settings); the fastest of " +
+          "renderer's own stats (a pre-pass, were one run, would count too); the fastest of " +
           std::to_string(p.repeats) + " renders of each variant at each distance, each in its own process.\n";
     md += "- Memory: Embree's peak bytes (geometry and BVH), and the process's peak resident set. Each render "
           "runs in a forked child process of its own, whose ru_maxrss (from wait4) is that render's alone; "
@@ -158,15 +161,20 @@ std::string markdown_text(const figure7_params& p, const figure7_result& r) {
     md += "- When u < 0.1 the transition region is t = u wide, so 2u of the elements are read: kept / total, "
           "not u, is the floor of what pruning can save here.\n\n";
     md += r.table + "\n## Against the paper\n\n" + r.comparison + "\n";
-    md += "Plant generated and prepared in " + fmt("%.1f", r.generate_seconds) + " s; whole run " +
+    md += "Plant generated, prepared and calibrated in " + fmt("%.1f", r.generate_seconds) + " s (calibration " +
+          fmt("%.1f", r.calibration.seconds) + " s); whole run " +
           fmt("%.1f", r.wall_seconds) + " s. Made by `sprune recede -o " + p.dir + " --leaves " +
           std::to_string(p.leaves) + " --frames " + std::to_string(p.frames) + " --width " +
           std::to_string(p.width) + " --height " + std::to_string(p.height) + " --spp " + std::to_string(p.spp) +
-          " --repeats " + std::to_string(p.repeats) + "`.\n";
+          " --h " + fmt("%g", p.h) + " --repeats " + std::to_string(p.repeats) + "`.\n";
     return md;
 }
 
 }  // namespace
+
+void figure7_measure::set_calibration(const std::string& source) {
+    std::snprintf(calibration, sizeof calibration, "%s", source.c_str());
+}
 
 double figure7_row::time_ratio() const { return ratio(pruned.seconds(), unpruned.seconds()); }
 double figure7_row::embree_ratio() const { return ratio(double(pruned.embree_bytes), double(unpruned.embree_bytes)); }
@@ -202,13 +210,13 @@ std::vector<double> figure7_distances(int frames) {
     return z;
 }
 
-void write_receding_plant(const std::string& file, uint64_t leaves, uint64_t seed) {
+calibrate_report write_receding_plant(const std::string& file, uint64_t leaves, uint64_t seed) {
     plant_params plant;
     plant.leaves = leaves;
     plant.seed = seed;
     prepare_params prepare;
     prepare.seed = seed;
-    write_sprune(file, prepare_elements(generate_plant(plant), prepare), {});
+    return lab_detail::write_calibrated_sprune(file, prepare_elements(generate_plant(plant), prepare), {});
 }
 
 figure7_view make_figure7_view(const std::string& file, const figure7_params& p) {
@@ -243,8 +251,6 @@ render_scene figure7_scene(const figure7_view& v, double z, bool pruned) {
     o.params.h = v.h;
     if (pruned) {
         o.z = z;  // what the camera's distance gives, without float rounding
-        o.contrast = contrast_mode::albedo;
-        o.visible_area = false;
     } else {
         o.prune = false;
         o.contrast = contrast_mode::off;
@@ -266,9 +272,8 @@ figure7_result make_figure7(const figure7_params& p) {
     // the run, and the parent's resident pages are every render's floor.
     std::string file = (dir / "plant.sprune").string();
     auto generate_start = std::chrono::steady_clock::now();
-    in_child<figure7_measure>("generating the plant", [&] {
-        write_receding_plant(file, p.leaves, p.seed);
-        return figure7_measure{};
+    result.calibration = in_child<calibrate_report>("generating the plant", [&] {
+        return write_receding_plant(file, p.leaves, p.seed);
     }, nullptr);
     result.generate_seconds = seconds_since(generate_start);
     result.view = make_figure7_view(file, p);
@@ -289,6 +294,7 @@ figure7_result make_figure7(const figure7_params& p) {
             m.prepass_seconds = s.prepass_seconds;
             m.render_seconds = s.render_seconds;
             m.embree_bytes = s.embree_bytes;
+            m.set_calibration(o.calibration);
             double alpha = 0;
             for (size_t i = 3; i < rendered.img.rgba.size(); i += 4) alpha += rendered.img.rgba[i];
             m.coverage = alpha / (double(rendered.img.width) * rendered.img.height);

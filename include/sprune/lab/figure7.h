@@ -20,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "sprune/render/calibrate.h"
 #include "sprune/render/render.h"
 
 namespace sprune {
@@ -62,15 +63,18 @@ struct figure7_view {
 figure7_view make_figure7_view(const std::string& file, const figure7_params& params);
 
 // The receding plant's file: the built-in plant of this many leaves, its
-// shape and its order both seeded by seed (Figure 7 and the movie share it).
-void write_receding_plant(const std::string& file, uint64_t leaves, uint64_t seed);
+// shape and its order both seeded by seed (Figure 7 and the movie share it),
+// with its calibration table measured (sprune calibrate's defaults). Returns
+// the calibration's report.
+calibrate_report write_receding_plant(const std::string& file, uint64_t leaves, uint64_t seed);
 
 // The scene of one render: the camera on the -y side of the plant's centre at
 // distance = z height element_size / (2 tan(fov / 2)), fov 40 degrees, which
 // is scaled distance z. Unpruned: prune = false (u = 1, no correction).
-// Pruned: this z forced, h, kmax = spp^2, area 1/u, contrast albedo, no
-// visible-area calibration (the calibrated defaults render the object
-// unpruned first, a cost that would hide what the figure measures).
+// Pruned: this z forced, h, kmax = spp^2, and the renderer's defaults
+// (visible area, shaded contrast), which take their corrections from the
+// file's calibration table; a file without one would have them measured by
+// unpruned pre-passes, whose cost would hide what the figure measures.
 render_scene figure7_scene(const figure7_view& view, double z, bool pruned);
 
 // One render, measured in its own process.
@@ -81,7 +85,11 @@ struct figure7_measure {
     uint64_t embree_bytes = 0;         // Embree's peak: geometry and BVH
     uint64_t peak_rss_bytes = 0;       // the child process's peak resident set (wait4)
     double coverage = 0;               // mean alpha of the image
+    // Where the corrections came from (object_render_stats::calibration:
+    // table, measured, formula or none), kept as plain bytes for the pipe.
+    char calibration[16] = {};
     double seconds() const { return build_seconds + prepass_seconds + render_seconds; }
+    void set_calibration(const std::string& source);
 };
 
 struct figure7_row {
@@ -95,7 +103,8 @@ struct figure7_row {
 struct figure7_result {
     figure7_view view;
     std::vector<figure7_row> rows;  // by increasing z
-    double generate_seconds = 0;    // generating and preparing the plant (its own child)
+    double generate_seconds = 0;    // generating, preparing and calibrating the plant (its own child)
+    calibrate_report calibration;   // the calibration alone
     double wall_seconds = 0;        // the whole run
     std::string csv;                // figure7.csv's text
     std::string markdown;           // figure7.md's text: settings, the table, the paper's numbers
@@ -103,7 +112,7 @@ struct figure7_result {
     std::string comparison;         // the ratios at z = 10 and 100 beside the paper's
 };
 
-// Generates and prepares the plant (dir/plant.sprune), renders both variants
+// Generates, prepares and calibrates the plant (dir/plant.sprune), renders both variants
 // at every distance, writes dir/figure7.csv and dir/figure7.md atomically,
 // then (params.plot) dir/figure7.png with gnuplot. Throws error for bad
 // parameters, an unusable folder, a failed or killed child (with its z and
