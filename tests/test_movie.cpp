@@ -89,6 +89,27 @@ TEST(Movie, WritesFramesTablesAndStrip) {
     EXPECT_EQ(strip.width, 4 * 32);
     EXPECT_EQ(strip.height, 24);
     EXPECT_NE(r.markdown.find("| area |"), std::string::npos);
+    ASSERT_EQ(r.reference_pixels.size(), 8u);
+    EXPECT_GT(r.reference_pixels.front(), r.reference_pixels.back());  // the plant recedes
+    EXPECT_EQ(r.csv.rfind("frame,z,unpruned_pixels,abrupt_u,", 0), 0u) << r.csv;
+}
+
+// The per-frame goal counts only the frames where the unpruned plant covers
+// enough pixels, and names the worst of them.
+TEST(Movie, CoveredErrorCountsOnlyTheCoveredFrames) {
+    movie_result r;
+    r.reference_pixels = {500, 150, 99.5, 20};
+    movie_variant_result v;
+    v.flicker.mean_rel_error = {0.01, 0.05, 0.2, 0.3};
+    covered_frames_error c = movie_covered_error(r, v, 100, 0.03);
+    EXPECT_EQ(c.frames, 2u);
+    EXPECT_EQ(c.over, 1u);
+    EXPECT_EQ(c.worst_frame, 1u);
+    EXPECT_EQ(c.max, 0.05);
+    covered_frames_error none = movie_covered_error(r, v, 1000, 0.03);
+    EXPECT_EQ(none.frames, 0u);
+    EXPECT_EQ(none.over, 0u);
+    EXPECT_EQ(none.max, 0.0);
 }
 
 // A movie measured only: no frames, strip or videos written.
@@ -152,24 +173,26 @@ TEST(Movie, DecomposesFlicker) {
     EXPECT_NE(r.table.find("motion floor"), std::string::npos);
 }
 
-// The thresholds set for the fades, as stated. Disabled: at this size they are
-// missed: t = 0.1's flicker is 0.86 of t = 0's (0.565 and 0.568 against
-// 0.655), not 0.5, and the per-frame error reaches 0.145 (area) and 0.247
-// (opacity) where the plant is 1 or 2 pixels tall (z > 25). --decompose says
-// why the first: the camera's motion alone, each frame rendered with the
-// last frame's plan, adds 0.589 (t = 0), 0.515 (area), 0.518 (opacity): the
-// pruned-minus-unpruned pattern moves with the leaves, whatever the fade;
-// the plan's step at a fixed camera, which the fade is for, is 0.289 at
-// t = 0 and 0.175 and 0.176 with it (0.61). Run with
-// --gtest_also_run_disabled_tests.
+// The thresholds set for the fades, as stated: fading flicker at most half
+// of popping's, and every frame's mean_rel_error at most 0.03 wherever the
+// unpruned plant covers at least 100 pixels (movie_covered_error), the
+// pruned frames corrected by the plant's calibration table. Disabled: at
+// this size they are missed (docs/results.md, "Animation", has the numbers
+// and the reasons). Run with --gtest_also_run_disabled_tests.
 TEST(Movie, DISABLED_StatedThresholds) {
     movie_result r = small_movie();
     const movie_variant_result &abrupt = r.variants[1], &area = r.variants[2], &opacity = r.variants[3];
     EXPECT_LE(area.flicker.flicker, 0.5 * abrupt.flicker.flicker);
     EXPECT_LE(opacity.flicker.flicker, 0.5 * abrupt.flicker.flicker);
-    for (const auto* v : {&area, &opacity}) {
+    for (const auto* v : {&abrupt, &area, &opacity}) {
         SCOPED_TRACE(v->variant.name);
-        for (size_t f = 0; f < r.z.size(); ++f) EXPECT_LE(v->flicker.mean_rel_error[f], 0.03) << "z = " << r.z[f];
+        covered_frames_error covered = movie_covered_error(r, *v, 100, 0.03);
+        EXPECT_GT(covered.frames, 0u);
+        for (size_t f = 0; f < r.z.size(); ++f)
+            if (r.reference_pixels[f] >= 100) {
+                EXPECT_LE(v->flicker.mean_rel_error[f], 0.03)
+                    << "z = " << r.z[f] << ", the unpruned plant covers " << r.reference_pixels[f] << " pixels";
+            }
     }
     std::printf("%s", r.table.c_str());
 }

@@ -72,18 +72,25 @@ std::string table_text(const movie_result& r) {
         if (v.variant.prune && v.variant.transition == 0) abrupt = &v;
     bool decomposed = std::any_of(r.variants.begin(), r.variants.end(),
                                   [](const movie_variant_result& v) { return !std::isnan(v.motion_floor); });
-    std::string md = "| variant | pruning | flicker | flicker / t = 0's | mean_rel_error, max | median |";
-    md += decomposed ? " motion floor | step change | step / t = 0's |\n|---|---|---|---|---|---|---|---|---|\n"
-                     : "\n|---|---|---|---|---|---|\n";
+    std::string md = "| variant | pruning | flicker | flicker / t = 0's | mean_rel_error, max | median | "
+                     "max where the unpruned covers >= " + fmt("%g", movie_covered_pixels) + " px (frame, px) | "
+                     "those frames > " + fmt("%g", movie_frame_error_goal) + " |";
+    md += decomposed ? " motion floor | step change | step / t = 0's |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
+                     : "\n|---|---|---|---|---|---|---|---|\n";
     for (const auto& v : r.variants) {
         if (!v.variant.prune) {
-            md += "| " + v.variant.name + " | " + describe(v.variant) + " | (reference) | | | |" +
+            md += "| " + v.variant.name + " | " + describe(v.variant) + " | (reference) | | | | | |" +
                   (decomposed ? " | | |\n" : "\n");
             continue;
         }
         double relative = abrupt ? v.flicker.flicker / abrupt->flicker.flicker : NAN;
+        covered_frames_error covered = movie_covered_error(r, v);
         md += "| " + v.variant.name + " | " + describe(v.variant) + " | " + fmt("%.4f", v.flicker.flicker) + " | " +
-              fmt("%.3f", relative) + " | " + fmt("%.4f", v.max_error) + " | " + fmt("%.4f", v.median_error) + " |";
+              fmt("%.3f", relative) + " | " + fmt("%.4f", v.max_error) + " | " + fmt("%.4f", v.median_error) + " | " +
+              (covered.frames == 0 ? std::string("(none)")
+                                   : fmt("%.4f", covered.max) + " (" + std::to_string(covered.worst_frame + 1) + ", " +
+                                         fmt("%.0f", r.reference_pixels[covered.worst_frame]) + ")") +
+              " | " + std::to_string(covered.over) + " of " + std::to_string(covered.frames) + " |";
         if (decomposed) {
             double step_relative = abrupt ? v.step_change / abrupt->step_change : NAN;
             md += " " + fmt("%.4f", v.motion_floor) + " | " + fmt("%.4f", v.step_change) + " | " +
@@ -95,12 +102,12 @@ std::string table_text(const movie_result& r) {
 }
 
 std::string csv_text(const movie_result& r) {
-    std::string out = "frame,z";
+    std::string out = "frame,z,unpruned_pixels";
     for (const auto& v : r.variants)
         if (v.variant.prune) out += "," + v.variant.name + "_u," + v.variant.name + "_mean_rel_error," + v.variant.name + "_change";
     out += "\n";
     for (size_t f = 0; f < r.z.size(); ++f) {
-        out += std::to_string(f + 1) + "," + fmt("%.9g", r.z[f]);
+        out += std::to_string(f + 1) + "," + fmt("%.9g", r.z[f]) + "," + fmt("%.9g", r.reference_pixels[f]);
         for (const auto& v : r.variants) {
             if (!v.variant.prune) continue;
             double change = v.flicker.change[f];
@@ -120,12 +127,15 @@ std::string markdown_text(const movie_params& p, const movie_result& r) {
           std::to_string(p.width) + "x" + std::to_string(p.height) + " pixels, " + std::to_string(p.spp) + "x" +
           std::to_string(p.spp) + " samples per pixel (kmax = " + std::to_string(p.spp * p.spp) + "), h = " +
           fmt("%g", p.h) + ", the same sample seed in every frame.\n\n";
-    md += "- Pruned variants: area 1/u, the paper's albedo contrast (equation 8), no visible-area calibration "
-          "(as Figure 7 renders them).\n";
+    md += "- Pruned variants: the renderer's defaults (visible area, shaded contrast), their corrections from "
+          "the plant's calibration table (as Figure 7 renders them; no unpruned pre-pass), measured in " +
+          fmt("%.1f", r.calibration.seconds) + " s before the first frame.\n";
     md += "- flicker: the root mean square, over frames and pixels, of the frame-to-frame change of "
           "Y(pruned) - Y(unpruned), over the unpruned frames' mean Y (`sprune flicker`).\n";
     md += "- mean_rel_error: per frame, |mean Y(pruned) - mean Y(unpruned)| / mean Y(unpruned); its largest "
-          "and its median over the frames.\n";
+          "and its median over the frames, and its largest over the frames where the unpruned plant covers at "
+          "least " + fmt("%g", movie_covered_pixels) + " pixels (the sum of its alpha), with how many of those "
+          "exceed " + fmt("%g", movie_frame_error_goal) + ".\n";
     if (p.decompose)
         md += "- motion floor: the flicker the camera's motion alone adds (frame f rendered with frame f-1's plan "
               "against frame f-1); step change: what the plan's step from u(f-1) to u(f) changes at frame f's "
@@ -135,6 +145,7 @@ std::string markdown_text(const movie_params& p, const movie_result& r) {
     md += "Per frame: flicker.csv. Made in " + fmt("%.1f", r.wall_seconds) + " s by `sprune movie recede -o " + p.dir +
           " --frames " + std::to_string(p.frames) + " --width " + std::to_string(p.width) + " --height " +
           std::to_string(p.height) + " --spp " + std::to_string(p.spp) + " --leaves " + std::to_string(p.leaves) +
+          " --z-near " + fmt("%g", p.z_near) + " --z-far " + fmt("%g", p.z_far) + " --h " + fmt("%g", p.h) +
           (p.decompose ? " --decompose" : "") + "`.\n";
     if (!r.video_note.empty()) md += "\n" + r.video_note + "\n";
     return md;
@@ -144,6 +155,19 @@ std::string markdown_text(const movie_params& p, const movie_result& r) {
 #endif
 
 }  // namespace
+
+covered_frames_error movie_covered_error(const movie_result& r, const movie_variant_result& v, double min_pixels,
+                                         double limit) {
+    covered_frames_error out;
+    const std::vector<double>& errors = v.flicker.mean_rel_error;
+    for (size_t f = 0; f < errors.size() && f < r.reference_pixels.size(); ++f) {
+        if (r.reference_pixels[f] < min_pixels) continue;
+        ++out.frames;
+        out.over += errors[f] > limit;
+        if (out.frames == 1 || errors[f] > out.max) out.max = errors[f], out.worst_frame = f;
+    }
+    return out;
+}
 
 std::vector<movie_variant> default_movie_variants() {
     return {{"unpruned", false, 0, fade_mode::area},
@@ -200,7 +224,7 @@ movie_result make_recede_movie(const movie_params& params) {
     result.z = movie_distances(p.frames, p.z_near, p.z_far);
 
     std::string file = (dir / "plant.sprune").string();
-    write_receding_plant(file, p.leaves, p.seed);
+    result.calibration = write_receding_plant(file, p.leaves, p.seed);
     figure7_params view_params;
     view_params.width = p.width, view_params.height = p.height, view_params.spp = p.spp;
     view_params.threads = p.threads, view_params.h = p.h, view_params.seed = p.seed;
@@ -263,10 +287,14 @@ movie_result make_recede_movie(const movie_params& params) {
                 write_image((dir / v.name / frame_file_name(frame_pattern, int64_t(f) + 1)).string(), rendered.img);
             if (i == strip_index && std::find(strip_frames.begin(), strip_frames.end(), f) != strip_frames.end())
                 strip.push_back(rendered.img);
-            if (i == 0)
+            if (i == 0) {
+                double covered = 0;
+                for (size_t k = 3; k < rendered.img.rgba.size(); k += 4) covered += rendered.img.rgba[k];
+                result.reference_pixels.push_back(covered);
                 reference = std::move(rendered.img);
-            else
+            } else {
                 accumulators[i].add(reference, rendered.img);
+            }
         }
         if (p.progress) {
             std::fprintf(stderr, "[%zu/%zu] z = %.3f, u = %.4f\n", f + 1, result.z.size(), z,

@@ -24,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "sprune/render/calibrate.h"
 #include "sprune/render/flicker.h"
 #include "sprune/render/render.h"
 
@@ -92,16 +93,31 @@ struct movie_variant_result {
 
 struct movie_result {
     std::vector<double> z;                      // per frame
+    std::vector<double> reference_pixels;       // per frame, the pixels the unpruned plant covers (its alpha's sum)
     std::vector<movie_variant_result> variants;  // as params.variants, the reference first
     double plant_pixels = 0;                    // the plant's height in pixels at z = 1 (its bounds)
+    calibrate_report calibration;               // measuring the plant's table, before the first frame
     double wall_seconds = 0;
-    std::string csv;       // flicker.csv: frame, z, and per pruned variant u, mean_rel_error, change
+    std::string csv;       // flicker.csv: frame, z, unpruned_pixels, and per pruned variant u, mean_rel_error, change
     std::string markdown;  // movie.md
     std::string table;     // the table alone
     std::string video_note;  // why no movies were written, empty when they were (or not asked for)
 };
 
-// Generates and prepares the plant (dir/plant.sprune), renders every frame
+// The per-frame goal: each frame's mean_rel_error at most limit wherever the
+// unpruned plant covers at least min_pixels pixels. Over those frames of
+// variant v (one of r's): how many there are, how many exceed limit, and
+// the largest error and its frame (0-based; max 0 when there are none).
+inline constexpr double movie_covered_pixels = 100, movie_frame_error_goal = 0.03;
+struct covered_frames_error {
+    size_t frames = 0, over = 0, worst_frame = 0;
+    double max = 0;
+};
+covered_frames_error movie_covered_error(const movie_result& r, const movie_variant_result& v,
+                                         double min_pixels = movie_covered_pixels,
+                                         double limit = movie_frame_error_goal);
+
+// Generates, prepares and calibrates the plant (dir/plant.sprune), renders every frame
 // of every variant, measures each pruned variant's flicker against the
 // reference (frames are added one at a time: none is kept in memory but the
 // strip's), and writes what params ask. Throws error for bad parameters, an
