@@ -146,6 +146,11 @@ TEST(Movie, FadingFlickersLessThanPopping) {
             if (r.z[f] <= 5) {
                 EXPECT_LE(v->flicker.mean_rel_error[f], 0.03) << "z = " << r.z[f];
             }
+        // The per-frame goal as stated: wherever the unpruned plant covers at
+        // least 100 pixels (here z <= 4.1, a subset of the frames above).
+        covered_frames_error covered = movie_covered_error(r, *v, 100, 0.03);
+        EXPECT_GT(covered.frames, 0u);
+        EXPECT_EQ(covered.over, 0u) << "worst: frame " << covered.worst_frame + 1 << ", " << covered.max;
     }
     std::printf("%s", r.table.c_str());
 }
@@ -176,9 +181,13 @@ TEST(Movie, DecomposesFlicker) {
 // The thresholds set for the fades, as stated: fading flicker at most half
 // of popping's, and every frame's mean_rel_error at most 0.03 wherever the
 // unpruned plant covers at least 100 pixels (movie_covered_error), the
-// pruned frames corrected by the plant's calibration table. Disabled: at
-// this size they are missed (docs/results.md, "Animation", has the numbers
-// and the reasons). Run with --gtest_also_run_disabled_tests.
+// pruned frames corrected by the plant's calibration table. Disabled: the
+// first is missed at this size (t = 0.1's flicker is 0.86 of t = 0's by
+// area, 0.865 by opacity; the motion floor is why, see DecomposesFlicker);
+// the second holds here (at most 0.011 over the 15 frames of 100 pixels or
+// more) but not at 160 x 160 with 8 x 8 samples and 320,000 leaves
+// (docs/results.md, "Animation", has the numbers and the reasons). Run with
+// --gtest_also_run_disabled_tests.
 TEST(Movie, DISABLED_StatedThresholds) {
     movie_result r = small_movie();
     const movie_variant_result &abrupt = r.variants[1], &area = r.variants[2], &opacity = r.variants[3];
