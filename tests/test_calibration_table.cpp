@@ -90,7 +90,8 @@ TEST(CalibrationTable, LookupInterpolatesLevelsInLogUAndKInLogLog) {
 
 // The detail variances, where the table has them, give alpha: the
 // unpruned over the pruned variance at the render's N samples, each
-// interpolated in log-log over footprints and falling as z^-2 beyond them; a
+// interpolated in log-log over footprints and falling as z^-2 beyond them,
+// and never below equation 17's alpha from k (here above it throughout); a
 // table without them (version 1, or a level not measured) keeps equation
 // 17's alpha from k.
 TEST(CalibrationTable, DetailVariancesGiveAlphaAndOldTablesStillRead) {
@@ -122,6 +123,11 @@ TEST(CalibrationTable, DetailVariancesGiveAlphaAndOldTablesStillRead) {
     // Equation 17's alpha from k is still given, and is alpha where detail is missing.
     const double from_k = std::sqrt((63.0 / 64 / 5 + 1.0 / 64) / (63.0 / 64 / 2.5 + 1.0 / 64));
     EXPECT_NEAR(at(t, 0.5, 1, 64).alpha_from_k, from_k, 1e-6);
+    // Never below it: independent pixels are the most detail pruning can add.
+    calibration_table noisy = t;
+    for (size_t d = 0; d < D; ++d) noisy.detail[(1 * 2 + 0) * D + d] = 1.0f;
+    EXPECT_NEAR(at(noisy, 0.5, 1, 64).alpha, from_k, 1e-6);
+    EXPECT_LT(std::sqrt(at(noisy, 0.5, 1, 64).detail_unpruned / at(noisy, 0.5, 1, 64).detail_pruned), from_k);
     calibration_table missing = t;
     for (size_t d = 0; d < D; ++d) missing.detail[(1 * 2 + 0) * D + d] = 0;
     EXPECT_NEAR(at(missing, 0.5, 1, 64).alpha, from_k, 1e-6);

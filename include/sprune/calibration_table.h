@@ -94,7 +94,8 @@ calibration_table parse_calibration(std::span<const uint8_t> bytes, const std::s
 struct calibration_lookup {
     double area_factor = 1;  // further area factor of the kept elements
     // The contrast alpha: from the detail variances where the table has
-    // them at this level and footprint, else alpha_from_k.
+    // them at this level and footprint, and never below alpha_from_k (the
+    // independent pixels' limit); else alpha_from_k.
     double alpha = 1;
     double alpha_from_k = 1;  // equation 17's alpha from the counted k_eff
     double detail_unpruned = 0, detail_pruned = 0;  // the detail variances at the render's samples (0: none)

@@ -304,7 +304,11 @@ calibration_lookup look_up(const calibration_table& t, double u, double z, doubl
     if (measured && u < 1) {
         r.detail_unpruned = detail_at(0, r.k_effective_unpruned);
         r.detail_pruned = std::exp(per_level([&](size_t l) { return std::log(detail_at(l, k_at(l, t.k_effective))); }));
-        r.alpha = std::sqrt(std::min(1.0, r.detail_unpruned / r.detail_pruned));
+        // Never below alpha from k: that is the independent pixels' limit,
+        // and neighbours correlate more once pruned (larger survivors), which
+        // only lowers the pruned detail. A measured ratio beyond it is the
+        // sampling error of the table's few patches.
+        r.alpha = std::max(r.alpha_from_k, std::sqrt(std::min(1.0, r.detail_unpruned / r.detail_pruned)));
     }
     r.albedo_unpruned.resize(T), r.albedo_pruned.resize(T);
     r.sunlit_unpruned.resize(T), r.sunlit_pruned.resize(T);
