@@ -95,8 +95,8 @@ add_library(sprune::lab ALIAS sprune_lab)
 # into three programs so that a command loads only the libraries it uses
 # (src/cli/programs.h): `sprune`, the core's commands alone (no Embree, no
 # OpenImageIO: it starts in milliseconds); sprune-calibrate, with Embree and
-# TBB for calibrate and prepare --calibrate; sprune-full, every command. A
-# program hands a command it lacks to the one that has it (exec). The helpers
+# TBB for calibrate and prepare (unless --no-calibrate); sprune-full, every
+# command. A program hands a command it lacks to the one that has it (exec). The helpers
 # sit beside `sprune` in the build folder and are installed in
 # libexec/sprune; main.cpp is built into each with SPRUNE_CLI_PROGRAM.
 set(SPRUNE_CLI_CORE_SOURCES src/cli/demo.cpp src/cli/flags.cpp src/cli/generate.cpp

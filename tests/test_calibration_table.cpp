@@ -119,7 +119,7 @@ nlohmann::json metrics(const temp_dir& dir, const std::string& ref, const std::s
 TEST(CalibrationTable, CalibratedPlantRendersFaithfullyWithoutPrepass) {
     temp_dir dir("calibration-table");
     ASSERT_EQ(run_sprune("generate plant -o " + dir / "p.ply", dir).code, 0);
-    run_result prep = run_sprune("prepare " + dir / "p.ply" + " -o " + dir / "p.sprune", dir);
+    run_result prep = run_sprune("prepare " + dir / "p.ply" + " -o " + dir / "p.sprune --no-calibrate", dir);
     ASSERT_EQ(prep.code, 0) << prep.err;
     {
         sprune::sprune_reader plain(dir / "p.sprune");
@@ -185,7 +185,7 @@ TEST(CalibrationTable, CalibratedPlantRendersFaithfullyWithoutPrepass) {
 TEST(CalibrationTable, InstancesTakeTheTablesAreaFactor) {
     temp_dir dir("calibration-instances");
     ASSERT_EQ(run_sprune("generate plant --leaves 20000 -o " + dir / "p.ply", dir).code, 0);
-    ASSERT_EQ(run_sprune("prepare " + dir / "p.ply" + " -o " + dir / "p.sprune", dir).code, 0);
+    ASSERT_EQ(run_sprune("prepare " + dir / "p.ply" + " -o " + dir / "p.sprune --no-calibrate", dir).code, 0);
     ASSERT_EQ(run_sprune("calibrate " + dir / "p.sprune", dir).code, 0);
     auto scene = [&](const std::string& name, nlohmann::json extra) {
         nlohmann::json objects = nlohmann::json::array();
@@ -231,7 +231,7 @@ TEST(CalibrationTable, InstancesTakeTheTablesAreaFactor) {
 TEST(CalibrationTable, EffectiveKMatchesTheCounter) {
     temp_dir dir("calibration-k");
     ASSERT_EQ(run_sprune("generate plant --leaves 20000 -o " + dir / "p.ply", dir).code, 0);
-    ASSERT_EQ(run_sprune("prepare " + dir / "p.ply" + " -o " + dir / "p.sprune", dir).code, 0);
+    ASSERT_EQ(run_sprune("prepare " + dir / "p.ply" + " -o " + dir / "p.sprune --no-calibrate", dir).code, 0);
     ASSERT_EQ(run_sprune("calibrate " + dir / "p.sprune --directions 12", dir).code, 0);
     auto render = [&](double distance, int spp, bool prune) {
         const std::string stats = dir / "k.json";
@@ -278,7 +278,7 @@ TEST(CalibrationTable, AFactorOutsideTheRangeIsSaid) {
         ply += "4 " + std::to_string(4 * i) + " " + std::to_string(4 * i + 1) + " " + std::to_string(4 * i + 2) + " " +
                std::to_string(4 * i + 3) + "\n";
     write_file(dir / "q.ply", ply);
-    ASSERT_EQ(run_sprune("prepare " + dir / "q.ply" + " -o " + dir / "q.sprune", dir).code, 0);
+    ASSERT_EQ(run_sprune("prepare " + dir / "q.ply" + " -o " + dir / "q.sprune --no-calibrate", dir).code, 0);
     run_result r = run_sprune("calibrate " + dir / "q.sprune --directions 6", dir);
     ASSERT_EQ(r.code, 0) << r.err;
     EXPECT_NE(r.err.find("sprune: warning: " + dir / "q.sprune" + ": the area factor that matches the unpruned "
@@ -293,6 +293,16 @@ TEST(CalibrationTable, AFactorOutsideTheRangeIsSaid) {
     for (size_t d = 0; d < t->direction_count(); ++d)
         smallest = std::min(smallest, t->area_factor[(t->level_count() - 1) * t->direction_count() + d]);
     EXPECT_EQ(smallest, 1.0f / 64) << "the range's end, stored";
+    // prepare, which calibrates by default, says the same of the file it
+    // makes (not of the temporary it measures), and makes the same bytes as
+    // prepare --no-calibrate and calibrate.
+    const run_result prepared = run_sprune("prepare " + dir / "q.ply" + " -o " + dir / "p.sprune --directions 6", dir);
+    ASSERT_EQ(prepared.code, 0) << prepared.err;
+    EXPECT_NE(prepared.err.find("sprune: warning: " + dir / "p.sprune" + ": the area factor that matches"),
+              std::string::npos)
+        << prepared.err;
+    EXPECT_EQ(prepared.err.find(".tmp."), std::string::npos) << prepared.err;
+    EXPECT_EQ(slurp(dir / "p.sprune"), slurp(dir / "q.sprune"));
 }
 
 size_t covered_pixels(const std::string& path) {
@@ -308,7 +318,7 @@ size_t covered_pixels(const std::string& path) {
 TEST(CalibrationTable, CoverageHoldsAtEverySampleCount) {
     temp_dir dir("calibration-spp");
     ASSERT_EQ(run_sprune("generate plant --leaves 20000 -o " + dir / "p.ply", dir).code, 0);
-    ASSERT_EQ(run_sprune("prepare " + dir / "p.ply" + " -o " + dir / "p.sprune", dir).code, 0);
+    ASSERT_EQ(run_sprune("prepare " + dir / "p.ply" + " -o " + dir / "p.sprune --no-calibrate", dir).code, 0);
     ASSERT_EQ(run_sprune("calibrate " + dir / "p.sprune" + " -o " + dir / "c.sprune --directions 12", dir).code, 0);
     ASSERT_EQ(run_sprune("calibrate " + dir / "p.sprune" + " -o " + dir / "c2.sprune --directions 12 --calibrate-threads 1", dir).code, 0);
     EXPECT_EQ(slurp(dir / "c.sprune"), slurp(dir / "c2.sprune")) << "calibration is deterministic, whatever the threads";

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli_util.h"
+#include "sprune/file.h"
 #include "sprune/mesh.h"
 
 using namespace sprune;
@@ -128,13 +129,22 @@ TEST(Cli, BadSpruneFiles) {
         expect_clean_error(run_sprune("prune " + d / "cut.sprune" + " --u 1" + out, d), "cut.sprune");
         expect_clean_error(run_sprune("info " + d / "cut.sprune", d), "cut.sprune");
     }
-    // One flipped byte deep in the data: the checksum of its chunk catches it,
-    // for info (which verifies everything) and for a prune that reads it.
-    std::string flipped = bytes;
-    flipped[flipped.size() - 100] ^= 0x40;
-    std::ofstream(d / "flip.sprune", std::ios::binary) << flipped;
-    expect_clean_error(run_sprune("info " + d / "flip.sprune", d), "checksum");
-    expect_clean_error(run_sprune("prune " + d / "flip.sprune" + " --u 1" + out, d), "checksum");
+    // One flipped byte deep in the data (near the body's end, before the
+    // calibration section): the checksum of its chunk catches it, for info
+    // (which verifies everything) and for a prune that reads it. One in the
+    // calibration section, or in the zeros after it: caught at open.
+    const uint64_t body_end = sprune::uncalibrated_bytes(sprune::sprune_reader(p.file).info());
+    ASSERT_LT(body_end, bytes.size()) << "prepare calibrates by default";
+    for (const auto& [at, message] : {std::pair{body_end - 100, "checksum mismatch"},
+                                      std::pair{body_end + 100, "calibration section checksum"},
+                                      std::pair{bytes.size() - 100, "bytes other than zeros after the calibration"}}) {
+        SCOPED_TRACE(at);
+        std::string flipped = bytes;
+        flipped[at] ^= 0x40;
+        std::ofstream(d / "flip.sprune", std::ios::binary) << flipped;
+        expect_clean_error(run_sprune("info " + d / "flip.sprune", d), message);
+        expect_clean_error(run_sprune("prune " + d / "flip.sprune" + " --u 1" + out, d), message);
+    }
     // A mesh given where a .sprune is expected.
     expect_clean_error(run_sprune("info " + p.ply, d), "plant.ply");
 }

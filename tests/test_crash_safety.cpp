@@ -1,8 +1,8 @@
-// Crash safety of the .sprune writer: `sprune prepare`
-// killed with SIGKILL at random moments while it writes over an existing
-// file leaves the destination either the complete old file or the complete
-// new one, checksums valid; the next successful write removes the
-// temporaries the killed writers left.
+// Crash safety of the .sprune writer: `sprune prepare` (with its
+// calibration and without) killed with SIGKILL at random moments while it
+// writes over an existing file leaves the destination either the complete
+// old file or the complete new one, checksums valid; the next successful
+// write removes the temporaries the killed writers left.
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -98,15 +98,15 @@ bool has_temporary(const std::string& folder, const std::string& name, pid_t pid
     return false;
 }
 
-// `rounds` kills of prepare writing over dest, which holds versions[0]
-// first. Each round writes the version dest does not hold and kills the
+// `rounds` kills of prepare (with flags) writing over dest, which holds
+// versions[0] first. Each round writes the version dest does not hold and kills the
 // writer: even rounds after a delay spread over a whole run (start-up,
 // reading, finding elements, ordering, writing, and a little past),
 // odd rounds once its temporary has appeared, after a delay spread over the
 // write's measured duration and a fifth as much again (so some land after
 // the rename). Then dest must be one version or the other, byte for byte,
 // and verify.
-lane_result kill_lane(const std::string& ply, const std::string& dest,
+lane_result kill_lane(const std::string& ply, const std::vector<std::string>& flags, const std::string& dest,
                       const std::string (&versions)[2], const std::string (&seeds)[2], int rounds,
                       double run_seconds, double write_seconds, uint64_t seed) {
     const std::filesystem::path dest_path(dest);
@@ -120,7 +120,9 @@ lane_result kill_lane(const std::string& ply, const std::string& dest,
         const bool in_write = round % 2 == 1;
         const double delay = std::uniform_real_distribution<double>(
             0.0, in_write ? 1.2 * write_seconds : 1.1 * run_seconds)(random);
-        const pid_t pid = spawn_sprune({"prepare", ply, "-o", dest, "--seed", seeds[target]});
+        std::vector<std::string> args = {"prepare", ply, "-o", dest, "--seed", seeds[target]};
+        args.insert(args.end(), flags.begin(), flags.end());
+        const pid_t pid = spawn_sprune(args);
         if (pid <= 0) return r;
         int status = 0;
         bool reaped = false;
@@ -166,34 +168,39 @@ lane_result kill_lane(const std::string& ply, const std::string& dest,
     return r;
 }
 
-}  // namespace
-
-// A plant of 20,000 leaves (a 3 MB file) is prepared with two seeds: two
-// complete files, A and B, byte-different. Two lanes (one a core, on two
-// destinations) of 25 rounds each: each round starts `sprune prepare` of
-// the version its destination does not hold and SIGKILLs it at a seeded
-// random moment (kill_lane), then checks the destination is byte-identical
-// to the old or the new complete file and passes checksum verification.
-TEST(CrashSafety, KilledPrepareLeavesTheOldOrTheNewFile) {
-    temp_dir dir("crash");
+// A plant of `leaves` leaves is prepared (with flags) with two seeds: two
+// complete files, A and B, byte-different. `lanes` lanes (one a core, on as
+// many destinations) of `rounds` rounds each: each round starts `sprune
+// prepare` of the version its destination does not hold and SIGKILLs it at
+// a seeded random moment (kill_lane), then checks the destination is
+// byte-identical to the old or the new complete file and passes checksum
+// verification.
+void kill_prepare(const std::string& name, uint64_t leaves, const std::vector<std::string>& flags, int lanes,
+                  int rounds) {
+    temp_dir dir(name);
     const std::string ply = dir / "plant.ply";
     plant_params plant;
-    plant.leaves = 20000;
+    plant.leaves = leaves;
     write_ply(ply, generate_plant(plant));
+    std::string flag_words;
+    for (const std::string& flag : flags) flag_words += " " + flag;
 
-    // The two complete files, and one run's timings.
-    ASSERT_EQ(run_sprune("prepare " + ply + " -o " + dir / "a.sprune --seed 1", dir).code, 0);
+    // The two complete files, and one run's timings: the write, and for a
+    // calibrating prepare the calibration and the second write that follow
+    // it (the staged temporary lives through them).
+    ASSERT_EQ(run_sprune("prepare " + ply + " -o " + dir / "a.sprune --seed 1" + flag_words, dir).code, 0);
     const auto started = clock_type::now();
-    run_result timed =
-        run_sprune("prepare " + ply + " -o " + dir / "b.sprune --seed 2 --json", dir);
+    run_result timed = run_sprune("prepare " + ply + " -o " + dir / "b.sprune --seed 2 --json" + flag_words, dir);
     const double run_seconds = std::chrono::duration<double>(clock_type::now() - started).count();
     ASSERT_EQ(timed.code, 0) << timed.err;
-    const double write_seconds = nlohmann::json::parse(timed.out)["write_seconds"].get<double>();
+    const nlohmann::json stats = nlohmann::json::parse(timed.out);
+    const double calibrate_seconds = stats["calibrate_seconds"].get<double>();
+    const double write_seconds = stats["write_seconds"].get<double>() *
+                                 (calibrate_seconds > 0 ? 2 : 1) + calibrate_seconds;
     const std::string versions[2] = {slurp(dir / "a.sprune"), slurp(dir / "b.sprune")};
     const std::string seeds[2] = {"1", "2"};
     ASSERT_NE(versions[0], versions[1]);
 
-    constexpr int lanes = 2, rounds = 25;
     // Every destination exists before any lane starts: a lane holds a
     // reference to its name, which a push_back while it runs would move
     // (a use after free: sanitized runs reported it, now and then, and
@@ -208,8 +215,8 @@ TEST(CrashSafety, KilledPrepareLeavesTheOldOrTheNewFile) {
     const auto loop_start = clock_type::now();
     for (int lane = 0; lane < lanes; ++lane) {
         threads.emplace_back([&, lane] {
-            results[lane] = kill_lane(ply, dests[lane], versions, seeds, rounds, run_seconds,
-                                      write_seconds, 20261215 + lane);
+            results[lane] = kill_lane(ply, flags, dests[lane], versions, seeds, rounds, run_seconds, write_seconds,
+                                      20261215 + lane);
         });
     }
     for (std::thread& t : threads) t.join();
@@ -226,11 +233,11 @@ TEST(CrashSafety, KilledPrepareLeavesTheOldOrTheNewFile) {
     }
     EXPECT_EQ(total.landed_old + total.landed_new, lanes * rounds);
     std::printf(
-        "[ crash    ] %d kills: %d left the old file, %d the new one (%d of these runs had "
+        "[ crash    ] prepare%s: %d kills: %d left the old file, %d the new one (%d of these runs had "
         "finished), %d killed while writing (temporary left); one run %.2f s, its write %.3f s; "
         "kills %.1f s\n",
-        lanes * rounds, total.landed_old, total.landed_new, total.finished, total.during_write,
-        run_seconds, write_seconds, loop_seconds);
+        flag_words.c_str(), lanes * rounds, total.landed_old, total.landed_new, total.finished,
+        total.during_write, run_seconds, write_seconds, loop_seconds);
     // The kills must reach the write itself, or the test shows nothing.
     EXPECT_GT(total.during_write, 0);
 
@@ -238,14 +245,27 @@ TEST(CrashSafety, KilledPrepareLeavesTheOldOrTheNewFile) {
     // killed writers left (their processes are gone).
     for (const std::string& dest : dests) {
         const bool holds_a = slurp(dest) == versions[0];
-        run_result last =
-            run_sprune("prepare " + ply + " -o " + dest + " --seed " + seeds[holds_a ? 1 : 0], dir);
+        run_result last = run_sprune(
+            "prepare " + ply + " -o " + dest + " --seed " + seeds[holds_a ? 1 : 0] + flag_words, dir);
         ASSERT_EQ(last.code, 0) << last.err;
         EXPECT_EQ(slurp(dest), versions[holds_a ? 1 : 0]);
         EXPECT_TRUE(verifies(dest));
-        const std::string name = std::filesystem::path(dest).filename().string();
-        EXPECT_EQ(temporaries(dir.path.string(), name), std::vector<std::string>{}) << name;
+        const std::string dest_name = std::filesystem::path(dest).filename().string();
+        EXPECT_EQ(temporaries(dir.path.string(), dest_name), std::vector<std::string>{}) << dest_name;
     }
+}
+
+}  // namespace
+
+// The writer alone: 20,000 leaves (a 3 MB file), two lanes of 25 kills.
+TEST(CrashSafety, KilledPrepareLeavesTheOldOrTheNewFile) { kill_prepare("crash", 20000, {"--no-calibrate"}, 2, 25); }
+
+// Calibrating (the default): the uncalibrated file staged in a temporary of
+// the output, measured, then the output written; a kill at any of these
+// leaves the old file. 600 leaves at a coarse resolution (a run of under a
+// second), one lane of 10 kills.
+TEST(CrashSafety, KilledCalibratingPrepareLeavesTheOldOrTheNewFile) {
+    kill_prepare("crash-calibrating", 600, {"--directions", "6", "--resolution", "32"}, 1, 10);
 }
 
 // What a successful write removes: temporaries of its own destination whose

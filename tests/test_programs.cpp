@@ -1,7 +1,9 @@
 // The command line's three programs (src/cli/programs.h): `sprune` loads
-// neither Embree nor OpenImageIO for the core's commands, calibrating loads
-// Embree but not OpenImageIO, the other commands reach sprune-full through
-// `sprune` (help included), and a missing helper is a one-line error.
+// neither Embree nor OpenImageIO for the core's commands (prepare
+// --no-calibrate among them), calibrating (calibrate, and prepare, which
+// calibrates by default) loads Embree but not OpenImageIO, the other commands
+// reach sprune-full through `sprune` (help included), and a missing helper is
+// a one-line error.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -47,7 +49,8 @@ TEST(CliPrograms, TheCoreCommandsLoadNeitherEmbreeNorImages) {
          {"info " + p.file, "info --json " + p.file,
           "prune " + p.file + " --u 0.5 -o " + (p.dir / "pruned.ply"),
           "generate plant --leaves 10 -o " + (p.dir / "small.ply"),
-          "prepare " + p.ply + " -o " + (p.dir / "again.sprune"), std::string("--help")}) {
+          "prepare " + p.ply + " -o " + (p.dir / "again.sprune") + " --no-calibrate",
+          std::string("--help")}) {
         const std::string files = libraries_loaded(args, p.dir);
         for (const char* library : {"libembree", "libtbb", "libOpenImageIO"})
             EXPECT_FALSE(loads(files, library))
@@ -61,7 +64,7 @@ TEST(CliPrograms, CalibratingLoadsEmbreeButNotImages) {
     for (const std::string& args : {"calibrate " + p.file + " --directions 4 --resolution 16 -o " +
                                         (p.dir / "calibrated.sprune"),
                                     "prepare " + p.ply + " -o " + (p.dir / "prepared.sprune") +
-                                        " --calibrate --directions 4 --resolution 16"}) {
+                                        " --directions 4 --resolution 16"}) {
         const std::string files = libraries_loaded(args, p.dir);
         EXPECT_TRUE(loads(files, "libembree")) << args << ":\n" << files;
         EXPECT_FALSE(loads(files, "libOpenImageIO")) << "sprune " << args << " loads OpenImageIO:\n"
@@ -71,6 +74,13 @@ TEST(CliPrograms, CalibratingLoadsEmbreeButNotImages) {
     EXPECT_EQ(info.code, 0) << info.err;
     EXPECT_NE(info.out.find("\"version\": 2"), std::string::npos)
         << info.out;  // with a calibration section
+    const run_result skipped = run_sprune("prepare " + p.ply + " -o " + (p.dir / "uncalibrated.sprune") +
+                                              " --no-calibrate",
+                                          p.dir);
+    EXPECT_EQ(skipped.code, 0) << skipped.err;
+    const run_result plain = run_sprune("info --json " + (p.dir / "uncalibrated.sprune"), p.dir);
+    EXPECT_EQ(plain.code, 0) << plain.err;
+    EXPECT_NE(plain.out.find("\"version\": 1"), std::string::npos) << plain.out;  // none
 }
 
 TEST(CliPrograms, RenderCommandsRunInTheFullProgram) {
@@ -105,12 +115,14 @@ TEST(CliPrograms, AMissingHelperIsAOneLineError) {
     expect_one_line_error(run_lone("render --help"), "sprune-full");
     expect_one_line_error(run_lone("calibrate " + p.file), "sprune-calibrate");
     const std::string output = p.dir / "calibrated.sprune";
-    expect_one_line_error(run_lone("prepare " + p.ply + " -o " + output + " --calibrate"),
-                          "sprune-calibrate");
+    expect_one_line_error(run_lone("prepare " + p.ply + " -o " + output), "sprune-calibrate");
     EXPECT_FALSE(std::filesystem::exists(output));  // it refused before it began
-    // The core's commands need no helper.
+    // The core's commands need no helper: prepare --no-calibrate among them.
     const run_result info = run_lone("info " + p.file);
     EXPECT_EQ(info.code, 0) << info.err;
+    const run_result uncalibrated = run_lone("prepare " + p.ply + " -o " + output + " --no-calibrate");
+    EXPECT_EQ(uncalibrated.code, 0) << uncalibrated.err;
+    EXPECT_TRUE(std::filesystem::is_regular_file(output));
     const run_result help = run_lone("--help");
     EXPECT_EQ(help.code, 0) << help.err;
     EXPECT_NE(help.out.find("render "), std::string::npos) << help.out;

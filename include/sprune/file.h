@@ -21,6 +21,8 @@
 
 namespace sprune {
 
+class output_file;  // text_file.h
+
 // The newest version this sprune reads and writes: 2 adds the calibration
 // section; a file without one is written as version 1.
 inline constexpr uint32_t file_format_version = 2;
@@ -51,6 +53,10 @@ struct write_params {
     const calibration_table* calibration = nullptr; // stored as the calibration section, if given
 };
 void write_sprune(const std::string& path, const element_set& set, const write_params& params);
+// The same bytes into file's temporary, not committed: for a file that is
+// read back (at file.temp_path()) before it is renamed into place, or
+// dropped with file. path is the destination, named in errors.
+void write_sprune(output_file& file, const std::string& path, const element_set& set, const write_params& params);
 
 // The first `count` elements of a file and the geometry they own, as spans
 // into the read-only mapping: no copy. Valid while the reader lives.
@@ -109,6 +115,9 @@ private:
 // the bytes that are not the body (header, type table, checksum table and
 // the calibration section: read at open);
 uint64_t table_bytes(const file_info& info);
+// the file's size without its calibration section (a version 1 file's: where
+// the body ends);
+uint64_t uncalibrated_bytes(const file_info& info);
 // and the bytes a prefix touches (what sprune_reader::prefix maps and
 // verifies): those, and each checksum chunk of the body that the prefix's
 // part of a section reaches; the prefix is `elements` elements owning

@@ -35,6 +35,10 @@ struct prepare_stats {
 // element has zero area is an error.
 element_set prepare_elements(const mesh& input, const prepare_params& params,
                              prepare_stats* stats = nullptr);
+// Reads a mesh file and prepares it (errors name the file): prepare_file
+// without the write.
+element_set prepare_mesh_file(const std::string& input_path, const prepare_params& params,
+                              prepare_stats* stats = nullptr);
 // Reads a mesh file, prepares it and writes the .sprune file (atomically).
 // Refuses to write over the input.
 prepare_stats prepare_file(const std::string& input_path, const std::string& output_path,

@@ -7,8 +7,10 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "sprune/file.h"
 #include "sprune/render/calibrate.h"
 #include "sprune/render/image.h"
+#include "sprune/text_file.h"
 #include "sprune/prune.h"
 
 namespace sprune::cli {
@@ -32,10 +34,21 @@ void add_plot(CLI::App& command);
 void add_movie(CLI::App& command);  // `movie recede`
 void add_calibrate(CLI::App& command);
 
-// Measures input's calibration table and writes input with it to output
-// (calibrate.cpp; prepare --calibrate uses it too, after
-// run_in(program::calibrate)).
-void calibrate_into(const std::string& input, const std::string& output, const calibrate_params& params, bool quiet);
+// Measures the calibration table of the .sprune file at `measured`, which
+// holds set (written with wp's order, seed and chunking), writes set with it
+// into output and commits it to output_path (output may be the temporary
+// `measured` is: it is rewritten whole); messages name the file `name`.
+// Prints calibrate's line unless quiet. In calibrate.cpp: prepare, which
+// calibrates by default, calls it after run_in(program::calibrate).
+struct calibrated_file {
+    double seconds = 0;              // measuring the table
+    size_t levels = 0, directions = 0;
+    uint64_t calibration_bytes = 0;  // its section
+    uint64_t file_bytes = 0;         // the whole file written
+};
+calibrated_file calibrate_into(const std::string& measured, const std::string& name, const element_set& set,
+                               write_params wp, output_file& output, const std::string& output_path,
+                               const calibrate_params& params, bool quiet);
 void add_calibrate_flags(CLI::App& command, calibrate_params& params);
 
 // read_image with its error on one line (OpenImageIO's may span several),

@@ -64,7 +64,7 @@ void add_view_flags(CLI::App& c, view_spec& v) {
 void add_calibrate_flags(CLI::App& c, calibrate_params& p) {
     c.add_option("--directions", p.directions,
                  "view and sun directions over the sphere, [4, 256]; 0: the most of 42, 26, 12 and 6 whose table "
-                 "stays within 5% of the file")
+                 "stays within 5% of the file without it (6 where none does)")
         ->capture_default_str();
     c.add_option("--resolution", p.resolution, "coverage samples per view: this squared, [16, 2048]")
         ->capture_default_str();

@@ -74,9 +74,10 @@ constexpr command_entry commands[] = {
 }  // namespace
 
 #if SPRUNE_CLI_PROGRAM < 1
-// prepare --calibrate hands itself to sprune-calibrate (run_in) before it
-// starts, so that this program's prepare never gets here.
-void calibrate_into(const std::string&, const std::string&, const calibrate_params&, bool) {
+// prepare, unless told --no-calibrate, hands itself to sprune-calibrate
+// (run_in) before it starts, so that this program's prepare never gets here.
+calibrated_file calibrate_into(const std::string&, const std::string&, const element_set&, write_params,
+                               output_file&, const std::string&, const calibrate_params&, bool) {
     throw std::logic_error("calibrate_into called in a program without the renderer");
 }
 #endif

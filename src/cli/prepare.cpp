@@ -1,4 +1,6 @@
-// sprune prepare: mesh -> elements -> reverse pruning order -> .sprune.
+// sprune prepare: mesh -> elements -> reverse pruning order -> .sprune, and
+// its calibration table measured (unless --no-calibrate).
+#include <chrono>
 #include <cstdio>
 
 #include "commands.h"
@@ -15,7 +17,7 @@ void add_prepare(CLI::App& command) {
     auto order = std::make_shared<std::string>("stratified");
     auto mode = std::make_shared<std::string>("auto");
     auto json = std::make_shared<bool>(false);
-    auto calibrate = std::make_shared<bool>(false);
+    auto calibrate = std::make_shared<bool>(true);
     auto cp = std::make_shared<calibrate_params>();
     c->add_option("input", *input, "mesh (.ply, .obj, .gltf or .glb)")->required();
     c->add_option("-o,--output", *output, "output .sprune file")->required();
@@ -26,19 +28,39 @@ void add_prepare(CLI::App& command) {
     c->add_option("--weld", p->weld, "merge vertices closer than this before finding elements")
         ->capture_default_str();
     c->add_flag("--json", *json, "print statistics as JSON");
-    c->add_flag("--calibrate", *calibrate,
-                "measure the calibration table too (sprune calibrate), so that renders need no pre-pass");
+    CLI::Option* no_calibrate =
+        c->add_flag("--no-calibrate{false}", *calibrate,
+                    "do not measure the calibration table (sprune calibrate): renders then run the "
+                    "unpruned pre-passes or the formula");
     add_calibrate_flags(*c, *cp);
+    for (const char* tuning : {"--directions", "--resolution", "--calibrate-threads"})
+        no_calibrate->excludes(c->get_option(tuning));
     c->callback([=] {
         // Calibrating is the renderer's (Embree): this program hands the
         // whole command to sprune-calibrate before it does anything.
-        if (*calibrate) run_in(program::calibrate, "prepare --calibrate");
+        if (*calibrate) run_in(program::calibrate, "prepare (without --no-calibrate)");
         p->order = parse_order_method(*order);
         p->mode = parse_scale_mode(*mode);
         if (!(p->weld >= 0)) throw error("--weld must be >= 0");
         if (p->type.empty() || p->type.size() > 31) throw error("--type must be 1 to 31 characters");
-        prepare_stats s = prepare_file(*input, *output, *p);
-        if (*calibrate) calibrate_into(*output, *output, *cp, *json);
+        prepare_stats s;
+        calibrated_file calibrated;
+        if (*calibrate) {
+            // The file without its table is written to the output's
+            // temporary, measured there, and rewritten in it with the table
+            // before the rename: a failure or an interrupt leaves the old
+            // output as it was, and the disk holds one copy at a time.
+            refuse_overwrite(*input, *output);
+            const element_set set = prepare_mesh_file(*input, *p, &s);
+            const write_params wp{p->order, p->seed};
+            output_file staged(*output);
+            const auto start = std::chrono::steady_clock::now();
+            write_sprune(staged, *output, set, wp);
+            s.write_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+            calibrated = calibrate_into(staged.temp_path(), *output, set, wp, staged, *output, *cp, true);
+        } else {
+            s = prepare_file(*input, *output, *p);
+        }
         if (s.zero_area_skipped > 0)
             std::fprintf(stderr,
                          "sprune: warning: %s: skipped %llu elements of zero or overflowing area "
@@ -51,12 +73,20 @@ void add_prepare(CLI::App& command) {
                                 {"import_seconds", s.import_seconds},
                                 {"elements_seconds", s.elements_seconds},
                                 {"order_seconds", s.order_seconds},
-                                {"write_seconds", s.write_seconds}};
+                                {"write_seconds", s.write_seconds},
+                                {"calibrate_seconds", calibrated.seconds},
+                                {"calibration_bytes", calibrated.calibration_bytes}};
             std::printf("%s\n", j.dump(2).c_str());
         } else {
-            std::printf("%s: %llu faces, %llu elements found; wrote %s (%s order)\n", input->c_str(),
-                        (unsigned long long)s.faces_read, (unsigned long long)s.elements,
-                        output->c_str(), order->c_str());
+            std::printf("%s: %llu faces, %llu elements found; wrote %s (%s order", input->c_str(),
+                        (unsigned long long)s.faces_read, (unsigned long long)s.elements, output->c_str(),
+                        order->c_str());
+            if (*calibrate)
+                std::printf("; calibrated in %.1f s, %zu levels and %zu directions: %llu bytes, %.2f%% of the file",
+                            calibrated.seconds, calibrated.levels, calibrated.directions,
+                            (unsigned long long)calibrated.calibration_bytes,
+                            100.0 * double(calibrated.calibration_bytes) / double(calibrated.file_bytes));
+            std::printf(")\n");
         }
     });
 }

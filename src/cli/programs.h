@@ -1,8 +1,9 @@
 // The command line is three programs, so that a command loads only the
 // libraries it uses: `sprune` has the core's commands (generate, prepare,
 // info, prune, demo: no Embree, no OpenImageIO), sprune-calibrate adds the
-// renderer's Embree and TBB for calibrate and prepare --calibrate, and
-// sprune-full has every command (the renderer, the lab, OpenImageIO). The
+// renderer's Embree and TBB for calibrate and prepare (which calibrates
+// unless told --no-calibrate, and then stays in `sprune`), and sprune-full
+// has every command (the renderer, the lab, OpenImageIO). The
 // two helpers are installed in libexec/sprune and sit beside `sprune` in the
 // build folder. A program given a command it lacks replaces itself with the
 // program that has it (exec: the same process, arguments, standard streams

@@ -59,20 +59,24 @@ element_set prepare_elements(const mesh& input, const prepare_params& params,
     return ordered;
 }
 
+element_set prepare_mesh_file(const std::string& input_path, const prepare_params& params,
+                              prepare_stats* stats) {
+    auto start = std::chrono::steady_clock::now();
+    mesh input = read_mesh(input_path);
+    if (stats) stats->import_seconds = seconds_since(start);
+    try {
+        return prepare_elements(input, params, stats);
+    } catch (const error& e) {
+        throw error(input_path + ": " + e.what());
+    }
+}
+
 prepare_stats prepare_file(const std::string& input_path, const std::string& output_path,
                            const prepare_params& params) {
     refuse_overwrite(input_path, output_path);
     prepare_stats stats;
+    element_set set = prepare_mesh_file(input_path, params, &stats);
     auto start = std::chrono::steady_clock::now();
-    mesh input = read_mesh(input_path);
-    stats.import_seconds = seconds_since(start);
-    element_set set;
-    try {
-        set = prepare_elements(input, params, &stats);
-    } catch (const error& e) {
-        throw error(input_path + ": " + e.what());
-    }
-    start = std::chrono::steady_clock::now();
     write_sprune(output_path, set, {params.order, params.seed});
     stats.write_seconds = seconds_since(start);
     return stats;

@@ -274,10 +274,9 @@ private:
     std::vector<uint64_t> checksums_;
 };
 
-}  // namespace
-
-void write_sprune(const std::string& path, const element_set& set, const write_params& params) {
-    validate_set(path, set, params);
+// write_sprune, set already validated.
+void write_valid_set(output_file& file, const std::string& path, const element_set& set,
+                     const write_params& params) {
     const bool has_normals = !set.normals.empty();
     file_layout layout;
     if (!compute_layout(set.types.size(), set.elements.size(), set.faces.size(),
@@ -293,7 +292,6 @@ void write_sprune(const std::string& path, const element_set& set, const write_p
                                  !checked_align(total_bytes, total_bytes)))
         throw error(path + ": cannot write: the file would be too large");
 
-    output_file file(path);
     // Reserve the space up front so that a full disk fails early; not every
     // file system supports it, and then the writes report ENOSPC instead.
     if (::fallocate(file.fd(), 0, 0, static_cast<off_t>(total_bytes)) != 0 &&
@@ -370,7 +368,21 @@ void write_sprune(const std::string& path, const element_set& set, const write_p
         file.write_at(calibration.data(), calibration.size(), layout.file_bytes);
     }
     file.write_at(front.data(), front.size(), 0);
+}
+
+}  // namespace
+
+void write_sprune(const std::string& path, const element_set& set, const write_params& params) {
+    // Checked before the temporary is made: a refused set leaves no trace.
+    validate_set(path, set, params);
+    output_file file(path);
+    write_valid_set(file, path, set, params);
     file.commit();
+}
+
+void write_sprune(output_file& file, const std::string& path, const element_set& set, const write_params& params) {
+    validate_set(path, set, params);
+    write_valid_set(file, path, set, params);
 }
 
 sprune_reader::sprune_reader(const std::string& path) : path_(path) {
@@ -486,6 +498,9 @@ sprune_reader::sprune_reader(const std::string& path) : path_(path) {
             const uint8_t* bytes = data_ + header.calibration.offset;
             if (XXH3_64bits(bytes, header.calibration.bytes) != header.calibration_checksum)
                 throw error(path + ": calibration section checksum mismatch (file damaged)");
+            // No checksum covers the zeros after it: they are checked as zeros.
+            if (std::any_of(bytes + header.calibration.bytes, data_ + total_bytes, [](uint8_t b) { return b != 0; }))
+                throw error(path + ": bytes other than zeros after the calibration section (file damaged)");
             info_.calibration = std::make_shared<const calibration_table>(
                 parse_calibration({bytes, header.calibration.bytes}, path));
             info_.calibration_bytes = header.calibration.bytes;
@@ -676,6 +691,8 @@ uint64_t table_bytes(const file_info& info) {
     const file_layout layout = layout_of(info);
     return info.file_bytes - std::min(info.file_bytes, layout.file_bytes - layout.body_offset);
 }
+
+uint64_t uncalibrated_bytes(const file_info& info) { return layout_of(info).file_bytes; }
 
 uint64_t prefix_bytes(const file_info& info, uint64_t elements, uint64_t faces, uint64_t vertices) {
     const file_layout layout = layout_of(info);

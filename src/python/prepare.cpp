@@ -167,7 +167,10 @@ uint8 are sRGB codes, as in PLY files. normals: None or (V, 3).
 The keywords are the command line's: order ('stratified' or 'random'), seed,
 type (the elements' type name), scale_mode ('auto', 'width' or 'uniform'), weld
 (merge vertices closer than this first). Finds the elements, orders them and
-writes path atomically; returns the new file opened (a sprune.File).)");
+writes path atomically; returns the new file opened (a sprune.File). The file
+has no calibration table (the module has no renderer to measure one): its
+bytes are `sprune prepare --no-calibrate`'s, and `sprune calibrate PATH` adds
+the table that `sprune prepare` measures by default.)");
 }
 
 }  // namespace sprune::python

@@ -277,14 +277,19 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
         if (kept_count(region, info.element_count) < params.min_kept) break;
         table.levels.push_back(float(u));
     }
-    // Automatic: the most directions whose table stays within 5% of the file
-    // (the sun table grows with their square, the file with its elements).
+    // Automatic: the most directions whose table stays within 5% of the
+    // file without it (the sun table grows with their square, the file with
+    // its elements; a table the file already has does not count). Never
+    // fewer than 6: a file too small for even their table (the built-in
+    // plant under about 1,100 leaves, 190 KB) gets them anyway, as views
+    // between fewer would interpolate too badly.
     int directions = params.directions;
     if (directions == 0) {
+        const double budget = 0.05 * double(uncalibrated_bytes(info));
         for (int candidate : {42, 26, 12, 6}) {
             directions = candidate;
             table.directions = sphere_directions(candidate);
-            if (double(serialized_bytes(table)) <= 0.05 * double(info.file_bytes)) break;
+            if (double(serialized_bytes(table)) <= budget) break;
         }
     }
     table.directions = sphere_directions(directions);

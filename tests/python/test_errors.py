@@ -27,7 +27,9 @@ def test_bad_files(tmp_path, plant):
     with raises("short.sprune"):
         sprune.open(tmp_path / "short.sprune")
     # A damaged body: opening works (checksums are lazy), the views refuse.
-    damaged = bytearray(data)
+    # (The module's file: no calibration section, so its last bytes are the body's.)
+    sprune.prepare(**leaves(300, seed=4), path=tmp_path / "body.sprune")
+    damaged = bytearray((tmp_path / "body.sprune").read_bytes())
     damaged[-5000] ^= 0xFF
     (tmp_path / "damaged.sprune").write_bytes(bytes(damaged))
     f = sprune.open(tmp_path / "damaged.sprune")

@@ -1,5 +1,6 @@
-"""sprune.prepare: from numpy arrays, the same file `sprune prepare` writes
-from the same mesh in a PLY, and what was given comes back from sprune.open."""
+"""sprune.prepare: from numpy arrays, the same file `sprune prepare
+--no-calibrate` writes from the same mesh in a PLY (the module does not
+calibrate), and what was given comes back from sprune.open."""
 
 import numpy as np
 import pytest
@@ -22,7 +23,7 @@ CASES = [
 def test_prepare_equals_the_command_line(tmp_path, flags, keywords, with_normals):
     mesh = leaves(300, seed=5, normals=with_normals)
     write_ply(tmp_path / "in.ply", **mesh)
-    run_cli("prepare", tmp_path / "in.ply", "-o", tmp_path / "cli.sprune", *flags)
+    run_cli("prepare", tmp_path / "in.ply", "-o", tmp_path / "cli.sprune", "--no-calibrate", *flags)
     f = sprune.prepare(**mesh, path=tmp_path / "module.sprune", **keywords)
     assert isinstance(f, sprune.File) and f.path == str(tmp_path / "module.sprune")
     assert (tmp_path / "module.sprune").read_bytes() == (tmp_path / "cli.sprune").read_bytes()
@@ -81,3 +82,14 @@ def test_output_is_replaced_whole(tmp_path):
     assert target.read_bytes() == before  # a failure leaves it untouched
     assert sorted(p.name for p in tmp_path.iterdir()) == ["x.sprune"]  # no temporary left
     assert first.element_count == 50
+
+
+def test_calibrated_by_the_command_line(tmp_path):
+    # The module's file, calibrated by `sprune calibrate` (docs/python.md),
+    # is the file `sprune prepare` writes, which calibrates by default.
+    mesh = leaves(300, seed=5)
+    write_ply(tmp_path / "in.ply", **mesh)
+    run_cli("prepare", tmp_path / "in.ply", "-o", tmp_path / "cli.sprune")
+    sprune.prepare(**mesh, path=tmp_path / "module.sprune")
+    run_cli("calibrate", tmp_path / "module.sprune")
+    assert (tmp_path / "module.sprune").read_bytes() == (tmp_path / "cli.sprune").read_bytes()

@@ -52,7 +52,7 @@ def test_prune_equals_the_command_line(request, tmp_path, which, flags, keywords
 
 def test_result_arrays(opened):
     f = opened
-    r = f.prune(u=0.25)
+    r = f.prune(u=0.25, table=False)  # s(x) itself, not the file's calibrated area factor
     kept = r.kept
     assert len(r) == kept == len(r.elements) == len(r.scale)
     e = f.elements[:kept]

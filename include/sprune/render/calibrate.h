@@ -12,7 +12,8 @@ namespace sprune {
 
 struct calibrate_params {
     // View (and sun) directions over the whole sphere; 0: the most of 42, 26,
-    // 12 and 6 whose table stays within 5% of the file.
+    // 12 and 6 whose table stays within 5% of the file without it, and 6
+    // where none does (a file under about 190 KB).
     int directions = 0;
     int resolution = 128;      // coverage samples per view: resolution^2 over the object's square
     int shading_hits = 2048;   // visible hits per view that trace a shadow ray toward every direction
