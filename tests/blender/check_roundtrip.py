@@ -112,7 +112,7 @@ def sprune_to_blender(work):
     plant = os.path.join(work, "plant.ply")
     prepared = os.path.join(work, "plant.sprune")
     run([SPRUNE, "generate", "plant", "--leaves", "400", "--seed", "7", "-o", plant])
-    run([SPRUNE, "prepare", plant, "-o", prepared])
+    run([SPRUNE, "prepare", plant, "-o", prepared, "--no-calibrate"])  # meshes only: no table needed
     outputs = {}
     for ext in ("ply", "obj", "glb"):
         outputs[ext] = os.path.join(work, "pruned." + ext)
@@ -197,7 +197,7 @@ def blender_to_sprune(work):
     for ext in ("ply", "obj", "glb"):
         path = os.path.join(work, "tree." + ext)
         prepared = os.path.join(work, "tree-" + ext + ".sprune")
-        stats = json.loads(run([SPRUNE, "prepare", path, "-o", prepared, "--json"]))
+        stats = json.loads(run([SPRUNE, "prepare", path, "-o", prepared, "--json", "--no-calibrate"]))
         check(stats["elements"] == expected,
               "%s: sprune found %d elements, Blender made %d leaves + %d branch islands = %d"
               % (ext, stats["elements"], made["leaves"], made["branch_islands"], expected))

@@ -101,7 +101,7 @@ def test_prefix_is_a_prefix_of_the_views(opened):
 def test_prefix_reads_only_its_chunks(tmp_path):
     # A file of several chunks: a small prefix verifies only the first.
     run_cli("generate", "plant", "--leaves", 4000, "--seed", 2, "-o", tmp_path / "p.ply")
-    run_cli("prepare", tmp_path / "p.ply", "-o", tmp_path / "p.sprune")
+    run_cli("prepare", tmp_path / "p.ply", "-o", tmp_path / "p.sprune", "--no-calibrate")  # chunks alone
     f = sprune.open(tmp_path / "p.sprune")
     assert f.chunk_total > 2
     f.prefix(1)
