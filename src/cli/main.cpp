@@ -41,7 +41,9 @@ struct command_entry {
 
 constexpr command_entry commands[] = {
     {"generate", "make a built-in model", program::core, add_generate},
-    {"prepare", "find the elements of a mesh and store them in reverse pruning order",
+    {"prepare",
+     "find the elements of a mesh, store them in reverse pruning order and measure their calibration "
+     "table (unless --no-calibrate)",
      program::core, add_prepare},
     {"calibrate",
      "measure a .sprune file's corrections once (coverage, shading, elements per pixel) and store "
