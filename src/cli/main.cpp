@@ -41,7 +41,9 @@ struct command_entry {
 
 constexpr command_entry commands[] = {
     {"generate", "make a built-in model", program::core, add_generate},
-    {"prepare", "find the elements of a mesh and store them in reverse pruning order",
+    {"prepare",
+     "find the elements of a mesh, store them in reverse pruning order and measure their calibration "
+     "table (unless --no-calibrate)",
      program::core, add_prepare},
     {"calibrate",
      "measure a .sprune file's corrections once (coverage, shading, elements per pixel) and store "
@@ -74,9 +76,10 @@ constexpr command_entry commands[] = {
 }  // namespace
 
 #if SPRUNE_CLI_PROGRAM < 1
-// prepare --calibrate hands itself to sprune-calibrate (run_in) before it
-// starts, so that this program's prepare never gets here.
-void calibrate_into(const std::string&, const std::string&, const calibrate_params&, bool) {
+// prepare, unless told --no-calibrate, hands itself to sprune-calibrate
+// (run_in) before it starts, so that this program's prepare never gets here.
+calibrated_file calibrate_into(const std::string&, const std::string&, const element_set&, write_params,
+                               output_file&, const std::string&, const calibrate_params&, bool) {
     throw std::logic_error("calibrate_into called in a program without the renderer");
 }
 #endif
