@@ -515,7 +515,7 @@ TEST(BadInputs, Table) {
          "over the memory budget of 1.0 KiB; skip it with --area on --contrast albedo, lower the resolution, or raise --memory-budget"},
         {"--weld -1", "prepare plant.ply -o out.sprune --weld -1", 1, "--weld must be >= 0"},
         {"--order unknown", "prepare plant.ply -o out.sprune --order sorted", 1,
-         "unknown order 'sorted' (expected stratified or random)"},
+         "order must be stratified or random (got 'sorted')"},
         {"subcommand unknown", "prepar plant.ply", 2, "unknown command 'prepar' (sprune has generate, prepare,"},
         {"subcommand of generate unknown", "generate bush -o out.ply", 2,
          "unknown command 'bush' (sprune generate has plant, landscape, field)"},

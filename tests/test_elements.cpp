@@ -64,7 +64,7 @@ TEST(ScaleMode, NamesRoundTrip) {
         EXPECT_EQ(parse_scale_mode(to_string(mode)), mode);
     EXPECT_STREQ(to_string(scale_mode::automatic), "auto");
     EXPECT_EQ(error_message([] { parse_scale_mode("wide"); }),
-              "unknown scale mode 'wide' (expected uniform, width or auto)");
+              "scale mode must be auto, width or uniform (got 'wide')");
 }
 
 TEST(FindElements, QuadsSharingAVertexAreOneElement) {

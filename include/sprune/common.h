@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <cstdio>
 #include <stdexcept>
@@ -24,6 +25,41 @@ inline std::string short_number(double v) {
     char buf[32];
     std::snprintf(buf, sizeof buf, "%g", v);
     return buf;
+}
+
+// An enum's names. Each enum has one table of {value, name} pairs, beside
+// it in its header, in the order messages list them (contrast_mode_names,
+// fade_mode_names, ...); name_of and parse_name are its only readers, so a
+// name is spelt once and every parser words its error alike.
+template <class Enum>
+struct enum_name {
+    Enum value;
+    const char* name;
+};
+
+// The names of a table, in order, as a message lists them: "a, b or c".
+template <class Enum, size_t N>
+std::string name_list(const enum_name<Enum> (&table)[N]) {
+    std::string list;
+    for (size_t i = 0; i < N; ++i) list += (i == 0 ? "" : i + 1 == N ? " or " : ", ") + std::string(table[i].name);
+    return list;
+}
+
+// The name of value; "?" for a value the table lacks (a cast from a damaged number).
+template <class Enum, size_t N>
+constexpr const char* name_of(const enum_name<Enum> (&table)[N], Enum value) {
+    for (const enum_name<Enum>& entry : table)
+        if (entry.value == value) return entry.name;
+    return "?";
+}
+
+// The value named text, exactly (case and all). Throws error naming what
+// and the allowed names: "contrast must be off, albedo or shaded (got 'x')".
+template <class Enum, size_t N>
+Enum parse_name(const enum_name<Enum> (&table)[N], const std::string& text, const std::string& what) {
+    for (const enum_name<Enum>& entry : table)
+        if (text == entry.name) return entry.value;
+    throw error(what + " must be " + name_list(table) + " (got '" + text + "')");
 }
 
 struct vec3f {

@@ -22,8 +22,10 @@ enum class scale_mode : uint16_t {
     width = 1,    // across the element's axis only, by s (the paper's leaves)
     automatic = 2 // width for elongated elements (axis from the shape), else uniform
 };
+inline constexpr enum_name<scale_mode> scale_mode_names[] = {
+    {scale_mode::automatic, "auto"}, {scale_mode::width, "width"}, {scale_mode::uniform, "uniform"}};
 const char* to_string(scale_mode mode);
-scale_mode parse_scale_mode(const std::string& text);  // throws error
+scale_mode parse_scale_mode(const std::string& text);  // a name above; throws error
 
 // A vertex as stored in memory and in the file: 24 bytes.
 struct vertex {

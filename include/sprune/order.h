@@ -17,8 +17,10 @@ enum class order_method : uint32_t {
     random = 0,      // a seeded random permutation
     stratified = 1   // every prefix is spread evenly over the object in space
 };
+inline constexpr enum_name<order_method> order_method_names[] = {
+    {order_method::stratified, "stratified"}, {order_method::random, "random"}};
 const char* to_string(order_method method);
-order_method parse_order_method(const std::string& text);  // throws error
+order_method parse_order_method(const std::string& text);  // a name above; throws error
 
 // Returns a permutation of [0, points.size()): result[i] is the index of
 // the element placed i-th. Depends only on the points, the method and the

@@ -111,8 +111,9 @@ prune_plan make_plan(std::span<const element_type> types, uint64_t n, const boun
 //            filter accepts a ray's hit with that probability, drawn from
 //            the ray and the element).
 enum class fade_mode { area, opacity };
+inline constexpr enum_name<fade_mode> fade_mode_names[] = {{fade_mode::area, "area"}, {fade_mode::opacity, "opacity"}};
 const char* to_string(fade_mode mode);
-fade_mode parse_fade_mode(const std::string& text);  // "area", "opacity"; throws error
+fade_mode parse_fade_mode(const std::string& text);  // a name above; throws error
 
 // Whether the plan's elements fade by opacity: the opacity fade, and a
 // transition region whose elements would shrink (u < 1, s_min < s_max).

@@ -12,17 +12,17 @@ void add_prepare(CLI::App& command) {
     auto p = std::make_shared<prepare_params>();
     auto input = std::make_shared<std::string>();
     auto output = std::make_shared<std::string>();
-    auto order = std::make_shared<std::string>("stratified");
-    auto mode = std::make_shared<std::string>("auto");
+    auto order = std::make_shared<std::string>(to_string(p->order));
+    auto mode = std::make_shared<std::string>(to_string(p->mode));
     auto json = std::make_shared<bool>(false);
     auto calibrate = std::make_shared<bool>(false);
     auto cp = std::make_shared<calibrate_params>();
     c->add_option("input", *input, "mesh (.ply, .obj, .gltf or .glb)")->required();
     c->add_option("-o,--output", *output, "output .sprune file")->required();
-    c->add_option("--order", *order, "stratified or random")->capture_default_str();
+    c->add_option("--order", *order, name_list(order_method_names))->capture_default_str();
     c->add_option("--seed", p->seed, "random seed of the order")->capture_default_str();
     c->add_option("--type", p->type, "type name of the elements (leaf, grass, ...)")->capture_default_str();
-    c->add_option("--scale-mode", *mode, "auto, width or uniform")->capture_default_str();
+    c->add_option("--scale-mode", *mode, name_list(scale_mode_names))->capture_default_str();
     c->add_option("--weld", p->weld, "merge vertices closer than this before finding elements")
         ->capture_default_str();
     c->add_flag("--json", *json, "print statistics as JSON");

@@ -15,26 +15,30 @@ namespace sprune::cli {
 
 namespace {
 
+// The choices of --prune, --area and --calibration (the modes' own are the
+// library's tables: contrast_mode_names, ...).
+constexpr enum_name<bool> on_off_names[] = {{true, "on"}, {false, "off"}};
+enum class area_choice { on, visible, off };  // 1/u, coverage-calibrated, none
+constexpr enum_name<area_choice> area_names[] = {
+    {area_choice::on, "on"}, {area_choice::visible, "visible"}, {area_choice::off, "off"}};
+constexpr enum_name<bool> calibration_names[] = {{true, "table"}, {false, "measured"}};  // use_table
+
 struct render_flags {
     std::string input, output, stats, frames;
     prune_params params;
     view_spec view;
     int width = 0, spp = 8;
     uint64_t seed = 1;
-    std::string calibration = "table";
-    std::string prune = "on", area = "visible", contrast = "shaded", compact = "auto", instancing = "auto", fade = "area";
+    std::string calibration = name_of(calibration_names, true);
+    std::string prune = name_of(on_off_names, true), area = name_of(area_names, area_choice::visible);
+    std::string contrast = to_string(render_object{}.contrast), compact = to_string(render_settings{}.compact);
+    std::string instancing = to_string(render_settings{}.instancing), fade = to_string(render_object{}.fade);
     int u_levels = 4;
     int threads = 0, prepass_divisor = 4;
     bool count_elements = false, quiet = false, chunks = false;
     std::string memory_budget;
     std::vector<float> sun_dir, sun_color, sky, background;
 };
-
-bool on_off(const std::string& value, const char* flag) {
-    if (value == "on") return true;
-    if (value == "off") return false;
-    throw error(std::string(flag) + " must be on or off (got '" + value + "')");
-}
 
 vec3f triple(const std::vector<float>& v, vec3f fallback) {
     return v.size() == 3 ? vec3f{v[0], v[1], v[2]} : fallback;
@@ -126,13 +130,15 @@ void add_render(CLI::App& command) {
     c->add_option("--prune", f->prune, "on, or off: everything, uncorrected (u = 1)")->capture_default_str();
     c->add_option("--area", f->area, "area correction: on (1/u), visible (coverage-calibrated) or off")
         ->capture_default_str();
-    c->add_option("--contrast", f->contrast, "contrast correction: off, albedo or shaded")->capture_default_str();
+    c->add_option("--contrast", f->contrast, "contrast correction: " + name_list(contrast_mode_names))
+        ->capture_default_str();
     c->add_option("--calibration", f->calibration,
                   "where visible area and shaded contrast come from: table (the file's calibration table, "
                   "measured once by sprune calibrate; the pre-passes for a file without one) or measured "
                   "(pre-passes over the unpruned object, every render)")
         ->capture_default_str();
-    c->add_option("--compact", f->compact, "Embree's compact BVH: auto, on or off")->capture_default_str();
+    c->add_option("--compact", f->compact, "Embree's compact BVH: " + name_list(compact_mode_names))
+        ->capture_default_str();
     c->add_option("--instancing", f->instancing,
                   "objects sharing a file drawn as Embree instances of one pruned prototype: auto (where two "
                   "or more share it), on, or off (every object its own copy, the paper's renderer)")
@@ -205,21 +211,22 @@ void add_render(CLI::App& command) {
         scene.sky = triple(f->sky, scene.sky);
         if (f->background.size() == 3) scene.settings.background = triple(f->background, {});
         // The Figure 2 switches (and --no-area / --no-contrast) apply to every object.
-        bool prune = on_off(f->prune, "--prune");
-        bool visible = f->area == "visible";
-        bool area = visible || on_off(f->area, "--area");
+        bool prune = parse_name(on_off_names, f->prune, "--prune");
+        area_choice area_flag = parse_name(area_names, f->area, "--area");
+        bool visible = area_flag == area_choice::visible;
+        bool area = area_flag != area_choice::off;
         contrast_mode contrast = parse_contrast_mode(f->contrast);
-        if (f->calibration != "table" && f->calibration != "measured")
-            throw error("--calibration must be table or measured (got '" + f->calibration + "')");
+        bool use_table = parse_name(calibration_names, f->calibration, "--calibration");
+        fade_mode fade = parse_fade_mode(f->fade);
         for (render_object& o : scene.objects) {
-            if (!json_scene || c->count("--calibration")) o.use_table = f->calibration == "table";
+            if (!json_scene || c->count("--calibration")) o.use_table = use_table;
             if (!json_scene || c->count("--prune")) o.prune = o.prune && prune;
             if (c->count("--area") || !f->params.area) o.params.area = area && f->params.area;
             if (!json_scene || c->count("--area")) o.visible_area = visible;
             if (!json_scene || c->count("--contrast")) o.contrast = contrast;
             if (!f->params.contrast) o.contrast = contrast_mode::off;
             if (f->chunks) o.chunks = true;
-            if (!json_scene || c->count("--fade")) o.fade = parse_fade_mode(f->fade);
+            if (!json_scene || c->count("--fade")) o.fade = fade;
         }
         sequence.scene = scene;
 

@@ -17,24 +17,8 @@
 
 namespace sprune {
 
-const char* to_string(scale_mode mode) {
-    switch (mode) {
-        case scale_mode::uniform:
-            return "uniform";
-        case scale_mode::width:
-            return "width";
-        case scale_mode::automatic:
-            return "auto";
-    }
-    return "unknown";
-}
-
-scale_mode parse_scale_mode(const std::string& text) {
-    if (text == "uniform") return scale_mode::uniform;
-    if (text == "width") return scale_mode::width;
-    if (text == "auto") return scale_mode::automatic;
-    throw error("unknown scale mode '" + text + "' (expected uniform, width or auto)");
-}
+const char* to_string(scale_mode mode) { return name_of(scale_mode_names, mode); }
+scale_mode parse_scale_mode(const std::string& text) { return parse_name(scale_mode_names, text, "scale mode"); }
 
 bounds3f element_set::bounds() const {
     bounds3f box;

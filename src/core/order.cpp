@@ -8,15 +8,8 @@
 
 namespace sprune {
 
-const char* to_string(order_method method) {
-    return method == order_method::random ? "random" : "stratified";
-}
-
-order_method parse_order_method(const std::string& text) {
-    if (text == "random") return order_method::random;
-    if (text == "stratified") return order_method::stratified;
-    throw error("unknown order '" + text + "' (expected stratified or random)");
-}
+const char* to_string(order_method method) { return name_of(order_method_names, method); }
+order_method parse_order_method(const std::string& text) { return parse_name(order_method_names, text, "order"); }
 
 namespace {
 

@@ -156,13 +156,8 @@ double element_scale(const prune_plan& plan, uint64_t i, uint16_t type) {
     return s * (type < plan.type_factor.size() ? plan.type_factor[type] : 1.0);
 }
 
-const char* to_string(fade_mode mode) { return mode == fade_mode::opacity ? "opacity" : "area"; }
-
-fade_mode parse_fade_mode(const std::string& text) {
-    if (text == "area") return fade_mode::area;
-    if (text == "opacity") return fade_mode::opacity;
-    throw error("fade must be area or opacity (got '" + text + "')");
-}
+const char* to_string(fade_mode mode) { return name_of(fade_mode_names, mode); }
+fade_mode parse_fade_mode(const std::string& text) { return parse_name(fade_mode_names, text, "fade"); }
 
 bool fades_by_opacity(const prune_plan& plan, fade_mode fade) {
     return fade == fade_mode::opacity && plan.region.u < 1 && plan.region.s_min < plan.region.s_max;

@@ -268,13 +268,11 @@ const char* to_string(baseline_kind kind) { return kind_names[size_t(kind)].name
 const char* file_stem(baseline_kind kind) { return kind_names[size_t(kind)].stem; }
 
 const char* to_string(baseline_status status) {
-    switch (status) {
-        case baseline_status::rendered: return "rendered";
-        case baseline_status::over_budget: return "over budget";
-        case baseline_status::not_applicable: return "not applicable";
-        case baseline_status::failed: return "failed";
-    }
-    return "?";
+    constexpr enum_name<baseline_status> names[] = {{baseline_status::rendered, "rendered"},
+                                                    {baseline_status::over_budget, "over budget"},
+                                                    {baseline_status::not_applicable, "not applicable"},
+                                                    {baseline_status::failed, "failed"}};
+    return name_of(names, status);
 }
 
 void validate(const baseline_params& p) {

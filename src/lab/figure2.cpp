@@ -23,19 +23,19 @@ namespace {
 struct variant {
     const char* id;
     const char* label;
-    const char* area;      // off, on (1/u), visible
-    const char* contrast;  // off, albedo, shaded
+    const char* area;  // off, on (1/u), visible; "-" for the unpruned reference
+    contrast_mode contrast;
 };
 
 // The figure's four, then the steps between them.
 constexpr variant variants[] = {
-    {"a", "(a) unpruned", "-", "-"},
-    {"b", "(b) pruned, no correction", "off", "off"},
-    {"c", "(c) area correction", "visible", "off"},
-    {"d", "(d) area and contrast correction", "visible", "shaded"},
-    {"c1", "step: area 1/u only (the paper's)", "on", "off"},
-    {"d1", "step: area 1/u, albedo contrast (the paper's)", "on", "albedo"},
-    {"d2", "step: visible area, albedo contrast", "visible", "albedo"},
+    {"a", "(a) unpruned", "-", contrast_mode::off},
+    {"b", "(b) pruned, no correction", "off", contrast_mode::off},
+    {"c", "(c) area correction", "visible", contrast_mode::off},
+    {"d", "(d) area and contrast correction", "visible", contrast_mode::shaded},
+    {"c1", "step: area 1/u only (the paper's)", "on", contrast_mode::off},
+    {"d1", "step: area 1/u, albedo contrast (the paper's)", "on", contrast_mode::albedo},
+    {"d2", "step: visible area, albedo contrast", "visible", contrast_mode::albedo},
 };
 
 render_object make_object(const std::string& file, double h, const variant& v) {
@@ -48,10 +48,10 @@ render_object make_object(const std::string& file, double h, const variant& v) {
         o.contrast = contrast_mode::off;
         return o;
     }
-    std::string area = v.area, contrast = v.contrast;
+    std::string area = v.area;
     o.params.area = area != "off";
     o.visible_area = area == "visible";
-    o.contrast = parse_contrast_mode(contrast);
+    o.contrast = v.contrast;
     return o;
 }
 
@@ -140,7 +140,7 @@ figure2_result make_figure2(const figure2_params& p) {
         row.id = v.id;
         row.label = v.label;
         row.area = v.area;
-        row.contrast = v.contrast;
+        row.contrast = std::string(v.id) == "a" ? "-" : to_string(v.contrast);
         const object_render_stats& o = r.stats.objects.front();
         row.kept = o.elements_loaded;
         row.total = o.elements_total;

@@ -154,8 +154,9 @@ void bind_prepare(py::module_& m) {
         },
         py::arg("positions"), py::arg("faces"), py::arg("colors") = py::none(),
         py::arg("normals") = py::none(), py::arg("face_colors") = py::none(), py::kw_only(),
-        py::arg("path"), py::arg("order") = "stratified", py::arg("seed") = prepare_params{}.seed,
-        py::arg("type") = prepare_params{}.type, py::arg("scale_mode") = "auto",
+        py::arg("path"), py::arg("order") = std::string(to_string(prepare_params{}.order)),
+        py::arg("seed") = prepare_params{}.seed, py::arg("type") = prepare_params{}.type,
+        py::arg("scale_mode") = std::string(to_string(prepare_params{}.mode)),
         py::arg("weld") = prepare_params{}.weld,
         R"(Prepares a mesh given as arrays, as `sprune prepare` does a mesh file.
 

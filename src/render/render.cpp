@@ -27,52 +27,13 @@
 
 namespace sprune {
 
-const char* to_string(contrast_mode mode) {
-    switch (mode) {
-        case contrast_mode::off: return "off";
-        case contrast_mode::albedo: return "albedo";
-        case contrast_mode::shaded: return "shaded";
-    }
-    return "?";
-}
-
-contrast_mode parse_contrast_mode(const std::string& text) {
-    if (text == "off") return contrast_mode::off;
-    if (text == "albedo") return contrast_mode::albedo;
-    if (text == "shaded") return contrast_mode::shaded;
-    throw error("contrast must be off, albedo or shaded (got '" + text + "')");
-}
-
-const char* to_string(compact_mode mode) {
-    switch (mode) {
-        case compact_mode::automatic: return "auto";
-        case compact_mode::on: return "on";
-        case compact_mode::off: return "off";
-    }
-    return "?";
-}
-
-const char* to_string(instancing_mode mode) {
-    switch (mode) {
-        case instancing_mode::automatic: return "auto";
-        case instancing_mode::on: return "on";
-        case instancing_mode::off: return "off";
-    }
-    return "?";
-}
-
+const char* to_string(contrast_mode mode) { return name_of(contrast_mode_names, mode); }
+contrast_mode parse_contrast_mode(const std::string& text) { return parse_name(contrast_mode_names, text, "contrast"); }
+const char* to_string(compact_mode mode) { return name_of(compact_mode_names, mode); }
+compact_mode parse_compact_mode(const std::string& text) { return parse_name(compact_mode_names, text, "compact"); }
+const char* to_string(instancing_mode mode) { return name_of(instancing_mode_names, mode); }
 instancing_mode parse_instancing_mode(const std::string& text) {
-    if (text == "auto") return instancing_mode::automatic;
-    if (text == "on") return instancing_mode::on;
-    if (text == "off") return instancing_mode::off;
-    throw error("instancing must be auto, on or off (got '" + text + "')");
-}
-
-compact_mode parse_compact_mode(const std::string& text) {
-    if (text == "auto") return compact_mode::automatic;
-    if (text == "on") return compact_mode::on;
-    if (text == "off") return compact_mode::off;
-    throw error("compact must be auto, on or off (got '" + text + "')");
+    return parse_name(instancing_mode_names, text, "instancing");
 }
 
 uint64_t peak_rss_bytes() {

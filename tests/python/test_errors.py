@@ -105,7 +105,7 @@ def test_bad_prepare_input(tmp_path):
         (dict(colors=(mesh["colors"] * 255).astype(np.int64)), r"colors must be floats .* or uint8"),
         (dict(colors=(mesh["colors"] * 255).astype(np.uint16)), r"colors must be floats .* or uint8"),
         (dict(order="sorted"), r"sorted"),
-        (dict(scale_mode="wide"), r"unknown scale mode 'wide'"),
+        (dict(scale_mode="wide"), r"scale mode must be auto, width or uniform \(got 'wide'\)"),
         (dict(type=""), r"type must be 1 to 31 characters"),
         (dict(type="x" * 32), r"longer than 31 bytes"),
         (dict(weld=-1), r"weld distance must be finite and non-negative"),

@@ -52,14 +52,18 @@ enum class contrast_mode {
     shaded,  // final shaded colours corrected with a measured alpha and means:
              // c' = m_unpruned + alpha (c - m_pruned), see render() in render.cpp
 };
+inline constexpr enum_name<contrast_mode> contrast_mode_names[] = {
+    {contrast_mode::off, "off"}, {contrast_mode::albedo, "albedo"}, {contrast_mode::shaded, "shaded"}};
 const char* to_string(contrast_mode mode);
-contrast_mode parse_contrast_mode(const std::string& text);  // "off", "albedo", "shaded"; throws error
+contrast_mode parse_contrast_mode(const std::string& text);  // a name above; throws error
 
 // When Embree's compact BVH (RTC_SCENE_FLAG_COMPACT) is used: it indexes into
 // the vertex buffer instead of copying quads, less memory for slower traversal.
 enum class compact_mode { automatic, on, off };
+inline constexpr enum_name<compact_mode> compact_mode_names[] = {
+    {compact_mode::automatic, "auto"}, {compact_mode::on, "on"}, {compact_mode::off, "off"}};
 const char* to_string(compact_mode mode);
-compact_mode parse_compact_mode(const std::string& text);  // "auto", "on", "off"; throws error
+compact_mode parse_compact_mode(const std::string& text);  // a name above; throws error
 
 // How objects that share a file enter Embree.
 //   automatic: instanced where two or more objects share a file;
@@ -75,8 +79,10 @@ compact_mode parse_compact_mode(const std::string& text);  // "auto", "on", "off
 // ones (visible area, shaded contrast: their correction is measured on
 // their own geometry) and varied ones (below).
 enum class instancing_mode { automatic, on, off };
+inline constexpr enum_name<instancing_mode> instancing_mode_names[] = {
+    {instancing_mode::automatic, "auto"}, {instancing_mode::on, "on"}, {instancing_mode::off, "off"}};
 const char* to_string(instancing_mode mode);
-instancing_mode parse_instancing_mode(const std::string& text);  // "auto", "on", "off"; throws error
+instancing_mode parse_instancing_mode(const std::string& text);  // a name above; throws error
 
 // Per-object variation of the elements, as production plants have it: it
 // makes every object unique, so a varied object is never instanced.
