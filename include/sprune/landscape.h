@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "sprune/plant.h"
+#include "sprune/scene.h"
 
 namespace sprune {
 
@@ -73,9 +74,19 @@ struct landscape_stats {
     double seconds = 0;
 };
 
-// Writes scene_path (JSON, atomically: a temporary file beside it, fsync,
-// rename) and beside it one .sprune file per species used
-// ("<stem>.species<i>.sprune") and the ground ("<stem>.ground.sprune").
+// The scene write_landscape writes to scene_path for layout: the camera at
+// the near edge, the image of params, the ground (unpruned) and one object
+// per instance, its file its species' beside scene_path, albedo contrast
+// without visible area (no calibration pre-pass), variation where
+// params.variation > 0. Object files are named as read_scene_json names them
+// (the scene's folder joined to the file name).
+render_scene landscape_scene(const std::string& scene_path, const landscape_params& params,
+                             const landscape_layout& layout);
+
+// Writes scene_path (landscape_scene, by write_scene_json: atomically, a
+// temporary file beside it, fsync, rename) and beside it one .sprune file
+// per species used ("<stem>.species<i>.sprune") and the ground
+// ("<stem>.ground.sprune").
 // Throws error naming the path if the folder does not exist or a write fails.
 landscape_stats write_landscape(const std::string& scene_path, const landscape_params& params);
 

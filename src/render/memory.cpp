@@ -192,33 +192,4 @@ uint64_t default_memory_budget() {
     return physical / 5 * 4;
 }
 
-uint64_t parse_byte_size(const std::string& text) {
-    auto bad = [&]() {
-        return error("memory size must be a number of bytes, optionally with K, M, G or T (got '" + text + "')");
-    };
-    size_t used = 0;
-    double value = 0;
-    try {
-        value = std::stod(text, &used);
-    } catch (const std::exception&) {
-        throw bad();
-    }
-    std::string unit = text.substr(used);
-    unit.erase(0, unit.find_first_not_of(' '));
-    for (char& c : unit) c = char(std::toupper(static_cast<unsigned char>(c)));
-    double scale = 1;
-    if (!unit.empty() && unit != "B") {
-        const std::string prefixes = "KMGT";
-        size_t power = prefixes.find(unit[0]);
-        std::string rest = unit.substr(1);
-        if (power == std::string::npos || !(rest.empty() || rest == "B" || rest == "IB")) throw bad();
-        scale = std::pow(1024.0, double(power + 1));
-    }
-    double bytes = value * scale;
-    if (!(bytes >= 0 && bytes < 9e18) || text.find_first_of("0123456789") == std::string::npos ||
-        std::isspace(static_cast<unsigned char>(text[0])))
-        throw bad();
-    return uint64_t(std::llround(bytes));
-}
-
 }  // namespace sprune

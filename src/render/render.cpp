@@ -27,15 +27,6 @@
 
 namespace sprune {
 
-const char* to_string(contrast_mode mode) { return name_of(contrast_mode_names, mode); }
-contrast_mode parse_contrast_mode(const std::string& text) { return parse_name(contrast_mode_names, text, "contrast"); }
-const char* to_string(compact_mode mode) { return name_of(compact_mode_names, mode); }
-compact_mode parse_compact_mode(const std::string& text) { return parse_name(compact_mode_names, text, "compact"); }
-const char* to_string(instancing_mode mode) { return name_of(instancing_mode_names, mode); }
-instancing_mode parse_instancing_mode(const std::string& text) {
-    return parse_name(instancing_mode_names, text, "instancing");
-}
-
 uint64_t peak_rss_bytes() {
     rusage usage{};
     if (getrusage(RUSAGE_SELF, &usage) != 0) return 0;
@@ -142,42 +133,6 @@ void validate(const render_scene& scene) {
 }
 
 }  // namespace
-
-std::string spp_problem(int spp) {
-    return spp >= 1 && spp <= 64 ? "" : "must be in [1, 64] (got " + std::to_string(spp) + ")";
-}
-
-std::string image_side_problem(int pixels) {
-    return pixels >= 1 && pixels <= 1 << 16 ? "" : "must be in [1, 65536] (got " + std::to_string(pixels) + ")";
-}
-
-std::string fov_problem(double degrees) {
-    return degrees > 0 && degrees < 180 ? "" : "must be in (0, 180) degrees (got " + short_number(degrees) + ")";
-}
-
-std::string camera_problem(const camera& c) {
-    if (!is_finite(c.position) || !is_finite(c.look_at) || !is_finite(c.up))
-        return "position, look_at and up must be finite";
-    vec3f forward = c.look_at - c.position;
-    if (!(length(forward) > 0)) return "look_at must differ from its position";
-    if (!(length(cross(normalize(forward), normalize(c.up))) > 1e-6f))
-        return "up must not be parallel to the view direction";
-    return "";
-}
-
-std::string transform_problem(const std::array<float, 12>& m) {
-    for (float v : m)
-        if (!std::isfinite(v)) return "must be finite";
-    return affine{m}.scale() > 0 ? "" : "must be invertible";
-}
-
-std::string u_levels_problem(int levels) {
-    return levels >= 1 && levels <= 64 ? "" : "must be in [1, 64] (got " + std::to_string(levels) + ")";
-}
-
-std::string prepass_divisor_problem(int divisor) {
-    return divisor >= 1 ? "" : "must be at least 1 (got " + std::to_string(divisor) + ")";
-}
 
 render_result render(const render_scene& input) {
     validate(input);

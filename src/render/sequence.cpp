@@ -59,41 +59,6 @@ std::string digits(const frame_pattern& p, int64_t frame) {
 
 }  // namespace
 
-camera camera_at(const camera_path& path, double frame) {
-    if (!std::isfinite(frame)) throw error("camera_at: the frame must be a finite number (got " + short_number(frame) + ")");
-    const std::vector<camera_key>& keys = path.keys;
-    for (size_t i = 0; i < keys.size(); ++i) {
-        if (!std::isfinite(keys[i].frame))
-            throw error("camera path: key " + std::to_string(i) + "'s frame is not a finite number");
-        if (i > 0 && !(keys[i].frame > keys[i - 1].frame))
-            throw error("camera path: key frames must increase strictly (key " + std::to_string(i) + " at frame " +
-                        short_number(keys[i].frame) + " follows frame " + short_number(keys[i - 1].frame) + ")");
-    }
-    camera c = path.base;
-    if (keys.empty()) return c;
-    auto set = [&c](const camera_key& k) {
-        c.position = k.position;
-        c.look_at = k.look_at;
-        c.fov_deg = k.fov_deg;
-        return c;
-    };
-    if (frame <= keys.front().frame) return set(keys.front());
-    if (frame >= keys.back().frame) return set(keys.back());
-    // The first key after frame; the one before it is at or before frame.
-    auto after = std::upper_bound(keys.begin(), keys.end(), frame,
-                                  [](double f, const camera_key& k) { return f < k.frame; });
-    const camera_key& a = *(after - 1);
-    const camera_key& b = *after;
-    if (frame == a.frame) return set(a);
-    double w = (frame - a.frame) / (b.frame - a.frame);
-    auto mix = [w](float x, float y) { return float(double(x) + w * (double(y) - double(x))); };
-    auto mix3 = [&mix](vec3f x, vec3f y) { return vec3f{mix(x.x, y.x), mix(x.y, y.y), mix(x.z, y.z)}; };
-    c.position = mix3(a.position, b.position);
-    c.look_at = mix3(a.look_at, b.look_at);
-    c.fov_deg = a.fov_deg + w * (b.fov_deg - a.fov_deg);
-    return c;
-}
-
 frame_range parse_frame_range(const std::string& text) {
     auto bad = [&text]() {
         return error("frame range '" + text + "': expected A-B or A, non-negative integers with A <= B < 1000000000");

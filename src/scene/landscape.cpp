@@ -11,11 +11,11 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
-#include <nlohmann/json.hpp>
 #include <numbers>
 #include <cstring>
 
 #include "sprune/pipeline.h"
+#include "sprune/scene_json.h"
 
 namespace sprune {
 
@@ -61,9 +61,62 @@ mesh ground_quad(double extent) {
     return m;
 }
 
-nlohmann::json vec(double x, double y, double z) { return nlohmann::json::array({x, y, z}); }
+// The files beside a scene of this stem: each species', and the ground's.
+std::string species_file(const std::string& stem, uint64_t species) {
+    return stem + ".species" + std::to_string(species) + ".sprune";
+}
+std::string ground_file(const std::string& stem) { return stem + ".ground.sprune"; }
 
 }  // namespace
+
+render_scene landscape_scene(const std::string& scene_path, const landscape_params& params,
+                             const landscape_layout& layout) {
+    const std::filesystem::path scene_file(scene_path), folder = scene_file.parent_path();
+    const std::string stem = scene_file.stem().string();
+    render_scene scene;
+    // Standing at the near edge of the field, looking along +y and 3 degrees
+    // down: the horizon lies a little above the image's middle.
+    const double look = 100, pitch = 3 * std::numbers::pi / 180;
+    scene.cam.position = {0, 0, float(params.camera_height)};
+    scene.cam.look_at = {0, float(look), float(params.camera_height - look * std::tan(pitch))};
+    scene.cam.up = {0, 0, 1};
+    scene.cam.fov_deg = 40;
+    scene.cam.width = params.width;
+    scene.cam.height = params.height;
+    scene.settings.spp = params.spp;
+    scene.settings.seed = params.seed;
+    scene.settings.background = vec3f{0.55f, 0.7f, 0.9f};
+    scene.sun.direction = {0.3f, -0.5f, 0.8f};
+    scene.sun.color = {1, 0.95f, 0.85f};
+    scene.sky = {0.25f, 0.3f, 0.4f};
+
+    // Per-object pruning keys. Albedo contrast without visible area: the
+    // calibrated defaults (shaded contrast, visible area) cost an unpruned
+    // pre-pass of every object, and their calibration is one per image, not
+    // per instance, so a scene of thousands of instances turns them off.
+    auto object = [&folder](const std::string& file, const std::array<float, 12>& m) {
+        render_object o;
+        o.file = (folder / file).string();
+        o.transform = m;
+        o.params.h = 3;
+        o.contrast = contrast_mode::albedo;
+        o.visible_area = false;
+        return o;
+    };
+    if (params.ground) {
+        scene.objects.push_back(object(ground_file(stem), {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0}));
+        scene.objects.back().prune = false;
+    }
+    for (const landscape_instance& inst : layout.instances) {
+        const double c = inst.scale * std::cos(inst.rotation), s = inst.scale * std::sin(inst.rotation);
+        render_object o = object(species_file(stem, inst.species),
+                                 {float(c), float(-s), 0, float(inst.x), float(s), float(c), 0, float(inst.y), 0, 0,
+                                  float(inst.scale), 0});
+        if (params.variation > 0) o.variation = {inst.bend, 0.5 * params.variation, inst.variation_seed};
+        scene.objects.push_back(std::move(o));
+    }
+    return scene;
+}
 
 plant_params landscape_species(const landscape_params& params, uint64_t species) {
     landscape_rng r{{params.seed * 0x9e3779b97f4a7c15ull + species * 0xd1b54a32d192ed03ull + 1}};
@@ -127,12 +180,12 @@ landscape_stats write_landscape(const std::string& scene_path, const landscape_p
         prepare_params prepare;
         prepare.seed = plant.seed;
         element_set set = prepare_elements(generate_plant(plant), prepare);
-        names.push_back(stem + ".species" + std::to_string(s) + ".sprune");
+        names.push_back(species_file(stem, s));
         species_leaves.push_back(set.elements.size());
         write_sprune((folder / names.back()).string(), set, {prepare.order, prepare.seed});
         stats.files.push_back((folder / names.back()).string());
     }
-    std::string ground_name = stem + ".ground.sprune";
+    std::string ground_name = ground_file(stem);
     if (params.ground) {
         prepare_params prepare;
         prepare.type = "ground";
@@ -142,43 +195,8 @@ landscape_stats write_landscape(const std::string& scene_path, const landscape_p
         stats.files.push_back((folder / ground_name).string());
     }
 
-    using json = nlohmann::json;
-    json root;
-    // Standing at the near edge of the field, looking along +y and 3 degrees
-    // down: the horizon lies a little above the image's middle.
-    double look = 100, pitch = 3 * std::numbers::pi / 180;
-    root["camera"] = {{"position", vec(0, 0, params.camera_height)},
-                      {"look_at", vec(0, look, params.camera_height - look * std::tan(pitch))},
-                      {"up", vec(0, 0, 1)},
-                      {"fov", 40}};
-    root["image"] = {{"width", params.width}, {"height", params.height}, {"spp", params.spp},
-                     {"seed", params.seed}, {"background", vec(0.55, 0.7, 0.9)}};
-    root["sun"] = {{"direction", vec(0.3, -0.5, 0.8)}, {"color", vec(1, 0.95, 0.85)}};
-    root["sky"] = {{"color", vec(0.25, 0.3, 0.4)}};
-
-    // Per-object pruning keys. Albedo contrast without visible area: the
-    // calibrated defaults (shaded contrast, visible area) cost an unpruned
-    // pre-pass of every object, and their calibration is one per image, not
-    // per instance, so a scene of thousands of instances turns them off.
-    auto object = [](const std::string& file, const std::array<double, 12>& m) {
-        return json{{"file", file}, {"transform", m}, {"h", 3}, {"contrast", "albedo"}, {"visible_area", false}};
-    };
-    json objects = json::array();
-    if (params.ground) {
-        json g = object(ground_name, {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0});
-        g["prune"] = false;
-        objects.push_back(g);
-    }
-    for (const landscape_instance& inst : layout.instances) {
-        double c = inst.scale * std::cos(inst.rotation), s = inst.scale * std::sin(inst.rotation);
-        json o = object(names[inst.species], {c, -s, 0, inst.x, s, c, 0, inst.y, 0, 0, inst.scale, 0});
-        if (params.variation > 0)
-            o["variation"] = {{"bend", inst.bend}, {"jitter", 0.5 * params.variation}, {"seed", inst.variation_seed}};
-        objects.push_back(std::move(o));
-        stats.instance_leaves += species_leaves[inst.species];
-    }
-    root["objects"] = std::move(objects);
-    write_text_file(scene_path, root.dump(1) + "\n");
+    write_scene_json(scene_path, landscape_scene(scene_path, params, layout));
+    for (const landscape_instance& inst : layout.instances) stats.instance_leaves += species_leaves[inst.species];
     stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return stats;
 }

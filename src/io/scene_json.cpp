@@ -1,6 +1,6 @@
-// JSON scenes for `sprune render`, and the render stats as JSON.
+// JSON scenes (sprune/scene_json.h): read, and written.
 //
-// A scene (every key optional except objects[].file; defaults as in render.h):
+// A scene (every key optional except objects[].file; defaults as in scene.h):
 //   {
 //     "camera": {"position": [x, y, z], "look_at": [x, y, z], "up": [0, 0, 1], "fov": 40},
 //               or, for a sequence (sequence.h), keyframes instead of position and look_at:
@@ -34,6 +34,7 @@
 // key's path ("scene.json: objects[0].transform: ...").
 #include <algorithm>
 #include <cfloat>
+#include <charconv>
 #include <climits>
 #include <cmath>
 #include <filesystem>
@@ -44,8 +45,7 @@
 #include <sstream>
 
 #include "sprune/file.h"
-#include "sprune/render/render.h"
-#include "sprune/render/sequence.h"
+#include "sprune/scene_json.h"
 #include "sprune/text_file.h"
 
 namespace sprune {
@@ -383,81 +383,100 @@ render_sequence read_sequence_json(const std::string& path) {
 
 render_scene read_scene_json(const std::string& path) { return read_sequence_json(path).scene; }
 
-std::string stats_json(const render_stats& s) {
-    auto object = [&s](const object_render_stats& o) {
-        json j = {{"file", o.file},           {"elements_total", o.elements_total},
-                  {"elements_loaded", o.elements_loaded}, {"triangles", o.triangles},
-                  {"u", o.u},                 {"alpha", o.alpha},
-                  {"k", o.k},                 {"k1", o.k1},
-                  {"z", o.z},                 {"kmax", o.kmax},
-                  {"distance", o.distance}};
-        if (!o.mean_shaded.empty()) {
-            json means = json::array();
-            for (vec3f c : o.mean_shaded) means.push_back({c.x, c.y, c.z});
-            j["mean_shaded"] = means;
-            json pruned = json::array();
-            for (vec3f c : o.mean_pruned) pruned.push_back({c.x, c.y, c.z});
-            j["mean_pruned"] = pruned;
-        }
-        if (o.prepass_coverage[0] > 0) {
-            j["area_factor"] = o.area_factor;
-            j["prepass_coverage"] = {o.prepass_coverage[0], o.prepass_coverage[1], o.prepass_coverage[2]};
-            j["prepass_variance"] = {o.prepass_variance[0], o.prepass_variance[1]};
-        }
-        j["calibration"] = o.calibration;
-        if (o.calibration == "table") {
-            j["area_factor"] = o.area_factor;
-            j["table_k"] = {o.table_k_unpruned, o.table_k_pruned};
-            j["table_k_effective"] = {o.table_k_effective_unpruned, o.table_k_effective_pruned};
-        }
-        if (o.chunks > 0) {
-            j["chunks"] = o.chunks;
-            j["chunk_u"] = {o.chunk_u_min, o.chunk_u_max};
-        }
-        if (s.counted) {
-            j["counted_k"] = o.counted_k;
-            j["effective_k"] = o.effective_k;
-            j["pooled_k"] = o.pooled_k;
-            j["counted_pixels"] = o.counted_pixels;
-        }
-        return j;
-    };
-    json j = {{"elements_total", s.elements_total},
-              {"elements_loaded", s.elements_loaded},
-              {"triangles", s.triangles},
-              {"build_seconds", s.build_seconds},
-              {"prepass_seconds", s.prepass_seconds},
-              {"render_seconds", s.render_seconds},
-              {"rays", s.rays},
-              {"rays_per_second", s.rays_per_second},
-              {"embree_bytes", s.embree_bytes},
-              {"embree_bytes_current", s.embree_bytes_current},
-              {"peak_rss_bytes", s.peak_rss_bytes},
-              {"vertex_bytes", s.vertex_bytes},
-              {"mapped_bytes", s.mapped_bytes},
-              {"estimated_bytes", s.estimated_bytes},
-              {"estimated_prepass_bytes", s.estimated_prepass_bytes},
-              {"memory_budget", s.memory_budget},
-              {"compact", s.compact},
-              {"prototypes", s.prototypes},
-              {"instances", s.instances},
-              {"elements_stored", s.elements_stored},
-              {"spp", s.spp},
-              {"width", s.width},
-              {"height", s.height}};
-    // The first object's plan at the top level (the one-object case's keys).
-    const object_render_stats first = s.objects.empty() ? object_render_stats{} : s.objects.front();
-    for (const char* key : {"u", "alpha", "k", "k1", "z", "kmax"}) j[key] = object(first)[key];
-    if (s.counted) {
-        j["counted_k"] = first.counted_k;
-        j["effective_k"] = first.effective_k;
-        j["pooled_k"] = first.pooled_k;
-        j["counted_pixels"] = first.counted_pixels;
+namespace {
+
+// Numbers that read back as they were: a float as the shortest decimal
+// that gives it back ("0.55", not 0.550000011920929), held as the double
+// nearest that decimal, which the JSON writer prints as briefly.
+struct scene_writer {
+    const std::string& path;
+
+    json number(double v, const char* key) const {
+        if (!std::isfinite(v))
+            throw error(path + ": cannot write " + key + " = " + short_number(v) + " (JSON numbers are finite)");
+        return json(v);
     }
-    json list = json::array();
-    for (const auto& o : s.objects) list.push_back(object(o));
-    j["objects"] = list;
-    return j.dump(2);
+    json number(float v, const char* key) const {
+        number(double(v), key);
+        char text[32];
+        const char* end = std::to_chars(text, text + sizeof text, v).ptr;
+        double shortest = 0;
+        std::from_chars(text, end, shortest);
+        return json(float(shortest) == v ? shortest : double(v));
+    }
+    json vector3(vec3f v, const char* key) const {
+        return json::array({number(v.x, key), number(v.y, key), number(v.z, key)});
+    }
+    // As read_scene_json reads it back: relative to the scene's folder where
+    // it lies in it, else absolute.
+    std::string file_name(const std::string& file) const {
+        const std::filesystem::path folder = std::filesystem::path(path).parent_path(), name(file);
+        if (folder.empty()) return file;
+        const std::filesystem::path inside = name.lexically_relative(folder);
+        if (!inside.empty() && *inside.begin() != ".." && inside != ".") return inside.string();
+        return name.is_absolute() ? file : std::filesystem::absolute(name).lexically_normal().string();
+    }
+
+    json object(const render_object& o) const {
+        const render_object d;  // a key is written where o differs from these
+        json j;
+        j["file"] = file_name(o.file);
+        if (o.transform != d.transform) {
+            json m = json::array();
+            for (float v : o.transform) m.push_back(number(v, "transform"));
+            j["transform"] = std::move(m);
+        }
+        if (o.prune != d.prune) j["prune"] = o.prune;
+        if (o.u != d.u) j["u"] = number(o.u, "u");
+        if (o.z != d.z) j["z"] = number(o.z, "z");
+        if (o.params.h != d.params.h) j["h"] = number(o.params.h, "h");
+        if (o.params.transition != d.params.transition) j["transition"] = number(o.params.transition, "transition");
+        if (o.kmax_given) j["kmax"] = number(o.params.kmax, "kmax");
+        if (o.params.k1 != d.params.k1) j["k1"] = number(o.params.k1, "k1");
+        if (o.params.area != d.params.area) j["area"] = o.params.area;
+        if (o.params.exact_area != d.params.exact_area) j["exact_area"] = o.params.exact_area;
+        if (o.contrast != d.contrast) j["contrast"] = to_string(o.contrast);
+        if (o.visible_area != d.visible_area) j["visible_area"] = o.visible_area;
+        if (o.use_table != d.use_table) j["use_table"] = o.use_table;
+        if (o.chunks != d.chunks) j["chunks"] = o.chunks;
+        if (o.fade != d.fade) j["fade"] = to_string(o.fade);
+        const element_variation& v = o.variation;
+        if (v.bend != d.variation.bend || v.jitter != d.variation.jitter || v.seed != d.variation.seed)
+            j["variation"] = {{"bend", number(v.bend, "variation.bend")},
+                              {"jitter", number(v.jitter, "variation.jitter")},
+                              {"seed", v.seed}};
+        return j;
+    }
+};
+
+}  // namespace
+
+void write_scene_json(const std::string& path, const render_scene& scene) {
+    if (scene.objects.empty()) throw error(path + ": a scene needs at least one object");
+    const scene_writer w{path};
+    const camera& c = scene.cam;
+    const render_settings& s = scene.settings;
+    const render_settings d;
+    json root;
+    root["camera"] = {{"position", w.vector3(c.position, "camera.position")},
+                      {"look_at", w.vector3(c.look_at, "camera.look_at")},
+                      {"up", w.vector3(c.up, "camera.up")},
+                      {"fov", w.number(c.fov_deg, "camera.fov")}};
+    json image = {{"width", c.width}, {"height", c.height}, {"spp", s.spp}, {"seed", s.seed}};
+    if (s.background) image["background"] = w.vector3(*s.background, "image.background");
+    if (s.compact != d.compact) image["compact"] = to_string(s.compact);
+    if (s.prepass_divisor != d.prepass_divisor) image["prepass_divisor"] = s.prepass_divisor;
+    if (s.memory_budget != d.memory_budget) image["memory_budget"] = s.memory_budget;
+    if (s.instancing != d.instancing) image["instancing"] = to_string(s.instancing);
+    if (s.u_levels != d.u_levels) image["u_levels"] = s.u_levels;
+    root["image"] = std::move(image);
+    root["sun"] = {{"direction", w.vector3(scene.sun.direction, "sun.direction")},
+                   {"color", w.vector3(scene.sun.color, "sun.color")}};
+    root["sky"] = {{"color", w.vector3(scene.sky, "sky.color")}};
+    json objects = json::array();
+    for (const render_object& o : scene.objects) objects.push_back(w.object(o));
+    root["objects"] = std::move(objects);
+    write_text_file(path, root.dump(1) + "\n");
 }
 
 }  // namespace sprune
