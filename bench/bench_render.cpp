@@ -48,7 +48,7 @@ void render_plant(benchmark::State& state, double u, compact_mode compact) {
     render_object object;
     object.file = plant_path();
     if (u >= 1) object.prune = false;
-    else object.u = u;
+    else object.view.u = u;
     scene.objects.push_back(object);
     double rays_per_second = 0, build = 0, embree = 0;
     uint64_t loaded = 0;

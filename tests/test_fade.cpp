@@ -46,7 +46,7 @@ render_scene grid_scene(const std::string& file, double u, double transition, fa
     s.settings.progress = false;
     render_object o;
     o.file = file;
-    o.u = u;
+    o.view.u = u;
     o.params.transition = transition;
     o.contrast = contrast_mode::off;
     o.visible_area = false;

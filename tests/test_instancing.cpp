@@ -97,7 +97,7 @@ TEST_F(Instancing, UnprunedInstancesMatchFlattenedCopies) {
 TEST_F(Instancing, PrunedAtALevelMatchesFlattenedWithPerInstanceContrast) {
     render_scene s = row_scene(plant_, 4, 3.0);
     for (auto& o : s.objects) {
-        o.z = o.params.h;
+        o.view.z = o.params.h;
         o.kmax_given = true;  // a kmax above u k: alpha = sqrt(u) (equation 17), not 1
         o.params.kmax = 1e4;
     }
@@ -130,7 +130,7 @@ TEST_F(Instancing, AlbedoAlphaIsTheSquareRootOfU) {
     for (expected e : {expected{0.5, 0.70710678118654752}, expected{0.25, 0.5}, expected{0.125, 0.35355339059327376}}) {
         render_scene s = row_scene(plant_, 1, 0);
         s.cam.width = s.cam.height = 16;
-        s.objects[0].u = e.u;
+        s.objects[0].view.u = e.u;
         s.objects[0].kmax_given = true;
         s.objects[0].params.kmax = 1e9;
         render_result r = render(s);
@@ -221,9 +221,9 @@ TEST_F(Instancing, VariationIsTheSameForAPrefix) {
     s.objects[0].contrast = contrast_mode::off;
     s.objects[0].params.area = false;
     s.objects[0].params.transition = 0;
-    s.objects[0].u = 1;
+    s.objects[0].view.u = 1;
     render_result whole = render(s);
-    s.objects[0].u = 0.5;
+    s.objects[0].view.u = 0.5;
     render_result half = render(s);
     uint64_t covered = 0, outside = 0;
     for (int y = 0; y < whole.img.height; ++y)

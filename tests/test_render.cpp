@@ -268,7 +268,7 @@ TEST(Render, DeterministicAcrossThreadCounts) {
         s.settings.spp = 3;
         render_object o;
         o.file = plant;
-        o.u = 0.3;
+        o.view.u = 0.3;
         o.contrast = mode;
         s.objects.push_back(o);
         s.settings.threads = 1;
@@ -303,7 +303,7 @@ TEST(Render, PruneOffEqualsUOne) {
     s.objects[0].prune = false;
     render_result off = render(s);
     s.objects[0].prune = true;
-    s.objects[0].u = 1;
+    s.objects[0].view.u = 1;
     render_result one = render(s);
     EXPECT_EQ(off.img.rgba, one.img.rgba);
     EXPECT_NE(off.img.rgba, pruned.img.rgba);
@@ -365,7 +365,7 @@ static render_scene calibrated_plant_scene(const std::string& plant) {
     s.settings.prepass_divisor = 1;
     render_object o;
     o.file = plant;
-    o.u = 0.1;
+    o.view.u = 0.1;
     s.objects.push_back(o);
     return s;
 }
@@ -656,6 +656,13 @@ TEST(Render, BadInputsAreCleanErrors) {
     s.cam.width = 8;
     s.cam.look_at = s.cam.position;
     expect_error([&] { render(s); }, "look_at");
+    s.cam.look_at = {0, 0, 0};
+    // An object's view forces at most one of u and z, and no distance beside
+    // it (the camera's position gives the distance).
+    s.objects[0].view = {.u = 0.5, .z = 4};
+    expect_error([&] { render(s); }, "give at most one of u and z");
+    s.objects[0].view = {.u = 0.5, .distance = 10};
+    expect_error([&] { render(s); }, "a forced u or z takes no distance");
     s = facing_scene(dir / "gone.sprune", 8, 8, 2);
     expect_error([&] { render(s); }, "gone.sprune");
 
@@ -720,7 +727,7 @@ TEST(Render, CalibrationEdgeCases) {
     EXPECT_EQ(g.area_factor, b.area_factor);  // coverage does not see colours at all
 
     s.settings.background = {0, 0, 0};
-    s.objects[0].u = 0.01;  // 1/u over-covers most here: the factor must move, not stay 1
+    s.objects[0].view.u = 0.01;  // 1/u over-covers most here: the factor must move, not stay 1
     render_result strong = render(s);
     const object_render_stats& st = strong.stats.objects[0];
     // The model's factor, solved apart from the renderer on the same pixels
@@ -735,7 +742,7 @@ TEST(Render, CalibrationEdgeCases) {
     std::printf("u 0.01: area factor %.6g (the model's %.6g), coverage unpruned %.4f, 1/u %.4f, factor %.4f\n",
                 st.area_factor, expected, st.prepass_coverage[0], st.prepass_coverage[1], st.prepass_coverage[2]);
 
-    s.objects[0].u = 0.1;
+    s.objects[0].view.u = 0.1;
     s.settings.prepass_divisor = 4;
     s.cam.height = 1;  // under two strides of the pre-pass: shot whole
     render_result thin = render(s);
@@ -859,7 +866,7 @@ TEST(Render, MemoryEstimateMatchesMeasured) {
             s.settings.progress = false;
             s.objects[0].contrast = contrast_mode::albedo;
             s.objects[0].visible_area = false;
-            s.objects[0].u = u;
+            s.objects[0].view.u = u;
             memory_estimate e = estimate_render_memory(s, false);
             render_result r = render(s);
             const render_stats& st = r.stats;
@@ -879,7 +886,7 @@ TEST(Render, MemoryEstimateMatchesMeasured) {
     }
     // Unpruned: every object whole, whatever the scene asks.
     render_scene s = facing_scene(plant, 48, 48, 2);
-    s.objects[0].u = 0.1;
+    s.objects[0].view.u = 0.1;
     memory_estimate whole = estimate_render_memory(s, true), pruned = estimate_render_memory(s, false);
     EXPECT_EQ(whole.triangles, 40000u);
     EXPECT_EQ(pruned.triangles, whole.triangles);  // calibrated: the pre-pass loads it whole

@@ -55,8 +55,8 @@ void expect_same(const render_scene& a, const render_scene& b) {
         EXPECT_EQ(o.file, p.file);
         EXPECT_EQ(o.transform, p.transform);
         EXPECT_EQ(o.prune, p.prune);
-        EXPECT_EQ(o.u, p.u);
-        EXPECT_EQ(o.z, p.z);
+        EXPECT_EQ(o.view.u, p.view.u);
+        EXPECT_EQ(o.view.z, p.view.z);
         EXPECT_EQ(o.params.h, p.params.h);
         EXPECT_EQ(o.params.transition, p.params.transition);
         EXPECT_EQ(o.kmax_given, p.kmax_given);
@@ -119,7 +119,7 @@ TEST(SceneJson, WrittenSceneReadsBackTheSame) {
     every.file = plant;
     every.transform = {0.8f, -0.6f, 0, 12.345678f, 0.6f, 0.8f, 0, -3.1f, 0, 0, 1.0f / 3, 0.5f};
     every.prune = false;
-    every.u = 0.123456789;
+    every.view.u = 0.123456789;
     every.params.h = 2.5;
     every.params.transition = 0.2;
     every.params.kmax = 17;
@@ -134,7 +134,7 @@ TEST(SceneJson, WrittenSceneReadsBackTheSame) {
     every.variation = {0.3, 0.2, 99};
     render_object chunked;
     chunked.file = other;
-    chunked.z = 7.5;
+    chunked.view.z = 7.5;
     chunked.chunks = true;
     chunked.contrast = contrast_mode::albedo;
     scene.objects = {plain, every, chunked};

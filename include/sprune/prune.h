@@ -87,13 +87,15 @@ struct prune_plan {
     std::vector<double> type_factor;   // extra area factor per type (exact_area), else 1
 };
 
-// What the view asks for: exactly one of u, z, distance.
+// What the view asks for: exactly one of u, z and distance (0: not given).
+// The command line's --u, --z, --distance, --fov and --height fill one, and
+// a renderer's object carries one (scene.h's render_object::view).
 struct view_spec {
-    double u = 0;         // > 0: force this fraction
-    double z = 0;         // > 0: this scaled distance
-    double distance = 0;  // > 0: world distance, with fov and height
-    double fov_deg = 40;
-    int height_px = 1080;
+    double u = 0;          // > 0: force this fraction kept, (0, 1]
+    double z = 0;          // > 0: this scaled distance (z = 1: an element spans one pixel), finite
+    double distance = 0;   // > 0: the camera's distance in world units, finite; z from it (z_from_distance)
+    double fov_deg = 40;   // with distance: the vertical field of view in degrees, (0, 180)
+    int height_px = 1080;  // with distance: the image height in pixels, >= 1
 };
 
 // Makes a plan for an object whose types, element count, bounds are given.

@@ -92,8 +92,18 @@ struct render_object {
     prune_params params;  // params.contrast is ignored: contrast below decides
     bool kmax_given = false;  // false: params.kmax is set to the samples per pixel m * m
     bool prune = true;        // false: u forced to 1 (everything, uncorrected)
-    double u = 0;             // > 0: force this fraction kept (instead of z from the camera)
-    double z = 0;             // > 0: force this scaled distance
+    // What the object is pruned for (prune.h's view_spec), handed to
+    // make_plan as it is where it forces the plan:
+    //   view.u > 0: keep this fraction, (0, 1];
+    //   view.z > 0: prune for this scaled distance (z = 1: an element is one
+    //               pixel across); at most one of u and z.
+    // With neither (the default) the camera decides: z from its distance to
+    // the transformed bounds centre, its fov and image height, and the
+    // element size scaled by the transform. view.distance, fov_deg and
+    // height_px are the camera's to say and are not read (`sprune render
+    // --distance` places the camera); render() refuses a distance beside a
+    // forced u or z.
+    view_spec view;
     // The defaults are the measured best (Figure 2): shaded contrast and
     // visible area. Both cost an unpruned pre-pass of the object.
     contrast_mode contrast = contrast_mode::shaded;

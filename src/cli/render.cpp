@@ -56,8 +56,7 @@ render_scene scene_from_flags(const render_flags& f, const CLI::App& c) {
     obj.file = f.input;
     obj.params = f.params;
     obj.kmax_given = c.count("--kmax") > 0;
-    obj.u = f.view.u;
-    obj.z = f.view.z;
+    obj.view = f.view;  // a forced u or z; the distance places the camera below
     sprune_reader file(f.input);  // only the header: the bounds place the camera
     vec3f centre = file.info().bounds.center();
     double distance = f.view.distance;

@@ -207,10 +207,12 @@ struct scene_reader {
             check_world_bounds(o, where + ".transform");
         }
         if (j.contains("prune")) o.prune = boolean(j["prune"], where + ".prune");
-        if (j.contains("u")) o.u = number(j["u"], where + ".u");
-        if (o.u != 0 && !(o.u > 0 && o.u <= 1)) fail(where + ".u", "must be in (0, 1] (got " + short_number(o.u) + ")");
-        if (j.contains("z")) o.z = number(j["z"], where + ".z");
-        if (o.z < 0) fail(where + ".z", "must be > 0 (got " + short_number(o.z) + ")");
+        view_spec& view = o.view;
+        if (j.contains("u")) view.u = number(j["u"], where + ".u");
+        if (view.u != 0 && !(view.u > 0 && view.u <= 1))
+            fail(where + ".u", "must be in (0, 1] (got " + short_number(view.u) + ")");
+        if (j.contains("z")) view.z = number(j["z"], where + ".z");
+        if (view.z < 0) fail(where + ".z", "must be > 0 (got " + short_number(view.z) + ")");
         if (j.contains("h")) o.params.h = number(j["h"], where + ".h");
         if (j.contains("transition")) o.params.transition = number(j["transition"], where + ".transition");
         if (j.contains("kmax")) {
@@ -236,7 +238,7 @@ struct scene_reader {
                   o.variation.jitter <= 10))
                 fail(at, "bend and jitter must be numbers in [0, 10]");
         }
-        if (o.u != 0 && o.z != 0) fail(where, "give at most one of u and z");
+        if (view.u != 0 && view.z != 0) fail(where, "give at most one of u and z");
         try {
             validate(o.params);
         } catch (const error& e) {
@@ -427,8 +429,8 @@ struct scene_writer {
             j["transform"] = std::move(m);
         }
         if (o.prune != d.prune) j["prune"] = o.prune;
-        if (o.u != d.u) j["u"] = number(o.u, "u");
-        if (o.z != d.z) j["z"] = number(o.z, "z");
+        if (o.view.u != d.view.u) j["u"] = number(o.view.u, "u");
+        if (o.view.z != d.view.z) j["z"] = number(o.view.z, "z");
         if (o.params.h != d.params.h) j["h"] = number(o.params.h, "h");
         if (o.params.transition != d.params.transition) j["transition"] = number(o.params.transition, "transition");
         if (o.kmax_given) j["kmax"] = number(o.params.kmax, "kmax");

@@ -166,7 +166,7 @@ figure2_result make_figure2(const figure2_params& p) {
             scene.cam.position = centre - vec3f{0, float(near_distance), 0};
             render_object o = make_object(file, result.h, variants[i]);
             if (row.id != "a") {
-                o.u = row.u;
+                o.view.u = row.u;
                 o.visible_area = false;
                 o.area_factor = row.area_factor;
                 if (o.contrast == contrast_mode::shaded) o.contrast = contrast_mode::albedo;

@@ -242,7 +242,7 @@ render_scene figure7_scene(const figure7_view& v, double z, bool pruned) {
     o.file = v.file;
     o.params.h = v.h;
     if (pruned) {
-        o.z = z;  // what the camera's distance gives, without float rounding
+        o.view.z = z;  // what the camera's distance gives, without float rounding
         o.contrast = contrast_mode::albedo;
         o.visible_area = false;
     } else {

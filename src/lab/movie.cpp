@@ -240,7 +240,7 @@ movie_result make_recede_movie(const movie_params& params) {
                 render_scene scene = figure7_scene(view, z, v.prune);
                 scene.settings.progress = false;
                 render_object& o = scene.objects.front();
-                if (v.prune) o.z = plan_z;
+                if (v.prune) o.view.z = plan_z;
                 o.params.transition = v.transition;
                 o.fade = v.fade;
                 return render(scene);

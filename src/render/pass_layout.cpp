@@ -56,19 +56,17 @@ object_plan plan_object(const render_object& spec, const render_scene& scene, co
     int m = scene.settings.spp;
     if (!spec.kmax_given) params.kmax = double(m) * m;
     params.contrast = spec.contrast != contrast_mode::off;
-    view_spec view;
     p.unpruned = !spec.prune || (pass == pass_kind::prepass && needs_calibration(spec));
-    if (spec.u > 0) {
-        view.u = spec.u;
-    } else if (spec.z > 0) {
-        view.z = spec.z;
-    } else {
-        // k1 is scale-free (n over covered pixels, both in element sizes), so
-        // only z needs the world element size; make_plan estimates k1.
+    // The object's view as it is where it forces u or z; else the camera's z.
+    // k1 is scale-free (n over covered pixels, both in element sizes), so
+    // only z needs the world element size; make_plan estimates k1.
+    const bool forced = spec.view.u > 0 || spec.view.z > 0;
+    view_spec from_camera;
+    if (!forced) {
         double z = z_from_distance(p.distance, scene.cam.fov_deg, scene.cam.height, element_size);
-        view.z = std::max(z, 1e-9);  // a camera at the centre: z -> 0, nothing pruned
+        from_camera.z = std::max(z, 1e-9);  // a camera at the centre: z -> 0, nothing pruned
     }
-    p.plan = make_plan(info.types, info.element_count, info.bounds, view, params);
+    p.plan = make_plan(info.types, info.element_count, info.bounds, forced ? spec.view : from_camera, params);
     p.asked = p.plan;
     if (p.unpruned) p.plan = make_plan(info.types, info.element_count, info.bounds, {.u = 1}, params);
     if (spec.table_in_use && !p.unpruned) look_up_table(p, spec, scene, info, p.plan.region.u);

@@ -119,8 +119,12 @@ void validate(const render_scene& scene) {
     if (s.threads < 0) throw error("threads must be >= 0");
     check("u levels", u_levels_problem(s.u_levels));
     for (const render_object& o : scene.objects) {
-        if (o.u != 0 && !(o.u > 0 && o.u <= 1)) throw error(o.file + ": u must be in (0, 1]");
-        if (o.z != 0 && !(o.z > 0 && std::isfinite(o.z))) throw error(o.file + ": z must be > 0");
+        const view_spec& v = o.view;
+        if (v.u != 0 && !(v.u > 0 && v.u <= 1)) throw error(o.file + ": u must be in (0, 1]");
+        if (v.z != 0 && !(v.z > 0 && std::isfinite(v.z))) throw error(o.file + ": z must be > 0");
+        if (v.u != 0 && v.z != 0) throw error(o.file + ": give at most one of u and z");
+        if ((v.u != 0 || v.z != 0) && v.distance != 0)
+            throw error(o.file + ": a forced u or z takes no distance (the camera gives the distance)");
         if (!(o.alpha >= 0 && o.alpha <= 1)) throw error(o.file + ": alpha must be in (0, 1], or 0 for the formula");
         if (!(o.area_factor > 0 && std::isfinite(o.area_factor)))
             throw error(o.file + ": area factor must be a finite number > 0");

@@ -46,7 +46,7 @@ int main(int argc, char** argv) {
         scene.settings.progress = false;
         sprune::render_object object;
         object.file = argv[1];
-        object.u = view.u;
+        object.view = view;
         object.params = params;
         object.contrast = sprune::contrast_mode::albedo;  // no calibration pre-pass
         object.visible_area = false;
