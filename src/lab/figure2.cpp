@@ -24,8 +24,8 @@ namespace {
 struct variant {
     const char* id;
     const char* label;
-    const char* area;      // off, on (1/u), visible
-    const char* contrast;  // off, albedo, shaded
+    const char* area;  // off, on (1/u), visible; "-" for the unpruned reference
+    contrast_mode contrast;
     bool measured = false;  // visible area and shaded contrast from the unpruned pre-passes, not the table
 };
 
@@ -33,14 +33,14 @@ struct variant {
 // between them. visible and shaded take the file's calibration table (the
 // renderer's defaults) unless measured.
 constexpr variant variants[] = {
-    {"a", "(a) unpruned", "-", "-"},
-    {"b", "(b) pruned, no correction", "off", "off"},
-    {"c", "(c) area correction", "visible", "off"},
-    {"d", "(d) area and contrast correction", "visible", "shaded"},
-    {"dm", "(d) measured (pre-passes)", "visible", "shaded", true},
-    {"c1", "step: area 1/u only (the paper's)", "on", "off"},
-    {"d1", "step: area 1/u, albedo contrast (the paper's)", "on", "albedo"},
-    {"d2", "step: visible area, albedo contrast", "visible", "albedo"},
+    {"a", "(a) unpruned", "-", contrast_mode::off},
+    {"b", "(b) pruned, no correction", "off", contrast_mode::off},
+    {"c", "(c) area correction", "visible", contrast_mode::off},
+    {"d", "(d) area and contrast correction", "visible", contrast_mode::shaded},
+    {"dm", "(d) measured (pre-passes)", "visible", contrast_mode::shaded, true},
+    {"c1", "step: area 1/u only (the paper's)", "on", contrast_mode::off},
+    {"d1", "step: area 1/u, albedo contrast (the paper's)", "on", contrast_mode::albedo},
+    {"d2", "step: visible area, albedo contrast", "visible", contrast_mode::albedo},
 };
 
 render_object make_object(const std::string& file, double h, const variant& v) {
@@ -53,10 +53,10 @@ render_object make_object(const std::string& file, double h, const variant& v) {
         o.contrast = contrast_mode::off;
         return o;
     }
-    std::string area = v.area, contrast = v.contrast;
+    std::string area = v.area;
     o.params.area = area != "off";
     o.visible_area = area == "visible";
-    o.contrast = parse_contrast_mode(contrast);
+    o.contrast = v.contrast;
     o.use_table = !v.measured;
     return o;
 }
@@ -146,7 +146,7 @@ figure2_result make_figure2(const figure2_params& p) {
         row.id = v.id;
         row.label = v.label;
         row.area = v.area;
-        row.contrast = v.contrast;
+        row.contrast = std::string(v.id) == "a" ? "-" : to_string(v.contrast);
         const object_render_stats& o = r.stats.objects.front();
         row.calibration = o.calibration;
         row.kept = o.elements_loaded;
@@ -173,7 +173,7 @@ figure2_result make_figure2(const figure2_params& p) {
             scene.cam.position = centre - vec3f{0, float(near_distance), 0};
             render_object o = make_object(file, result.h, variants[i]);
             if (row.id != "a") {
-                o.u = row.u;
+                o.view.u = row.u;
                 o.visible_area = false;
                 o.area_factor = row.area_factor;
                 if (o.contrast == contrast_mode::shaded) o.contrast = contrast_mode::albedo;

@@ -27,54 +27,6 @@
 
 namespace sprune {
 
-const char* to_string(contrast_mode mode) {
-    switch (mode) {
-        case contrast_mode::off: return "off";
-        case contrast_mode::albedo: return "albedo";
-        case contrast_mode::shaded: return "shaded";
-    }
-    return "?";
-}
-
-contrast_mode parse_contrast_mode(const std::string& text) {
-    if (text == "off") return contrast_mode::off;
-    if (text == "albedo") return contrast_mode::albedo;
-    if (text == "shaded") return contrast_mode::shaded;
-    throw error("contrast must be off, albedo or shaded (got '" + text + "')");
-}
-
-const char* to_string(compact_mode mode) {
-    switch (mode) {
-        case compact_mode::automatic: return "auto";
-        case compact_mode::on: return "on";
-        case compact_mode::off: return "off";
-    }
-    return "?";
-}
-
-const char* to_string(instancing_mode mode) {
-    switch (mode) {
-        case instancing_mode::automatic: return "auto";
-        case instancing_mode::on: return "on";
-        case instancing_mode::off: return "off";
-    }
-    return "?";
-}
-
-instancing_mode parse_instancing_mode(const std::string& text) {
-    if (text == "auto") return instancing_mode::automatic;
-    if (text == "on") return instancing_mode::on;
-    if (text == "off") return instancing_mode::off;
-    throw error("instancing must be auto, on or off (got '" + text + "')");
-}
-
-compact_mode parse_compact_mode(const std::string& text) {
-    if (text == "auto") return compact_mode::automatic;
-    if (text == "on") return compact_mode::on;
-    if (text == "off") return compact_mode::off;
-    throw error("compact must be auto, on or off (got '" + text + "')");
-}
-
 uint64_t peak_rss_bytes() {
     rusage usage{};
     if (getrusage(RUSAGE_SELF, &usage) != 0) return 0;
@@ -167,8 +119,12 @@ void validate(const render_scene& scene) {
     if (s.threads < 0) throw error("threads must be >= 0");
     check("u levels", u_levels_problem(s.u_levels));
     for (const render_object& o : scene.objects) {
-        if (o.u != 0 && !(o.u > 0 && o.u <= 1)) throw error(o.file + ": u must be in (0, 1]");
-        if (o.z != 0 && !(o.z > 0 && std::isfinite(o.z))) throw error(o.file + ": z must be > 0");
+        const view_spec& v = o.view;
+        if (v.u != 0 && !(v.u > 0 && v.u <= 1)) throw error(o.file + ": u must be in (0, 1]");
+        if (v.z != 0 && !(v.z > 0 && std::isfinite(v.z))) throw error(o.file + ": z must be > 0");
+        if (v.u != 0 && v.z != 0) throw error(o.file + ": give at most one of u and z");
+        if ((v.u != 0 || v.z != 0) && v.distance != 0)
+            throw error(o.file + ": a forced u or z takes no distance (the camera gives the distance)");
         if (!(o.alpha >= 0 && o.alpha <= 1)) throw error(o.file + ": alpha must be in (0, 1], or 0 for the formula");
         if (!(o.area_factor > 0 && std::isfinite(o.area_factor)))
             throw error(o.file + ": area factor must be a finite number > 0");
@@ -181,42 +137,6 @@ void validate(const render_scene& scene) {
 }
 
 }  // namespace
-
-std::string spp_problem(int spp) {
-    return spp >= 1 && spp <= 64 ? "" : "must be in [1, 64] (got " + std::to_string(spp) + ")";
-}
-
-std::string image_side_problem(int pixels) {
-    return pixels >= 1 && pixels <= 1 << 16 ? "" : "must be in [1, 65536] (got " + std::to_string(pixels) + ")";
-}
-
-std::string fov_problem(double degrees) {
-    return degrees > 0 && degrees < 180 ? "" : "must be in (0, 180) degrees (got " + short_number(degrees) + ")";
-}
-
-std::string camera_problem(const camera& c) {
-    if (!is_finite(c.position) || !is_finite(c.look_at) || !is_finite(c.up))
-        return "position, look_at and up must be finite";
-    vec3f forward = c.look_at - c.position;
-    if (!(length(forward) > 0)) return "look_at must differ from its position";
-    if (!(length(cross(normalize(forward), normalize(c.up))) > 1e-6f))
-        return "up must not be parallel to the view direction";
-    return "";
-}
-
-std::string transform_problem(const std::array<float, 12>& m) {
-    for (float v : m)
-        if (!std::isfinite(v)) return "must be finite";
-    return affine{m}.scale() > 0 ? "" : "must be invertible";
-}
-
-std::string u_levels_problem(int levels) {
-    return levels >= 1 && levels <= 64 ? "" : "must be in [1, 64] (got " + std::to_string(levels) + ")";
-}
-
-std::string prepass_divisor_problem(int divisor) {
-    return divisor >= 1 ? "" : "must be at least 1 (got " + std::to_string(divisor) + ")";
-}
 
 render_result render(const render_scene& input) {
     validate(input);
