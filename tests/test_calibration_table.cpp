@@ -4,7 +4,6 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <cstring>
 #include <tuple>
 #include <nlohmann/json.hpp>
 
@@ -86,71 +85,6 @@ TEST(CalibrationTable, LookupInterpolatesLevelsInLogUAndKInLogLog) {
     EXPECT_NEAR(at(0.5, 1).sunlit_unpruned[0], 0.2, 1e-6);
     EXPECT_NEAR(at(0.5, 1).sunlit_pruned[0], 0.3, 1e-6);
     EXPECT_NEAR(at(0.5, 1).albedo_pruned[0].y, 0.2, 1e-6);
-}
-
-// The detail variances, where the table has them, give alpha: the
-// unpruned over the pruned variance at the render's N samples, each
-// interpolated in log-log over footprints and falling as z^-2 beyond them,
-// and never below equation 17's alpha from k (here above it throughout); a
-// table without them (version 1, or a level not measured) keeps equation
-// 17's alpha from k.
-TEST(CalibrationTable, DetailVariancesGiveAlphaAndOldTablesStillRead) {
-    calibration_table t = level_table();
-    const size_t D = 12;
-    const float detail[3][2] = {{0.10f, 0.01f}, {0.16f, 0.02f}, {0.25f, 0.04f}};  // [level][footprint 1, 4]
-    for (size_t l = 0; l < 3; ++l)
-        for (size_t f = 0; f < 2; ++f)
-            for (size_t d = 0; d < D; ++d) t.detail[(l * 2 + f) * D + d] = detail[l][f];
-    const vec3f view{0, 0, 1}, sun{0, 0.6f, 0.8f};
-    auto at = [&](const calibration_table& table, double u, double z, double kmax) {
-        return sprune::look_up(table, u, z, kmax, view, sun);
-    };
-    // N samples add each pixel's sampling noise, (8/9) (1 - 1/k_eff) / N; k_eff is
-    // 5 unpruned and 2.5 at u = 0.5 at z = 1, 80 and 40 at z = 4 (and 4 z^2 times
-    // those beyond: 320 and 160 at z = 8), 20 and 10 at z = 2 (log-log).
-    auto noise = [](double k_eff, double n) { return 8.0 / 9.0 * (1 - 1 / k_eff) / n; };
-    EXPECT_NEAR(at(t, 0.5, 1, 64).alpha, std::sqrt((0.10 + noise(5, 64)) / (0.16 + noise(2.5, 64))), 1e-5);
-    EXPECT_NEAR(at(t, 0.5, 4, 64).alpha, std::sqrt((0.01 + noise(80, 64)) / (0.02 + noise(40, 64))), 1e-5);
-    EXPECT_NEAR(at(t, 0.5, 2, 64).alpha,
-                std::sqrt((std::sqrt(0.10 * 0.01) + noise(20, 64)) / (std::sqrt(0.16 * 0.02) + noise(10, 64))), 1e-5);
-    EXPECT_NEAR(at(t, 0.5, 1, 16).alpha, std::sqrt((0.10 + noise(5, 16)) / (0.16 + noise(2.5, 16))), 1e-5);
-    // Beyond the largest footprint the expected colours' detail falls as z^-2.
-    EXPECT_NEAR(at(t, 0.5, 8, 64).detail_unpruned, 0.01 / 4 + noise(320, 64), 1e-7);
-    EXPECT_NEAR(at(t, 0.5, 8, 64).alpha, std::sqrt((0.01 / 4 + noise(320, 64)) / (0.02 / 4 + noise(160, 64))), 1e-5);
-    // Midway in log u between the levels 0.5 and 0.25: the geometric mean.
-    EXPECT_NEAR(at(t, std::sqrt(0.125), 1, 64).detail_pruned,
-                std::sqrt((0.16 + noise(2.5, 64)) * (0.25 + noise(1.25, 64))), 1e-6);
-    // Equation 17's alpha from k is still given, and is alpha where detail is missing.
-    const double from_k = std::sqrt((63.0 / 64 / 5 + 1.0 / 64) / (63.0 / 64 / 2.5 + 1.0 / 64));
-    EXPECT_NEAR(at(t, 0.5, 1, 64).alpha_from_k, from_k, 1e-6);
-    // Never below it: independent pixels are the most detail pruning can add.
-    calibration_table noisy = t;
-    for (size_t d = 0; d < D; ++d) noisy.detail[(1 * 2 + 0) * D + d] = 1.0f;
-    EXPECT_NEAR(at(noisy, 0.5, 1, 64).alpha, from_k, 1e-6);
-    EXPECT_LT(std::sqrt(at(noisy, 0.5, 1, 64).detail_unpruned / at(noisy, 0.5, 1, 64).detail_pruned), from_k);
-    calibration_table missing = t;
-    for (size_t d = 0; d < D; ++d) missing.detail[(1 * 2 + 0) * D + d] = 0;
-    EXPECT_NEAR(at(missing, 0.5, 1, 64).alpha, from_k, 1e-6);
-    EXPECT_EQ(at(missing, 0.5, 1, 64).detail_pruned, 0);
-    // A table of version 1 (no detail array) reads, as not measured.
-    std::vector<uint8_t> bytes = sprune::serialize(t);
-    const uint32_t one = 1;
-    std::memcpy(bytes.data() + 8, &one, 4);
-    bytes.resize(bytes.size() - 4 * t.detail.size());
-    const calibration_table old = sprune::parse_calibration(bytes, "v1");
-    EXPECT_EQ(old.detail, std::vector<float>(t.detail.size(), 0.0f));
-    EXPECT_NEAR(at(old, 0.5, 1, 64).alpha, from_k, 1e-6);
-    EXPECT_EQ(old.k_effective, t.k_effective);
-    // Version 3 is refused, naming what this sprune reads.
-    std::vector<uint8_t> future = sprune::serialize(t);
-    const uint32_t three = 3;
-    std::memcpy(future.data() + 8, &three, 4);
-    try {
-        sprune::parse_calibration(future, "v3");
-        ADD_FAILURE() << "version 3 read";
-    } catch (const sprune::error& e) {
-        EXPECT_NE(std::string(e.what()).find("table version 3 (this sprune reads 1 to 2)"), std::string::npos) << e.what();
-    }
 }
 
 TEST(CalibrationTable, BytesRoundTripAndDamageIsRefused) {
@@ -290,7 +224,7 @@ TEST(CalibrationTable, InstancesTakeTheTablesAreaFactor) {
 // unpruned and pruned: its effective k, counted among 16 x 16 samples, within
 // 15% of what a render of 16 x 16 samples counts (the spread of 20-150
 // counted pixels; measured 0.97-1.09, docs/results.md); and the alpha the
-// table computes from it, at the default 8 x 8 samples, within 0.05 (a third of
+// render takes from it, at the default 8 x 8 samples, within 0.05 (a third of
 // the detail-contrast goal's 15%; measured within 0.03) of the alpha of the
 // shares the render counts: alpha^2 is the ratio of the pixel variances, whose
 // factor is the pixels' mean sum(w_i^2) = 1 / pooled_k.
@@ -326,48 +260,8 @@ TEST(CalibrationTable, EffectiveKMatchesTheCounter) {
         const double shares_alpha =
             std::min(1.0, std::sqrt(pruned8["pooled_k"].get<double>() / unpruned8["pooled_k"].get<double>()));
         EXPECT_LT(shares_alpha, 0.95) << "at z " << z << " pruning must leave something for alpha to correct";
-        EXPECT_NEAR(pruned8["table_alpha_from_k"].get<double>(), shares_alpha, 0.05) << "at z " << z;
+        EXPECT_NEAR(pruned8["alpha"].get<double>(), shares_alpha, 0.05) << "at z " << z;
     }
-}
-
-// What calibrate measures as detail follows the physics it stands for. Where
-// elements are smaller than a pixel (unpruned, footprint 2: a pixel 2
-// elements across), neighbouring pixels average different elements, and the
-// variance of a pixel's expected colour less its 3 x 3 mean is that of
-// independent pixels: 8/9 of a pixel's variance, 1 / k_eff for +-1 colours
-// (k_eff the table's own count). Where the survivors are enlarged to a
-// pixel or more (u = 1/8, footprint 1), neighbours share them and the
-// detail falls well below that: the reason alpha takes it rather than k.
-TEST(CalibrationTable, DetailIsThatOfIndependentPixelsOnlyForSmallElements) {
-    temp_dir dir("calibration-detail");
-    ASSERT_EQ(run_sprune("generate plant --leaves 20000 -o " + dir / "p.ply", dir).code, 0);
-    ASSERT_EQ(run_sprune("prepare " + dir / "p.ply" + " -o " + dir / "p.sprune", dir).code, 0);
-    ASSERT_EQ(run_sprune("calibrate " + dir / "p.sprune --directions 6", dir).code, 0);
-    sprune::sprune_reader file(dir / "p.sprune");
-    ASSERT_NE(file.calibration(), nullptr);
-    const calibration_table& t = *file.calibration();
-    const size_t D = t.direction_count(), F = t.footprint_count();
-    auto mean_over_views = [&](const std::vector<float>& a, size_t l, size_t f) {
-        double s = 0;
-        for (size_t d = 0; d < D; ++d) s += a[(l * F + f) * D + d];
-        return s / double(D);
-    };
-    auto of_independent = [&](size_t l, size_t f) {
-        return mean_over_views(t.detail, l, f) / (8.0 / 9.0 / mean_over_views(t.k_effective, l, f));
-    };
-    size_t eighth = 1, two = 0;
-    for (size_t l = 1; l < t.level_count(); ++l)
-        if (std::fabs(std::log(t.levels[l] / 0.125)) < std::fabs(std::log(t.levels[eighth] / 0.125))) eighth = l;
-    for (size_t f = 0; f < F; ++f) {
-        if (t.footprints[f] == 2) two = f;
-        std::printf("footprint %g: detail over independent pixels' %.3f unpruned, %.3f at u %.3f\n",
-                    double(t.footprints[f]), of_independent(0, f), of_independent(eighth, f), double(t.levels[eighth]));
-    }
-    // (At footprints of 4 and more this 20,000-leaf plant has few fully
-    // covered pixels, and its counts are too few for the comparison.)
-    ASSERT_EQ(t.footprints[two], 2);
-    EXPECT_NEAR(of_independent(0, two), 1.0, 0.25);
-    EXPECT_LT(of_independent(eighth, 0), 0.7);
 }
 
 // 4,096 coincident unit quads: pruned to u, the survivors still cover one

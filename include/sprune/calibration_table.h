@@ -23,16 +23,7 @@
 //    size, the z of the pruning math), unpruned and at each level. A pixel
 //    mean of N samples over elements of colour variance s^2 has variance
 //    s^2 ((1 - 1/N) / k_eff + 1/N): equation 17's min(k, kmax) made exact,
-//    and alpha^2 the ratio of the unpruned to the pruned variance;
-//  - detail: what that variance becomes at the scale of pixels, where the
-//    contrast correction acts. Equation 17 takes each pixel alone; once the
-//    survivors are enlarged to a pixel or more, neighbouring pixels see the
-//    same survivor, and the added variance moves from pixel to pixel
-//    differences to patches wider than a pixel. The table holds, per level
-//    and footprint, the variance of a pixel's difference from its 3 x 3
-//    neighbourhood's mean when every element carries its own independent
-//    colour (+1 or -1): alpha^2 is the unpruned detail variance over the
-//    pruned one, where the table has it.
+//    and alpha^2 the ratio of the unpruned to the pruned variance.
 // Everything is in the object's own space: a renderer turns its view and sun
 // directions into the object's frame before looking them up.
 #pragma once
@@ -62,13 +53,6 @@ struct calibration_table {
     std::vector<float> albedo;       // [L][T][D][3] mean albedo of the type's visible hits
     std::vector<float> hit_share;    // [L][T][D] fraction of the visible hits of that type
     std::vector<float> sunlit;       // [L][T][D view][D sun]
-    // [L][F][D] variance of (pixel - its 3 x 3 neighbourhood's mean) over
-    // fully covered 3 x 3 patches, for an independent +-1 colour per element
-    // and each pixel its expected colour (measured with detail_samples^2
-    // samples a pixel, as the product of two independent halves' values);
-    // 0: not measured (a table of version 1, or no fully covered patch).
-    std::vector<float> detail;
-    static constexpr int detail_samples = 8;
 
     size_t level_count() const { return levels.size(); }
     size_t direction_count() const { return directions.size(); }
@@ -93,12 +77,7 @@ calibration_table parse_calibration(std::span<const uint8_t> bytes, const std::s
 // direction: every direction weighs the same (no particular view or sun).
 struct calibration_lookup {
     double area_factor = 1;  // further area factor of the kept elements
-    // The contrast alpha: from the detail variances where the table has
-    // them at this level and footprint, and never below alpha_from_k (the
-    // independent pixels' limit); else alpha_from_k.
-    double alpha = 1;
-    double alpha_from_k = 1;  // equation 17's alpha from the counted k_eff
-    double detail_unpruned = 0, detail_pruned = 0;  // the detail variances at the render's samples (0: none)
+    double alpha = 1;        // equation 17's alpha from the counted k
     double k_unpruned = 0, k_pruned = 0;                    // distinct elements per pixel
     double k_effective_unpruned = 0, k_effective_pruned = 0;  // 1 / sum(w_i^2)
     // Per type: mean albedo of visible hits and sunlit fraction, unpruned and pruned.

@@ -13,12 +13,12 @@ namespace sprune {
 namespace {
 
 constexpr char table_magic[8] = {'S', 'P', 'R', 'C', 'A', 'L', 'I', 'B'};
-constexpr uint32_t table_version = 2;  // 1: without detail, still read
+constexpr uint32_t table_version = 1;
 // Bounds on the grid: far above what calibrate writes, low enough that a
 // crafted count cannot ask for a huge allocation before the size check.
 constexpr uint32_t max_levels = 64, max_directions = 256, max_footprints = 32, max_types = 1024;
 
-constexpr int array_count = 8;
+constexpr int array_count = 7;
 
 size_t sizes_of(const calibration_table& t, size_t out[array_count]) {
     const size_t L = t.levels.size(), D = t.directions.size(), F = t.footprints.size(), T = t.type_count;
@@ -29,7 +29,6 @@ size_t sizes_of(const calibration_table& t, size_t out[array_count]) {
     out[4] = L * T * D;      // hit_share
     out[5] = L * T * D * D;  // sunlit
     out[6] = L * F * D;      // k_effective
-    out[7] = L * F * D;      // detail
     size_t total = 0;
     for (int i = 0; i < array_count; ++i) total += out[i];
     return total;
@@ -38,8 +37,8 @@ size_t sizes_of(const calibration_table& t, size_t out[array_count]) {
 // The table's arrays in their order in the file (const or not, one list).
 template <class Table>
 auto* arrays_of(Table& t, int i) {
-    decltype(&t.coverage) a[array_count] = {&t.coverage,  &t.area_factor, &t.k,           &t.albedo,
-                                             &t.hit_share, &t.sunlit,      &t.k_effective, &t.detail};
+    decltype(&t.coverage) a[array_count] = {&t.coverage,  &t.area_factor, &t.k,          &t.albedo,
+                                             &t.hit_share, &t.sunlit,      &t.k_effective};
     return a[i];
 }
 
@@ -162,8 +161,8 @@ calibration_table parse_calibration(std::span<const uint8_t> bytes, const std::s
     if (std::memcmp(magic, table_magic, 8) != 0) throw bad("wrong magic");
     uint32_t version, L, D, F, T;
     get(&version, 4);
-    if (version != table_version && version != 1)
-        throw bad("table version " + std::to_string(version) + " (this sprune reads 1 to " +
+    if (version != table_version)
+        throw bad("table version " + std::to_string(version) + " (this sprune reads " +
                   std::to_string(table_version) + ")");
     get(&L, 4), get(&D, 4), get(&F, 4), get(&T, 4);
     if (L == 0 || L > max_levels || D == 0 || D > max_directions || F == 0 || F > max_footprints || T == 0 ||
@@ -180,10 +179,8 @@ calibration_table parse_calibration(std::span<const uint8_t> bytes, const std::s
     get(t.footprints.data(), 4 * size_t(F));
     size_t sizes[array_count];
     sizes_of(t, sizes);
-    // Version 1 ends before the detail array: it reads as not measured.
     for (int i = 0; i < array_count; ++i) {
         arrays_of(t, i)->resize(sizes[i]);
-        if (version == 1 && arrays_of(t, i) == &t.detail) continue;
         get(arrays_of(t, i)->data(), 4 * sizes[i]);
     }
     if (at != bytes.size()) throw bad(std::to_string(bytes.size() - at) + " bytes after the table");
@@ -273,43 +270,7 @@ calibration_lookup look_up(const calibration_table& t, double u, double z, doubl
     // A pixel's variance over its N = kmax samples: s^2 ((1 - 1/N) / k_eff + 1/N).
     const double n = std::max(1.0, kmax);
     auto variance = [&](double k_eff) { return (1 - 1 / n) / std::max(1.0, k_eff) + 1 / n; };
-    r.alpha_from_k = std::sqrt(std::min(1.0, variance(r.k_effective_unpruned) / variance(r.k_effective_pruned)));
-    r.alpha = r.alpha_from_k;
-    // The detail variance at footprint z, as k is interpolated (beyond the
-    // largest footprint a pixel averages z^2 times more elements: it falls
-    // as z^-2), of the pixels' expected colours; N samples add a pixel's
-    // sampling noise, (1 - 1/k_eff) / N for colours of variance 1, through
-    // the 3 x 3 difference (1 - 2/9 + 1/9 of it). 0 where a level has none.
-    auto detail_at = [&](size_t l, double k_eff) {
-        const double zz = std::max(z, 1e-9);
-        auto of = [&](size_t f) { return over_view((l * F + f) * D, t.detail); };
-        double v;
-        if (zz > t.footprints.back()) {
-            const double r2 = (t.footprints.back() / zz) * (t.footprints.back() / zz);
-            v = of(F - 1) * r2;
-        } else if (F < 2) {
-            v = of(0);
-        } else {
-            size_t fi;
-            double fw;
-            bracket(log_f, std::log(zz), fi, fw);
-            const double a = of(fi), b = of(fi + 1);
-            v = a > 0 && b > 0 ? std::exp((1 - fw) * std::log(a) + fw * std::log(b)) : 0;
-        }
-        if (!(v > 0)) return 0.0;
-        return v + 8.0 / 9.0 * (1 - 1 / std::max(1.0, k_eff)) / n;
-    };
-    const bool measured = !t.detail.empty() && detail_at(0, 1) > 0 && detail_at(smaller, 1) > 0 &&
-                          detail_at(larger, 1) > 0;
-    if (measured && u < 1) {
-        r.detail_unpruned = detail_at(0, r.k_effective_unpruned);
-        r.detail_pruned = std::exp(per_level([&](size_t l) { return std::log(detail_at(l, k_at(l, t.k_effective))); }));
-        // Never below alpha from k: that is the independent pixels' limit,
-        // and neighbours correlate more once pruned (larger survivors), which
-        // only lowers the pruned detail. A measured ratio beyond it is the
-        // sampling error of the table's few patches.
-        r.alpha = std::max(r.alpha_from_k, std::sqrt(std::min(1.0, r.detail_unpruned / r.detail_pruned)));
-    }
+    r.alpha = std::sqrt(std::min(1.0, variance(r.k_effective_unpruned) / variance(r.k_effective_pruned)));
     r.albedo_unpruned.resize(T), r.albedo_pruned.resize(T);
     r.sunlit_unpruned.resize(T), r.sunlit_pruned.resize(T);
     for (size_t type = 0; type < T; ++type) {

@@ -204,9 +204,6 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
         s.table_k_pruned = look.k_pruned;
         s.table_k_effective_unpruned = look.k_effective_unpruned;
         s.table_k_effective_pruned = look.k_effective_pruned;
-        s.table_alpha_from_k = look.alpha_from_k;
-        s.table_detail_unpruned = look.detail_unpruned;
-        s.table_detail_pruned = look.detail_pruned;
     }
     // Drawn whole, nothing corrected: unpruned, or every chunk at u = 1.
     if (!spec.prune || (g.chunks > 0 ? g.chunk_u_min >= 1 : g.plan.region.u >= 1)) s.calibration = "none";

@@ -107,7 +107,7 @@ constexpr double min_factor = 1.0 / 64, max_factor = 64;
 struct view_measure {
     double coverage = 0;
     std::vector<double> hits, albedo, lum, sunlit;  // [T], [T][3], [T], [T][D]
-    std::vector<double> k, k_effective, detail;     // [F]
+    std::vector<double> k, k_effective;             // [F]
     uint64_t rays = 0;
 };
 
@@ -207,51 +207,6 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
         }
         out.k[f] = pixels > 0 ? sum / double(pixels) : 0;
         out.k_effective[f] = pixels > 0 ? sum_effective / double(pixels) : 0;
-    }
-    // Detail: 3 x 3 pixels about the same centres, every element its own
-    // colour, +1 or -1 from its index; the variance of the centre pixel's
-    // expected colour's difference from the patch mean, over fully covered
-    // patches. Each pixel's samples are split in two stratified halves (the
-    // strata of a checkerboard): the product of the two halves' differences
-    // has the expected colours' variance as its mean, the samples' own noise
-    // being independent between the halves.
-    out.detail.assign(F, 0);
-    const int P = calibration_table::detail_samples;
-    for (size_t f = 0; f < F; ++f) {
-        const double side = (*m.footprints)[f] * m.element_size / m.radius;
-        double sum = 0;
-        uint64_t patches = 0;
-        for (size_t i = pixel_stride / 2; i < hit_cells.size(); i += pixel_stride) {
-            double pixel[2][9];
-            bool full_patch = true;
-            for (int q = 0; q < 9 && full_patch; ++q) {
-                double colour[2] = {0, 0};
-                for (int a = 0; a < P && full_patch; ++a)
-                    for (int b = 0; b < P; ++b) {
-                        const uint64_t key =
-                            (((((uint64_t(d) * F + f) * hit_cells.size() + i) * 9 + uint64_t(q)) * P + a) * P + b) * 2 + 1;
-                        float sx = hit_cells[i].first + float(side * ((q % 3 - 1) + (a + draw(key)) / P - 0.5));
-                        float sy = hit_cells[i].second + float(side * ((q / 3 - 1) + (b + draw(key + 1)) / P - 0.5));
-                        traced h = tr.trace(fr.origin(sx, sy), dir, tfar);
-                        if (!h.hit) {
-                            full_patch = false;
-                            break;
-                        }
-                        colour[(a + b) % 2] += (splitmix64_mix(uint64_t(h.element) ^ 0x5eed0fde7a11ull) & 1) ? 1.0 : -1.0;
-                    }
-                for (int half = 0; half < 2; ++half) pixel[half][q] = colour[half] / double(P * P / 2);
-            }
-            if (!full_patch) continue;
-            double difference[2];
-            for (int half = 0; half < 2; ++half) {
-                double mean = 0;
-                for (double v : pixel[half]) mean += v / 9;
-                difference[half] = pixel[half][4] - mean;
-            }
-            sum += difference[0] * difference[1];
-            ++patches;
-        }
-        out.detail[f] = patches > 0 ? std::max(1e-9, sum / double(patches)) : 0;
     }
     return out;
 }
@@ -388,12 +343,6 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
                 };
                 table.k[(l * F + f) * D + d] = float(counted(v.k[f], table.k));
                 table.k_effective[(l * F + f) * D + d] = float(counted(v.k_effective[f], table.k_effective));
-                // Where no patch was full, the detail falls with the pixel's
-                // area from the last footprint; none at the smallest stays 0
-                // (not measured).
-                const float previous = f > 0 ? table.detail[(l * F + f - 1) * D + d] : 0.0f;
-                const double ratio = f > 0 ? table.footprints[f - 1] / table.footprints[f] : 1.0;
-                table.detail[(l * F + f) * D + d] = float(v.detail[f] > 0 ? v.detail[f] : previous * ratio * ratio);
             }
             for (size_t t = 0; t < T; ++t) {
                 const double h = v.hits[t];

@@ -57,13 +57,8 @@ struct object_render_stats {
     std::string calibration = "formula";
     double table_k_unpruned = 0, table_k_pruned = 0;  // the table's k at this z (table only)
     // The table's effective k (1 / sum(w_i^2), counted among its 16 x 16
-    // samples) at this z, unpruned and pruned: what alpha_from_k is computed from.
+    // samples) at this z, unpruned and pruned: what alpha is computed from.
     double table_k_effective_unpruned = 0, table_k_effective_pruned = 0;
-    // Equation 17's alpha from those; the table's detail variances at this z
-    // and the render's samples, unpruned and pruned (0: the table has none,
-    // and alpha is alpha_from_k).
-    double table_alpha_from_k = 0;
-    double table_detail_unpruned = 0, table_detail_pruned = 0;
     // count_elements: the mean number of distinct elements seen by the pixels
     // whose every sample hit this object, and how many such pixels there were.
     // effective_k: the mean over those pixels of 1 / sum(w_i^2), w_i the
