@@ -221,8 +221,9 @@ TEST(Cli, FlagsOverrideTheSceneValuesTheyReplace) {
     std::ofstream(d / "scene.json") << "{\"objects\": [{\"file\": \"plant.sprune\"}], \"camera\": {\"fov\": 200},"
                                        " \"sun\": {\"direction\": [0, 0, 0]},"
                                        " \"image\": {\"width\": 0, \"height\": 0, \"spp\": 100, \"u_levels\": 0,"
-                                       " \"prepass_divisor\": 0}}\n";
-    const std::string flags = " --spp 1 --width 8 --height 8 --fov 40 --sun-dir 0,0,1 --u-levels 4 --prepass-divisor 1";
+                                       " \"prepass_divisor\": 0, \"memory_budget\": -1}}\n";
+    const std::string flags =
+        " --spp 1 --width 8 --height 8 --fov 40 --sun-dir 0,0,1 --u-levels 4 --prepass-divisor 1 --memory-budget 8G";
     run_result r = run_sprune("render " + d / "scene.json" + flags + " -o " + d / "scene.png", d);
     EXPECT_EQ(r.code, 0) << r.err;
     EXPECT_TRUE(std::filesystem::is_regular_file(d / "scene.png"));
@@ -231,7 +232,8 @@ TEST(Cli, FlagsOverrideTheSceneValuesTheyReplace) {
         {"--spp 1", "image.spp: must be in [1, 64] (got 100)"}, {"--width 8", "image.width"},
         {"--height 8", "image.height"},  {"--fov 40", "camera.fov"},
         {"--sun-dir 0,0,1", "sun.direction: must not be zero"}, {"--u-levels 4", "image.u_levels"},
-        {"--prepass-divisor 1", "image.prepass_divisor"}};
+        {"--prepass-divisor 1", "image.prepass_divisor"},
+        {"--memory-budget 8G", "image.memory_budget: expected a number of bytes >= 0"}};
     for (auto [flag, message] : cases) {
         std::string without = flags;
         without.erase(without.find(std::string(" ") + flag), std::string(flag).size() + 1);
@@ -240,4 +242,11 @@ TEST(Cli, FlagsOverrideTheSceneValuesTheyReplace) {
         EXPECT_NE(r.err.find("scene.json: "), std::string::npos) << r.err;
     }
     EXPECT_FALSE(std::filesystem::exists(d / "refused.png"));
+    // A sequence's frames likewise: --frames replaces a range the scene has wrong.
+    std::ofstream(d / "frames.json") << "{\"objects\": [{\"file\": \"plant.sprune\"}], \"frames\": [5, 2],"
+                                        " \"image\": {\"width\": 8, \"height\": 8, \"spp\": 1}}\n";
+    r = run_sprune("render " + d / "frames.json" + " --frames 0-0 -o " + d / "frame.%04d.png", d);
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_TRUE(std::filesystem::is_regular_file(d / "frame.0000.png"));
+    expect_clean_error(run_sprune("render " + d / "frames.json" + " -o " + d / "frame.%04d.png", d), "frames: expected [A, B]");
 }

@@ -186,7 +186,8 @@ void add_render(CLI::App& command) {
             for (auto [flag, key] : {std::pair{"--spp", "image.spp"}, {"--height", "image.height"},
                                      {"--width", "image.width"}, {"--fov", "camera.fov"},
                                      {"--u-levels", "image.u_levels"}, {"--prepass-divisor", "image.prepass_divisor"},
-                                     {"--sun-dir", "sun.direction"}})
+                                     {"--sun-dir", "sun.direction"}, {"--memory-budget", "image.memory_budget"},
+                                     {"--frames", "frames"}})
                 if (c->count(flag)) overridden.insert(key);
             sequence = read_sequence_json(f->input, overridden);
             scene = sequence.scene;

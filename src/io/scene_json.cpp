@@ -314,15 +314,16 @@ render_sequence read_sequence_json(const std::string& path, const std::set<std::
         const char* rule = "expected [A, B], integers with 0 <= A <= B < 1000000000";
         if (!f.is_array() || f.size() != 2) r.fail("frames", rule);
         uint64_t first = r.unsigned_integer(f[0], "frames[0]"), last = r.unsigned_integer(f[1], "frames[1]");
-        if (first > last || last >= 1000000000) r.fail("frames", rule);
-        sequence.frames = {int64_t(first), int64_t(last)};
+        r.check("frames", first > last || last >= 1000000000 ? rule : "");
+        if (first <= last && last < 1000000000) sequence.frames = {int64_t(first), int64_t(last)};
         sequence.frames_given = true;
     } else if (!sequence.keys.empty()) {
         double first = std::max(0.0, std::ceil(sequence.keys.front().frame));
         double last = std::floor(sequence.keys.back().frame);
-        if (first > last || last >= 1e9)
+        const bool none = first > last || last >= 1e9;
+        if (none && !r.overridden.contains("frames"))
             r.fail("camera.keyframes", "no frame from 0 to 999999999 within the keys' span: give \"frames\"");
-        sequence.frames = {int64_t(first), int64_t(last)};
+        if (!none) sequence.frames = {int64_t(first), int64_t(last)};
     }
     if (root.contains("seed_per_frame")) sequence.seed_per_frame = r.boolean(root["seed_per_frame"], "seed_per_frame");
     if (root.contains("image")) {
@@ -349,13 +350,14 @@ render_sequence read_sequence_json(const std::string& path, const std::set<std::
                 scene.settings.memory_budget = budget.get<uint64_t>();
             } else if (budget.is_number()) {
                 double bytes = budget.get<double>();
-                if (!(bytes >= 0 && bytes < 9e18)) r.fail("image.memory_budget", "expected a number of bytes >= 0");
-                scene.settings.memory_budget = uint64_t(bytes);
+                const bool valid = bytes >= 0 && bytes < 9e18;
+                r.check("image.memory_budget", valid ? "" : "expected a number of bytes >= 0");
+                if (valid) scene.settings.memory_budget = uint64_t(bytes);
             } else if (budget.is_string()) {
                 try {
                     scene.settings.memory_budget = parse_byte_size(budget.get<std::string>());
                 } catch (const error& e) {
-                    r.fail("image.memory_budget", e.what());
+                    r.check("image.memory_budget", e.what());
                 }
             } else {
                 r.fail("image.memory_budget", "expected a number of bytes or a size such as \"8G\"");

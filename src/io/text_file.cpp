@@ -139,6 +139,9 @@ std::atomic<long> child_slots[64];
 // thread not holding while one was: the last holder raises it.
 std::atomic<int> holders{0};
 std::atomic<int> deferred_signal{0};
+// Set by the handler that cleans up: a holder starting after it waits for
+// the end instead of making what the cleanup would miss.
+std::atomic<int> dying{0};
 static_assert(std::atomic<int>::is_always_lock_free && std::atomic<long>::is_always_lock_free);
 
 // A signalled child is given this long to end before the temporaries go, so
@@ -172,6 +175,7 @@ extern "C" void remove_temporaries_and_die(int signal_number) {
         errno = saved;
         return;
     }
+    dying.store(1);
     bool signalled = false;
     for (std::atomic<long>& child : child_slots)
         if (const long pid = child.load(); pid > 0) signalled = ::kill(static_cast<pid_t>(pid), signal_number) == 0 || signalled;
@@ -238,9 +242,12 @@ void interrupt_child::release() {
 }
 
 interrupts_held::interrupts_held() {
+    // Counted before blocking: a handler in between, on this thread, defers.
+    holders.fetch_add(1);
     const sigset_t interrupts = interrupt_signals();
     pthread_sigmask(SIG_BLOCK, &interrupts, &before_);
-    holders.fetch_add(1);
+    if (dying.load())
+        for (;;) ::pause();  // the handler is cleaning up and ends the process
 }
 
 interrupts_held::~interrupts_held() {
@@ -251,8 +258,12 @@ interrupts_held::~interrupts_held() {
 }
 
 void interrupts_held::in_child() {
+    // The parent's children and temporaries are the parent's to clean up.
+    for (std::atomic<long>& child : child_slots) child.store(0);
+    for (cleanup_slot& slot : cleanup_slots) slot.state.store(0);
     holders.store(0);
     deferred_signal.store(0);
+    dying.store(0);
     held_ = false;
     pthread_sigmask(SIG_SETMASK, &before_, nullptr);
 }
@@ -261,6 +272,9 @@ void remove_temporaries_on_signals() {
     struct sigaction action{};
     action.sa_handler = remove_temporaries_and_die;
     action.sa_mask = interrupt_signals();
+    // A deferred signal returns from the handler: the call it interrupted
+    // goes on rather than failing with EINTR.
+    action.sa_flags = SA_RESTART;
     for (int signal_number : {SIGINT, SIGTERM, SIGHUP}) ::sigaction(signal_number, &action, nullptr);
 }
 
