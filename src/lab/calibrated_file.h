@@ -11,9 +11,10 @@
 
 namespace sprune::lab_detail {
 
-// Writes set to path (write_sprune, atomic), measures its calibration table
-// with `sprune calibrate`'s defaults and writes it again with the table in
-// it. Returns the calibration's report (its seconds: the measurement alone).
+// Writes set to path with its calibration table, measured with `sprune
+// calibrate`'s defaults, atomically: path is either the old file or the
+// calibrated one. Returns the calibration's report (its seconds: the
+// measurement alone).
 calibrate_report write_calibrated_sprune(const std::string& path, const element_set& set, const write_params& params);
 
 }  // namespace sprune::lab_detail
