@@ -430,7 +430,7 @@ TEST(Chunks, GenerateFieldCli) {
     std::string file = dir / "field.sprune";
     run_result r = run_sprune("generate field --blades 5000 --width 4 --length 40 --seed 3 -o " + file, dir);
     ASSERT_EQ(r.code, 0) << r.err;
-    run_result info = run_sprune("info --json " + file, dir);
+    run_result info = run_sprune("info --json --verify " + file, dir);
     ASSERT_EQ(info.code, 0) << info.err;
     auto j = nlohmann::json::parse(info.out);
     EXPECT_EQ(j["elements"], 5000);

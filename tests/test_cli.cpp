@@ -40,10 +40,11 @@ struct prepared {
 TEST(Cli, GeneratePrepareInfoPrune) {
     prepared p("e2e");
     EXPECT_EQ(read_ply(p.ply).face_count(), 2000u);
-    run_result info = run_sprune("info --json " + p.file, p.dir);
+    run_result info = run_sprune("info --json --verify " + p.file, p.dir);
     ASSERT_EQ(info.code, 0) << info.err;
     auto j = nlohmann::json::parse(info.out);
     EXPECT_EQ(j["elements"], 2000);
+    EXPECT_EQ(j["chunks_verified"], true);
     EXPECT_EQ(j["checksums_ok"], true);
     EXPECT_EQ(j["types"][0]["name"], "leaf");
     EXPECT_GT(j["file_bytes"].get<uint64_t>(), 2000u * (48 + 16 + 96));
@@ -131,8 +132,9 @@ TEST(Cli, BadSpruneFiles) {
     }
     // One flipped byte deep in the data (near the body's end, before the
     // calibration section): the checksum of its chunk catches it, for info
-    // (which verifies everything) and for a prune that reads it. One in the
-    // calibration section, or in the zeros after it: caught at open.
+    // --verify (which verifies everything) and for a prune that reads it. One
+    // in the calibration section, or in the zeros after it: caught at open,
+    // by plain info too.
     const uint64_t body_end = sprune::uncalibrated_bytes(sprune::sprune_reader(p.file).info());
     ASSERT_LT(body_end, bytes.size()) << "prepare calibrates by default";
     for (const auto& [at, message] : {std::pair{body_end - 100, "checksum mismatch"},
@@ -142,8 +144,27 @@ TEST(Cli, BadSpruneFiles) {
         std::string flipped = bytes;
         flipped[at] ^= 0x40;
         std::ofstream(d / "flip.sprune", std::ios::binary) << flipped;
-        expect_clean_error(run_sprune("info " + d / "flip.sprune", d), message);
+        expect_clean_error(run_sprune("info --verify " + d / "flip.sprune", d), message);
         expect_clean_error(run_sprune("prune " + d / "flip.sprune" + " --u 1" + out, d), message);
+        if (at > body_end) expect_clean_error(run_sprune("info " + d / "flip.sprune", d), message);
+    }
+    // Plain info reads the front and the calibration section only: the flipped
+    // chunk byte is not its to find, and it says the chunks were not read.
+    {
+        std::string flipped = bytes;
+        flipped[body_end - 100] ^= 0x40;
+        std::ofstream(d / "flip.sprune", std::ios::binary) << flipped;
+        const run_result plain = run_sprune("info " + d / "flip.sprune", d);
+        EXPECT_EQ(plain.code, 0) << plain.err;
+        EXPECT_NE(plain.out.find("chunks not read (--verify checks them)"), std::string::npos) << plain.out;
+        const run_result json = run_sprune("info --json " + d / "flip.sprune", d);
+        ASSERT_EQ(json.code, 0) << json.err;
+        const auto j = nlohmann::json::parse(json.out);
+        EXPECT_EQ(j["chunks_verified"], false);
+        EXPECT_FALSE(j.contains("checksums_ok"));
+        const run_result verified = run_sprune("info --verify --json " + d / "flip.sprune", d);
+        EXPECT_EQ(verified.code, 1);
+        EXPECT_EQ(nlohmann::json::parse(verified.out)["checksums_ok"], false);
     }
     // A mesh given where a .sprune is expected.
     expect_clean_error(run_sprune("info " + p.ply, d), "plant.ply");

@@ -46,7 +46,7 @@ struct plant_file {
 TEST(CliPrograms, TheCoreCommandsLoadNeitherEmbreeNorImages) {
     plant_file p("programs-core");
     for (const std::string& args :
-         {"info " + p.file, "info --json " + p.file,
+         {"info " + p.file, "info --json " + p.file, "info --verify " + p.file,
           "prune " + p.file + " --u 0.5 -o " + (p.dir / "pruned.ply"),
           "generate plant --leaves 10 -o " + (p.dir / "small.ply"),
           "prepare " + p.ply + " -o " + (p.dir / "again.sprune") + " --no-calibrate",

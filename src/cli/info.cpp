@@ -1,4 +1,6 @@
-// sprune info: what a .sprune file holds, and whether every checksum holds.
+// sprune info: what a .sprune file holds; with --verify, whether every
+// checksum holds. Opening the file checks the header, the tables and the
+// calibration section, the bytes info reads; --verify reads every chunk.
 #include <cstdio>
 
 #include "commands.h"
@@ -14,11 +16,13 @@ void add_info(CLI::App& command) {
     CLI::App* c = &command;
     auto input = std::make_shared<std::string>();
     auto json = std::make_shared<bool>(false);
+    auto verify = std::make_shared<bool>(false);
     c->add_option("input", *input, ".sprune file")->required();
     c->add_flag("--json", *json, "print as JSON");
+    c->add_flag("--verify", *verify, "also read every chunk and verify its checksum (exit 1 if one fails)");
     c->callback([=] {
         sprune_reader file(*input);
-        bool ok = file.verify_all();
+        const bool ok = !*verify || file.verify_all();
         const file_info& f = file.info();
         nlohmann::json types = nlohmann::json::array();
         for (const element_type& t : f.types)
@@ -42,7 +46,8 @@ void add_info(CLI::App& command) {
                             {"chunks", file.chunk_total()},
                             {"file_bytes", f.file_bytes},
                             {"calibration_bytes", f.calibration_bytes},
-                            {"checksums_ok", ok}};
+                            {"chunks_verified", *verify}};
+        if (*verify) j["checksums_ok"] = ok;
         if (const calibration_table* t = file.calibration())
             j["calibration"] = {{"levels", t->level_count()},
                                 {"smallest_u", t->levels.back()},
@@ -70,8 +75,12 @@ void add_info(CLI::App& command) {
                             (unsigned long long)f.calibration_bytes);
             else
                 std::printf("  calibration: none (renders run pre-passes or use the formula's corrections)\n");
-            std::printf("  checksums: %s (%llu chunks)\n", ok ? "all good" : "DAMAGED",
-                        (unsigned long long)file.chunk_total());
+            if (*verify)
+                std::printf("  checksums: %s (%llu chunks)\n", ok ? "all good" : "DAMAGED",
+                            (unsigned long long)file.chunk_total());
+            else
+                std::printf("  checksums: header, tables%s good; %llu chunks not read (--verify checks them)\n",
+                            file.calibration() ? " and calibration" : "", (unsigned long long)file.chunk_total());
         }
         if (!ok) throw error(*input + ": checksum mismatch (file damaged)");
     });
