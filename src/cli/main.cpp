@@ -49,7 +49,7 @@ constexpr command_entry commands[] = {
      "measure a .sprune file's corrections once (coverage, shading, elements per pixel) and store "
      "them in it, so that renders need no unpruned pre-pass",
      program::calibrate, SPRUNE_IF_CALIBRATE(add_calibrate)},
-    {"info", "describe a .sprune file and verify its checksums", program::core, add_info},
+    {"info", "describe a .sprune file (--verify: check every chunk)", program::core, add_info},
     {"prune", "keep the elements that survive at a distance, corrected", program::core, add_prune},
     {"demo", "generate, prepare and prune the built-in plant", program::core, add_demo},
     {"figure2", "the plant far away: unpruned, pruned, area- and contrast-corrected", program::full,
