@@ -103,6 +103,7 @@ TEST(Render, LitQuadIsExact) {
     render_scene s = facing_scene(dir / "quad.sprune", 40, 32, 4);
     s.sun = {{0, -1, 0}, {1, 1, 1}};  // toward the camera: cos = 1 on the quad
     s.sky = {0.25f, 0.25f, 0.25f};
+    s.settings.trace_every_pixel = true;  // every sample's ray counted below
     render_result r = render(s);
     ASSERT_EQ(r.img.width, 40);
     ASSERT_EQ(r.img.height, 32);
@@ -283,6 +284,70 @@ TEST(Render, DeterministicAcrossThreadCounts) {
         EXPECT_GT(coverage, 50) << "the plant should be in view";
         s.settings.seed = 2;
         EXPECT_NE(render(s).img.rgba, two.img.rgba) << "the seed should matter";
+    }
+}
+
+// Pixels outside the scene's bounds projected onto the film are the
+// background without their rays being traced: the same image bit for bit as
+// tracing every pixel, in views where the window is small, cut by the frame's
+// edge, or absent (a corner of the bounds behind the camera), for a flattened
+// object, for instances, for the pre-passes (the file has no table: its
+// corrections are measured, on sparse pixels) and over a background colour.
+TEST(Render, PixelsWhoseRaysMissAreTheBackgroundUntraced) {
+    temp_dir dir("render-window");
+    std::string plant = plant_file(dir, 20000);
+    const vec3f c = sprune_reader(plant).info().bounds.center();
+    struct view_case {
+        const char* name;
+        vec3f position, look_at;
+        bool instances, measured, background;
+        double traced_at_most;  // of every sample's ray
+    };
+    const view_case cases[] = {
+        {"far", {c.x, c.y - 40, c.z}, c, false, false, false, 0.25},
+        {"far, measured", {c.x, c.y - 40, c.z}, c, false, true, true, 0.25},
+        {"far, instances", {c.x, c.y - 40, c.z}, c, true, false, true, 0.25},
+        {"at the frame's edge", {c.x + 2.5f, c.y - 6, c.z}, {c.x + 2.5f, c.y, c.z}, false, false, false, 0.9},
+        {"inside the bounds", {c.x, c.y - 0.2f, c.z}, {c.x, c.y + 1, c.z}, false, false, false, 1},
+    };
+    for (const view_case& v : cases) {
+        SCOPED_TRACE(v.name);
+        render_scene s;
+        s.cam.position = v.position;
+        s.cam.look_at = v.look_at;
+        s.cam.width = 64;
+        s.cam.height = 48;
+        s.settings.spp = 3;
+        s.settings.threads = 2;
+        if (v.background) s.settings.background = vec3f{0.3f, 0.5f, 0.7f};
+        s.settings.instancing = v.instances ? instancing_mode::on : instancing_mode::off;
+        s.settings.prepass_divisor = 2;
+        render_object o;
+        o.file = plant;
+        if (!v.measured) {  // the formula's corrections: no pre-passes
+            o.contrast = contrast_mode::albedo;
+            o.visible_area = false;
+        }
+        s.objects.push_back(o);
+        if (v.instances) {
+            s.objects.push_back(o);
+            s.objects.back().transform = {1, 0, 0, 0.4f, 0, 1, 0, 0, 0, 0, 1, 0};
+        }
+        s.settings.trace_every_pixel = true;
+        const render_result all = render(s);
+        s.settings.trace_every_pixel = false;
+        const render_result windowed = render(s);
+        EXPECT_EQ(windowed.img.rgba, all.img.rgba);
+        double coverage = 0;
+        for (size_t i = 3; i < all.img.rgba.size(); i += 4) coverage += all.img.rgba[i];
+        EXPECT_GT(coverage, 2) << "the plant should be in view";
+        const double every = 64.0 * 48 * 9;
+        EXPECT_LE(windowed.stats.rays, all.stats.rays);
+        EXPECT_GE(all.stats.rays, uint64_t(every));
+        // Primary rays only: the shadow rays are the same in both.
+        const double traced = every - double(all.stats.rays - windowed.stats.rays);
+        EXPECT_LE(traced, v.traced_at_most * every);
+        if (v.traced_at_most == 1) EXPECT_EQ(windowed.stats.rays, all.stats.rays);
     }
 }
 

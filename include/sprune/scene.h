@@ -152,6 +152,10 @@ struct render_settings {
     instancing_mode instancing = instancing_mode::automatic;
     int u_levels = 4;      // instancing: levels of u per halving, >= 1 (u is rounded up to 2^(-i / u_levels))
     bool progress = true;  // progress bars on standard error, when it is a terminal (sprune/render/progress.h)
+    // Pixels whose rays provably miss (outside the scene's bounds projected
+    // onto the film) are the background without being traced; true traces
+    // them anyway, for tests and timings that compare the two (same image).
+    bool trace_every_pixel = false;
 };
 
 struct render_scene {

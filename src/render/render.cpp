@@ -54,17 +54,31 @@ using clock_type = std::chrono::steady_clock;
 constexpr int contrast_radius = 2;
 
 void contrast_about_local_mean(image& img, double alpha, vec3f background) {
-    const int w = img.width, h = img.height;
+    // Only the pixels the object covers change, and their windows reach
+    // contrast_radius further: the work is over that rectangle, not the frame
+    // (a far object covers a few pixels of it).
+    int x0 = img.width, y0 = img.height, x1 = -1, y1 = -1;
+    for (int y = 0; y < img.height; ++y)
+        for (int x = 0; x < img.width; ++x)
+            if (img.pixel(x, y)[3] > 0) x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+    if (x1 < 0) return;
+    x0 = std::max(0, x0 - contrast_radius), y0 = std::max(0, y0 - contrast_radius);
+    x1 = std::min(img.width - 1, x1 + contrast_radius), y1 = std::min(img.height - 1, y1 + contrast_radius);
+    const int w = x1 - x0 + 1, h = y1 - y0 + 1;
     const size_t n = size_t(w) * size_t(h);
+    auto rgba = [&](size_t p) { return img.pixel(x0 + int(p % size_t(w)), y0 + int(p / size_t(w))); };
     // Per pixel: hit colour sums (r, g, b) and coverage; then box sums of them.
     std::vector<double> hit(4 * n), row(4 * n), box(4 * n);
     const double bg[3] = {background.x, background.y, background.z};
     for (size_t p = 0; p < n; ++p) {
-        const double a = img.rgba[4 * p + 3];
-        for (int c = 0; c < 3; ++c) hit[4 * p + size_t(c)] = img.rgba[4 * p + size_t(c)] - (1 - a) * bg[c];
+        const float* v = rgba(p);
+        const double a = v[3];
+        for (int c = 0; c < 3; ++c) hit[4 * p + size_t(c)] = v[c] - (1 - a) * bg[c];
         hit[4 * p + 3] = a;
     }
-    // Box sums of radius contrast_radius, along x (step 1) then along y (step w).
+    // Box sums of radius contrast_radius, along x (step 1) then along y (step
+    // w). Clipped to the rectangle, which holds every pixel a covered pixel's
+    // box reaches inside the frame: the same sums as over the whole frame.
     auto box_pass = [&](const std::vector<double>& from, std::vector<double>& to, bool along_x) {
         for (int y = 0; y < h; ++y)
             for (int x = 0; x < w; ++x) {
@@ -81,12 +95,12 @@ void contrast_about_local_mean(image& img, double alpha, vec3f background) {
     box_pass(hit, row, true);
     box_pass(row, box, false);
     for (size_t p = 0; p < n; ++p) {
-        const double a = img.rgba[4 * p + 3], covered = box[4 * p + 3];
+        float* v = rgba(p);
+        const double a = v[3], covered = box[4 * p + 3];
         if (!(a > 0 && covered > 0)) continue;
         for (int c = 0; c < 3; ++c) {
             const double mean = box[4 * p + size_t(c)] / covered;
-            float& v = img.rgba[4 * p + size_t(c)];
-            v = float(alpha * v + (1 - alpha) * (a * mean + (1 - a) * bg[c]));
+            v[c] = float(alpha * v[c] + (1 - alpha) * (a * mean + (1 - a) * bg[c]));
         }
     }
 }

@@ -48,6 +48,51 @@ struct camera_frame {
     }
 };
 
+// The film rectangle, in full-frame pixels, outside which no camera ray can
+// hit anything: the corners of the scene's bounds projected, a pixel to spare.
+// A pixel wholly outside it is the background, as its rays would have found,
+// and is not traced: a far object costs its own pixels, not the frame's.
+struct film_window {
+    float x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+    bool everywhere = true;  // a corner at or behind the camera: no window
+    bool outside(int fx, int fy) const {
+        return !everywhere && (float(fx + 1) < x0 || float(fx) > x1 || float(fy + 1) < y0 || float(fy) > y1);
+    }
+};
+
+film_window hit_window(const camera_frame& frame, RTCScene rtc) {
+    RTCBounds b;
+    rtcGetSceneBounds(rtc, &b);
+    film_window w;
+    const float bound[6] = {b.lower_x, b.lower_y, b.lower_z, b.upper_x, b.upper_y, b.upper_z};
+    if (std::any_of(bound, bound + 6, [](float v) { return std::isnan(v); })) return w;
+    if (!(b.lower_x <= b.upper_x && b.lower_y <= b.upper_y && b.lower_z <= b.upper_z)) {
+        // An empty scene (Embree's bounds are then inverted): no ray hits.
+        w.everywhere = false;
+        w.x0 = w.y0 = INFINITY;
+        w.x1 = w.y1 = -INFINITY;
+        return w;
+    }
+    float x0 = INFINITY, y0 = INFINITY, x1 = -INFINITY, y1 = -INFINITY;
+    for (int corner = 0; corner < 8; ++corner) {
+        const vec3f p{corner & 1 ? b.upper_x : b.lower_x, corner & 2 ? b.upper_y : b.lower_y,
+                      corner & 4 ? b.upper_z : b.lower_z};
+        const vec3f d = p - frame.origin;
+        const float depth = dot(d, frame.forward);
+        // In front of the camera by more than float error: the box's
+        // projection is then the hull of its corners' projections.
+        if (!(depth > 1e-6f * std::max(1.0f, length(d)))) return w;
+        const float px = (dot(d, frame.right) / depth / frame.tan_half_x + 1) * 0.5f * float(frame.width);
+        const float py = (1 - dot(d, frame.up) / depth / frame.tan_half_y) * 0.5f * float(frame.height);
+        if (!std::isfinite(px) || !std::isfinite(py)) return w;
+        x0 = std::min(x0, px), x1 = std::max(x1, px);
+        y0 = std::min(y0, py), y1 = std::max(y1, py);
+    }
+    w.everywhere = false;
+    w.x0 = x0 - 1, w.y0 = y0 - 1, w.x1 = x1 + 1, w.y1 = y1 + 1;
+    return w;
+}
+
 }  // namespace
 
 image render_pass(const pass_input& in, pass_sums& totals) {
@@ -66,6 +111,7 @@ image render_pass(const pass_input& in, pass_sums& totals) {
     std::vector<pass_sums> rows(size_t(in.height));
     if (in.measure_shaded || in.count_elements)
         for (auto& r : rows) r.resize(objects);
+    const film_window window = scene.settings.trace_every_pixel ? film_window{} : hit_window(frame, in.rtc);
 
     tbb::parallel_for(tbb::blocked_range<int>(0, in.height), [&](const tbb::blocked_range<int>& range) {
         RTCIntersectContext context;
@@ -83,6 +129,15 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                 unsigned pixel_object = RTC_INVALID_GEOMETRY_ID;
                 bool one_object = true;
                 seen.clear();
+                if (window.outside(fx, fy)) {
+                    for (int k = 0; k < samples; ++k) sum = sum + miss;  // as the missing rays sum it
+                    float* out = img.pixel(x, y);
+                    out[0] = sum.x * inv_samples;
+                    out[1] = sum.y * inv_samples;
+                    out[2] = sum.z * inv_samples;
+                    out[3] = 0;
+                    continue;
+                }
                 for (int j = 0; j < m; ++j) {
                     for (int i = 0; i < m; ++i) {
                         float px = float(fx) + (float(i) + rng.next()) * inv_m;
