@@ -4,7 +4,10 @@
 # and writes the leaves as PLY for `sprune prepare`.
 #
 #   blender -b --factory-startup --python sapling_tree.py -- KIND OUT.ply
-#   KIND: broadleaf or conifer
+#   KIND: broadleaf, conifer or fine-broadleaf (the broadleaf's crown with a
+#   fourth level of twigs and 400 small leaves a twig: about 237,000 leaves of
+#   about the broadleaf's total leaf area, smaller than a pixel where the crown
+#   fills most of a 128-pixel image)
 import random
 import sys
 
@@ -18,12 +21,15 @@ for obj in list(bpy.data.objects):
 if kind == "broadleaf":
     bpy.ops.curve.tree_add(do_update=True, showLeaves=True, leaves=60, levels=3, bevel=True, seed=7,
                            leafShape="rect", leafScale=0.25, leafScaleX=0.6, branches=(0, 40, 18, 10))
+elif kind == "fine-broadleaf":
+    bpy.ops.curve.tree_add(do_update=True, showLeaves=True, leaves=400, levels=4, bevel=True, seed=7,
+                           leafShape="rect", leafScale=0.0432, leafScaleX=0.6, branches=(0, 40, 18, 10))
 elif kind == "conifer":
     bpy.ops.curve.tree_add(do_update=True, showLeaves=True, leaves=80, levels=3, bevel=True, seed=11,
                            leafShape="rect", leafScale=0.1, leafScaleX=0.25, shape="2",
                            branches=(0, 70, 14, 8), length=(1, 0.35, 0.5, 0.3), curve=(0, -20, -20, 0))
 else:
-    raise SystemExit("kind must be broadleaf or conifer")
+    raise SystemExit("kind must be broadleaf, conifer or fine-broadleaf")
 leaves = bpy.data.objects["leaves"]
 mesh = leaves.data
 rng = random.Random(5)
