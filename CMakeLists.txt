@@ -205,8 +205,22 @@ if(SPRUNE_TESTS)
   # sprune's PLY, OBJ and glTF through Blender's importers, and a Blender
   # tree through sprune (tests/blender): skipped where blender is absent.
   add_test(NAME blender_roundtrip
-    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/blender/run.sh $<TARGET_FILE:sprune_cli>)
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/blender/run.sh check_roundtrip.py $<TARGET_FILE:sprune_cli>)
   set_tests_properties(blender_roundtrip PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+  # A Sapling tree's export pruned to u = 0.1, rendered in Cycles beside the
+  # unpruned one (tests/blender/check_cycles.py). blender_cycles_setup checks
+  # the setup (u, the tree's size, the unpruned export, Cycles' noise) and
+  # prints the goal's numbers; blender_cycles_export checks the goal too
+  # (mean error <= 0.03, detail contrast in [0.8, 1.25]). Disabled: the
+  # export misses it (mean error 0.39, detail contrast 1.35 on its view;
+  # docs/results.md, "A pruned export in Cycles"). Run it by hand with
+  # tests/blender/run.sh check_cycles.py build/sprune --goal.
+  add_test(NAME blender_cycles_setup
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/blender/run.sh check_cycles.py $<TARGET_FILE:sprune_cli>)
+  add_test(NAME blender_cycles_export
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/blender/run.sh check_cycles.py $<TARGET_FILE:sprune_cli> --goal)
+  set_tests_properties(blender_cycles_setup blender_cycles_export PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 400)
+  set_tests_properties(blender_cycles_export PROPERTIES DISABLED TRUE)
 endif()
 
 if(SPRUNE_BENCH)

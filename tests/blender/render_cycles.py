@@ -1,0 +1,157 @@
+# Run inside Blender: renders PLY meshes in Cycles for check_cycles.py, each
+# mesh alone with the same camera, sun, sky and samples, to linear RGBA
+# OpenEXR (transparent film: alpha is the coverage, the colour the hits over
+# black, as `sprune compare` reads them).
+#
+#   blender -b --factory-startup --python render_cycles.py -- JOB.json
+#
+# JOB.json: {"meshes": {NAME: PLY, ...}, "size": PIXELS, "samples": N,
+#   "fov": DEGREES, "sky": GREY, "sun_strength": 1 (optional),
+#   "albedo": [r, g, b] (optional: one linear colour for every face),
+#   "renders": [{"mesh": NAME, "seed": S, "camera": [x, y, z],
+#                "look_at": [x, y, z], "sun": [x, y, z], "output": EXR}, ...],
+#   "differences": [[EXR_A, EXR_B, OUT_EXR], ...] (optional)}
+#
+# The material is diffuse only (no emission), the PLY's vertex colour its
+# albedo; the sky a constant grey world (radiance GREY, shadowed by the
+# leaves); the sun a hard one (angle 0) whose strength makes a white surface
+# facing it reflect sun_strength, as sprune's renderer's sun of colour 1 does.
+# Direct light only (no bounces), a 1-pixel box filter (each pixel the mean
+# of its own samples), no denoising and no adaptive sampling, so that every
+# pixel averages exactly N samples.
+#
+# Writes JOB.out.json: per render its output, the seconds it took, its
+# coverage (the mean alpha) and the bounding box [x0, y0, x1, y1] (pixels,
+# rows from the top) of its pixels of alpha > 0.5. A difference is A - B in
+# colour with alpha 1, for `sprune compare A OUT`, whose test_detail_std is
+# then the high-pass spread of the difference over A's eroded mask.
+import json
+import math
+import sys
+import time
+
+import bpy
+import numpy
+from mathutils import Vector
+
+job_path = sys.argv[sys.argv.index("--") + 1]
+job = json.load(open(job_path))
+
+for obj in list(bpy.data.objects):
+    bpy.data.objects.remove(obj)
+scene = bpy.context.scene
+
+material = bpy.data.materials.new("albedo")
+material.use_nodes = True
+nodes = material.node_tree.nodes
+nodes.clear()
+colour = nodes.new("ShaderNodeVertexColor")
+diffuse = nodes.new("ShaderNodeBsdfDiffuse")
+output = nodes.new("ShaderNodeOutputMaterial")
+if "albedo" in job:  # one colour for every face instead of the vertex colours
+    diffuse.inputs["Color"].default_value = (*job["albedo"], 1)
+else:
+    material.node_tree.links.new(colour.outputs["Color"], diffuse.inputs["Color"])
+material.node_tree.links.new(diffuse.outputs["BSDF"], output.inputs["Surface"])
+
+meshes = {}
+for name, path in job["meshes"].items():
+    before = set(bpy.data.objects)
+    bpy.ops.import_mesh.ply(filepath=path)
+    (obj,) = set(bpy.data.objects) - before
+    attributes = obj.data.color_attributes
+    if not len(attributes):
+        raise SystemExit("render_cycles.py: %s has no vertex colours" % path)
+    colour.layer_name = attributes[0].name
+    obj.data.materials.clear()
+    obj.data.materials.append(material)
+    meshes[name] = obj
+
+world = bpy.data.worlds.new("sky")
+world.use_nodes = True
+world.node_tree.nodes["Background"].inputs["Color"].default_value = (*[job["sky"]] * 3, 1)
+world.node_tree.nodes["Background"].inputs["Strength"].default_value = 1.0
+scene.world = world
+
+sun_data = bpy.data.lights.new("sun", "SUN")
+sun_data.angle = 0.0
+sun_data.energy = math.pi * job.get("sun_strength", 1.0)  # irradiance: white Lambertian reflects energy / pi
+sun = bpy.data.objects.new("sun", sun_data)
+scene.collection.objects.link(sun)
+
+camera_data = bpy.data.cameras.new("camera")
+camera_data.sensor_fit = "VERTICAL"
+camera_data.angle = math.radians(job["fov"])
+camera_data.clip_start = 0.01
+camera_data.clip_end = 1e4
+camera = bpy.data.objects.new("camera", camera_data)
+scene.collection.objects.link(camera)
+scene.camera = camera
+
+scene.render.engine = "CYCLES"
+scene.cycles.device = "CPU"
+scene.cycles.samples = job["samples"]
+scene.cycles.use_adaptive_sampling = False
+scene.cycles.use_denoising = False
+scene.cycles.max_bounces = 0
+scene.cycles.pixel_filter_type = "BOX"
+scene.cycles.filter_width = 1.0
+scene.cycles.use_animated_seed = False
+scene.render.film_transparent = True
+scene.render.resolution_x = scene.render.resolution_y = job["size"]
+scene.render.resolution_percentage = 100
+scene.view_settings.view_transform = "Standard"
+scene.view_settings.look = "None"
+scene.view_settings.exposure = 0.0
+scene.view_settings.gamma = 1.0
+settings = scene.render.image_settings
+settings.file_format = "OPEN_EXR"
+settings.color_mode = "RGBA"
+settings.color_depth = "32"
+settings.exr_codec = "ZIP"
+
+def pixels(path):
+    """An EXR's RGBA as floats, rows bottom up, as Blender holds them."""
+    image = bpy.data.images.load(path)
+    image.colorspace_settings.is_data = True  # as stored: no conversion
+    values = numpy.empty(image.size[0] * image.size[1] * 4, dtype=numpy.float32)
+    image.pixels.foreach_get(values)
+    shape = (image.size[1], image.size[0], 4)
+    bpy.data.images.remove(image)
+    return values.reshape(shape)
+
+
+report = {"renders": []}
+for r in job["renders"]:
+    for name, obj in meshes.items():
+        obj.hide_render = name != r["mesh"]
+    eye = Vector(r["camera"])
+    camera.location = eye
+    camera.rotation_euler = (Vector(r["look_at"]) - eye).to_track_quat("-Z", "Y").to_euler()
+    sun.rotation_euler = Vector(r["sun"]).normalized().to_track_quat("Z", "Y").to_euler()
+    scene.cycles.seed = r["seed"]
+    scene.render.filepath = r["output"]
+    start = time.monotonic()
+    bpy.ops.render.render(write_still=True)
+    seconds = time.monotonic() - start
+    alpha = pixels(r["output"])[::-1, :, 3]  # rows top down
+    covered = alpha > 0.5
+    rows, columns = numpy.nonzero(covered.any(axis=1))[0], numpy.nonzero(covered.any(axis=0))[0]
+    box = [int(columns[0]), int(rows[0]), int(columns[-1]), int(rows[-1])] if len(rows) else None
+    report["renders"].append({"output": r["output"], "seconds": seconds, "box": box,
+                              "coverage": float(alpha.mean())})
+    print("render_cycles: wrote %s (%.1f s)" % (r["output"], seconds))
+
+for a, b, out in job.get("differences", []):
+    difference = pixels(a) - pixels(b)
+    difference[:, :, 3] = 1.0
+    image = bpy.data.images.new("difference", difference.shape[1], difference.shape[0], alpha=True,
+                                float_buffer=True, is_data=True)
+    image.pixels.foreach_set(difference.ravel())
+    image.filepath_raw = out
+    image.file_format = "OPEN_EXR"
+    image.save()
+    bpy.data.images.remove(image)
+
+with open(job_path.removesuffix(".json") + ".out.json", "w") as f:
+    json.dump(report, f)
