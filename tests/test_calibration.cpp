@@ -26,9 +26,12 @@ image uniform_image(int w, int h, vec3f c, vec3f bg, float a) {
 }
 
 // sum(1 - (1 - C_p)^f) over the image's pixels: its coverage with area factor f.
-double covered_with(const image& img, double f) {
+// The model's coverage of an image of `samples` samples a pixel with a
+// further area factor f, a pixel every sample hit taken as half a sample short.
+double covered_with(const image& img, double f, int samples = 16) {
     double sum = 0;
-    for (size_t p = 3; p < img.rgba.size(); p += 4) sum += 1 - std::pow(1 - double(img.rgba[p]), f);
+    for (size_t p = 3; p < img.rgba.size(); p += 4)
+        sum += 1 - std::pow(1 - std::min(double(img.rgba[p]), 1 - 0.5 / samples), f);
     return sum;
 }
 
@@ -85,13 +88,13 @@ TEST(Calibration, AreaFactorReproducesTargetCoverage) {
             float c = float((x * 7 + y * 3) % 11) / 10;
             reference.pixel(x, y)[3] = c;
             trial.pixel(x, y)[3] = c * 0.6f;
-            target += c;
+            target += std::min(double(c), 1 - 0.5 / 16);
         }
-    double f = solve_area_factor(reference, trial);
+    double f = solve_area_factor(reference, trial, 16);
     EXPECT_GT(f, 1);
     EXPECT_NEAR(covered_with(trial, f), target, 1e-9 * target);
     // And the other way: less coverage wanted than the trial has.
-    double g = solve_area_factor(trial, reference);
+    double g = solve_area_factor(trial, reference, 16);
     EXPECT_LT(g, 1);
     EXPECT_NEAR(covered_with(reference, g), covered_with(trial, 1), 1e-9 * target);
 }
@@ -111,7 +114,7 @@ TEST(Calibration, AreaFactorMatchesTheClosedFormInsideTheBracket) {
         image trial = uniform_image(4, 4, {1, 1, 1}, {0, 0, 0}, c.trial);
         image reference = uniform_image(4, 4, {1, 1, 1}, {0, 0, 0}, c.reference);
         const double expected = std::log(1 - double(c.reference)) / std::log(1 - double(c.trial));
-        const double f = solve_area_factor(reference, trial);
+        const double f = solve_area_factor(reference, trial, 16);
         EXPECT_NEAR(f, expected, 1e-12 * expected);
         // Strictly inside the bracket [1e-3, 1e3]: an answer at its end is a clamp, not a solution.
         EXPECT_GT(f, 1e-3);
@@ -119,7 +122,7 @@ TEST(Calibration, AreaFactorMatchesTheClosedFormInsideTheBracket) {
     }
     // ln(0.25) / ln(0.75) = 4.8188...: the first case, written out.
     EXPECT_NEAR(solve_area_factor(uniform_image(4, 4, {1, 1, 1}, {0, 0, 0}, 0.75f),
-                                  uniform_image(4, 4, {1, 1, 1}, {0, 0, 0}, 0.25f)),
+                                  uniform_image(4, 4, {1, 1, 1}, {0, 0, 0}, 0.25f), 16),
                 4.818841679306, 1e-9);
 }
 
@@ -130,10 +133,23 @@ TEST(Calibration, AreaFactorClampsAtTheBracketOrOne) {
     image full = uniform_image(4, 4, {1, 1, 1}, {0, 0, 0}, 1);
     image faint = uniform_image(4, 4, {1, 1, 1}, {0, 0, 0}, 1e-6f);
     image empty(4, 4);
-    EXPECT_EQ(solve_area_factor(full, faint), 1e3);   // out of reach above
-    EXPECT_EQ(solve_area_factor(faint, full), 1e-3);  // a covered pixel stays covered for every f > 0
-    EXPECT_EQ(solve_area_factor(empty, faint), 1);    // nothing to match
-    EXPECT_EQ(solve_area_factor(full, empty), 1);     // nothing to scale
+    EXPECT_EQ(solve_area_factor(full, faint, 16), 1e3);   // out of reach above
+    EXPECT_EQ(solve_area_factor(faint, full, 16), 1e-3);  // a covered pixel stays covered for every f > 0
+    EXPECT_EQ(solve_area_factor(empty, faint, 16), 1);    // nothing to match
+    EXPECT_EQ(solve_area_factor(full, empty, 16), 1);     // nothing to scale
+}
+
+// Pixels every sample hit still answer to f: where they alone hold more
+// coverage than the target (a small object whose survivors, enlarged, cover
+// whole pixels), the factor is a solution inside the bracket, not its floor.
+TEST(Calibration, AreaFactorMovesFullyCoveredPixels) {
+    image trial(4, 4);
+    for (int i = 0; i < 16; ++i) trial.rgba[4 * size_t(i) + 3] = i < 8 ? 1.0f : 0.25f;  // 10 pixels' worth
+    const image reference = uniform_image(4, 4, {1, 1, 1}, {0, 0, 0}, 7.5f / 16);   // 7.5: under the 8 full
+    const double f = solve_area_factor(reference, trial, 16);
+    EXPECT_GT(f, 0.05);
+    EXPECT_LT(f, 1);
+    EXPECT_NEAR(covered_with(trial, f), covered_with(reference, 1), 1e-9);
 }
 
 TEST(Calibration, AlphaBringsNoiseToTarget) {

@@ -445,7 +445,8 @@ static render_scene calibrated_plant_scene(const std::string& plant) {
 // samples depend on the seed and its full-frame index alone, so these are
 // the pre-passes' own coverages. The model: a pruned pixel of coverage C
 // covers 1 - (1 - C)^f with a further factor f; f makes the pruned pixels'
-// sum the unpruned one's. Bisection on ln f over [1e-6, 1e6].
+// sum the unpruned one's, a pixel every sample hit taken as half a sample
+// short in both. Bisection on ln f over [1e-6, 1e6].
 static double expected_area_factor(render_scene s) {
     s.settings.spp = std::max(s.settings.spp, 4);
     int stride = s.settings.prepass_divisor;
@@ -460,9 +461,11 @@ static double expected_area_factor(render_scene s) {
     const image reference = render(s).img;
     std::vector<double> pruned;
     double target = 0;
+    // A pixel all of whose samples hit: half a sample short (calibration.h).
+    const double most = 1 - 0.5 / (s.settings.spp * s.settings.spp);
     auto take = [&](int x, int y) {
-        target += reference.pixel(x, y)[3];
-        pruned.push_back(trial.pixel(x, y)[3]);
+        target += std::min(double(reference.pixel(x, y)[3]), most);
+        pruned.push_back(std::min(double(trial.pixel(x, y)[3]), most));
     };
     if (stride == 1) {
         for (int y = 0; y < height; ++y)

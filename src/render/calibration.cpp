@@ -50,12 +50,19 @@ noise_curve pixel_noise(const image& ref, const image& test, double background_y
     return c;
 }
 
-double solve_area_factor(const image& reference, const image& trial) {
+double solve_area_factor(const image& reference, const image& trial, int samples) {
+    // A pixel every one of its N samples hit is covered by more than the
+    // samples can tell: taken as 1 - 1/(2N), half a sample short, in both
+    // images. As 1 it would not move with f at all, and where such pixels
+    // alone held more than the target the solve ran to the bracket's floor
+    // (elements shrunk to nothing, the image left black).
+    const double most = 1 - 0.5 / std::max(1, samples);
+    auto coverage = [&](float c) { return std::min(double(c), most); };
     double target = 0;
-    for (size_t p = 3; p < reference.rgba.size(); p += 4) target += reference.rgba[p];
+    for (size_t p = 3; p < reference.rgba.size(); p += 4) target += coverage(reference.rgba[p]);
     auto covered = [&](double f) {
         double sum = 0;
-        for (size_t p = 3; p < trial.rgba.size(); p += 4) sum += 1 - std::pow(1 - double(trial.rgba[p]), f);
+        for (size_t p = 3; p < trial.rgba.size(); p += 4) sum += 1 - std::pow(1 - coverage(trial.rgba[p]), f);
         return sum;
     };
     if (!(target > 0 && covered(1) > 0)) return 1;

@@ -40,9 +40,10 @@ noise_curve pixel_noise(const image& ref, const image& test, double background_y
 // The visible-area factor f: if pruned elements overlapped like independent
 // ones, a pixel's coverage C_p with a further area factor f would be
 // 1 - (1 - C_p)^f (Poisson); f solves sum(1 - (1 - C_p)^f) = sum(C_u) over
-// the pruned (trial) and unpruned (reference) pre-passes' pixels. 1 where
-// either covers nothing; in [1e-3, 1e3].
-double solve_area_factor(const image& reference, const image& trial);
+// the pruned (trial) and unpruned (reference) pre-passes' pixels, each of
+// `samples` samples; a pixel all of whose samples hit counts as 1 - 1/(2
+// samples) covered in both. 1 where either covers nothing; in [1e-3, 1e3].
+double solve_area_factor(const image& reference, const image& trial, int samples);
 
 // The alpha in [0, 1] that brings the pruned image's pixel noise (now) to
 // the target (the unpruned one's at alpha 1): 1 where it is already at or

@@ -283,7 +283,7 @@ render_result render(const render_scene& input) {
             start = clock_type::now();
             first = calibrate(trial);
             st.prepass_seconds += seconds_since(start);
-            area_factor = solve_area_factor(reference.img, first.img);
+            area_factor = solve_area_factor(reference.img, first.img, prepass_scene.settings.spp * prepass_scene.settings.spp);
             for (size_t o = 0; o < adjusted.objects.size(); ++o) {
                 render_object& spec = adjusted.objects[o];
                 // An object the view does not prune (u = 1) keeps its geometry.
