@@ -88,10 +88,30 @@ struct calibration_lookup {
 calibration_lookup look_up(const calibration_table& table, double u, double z, double kmax, vec3f view_dir,
                            vec3f sun_dir);
 
+// The shading another renderer will draw less of on a pruned object: per
+// type, the table's unpruned over pruned mean shading, for no particular
+// view (every view direction alike, each view's hits weighted by their
+// share) at fraction u (linear in log u between levels, like the rest).
+// A Lambertian hit of albedo a under a uniform sky of radiance sky and a
+// sun of colour sun (what a white surface facing it reflects) toward s
+// shades a (sky AO + sun cos+ V(s)): AO = (1/pi) integral of cos+ V over
+// the sphere, the cosine-weighted sky visibility, is 4 times the mean of
+// the table's sunlit fractions over its suns (a Fibonacci sphere: 4 times
+// the mean of cos+ is 1 within 2% at 42 directions, and the same
+// quadrature in both terms of the ratio). So the ratio is, per channel,
+//   (sky AO_u + sun S_u(s)) / (sky AO_p + sun S_p(s)),
+// S the sunlit fraction toward s; with no sun direction (light.sun_dir
+// zero: every sun alike, whose mean is AO / 4) it is AO_u / AO_p, the same
+// for any colours. A channel whose terms are not both > 0 (a type the
+// table's views never saw) gets 1. Everything in the table's frame.
+struct export_light;
+std::vector<vec3f> shading_ratio(const calibration_table& table, double u, const export_light& light);
+
 // A plan for no particular view (sprune prune, the Python module: geometry
 // for another renderer) corrected by the table: its area factor and its
-// alpha (from the counted k at plan.z) averaged over every direction, and
-// plan.k the table's k. Nothing where plan's u is 1.
+// alpha (from the counted k at plan.z) averaged over every direction,
+// plan.k the table's k, and, with params.light.bake, plan.type_shading the
+// shading_ratio for params.light. Nothing where plan's u is 1.
 struct prune_plan;
 struct prune_params;
 void apply_calibration(prune_plan& plan, const calibration_table& table, const prune_params& params);

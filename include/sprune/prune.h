@@ -16,6 +16,18 @@
 
 namespace sprune {
 
+// The light another renderer will draw a pruned export under (prune_file,
+// where the file has a calibration table): the shadows and sky occlusion
+// that the pruned neighbours no longer cast are baked into the kept
+// elements' colours for it, as the table's ratio of unpruned to pruned mean
+// shading (shading_ratio, calibration_table.h).
+struct export_light {
+    bool bake = true;             // false: nothing baked (a renderer without shadows or sky occlusion)
+    vec3f sun_dir{};              // toward the sun, in the file's frame; zero: no particular sun
+    vec3f sun_color{1, 1, 1};     // with sun_dir: what a white surface facing the sun reflects
+    vec3f sky{0.3f, 0.3f, 0.3f};  // with sun_dir: the uniform sky's radiance (the object occludes it)
+};
+
 // Parameters shared by `sprune prune`, `sprune render` and the library.
 struct prune_params {
     double h = 3;             // z where half the elements are pruned; > 1
@@ -26,6 +38,7 @@ struct prune_params {
     bool contrast = true;     // pull kept colours toward the type mean (section 2.3)
     bool exact_area = false;  // renormalise so each type's kept area equals its total exactly
     bool use_table = true;    // where the file has a calibration table, its area factor and alpha (prune_file)
+    export_light light{};     // with the table, the shading baked into the colours (prune_file)
 };
 // Throws error naming the parameter if any is out of range.
 void validate(const prune_params& params);
@@ -85,6 +98,8 @@ struct prune_plan {
     bool area = true;
     std::vector<vec3f> type_means;     // c-bar per type
     std::vector<double> type_factor;   // extra area factor per type (exact_area), else 1
+    std::vector<vec3f> type_shading;   // per type, the colours' further factor (a baked shading
+                                       // ratio, apply_calibration); empty: none
 };
 
 // What the view asks for: exactly one of u, z and distance (0: not given).
@@ -134,8 +149,10 @@ void apply_exact_area(prune_plan& plan, std::span<const element_type> types,
 
 // The per-element loop: writes the plan.kept elements' scaled and recoloured
 // vertices (and normals, if in_normals is not empty) to out, which must hold
-// as many vertices as the kept elements own. Faces need no change: the kept
-// elements are a prefix, so their indices stay valid.
+// as many vertices as the kept elements own. A colour c becomes
+// r (alpha c + (1 - alpha) c-bar), r its type's plan.type_shading per
+// channel (1 where that is empty: the same bits as without it). Faces need
+// no change: the kept elements are a prefix, so their indices stay valid.
 // At z <= 1 (u = 1, alpha = 1) the output equals the input bit for bit.
 void prune_vertices(const prune_plan& plan, std::span<const element_record> elements,
                     std::span<const vertex> in_vertices, std::span<const vec3f> in_normals,

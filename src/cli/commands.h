@@ -74,7 +74,11 @@ void add_view_flags(CLI::App& command, view_spec& view);
 // (flags.cpp).
 void warn_if_pruned_whole(const std::string& file, const transition_region& region, uint64_t n);
 
-// The plan as JSON: u, kept, total, alpha, k, k1, z, t, s_max, s_min.
+// The plan as JSON: u, kept, total, alpha, k, k1, z, t, s_max, s_min,
+// area_factor, shading (per type, the baked shading ratio [r, g, b]; [] where none).
 nlohmann::json plan_json(const prune_plan& plan);
+
+// A flag's three numbers (x,y,z or r,g,b) as a vector, or fallback where it was not given (flags.cpp).
+vec3f triple(const std::vector<float>& values, vec3f fallback);
 
 }  // namespace sprune::cli

@@ -117,11 +117,18 @@ std::string one_line(std::string what) {
 }
 
 nlohmann::json plan_json(const prune_plan& p) {
+    nlohmann::json shading = nlohmann::json::array();
+    for (vec3f r : p.type_shading) shading.push_back({r.x, r.y, r.z});
     return {{"u", p.region.u},   {"kept", p.kept},       {"total", p.total},
             {"alpha", p.alpha},  {"k", p.k},             {"k1", p.k1},
             {"z", p.z},          {"t", p.region.t},      {"s_max", p.region.s_max},
             {"s_min", p.region.s_min},
-            {"area_factor", p.type_factor.empty() ? 1.0 : p.type_factor[0]}};
+            {"area_factor", p.type_factor.empty() ? 1.0 : p.type_factor[0]},
+            {"shading", shading}};
+}
+
+vec3f triple(const std::vector<float>& v, vec3f fallback) {
+    return v.size() == 3 ? vec3f{v[0], v[1], v[2]} : fallback;
 }
 
 }  // namespace sprune::cli

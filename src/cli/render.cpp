@@ -42,10 +42,6 @@ struct render_flags {
     std::vector<float> sun_dir, sun_color, sky, background;
 };
 
-vec3f triple(const std::vector<float>& v, vec3f fallback) {
-    return v.size() == 3 ? vec3f{v[0], v[1], v[2]} : fallback;
-}
-
 bool ends_with(const std::string& s, const std::string& suffix) {
     return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }

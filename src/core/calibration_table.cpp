@@ -314,6 +314,26 @@ void apply_calibration(prune_plan& plan, const calibration_table& table, const p
         for (double& f : plan.type_factor) f *= look.area_factor;
     if (params.contrast) plan.alpha = look.alpha;
     plan.k = look.k_unpruned;
+    if (params.light.bake) plan.type_shading = shading_ratio(table, u, params.light);
+}
+
+std::vector<vec3f> shading_ratio(const calibration_table& table, double u, const export_light& light) {
+    // The sunlit fractions depend on neither the footprint nor kmax.
+    const calibration_lookup all_suns = look_up(table, u, 1, 1, {}, {});
+    const bool sun = length(light.sun_dir) > 0;
+    const calibration_lookup toward = sun ? look_up(table, u, 1, 1, {}, normalize(light.sun_dir)) : all_suns;
+    std::vector<vec3f> ratio(table.type_count, {1, 1, 1});
+    for (size_t t = 0; t < ratio.size(); ++t) {
+        const double ao_unpruned = 4 * all_suns.sunlit_unpruned[t], ao_pruned = 4 * all_suns.sunlit_pruned[t];
+        auto channel = [&](float sky, float sun_color) {
+            const double unpruned = sun ? sky * ao_unpruned + sun_color * toward.sunlit_unpruned[t] : ao_unpruned;
+            const double pruned = sun ? sky * ao_pruned + sun_color * toward.sunlit_pruned[t] : ao_pruned;
+            return unpruned > 0 && pruned > 0 ? float(unpruned / pruned) : 1.0f;
+        };
+        ratio[t] = {channel(light.sky.x, light.sun_color.x), channel(light.sky.y, light.sun_color.y),
+                    channel(light.sky.z, light.sun_color.z)};
+    }
+    return ratio;
 }
 
 }  // namespace sprune

@@ -20,6 +20,14 @@ void validate(const prune_params& p) {
         throw error("kmax must be a finite number >= 1 (got " + short_number(p.kmax) + ")");
     if (!(p.k1 >= 0) || !std::isfinite(p.k1))
         throw error("k1 must be a finite number > 0, or 0 to estimate it (got " + short_number(p.k1) + ")");
+    const export_light& l = p.light;
+    if (!is_finite(l.sun_dir)) throw error("the sun direction must be finite");
+    auto colour = [](vec3f c) { return is_finite(c) && c.x >= 0 && c.y >= 0 && c.z >= 0; };
+    if (!colour(l.sun_color)) throw error("the sun colour must be finite and >= 0");
+    if (!colour(l.sky)) throw error("the sky colour must be finite and >= 0");
+    if (length(l.sun_dir) > 0 && !l.bake) throw error("a sun direction to bake for conflicts with no bake");
+    if (length(l.sun_dir) > 0 && !p.use_table)
+        throw error("a sun direction to bake for needs the file's calibration table (it conflicts with no table)");
 }
 
 // Equation 1: u = z^(-log_h 2), with log_h 2 = ln 2 / ln h; u(h) = 1/2.
@@ -192,7 +200,7 @@ namespace {
 // vertices a lane: the same operations in the same order as the scalar loop,
 // so the results are the same bits. in and out hold 4 interleaved vertices
 // {x y z r g b}.
-inline void transform_quad(const float* in, float* out, vec3f pivot, vec3f axis, float r, float alpha,
+inline void transform_quad(const float* in, float* out, vec3f pivot, vec3f axis, float r, vec3f colour_scale,
                     vec3f offset) {
     __m128 v0 = _mm_loadu_ps(in), v1 = _mm_loadu_ps(in + 6), v2 = _mm_loadu_ps(in + 12),
            v3 = _mm_loadu_ps(in + 18);
@@ -205,16 +213,16 @@ inline void transform_quad(const float* in, float* out, vec3f pivot, vec3f axis,
 
     __m128 px = _mm_set1_ps(pivot.x), py = _mm_set1_ps(pivot.y), pz = _mm_set1_ps(pivot.z);
     __m128 ax = _mm_set1_ps(axis.x), ay = _mm_set1_ps(axis.y), az = _mm_set1_ps(axis.z);
-    __m128 vr = _mm_set1_ps(r), va = _mm_set1_ps(alpha);
+    __m128 vr = _mm_set1_ps(r);
     __m128 dx = _mm_sub_ps(v0, px), dy = _mm_sub_ps(v1, py), dz = _mm_sub_ps(v2, pz);
     __m128 d_dot_a = _mm_add_ps(_mm_add_ps(_mm_mul_ps(dx, ax), _mm_mul_ps(dy, ay)), _mm_mul_ps(dz, az));
     __m128 k = _mm_mul_ps(_mm_set1_ps(1 - r), d_dot_a);
     __m128 x = _mm_add_ps(_mm_add_ps(px, _mm_mul_ps(dx, vr)), _mm_mul_ps(ax, k));
     __m128 y = _mm_add_ps(_mm_add_ps(py, _mm_mul_ps(dy, vr)), _mm_mul_ps(ay, k));
     __m128 z = _mm_add_ps(_mm_add_ps(pz, _mm_mul_ps(dz, vr)), _mm_mul_ps(az, k));
-    __m128 red = _mm_add_ps(_mm_mul_ps(v3, va), _mm_set1_ps(offset.x));
-    green = _mm_add_ps(_mm_mul_ps(green, va), _mm_set1_ps(offset.y));
-    blue = _mm_add_ps(_mm_mul_ps(blue, va), _mm_set1_ps(offset.z));
+    __m128 red = _mm_add_ps(_mm_mul_ps(v3, _mm_set1_ps(colour_scale.x)), _mm_set1_ps(offset.x));
+    green = _mm_add_ps(_mm_mul_ps(green, _mm_set1_ps(colour_scale.y)), _mm_set1_ps(offset.y));
+    blue = _mm_add_ps(_mm_mul_ps(blue, _mm_set1_ps(colour_scale.z)), _mm_set1_ps(offset.z));
 
     _MM_TRANSPOSE4_PS(x, y, z, red);  // back to x y z red per vertex
     __m128 gb_lo = _mm_unpacklo_ps(green, blue), gb_hi = _mm_unpackhi_ps(green, blue);  // g0 b0 g1 b1, g2 b2 g3 b3
@@ -258,8 +266,9 @@ struct scale_by_index {
 };
 
 // One element of prune_vertices: in and out point at its vertex_count
-// vertices (and normals, where in_normals is not null).
-inline void transform_element(const element_record& e, float s, float alpha, vec3f offset,
+// vertices (and normals, where in_normals is not null); a colour c becomes
+// colour_scale c + offset, per channel.
+inline void transform_element(const element_record& e, float s, vec3f colour_scale, vec3f offset,
                               const vertex* in, vertex* out, const vec3f* in_normals,
                               vec3f* out_normals) {
     // Uniform (axis 0): every direction by r = sqrt(s). Width: the part of
@@ -271,11 +280,11 @@ inline void transform_element(const element_record& e, float s, float alpha, vec
     auto transform = [&](uint32_t v) {
         vec3f d = in[v].position - e.pivot;
         out[v].position = e.pivot + d * r + e.axis * ((1 - r) * dot(d, e.axis));
-        out[v].color = in[v].color * alpha + offset;
+        out[v].color = mul(in[v].color, colour_scale) + offset;
     };
     if (e.vertex_count == 4) {  // quads: the common case
 #if defined(__SSE2__)
-        transform_quad(&in->position.x, &out->position.x, e.pivot, e.axis, r, alpha, offset);
+        transform_quad(&in->position.x, &out->position.x, e.pivot, e.axis, r, colour_scale, offset);
 #else
         for (uint32_t v = 0; v < 4; ++v) transform(v);
 #endif
@@ -313,10 +322,18 @@ void prune_vertices(const prune_plan& plan, std::span<const element_record> elem
         return;
     }
     scale_by_index scale_at(plan);
-    // Equation 8, c' = c-bar + alpha (c - c-bar), as alpha c + (1 - alpha) c-bar.
+    // Equation 8, c' = c-bar + alpha (c - c-bar), as alpha c + (1 - alpha) c-bar,
+    // then times the type's shading ratio r where the plan has one:
+    // (r alpha) c + r (1 - alpha) c-bar (r = 1 changes no bit).
     float alpha = float(plan.alpha);
-    std::vector<vec3f> color_offset(plan.type_means.size());
-    for (size_t t = 0; t < color_offset.size(); ++t) color_offset[t] = plan.type_means[t] * (1 - alpha);
+    std::vector<vec3f> color_offset(plan.type_means.size()), colour_scale(plan.type_means.size(), {alpha, alpha, alpha});
+    for (size_t t = 0; t < color_offset.size(); ++t) {
+        color_offset[t] = plan.type_means[t] * (1 - alpha);
+        if (t < plan.type_shading.size()) {
+            colour_scale[t] = plan.type_shading[t] * alpha;
+            color_offset[t] = mul(plan.type_shading[t], color_offset[t]);
+        }
+    }
     std::vector<double> factor(plan.type_means.size(), 1.0);
     if (plan.area)
         for (size_t t = 0; t < factor.size() && t < plan.type_factor.size(); ++t) factor[t] = plan.type_factor[t];
@@ -326,7 +343,8 @@ void prune_vertices(const prune_plan& plan, std::span<const element_record> elem
         size_t type = e.type < factor.size() ? e.type : 0;
         float s = float(scale_at(i) * (factor.empty() ? 1.0 : factor[type]));
         vec3f offset = color_offset.empty() ? vec3f{} : color_offset[type];
-        transform_element(e, s, alpha, offset, in_vertices.data() + e.first_vertex,
+        vec3f scale = colour_scale.empty() ? vec3f{alpha, alpha, alpha} : colour_scale[type];
+        transform_element(e, s, scale, offset, in_vertices.data() + e.first_vertex,
                           out_vertices.data() + e.first_vertex,
                           normals ? in_normals.data() + e.first_vertex : nullptr,
                           normals ? out_normals.data() + e.first_vertex : nullptr);
@@ -335,7 +353,7 @@ void prune_vertices(const prune_plan& plan, std::span<const element_record> elem
 
 void prune_element(const element_record& e, float s, float alpha, vec3f color_offset,
                    const vertex* in, vertex* out, const vec3f* in_normals, vec3f* out_normals) {
-    transform_element(e, s, alpha, color_offset, in, out, in_normals, out_normals);
+    transform_element(e, s, {alpha, alpha, alpha}, color_offset, in, out, in_normals, out_normals);
 }
 
 }  // namespace sprune

@@ -3,6 +3,7 @@
 #include <pybind11/stl.h>
 #include <pybind11/stl/filesystem.h>
 
+#include <array>
 #include <optional>
 
 #include "python.h"
@@ -42,6 +43,13 @@ py::dict plan_dict(const prune_plan& p) {
     d["s_max"] = p.region.s_max;
     d["s_min"] = p.region.s_min;
     d["area_factor"] = p.type_factor.empty() ? 1.0 : p.type_factor[0];
+    py::list shading;
+    for (vec3f r : p.type_shading) {
+        py::list channels;  // a list, as the JSON's
+        for (float c : {r.x, r.y, r.z}) channels.append(double(c));
+        shading.append(channels);
+    }
+    d["shading"] = shading;
     return d;
 }
 
@@ -118,7 +126,8 @@ scale are computed copies.)");
         .def_property_readonly(
             "plan", [](pruned_result& r) { return plan_dict(r.pruned.plan); },
             "The plan as a dict, the keys of `sprune prune --json`: u, kept, total, alpha, k, "
-            "k1, z, t, s_max, s_min.")
+            "k1, z, t, s_max, s_min, area_factor, shading (per type, the baked shading ratio [r, g, b]; "
+            "empty where none).")
         .def_property_readonly("file", [](pruned_result& r) { return r.file; })
         .def("__len__", [](pruned_result& r) { return r.pruned.plan.kept; })
         .def(
@@ -138,8 +147,13 @@ scale are computed copies.)");
         [](py::object self, std::optional<double> u, std::optional<double> z,
            std::optional<double> distance, double fov, int height, double h,
            std::optional<double> transition, std::optional<double> t, double kmax,
-           std::optional<double> k1, bool area, bool contrast, bool exact_area, bool table) {
+           std::optional<double> k1, bool area, bool contrast, bool exact_area, bool table, bool bake,
+           std::optional<std::array<float, 3>> sun_dir, std::optional<std::array<float, 3>> sun_color,
+           std::optional<std::array<float, 3>> sky) {
             if (transition && t) throw error("give transition or t, not both");
+            if ((sun_color || sky) && !sun_dir)
+                throw error("sun_color and sky need sun_dir (with no particular sun, the baked ratio is the "
+                            "sky's occlusion, whatever the colours)");
             view_spec view;
             view.u = given(u, "u", [](double x) { return x > 0 && x <= 1; }, "in (0, 1]");
             view.z = given(z, "z", positive_finite, "a finite number > 0");
@@ -156,6 +170,14 @@ scale are computed copies.)");
             params.contrast = contrast;
             params.exact_area = exact_area;
             params.use_table = table;
+            params.light.bake = bake;
+            auto vec = [](const std::array<float, 3>& a) { return vec3f{a[0], a[1], a[2]}; };
+            if (sun_dir) {
+                params.light.sun_dir = vec(*sun_dir);
+                if (!(length(params.light.sun_dir) > 0)) throw error("sun_dir must not be zero");
+            }
+            if (sun_color) params.light.sun_color = vec(*sun_color);
+            if (sky) params.light.sky = vec(*sky);
             sprune_reader& reader = *self.cast<open_file&>().reader;
             pruned_result result{self, {}};
             {
@@ -170,7 +192,8 @@ scale are computed copies.)");
         py::arg("transition") = py::none(), py::arg("t") = py::none(),
         py::arg("kmax") = prune_params{}.kmax, py::arg("k1") = py::none(),
         py::arg("area") = true, py::arg("contrast") = true, py::arg("exact_area") = false,
-        py::arg("table") = true,
+        py::arg("table") = true, py::arg("bake") = true, py::arg("sun_dir") = py::none(),
+        py::arg("sun_color") = py::none(), py::arg("sky") = py::none(),
         R"(Prunes the file as `sprune prune` does; returns a sprune.Pruned.
 
 Give exactly one of u (fraction kept, (0, 1]), z (scaled distance, > 0) or
@@ -180,7 +203,10 @@ elements are pruned, > 1), transition or its alias t (half-size of the
 transition region, [0, 0.5], default 0.1), kmax (most elements a pixel sees),
 k1 (elements per pixel at z = 1; None estimates it), area=False is --no-area,
 contrast=False is --no-contrast, exact_area=True is --exact-area,
-table=False is --no-table (the file's calibration table ignored).
+table=False is --no-table (the file's calibration table ignored),
+bake=False is --no-bake (no shading ratio baked into the colours), and
+sun_dir, sun_color, sky (three numbers each) are --sun-dir, --sun-color, --sky:
+the light whose shading the table's ratio bakes (sun_color and sky need sun_dir).
 Reads only the kept prefix of the file. Raises sprune.Error on bad values.)");
 }
 

@@ -9,7 +9,9 @@ stands DISTANCE from the bounds' centre, so that the crown fills 80% of a
 than a pixel (z = pixel size over element size, sprune prune's own z, > 1),
 and h is chosen so that this z prunes to u = 0.1: `sprune prune --distance
 DISTANCE --h H` writes the pruned tree with the table's corrections (area
-factor and alpha averaged over all directions; --kmax the render's samples),
+factor and alpha averaged over all directions, and the colours times the
+table's ratio of unpruned to pruned mean shading for no particular view and
+sun; --kmax the render's samples),
 `sprune prune --u 1` the unpruned one (through the same writer and
 importer, so that only pruning differs). Cycles (render_cycles.py) renders
 both with one camera, sun, constant grey sky and sample count (256, a
@@ -28,8 +30,10 @@ dominate the detail measure. With --goal, the goal too: mean_rel_error <=
 More views (the first is the test's): --view ELEV,AZIM,SX,SY,SZ (degrees;
 the camera at azimuth AZIM from -y toward +x, sprune's heldout convention;
 the sun's direction). --decompose adds, for each view, the export without
-the table (area 1/u, equation 17's alpha), the table's area without contrast
-correction, the sky alone, the sun alone and one albedo (the type's mean)
+the shading bake (--no-bake), the export baked for the view's own sun and
+sky (--sun-dir, --sky), the export without the table (area 1/u, equation
+17's alpha), the table's area without contrast correction or bake, the sky
+alone, the sun alone and one albedo (the type's mean)
 for every leaf of both trees, and prints the mean luminance and coverage of
 each, pruned over unpruned, and its detail contrast; and the same views in
 sprune's own renderer (`sprune render`, 16 x 16 samples): the tree pruned
@@ -131,15 +135,22 @@ def measure(views, a, path):
     check(z > 1, "z = %.3f at distance %.3f: a leaf is smaller than a pixel" % (z, distance))
     h = z ** (math.log(2) / math.log(1 / U)) if z > 1 else 3.0
     plan = prune(path("tree.sprune"), path("pruned.ply"), *at, "--h", repr(h))
-    print("pruned: u %.4f, kept %d of %d, area factor %.4f, alpha %.4f, k %.2f, h %.4f"
-          % (plan["u"], plan["kept"], plan["total"], plan["area_factor"], plan["alpha"], plan["k"], h))
+    print("pruned: u %.4f, kept %d of %d, area factor %.4f, alpha %.4f, k %.2f, h %.4f, shading %s"
+          % (plan["u"], plan["kept"], plan["total"], plan["area_factor"], plan["alpha"], plan["k"], h,
+             " ".join("%.4f" % c for r in plan["shading"] for c in r)))
     check(abs(plan["u"] - U) <= 1e-3, "u = %.5f at z = %.3f with h = %.4f (want %g)" % (plan["u"], z, h, U))
     prune(path("tree.sprune"), path("unpruned.ply"), "--u", "1")
     meshes = {"unpruned": path("unpruned.ply"), "pruned": path("pruned.ply"), "original": path("tree.ply")}
     if a.decompose:
         prune(path("tree.sprune"), path("formula.ply"), *at, "--h", repr(h), "--no-table")
-        prune(path("tree.sprune"), path("area.ply"), *at, "--h", repr(h), "--no-contrast")
-        meshes.update(formula=path("formula.ply"), **{"area only": path("area.ply")})
+        prune(path("tree.sprune"), path("area.ply"), *at, "--h", repr(h), "--no-contrast", "--no-bake")
+        prune(path("tree.sprune"), path("no-bake.ply"), *at, "--h", repr(h), "--no-bake")
+        meshes.update(formula=path("formula.ply"), **{"area only": path("area.ply"), "no bake": path("no-bake.ply")})
+        for v, (elev, azim, *sun) in enumerate(views):  # the export baked for the view's own sun and sky
+            lit = prune(path("tree.sprune"), path("lit-v%d.ply" % v), *at, "--h", repr(h), "--sun-dir",
+                        ",".join(map(repr, sun)), "--sky", ",".join([repr(SKY)] * 3))
+            print("view %d's light: shading %s" % (v, " ".join("%.4f" % c for r in lit["shading"] for c in r)))
+            meshes["lit-v%d" % v] = path("lit-v%d.ply" % v)
 
     renders, differences, cases = [], [], []
     for v, (elev, azim, *sun) in enumerate(views):
@@ -152,6 +163,8 @@ def measure(views, a, path):
         renders.append(dict(base, mesh="unpruned", seed=2, output=name("unpruned-seed2")))
         differences.append([name("unpruned"), name("unpruned-seed2"), name("noise")])
         for mesh in meshes:
+            if mesh.startswith("lit-v") and mesh != "lit-v%d" % v:
+                continue
             if mesh not in ("unpruned", "original") or (mesh == "original" and v == 0):
                 renders.append(dict(base, mesh=mesh, seed=1, output=name(mesh)))
         cases.append((elev, azim, sun, name))
@@ -224,14 +237,17 @@ def measure(views, a, path):
         light = lambda name, what, suffix="": compare(name("unpruned")[:-4] + suffix + ".exr",
                                                        name(what)[:-4] + suffix + ".exr")
         ratio = lambda m: "%.3f" % (m["test_mean_y"] / m["ref_mean_y"])
-        columns = [("export", lambda n: light(n, "pruned")), ("formula", lambda n: light(n, "formula")),
-                   ("area only", lambda n: light(n, "area only")),
-                   ("sky alone", lambda n: light(n, "pruned", "-sky")),
-                   ("sun alone", lambda n: light(n, "pruned", "-sun")),
-                   ("one albedo", lambda n: light(n, "pruned", "-flat")),
-                   ("sprune render: table", lambda n: compare(n("sprune-unpruned"), n("sprune-table"))),
-                   ("sprune render: export", lambda n: compare(n("sprune-unpruned"), n("sprune-export")))]
-        table = [(elev, azim, sun, name, [f(name) for _, f in columns]) for elev, azim, sun, name in cases]
+        columns = [("export", lambda v, n: light(n, "pruned")), ("no bake", lambda v, n: light(n, "no bake")),
+                   ("view's light", lambda v, n: light(n, "lit-v%d" % v)),
+                   ("formula", lambda v, n: light(n, "formula")),
+                   ("area only", lambda v, n: light(n, "area only")),
+                   ("sky alone", lambda v, n: light(n, "pruned", "-sky")),
+                   ("sun alone", lambda v, n: light(n, "pruned", "-sun")),
+                   ("one albedo", lambda v, n: light(n, "pruned", "-flat")),
+                   ("sprune render: table", lambda v, n: compare(n("sprune-unpruned"), n("sprune-table"))),
+                   ("sprune render: export", lambda v, n: compare(n("sprune-unpruned"), n("sprune-export")))]
+        table = [(elev, azim, sun, name, [f(v, name) for _, f in columns])
+                 for v, (elev, azim, sun, name) in enumerate(cases)]
         print("\nMean luminance, pruned over unpruned, and coverage (mean alpha), pruned over unpruned:")
         print("| view | sun | coverage | " + " | ".join(c for c, _ in columns) + " |")
         print("|---|---|---|" + "---|" * len(columns))

@@ -20,6 +20,9 @@ CASES = [
      dict(u=0.2, t=0, exact_area=True, contrast=False)),
     (["--z", "12", "--exact-area"], dict(z=12, exact_area=True)),
     (["--z", "0.5"], dict(z=0.5)),
+    (["--u", "0.3", "--no-bake"], dict(u=0.3, bake=False)),
+    (["--u", "0.3", "--sun-dir", "0.3,-0.5,0.8", "--sun-color", "1,0.9,0.8", "--sky", "0.2,0.3,0.4"],
+     dict(u=0.3, sun_dir=(0.3, -0.5, 0.8), sun_color=(1, 0.9, 0.8), sky=(0.2, 0.3, 0.4))),
 ]
 
 
