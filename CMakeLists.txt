@@ -208,19 +208,16 @@ if(SPRUNE_TESTS)
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/blender/run.sh check_roundtrip.py $<TARGET_FILE:sprune_cli>)
   set_tests_properties(blender_roundtrip PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
   # A Sapling tree's export pruned to u = 0.1, rendered in Cycles beside the
-  # unpruned one (tests/blender/check_cycles.py). blender_cycles_setup checks
-  # the setup (u, the tree's size, the unpruned export, Cycles' noise) and
-  # prints the goal's numbers; blender_cycles_export checks the goal too
-  # (mean error <= 0.03, detail contrast in [0.8, 1.25]) on the test's view,
-  # where the export with the table's shading bake measured mean error
-  # 0.0043 and detail contrast 0.971 (0.386 and 1.352 without the bake;
-  # docs/results.md, "A pruned export in Cycles", also for the views it
-  # does not meet).
-  add_test(NAME blender_cycles_setup
-    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/blender/run.sh check_cycles.py $<TARGET_FILE:sprune_cli>)
+  # unpruned one (tests/blender/check_cycles.py): the setup (u, the tree's
+  # size, the unpruned export, Cycles' noise) and the goal (mean error <=
+  # 0.03, detail contrast in [0.8, 1.25]) on the test's view, a view chosen
+  # before the export's shading bake existed, where the baked export measured
+  # mean error 0.0043 and detail contrast 0.971 (0.386 and 1.352 without the
+  # bake). Four other views miss the mean error goal (0.04-0.21):
+  # docs/results.md, "A pruned export in Cycles".
   add_test(NAME blender_cycles_export
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/blender/run.sh check_cycles.py $<TARGET_FILE:sprune_cli> --goal)
-  set_tests_properties(blender_cycles_setup blender_cycles_export PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 400)
+  set_tests_properties(blender_cycles_export PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 400)
 endif()
 
 if(SPRUNE_BENCH)

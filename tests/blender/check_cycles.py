@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """A Sapling tree's pruned export rendered in Blender's Cycles beside the
-unpruned tree (CTests: blender_cycles_export, blender_cycles_setup).
+unpruned tree (CTest: blender_cycles_export, which passes --goal).
 
 Blender grows scripts/lab/sapling_tree.py's fine-broadleaf (about 237,000
 leaves, each its own shade); `sprune prepare` calibrates it. The camera
