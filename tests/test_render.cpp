@@ -347,7 +347,9 @@ TEST(Render, PixelsWhoseRaysMissAreTheBackgroundUntraced) {
         // Primary rays only: the shadow rays are the same in both.
         const double traced = every - double(all.stats.rays - windowed.stats.rays);
         EXPECT_LE(traced, v.traced_at_most * every);
-        if (v.traced_at_most == 1) EXPECT_EQ(windowed.stats.rays, all.stats.rays);
+        if (v.traced_at_most == 1) {
+            EXPECT_EQ(windowed.stats.rays, all.stats.rays);
+        }
     }
 }
 
