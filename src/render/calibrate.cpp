@@ -117,12 +117,15 @@ struct measure_setup {
     const std::vector<float>* footprints;
     vec3f centre;
     float radius;
+    bounds3f bounds;  // the unpruned object's
+    float margin;     // in view-plane units: how far the largest survivors reach past them
     double element_size;
     float shadow_epsilon;
     size_t types;
 };
 
-view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry& g, size_t d, bool full) {
+view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry& g, size_t d, bool full,
+                          int shading_resolution) {
     view_measure out;
     tracer tr{scene, &g, &out.rays};
     const view_frame fr = frame_of((*m.directions)[d], m.centre, m.radius);
@@ -130,45 +133,70 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
     const float tfar = 4 * m.radius;
     const int R = m.params->resolution;
     const size_t D = m.directions->size(), T = m.types, F = m.footprints->size();
+    // The samples cover the object's projected bounds (with the margin) rather
+    // than its whole square, most of which a plant leaves empty: the same rays
+    // see several times more of it.
+    float lo[2] = {1, 1}, hi[2] = {-1, -1};
+    for (int corner = 0; corner < 8; ++corner) {
+        const vec3f c = vec3f{corner & 1 ? m.bounds.hi.x : m.bounds.lo.x, corner & 2 ? m.bounds.hi.y : m.bounds.lo.y,
+                              corner & 4 ? m.bounds.hi.z : m.bounds.lo.z} - m.centre;
+        const float along[2] = {dot(c, fr.e1) / m.radius, dot(c, fr.e2) / m.radius};
+        for (int a = 0; a < 2; ++a) lo[a] = std::min(lo[a], along[a]), hi[a] = std::max(hi[a], along[a]);
+    }
+    for (int a = 0; a < 2; ++a) lo[a] = std::max(-1.0f, lo[a] - m.margin), hi[a] = std::min(1.0f, hi[a] + m.margin);
+    const float width = hi[0] - lo[0], height = hi[1] - lo[1];
+    auto at = [&](int x, int y, float jx, float jy, int n) {
+        return std::pair<float, float>{lo[0] + width * (x + jx) / n, lo[1] + height * (y + jy) / n};
+    };
     std::vector<std::pair<float, float>> hit_cells;  // view-plane positions of hits
     uint64_t hit_count = 0;
     for (int y = 0; y < R; ++y)
         for (int x = 0; x < R; ++x) {
             const uint64_t key = (uint64_t(d) * R + y) * R + x;
-            float sx = -1 + 2 * (x + draw(key * 4 + 0)) / R, sy = -1 + 2 * (y + draw(key * 4 + 1)) / R;
+            const auto [sx, sy] = at(x, y, draw(key * 4 + 0), draw(key * 4 + 1), R);
             traced h = tr.trace(fr.origin(sx, sy), dir, tfar);
             if (!h.hit) continue;
             ++hit_count;
             if (full) hit_cells.push_back({sx, sy});
         }
-    out.coverage = double(hit_count) / (double(R) * R);
+    // As a fraction of the whole square (side 2).
+    out.coverage = double(hit_count) / (double(R) * R) * (double(width) * height / 4);
     if (!full) return out;
 
-    // Shading: a deterministic subset of the hits, each with a shadow ray toward every direction.
+    // Shading: every hit of a finer grid of its own (S x S jittered samples of
+    // the same square), each with a shadow ray toward every direction. The
+    // pruned-over-unpruned shift of the mean shaded colour is a difference of
+    // two estimates whose hits are mostly different leaves, and the sunlit
+    // part rests on the few visible hits that see the sun: the coverage
+    // grid's hits alone leave it a few percent off.
     out.hits.assign(T, 0), out.albedo.assign(3 * T, 0), out.lum.assign(T, 0), out.sunlit.assign(T * D, 0);
-    const size_t shade_stride = std::max<size_t>(1, hit_cells.size() / size_t(std::max(1, m.params->shading_hits)));
-    for (size_t i = 0; i < hit_cells.size(); i += shade_stride) {
-        traced h = tr.trace(fr.origin(hit_cells[i].first, hit_cells[i].second), dir, tfar);
-        if (!h.hit) continue;
-        const size_t type = std::min<size_t>(h.type, T - 1);
-        out.hits[type] += 1;
-        out.albedo[3 * type] += h.albedo.x, out.albedo[3 * type + 1] += h.albedo.y, out.albedo[3 * type + 2] += h.albedo.z;
-        const double lum = luminance(h.albedo);
-        out.lum[type] += lum;
-        const vec3f p = fr.origin(hit_cells[i].first, hit_cells[i].second) + dir * h.t;
-        const vec3f start = p + h.normal * (m.shadow_epsilon + 4e-6f * h.t);
-        for (size_t j = 0; j < D; ++j) {
-            const vec3f sun = (*m.directions)[j];
-            const float cosine = dot(h.normal, sun);
-            if (cosine <= 0) continue;
-            if (!tr.occluded(start, sun)) out.sunlit[type * D + j] += lum * cosine;
+    const int S = shading_resolution;
+    for (int y = 0; y < S; ++y)
+        for (int x = 0; x < S; ++x) {
+            const uint64_t key = (uint64_t(d) * S + y) * S + x;
+            const auto [sx, sy] = at(x, y, draw(key * 4 + 2), draw(key * 4 + 3), S);
+            const vec3f org = fr.origin(sx, sy);
+            traced h = tr.trace(org, dir, tfar);
+            if (!h.hit) continue;
+            const size_t type = std::min<size_t>(h.type, T - 1);
+            out.hits[type] += 1;
+            out.albedo[3 * type] += h.albedo.x, out.albedo[3 * type + 1] += h.albedo.y, out.albedo[3 * type + 2] += h.albedo.z;
+            const double lum = luminance(h.albedo);
+            out.lum[type] += lum;
+            const vec3f p = org + dir * h.t;
+            const vec3f start = p + h.normal * (m.shadow_epsilon + 4e-6f * h.t);
+            for (size_t j = 0; j < D; ++j) {
+                const vec3f sun = (*m.directions)[j];
+                const float cosine = dot(h.normal, sun);
+                if (cosine <= 0) continue;
+                if (!tr.occluded(start, sun)) out.sunlit[type * D + j] += lum * cosine;
+            }
         }
-    }
     // k: distinct elements of fully covered pixels, footprint by footprint,
     // pixels centred on hits spread over the view.
     out.k.assign(F, 0);
     out.k_effective.assign(F, 0);
-    const int S = m.params->k_samples;
+    const int K = m.params->k_samples;
     const size_t pixel_stride = std::max<size_t>(1, hit_cells.size() / size_t(std::max(1, m.params->k_pixels)));
     std::vector<uint32_t> seen;
     for (size_t f = 0; f < F; ++f) {
@@ -178,11 +206,11 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
         for (size_t i = pixel_stride / 2; i < hit_cells.size(); i += pixel_stride) {
             seen.clear();
             bool full_pixel = true;
-            for (int a = 0; a < S && full_pixel; ++a)
-                for (int b = 0; b < S; ++b) {
-                    const uint64_t key = ((((uint64_t(d) * F + f) * hit_cells.size() + i) * S + a) * S + b) * 2;
-                    float sx = hit_cells[i].first + float(side * ((a + draw(key)) / S - 0.5));
-                    float sy = hit_cells[i].second + float(side * ((b + draw(key + 1)) / S - 0.5));
+            for (int a = 0; a < K && full_pixel; ++a)
+                for (int b = 0; b < K; ++b) {
+                    const uint64_t key = ((((uint64_t(d) * F + f) * hit_cells.size() + i) * K + a) * K + b) * 2;
+                    float sx = hit_cells[i].first + float(side * ((a + draw(key)) / K - 0.5));
+                    float sy = hit_cells[i].second + float(side * ((b + draw(key + 1)) / K - 0.5));
                     traced h = tr.trace(fr.origin(sx, sy), dir, tfar);
                     if (!h.hit) {
                         full_pixel = false;
@@ -209,6 +237,13 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
         out.k_effective[f] = pixels > 0 ? sum_effective / double(pixels) : 0;
     }
     return out;
+}
+
+// How far past the unpruned bounds the survivors of level u may reach, in
+// view-plane units: an element grown by 1/u reaches about 1/sqrt(u) times
+// its size from its pivot; twice that, and a few sizes more.
+float survivor_margin(double element_size, double u, float radius) {
+    return float(element_size * (4 + 2 / std::sqrt(std::max(u, 1e-12))) / radius);
 }
 
 // One build of the object: pruned to u (1: unpruned) with area factor f.
@@ -260,6 +295,9 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
     if (params.directions != 0 && (params.directions < 4 || params.directions > 256))
         throw error("calibrate: directions must be 0 (automatic) or in [4, 256]");
     if (params.resolution < 16 || params.resolution > 2048) throw error("calibrate: resolution must be in [16, 2048]");
+    if (params.shading_resolution < 1 || params.shading_resolution > 4096 || params.reference_shading_resolution < 1 ||
+        params.reference_shading_resolution > 4096)
+        throw error("calibrate: shading resolutions must be in [1, 4096]");
     auto reader = std::make_shared<sprune_reader>(path);
     const file_info& info = reader->info();
     if (info.element_count == 0) throw error(path + ": cannot calibrate an object with no elements");
@@ -314,11 +352,13 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
     tbb::task_arena arena(params.threads > 0 ? params.threads : tbb::task_arena::automatic);
     calibrate_report rep;
     // Views of one build, in parallel; their order of summation fixed.
-    auto measure_all = [&](const build& b, bool full) {
+    // full: the coverage and, at shading resolution S (0: none), the shading and k.
+    auto measure_all = [&](const build& b, int shading_resolution) {
+        const bool full = shading_resolution > 0;
         std::vector<view_measure> views(D);
         arena.execute([&] {
             tbb::parallel_for(size_t(0), D, [&](size_t d) {
-                views[d] = measure_view(setup, b.scene->get(), *b.g, d, full);
+                views[d] = measure_view(setup, b.scene->get(), *b.g, d, full, shading_resolution);
             });
         });
         device.check("calibrating");
@@ -359,11 +399,13 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
     // Prefer the parallel build of a fresh arena: every build is one object.
     const float radius = std::max(1e-6f, 0.5f * length(extent)) * 1.02f + float(setup.element_size);
     setup.radius = radius;
+    setup.bounds = info.bounds;
+    setup.margin = survivor_margin(setup.element_size, table.levels.back(), radius);
     std::vector<double> unpruned_coverage(D);
     {
         build b;
         arena.execute([&] { b = make_build(device, reader, 1.0, 1.0, pp); });
-        auto views = measure_all(b, true);
+        auto views = measure_all(b, params.reference_shading_resolution);
         store(0, views);
         for (size_t d = 0; d < D; ++d) {
             unpruned_coverage[d] = views[d].coverage;
@@ -385,7 +427,7 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
         auto coverage_build = [&](double f) {
             build b;
             arena.execute([&] { b = make_build(device, reader, u, f, pp); });
-            add_points(f, measure_all(b, false));
+            add_points(f, measure_all(b, 0));
         };
         coverage_build(1.0);
         // A first guess with coverage ~ f^0.2 (a silhouette that grows with the
@@ -398,7 +440,7 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
         const double f3 = mean_log_solution();
         build b;
         arena.execute([&] { b = make_build(device, reader, u, f3, pp); });
-        auto views = measure_all(b, true);
+        auto views = measure_all(b, params.shading_resolution);
         add_points(f3, views);
         store(l, views);
         for (size_t d = 0; d < D; ++d) {

@@ -15,8 +15,12 @@ struct calibrate_params {
     // 12 and 6 whose table stays within 5% of the file without it, and 6
     // where none does (a file under about 190 KB).
     int directions = 0;
-    int resolution = 128;      // coverage samples per view: resolution^2 over the object's square
-    int shading_hits = 2048;   // visible hits per view that trace a shadow ray toward every direction
+    int resolution = 128;      // coverage samples per view: resolution^2 over its projected bounds
+    // Shading samples per view, S x S over the same bounds: every hit
+    // traces a shadow ray toward every direction. The unpruned object's
+    // (reference_) are every level's reference, so they get more.
+    int shading_resolution = 192;
+    int reference_shading_resolution = 384;
     int k_pixels = 32;         // fully covered pixels per footprint and view whose elements are counted
     int k_samples = 16;        // their samples per axis (16 x 16: k counted up to 256)
     double min_u = 1.0 / 256;  // the smallest level
