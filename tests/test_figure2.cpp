@@ -58,8 +58,8 @@ TEST_P(Figure2, ThePapersClaimsHold) {
     EXPECT_LE(measured.mean_rel_error, 0.02);
     EXPECT_GE(measured.detail_contrast_ratio, 0.85);
     EXPECT_LE(measured.detail_contrast_ratio, 1.15);
-    // (d), sprune's default, from the table: its detail contrast. Its mean
-    // error's goal is DISABLED_TableMeetsTheMeanErrorGoal's.
+    // (d), sprune's default, from the table: the same goals with no pre-pass.
+    EXPECT_LE(d.mean_rel_error, 0.02);
     EXPECT_GE(d.detail_contrast_ratio, 0.85);
     EXPECT_LE(d.detail_contrast_ratio, 1.15);
     // The pruned variants read only the kept prefix: ceil((u + t) n).
@@ -67,18 +67,6 @@ TEST_P(Figure2, ThePapersClaimsHold) {
     // The table's (d) builds no unpruned geometry: Embree's peak is the pruned
     // object's, below the measured reference's (whose pre-pass holds all of it).
     EXPECT_LT(row(r, "d").embree_bytes, row(r, "dm").embree_bytes);
-}
-
-// The mean error's goal for (d) from the table, as for the pre-passes'.
-// Disabled: seed 2 misses it (0.0222; seed 1: 0.0189, the pre-passes'
-// 0.0102 and 0.0108). The table's mean shaded colours for this view put the
-// pruned plant 2.6% brighter than the unpruned (the pre-passes measure
-// 1.6%), so their difference darkens it by about 1% too much
-// (docs/results.md, "Figure 2"). Run with --gtest_also_run_disabled_tests.
-TEST_P(Figure2, DISABLED_TableMeetsTheMeanErrorGoal) {
-    figure2_result r = measure(GetParam());
-    EXPECT_EQ(row(r, "d").calibration, "table");
-    EXPECT_LE(row(r, "d").metrics.mean_rel_error, 0.02);
 }
 
 INSTANTIATE_TEST_SUITE_P(Seeds, Figure2, ::testing::Values(1, 2));
