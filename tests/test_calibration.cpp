@@ -134,7 +134,7 @@ TEST(Calibration, AreaFactorClampsAtTheBracketOrOne) {
     image faint = uniform_image(4, 4, {1, 1, 1}, {0, 0, 0}, 1e-6f);
     image empty(4, 4);
     EXPECT_EQ(solve_area_factor(full, faint, 16), 1e3);   // out of reach above
-    EXPECT_EQ(solve_area_factor(faint, full, 16), 1e-3);  // a covered pixel stays covered for every f > 0
+    EXPECT_EQ(solve_area_factor(faint, full, 16), 1e-3);  // the full pixels alone hold more than the faint target, even at the floor
     EXPECT_EQ(solve_area_factor(empty, faint, 16), 1);    // nothing to match
     EXPECT_EQ(solve_area_factor(full, empty, 16), 1);     // nothing to scale
 }

@@ -44,7 +44,7 @@ TEST(Cli, GeneratePrepareInfoPrune) {
     ASSERT_EQ(info.code, 0) << info.err;
     auto j = nlohmann::json::parse(info.out);
     EXPECT_EQ(j["elements"], 2000);
-    EXPECT_EQ(j["chunks_verified"], true);
+    EXPECT_EQ(j["chunks_verified"], j["chunks"]);
     EXPECT_EQ(j["checksums_ok"], true);
     EXPECT_EQ(j["types"][0]["name"], "leaf");
     EXPECT_GT(j["file_bytes"].get<uint64_t>(), 2000u * (48 + 16 + 96));
@@ -160,7 +160,7 @@ TEST(Cli, BadSpruneFiles) {
         const run_result json = run_sprune("info --json " + d / "flip.sprune", d);
         ASSERT_EQ(json.code, 0) << json.err;
         const auto j = nlohmann::json::parse(json.out);
-        EXPECT_EQ(j["chunks_verified"], false);
+        EXPECT_EQ(j["chunks_verified"], 0);
         EXPECT_FALSE(j.contains("checksums_ok"));
         const run_result verified = run_sprune("info --verify --json " + d / "flip.sprune", d);
         EXPECT_EQ(verified.code, 1);

@@ -346,7 +346,11 @@ TEST(Render, PixelsWhoseRaysMissAreTheBackgroundUntraced) {
         EXPECT_GE(all.stats.rays, uint64_t(every));
         // Primary rays only: the shadow rays are the same in both.
         const double traced = every - double(all.stats.rays - windowed.stats.rays);
-        EXPECT_LE(traced, v.traced_at_most * every);
+        // (With pre-passes the totals hold their rays too: the bound is the
+        // image pass's only where there are none.)
+        if (!v.measured) {
+            EXPECT_LE(traced, v.traced_at_most * every);
+        }
         if (v.traced_at_most == 1) {
             EXPECT_EQ(windowed.stats.rays, all.stats.rays);
         }

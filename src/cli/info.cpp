@@ -46,7 +46,7 @@ void add_info(CLI::App& command) {
                             {"chunks", file.chunk_total()},
                             {"file_bytes", f.file_bytes},
                             {"calibration_bytes", f.calibration_bytes},
-                            {"chunks_verified", *verify}};
+                            {"chunks_verified", file.chunks_verified()}};
         if (*verify) j["checksums_ok"] = ok;
         if (const calibration_table* t = file.calibration())
             j["calibration"] = {{"levels", t->level_count()},

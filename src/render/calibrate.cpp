@@ -137,13 +137,24 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
     // than its whole square, most of which a plant leaves empty: the same rays
     // see several times more of it.
     float lo[2] = {1, 1}, hi[2] = {-1, -1};
-    for (int corner = 0; corner < 8; ++corner) {
-        const vec3f c = vec3f{corner & 1 ? m.bounds.hi.x : m.bounds.lo.x, corner & 2 ? m.bounds.hi.y : m.bounds.lo.y,
-                              corner & 4 ? m.bounds.hi.z : m.bounds.lo.z} - m.centre;
-        const float along[2] = {dot(c, fr.e1) / m.radius, dot(c, fr.e2) / m.radius};
-        for (int a = 0; a < 2; ++a) lo[a] = std::min(lo[a], along[a]), hi[a] = std::max(hi[a], along[a]);
-    }
-    for (int a = 0; a < 2; ++a) lo[a] = std::max(-1.0f, lo[a] - m.margin), hi[a] = std::min(1.0f, hi[a] + m.margin);
+    auto include = [&](const bounds3f& box, float margin) {
+        if (box.empty()) return;
+        for (int corner = 0; corner < 8; ++corner) {
+            const vec3f c = vec3f{corner & 1 ? box.hi.x : box.lo.x, corner & 2 ? box.hi.y : box.lo.y,
+                                  corner & 4 ? box.hi.z : box.lo.z} - m.centre;
+            const float along[2] = {dot(c, fr.e1) / m.radius, dot(c, fr.e2) / m.radius};
+            for (int a = 0; a < 2; ++a)
+                if (std::isfinite(along[a]))
+                    lo[a] = std::min(lo[a], along[a] - margin), hi[a] = std::max(hi[a], along[a] + margin);
+        }
+    };
+    include(m.bounds, m.margin);
+    // Survivors the margin does not reach (elongated elements grown about a
+    // pivot at one end, a large area factor, a type much larger than the
+    // mean): the build's own bounds widen the rectangle, so nothing the
+    // build holds goes unsampled. A build inside the margin leaves it as is.
+    include(g.bounds, 0);
+    for (int a = 0; a < 2; ++a) lo[a] = std::max(-1.0f, lo[a]), hi[a] = std::min(1.0f, hi[a]);
     const float width = hi[0] - lo[0], height = hi[1] - lo[1];
     auto at = [&](int x, int y, float jx, float jy, int n) {
         return std::pair<float, float>{lo[0] + width * (x + jx) / n, lo[1] + height * (y + jy) / n};
