@@ -109,6 +109,8 @@ struct bounds3f {
     }
     vec3f extent() const { return empty() ? vec3f{} : hi - lo; }
     vec3f center() const { return (lo + hi) * 0.5f; }
+    // Corner k of the eight, k in [0, 8): bit 0 picks hi.x, bit 1 hi.y, bit 2 hi.z.
+    vec3f corner(int k) const { return {k & 1 ? hi.x : lo.x, k & 2 ? hi.y : lo.y, k & 4 ? hi.z : lo.z}; }
 };
 
 // Rec. 709 luminance of a linear RGB colour.

@@ -23,8 +23,7 @@ struct affine {
         bounds3f out;
         if (!b.empty())
             for (int corner = 0; corner < 8; ++corner)
-                out.add(apply(vec3f{corner & 1 ? b.hi.x : b.lo.x, corner & 2 ? b.hi.y : b.lo.y,
-                                    corner & 4 ? b.hi.z : b.lo.z}));
+                out.add(apply(b.corner(corner)));
         return out;
     }
     bool identity() const { return m == affine{}.m; }

@@ -80,8 +80,8 @@ struct scene_reader {
         if (b.empty()) return;
         const std::array<float, 12>& m = o.transform;
         for (int corner = 0; corner < 8; ++corner) {
-            const double p[3] = {corner & 1 ? b.hi.x : b.lo.x, corner & 2 ? b.hi.y : b.lo.y,
-                                 corner & 4 ? b.hi.z : b.lo.z};
+            const vec3f c = b.corner(corner);
+            const double p[3] = {c.x, c.y, c.z};
             for (int row = 0; row < 3; ++row) {
                 double v = m[size_t(4 * row + 3)];
                 for (int k = 0; k < 3; ++k) v += double(m[size_t(4 * row + k)]) * p[k];

@@ -140,8 +140,7 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
     auto include = [&](const bounds3f& box, float margin) {
         if (box.empty()) return;
         for (int corner = 0; corner < 8; ++corner) {
-            const vec3f c = vec3f{corner & 1 ? box.hi.x : box.lo.x, corner & 2 ? box.hi.y : box.lo.y,
-                                  corner & 4 ? box.hi.z : box.lo.z} - m.centre;
+            const vec3f c = box.corner(corner) - m.centre;
             const float along[2] = {dot(c, fr.e1) / m.radius, dot(c, fr.e2) / m.radius};
             for (int a = 0; a < 2; ++a)
                 if (std::isfinite(along[a]))

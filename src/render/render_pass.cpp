@@ -46,6 +46,17 @@ struct camera_frame {
         float sy = (1 - 2 * py / float(height)) * tan_half_y;
         return normalize(forward + right * sx + up * sy);
     }
+    // The inverse of direction(): the film position (px, py) of a point in
+    // front of the camera; false where it is not in front by more than float
+    // error, or its position is not finite.
+    bool film_position(vec3f p, float& px, float& py) const {
+        const vec3f d = p - origin;
+        const float depth = dot(d, forward);
+        if (!(depth > 1e-6f * std::max(1.0f, length(d)))) return false;
+        px = (dot(d, right) / depth / tan_half_x + 1) * 0.5f * float(width);
+        py = (1 - dot(d, up) / depth / tan_half_y) * 0.5f * float(height);
+        return std::isfinite(px) && std::isfinite(py);
+    }
 };
 
 // The film rectangle, in full-frame pixels, outside which no camera ray can
@@ -73,18 +84,13 @@ film_window hit_window(const camera_frame& frame, RTCScene rtc) {
         w.x1 = w.y1 = -INFINITY;
         return w;
     }
+    const bounds3f box{{b.lower_x, b.lower_y, b.lower_z}, {b.upper_x, b.upper_y, b.upper_z}};
     float x0 = INFINITY, y0 = INFINITY, x1 = -INFINITY, y1 = -INFINITY;
     for (int corner = 0; corner < 8; ++corner) {
-        const vec3f p{corner & 1 ? b.upper_x : b.lower_x, corner & 2 ? b.upper_y : b.lower_y,
-                      corner & 4 ? b.upper_z : b.lower_z};
-        const vec3f d = p - frame.origin;
-        const float depth = dot(d, frame.forward);
-        // In front of the camera by more than float error: the box's
-        // projection is then the hull of its corners' projections.
-        if (!(depth > 1e-6f * std::max(1.0f, length(d)))) return w;
-        const float px = (dot(d, frame.right) / depth / frame.tan_half_x + 1) * 0.5f * float(frame.width);
-        const float py = (1 - dot(d, frame.up) / depth / frame.tan_half_y) * 0.5f * float(frame.height);
-        if (!std::isfinite(px) || !std::isfinite(py)) return w;
+        // Every corner in front of the camera: the box's projection is then
+        // the hull of its corners' projections.
+        float px, py;
+        if (!frame.film_position(box.corner(corner), px, py)) return w;
         x0 = std::min(x0, px), x1 = std::max(x1, px);
         y0 = std::min(y0, py), y1 = std::max(y1, py);
     }
@@ -129,16 +135,11 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                 unsigned pixel_object = RTC_INVALID_GEOMETRY_ID;
                 bool one_object = true;
                 seen.clear();
-                if (window.outside(fx, fy)) {
-                    for (int k = 0; k < samples; ++k) sum = sum + miss;  // as the missing rays sum it
-                    float* out = img.pixel(x, y);
-                    out[0] = sum.x * inv_samples;
-                    out[1] = sum.y * inv_samples;
-                    out[2] = sum.z * inv_samples;
-                    out[3] = 0;
-                    continue;
-                }
-                for (int j = 0; j < m; ++j) {
+                // Untraced, the samples sum the background as the missing rays would.
+                const bool traced = !window.outside(fx, fy);
+                if (!traced)
+                    for (int k = 0; k < samples; ++k) sum = sum + miss;
+                for (int j = 0; traced && j < m; ++j) {
                     for (int i = 0; i < m; ++i) {
                         float px = float(fx) + (float(i) + rng.next()) * inv_m;
                         float py = float(fy) + (float(j) + rng.next()) * inv_m;
