@@ -119,5 +119,34 @@ TEST(FuzzFindings, ResealOfAChunkSizeThatWraps) {
     EXPECT_EQ(message, path + ": inconsistent header: chunk size (file damaged)");
 }
 
+// fuzz_gltf: a GLB whose BIN chunk gives as its length the bytes left after
+// the chunk's length field (its 8-byte header counted in) passed tinygltf
+// 2.7's check, which leaves the header out, and tinygltf then copied the
+// buffer 8 bytes past the end of the file's bytes (a heap overflow). The
+// chunks are now checked against the file before tinygltf reads them.
+TEST(FuzzFindings, GlbBinChunkThatCountsItsHeader) {
+    std::string json = R"({"asset":{"version":"2.0"},"buffers":[{"byteLength":12}]})";
+    while (json.size() % 4) json += ' ';
+    auto u32 = [](uint32_t v) { return std::string(reinterpret_cast<const char*>(&v), 4); };
+    const auto glb = [&](const std::string& bin) {
+        const uint32_t total = uint32_t(20 + json.size() + bin.size());
+        return "glTF" + u32(2) + u32(total) + u32(uint32_t(json.size())) + "JSON" + json + bin;
+    };
+    const std::string overrun = write_input(
+        "overrun.glb", glb(u32(12) + std::string("BIN\0", 4) + std::string(4, '\0')));
+    EXPECT_EQ(testing::error_message([&] { read_gltf(overrun); }),
+              overrun + ": not a glTF file: its GLB BIN chunk (12 bytes) runs past its end (92 bytes)");
+    const std::string no_header = write_input("no_header.glb", glb(u32(4)));
+    EXPECT_EQ(testing::error_message([&] { read_gltf(no_header); }),
+              no_header + ": not a glTF file: its GLB BIN chunk's header lies past its end");
+    // The same file with the BIN chunk's length right reaches glTF's own
+    // checks (its buffer is longer than the chunk).
+    const std::string right = write_input(
+        "right.glb", glb(u32(4) + std::string("BIN\0", 4) + std::string(4, '\0')));
+    const std::string message = testing::error_message([&] { read_gltf(right); });
+    EXPECT_EQ(message.find("runs past its end"), std::string::npos) << message;
+    EXPECT_EQ(message.rfind(right + ": ", 0), 0u) << message;
+}
+
 }  // namespace
 }  // namespace sprune

@@ -487,6 +487,35 @@ private:
     bool any_color_ = false;
 };
 
+// tinygltf 2.7 reads a GLB's BIN chunk as the chunk's length of bytes after
+// its 8-byte header but checks only that the length, without the header,
+// fits the file: a BIN chunk that claims its header's 8 bytes too is read
+// past the end. So the two chunks it reads are checked against the length
+// the header gives (which must fit in the file) before it sees them.
+void check_glb_chunks(const std::string& path, const std::string& bytes) {
+    auto u32 = [&](size_t at) {
+        uint32_t v;
+        std::memcpy(&v, bytes.data() + at, 4);
+        return v;
+    };
+    if (bytes.size() < 12) fail(path, "not a glTF file: a GLB header needs 12 bytes");
+    const uint64_t length = u32(8);
+    if (length > bytes.size())
+        fail(path, "not a glTF file: its GLB header gives " + std::to_string(length) +
+                       " bytes, the file has " + std::to_string(bytes.size()));
+    uint64_t at = 12;
+    const char* const names[] = {"JSON", "BIN"};
+    for (int k = 0; k < 2 && !(k == 1 && at == length); ++k) {  // a GLB may have no BIN chunk
+        const std::string what = std::string("not a glTF file: its GLB ") + names[k] + " chunk";
+        if (at + 8 > length) fail(path, what + "'s header lies past its end");
+        const uint64_t chunk = u32(size_t(at));
+        if (at + 8 + chunk > length)
+            fail(path, what + " (" + std::to_string(chunk) + " bytes) runs past its end (" +
+                           std::to_string(length) + " bytes)");
+        at += 8 + chunk;
+    }
+}
+
 }  // namespace
 
 mesh read_gltf(const std::string& path) {
@@ -502,8 +531,9 @@ mesh read_gltf(const std::string& path) {
     tinygltf::Model model;
     std::string message, warning;
     bool ok = false;
+    const bool binary = bytes.size() >= 4 && bytes.compare(0, 4, "glTF") == 0;
+    if (binary) check_glb_chunks(path, bytes);
     try {
-        const bool binary = bytes.size() >= 4 && bytes.compare(0, 4, "glTF") == 0;
         if (binary)
             ok = loader.LoadBinaryFromMemory(&model, &message, &warning,
                                              reinterpret_cast<const unsigned char*>(bytes.data()),
