@@ -454,7 +454,7 @@ TEST(BadInputs, Table) {
         {"scene naming a folder", "render folder-object.json -o out.png", 1,
          "objects[0].file: 'folder.sprune' is not a regular file (a folder)"},
         {"scene over its memory budget", "render budget.json -o out.png", 1,
-         "needs an estimated 166.1 KiB (1 object, 0.0006 million triangles kept) "
+         "needs an estimated 176.6 KiB (1 object, 0.0006 million triangles kept) "
          "over the memory budget of 1.0 KiB; skip it with --area on --contrast albedo, lower the resolution, or raise --memory-budget"},
         // Paths that are not regular files, each refused at once.
         {".sprune path is a FIFO (info)", "info fifo.sprune", 1, "fifo.sprune: not a regular file (a FIFO)"},

@@ -453,11 +453,9 @@ static render_scene calibrated_plant_scene(const std::string& plant) {
 // covers 1 - (1 - C)^f with a further factor f; f makes the pruned pixels'
 // sum the unpruned one's, a pixel every sample hit taken as half a sample
 // short in both. Bisection on ln f over [1e-6, 1e6].
-static double expected_area_factor(render_scene s) {
+static double expected_area_factor(render_scene s, int stride) {
     s.settings.spp = std::max(s.settings.spp, 4);
-    int stride = s.settings.prepass_divisor;
     const int width = s.cam.width, height = s.cam.height;
-    if (width < 2 * stride || height < 2 * stride) stride = 1;
     for (render_object& o : s.objects) {
         o.contrast = contrast_mode::off;
         o.visible_area = false;
@@ -784,6 +782,20 @@ TEST(Render, JsonSceneTransformsAndPrunes) {
     EXPECT_EQ(r.img.pixel(int(film_x(s, -0.5)), 16)[3], 0.0f);  // where the untransformed quad was
 }
 
+// The factor the render ends with: the model's (expected_area_factor), and
+// where its pruned coverage missed the unpruned one's by more than 1% the
+// renderer's one secant step in log-log through the pruned pre-passes at
+// f = 1 and at the model's factor (render.cpp), recomputed here from the
+// coverages the stats give.
+static double expected_final_factor(const object_render_stats& st, double model) {
+    if (st.area_first_guess[0] == 0) return model;
+    EXPECT_NEAR(st.area_first_guess[0], model, 1e-6 * model);  // the first guess is the model's
+    const double target = st.prepass_coverage[0], at_one = st.prepass_coverage[1], at_guess = st.area_first_guess[1];
+    EXPECT_GT(std::fabs(at_guess / target - 1), 0.01);  // stepped only where it missed by more than 1%
+    const double slope = std::log(at_guess / at_one) / std::log(model);
+    return model * std::clamp(std::exp(std::log(target / at_guess) / slope), 0.25, 4.0);
+}
+
 // The calibration's edge cases (found in review): the background must not
 // enter the measured hit colours; strong pruning must still find an area
 // factor; a frame smaller than the pre-pass stride must still be measured.
@@ -806,9 +818,10 @@ TEST(Render, CalibrationEdgeCases) {
     const object_render_stats& st = strong.stats.objects[0];
     // The model's factor, solved apart from the renderer on the same pixels
     // and samples: the two agree to the bisections' precision and float sums.
-    const double expected = expected_area_factor(s);
+    const double model = expected_area_factor(s, strong.stats.prepass_stride);
+    const double expected = expected_final_factor(st, model);
     EXPECT_NEAR(st.area_factor, expected, 1e-6 * expected);
-    EXPECT_LT(expected, 0.9);  // the case is a strong one: 1/u over-covers
+    EXPECT_LT(model, 0.9);  // the case is a strong one: 1/u over-covers
     EXPECT_GT(st.area_factor, 1e-3);  // strictly inside the solver's bracket [1e-3, 1e3]
     EXPECT_LT(st.area_factor, 1e3);
     EXPECT_LT(std::fabs(st.prepass_coverage[2] - st.prepass_coverage[0]),
@@ -841,22 +854,43 @@ TEST(Render, CalibrationWithTheShippedDefaults) {
     render_result r = render(s);
     const object_render_stats& st = r.stats.objects[0];
     EXPECT_EQ(st.calibration, "measured");
-    const double expected = expected_area_factor(s);
+    // The plant covers about 600 of the frame's 9,216 pixels, under 100 of
+    // the sparse pairs': every pre-pass is shot whole.
+    EXPECT_EQ(r.stats.prepass_stride, 1);
+    const double model = expected_area_factor(s, r.stats.prepass_stride);
+    const double expected = expected_final_factor(st, model);
     EXPECT_NEAR(st.area_factor, expected, 1e-6 * expected);
     EXPECT_GT(st.area_factor, 1e-3);
     EXPECT_LT(st.area_factor, 1e3);
     EXPECT_NE(st.area_factor, 1.0);
     // With the factor the pruned pre-pass covers nearer what the unpruned
-    // one does than by 1/u alone (measured here: 0.0608 and 0.0660 against
-    // 0.0628: the model predicts the rebuilt geometry's coverage only to a few
-    // percent).
+    // one does than by 1/u alone, and where the model's factor was stepped
+    // from, nearer than with it.
     EXPECT_LT(std::fabs(st.prepass_coverage[2] - st.prepass_coverage[0]),
               std::fabs(st.prepass_coverage[1] - st.prepass_coverage[0]));
+    if (st.area_first_guess[0] > 0) {
+        EXPECT_LT(std::fabs(st.prepass_coverage[2] - st.prepass_coverage[0]),
+                  std::fabs(st.area_first_guess[1] - st.prepass_coverage[0]));
+    }
     EXPECT_GT(st.alpha, 0.0);
     EXPECT_LE(st.alpha, 1.0);
-    std::printf("defaults: area factor %.6f (expected %.6f), coverage unpruned %.4f, 1/u %.4f, factor %.4f, alpha %.4f\n",
-                st.area_factor, expected, st.prepass_coverage[0], st.prepass_coverage[1], st.prepass_coverage[2],
-                st.alpha);
+    std::printf("defaults: area factor %.6f (expected %.6f; the model's %.6f, covering %.4f), coverage unpruned %.4f, "
+                "1/u %.4f, factor %.4f, alpha %.4f\n",
+                st.area_factor, expected, st.area_first_guess[0], st.area_first_guess[1], st.prepass_coverage[0],
+                st.prepass_coverage[1], st.prepass_coverage[2], st.alpha);
+
+    // Near enough to fill half of a 320 x 320 frame, the plant covers
+    // thousands of the sparse pairs: they are shot as the divisor says.
+    s.cam.position = {0, -2.2f, 1.2f};
+    s.cam.width = s.cam.height = 320;
+    render_result near = render(s);
+    const object_render_stats& n = near.stats.objects[0];
+    EXPECT_EQ(near.stats.prepass_stride, 4);
+    EXPECT_GT(n.prepass_coverage[0] * 2 * (320 / 4) * (320 / 4), 4096);
+    const double near_model = expected_area_factor(s, near.stats.prepass_stride);
+    EXPECT_NEAR(n.area_factor, expected_final_factor(n, near_model), 1e-6 * near_model);
+    std::printf("near: stride %d, coverage unpruned %.4f, area factor %.6f (the model's %.6f)\n", near.stats.prepass_stride,
+                n.prepass_coverage[0], n.area_factor, near_model);
 }
 
 // Sizes for --memory-budget and image.memory_budget: bytes, K, M, G, T as powers of 1024.

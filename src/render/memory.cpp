@@ -133,11 +133,13 @@ memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_
     }
     embree += scratch_bvh;
     e.embree_bytes = uint64_t(embree) + (e.objects + e.prototypes) * embree_object_bytes;
-    // The image, and the calibration's sparse images (at most three held at once).
+    // The image, and the calibration's images (at most three held at once):
+    // whole frames, which they are where the objects cover few of the sparse
+    // pixels (render.cpp), and an upper bound on the sparse ones.
     const uint64_t pixels = uint64_t(scene.cam.width) * uint64_t(scene.cam.height);
     e.fixed_bytes += 4 * sizeof(float) * pixels;
     if (std::any_of(scene.objects.begin(), scene.objects.end(), needs_calibration))
-        e.fixed_bytes += 3 * 4 * sizeof(float) * std::max<uint64_t>(1, 2 * pixels / (uint64_t(s.prepass_divisor) * uint64_t(s.prepass_divisor)));
+        e.fixed_bytes += 3 * 4 * sizeof(float) * pixels;
     // The per-row sums (pass_sums, one per image row): per object a vector of
     // 4 doubles a type and three counters, with the vectors' own headers.
     // Only passes that measure per object (calibration, counting) keep them.

@@ -107,6 +107,10 @@ void contrast_about_local_mean(image& img, double alpha, vec3f background) {
 
 constexpr int min_prepass_spp = 4;
 
+// The fewest covered pixels the sparse pre-passes may see before every
+// pre-pass is shot whole: at 4,096 the coverage's sampling error is under 1%.
+constexpr double min_sparse_covered = 4096;
+
 double seconds_since(clock_type::time_point start) {
     return std::chrono::duration<double>(clock_type::now() - start).count();
 }
@@ -180,7 +184,7 @@ render_result render(const render_scene& input) {
     const bool visible = std::any_of(scene.objects.begin(), scene.objects.end(), [](const render_object& o) {
         return needs_calibration(o) && o.visible_area && o.params.area;
     });
-    const int prepass_count = calibrated ? (visible ? 3 : 2) : 0;
+    int prepass_count = calibrated ? (visible ? 3 : 2) : 0;  // one more where the area factor takes a second step
     int prepasses_done = 0;
     auto record_memory = [&st](const built_pass& pass) {
         st.vertex_bytes = std::max(st.vertex_bytes, pass.vertex_bytes);
@@ -204,7 +208,9 @@ render_result render(const render_scene& input) {
     //  3. pruned again (with f), uncorrected: per type the mean shaded colour
     //     m_p, and the pixel noise V_p of the hit colour's luminance over the
     //     pixels the unpruned object covers (V_u likewise from pass 1; see
-    //     pixel_noise below).
+    //     pixel_noise below); where its coverage misses sum(C_u) by more than
+    //     1%, f takes one secant step (log coverage against log f through
+    //     passes 2 and 3) and this pass is built and shot again with it.
     // Shaded contrast then maps each hit's colour c to
     //     c' = m_u + alpha (c - m_p),  alpha^2 = V_u / V_p (capped at 1):
     // the pruned object gets the unpruned mean and pixel contrast, measured
@@ -221,10 +227,12 @@ render_result render(const render_scene& input) {
     // a pixel is covered or not, and no factor moves it).
     render_scene prepass_scene = scene;
     prepass_scene.settings.spp = std::max(scene.settings.spp, min_prepass_spp);
+    // Sparse pairs need room: a frame under two strides is shot whole; so is
+    // one where the objects cover too few of the sparse pixels (see below).
+    int prepass_stride = s.prepass_divisor;
+    if (scene.cam.width < 2 * prepass_stride || scene.cam.height < 2 * prepass_stride) prepass_stride = 1;
     auto calibrate = [&](built_pass& pass) {
-        // Sparse pairs need room: a frame under two strides is shot whole.
-        int stride = s.prepass_divisor;
-        if (scene.cam.width < 2 * stride || scene.cam.height < 2 * stride) stride = 1;
+        const int stride = prepass_stride;
         int w = stride == 1 ? scene.cam.width : 2 * std::max(1, scene.cam.width / stride);
         int h = stride == 1 ? scene.cam.height : std::max(1, scene.cam.height / stride);
         pass_sums sums;
@@ -258,11 +266,23 @@ render_result render(const render_scene& input) {
     // Full pre-pass images: every neighbour pair (calibration.h's pixel_noise).
     const vec3f miss = s.background.value_or(vec3f{0, 0, 0});
     const double background_y = luminance(miss);
-    const bool dense = s.prepass_divisor == 1 || scene.cam.width < 2 * s.prepass_divisor ||
-                       scene.cam.height < 2 * s.prepass_divisor;
+    auto dense = [&] { return prepass_stride == 1; };
+    // The image pass of a scene built into pass, and a pre-pass shot over it.
+    auto build_and_measure = [&](const render_scene& of, built_pass& pass) {
+        auto started = clock_type::now();
+        arena.execute([&] { pass = build_pass(of, device, pass_kind::image); });
+        st.build_seconds += seconds_since(started);
+        record_memory(pass);
+        started = clock_type::now();
+        calibration c = calibrate(pass);
+        st.prepass_seconds += seconds_since(started);
+        return c;
+    };
     render_scene adjusted = scene;
     calibration reference, first;
     double area_factor = 1;
+    std::vector<bool> scaled(scene.objects.size(), false);  // the objects the area factor enlarges
+    std::array<double, 2> first_guess{0, 0};                 // the model's factor and its coverage, if stepped
     if (calibrated) {
         auto start = clock_type::now();
         {
@@ -272,24 +292,33 @@ render_result render(const render_scene& input) {
             record_memory(pre);
             start = clock_type::now();
             reference = calibrate(pre);
+            // A small object (a far plant, a small frame) leaves the sparse
+            // pairs a few hundred covered pixels: its coverage and mean colour
+            // are then a few percent off, and so are the corrections made
+            // from them. Under min_sparse_covered, every pre-pass is shot
+            // whole: a pass traces only the pixels its scene's bounds project
+            // to, so for a small object that costs little.
+            const double covered_pixels = coverage_of(reference.img) * double(reference.img.width) * reference.img.height;
+            if (!dense() && covered_pixels < min_sparse_covered) {
+                prepass_stride = 1;
+                ++prepass_count;
+                reference = calibrate(pre);
+            }
+            st.prepass_stride = prepass_stride;
             st.prepass_seconds += seconds_since(start);
         }  // the unpruned geometry is released before the pruned is loaded
         if (visible) {
-            start = clock_type::now();
             built_pass trial;
-            arena.execute([&] { trial = build_pass(scene, device, pass_kind::image); });
-            st.build_seconds += seconds_since(start);
-            record_memory(trial);
-            start = clock_type::now();
-            first = calibrate(trial);
-            st.prepass_seconds += seconds_since(start);
+            first = build_and_measure(scene, trial);
             area_factor = solve_area_factor(reference.img, first.img, prepass_scene.settings.spp * prepass_scene.settings.spp);
             for (size_t o = 0; o < adjusted.objects.size(); ++o) {
                 render_object& spec = adjusted.objects[o];
                 // An object the view does not prune (u = 1) keeps its geometry.
                 if (needs_calibration(spec) && spec.visible_area && spec.params.area &&
-                    trial.objects[o].plan.region.u < 1)
+                    trial.objects[o].plan.region.u < 1) {
                     spec.area_factor *= area_factor;
+                    scaled[o] = true;
+                }
             }
         }
     }
@@ -303,10 +332,31 @@ render_result render(const render_scene& input) {
         start = clock_type::now();
         calibration pruned = calibrate(main_pass);
         st.prepass_seconds += seconds_since(start);
+        // The overlap model's factor is a first guess, and small objects (few
+        // pixels, a few large survivors each) miss by several percent: where
+        // the pruned coverage with it is more than 1% off the unpruned one, a
+        // secant step in log-log through the two pruned pre-passes (f = 1 and
+        // the guess), one more build and pre-pass.
+        const double target = coverage_of(reference.img), at_one = coverage_of(first.img),
+                     at_guess = coverage_of(pruned.img);
+        if (visible && area_factor != 1 && target > 0 && at_one > 0 && at_guess > 0 &&
+            std::fabs(at_guess / target - 1) > 0.01) {
+            const double slope = std::log(at_guess / at_one) / std::log(area_factor);
+            if (slope > 0.05) {
+                const double step = std::clamp(std::exp(std::log(target / at_guess) / slope), 0.25, 4.0);
+                first_guess = {area_factor, at_guess};
+                area_factor *= step;
+                for (size_t o = 0; o < adjusted.objects.size(); ++o)
+                    if (scaled[o]) adjusted.objects[o].area_factor *= step;
+                ++prepass_count;
+                main_pass = built_pass{};  // the first guess's geometry released before the next is built
+                pruned = build_and_measure(adjusted, main_pass);
+            }
+        }
         // alpha in [0, 1] that brings the pruned image's pixel noise to the
         // unpruned one's (the closest, where coverage noise alone exceeds it).
-        noise_curve ref_noise = pixel_noise(reference.img, reference.img, background_y, dense);
-        noise_curve now = pixel_noise(reference.img, pruned.img, background_y, dense);
+        noise_curve ref_noise = pixel_noise(reference.img, reference.img, background_y, dense());
+        noise_curve now = pixel_noise(reference.img, pruned.img, background_y, dense());
         double v_ref = ref_noise.at(1), v_now = now.at(1);
         bool measured = ref_noise.pairs > 0 && now.pairs > 0;
         double alpha = measured ? solve_alpha(now, v_ref) : 1;
@@ -321,6 +371,7 @@ render_result render(const render_scene& input) {
             double by_inverse_u = first.img.rgba.empty() ? coverage_of(pruned.img) : coverage_of(first.img);
             obj.stats.prepass_coverage = {coverage_of(reference.img), by_inverse_u, coverage_of(pruned.img)};
             obj.stats.prepass_variance = {v_ref, v_now};
+            if (scaled[o]) obj.stats.area_first_guess = first_guess;
             if (obj.contrast != contrast_mode::shaded) continue;
             obj.mean_shaded = reference.mean[o];
             obj.mean_pruned = pruned.mean[o];

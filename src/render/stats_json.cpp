@@ -27,6 +27,7 @@ std::string stats_json(const render_stats& s) {
             j["area_factor"] = o.area_factor;
             j["prepass_coverage"] = {o.prepass_coverage[0], o.prepass_coverage[1], o.prepass_coverage[2]};
             j["prepass_variance"] = {o.prepass_variance[0], o.prepass_variance[1]};
+            if (o.area_first_guess[0] > 0) j["area_first_guess"] = {o.area_first_guess[0], o.area_first_guess[1]};
         }
         j["calibration"] = o.calibration;
         if (o.calibration == "table") {
@@ -61,6 +62,7 @@ std::string stats_json(const render_stats& s) {
               {"mapped_bytes", s.mapped_bytes},
               {"estimated_bytes", s.estimated_bytes},
               {"estimated_prepass_bytes", s.estimated_prepass_bytes},
+              {"prepass_stride", s.prepass_stride},
               {"memory_budget", s.memory_budget},
               {"compact", s.compact},
               {"prototypes", s.prototypes},

@@ -51,6 +51,10 @@ struct object_render_stats {
     // with 1/u alone, and pruned with the factor.
     double area_factor = 1;
     std::array<double, 3> prepass_coverage{0, 0, 0};
+    // Where the coverage model's factor left the pruned coverage more than 1%
+    // off and a second step followed: the model's factor and the coverage it
+    // gave (both 0 where there was no second step).
+    std::array<double, 2> area_first_guess{0, 0};
     // Which corrections were used: "table" (the file's calibration table),
     // "measured" (the pre-passes), "formula" (1/u and equation 17 from the
     // header's k1 estimate), or "none" (drawn whole: prune off, or u = 1).
@@ -92,6 +96,10 @@ struct render_stats {
     // budget was checked against), the calibration pre-pass's (0 without
     // one), and the budget.
     uint64_t estimated_bytes = 0, estimated_prepass_bytes = 0, memory_budget = 0;
+    // The measured calibration's pre-passes: a pixel pair every this many
+    // pixels, or 1 (every pixel; where the objects cover few of the sparse
+    // ones); 0 without pre-passes.
+    int prepass_stride = 0;
     // Instancing (the image's pass): the prototypes built, the objects drawn
     // as their instances, and the elements held in memory (each prototype
     // once, each flattened object once) against elements_loaded (drawn).
