@@ -1,7 +1,8 @@
 // Flicker: identical sequences give 0, a bias that holds
 // still gives 0, a pop of c in one frame flickers sqrt(m) times more than the
 // same change spread over m frames, sizes and counts are checked, and
-// `sprune flicker` agrees with the library.
+// `sprune flicker` agrees with the library; a change's per-pixel
+// statistics (RMS, 99.9th percentile, maximum) on a hand-made example.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -145,6 +146,57 @@ TEST(Flicker, BlackReferenceIsUndefinedNotAnError) {
     flicker_result r = measure_flicker(ref, test);
     EXPECT_TRUE(std::isnan(r.flicker));
     EXPECT_GT(r.rms_change, 0);
+}
+
+// A change's per-pixel statistics on two pairs of 40 x 25 planes (N =
+// 2,000 values), zero but at four pixels: the 99.9th percentile by nearest
+// rank is the ceil(1,998)-th smallest, the third largest |c|.
+TEST(Flicker, ChangeStatisticsRmsPercentileAndMaximum) {
+    plane before(40, 25, 0.5), first = before, second = before;
+    first.at(1, 2) += 1;   // pair 1: +1
+    second.at(3, 4) += 5;  // pair 2: +5, the maximum
+    second.at(7, 1) -= 4;  // a fall counts as its magnitude
+    second.at(0, 0) += 3;  // the percentile
+    second.at(9, 9) += 2;
+    change_accumulator acc;
+    acc.add(before, first);
+    acc.add(before, second);
+    change_statistics s = acc.result(0.5);
+    EXPECT_EQ(s.values, 2000u);
+    EXPECT_NEAR(s.rms, std::sqrt((1.0 + 25 + 16 + 9 + 4) / 2000) / 0.5, 1e-12);
+    EXPECT_DOUBLE_EQ(s.p999, 3 / 0.5);
+    EXPECT_DOUBLE_EQ(s.max, 5 / 0.5);
+    EXPECT_EQ(s.max_pair, 1);
+    EXPECT_EQ(s.max_x, 3);
+    EXPECT_EQ(s.max_y, 4);
+    ASSERT_EQ(s.pair_rms.size(), 2u);
+    EXPECT_NEAR(s.pair_rms[0], std::sqrt(1.0 / 1000) / 0.5, 1e-12);
+    EXPECT_NEAR(s.pair_rms[1], std::sqrt(54.0 / 1000) / 0.5, 1e-12);
+    EXPECT_DOUBLE_EQ(s.pair_max[0], 1 / 0.5);
+    EXPECT_DOUBLE_EQ(s.pair_max[1], 5 / 0.5);
+
+    // No change: all zero, the maximum's place the first pixel of the first pair.
+    change_accumulator still;
+    still.add(before, before);
+    change_statistics none = still.result(0.5);
+    EXPECT_EQ(none.rms, 0);
+    EXPECT_EQ(none.p999, 0);
+    EXPECT_EQ(none.max, 0);
+    EXPECT_EQ(none.max_pair, 0);
+    EXPECT_EQ(none.max_x, 0);
+    EXPECT_EQ(none.max_y, 0);
+
+    // Undefined, not an error: nothing added, or a black reference.
+    EXPECT_TRUE(std::isnan(change_accumulator{}.result(0.5).rms));
+    EXPECT_TRUE(std::isnan(acc.result(0).max));
+    EXPECT_TRUE(acc.result(0).pair_rms.empty());
+
+    plane other(25, 40, 0.5);
+    EXPECT_NE(error_message([&] { acc.add(other, other); }).find("pair 3: the planes are 25x40, but pair 1's are 40x25"),
+              std::string::npos);
+    EXPECT_NE(error_message([&] { acc.add(before, other); }).find("pair 3: the planes are empty or differ in size"),
+              std::string::npos);
+    EXPECT_NE(error_message([&] { acc.add(plane{}, plane{}); }).find("empty"), std::string::npos);
 }
 
 TEST(Flicker, CsvHasAFrameALine) {

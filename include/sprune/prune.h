@@ -45,6 +45,8 @@ void validate(const prune_params& params);
 
 // u(z), equation 1: 1 for z <= 1, else z^(-log_h 2).
 double unpruned_fraction(double z, double h);
+// Its inverse: the z at which u in (0, 1] is reached, u^(-log_2 h) (1 at u = 1).
+double pruning_distance(double u, double h);
 
 // The transition region for a given u and requested half-size (FORMULAS.md 5).
 struct transition_region {

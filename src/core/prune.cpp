@@ -36,6 +36,8 @@ double unpruned_fraction(double z, double h) {
     return std::pow(z, -std::numbers::ln2 / std::log(h));
 }
 
+double pruning_distance(double u, double h) { return u >= 1 ? 1 : std::pow(u, -std::log(h) / std::numbers::ln2); }
+
 // FORMULAS.md 5, with the Appendix's typos fixed and abrupt pruning (trans = 0)
 // given its own case: s = 1/u below u, 0 above.
 transition_region make_transition(double u, double trans) {
@@ -136,8 +138,7 @@ prune_plan make_plan(std::span<const element_type> types, uint64_t n, const boun
     double u;
     if (view.u != 0) {
         u = view.u;
-        // The z at which this u is reached: inverse of equation 1.
-        plan.z = u >= 1 ? 1 : std::pow(u, -std::log(params.h) / std::numbers::ln2);
+        plan.z = pruning_distance(u, params.h);
     } else {
         plan.z = view.z != 0 ? view.z
                              : z_from_distance(view.distance, view.fov_deg, view.height_px, size);

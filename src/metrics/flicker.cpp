@@ -1,6 +1,7 @@
 // Flicker: the frame-to-frame change that pruning adds to a sequence.
 #include "sprune/render/flicker.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -71,6 +72,59 @@ flicker_result flicker_accumulator::result() const {
     bool defined = r.ref_mean_y > 0;
     r.flicker = defined ? r.rms_change / r.ref_mean_y : nan_value;
     for (size_t f = 1; f < r.change.size(); ++f) r.change[f] = defined ? r.change[f] / r.ref_mean_y : nan_value;
+    return r;
+}
+
+void change_accumulator::add(const plane& before, const plane& after) {
+    int pair = int(pair_squares.size()) + 1;
+    std::string where = "pair " + std::to_string(pair);
+    if (before.values.empty() || before.values.size() != size_t(before.width) * size_t(before.height) ||
+        after.values.size() != before.values.size() || after.width != before.width)
+        throw error(where + ": the planes are empty or differ in size (" + std::to_string(before.width) + "x" +
+                    std::to_string(before.height) + " and " + std::to_string(after.width) + "x" +
+                    std::to_string(after.height) + ")");
+    if (pair == 1) {
+        width = before.width, height = before.height;
+    } else if (before.width != width || before.height != height) {
+        throw error(where + ": the planes are " + std::to_string(before.width) + "x" + std::to_string(before.height) +
+                    ", but pair 1's are " + std::to_string(width) + "x" + std::to_string(height));
+    }
+    double pair_sum = 0, largest = 0;
+    magnitudes.reserve(magnitudes.size() + before.values.size());
+    for (size_t i = 0; i < before.values.size(); ++i) {
+        double c = after.values[i] - before.values[i];
+        pair_sum += c * c;
+        largest = std::max(largest, std::fabs(c));
+        if (std::fabs(c) > max_value) {
+            max_value = std::fabs(c);
+            max_pair = pair - 1, max_x = int(i % size_t(width)), max_y = int(i / size_t(width));
+        }
+        magnitudes.push_back(float(std::fabs(c)));
+    }
+    squares += pair_sum;
+    pair_squares.push_back(pair_sum);
+    pair_max.push_back(largest);
+}
+
+change_statistics change_accumulator::result(double mean_y) const {
+    change_statistics r;
+    r.values = magnitudes.size();
+    if (magnitudes.empty() || !(mean_y > 0)) return r;
+    double pixels = double(width) * double(height);
+    r.rms = std::sqrt(squares / double(r.values)) / mean_y;
+    for (size_t p = 0; p < pair_squares.size(); ++p) {
+        r.pair_rms.push_back(std::sqrt(pair_squares[p] / pixels) / mean_y);
+        r.pair_max.push_back(pair_max[p] / mean_y);
+    }
+    r.max = max_value / mean_y;
+    r.max_pair = max_pair, r.max_x = max_x, r.max_y = max_y;
+    // Nearest rank: the ceil(0.999 N)-th smallest, 1-based.
+    size_t rank = size_t(std::ceil(0.999 * double(r.values) * (1 - 1e-12)));
+    rank = std::clamp<size_t>(rank, 1, r.values);
+    std::vector<float> sorted = magnitudes;
+    std::nth_element(sorted.begin(), sorted.begin() + ptrdiff_t(rank - 1), sorted.end());
+    // The floats round to nearest: never past the maximum, kept in doubles.
+    r.p999 = std::min(double(sorted[rank - 1]) / mean_y, r.max);
     return r;
 }
 

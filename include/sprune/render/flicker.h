@@ -11,10 +11,13 @@
 // the square tells them apart: the pop's flicker is sqrt(m) times the fade's.
 #pragma once
 
+#include <cmath>
+#include <cstdint>
 #include <string>
 #include <vector>
 
 #include "sprune/render/image.h"
+#include "sprune/render/metrics.h"
 
 namespace sprune {
 
@@ -45,6 +48,40 @@ struct flicker_accumulator {
     std::vector<double> previous;    // D of the last frame added
     double change_squares = 0;       // sum over frame pairs and pixels of (D(f+1) - D(f))^2
     double ref_sum = 0;              // sum of Y(REF) over frames and pixels
+};
+
+// The per-pixel statistics of a change made one frame pair at a time (the
+// step a pruning plan takes at a fixed camera, sprune/lab/movie.h): with c
+// = Y(AFTER) - Y(BEFORE) at every pixel of every pair added, N values in
+// all, and mean_y the mean Y it is measured against (the reference's):
+//   rms:  sqrt(mean of c^2) / mean_y
+//   p999: the 99.9th percentile of |c| / mean_y by nearest rank: the
+//         ceil(0.999 N)-th smallest of the N values
+//   max:  the largest |c| / mean_y, and where (max_pair 0-based in the
+//         order added, max_x and max_y its pixel; the first in that order
+//         when several tie)
+// and per pair the same rms and max over its pixels alone.
+struct change_statistics {
+    double rms = NAN, p999 = NAN, max = NAN;
+    int max_pair = -1, max_x = -1, max_y = -1;
+    std::vector<double> pair_rms, pair_max;
+    uint64_t values = 0;  // N
+};
+
+struct change_accumulator {
+    // Throws error when the planes are empty or differ in size, or from the
+    // first pair's, naming the pair (1-based).
+    void add(const plane& before, const plane& after);
+    // NaN statistics (and empty per-pair ones) unless a pair was added and
+    // mean_y > 0.
+    change_statistics result(double mean_y) const;
+
+    std::vector<float> magnitudes;  // |c|, every value added (the percentile needs them all)
+    std::vector<double> pair_squares, pair_max;
+    double squares = 0;
+    int width = 0, height = 0;
+    double max_value = -1;  // the largest |c| so far, and where (the first to reach it)
+    int max_pair = -1, max_x = -1, max_y = -1;
 };
 
 // The sequences whole: ref[f] against test[f]. Throws error when the counts
