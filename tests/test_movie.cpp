@@ -1,6 +1,7 @@
 // The receding plant as a movie: the distances, bad
-// input, the files a small run writes, and the two checks set for it, on the
-// flicker and the per-frame error at a small resolution.
+// input, the files a small run writes, the checks set for it at a small
+// resolution (the flicker and the per-frame error), and the plant at a
+// fixed camera with its pruning swept: the step change and its thresholds.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -167,42 +168,107 @@ TEST(Movie, DecomposesFlicker) {
     for (size_t i = 1; i < r.variants.size(); ++i) {
         const movie_variant_result& v = r.variants[i];
         SCOPED_TRACE(v.variant.name);
-        ASSERT_TRUE(std::isfinite(v.motion_floor) && std::isfinite(v.step_change));
+        ASSERT_TRUE(std::isfinite(v.motion_floor) && std::isfinite(v.step.rms));
         EXPECT_GT(v.motion_floor, 0);
-        EXPECT_GT(v.step_change, 0);
-        EXPECT_LE(v.flicker.flicker, (v.motion_floor + v.step_change) * (1 + 1e-9));
-        EXPECT_GE(v.flicker.flicker, std::fabs(v.motion_floor - v.step_change) * (1 - 1e-9));
+        EXPECT_GT(v.step.rms, 0);
+        EXPECT_LE(v.flicker.flicker, (v.motion_floor + v.step.rms) * (1 + 1e-9));
+        EXPECT_GE(v.flicker.flicker, std::fabs(v.motion_floor - v.step.rms) * (1 - 1e-9));
+        EXPECT_EQ(v.step.values, 23u * 48 * 48);  // every pixel of every pair
+        EXPECT_LE(v.step.p999, v.step.max);
+        EXPECT_GE(v.step.max, v.step.rms);
     }
-    EXPECT_LT(r.variants[2].step_change, r.variants[1].step_change);  // area fade against abrupt
-    EXPECT_LT(r.variants[3].step_change, r.variants[1].step_change);  // opacity fade against abrupt
+    EXPECT_LT(r.variants[2].step.rms, r.variants[1].step.rms);  // area fade against abrupt
+    EXPECT_LT(r.variants[3].step.rms, r.variants[1].step.rms);  // opacity fade against abrupt
     EXPECT_NE(r.table.find("motion floor"), std::string::npos);
+    EXPECT_NE(r.table.find("step 99.9th percentile"), std::string::npos);
 }
 
-// The thresholds set for the fades, as stated: fading flicker at most half
-// of popping's, and every frame's mean_rel_error at most 0.03 wherever the
-// unpruned plant covers at least 100 pixels (movie_covered_error), the
-// pruned frames corrected by the plant's calibration table. Disabled: the
-// first is missed at this size (t = 0.1's flicker is 0.86 of t = 0's by
-// area, 0.865 by opacity; the motion floor is why, see DecomposesFlicker);
-// the second holds here (at most 0.011 over the 15 frames of 100 pixels or
-// more) but not at 160 x 160 with 8 x 8 samples and 320,000 leaves
-// (docs/results.md, "Animation", has the numbers and the reasons). Run with
-// --gtest_also_run_disabled_tests.
-TEST(Movie, DISABLED_StatedThresholds) {
-    movie_result r = small_movie();
-    const movie_variant_result &abrupt = r.variants[1], &area = r.variants[2], &opacity = r.variants[3];
-    EXPECT_LE(area.flicker.flicker, 0.5 * abrupt.flicker.flicker);
-    EXPECT_LE(opacity.flicker.flicker, 0.5 * abrupt.flicker.flicker);
-    for (const auto* v : {&abrupt, &area, &opacity}) {
-        SCOPED_TRACE(v->variant.name);
-        covered_frames_error covered = movie_covered_error(r, *v, 100, 0.03);
-        EXPECT_GT(covered.frames, 0u);
-        for (size_t f = 0; f < r.z.size(); ++f)
-            if (r.reference_pixels[f] >= 100) {
-                EXPECT_LE(v->flicker.mean_rel_error[f], 0.03)
-                    << "z = " << r.z[f] << ", the unpruned plant covers " << r.reference_pixels[f] << " pixels";
-            }
+// The plant at a fixed camera, its pruning swept: nothing moves but the
+// plan, so the flicker is the step change alone, the reference renders once
+// and every frame's u is the sweep's.
+TEST(Movie, FixedCameraSweepMeasuresTheStepAlone) {
+    sweep_params s;
+    s.movie = measured_only(5000, 6, 32, 4);
+    s.movie.write_frames = true;
+    s.u_first = 0.5, s.u_last = 0.1, s.camera_z = 2;
+    movie_result r = make_sweep_movie(s);
+    ASSERT_EQ(r.variants.size(), 4u);
+    for (double covered : r.reference_pixels) EXPECT_EQ(covered, r.reference_pixels.front());
+    image first = read_image((fs::path(s.movie.dir) / "unpruned" / "frame.0001.png").string());
+    image last = read_image((fs::path(s.movie.dir) / "unpruned" / "frame.0006.png").string());
+    EXPECT_EQ(first.rgba, last.rgba);
+    for (const auto& v : r.variants) {
+        SCOPED_TRACE(v.variant.name);
+        if (!v.variant.prune) {
+            EXPECT_EQ(v.step.values, 0u);
+            continue;
+        }
+        EXPECT_NEAR(v.u.front(), 0.5, 1e-12);
+        EXPECT_NEAR(v.u.back(), 0.1, 1e-12);
+        EXPECT_EQ(v.step.values, 5u * 32 * 32);
+        EXPECT_NEAR(v.step.rms, v.flicker.flicker, 1e-9 * v.flicker.flicker);
+        EXPECT_LE(v.step.p999, v.step.max);
+        EXPECT_GT(v.step.max, 0);
+        EXPECT_TRUE(std::isnan(v.motion_floor));
     }
+    EXPECT_NE(r.table.find("step 99.9th percentile"), std::string::npos);
+    EXPECT_NE(r.markdown.find("`sprune movie sweep -o "), std::string::npos);
+    EXPECT_NE(r.csv.find(",area_step_rms,area_step_max"), std::string::npos);
+
+    sweep_params bad = s;
+    bad.u_last = 0.6;
+    EXPECT_NE(error_message([&] { validate(bad); }).find("u_last"), std::string::npos);
+    bad = s;
+    bad.camera_z = 0;
+    EXPECT_NE(error_message([&] { validate(bad); }).find("camera"), std::string::npos);
+    bad = s;
+    bad.movie.decompose = true;
+    EXPECT_NE(error_message([&] { validate(bad); }).find("decompose"), std::string::npos);
+}
+
+// The thresholds set for the fades: popping is the change pruning adds at a
+// fixed camera (the step change, over the reference's mean Y), and t =
+// 0.1's, by area and by opacity, is at most 0.6 of abrupt's in RMS and at
+// most 0.3 of it at its largest pixel. Stated on the 320,000-leaf plant
+// seen from z = 3, 128 x 128, 8 x 8 samples, 40 frames from u = 0.5 to 0.05
+// (`sprune movie sweep`: area 0.503 and 0.202, opacity 0.657 and 0.170),
+// checked here on 40,000 leaves at 64 x 64 with the same camera z, samples
+// and frames (area 0.464 and 0.196, opacity 0.597 and 0.207), which keeps
+// each leaf's size in pixels and samples and so the sampling that decides
+// how smoothly a leaf can fade. The opacity fade's RMS misses at the stated
+// size, so it is not checked here, where it happens to pass by 0.003:
+// DISABLED_OpacityFadeStepRmsAtTheStatedSize checks it where it is stated.
+TEST(Movie, StatedThresholds) {
+    sweep_params s;
+    s.movie = measured_only(40000, 40, 64, 8);
+    movie_result r = make_sweep_movie(s);
+    const movie_variant_result &abrupt = r.variants[1], &area = r.variants[2], &opacity = r.variants[3];
+    ASSERT_EQ(abrupt.variant.transition, 0.0);
+    ASSERT_EQ(area.variant.fade, fade_mode::area);
+    ASSERT_EQ(opacity.variant.fade, fade_mode::opacity);
+    EXPECT_LE(area.step.rms, 0.6 * abrupt.step.rms);
+    EXPECT_LE(area.step.max, 0.3 * abrupt.step.max);
+    EXPECT_LE(opacity.step.max, 0.3 * abrupt.step.max);
+    std::printf("%s", r.table.c_str());
+}
+
+// The opacity fade's step RMS at the stated size (320,000 leaves, 128 x 128,
+// 8 x 8 samples, over a minute here): 0.657 of abrupt's, over the 0.6 set.
+// Disabled because it fails. The cause is the samples: stochastic
+// transparency turns each sample's view of a fading leaf off at once, on the
+// frame its fixed draw is crossed, so at 8 x 8 samples the fade is a few
+// whole-sample flips per leaf and pixel, not a smooth change; with 16 x 16
+// samples (kmax 256) the same sweep gives 0.417 (area 0.345), while abrupt's
+// step RMS, whole leaves popping, falls only from 0.222 to 0.182
+// (docs/results.md, "Animation"). Run with --gtest_also_run_disabled_tests.
+TEST(Movie, DISABLED_OpacityFadeStepRmsAtTheStatedSize) {
+    sweep_params s;
+    s.movie = measured_only(320000, 40, 128, 8);
+    movie_result r = make_sweep_movie(s);
+    const movie_variant_result &abrupt = r.variants[1], &opacity = r.variants[3];
+    ASSERT_EQ(opacity.variant.fade, fade_mode::opacity);
+    EXPECT_LE(opacity.step.rms, 0.6 * abrupt.step.rms);
+    EXPECT_LE(opacity.step.max, 0.3 * abrupt.step.max);
     std::printf("%s", r.table.c_str());
 }
 

@@ -66,21 +66,31 @@ std::string describe(const movie_variant& v) {
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wrestrict"
 #endif
-std::string table_text(const movie_result& r) {
+// The reference for the ratios: the abrupt variant (t = 0), if there is one.
+const movie_variant_result* abrupt_of(const movie_result& r) {
     const movie_variant_result* abrupt = nullptr;
     for (const auto& v : r.variants)
         if (v.variant.prune && v.variant.transition == 0) abrupt = &v;
+    return abrupt;
+}
+
+bool has_steps(const movie_result& r) {
+    return std::any_of(r.variants.begin(), r.variants.end(),
+                       [](const movie_variant_result& v) { return v.step.values > 0; });
+}
+
+std::string flicker_table(const movie_result& r) {
+    const movie_variant_result* abrupt = abrupt_of(r);
     bool decomposed = std::any_of(r.variants.begin(), r.variants.end(),
                                   [](const movie_variant_result& v) { return !std::isnan(v.motion_floor); });
     std::string md = "| variant | pruning | flicker | flicker / t = 0's | mean_rel_error, max | median | "
                      "max where the unpruned covers >= " + fmt("%g", movie_covered_pixels) + " px (frame, px) | "
                      "those frames > " + fmt("%g", movie_frame_error_goal) + " |";
-    md += decomposed ? " motion floor | step change | step / t = 0's |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
-                     : "\n|---|---|---|---|---|---|---|---|\n";
+    md += decomposed ? " motion floor |\n|---|---|---|---|---|---|---|---|---|\n" : "\n|---|---|---|---|---|---|---|---|\n";
     for (const auto& v : r.variants) {
         if (!v.variant.prune) {
             md += "| " + v.variant.name + " | " + describe(v.variant) + " | (reference) | | | | | |" +
-                  (decomposed ? " | | |\n" : "\n");
+                  (decomposed ? " |\n" : "\n");
             continue;
         }
         double relative = abrupt ? v.flicker.flicker / abrupt->flicker.flicker : NAN;
@@ -91,20 +101,45 @@ std::string table_text(const movie_result& r) {
                                    : fmt("%.4f", covered.max) + " (" + std::to_string(covered.worst_frame + 1) + ", " +
                                          fmt("%.0f", r.reference_pixels[covered.worst_frame]) + ")") +
               " | " + std::to_string(covered.over) + " of " + std::to_string(covered.frames) + " |";
-        if (decomposed) {
-            double step_relative = abrupt ? v.step_change / abrupt->step_change : NAN;
-            md += " " + fmt("%.4f", v.motion_floor) + " | " + fmt("%.4f", v.step_change) + " | " +
-                  fmt("%.3f", step_relative) + " |";
-        }
+        if (decomposed) md += " " + fmt("%.4f", v.motion_floor) + " |";
         md += "\n";
     }
     return md;
 }
 
+// The step change's statistics, each with its ratio to abrupt's; the
+// maximum's frame is the one stepped to (1-based).
+std::string step_table(const movie_result& r) {
+    const movie_variant_result* abrupt = abrupt_of(r);
+    auto ratio = [](double value, double of) { return fmt("%.3f", value / of); };
+    std::string md = "| variant | step RMS | / t = 0's | step 99.9th percentile | / t = 0's | step max | / t = 0's | "
+                     "max at (frame, x, y) |\n|---|---|---|---|---|---|---|---|\n";
+    for (const auto& v : r.variants) {
+        if (!v.variant.prune) continue;
+        const change_statistics& s = v.step;
+        md += "| " + v.variant.name + " | " + fmt("%.4f", s.rms) + " | " + (abrupt ? ratio(s.rms, abrupt->step.rms) : "") +
+              " | " + fmt("%.4f", s.p999) + " | " + (abrupt ? ratio(s.p999, abrupt->step.p999) : "") + " | " +
+              fmt("%.4f", s.max) + " | " + (abrupt ? ratio(s.max, abrupt->step.max) : "") + " | (" +
+              std::to_string(s.max_pair + 2) + ", " + std::to_string(s.max_x) + ", " + std::to_string(s.max_y) + ") |\n";
+    }
+    return md;
+}
+
+std::string table_text(const movie_result& r) {
+    std::string md = flicker_table(r);
+    if (has_steps(r)) md += "\nThe step change (what the plan's step adds at a fixed camera):\n\n" + step_table(r);
+    return md;
+}
+
 std::string csv_text(const movie_result& r) {
+    bool steps = has_steps(r);
     std::string out = "frame,z,unpruned_pixels";
-    for (const auto& v : r.variants)
-        if (v.variant.prune) out += "," + v.variant.name + "_u," + v.variant.name + "_mean_rel_error," + v.variant.name + "_change";
+    for (const auto& v : r.variants) {
+        if (!v.variant.prune) continue;
+        const std::string& n = v.variant.name;
+        out += "," + n + "_u," + n + "_mean_rel_error," + n + "_change";
+        if (steps) out += "," + n + "_step_rms," + n + "_step_max";
+    }
     out += "\n";
     for (size_t f = 0; f < r.z.size(); ++f) {
         out += std::to_string(f + 1) + "," + fmt("%.9g", r.z[f]) + "," + fmt("%.9g", r.reference_pixels[f]);
@@ -113,6 +148,10 @@ std::string csv_text(const movie_result& r) {
             double change = v.flicker.change[f];
             out += "," + fmt("%.9g", v.u[f]) + "," + fmt("%.9g", v.flicker.mean_rel_error[f]) + "," +
                    (std::isnan(change) ? std::string() : fmt("%.9g", change));
+            // The step to frame f from frame f - 1: none into the first.
+            if (steps && (f == 0 || f > v.step.pair_rms.size())) out += ",,";
+            if (steps && f > 0 && f <= v.step.pair_rms.size())
+                out += "," + fmt("%.9g", v.step.pair_rms[f - 1]) + "," + fmt("%.9g", v.step.pair_max[f - 1]);
         }
         out += "\n";
     }
@@ -120,11 +159,20 @@ std::string csv_text(const movie_result& r) {
 }
 
 std::string markdown_text(const movie_params& p, const movie_result& r) {
-    std::string md = "# The receding plant, as a movie\n\n";
-    md += "The built-in plant (" + std::to_string(p.leaves) + " leaves, seed " + std::to_string(p.seed) + ", " +
-          fmt("%.0f", r.plant_pixels) + " pixels tall at z = 1) from z = " + fmt("%g", p.z_near) + " to z = " +
-          fmt("%g", p.z_far) + " over " + std::to_string(r.z.size()) + " frames evenly spaced in log z, " +
-          std::to_string(p.width) + "x" + std::to_string(p.height) + " pixels, " + std::to_string(p.spp) + "x" +
+    const bool fixed_camera = p.camera_z > 0;
+    double u_first = unpruned_fraction(p.z_near, p.h), u_last = unpruned_fraction(p.z_far, p.h);
+    std::string md = fixed_camera ? "# The plant at a fixed camera, its pruning swept\n\n"
+                                  : "# The receding plant, as a movie\n\n";
+    std::string plant = "The built-in plant (" + std::to_string(p.leaves) + " leaves, seed " + std::to_string(p.seed) +
+                        ", " + fmt("%.0f", r.plant_pixels) + " pixels tall at z = 1)";
+    if (fixed_camera)
+        md += plant + " seen from z = " + fmt("%g", p.camera_z) + " in every frame, pruned for u = " + fmt("%g", u_first) +
+              " down to " + fmt("%g", u_last) + " (the plans of z = " + fmt("%g", p.z_near) + " to " + fmt("%g", p.z_far) +
+              ") over " + std::to_string(r.z.size()) + " frames evenly spaced in log u, ";
+    else
+        md += plant + " from z = " + fmt("%g", p.z_near) + " to z = " + fmt("%g", p.z_far) + " over " +
+              std::to_string(r.z.size()) + " frames evenly spaced in log z, ";
+    md += std::to_string(p.width) + "x" + std::to_string(p.height) + " pixels, " + std::to_string(p.spp) + "x" +
           std::to_string(p.spp) + " samples per pixel (kmax = " + std::to_string(p.spp * p.spp) + "), h = " +
           fmt("%g", p.h) + ", the same sample seed in every frame.\n\n";
     md += "- Pruned variants: the renderer's defaults (visible area, shaded contrast), their corrections from "
@@ -141,12 +189,25 @@ std::string markdown_text(const movie_params& p, const movie_result& r) {
               "against frame f-1); step change: what the plan's step from u(f-1) to u(f) changes at frame f's "
               "camera (pops or fades, and the kept leaves' growth). The two add up to the frame-to-frame change, "
               "so flicker <= motion floor + step change (`--decompose`).\n";
+    if (fixed_camera)
+        md += "- step change: what the plan's step from u(f-1) to u(f) changes, frame f against frame f-1 at the "
+              "one camera (pops or fades, and the kept leaves' growth); with nothing else moving, its RMS is the "
+              "flicker.\n";
+    if (fixed_camera || p.decompose)
+        md += "- step RMS, 99.9th percentile, max: over every frame pair and pixel, of the step change's |Y| "
+              "over the unpruned frames' mean Y (the percentile by nearest rank); beside each, its ratio to t = "
+              "0's; the maximum's frame is the one stepped to. Per frame: the `_step_rms` and `_step_max` "
+              "columns of flicker.csv.\n";
     md += "\n" + r.table + "\n";
-    md += "Per frame: flicker.csv. Made in " + fmt("%.1f", r.wall_seconds) + " s by `sprune movie recede -o " + p.dir +
-          " --frames " + std::to_string(p.frames) + " --width " + std::to_string(p.width) + " --height " +
-          std::to_string(p.height) + " --spp " + std::to_string(p.spp) + " --leaves " + std::to_string(p.leaves) +
-          " --z-near " + fmt("%g", p.z_near) + " --z-far " + fmt("%g", p.z_far) + " --h " + fmt("%g", p.h) +
-          (p.decompose ? " --decompose" : "") + "`.\n";
+    std::string size = " --frames " + std::to_string(p.frames) + " --width " + std::to_string(p.width) + " --height " +
+                       std::to_string(p.height) + " --spp " + std::to_string(p.spp) + " --leaves " +
+                       std::to_string(p.leaves) + " --h " + fmt("%g", p.h);
+    md += "Per frame: flicker.csv. Made in " + fmt("%.1f", r.wall_seconds) + " s by `sprune movie " +
+          (fixed_camera ? "sweep -o " + p.dir + size + " --u-first " + fmt("%g", u_first) + " --u-last " +
+                              fmt("%g", u_last) + " --camera-z " + fmt("%g", p.camera_z)
+                        : "recede -o " + p.dir + size + " --z-near " + fmt("%g", p.z_near) + " --z-far " +
+                              fmt("%g", p.z_far) + (p.decompose ? " --decompose" : "")) +
+          "`.\n";
     if (!r.video_note.empty()) md += "\n" + r.video_note + "\n";
     return md;
 }
@@ -192,6 +253,11 @@ void validate(const movie_params& p) {
     if (!(p.fps > 0 && p.fps <= 1000)) throw error("movie: fps must be in (0, 1000] (got " + fmt("%g", p.fps) + ")");
     if (p.strip_frames < 0 || p.strip_frames > p.frames)
         throw error("movie: strip frames must be in [0, frames] (got " + std::to_string(p.strip_frames) + ")");
+    if (!(p.camera_z >= 0 && std::isfinite(p.camera_z)))
+        throw error("movie: the camera's z must be a finite number > 0, or 0 for a receding camera (got " +
+                    fmt("%g", p.camera_z) + ")");
+    if (p.camera_z > 0 && p.decompose)
+        throw error("movie: a fixed camera has no motion to split off: its flicker is the step change (no decompose)");
     if (!p.variants.empty()) {
         if (p.variants.front().prune) throw error("movie: the first variant must be unpruned (the reference)");
         for (const auto& v : p.variants) {
@@ -250,18 +316,25 @@ movie_result make_recede_movie(const movie_params& params) {
     std::vector<image> strip;
 
     std::vector<flicker_accumulator> accumulators(result.variants.size());
-    // With decompose: per variant, the sums of squares of motion_floor's and
-    // step_change's differences over frame pairs and pixels.
-    std::vector<double> floor_squares(result.variants.size()), step_squares(result.variants.size());
+    // Per variant, the step change (movie_variant_result::step) and, with
+    // decompose, the sum of squares of motion_floor's differences over frame
+    // pairs and pixels.
+    const bool fixed_camera = p.camera_z > 0;
+    const bool measure_steps = fixed_camera || p.decompose;
+    std::vector<change_accumulator> steps(result.variants.size());
+    std::vector<plane> previous_test(result.variants.size());  // fixed camera: Y(TEST(f - 1))
+    std::vector<double> floor_squares(result.variants.size());
+    render_result fixed_reference;  // fixed camera: the unpruned render, the same in every frame
     for (size_t f = 0; f < result.z.size(); ++f) {
         double z = result.z[f];
+        double camera_z = fixed_camera ? p.camera_z : z;
         image reference;
         plane y_reference;
         for (size_t i = 0; i < result.variants.size(); ++i) {
             const movie_variant& v = result.variants[i].variant;
             // From this frame's camera; plan_z: the distance the plan is made for.
             auto render_variant = [&](double plan_z) {
-                render_scene scene = figure7_scene(view, z, v.prune);
+                render_scene scene = figure7_scene(view, camera_z, v.prune);
                 scene.settings.progress = false;
                 render_object& o = scene.objects.front();
                 if (v.prune) o.view.z = plan_z;
@@ -269,18 +342,28 @@ movie_result make_recede_movie(const movie_params& params) {
                 o.fade = v.fade;
                 return render(scene);
             };
-            render_result rendered = render_variant(z);
+            render_result rendered;
+            if (fixed_camera && !v.prune && f > 0) {
+                rendered = fixed_reference;
+            } else {
+                rendered = render_variant(z);
+                if (fixed_camera && !v.prune) fixed_reference = rendered;
+            }
             if (p.decompose && i == 0) y_reference = luminance_plane(rendered.img);
+            if (fixed_camera && v.prune) {
+                plane y_test = luminance_plane(rendered.img);
+                if (f > 0) steps[i].add(previous_test[i], y_test);
+                previous_test[i] = std::move(y_test);
+            }
             if (p.decompose && i > 0 && f > 0) {
                 plane y_test = luminance_plane(rendered.img);
                 plane y_frozen = luminance_plane(render_variant(result.z[f - 1]).img);
                 const std::vector<double>& previous = accumulators[i].previous;  // D(f - 1)
                 for (size_t k = 0; k < y_test.values.size(); ++k) {
                     double motion = (y_frozen.values[k] - y_reference.values[k]) - previous[k];
-                    double step = y_test.values[k] - y_frozen.values[k];
                     floor_squares[i] += motion * motion;
-                    step_squares[i] += step * step;
                 }
+                steps[i].add(y_frozen, y_test);
             }
             result.variants[i].u.push_back(rendered.stats.objects.front().u);
             if (p.write_frames)
@@ -306,10 +389,10 @@ movie_result make_recede_movie(const movie_params& params) {
         r.flicker = accumulators[i].result();
         r.max_error = *std::max_element(r.flicker.mean_rel_error.begin(), r.flicker.mean_rel_error.end());
         r.median_error = median_of(r.flicker.mean_rel_error);
+        if (measure_steps) r.step = steps[i].result(r.flicker.ref_mean_y);
         if (p.decompose) {
             double count = double(p.frames - 1) * double(p.width) * double(p.height);
             r.motion_floor = std::sqrt(floor_squares[i] / count) / r.flicker.ref_mean_y;
-            r.step_change = std::sqrt(step_squares[i] / count) / r.flicker.ref_mean_y;
         }
     }
 
@@ -338,6 +421,45 @@ movie_result make_recede_movie(const movie_params& params) {
     write_text_file((dir / "flicker.csv").string(), result.csv);
     write_text_file((dir / "movie.md").string(), result.markdown);
     return result;
+}
+
+movie_params sweep_movie_defaults() {
+    movie_params p;
+    p.dir = "out/sweep";
+    p.frames = 40;
+    p.width = 128, p.height = 128;
+    p.spp = 8;
+    return p;
+}
+
+namespace {
+// The movie a sweep is: its distances from the u's, its camera fixed.
+movie_params swept(const sweep_params& params) {
+    movie_params p = params.movie;
+    p.z_near = pruning_distance(params.u_first, p.h);
+    p.z_far = pruning_distance(params.u_last, p.h);
+    p.camera_z = params.camera_z;
+    return p;
+}
+}  // namespace
+
+void validate(const sweep_params& p) {
+    if (!(p.u_first > 0 && p.u_first <= 1))
+        throw error("sweep: u_first must be in (0, 1] (got " + fmt("%g", p.u_first) + ")");
+    if (!(p.u_last > 0 && p.u_last < p.u_first))
+        throw error("sweep: u_last must be in (0, u_first) (got " + fmt("%g", p.u_last) + " with u_first " +
+                    fmt("%g", p.u_first) + ")");
+    if (!(p.camera_z > 0 && std::isfinite(p.camera_z)))
+        throw error("sweep: the camera's z must be a finite number > 0 (got " + fmt("%g", p.camera_z) + ")");
+    if (p.movie.decompose) throw error("sweep: a fixed camera has no motion to split off (no decompose)");
+    if (!(p.movie.h > 1 && std::isfinite(p.movie.h)))
+        throw error("sweep: h must be a finite number > 1 (got " + fmt("%g", p.movie.h) + ")");
+    validate(swept(p));
+}
+
+movie_result make_sweep_movie(const sweep_params& params) {
+    validate(params);
+    return make_recede_movie(swept(params));
 }
 
 }  // namespace sprune

@@ -60,8 +60,14 @@ struct movie_params {
     std::string strip_variant = "area";
     bool progress = false;     // a line a frame on standard error
     // Also split each pruned variant's flicker in two (one more render per
-    // frame and variant): see movie_variant_result::motion_floor.
+    // frame and variant): see movie_variant_result::motion_floor. Not with
+    // a fixed camera, whose flicker is the step change alone.
     bool decompose = false;
+    // > 0: a fixed camera, at this z in every frame, while the frames' plans
+    // still run from z_near to z_far (what pruning adds, with no camera
+    // motion: movie_variant_result::step); the unpruned reference, the same
+    // in every frame, is rendered once. 0: the camera recedes with the plan.
+    double camera_z = 0;
 };
 // Throws error naming the parameter if any is out of range.
 void validate(const movie_params& params);
@@ -75,19 +81,25 @@ struct movie_variant_result {
     flicker_result flicker;  // against the reference; empty (frames 0) for the reference itself
     double max_error = 0, median_error = 0;  // of the per-frame mean_rel_error
     std::vector<double> u;                   // per frame, the plan's u (1 for the reference)
-    // With movie_params::decompose (NaN without), for frame pairs f-1, f and
-    // TEST'(f) the frame rendered from f's camera with f-1's plan (u, sizes,
-    // contrast: nothing pruned or grown since f-1), both over the reference's
-    // mean Y as flicker is:
+    // With movie_params::decompose (NaN and empty without), for frame pairs
+    // f-1, f and TEST'(f) the frame rendered from f's camera with f-1's plan
+    // (u, sizes, contrast: nothing pruned or grown since f-1), both over the
+    // reference's mean Y as flicker is:
     //   motion_floor: RMS of (Y(TEST'(f)) - Y(REF(f))) - D(f-1): the change
     //                 the camera's motion alone adds, TEST - REF's pattern
     //                 moving with the leaves; no fade can lower it;
-    //   step_change:  RMS of Y(TEST(f)) - Y(TEST'(f)): what the plan's step
-    //                 from u(f-1) to u(f) changes at a fixed camera: the
-    //                 pops (t = 0) or fades (t > 0), and the kept leaves'
+    //   step:         the statistics (change_statistics: RMS, 99.9th
+    //                 percentile, maximum and where) of Y(TEST(f)) -
+    //                 Y(TEST'(f)), the step change: what the plan's step
+    //                 from u(f-1) to u(f) changes at a fixed camera, the
+    //                 pops (t = 0) or fades (t > 0) and the kept leaves'
     //                 growth.
-    // The two add up to D(f) - D(f-1), so flicker <= motion_floor + step_change.
-    double motion_floor = NAN, step_change = NAN;
+    // The two add up to D(f) - D(f-1), so flicker <= motion_floor + step.rms.
+    // With a fixed camera (movie_params::camera_z) TEST'(f) is TEST(f-1)
+    // itself: step is measured without the extra render, step.rms is the
+    // flicker, and motion_floor stays NaN.
+    double motion_floor = NAN;
+    change_statistics step;
     std::string video;                       // the movie written, empty if none
 };
 
@@ -123,5 +135,22 @@ covered_frames_error movie_covered_error(const movie_result& r, const movie_vari
 // strip's), and writes what params ask. Throws error for bad parameters, an
 // unusable folder, or a failed render, image write or ffmpeg run.
 movie_result make_recede_movie(const movie_params& params);
+
+// The plan's step alone, measured at its stated size: the plant at a fixed
+// camera (camera_z) while the frames' plans run from u = u_first down to
+// u_last, evenly in log u (so in log z: the movie's z_near and z_far are
+// pruning_distance(u_first, h) and pruning_distance(u_last, h), prune.h,
+// and what movie holds there is not read), 40 frames, 128 x 128, 8 x 8
+// samples.
+movie_params sweep_movie_defaults();
+struct sweep_params {
+    movie_params movie = sweep_movie_defaults();
+    double u_first = 0.5, u_last = 0.05;  // 0 < u_last < u_first <= 1
+    double camera_z = 3;                  // > 0, finite
+};
+// Throws error naming the parameter if any is out of range.
+void validate(const sweep_params& params);
+// make_recede_movie with the movie's distances and camera set as above.
+movie_result make_sweep_movie(const sweep_params& params);
 
 }  // namespace sprune
