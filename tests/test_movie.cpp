@@ -253,13 +253,13 @@ TEST(Movie, StatedThresholds) {
 }
 
 // The opacity fade's step RMS at the stated size (320,000 leaves, 128 x 128,
-// 8 x 8 samples, over a minute here): 0.657 of abrupt's, over the 0.6 set.
-// Disabled because it fails. The cause is the samples: stochastic
-// transparency turns each sample's view of a fading leaf off at once, on the
-// frame its fixed draw is crossed, so at 8 x 8 samples the fade is a few
-// whole-sample flips per leaf and pixel, not a smooth change; with 16 x 16
-// samples (kmax 256) the same sweep gives 0.417 (area 0.345), while abrupt's
-// step RMS, whole leaves popping, falls only from 0.222 to 0.182
+// 8 x 8 samples; 142 s here, the machine shared): 0.657 of abrupt's, over
+// the 0.6 set, and disabled because it fails. The cause is the samples:
+// stochastic transparency turns each sample's view of a fading leaf off at
+// once, on the frame its fixed draw is crossed, so at 8 x 8 samples the fade
+// is a few whole-sample flips per leaf and pixel, not a smooth change; with
+// 16 x 16 samples (kmax 256) the same sweep gives 0.417 (area 0.345), while
+// abrupt's step RMS, whole leaves popping, falls only from 0.222 to 0.182
 // (docs/results.md, "Animation"). Run with --gtest_also_run_disabled_tests.
 TEST(Movie, DISABLED_OpacityFadeStepRmsAtTheStatedSize) {
     sweep_params s;

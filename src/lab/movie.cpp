@@ -324,7 +324,7 @@ movie_result make_recede_movie(const movie_params& params) {
     std::vector<change_accumulator> steps(result.variants.size());
     std::vector<plane> previous_test(result.variants.size());  // fixed camera: Y(TEST(f - 1))
     std::vector<double> floor_squares(result.variants.size());
-    render_result fixed_reference;  // fixed camera: the unpruned render, the same in every frame
+    render_result fixed_reference;  // fixed camera: the reference's render, the same in every frame
     for (size_t f = 0; f < result.z.size(); ++f) {
         double z = result.z[f];
         double camera_z = fixed_camera ? p.camera_z : z;
@@ -343,11 +343,11 @@ movie_result make_recede_movie(const movie_params& params) {
                 return render(scene);
             };
             render_result rendered;
-            if (fixed_camera && !v.prune && f > 0) {
+            if (fixed_camera && i == 0 && f > 0) {
                 rendered = fixed_reference;
             } else {
                 rendered = render_variant(z);
-                if (fixed_camera && !v.prune) fixed_reference = rendered;
+                if (fixed_camera && i == 0) fixed_reference = rendered;
             }
             if (p.decompose && i == 0) y_reference = luminance_plane(rendered.img);
             if (fixed_camera && v.prune) {
