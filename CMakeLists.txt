@@ -218,6 +218,21 @@ if(SPRUNE_TESTS)
   add_test(NAME blender_cycles_export
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/blender/run.sh check_cycles.py $<TARGET_FILE:sprune_cli> --goal)
   set_tests_properties(blender_cycles_export PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 400)
+  if(SPRUNE_PYTHON)
+    # The Blender add-on (src/blender; tests/blender/check_addon.py): the
+    # Sapling tree pruned by it at render time to u = 0.1 in Cycles against
+    # the unpruned (the goal above, and Cycles' peak memory and time
+    # reported); and its behaviour on a small plant: saves during and after a
+    # render keep the original, bad input, 3 animated frames, 200 instances.
+    add_test(NAME blender_addon_cycles
+      COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/blender/run.sh check_addon.py $<TARGET_FILE:sprune_cli>
+        $<TARGET_FILE_DIR:sprune_python> --cycles)
+    set_tests_properties(blender_addon_cycles PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 400)
+    add_test(NAME blender_addon
+      COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/blender/run.sh check_addon.py $<TARGET_FILE:sprune_cli>
+        $<TARGET_FILE_DIR:sprune_python> --behaviour)
+    set_tests_properties(blender_addon PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+  endif()
 endif()
 
 if(SPRUNE_BENCH)
@@ -247,6 +262,27 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/sprune-config-versi
   COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/sprune-config.cmake
   ${CMAKE_CURRENT_BINARY_DIR}/sprune-config-version.cmake DESTINATION ${SPRUNE_PACKAGE_DIR})
+
+# The Python module, where Debian's python3 and Blender's Python look under
+# the prefix (/usr/local/lib/python3.11/dist-packages, or /usr/lib/...), and
+# the Blender add-on, where Debian's Blender loads its add-ons from under the
+# prefix /usr (share/blender/scripts/addons; under another prefix, Blender's
+# Preferences > File Paths > Scripts names PREFIX/share/blender/scripts:
+# docs/blender.md). install_paths.py tells the add-on, at install time, where
+# the module and the program went under the prefix given then.
+set(SPRUNE_BLENDER_ADDON_DIR ${CMAKE_INSTALL_DATADIR}/blender/scripts/addons CACHE STRING
+  "Where the Blender add-on is installed, under the prefix")
+install(DIRECTORY src/blender/sprune_blender DESTINATION ${SPRUNE_BLENDER_ADDON_DIR}
+  PATTERN __pycache__ EXCLUDE)
+if(SPRUNE_PYTHON)
+  set(SPRUNE_PYTHON_INSTALL_DIR lib/python${PYTHON_VERSION_MAJOR}.${PYTHON_VERSION_MINOR}/dist-packages CACHE STRING
+    "Where the Python module is installed, under the prefix")
+  install(TARGETS sprune_python LIBRARY DESTINATION ${SPRUNE_PYTHON_INSTALL_DIR})
+  install(CODE "file(WRITE \"\$ENV{DESTDIR}\${CMAKE_INSTALL_PREFIX}/${SPRUNE_BLENDER_ADDON_DIR}/sprune_blender/install_paths.py\"
+    \"# Written by cmake --install: where the sprune module and program went.\\n\"
+    \"PYTHONDIR = '\${CMAKE_INSTALL_PREFIX}/${SPRUNE_PYTHON_INSTALL_DIR}'\\n\"
+    \"BINDIR = '\${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_BINDIR}'\\n\")")
+endif()
 
 if(SPRUNE_TESTS)
   # Installs into a temporary prefix, then builds and runs tests/install/ (an

@@ -10,7 +10,15 @@
 #   "albedo": [r, g, b] (optional: one linear colour for every face),
 #   "renders": [{"mesh": NAME, "seed": S, "camera": [x, y, z],
 #                "look_at": [x, y, z], "sun": [x, y, z], "output": EXR}, ...],
-#   "differences": [[EXR_A, EXR_B, OUT_EXR], ...] (optional)}
+#   "differences": [[EXR_A, EXR_B, OUT_EXR], ...] (optional),
+#   "addon": {"path": FOLDER, "module": FOLDER, "cache": FOLDER,
+#             "settings": {PROPERTY: VALUE, ...}} (optional)}
+#
+# With "addon", the sprune add-on (sprune_blender in FOLDER, the sprune
+# module from "module") is registered, its cache folder set, and a render
+# whose "prune" is true draws its mesh marked for pruning with those
+# settings (the add-on prunes it at render time for the render's camera);
+# its entry in JOB.out.json then has "sprune", what the add-on pruned.
 #
 # The material is diffuse only (no emission), the PLY's vertex colour its
 # albedo; the sky a constant grey world (radiance GREY, shadowed by the
@@ -53,6 +61,14 @@ if "albedo" in job:  # one colour for every face instead of the vertex colours
 else:
     material.node_tree.links.new(colour.outputs["Color"], diffuse.inputs["Color"])
 material.node_tree.links.new(diffuse.outputs["BSDF"], output.inputs["Surface"])
+
+addon = None
+if "addon" in job:
+    sys.path[:0] = [job["addon"]["path"], job["addon"]["module"]]
+    import sprune_blender
+    sprune_blender.register()
+    from sprune_blender import render as addon
+    scene.sprune_cache_dir = job["addon"]["cache"]
 
 meshes = {}
 for name, path in job["meshes"].items():
@@ -125,6 +141,10 @@ report = {"renders": []}
 for r in job["renders"]:
     for name, obj in meshes.items():
         obj.hide_render = name != r["mesh"]
+        if addon:
+            obj.sprune.enabled = name == r["mesh"] and r.get("prune", False)
+            for key, value in job["addon"].get("settings", {}).items():
+                setattr(obj.sprune, key, value)
     eye = Vector(r["camera"])
     camera.location = eye
     camera.rotation_euler = (Vector(r["look_at"]) - eye).to_track_quat("-Z", "Y").to_euler()
@@ -138,8 +158,10 @@ for r in job["renders"]:
     covered = alpha > 0.5
     rows, columns = numpy.nonzero(covered.any(axis=1))[0], numpy.nonzero(covered.any(axis=0))[0]
     box = [int(columns[0]), int(rows[0]), int(columns[-1]), int(rows[-1])] if len(rows) else None
-    report["renders"].append({"output": r["output"], "seconds": seconds, "box": box,
-                              "coverage": float(alpha.mean())})
+    entry = {"output": r["output"], "seconds": seconds, "box": box, "coverage": float(alpha.mean())}
+    if addon and r.get("prune", False):
+        entry["sprune"] = addon.log[-1] if addon.log else None
+    report["renders"].append(entry)
     print("render_cycles: wrote %s (%.1f s)" % (r["output"], seconds))
 
 for a, b, out in job.get("differences", []):

@@ -1,0 +1,200 @@
+"""sprune for Blender: stochastic pruning of marked mesh objects, for the
+active camera, at render time (docs/blender.md)."""
+bl_info = {
+    "name": "sprune: stochastic pruning",
+    "description": "Renders far foliage as a pruned, area- and contrast-corrected subset of its leaves",
+    "author": "sprune",
+    "version": (0, 1, 0),
+    "blender": (3, 4, 0),
+    "location": "Properties > Object > sprune",
+    "category": "Render",
+}
+
+import os
+import sys
+
+import bpy
+
+try:
+    import sprune  # noqa: F401  (where Debian's python3 finds it)
+except ImportError:  # installed under another prefix: the path cmake --install recorded
+    try:
+        from . import install_paths
+        sys.path.append(install_paths.PYTHONDIR)
+        import sprune  # noqa: F401
+    except ImportError:
+        sprune = None
+
+# The command line's defaults (sprune prune's -h, -t and --kmax).
+DEFAULT_H, DEFAULT_TRANSITION = 3.0, 0.1
+
+
+class SpruneObjectSettings(bpy.types.PropertyGroup):
+    enabled: bpy.props.BoolProperty(
+        name="Prune", default=False,
+        description="Render this mesh, and its instances, pruned for the active camera")
+    h: bpy.props.FloatProperty(
+        name="h", default=DEFAULT_H, min=1.0001, soft_max=16,
+        description="The footprint z (pixel size over leaf size) at which half the leaves are pruned")
+    transition: bpy.props.FloatProperty(
+        name="Transition", default=DEFAULT_TRANSITION, min=0.0, max=0.5,
+        description="Half-size of the region over which leaves fade out (by area), as a fraction of u")
+    kmax: bpy.props.IntProperty(
+        name="kmax", default=0, min=0,
+        description="The most leaves a pixel sees; 0: Cycles' samples per pixel")
+    area: bpy.props.BoolProperty(name="Area", default=True,
+                                 description="Enlarge the survivors so that the object keeps its area")
+    contrast: bpy.props.BoolProperty(name="Contrast", default=True,
+                                     description="Pull the survivors' colours toward the mean (equation 17)")
+    table: bpy.props.BoolProperty(name="Calibration", default=True,
+                                  description="Use the file's calibration table for the corrections")
+    bake: bpy.props.BoolProperty(name="Shading", default=True,
+                                 description="Bake the table's ratio of unpruned to pruned shading into the colours")
+
+
+class SPRUNE_OT_report(bpy.types.Operator):
+    """Puts a message in Blender's report"""
+    bl_idname = "sprune.report"
+    bl_label = "sprune report"
+    bl_options = {"INTERNAL"}
+    message: bpy.props.StringProperty()
+
+    def execute(self, context):
+        self.report({"WARNING"}, "sprune: " + self.message)
+        return {"FINISHED"}
+
+
+class SPRUNE_OT_prepare(bpy.types.Operator):
+    """Prepares and calibrates the active object's .sprune file now, with its progress in the status bar"""
+    bl_idname = "sprune.prepare"
+    bl_label = "Prepare now"
+
+    @classmethod
+    def poll(cls, context):
+        return context.object is not None and context.object.type == "MESH"
+
+    def modal(self, context, event):
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        if self.thread.is_alive():
+            stage, seconds = self.progress
+            context.workspace.status_text_set("sprune: %s '%s': %s, %.0f s" % (
+                "preparing" if stage == "prepare" else "calibrating", self.name, stage, seconds))
+            context.window_manager.progress_update(1 if stage == "prepare" else 2)
+            return {"RUNNING_MODAL"}
+        context.window_manager.event_timer_remove(self.timer)
+        context.window_manager.progress_end()
+        context.workspace.status_text_set(None)
+        if self.error:
+            self.report({"WARNING"}, "sprune: " + self.error)
+            return {"CANCELLED"}
+        self.report({"INFO"}, "sprune: '%s' prepared: %s" % (self.name, self.path))
+        return {"FINISHED"}
+
+    def execute(self, context):
+        import threading
+        from . import cache
+        obj = context.object
+        self.name, self.error, self.path, self.progress = obj.name, None, None, ("prepare", 0.0)
+        depsgraph = context.evaluated_depsgraph_get()
+        evaluated = obj.evaluated_get(depsgraph)
+        mesh = evaluated.to_mesh()
+        try:
+            if len(mesh.polygons) == 0:
+                self.report({"WARNING"}, "sprune: '%s' has no faces" % obj.name)
+                return {"CANCELLED"}
+            arrays = cache.mesh_arrays(mesh)
+        finally:
+            evaluated.to_mesh_clear()
+        try:
+            folder = cache.cache_folder(context.scene)
+        except cache.Refused as e:
+            self.report({"WARNING"}, "sprune: %s" % e)
+            return {"CANCELLED"}
+        key = cache.content_key(arrays)
+        self.path = cache.prepared_path(folder, key)
+        if os.path.exists(self.path):
+            self.report({"INFO"}, "sprune: '%s' is prepared: %s" % (obj.name, self.path))
+            return {"FINISHED"}
+
+        def work():
+            try:
+                def progress(stage, seconds):
+                    self.progress = (stage, seconds)
+                cache.prepare(arrays, folder, key, "'%s'" % self.name, progress)
+            except cache.Refused as e:
+                self.error = str(e)
+            except Exception as e:  # reported, never raised into Blender's event loop
+                self.error = "%s: %s" % (type(e).__name__, e)
+
+        if context.window is None:  # background: no status bar to show it in
+            work()
+            if self.error:
+                self.report({"WARNING"}, "sprune: " + self.error)
+                return {"CANCELLED"}
+            return {"FINISHED"}
+        self.thread = threading.Thread(target=work)
+        self.thread.start()
+        context.window_manager.progress_begin(0, 3)
+        self.timer = context.window_manager.event_timer_add(0.25, window=context.window)
+        context.window_manager.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+
+class SPRUNE_PT_object(bpy.types.Panel):
+    bl_label = "sprune"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "object"
+
+    def draw_header(self, context):
+        self.layout.prop(context.object.sprune, "enabled", text="")
+
+    def draw(self, context):
+        layout = self.layout
+        obj = context.object
+        if sprune is None:
+            layout.label(text="The sprune Python module is not installed", icon="ERROR")
+            return
+        if obj.type != "MESH":
+            layout.label(text="Only meshes are pruned: this renders unpruned", icon="INFO")
+            return
+        settings = obj.sprune
+        layout.active = settings.enabled
+        column = layout.column()
+        column.use_property_split = True
+        column.prop(settings, "h")
+        column.prop(settings, "transition")
+        column.prop(settings, "kmax")
+        corrections = column.column(heading="Corrections")
+        corrections.prop(settings, "area")
+        corrections.prop(settings, "contrast")
+        corrections.prop(settings, "table")
+        corrections.prop(settings, "bake")
+        layout.prop(context.scene, "sprune_cache_dir")
+        layout.operator("sprune.prepare")
+
+
+CLASSES = (SpruneObjectSettings, SPRUNE_OT_report, SPRUNE_OT_prepare, SPRUNE_PT_object)
+
+
+def register():
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    bpy.types.Object.sprune = bpy.props.PointerProperty(type=SpruneObjectSettings)
+    bpy.types.Scene.sprune_cache_dir = bpy.props.StringProperty(
+        name="Cache folder", subtype="DIR_PATH", default="",
+        description="Where the .sprune files go; empty: a folder beside the .blend")
+    if sprune is not None:
+        from . import render
+        render.register()
+
+
+def unregister():
+    if sprune is not None:
+        from . import render
+        render.unregister()
+    del bpy.types.Scene.sprune_cache_dir
+    del bpy.types.Object.sprune
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)

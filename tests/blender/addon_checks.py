@@ -1,0 +1,188 @@
+# Run inside Blender: the sprune add-on's behaviour around a render, on a
+# small plant (check_addon.py drives it and checks what it writes).
+#
+#   blender -b --factory-startup --python addon_checks.py -- JOB.json
+#
+# JOB.json: {"addon": FOLDER, "module": FOLDER, "plant": PLY, "work": FOLDER,
+#   "frames": N, "instances": N, "case": "save" | "bad" | "animation" | "instances"}
+# Each case renders tiny Cycles frames (16 x 16, 1 sample: what is checked is
+# what the add-on drew, not the picture) and writes JOB.CASE.json.
+import json
+import math
+import os
+import sys
+
+import bpy
+import numpy
+from mathutils import Vector
+
+job_path = sys.argv[sys.argv.index("--") + 1]
+job = json.load(open(job_path))
+sys.path[:0] = [job["addon"], job["module"]]
+import sprune_blender  # noqa: E402
+from sprune_blender import render as addon  # noqa: E402
+
+sprune_blender.register()
+scene = bpy.context.scene
+for obj in list(bpy.data.objects):
+    bpy.data.objects.remove(obj)
+scene.render.engine = "CYCLES"
+scene.cycles.device = "CPU"
+scene.cycles.samples = 1
+scene.cycles.use_denoising = False
+scene.render.resolution_x = scene.render.resolution_y = 16
+scene.render.resolution_percentage = 100
+camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
+camera.data.sensor_fit = "VERTICAL"
+camera.data.angle = math.radians(40)
+scene.collection.objects.link(camera)
+scene.camera = camera
+work = job["work"]
+out = {}
+
+
+def mesh_digest(mesh):
+    co = numpy.empty(3 * len(mesh.vertices), numpy.float32)
+    mesh.vertices.foreach_get("co", co)
+    return [mesh.name, len(mesh.vertices), len(mesh.polygons), float(co.sum())]
+
+
+def import_plant(name):
+    before = set(bpy.data.objects)
+    bpy.ops.import_mesh.ply(filepath=job["plant"])
+    (obj,) = set(bpy.data.objects) - before
+    obj.name = name
+    return obj
+
+
+def look(eye, at):
+    camera.location = eye
+    camera.rotation_euler = (Vector(at) - Vector(eye)).to_track_quat("-Z", "Y").to_euler()
+
+
+def render(name, animation=False):
+    scene.render.filepath = os.path.join(work, name)
+    bpy.ops.render.render(animation=animation, write_still=not animation)
+
+
+def save_blend(name):
+    bpy.ops.wm.save_as_mainfile(filepath=os.path.join(work, name), copy=True)
+
+
+case = job["case"]
+if case == "save":
+    # Saved during the render (a handler after the add-on's, when the
+    # stand-ins are in place) and after it; the original mesh in both.
+    plant = import_plant("plant")
+    plant.sprune.enabled = True
+    look((0, -30, 1), (0, 0, 1))
+    save_blend("scene.blend")  # the cache goes beside the .blend it belongs to
+    bpy.ops.wm.open_mainfile(filepath=os.path.join(work, "scene.blend"))
+    scene = bpy.context.scene
+    plant = bpy.data.objects["plant"]
+    out["before"] = mesh_digest(plant.data)
+    during = []
+
+    def save_during(scene, *args):
+        during.append({"data": plant.data.name, "stand_ins": len(addon.current.objects) if addon.current else 0})
+        save_blend("during.blend")
+        during[-1]["data_after_save"] = plant.data.name
+    bpy.app.handlers.render_pre.append(save_during)
+    render("save")
+    bpy.app.handlers.render_pre.remove(save_during)
+    out["during"] = during
+    out["pruned"] = addon.log[-1]
+    out["after_render"] = mesh_digest(plant.data)
+    save_blend("after.blend")
+    for name in ("during.blend", "after.blend"):
+        bpy.ops.wm.open_mainfile(filepath=os.path.join(work, name))
+        p = bpy.data.objects["plant"]
+        out[name] = {"mesh": mesh_digest(p.data),
+                     "objects": sorted(o.name for o in bpy.data.objects),
+                     "collections": sorted(c.name for c in bpy.data.collections)}
+elif case == "bad":
+    # Four bad inputs; each one message, the render goes on, nothing lost.
+    plant = import_plant("plant")
+    plant.sprune.enabled = True
+    curve = bpy.data.objects.new("a curve", bpy.data.curves.new("a curve", "CURVE"))
+    scene.collection.objects.link(curve)
+    curve.sprune.enabled = True
+    points = bpy.data.meshes.new("points")
+    points.from_pydata([(0, 0, 0), (1, 0, 0), (0, 1, 0)], [], [])
+    no_faces = bpy.data.objects.new("no faces", points)
+    scene.collection.objects.link(no_faces)
+    no_faces.sprune.enabled = True
+    look((0, -30, 1), (0, 0, 1))
+    results = {}
+    scene.sprune_cache_dir = os.path.join(work, "missing")
+    render("missing")
+    results["missing folder"] = addon.log[-1] if addon.log else None
+    readonly = os.path.join(work, "readonly")
+    os.makedirs(readonly)
+    save_blend("readonly/scene.blend")
+    bpy.ops.wm.open_mainfile(filepath=os.path.join(readonly, "scene.blend"))
+    scene = bpy.context.scene
+    scene.sprune_cache_dir = ""
+    os.chmod(readonly, 0o555)
+    try:
+        render("readonly")
+    finally:
+        os.chmod(readonly, 0o755)
+    results["read-only folder"] = addon.log[-1] if addon.log else None
+    out["results"] = results
+    out["mesh"] = mesh_digest(bpy.data.objects["plant"].data)
+    out["stand_ins_left"] = [o.name for o in bpy.data.objects if o.name.endswith("(sprune)")]
+elif case == "animation":
+    # The camera recedes linearly from 8 to 8 + 2 (N - 1) units: each frame
+    # pruned for its own distance.
+    plant = import_plant("plant")
+    plant.sprune.enabled = True
+    scene.sprune_cache_dir = work
+    frames = job["frames"]
+    for frame, distance in ((1, 8.0), (frames, 8.0 + 2 * (frames - 1))):
+        look((0, -distance, 1), (0, 0, 1))
+        camera.keyframe_insert("location", frame=frame)
+        camera.keyframe_insert("rotation_euler", frame=frame)
+    for curve in camera.animation_data.action.fcurves:
+        for key in curve.keyframe_points:
+            key.interpolation = "LINEAR"
+    scene.frame_start, scene.frame_end = 1, frames
+    frames_seen = []
+    bpy.app.handlers.render_post.append(lambda s, *a: frames_seen.append(addon.log[-1]))
+    render("frame-", animation=True)
+    out["frames"] = frames_seen
+    out["camera_path"] = {"first": 8.0, "step": 2.0}
+elif case == "instances":
+    # N collection instances of one plant along a line receding from the
+    # camera: each pruned for its own distance, one mesh per u level.
+    plant = import_plant("plant")
+    plant.sprune.enabled = True
+    scene.sprune_cache_dir = work
+    source = bpy.data.collections.new("plant")
+    for holder in plant.users_collection:
+        holder.objects.unlink(plant)
+    source.objects.link(plant)
+    scene.collection.children.link(source)
+    bpy.context.view_layer.layer_collection.children["plant"].exclude = True
+    placed = []
+    for i in range(job["instances"]):
+        empty = bpy.data.objects.new("instance %d" % i, None)
+        empty.instance_type = "COLLECTION"
+        empty.instance_collection = source
+        empty.location = ((i % 10 - 4.5) * 3, 6 + 4 * (i // 10), 0)
+        scene.collection.objects.link(empty)
+        placed.append(list(empty.location))
+    look((0, -4, 6), (0, 40, 0))
+    meshes = []
+    bpy.app.handlers.render_pre.append(
+        lambda s, *a: meshes.append(sorted({o.data.name for o in addon.current.objects}) if addon.current else []))
+    render("instances")
+    out["pruned"] = addon.log[-1]
+    out["placed"] = placed
+    out["camera"] = list(camera.location)
+    out["meshes"] = meshes[-1] if meshes else []
+    out["plant_mesh_after"] = mesh_digest(plant.data)
+
+out["bounds"] = None
+with open(job_path.removesuffix(".json") + "." + case + ".json", "w") as f:
+    json.dump(out, f)

@@ -1,0 +1,226 @@
+#!/usr/bin/env python3
+"""The sprune Blender add-on (src/blender/sprune_blender) in Debian's Blender.
+
+--cycles (CTest: blender_addon_cycles): check_cycles.py's Sapling tree,
+view, light and Cycles settings, but the tree is Blender's own mesh (the
+PLY sapling_tree.py writes, imported) marked for pruning, and the add-on
+prunes it at render time for the camera, through the file it prepares and
+calibrates in its cache: h is set so that the camera's z prunes to u = 0.1
+(z from `sprune prune --distance` on the same leaves). Checked: the add-on's
+u within 0.001 of 0.1, and against the same mesh unmarked, mean_rel_error
+<= 0.03 and detail_contrast_ratio in [0.8, 1.25]. Reported: Cycles' own
+peak memory and render time (its stats line), pruned against unpruned.
+
+--behaviour (CTest: blender_addon): addon_checks.py on a 2,000-leaf plant:
+a save during the render and after it keeps the original mesh and none of
+the stand-ins; bad input (a curve marked, a mesh with no faces, a missing
+cache folder, a read-only .blend folder) gives one message each and the
+render goes on unpruned; an animation (--frames, 3 in CTest) prunes each
+frame for its own camera; --instances collection instances (200 in CTest)
+each at its own distance's u level, one mesh a level.
+
+Exit 0: passed; 1: a check failed; 77: blender is not installed (skipped).
+Usage: check_addon.py SPRUNE_EXE MODULE_DIR (--cycles | --behaviour) [--frames N] [--instances N] [--work DIR]
+"""
+import argparse
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+
+import check_cycles as cc
+from check_cycles import check, compare, failures, run
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ADDON = os.path.join(HERE, "..", "..", "src", "blender")
+U_LEVELS = 4
+
+
+def blender(script, *args):
+    """Blender's stdout, for Cycles' stats lines and the add-on's reports."""
+    return cc.blender(script, *args)
+
+
+def cycles_stats(stdout):
+    """Per render (in order), Cycles' last stats line's own peak memory (MB)
+    and render time (s): 'Time:MM:SS.ss | ... Mem:xM, Peak:yM'."""
+    stats, last = [], None
+    for line in stdout.splitlines():
+        m = re.search(r"Time:(\d+):(\d+\.\d+) .*\| Mem:[\d.]+M, Peak:([\d.]+)M", line)
+        if m:
+            last = (float(m.group(3)), 60 * int(m.group(1)) + float(m.group(2)))
+        if line.startswith("render_cycles: wrote") and last:
+            stats.append(last)
+            last = None
+    return stats
+
+
+def check_cycles_goal(a, path):
+    blender(cc.SAPLING, "fine-broadleaf", path("tree.ply"))
+    run([cc.SPRUNE, "prepare", path("tree.ply"), "-o", path("probe.sprune"), "--no-calibrate"])
+    info = json.loads(run([cc.SPRUNE, "info", path("probe.sprune"), "--json"]))
+    lo, hi = info["bounds"]
+    centre = [(l + h) / 2 for l, h in zip(lo, hi)]
+    distance = (hi[2] - lo[2]) / (cc.FILL * 2 * math.tan(math.radians(cc.FOV / 2)))
+    z = cc.prune(path("probe.sprune"), path("probe.ply"), "--distance", repr(distance), "--fov", repr(cc.FOV),
+                 "--height", str(cc.SIZE))["z"]
+    check(z > 1, "z = %.3f at distance %.3f: a leaf is smaller than a pixel" % (z, distance))
+    h = z ** (math.log(2) / math.log(1 / cc.U)) if z > 1 else 3.0
+    elev, azim, *sun = [float(x) for x in cc.TEST_VIEW.split(",")]
+    e, az = math.radians(elev), math.radians(azim)
+    camera = [centre[0] + distance * math.cos(e) * math.sin(az),
+              centre[1] - distance * math.cos(e) * math.cos(az), centre[2] + distance * math.sin(e)]
+    base = {"mesh": "tree", "camera": camera, "look_at": centre, "sun": sun, "seed": 1}
+    os.makedirs(path("cache"), exist_ok=True)
+    job = {"meshes": {"tree": path("tree.ply")}, "size": cc.SIZE, "samples": cc.SAMPLES, "fov": cc.FOV,
+           "sky": cc.SKY, "renders": [dict(base, prune=False, output=path("unpruned.exr")),
+                                      dict(base, prune=True, output=path("pruned.exr"))],
+           "addon": {"path": ADDON, "module": a.module, "cache": path("cache"), "settings": {"h": h}}}
+    with open(path("job.json"), "w") as f:
+        json.dump(job, f)
+    stdout = blender(os.path.join(HERE, "render_cycles.py"), path("job.json"))
+    with open(path("job.out.json")) as f:
+        out = {r["output"]: r for r in json.load(f)["renders"]}
+    pruned = out[path("pruned.exr")]["sprune"]["objects"]["tree"]["direct"][0]
+    print("the add-on pruned: u %.4f, kept %d of %d, z %.3f at distance %.3f (h %.4f)"
+          % (pruned["u"], pruned["kept"], pruned["total"], pruned["z"], pruned["distance"], h))
+    check(abs(pruned["u"] - cc.U) <= 1e-3, "the add-on's u = %.5f (want %g)" % (pruned["u"], cc.U))
+    m = compare(path("unpruned.exr"), path("pruned.exr"))
+    check(m["mask_pixels"] >= 2000, "the tree covers %d pixels (>= 2000)" % m["mask_pixels"])
+    check(m["mean_rel_error"] <= 0.03 and 0.8 <= m["detail_contrast_ratio"] <= 1.25,
+          "view %s: mean_rel_error %.4f (<= 0.03), detail_contrast_ratio %.3f ([0.8, 1.25])"
+          % (cc.TEST_VIEW, m["mean_rel_error"], m["detail_contrast_ratio"]))
+    stats = cycles_stats(stdout)
+    if len(stats) == 2:
+        (memory_u, time_u), (memory_p, time_p) = stats
+        print("Cycles, pruned against unpruned: peak memory %.2f MB against %.2f MB (%.3f), render time "
+              "%.2f s against %.2f s (%.3f); wall time with the add-on's work %.1f s against %.1f s"
+              % (memory_p, memory_u, memory_p / memory_u, time_p, time_u, time_p / time_u,
+                 out[path("pruned.exr")]["seconds"], out[path("unpruned.exr")]["seconds"]))
+    check(len(stats) == 2, "Cycles' stats read for both renders (%d)" % len(stats))
+
+
+def messages(stdout):
+    return [line for line in stdout.splitlines() if line.startswith("Warning: sprune: ")]
+
+
+def check_behaviour(a, path):
+    run([cc.SPRUNE, "generate", "plant", "--leaves", "2000", "-o", path("plant.ply")])
+    results = {}
+    for case in ("save", "bad", "animation", "instances"):
+        work = path(case)
+        os.makedirs(work)
+        job = {"addon": ADDON, "module": a.module, "plant": path("plant.ply"), "work": work,
+               "frames": a.frames, "instances": a.instances, "case": case}
+        with open(path("job.json"), "w") as f:
+            json.dump(job, f)
+        stdout = blender(os.path.join(HERE, "addon_checks.py"), path("job.json"))
+        with open(path("job.%s.json" % case)) as f:
+            results[case] = (json.load(f), stdout)
+
+    r, _ = results["save"]
+    during = r["during"][0]
+    check(during["stand_ins"] == 1 and during["data"] != r["before"][0] and during["data_after_save"] == during["data"],
+          "during the render the plant draws a stand-in (%d), its data moved aside (%s), and still after a save"
+          % (during["stand_ins"], during["data"]))
+    for name in ("during.blend", "after.blend"):
+        saved = r[name]
+        check(saved["mesh"] == r["before"] and saved["objects"] == ["camera", "plant"]
+              and saved["collections"] == ["Collection"],
+              "%s holds the original mesh %s and no stand-in (objects %s, collections %s)"
+              % (name, saved["mesh"], saved["objects"], saved["collections"]))
+    check(r["after_render"] == r["before"], "after the render the plant's mesh is its own: %s" % r["after_render"])
+    check(r["pruned"]["objects"]["plant"]["direct"][0]["u"] < 1, "the plant was pruned (u %.3f)"
+          % r["pruned"]["objects"]["plant"]["direct"][0]["u"])
+
+    r, stdout = results["bad"]
+    said = messages(stdout)
+    wanted = [("a curve", "is a curve, not a mesh"), ("no faces", "has no faces"),
+              ("missing", "does not exist")]
+    for name, text in wanted:
+        found = [m for m in said if text in m]
+        # Two renders (the missing folder, then the read-only one): the
+        # curve and the faceless mesh once in each, the folder once.
+        want = 1 if name == "missing" else 2
+        check(len(found) == want, "'%s': %d message(s) (want %d, one a render): %s" % (name, len(found), want, found))
+    check(r["results"]["missing folder"]["objects"] == {}, "a missing cache folder: the plant rendered unpruned")
+    readonly = [m for m in said if "not writable" in m or "cannot make" in m]
+    if os.geteuid() == 0:
+        print("skip  the read-only .blend folder: run as root, which writes anyway (%d message(s))" % len(readonly))
+    else:
+        check(len(readonly) == 1 and r["results"]["read-only folder"]["objects"] == {},
+              "a read-only .blend folder: one message (%s), the plant rendered unpruned" % readonly)
+    check(r["mesh"][1:] == [8000, 2000, r["mesh"][3]] and r["mesh"][0] == "plant" and not r["stand_ins_left"],
+          "after the bad renders the plant's mesh is its own and no stand-in is left (%s)" % r["stand_ins_left"])
+
+    r, _ = results["animation"]
+    frames = r["frames"]
+    check([f["frame"] for f in frames] == list(range(1, a.frames + 1)),
+          "%d frames rendered, each pruned (%s)" % (len(frames), [f["frame"] for f in frames]))
+    us = []
+    for f in frames:
+        d = f["objects"]["plant"]["direct"][0]
+        eye = r["camera_path"]["first"] + r["camera_path"]["step"] * (f["frame"] - 1)
+        # the camera at (0, -eye, 1) looks at the plant's base; the distance
+        # is to the bounds' centre, so about the eye distance (within the
+        # plant's half-height, 1)
+        us.append(d["u"])
+        check(abs(d["distance"] - eye) < 0.1, "frame %d: pruned at distance %.3f for the camera at %.1f (u %.4f)"
+              % (f["frame"], d["distance"], eye, d["u"]))
+    check(all(b < a_ for a_, b in zip(us, us[1:])), "u falls as the camera recedes: %s"
+          % ", ".join("%.4f" % u for u in us))
+
+    r, _ = results["instances"]
+    inst = r["pruned"]["objects"]["plant"]["instances"]
+    check(len(inst) == a.instances, "%d instances pruned (want %d)" % (len(inst), a.instances))
+    levels = sorted({i["level"] for i in inst})
+    ok = True
+    for i in inst:
+        level = 0 if i["u"] >= 1 else math.floor(-U_LEVELS * math.log2(i["u"]) + 1e-9)
+        ok &= i["level"] == level and 2 ** (-i["level"] / U_LEVELS) >= i["u"]
+    check(ok, "each instance at the level of its own u (rounded up to 2^(-i/4))")
+    distances = sorted({round(i["distance"], 3) for i in inst})
+    check(len(levels) >= 3 and len(distances) >= a.instances // 2,
+          "%d levels for %d distances (%.1f to %.1f)" % (len(levels), len(distances), distances[0], distances[-1]))
+    check(len(r["meshes"]) == len(levels), "one pruned mesh a level: %d meshes, %d levels" % (len(r["meshes"]), len(levels)))
+    check(r["plant_mesh_after"][1:3] == [8000, 2000], "the plant's mesh is its own after the render")
+
+
+def main():
+    ap = argparse.ArgumentParser(usage=__doc__)
+    ap.add_argument("sprune")
+    ap.add_argument("module")
+    ap.add_argument("--cycles", action="store_true")
+    ap.add_argument("--behaviour", action="store_true")
+    ap.add_argument("--frames", type=int, default=3)
+    ap.add_argument("--instances", type=int, default=200)
+    ap.add_argument("--work")
+    a = ap.parse_args()
+    cc.SPRUNE = os.path.abspath(a.sprune)
+    a.module = os.path.abspath(a.module)
+    os.environ["SPRUNE_CLI"] = cc.SPRUNE  # the add-on's `sprune calibrate`
+    cc.BLENDER = shutil.which("blender")
+    if cc.BLENDER is None:
+        print("blender is not installed: skipped")
+        return 77
+    work = a.work or tempfile.mkdtemp(prefix="sprune-addon-")
+    os.makedirs(work, exist_ok=True)
+    path = lambda name: os.path.join(work, name)
+    try:
+        if a.cycles:
+            check_cycles_goal(a, path)
+        if a.behaviour:
+            check_behaviour(a, path)
+    finally:
+        if not a.work:
+            shutil.rmtree(work, ignore_errors=True)
+    print("%d check(s) failed" % len(failures) if failures else "all checks passed")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
