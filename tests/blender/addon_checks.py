@@ -4,7 +4,7 @@
 #   blender -b --factory-startup --python addon_checks.py -- JOB.json
 #
 # JOB.json: {"addon": FOLDER, "module": FOLDER, "plant": PLY, "work": FOLDER,
-#   "frames": N, "instances": N, "case": "save" | "bad" | "animation" | "instances"}
+#   "frames": N, "instances": N, "case": "save" | "bad" | "readonly" | "animation" | "instances"}
 # Each case renders tiny Cycles frames (16 x 16, 1 sample: what is checked is
 # what the add-on drew, not the picture) and writes JOB.CASE.json.
 import json
@@ -61,7 +61,7 @@ def look(eye, at):
 
 
 def render(name, animation=False):
-    scene.render.filepath = os.path.join(work, name)
+    scene.render.filepath = os.path.join(job["images"], name)
     bpy.ops.render.render(animation=animation, write_still=not animation)
 
 
@@ -117,21 +117,26 @@ elif case == "bad":
     scene.sprune_cache_dir = os.path.join(work, "missing")
     render("missing")
     results["missing folder"] = addon.log[-1] if addon.log else None
-    readonly = os.path.join(work, "readonly")
-    os.makedirs(readonly)
-    save_blend("readonly/scene.blend")
-    bpy.ops.wm.open_mainfile(filepath=os.path.join(readonly, "scene.blend"))
-    scene = bpy.context.scene
-    scene.sprune_cache_dir = ""
-    os.chmod(readonly, 0o555)
-    try:
-        render("readonly")
-    finally:
-        os.chmod(readonly, 0o755)
-    results["read-only folder"] = addon.log[-1] if addon.log else None
+    render("missing-again")  # a second render job: its own messages
     out["results"] = results
     out["mesh"] = mesh_digest(bpy.data.objects["plant"].data)
     out["stand_ins_left"] = [o.name for o in bpy.data.objects if o.name.endswith("(sprune)")]
+elif case == "readonly":
+    # The .blend in a folder this process may not write: its cache folder
+    # cannot be made there.
+    plant = import_plant("plant")
+    plant.sprune.enabled = True
+    look((0, -30, 1), (0, 0, 1))
+    save_blend("scene.blend")
+    bpy.ops.wm.open_mainfile(filepath=os.path.join(work, "scene.blend"))
+    scene = bpy.context.scene
+    os.chmod(work, 0o555)
+    try:
+        render("readonly")
+    finally:
+        os.chmod(work, 0o755)
+    out["pruned"] = addon.log[-1] if addon.log else None
+    out["mesh"] = mesh_digest(bpy.data.objects["plant"].data)
 elif case == "animation":
     # The camera recedes linearly from 8 to 8 + 2 (N - 1) units: each frame
     # pruned for its own distance.

@@ -111,15 +111,26 @@ def messages(stdout):
 def check_behaviour(a, path):
     run([cc.SPRUNE, "generate", "plant", "--leaves", "2000", "-o", path("plant.ply")])
     results = {}
-    for case in ("save", "bad", "animation", "instances"):
+    os.chmod(path(""), 0o755)
+    for case in ("save", "bad", "readonly", "animation", "instances"):
         work = path(case)
         os.makedirs(work)
+        as_user = []
+        if case == "readonly" and os.geteuid() == 0:
+            # root writes into a read-only folder anyway: run as nobody, in
+            # a folder of its own.
+            as_user = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", "env", "HOME=" + work]
+            os.chown(work, 65534, 65534)
         job = {"addon": ADDON, "module": a.module, "plant": path("plant.ply"), "work": work,
-               "frames": a.frames, "instances": a.instances, "case": case}
-        with open(path("job.json"), "w") as f:
+               "images": path("images"), "frames": a.frames, "instances": a.instances, "case": case}
+        os.makedirs(job["images"], mode=0o777, exist_ok=True)
+        os.chmod(job["images"], 0o777)
+        job_path = os.path.join(work, "job.json")  # its results beside it, where it may write
+        with open(job_path, "w") as f:
             json.dump(job, f)
-        stdout = blender(os.path.join(HERE, "addon_checks.py"), path("job.json"))
-        with open(path("job.%s.json" % case)) as f:
+        stdout = run([*as_user, cc.BLENDER, "-b", "--factory-startup", "--python-exit-code", "1", "--python",
+                      os.path.join(HERE, "addon_checks.py"), "--", job_path])
+        with open(os.path.join(work, "job.%s.json" % case)) as f:
             results[case] = (json.load(f), stdout)
 
     r, _ = results["save"]
@@ -143,19 +154,18 @@ def check_behaviour(a, path):
               ("missing", "does not exist")]
     for name, text in wanted:
         found = [m for m in said if text in m]
-        # Two renders (the missing folder, then the read-only one): the
-        # curve and the faceless mesh once in each, the folder once.
-        want = 1 if name == "missing" else 2
+        # Two render jobs: once in each.
+        want = 2
         check(len(found) == want, "'%s': %d message(s) (want %d, one a render): %s" % (name, len(found), want, found))
     check(r["results"]["missing folder"]["objects"] == {}, "a missing cache folder: the plant rendered unpruned")
-    readonly = [m for m in said if "not writable" in m or "cannot make" in m]
-    if os.geteuid() == 0:
-        print("skip  the read-only .blend folder: run as root, which writes anyway (%d message(s))" % len(readonly))
-    else:
-        check(len(readonly) == 1 and r["results"]["read-only folder"]["objects"] == {},
-              "a read-only .blend folder: one message (%s), the plant rendered unpruned" % readonly)
     check(r["mesh"][1:] == [8000, 2000, r["mesh"][3]] and r["mesh"][0] == "plant" and not r["stand_ins_left"],
           "after the bad renders the plant's mesh is its own and no stand-in is left (%s)" % r["stand_ins_left"])
+
+    r, stdout = results["readonly"]
+    said = messages(stdout)
+    check(len(said) == 1 and "cannot make the cache folder" in said[0] and r["pruned"]["objects"] == {},
+          "a read-only .blend folder: one message (%s), the plant rendered unpruned" % said)
+    check(r["mesh"][:3] == ["plant", 8000, 2000], "the plant's mesh is its own after it: %s" % r["mesh"])
 
     r, _ = results["animation"]
     frames = r["frames"]
