@@ -9,7 +9,8 @@ calibrates in its cache: h is set so that the camera's z prunes to u = 0.1
 (z from `sprune prune --distance` on the same leaves). Checked: the add-on's
 u within 0.001 of 0.1, and against the same mesh unmarked, mean_rel_error
 <= 0.03 and detail_contrast_ratio in [0.8, 1.25]. Reported: Cycles' own
-peak memory and render time (its stats line), pruned against unpruned.
+peak memory and render time (its stats lines; each rendered twice,
+alternating), pruned against unpruned.
 
 --behaviour (CTest: blender_addon): addon_checks.py on a 2,000-leaf plant:
 a save during the render and after it keeps the original mesh and none of
@@ -46,16 +47,19 @@ def blender(script, *args):
 
 
 def cycles_stats(stdout):
-    """Per render (in order), Cycles' last stats line's own peak memory (MB)
-    and render time (s): 'Time:MM:SS.ss | ... Mem:xM, Peak:yM'."""
-    stats, last = [], None
+    """Per render (in order), from Cycles' stats lines: its own peak memory
+    (MB), the render's time (s) and the part of it before the first sample
+    (the scene's sync and BVH build)."""
+    stats, peak, synced, total = [], None, None, None
     for line in stdout.splitlines():
-        m = re.search(r"Time:(\d+):(\d+\.\d+) .*\| Mem:[\d.]+M, Peak:([\d.]+)M", line)
+        m = re.search(r"Time:(\d+):(\d+\.\d+) .*\| Mem:[\d.]+M, Peak:([\d.]+)M \|.*\| (.*)$", line)
         if m:
-            last = (float(m.group(3)), 60 * int(m.group(1)) + float(m.group(2)))
-        if line.startswith("render_cycles: wrote") and last:
-            stats.append(last)
-            last = None
+            total, peak = 60 * int(m.group(1)) + float(m.group(2)), float(m.group(3))
+            if m.group(4).startswith("Sample 0/"):
+                synced = total
+        if line.startswith("render_cycles: wrote") and total is not None:
+            stats.append({"peak": peak, "time": total, "sync": synced})
+            peak = synced = total = None
     return stats
 
 
@@ -78,7 +82,10 @@ def check_cycles_goal(a, path):
     os.makedirs(path("cache"), exist_ok=True)
     job = {"meshes": {"tree": path("tree.ply")}, "size": cc.SIZE, "samples": cc.SAMPLES, "fov": cc.FOV,
            "sky": cc.SKY, "renders": [dict(base, prune=False, output=path("unpruned.exr")),
-                                      dict(base, prune=True, output=path("pruned.exr"))],
+                                      dict(base, prune=True, output=path("pruned.exr")),
+                                      # again, for the times (a loaded machine's are noisy)
+                                      dict(base, prune=False, output=path("unpruned-2.exr")),
+                                      dict(base, prune=True, output=path("pruned-2.exr"))],
            "addon": {"path": ADDON, "module": a.module, "cache": path("cache"), "settings": {"h": h}}}
     with open(path("job.json"), "w") as f:
         json.dump(job, f)
@@ -95,13 +102,23 @@ def check_cycles_goal(a, path):
           "view %s: mean_rel_error %.4f (<= 0.03), detail_contrast_ratio %.3f ([0.8, 1.25])"
           % (cc.TEST_VIEW, m["mean_rel_error"], m["detail_contrast_ratio"]))
     stats = cycles_stats(stdout)
-    if len(stats) == 2:
-        (memory_u, time_u), (memory_p, time_p) = stats
-        print("Cycles, pruned against unpruned: peak memory %.2f MB against %.2f MB (%.3f), render time "
-              "%.2f s against %.2f s (%.3f); wall time with the add-on's work %.1f s against %.1f s"
-              % (memory_p, memory_u, memory_p / memory_u, time_p, time_u, time_p / time_u,
-                 out[path("pruned.exr")]["seconds"], out[path("unpruned.exr")]["seconds"]))
-    check(len(stats) == 2, "Cycles' stats read for both renders (%d)" % len(stats))
+    check(len(stats) == 4 and all(r["sync"] is not None for r in stats),
+          "Cycles' stats read for the four renders (%d)" % len(stats))
+    if len(stats) == 4:
+        mean = lambda key, first: sum(r[key] for r in stats[first::2]) / 2
+        print("Cycles, pruned against unpruned (two renders each, alternating, the mean): peak memory %.2f MB"
+              " against %.2f MB (%.3f); render time %.2f s against %.2f s (%.3f), of which before the first"
+              " sample (sync, BVH) %.2f s against %.2f s, sampling %.2f s against %.2f s (%.3f); renders: %s"
+              % (mean("peak", 1), mean("peak", 0), mean("peak", 1) / mean("peak", 0),
+                 mean("time", 1), mean("time", 0), mean("time", 1) / mean("time", 0),
+                 mean("sync", 1), mean("sync", 0), mean("time", 1) - mean("sync", 1),
+                 mean("time", 0) - mean("sync", 0),
+                 (mean("time", 1) - mean("sync", 1)) / (mean("time", 0) - mean("sync", 0)),
+                 ", ".join("%.2f s" % r["time"] for r in stats)))
+        print("the add-on's own work before the pruned renders (render_pre: preparing and calibrating the"
+              " first time, then pruning and building the mesh): %.1f s, then %.1f s"
+              % (out[path("pruned.exr")]["seconds"] - stats[1]["time"],
+                 out[path("pruned-2.exr")]["seconds"] - stats[3]["time"]))
 
 
 def messages(stdout):

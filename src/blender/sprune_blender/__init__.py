@@ -29,10 +29,19 @@ except ImportError:  # installed under another prefix: the path cmake --install 
 DEFAULT_H, DEFAULT_TRANSITION = 3.0, 0.1
 
 
+def lock_interface(settings, context):
+    # The add-on changes the scene's data in render_pre, which an interactive
+    # render runs beside the interface: Cycles' "Lock Interface" keeps the two
+    # apart.
+    if settings.enabled and context.scene is not None:
+        context.scene.render.use_lock_interface = True
+
+
 class SpruneObjectSettings(bpy.types.PropertyGroup):
     enabled: bpy.props.BoolProperty(
-        name="Prune", default=False,
-        description="Render this mesh, and its instances, pruned for the active camera")
+        name="Prune", default=False, update=lock_interface,
+        description="Render this mesh, and its instances, pruned for the active camera "
+        "(turns the render's Lock Interface on)")
     h: bpy.props.FloatProperty(
         name="h", default=DEFAULT_H, min=1.0001, soft_max=16,
         description="The footprint z (pixel size over leaf size) at which half the leaves are pruned")

@@ -186,8 +186,10 @@ def apply(scene):
     if view is None:
         report("the scene has no active camera: rendered unpruned")
         return
-    depsgraph = bpy.context.evaluated_depsgraph_get()
-    meshes = []
+    try:
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+    except Exception:  # a render job's thread has no view layer in its context
+        depsgraph = scene.view_layers[0].depsgraph
     for obj in marked:
         if obj.type != "MESH":
             report("'%s' is a %s, not a mesh: rendered unpruned" % (obj.name, obj.type.lower()))
