@@ -120,7 +120,7 @@ elif case == "bad":
     render("missing-again")  # a second render job: its own messages
     out["results"] = results
     out["mesh"] = mesh_digest(bpy.data.objects["plant"].data)
-    out["stand_ins_left"] = [o.name for o in bpy.data.objects if o.name.endswith("(sprune)")]
+    out["stand_ins_left"] = [o.name for o in bpy.data.objects if " (sprune)" in o.name]
 elif case == "readonly":
     # The .blend in a folder this process may not write: its cache folder
     # cannot be made there.
@@ -169,25 +169,53 @@ elif case == "instances":
     source.objects.link(plant)
     scene.collection.children.link(source)
     bpy.context.view_layer.layer_collection.children["plant"].exclude = True
-    placed = []
     for i in range(job["instances"]):
         empty = bpy.data.objects.new("instance %d" % i, None)
         empty.instance_type = "COLLECTION"
         empty.instance_collection = source
         empty.location = ((i % 10 - 4.5) * 3, 6 + 4 * (i // 10), 0)
         scene.collection.objects.link(empty)
-        placed.append(list(empty.location))
+    # and the two other kinds: 10 particles (hair, the plant as their
+    # object) and 4 geometry-nodes instances (Instance on Points of an
+    # Object Info of the plant), behind the collection instances
+    bpy.ops.mesh.primitive_plane_add(size=20, location=(0, 6 + 4 * (job["instances"] // 10) + 10, 0))
+    emitter = bpy.context.object
+    emitter.modifiers.new("particles", "PARTICLE_SYSTEM")
+    particles = emitter.particle_systems[0].settings
+    particles.type, particles.count, particles.hair_length = "HAIR", 10, 1.0
+    particles.render_type, particles.instance_object, particles.particle_size = "OBJECT", plant, 1.0
+    emitter.show_instancer_for_render = False
+    bpy.ops.mesh.primitive_plane_add(size=10, location=(0, 6 + 4 * (job["instances"] // 10) + 25, 0))
+    host = bpy.context.object
+    tree = bpy.data.node_groups.new("instances", "GeometryNodeTree")
+    tree.inputs.new("NodeSocketGeometry", "Geometry")
+    tree.outputs.new("NodeSocketGeometry", "Geometry")
+    nodes = tree.nodes
+    points, info, instance = (nodes.new("GeometryNodeMeshToPoints"), nodes.new("GeometryNodeObjectInfo"),
+                              nodes.new("GeometryNodeInstanceOnPoints"))
+    info.inputs["Object"].default_value = plant
+    tree.links.new(nodes.new("NodeGroupInput").outputs[0], points.inputs["Mesh"])
+    tree.links.new(points.outputs["Points"], instance.inputs["Points"])
+    tree.links.new(info.outputs["Geometry"], instance.inputs["Instance"])
+    tree.links.new(instance.outputs["Instances"], nodes.new("NodeGroupOutput").inputs[0])
+    host.modifiers.new("instances", "NODES").node_group = tree
     look((0, -4, 6), (0, 40, 0))
-    meshes = []
-    bpy.app.handlers.render_pre.append(
-        lambda s, *a: meshes.append(sorted({o.data.name for o in addon.current.objects}) if addon.current else []))
+    during = {}
+
+    def count(scene, *args):
+        # What the render will draw: stand-ins, and no occurrence of the
+        # plant's own 8,000 vertices.
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        depsgraph.update()
+        during["meshes"] = sorted({o.data.name for o in addon.current.objects}) if addon.current else []
+        during["unpruned"] = sum(1 for i in depsgraph.object_instances
+                                 if i.object.type == "MESH" and len(i.object.data.vertices) == 8000)
+        during["stand_ins"] = sum(1 for i in depsgraph.object_instances if " (sprune)" in i.object.name)
+    bpy.app.handlers.render_pre.append(count)
     render("instances")
     out["pruned"] = addon.log[-1]
-    out["placed"] = placed
-    out["camera"] = list(camera.location)
-    out["meshes"] = meshes[-1] if meshes else []
+    out["during"] = during
     out["plant_mesh_after"] = mesh_digest(plant.data)
 
-out["bounds"] = None
 with open(job_path.removesuffix(".json") + "." + case + ".json", "w") as f:
     json.dump(out, f)

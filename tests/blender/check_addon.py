@@ -17,8 +17,9 @@ a save during the render and after it keeps the original mesh and none of
 the stand-ins; bad input (a curve marked, a mesh with no faces, a missing
 cache folder, a read-only .blend folder) gives one message each and the
 render goes on unpruned; an animation (--frames, 3 in CTest) prunes each
-frame for its own camera; --instances collection instances (200 in CTest)
-each at its own distance's u level, one mesh a level.
+frame for its own camera; --instances collection instances (200 in CTest),
+10 particles and 4 geometry-nodes instances, each at its own distance's u
+level, one mesh a level, and none of the plant's own leaves drawn.
 
 Exit 0: passed; 1: a check failed; 77: blender is not installed (skipped).
 Usage: check_addon.py SPRUNE_EXE MODULE_DIR (--cycles | --behaviour) [--frames N] [--instances N] [--work DIR]
@@ -106,6 +107,9 @@ def check_cycles_goal(a, path):
           "Cycles' stats read for the four renders (%d)" % len(stats))
     if len(stats) == 4:
         mean = lambda key, first: sum(r[key] for r in stats[first::2]) / 2
+        # Cycles drew the stand-in, not the tree: a fifth of the leaves, less device memory.
+        check(mean("peak", 1) < mean("peak", 0), "Cycles' peak memory, pruned %.2f MB < unpruned %.2f MB"
+              % (mean("peak", 1), mean("peak", 0)))
         print("Cycles, pruned against unpruned (two renders each, alternating, the mean): peak memory %.2f MB"
               " against %.2f MB (%.3f); render time %.2f s against %.2f s (%.3f), of which before the first"
               " sample (sync, BVH) %.2f s against %.2f s, sampling %.2f s against %.2f s (%.3f); renders: %s"
@@ -203,7 +207,9 @@ def check_behaviour(a, path):
 
     r, _ = results["instances"]
     inst = r["pruned"]["objects"]["plant"]["instances"]
-    check(len(inst) == a.instances, "%d instances pruned (want %d)" % (len(inst), a.instances))
+    extra = 10 + 4  # the particles and the geometry-nodes instances
+    check(len(inst) == a.instances + extra, "%d instances pruned (want %d collection instances, 10 particles,"
+          " 4 geometry-nodes instances)" % (len(inst), a.instances))
     levels = sorted({i["level"] for i in inst})
     ok = True
     for i in inst:
@@ -213,8 +219,12 @@ def check_behaviour(a, path):
     distances = sorted({round(i["distance"], 3) for i in inst})
     check(len(levels) >= 3 and len(distances) >= a.instances // 2,
           "%d levels for %d distances (%.1f to %.1f)" % (len(levels), len(distances), distances[0], distances[-1]))
-    check(len(r["meshes"]) == len(levels), "one pruned mesh a level: %d meshes, %d levels" % (len(r["meshes"]), len(levels)))
-    check(r["plant_mesh_after"][1:3] == [8000, 2000], "the plant's mesh is its own after the render")
+    during = r["during"]
+    check(len(during["meshes"]) == len(levels), "one pruned mesh a level: %d meshes, %d levels"
+          % (len(during["meshes"]), len(levels)))
+    check(during["stand_ins"] == len(inst) and during["unpruned"] == 0,
+          "the render draws %d stand-ins and %d unpruned plants" % (during["stand_ins"], during["unpruned"]))
+    check(r["plant_mesh_after"][:3] == ["plant", 8000, 2000], "the plant's mesh is its own after the render")
 
 
 def main():

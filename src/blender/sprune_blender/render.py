@@ -125,12 +125,24 @@ def build_mesh(pruned, name, source, color_name):
 
 def occurrences(scene, depsgraph, marked):
     """Each marked object's occurrences in the evaluated scene: (is an
-    instance, world matrix)."""
+    instance, world matrix). Collection and particle instances name the
+    marked object; a geometry-nodes instance names its host object, and its
+    geometry is the marked object's mesh."""
     found = {obj.name: [] for obj in marked}
+    by_mesh = {}
+    for obj in marked:
+        by_mesh.setdefault(obj.data.name, obj)
     for inst in depsgraph.object_instances:
-        original = inst.object.original
+        evaluated = inst.object
+        original = evaluated.original
         if original.name in found and original in marked:
             found[original.name].append((inst.is_instance, inst.matrix_world.copy()))
+        elif inst.is_instance and evaluated.type == "MESH" and evaluated.data is not None:
+            # The instanced geometry is an evaluated copy of the mesh, known by its name.
+            mesh = evaluated.data.name
+            host = original.data.name if original.type == "MESH" and original.data else None
+            if mesh in by_mesh and mesh != host:
+                found[by_mesh[mesh].name].append((True, inst.matrix_world.copy()))
     for obj in marked:  # rendered though hidden in the viewport: the view layer's depsgraph skips it
         if not any(not instance for instance, _ in found[obj.name]) and obj.name in scene.objects \
                 and not obj.hide_render and obj.hide_viewport:
