@@ -222,8 +222,9 @@ if(SPRUNE_TESTS)
     # The Blender add-on (src/blender; tests/blender/check_addon.py): the
     # Sapling tree pruned by it at render time to u = 0.1 in Cycles against
     # the unpruned (the goal above, and Cycles' peak memory and time
-    # reported); and its behaviour on a small plant: saves during and after a
-    # render keep the original, bad input, 3 animated frames, 200 instances.
+    # reported); its behaviour on a small plant: saves during and after a
+    # render keep the original, bad input, 3 animated frames, 200 instances;
+    # and the installed add-on enabled in Blender.
     add_test(NAME blender_addon_cycles
       COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/blender/run.sh check_addon.py $<TARGET_FILE:sprune_cli>
         $<TARGET_FILE_DIR:sprune_python> --cycles)
@@ -232,6 +233,10 @@ if(SPRUNE_TESTS)
       COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/blender/run.sh check_addon.py $<TARGET_FILE:sprune_cli>
         $<TARGET_FILE_DIR:sprune_python> --behaviour)
     set_tests_properties(blender_addon PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+    add_test(NAME blender_addon_install
+      COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/blender/run.sh check_addon.py $<TARGET_FILE:sprune_cli>
+        $<TARGET_FILE_DIR:sprune_python> --install ${CMAKE_CURRENT_BINARY_DIR})
+    set_tests_properties(blender_addon_install PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
   endif()
 endif()
 

@@ -100,6 +100,16 @@ if case == "save":
         out[name] = {"mesh": mesh_digest(p.data),
                      "objects": sorted(o.name for o in bpy.data.objects),
                      "collections": sorted(c.name for c in bpy.data.collections)}
+    # The cache is keyed on the mesh's content: a second render of the same
+    # mesh prepares nothing, an edited one is prepared again.
+    scene = bpy.context.scene
+    cache = os.path.join(work, "after_sprune")
+    out["cache"] = [sorted(os.listdir(cache)) if os.path.isdir(cache) else []]
+    render("again")
+    out["cache"].append(sorted(os.listdir(cache)))
+    bpy.data.objects["plant"].data.vertices[0].co.x += 0.01
+    render("edited")
+    out["cache"].append(sorted(os.listdir(cache)))
 elif case == "bad":
     # Four bad inputs; each one message, the render goes on, nothing lost.
     plant = import_plant("plant")

@@ -21,8 +21,15 @@ frame for its own camera; --instances collection instances (200 in CTest),
 10 particles and 4 geometry-nodes instances, each at its own distance's u
 level, one mesh a level, and none of the plant's own leaves drawn.
 
+--install BUILD_DIR (CTest: blender_addon_install): `cmake --install
+BUILD_DIR --prefix` a temporary folder, then Blender, told of that prefix's
+scripts folder only (BLENDER_USER_SCRIPTS, as Preferences > File Paths >
+Scripts would), enables the add-on by its name: checked that it finds the
+installed module and the installed program, without SPRUNE_CLI or a path.
+
 Exit 0: passed; 1: a check failed; 77: blender is not installed (skipped).
-Usage: check_addon.py SPRUNE_EXE MODULE_DIR (--cycles | --behaviour) [--frames N] [--instances N] [--work DIR]
+Usage: check_addon.py SPRUNE_EXE MODULE_DIR (--cycles | --behaviour | --install BUILD_DIR)
+         [--frames N] [--instances N] [--work DIR]
 """
 import argparse
 import json
@@ -154,7 +161,7 @@ def check_behaviour(a, path):
         with open(os.path.join(work, "job.%s.json" % case)) as f:
             results[case] = (json.load(f), stdout)
 
-    r, _ = results["save"]
+    r, stdout = results["save"]
     during = r["during"][0]
     check(during["stand_ins"] == 1 and during["data"] != r["before"][0] and during["data_after_save"] == during["data"],
           "during the render the plant draws a stand-in (%d), its data moved aside (%s), and still after a save"
@@ -168,6 +175,12 @@ def check_behaviour(a, path):
     check(r["after_render"] == r["before"], "after the render the plant's mesh is its own: %s" % r["after_render"])
     check(r["pruned"]["objects"]["plant"]["direct"][0]["u"] < 1, "the plant was pruned (u %.3f)"
           % r["pruned"]["objects"]["plant"]["direct"][0]["u"])
+
+    first, again, edited = r["cache"]
+    prepared = [line for line in stdout.splitlines() if line.startswith("sprune: prepared and calibrated")]
+    check(first == [] and len(again) == 1 and set(again) < set(edited) and len(edited) == 2 and len(prepared) == 3,
+          "the cache: %s after a render, the same after another (nothing prepared), one more file after an "
+          "edit; prepared 3 times (the first .blend, after.blend, the edit): %d" % (again, len(prepared)))
 
     r, stdout = results["bad"]
     said = messages(stdout)
@@ -227,12 +240,39 @@ def check_behaviour(a, path):
     check(r["plant_mesh_after"][:3] == ["plant", 8000, 2000], "the plant's mesh is its own after the render")
 
 
+def check_install(a, path):
+    prefix = path("prefix")
+    run(["cmake", "--install", a.install, "--prefix", prefix])
+    probe = ("import addon_utils, bpy, json, sys\n"
+             "module = addon_utils.enable('sprune_blender', default_set=True, handle_error=None)\n"
+             "import sprune\n"
+             "from sprune_blender import cache\n"
+             "print('INSTALLED ' + json.dumps({'enabled': module is not None, 'module': sprune.__file__,"
+             " 'program': cache.sprune_program(), 'property': hasattr(bpy.types.Object, 'sprune'),"
+             " 'handlers': [h.__name__ for h in bpy.app.handlers.render_pre]}))\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("SPRUNE_CLI", "PYTHONPATH")}
+    env.update(PATH="/usr/bin:/bin", BLENDER_USER_SCRIPTS=os.path.join(prefix, "share", "blender", "scripts"))
+    result = subprocess.run([cc.BLENDER, "-b", "--factory-startup", "--python-exit-code", "1", "--python-expr",
+                             probe], capture_output=True, text=True, env=env)
+    lines = [l for l in result.stdout.splitlines() if l.startswith("INSTALLED ")]
+    check(result.returncode == 0 and len(lines) == 1, "Blender enabled the installed add-on (exit %d)%s"
+          % (result.returncode, "" if lines else ": " + result.stdout[-2000:] + result.stderr[-2000:]))
+    if lines:
+        found = json.loads(lines[0][len("INSTALLED "):])
+        print("the installed add-on: %s" % found)
+        check(found["enabled"] and found["property"] and "on_render_pre" in found["handlers"],
+              "enabled, its object property and render handlers registered")
+        check(found["module"].startswith(prefix + os.sep) and found["program"] == os.path.join(prefix, "bin", "sprune"),
+              "it uses the installed module (%s) and program (%s)" % (found["module"], found["program"]))
+
+
 def main():
     ap = argparse.ArgumentParser(usage=__doc__)
     ap.add_argument("sprune")
     ap.add_argument("module")
     ap.add_argument("--cycles", action="store_true")
     ap.add_argument("--behaviour", action="store_true")
+    ap.add_argument("--install")
     ap.add_argument("--frames", type=int, default=3)
     ap.add_argument("--instances", type=int, default=200)
     ap.add_argument("--work")
@@ -252,6 +292,8 @@ def main():
             check_cycles_goal(a, path)
         if a.behaviour:
             check_behaviour(a, path)
+        if a.install:
+            check_install(a, path)
     finally:
         if not a.work:
             shutil.rmtree(work, ignore_errors=True)
