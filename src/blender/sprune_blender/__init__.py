@@ -85,26 +85,29 @@ class SPRUNE_OT_prepare(bpy.types.Operator):
     def modal(self, context, event):
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
-        if self.thread.is_alive():
-            stage, seconds = self.progress
-            context.workspace.status_text_set("sprune: %s '%s': %s, %.0f s" % (
-                "preparing" if stage == "prepare" else "calibrating", self.name, stage, seconds))
+        work = self.work
+        if work["thread"].is_alive():
+            stage, seconds = work["progress"]
+            context.workspace.status_text_set("sprune: %s '%s' (%.0f s)" % (
+                "preparing" if stage == "prepare" else "calibrating", work["name"], seconds))
             context.window_manager.progress_update(1 if stage == "prepare" else 2)
             return {"RUNNING_MODAL"}
-        context.window_manager.event_timer_remove(self.timer)
+        context.window_manager.event_timer_remove(work["timer"])
         context.window_manager.progress_end()
         context.workspace.status_text_set(None)
-        if self.error:
-            self.report({"WARNING"}, "sprune: " + self.error)
+        return self.finish(work)
+
+    def finish(self, work):
+        if work["error"]:
+            self.report({"WARNING"}, "sprune: " + work["error"])
             return {"CANCELLED"}
-        self.report({"INFO"}, "sprune: '%s' prepared: %s" % (self.name, self.path))
+        self.report({"INFO"}, "sprune: '%s' prepared: %s" % (work["name"], work["path"]))
         return {"FINISHED"}
 
     def execute(self, context):
         import threading
         from . import cache
         obj = context.object
-        self.name, self.error, self.path, self.progress = obj.name, None, None, ("prepare", 0.0)
         depsgraph = context.evaluated_depsgraph_get()
         evaluated = obj.evaluated_get(depsgraph)
         mesh = evaluated.to_mesh()
@@ -121,31 +124,32 @@ class SPRUNE_OT_prepare(bpy.types.Operator):
             self.report({"WARNING"}, "sprune: %s" % e)
             return {"CANCELLED"}
         key = cache.content_key(arrays)
-        self.path = cache.prepared_path(folder, key)
-        if os.path.exists(self.path):
-            self.report({"INFO"}, "sprune: '%s' is prepared: %s" % (obj.name, self.path))
+        # What the preparing thread shares with the modal operator: plain
+        # Python, never the operator (which Blender may free first).
+        work = {"name": obj.name, "path": cache.prepared_path(folder, key), "error": None,
+                "progress": ("prepare", 0.0)}
+        if os.path.exists(work["path"]):
+            self.report({"INFO"}, "sprune: '%s' is prepared: %s" % (obj.name, work["path"]))
             return {"FINISHED"}
 
-        def work():
+        def prepare():
+            def progress(stage, seconds):
+                work["progress"] = (stage, seconds)
             try:
-                def progress(stage, seconds):
-                    self.progress = (stage, seconds)
-                cache.prepare(arrays, folder, key, "'%s'" % self.name, progress)
+                cache.prepare(arrays, folder, key, "'%s'" % work["name"], progress)
             except cache.Refused as e:
-                self.error = str(e)
+                work["error"] = str(e)
             except Exception as e:  # reported, never raised into Blender's event loop
-                self.error = "%s: %s" % (type(e).__name__, e)
+                work["error"] = "%s: %s" % (type(e).__name__, e)
 
-        if context.window is None:  # background: no status bar to show it in
-            work()
-            if self.error:
-                self.report({"WARNING"}, "sprune: " + self.error)
-                return {"CANCELLED"}
-            return {"FINISHED"}
-        self.thread = threading.Thread(target=work)
-        self.thread.start()
+        if bpy.app.background or context.window is None:  # no status bar to show it in
+            prepare()
+            return self.finish(work)
+        work["thread"] = threading.Thread(target=prepare)
+        work["thread"].start()
+        self.work = work
         context.window_manager.progress_begin(0, 3)
-        self.timer = context.window_manager.event_timer_add(0.25, window=context.window)
+        work["timer"] = context.window_manager.event_timer_add(0.25, window=context.window)
         context.window_manager.modal_handler_add(self)
         return {"RUNNING_MODAL"}
 
