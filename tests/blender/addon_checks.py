@@ -153,6 +153,8 @@ elif case == "animation":
     plant = import_plant("plant")
     plant.sprune.enabled = True
     scene.sprune_cache_dir = work
+    bpy.context.view_layer.objects.active = plant
+    out["prepare_operator"] = sorted(bpy.ops.sprune.prepare())  # before the render, which then finds the file
     frames = job["frames"]
     for frame, distance in ((1, 8.0), (frames, 8.0 + 2 * (frames - 1))):
         look((0, -distance, 1), (0, 0, 1))

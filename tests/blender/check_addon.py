@@ -201,7 +201,11 @@ def check_behaviour(a, path):
           "a read-only .blend folder: one message (%s), the plant rendered unpruned" % said)
     check(r["mesh"][:3] == ["plant", 8000, 2000], "the plant's mesh is its own after it: %s" % r["mesh"])
 
-    r, _ = results["animation"]
+    r, stdout = results["animation"]
+    prepared = [line for line in stdout.splitlines() if line.startswith("sprune: prepared and calibrated")]
+    check(r["prepare_operator"] == ["FINISHED"] and len(prepared) == 1,
+          "Prepare now: %s, and the animation's frames prepared nothing more (%d in all)"
+          % (r["prepare_operator"], len(prepared)))
     frames = r["frames"]
     check([f["frame"] for f in frames] == list(range(1, a.frames + 1)),
           "%d frames rendered, each pruned (%s)" % (len(frames), [f["frame"] for f in frames]))
