@@ -64,12 +64,15 @@ def report(message):
 
 def camera_view(scene):
     """The active camera's position, vertical field of view (degrees) and the
-    render's height in pixels; None where there is no camera."""
+    render's height in pixels; None where there is no camera, or a panoramic
+    one (no one pixel size)."""
     camera = scene.camera
     if camera is None or camera.type != "CAMERA":
         return None
     height = max(1, round(scene.render.resolution_y * scene.render.resolution_percentage / 100))
     data = camera.data
+    if data.type == "PANO":
+        return None
     frame = data.view_frame(scene=scene)  # the film's corners in the camera's frame
     half_height = max(abs(v.y) for v in frame)
     if data.type == "ORTHO":
@@ -196,7 +199,7 @@ def apply(scene):
         return
     view = camera_view(scene)
     if view is None:
-        report("the scene has no active camera: rendered unpruned")
+        report("the scene has no active camera, or a panoramic one: rendered unpruned")
         return
     try:
         depsgraph = bpy.context.evaluated_depsgraph_get()
@@ -207,7 +210,7 @@ def apply(scene):
             report("'%s' is a %s, not a mesh: rendered unpruned" % (obj.name, obj.type.lower()))
     marked = [obj for obj in marked if obj.type == "MESH"]
     found = occurrences(scene, depsgraph, marked)
-    swap = Swap()
+    swap = current = Swap()  # current at once: whatever a failure leaves, restore() removes
     frame = {"frame": scene.frame_current, "objects": {}}
     for obj in marked:
         if not found[obj.name]:
@@ -216,6 +219,9 @@ def apply(scene):
             f, color_name = object_file(obj, depsgraph, scene)
         except cache.Refused as e:
             report("%s: rendered unpruned" % e)
+            continue
+        except Exception as e:  # a disk, a subprocess: reported, never raised into the render
+            report("'%s': %s: %s: rendered unpruned" % (obj.name, type(e).__name__, e))
             continue
         params = prune_params(obj, scene)
         lo, hi = f.bounds
@@ -249,8 +255,8 @@ def apply(scene):
                     stand_ins.append((by_level[level][0], matrix))
                     record["instances"].append({"u": u, "level": level, "distance": distance,
                                                 "kept": by_level[level][1].kept})
-        except sprune.Error as e:
-            for mesh, _ in stand_ins:
+        except Exception as e:  # sprune.Error, or Blender's: reported, never raised into the render
+            for mesh in {id(m): m for m, _ in stand_ins}.values():
                 if mesh.users == 0:
                     bpy.data.meshes.remove(mesh)
             report("'%s': %s: rendered unpruned" % (obj.name, e))
@@ -280,7 +286,6 @@ def apply(scene):
         for obj, original, _ in swap.moved:
             original.use_fake_user = True
             obj.data = empty
-    current = swap
     log.append(frame)
 
 
@@ -343,6 +348,9 @@ def on_render_pre(scene, *args):
         # stand where this frame has them.
         scene.frame_set(scene.frame_current, subframe=scene.frame_subframe)
         apply(scene)
+    except Exception as e:  # the render goes on, unpruned, and nothing of the frame's is left
+        restore()
+        report("%s: %s: rendered unpruned" % (type(e).__name__, e))
     finally:
         busy = False
 
