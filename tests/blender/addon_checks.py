@@ -122,14 +122,24 @@ elif case == "bad":
     no_faces = bpy.data.objects.new("no faces", points)
     scene.collection.objects.link(no_faces)
     no_faces.sprune.enabled = True
+    # not bad, but beside them: a linked duplicate, marked too (one mesh, two objects)
+    duplicate = bpy.data.objects.new("plant copy", plant.data)
+    duplicate.location = (3, 0, 0)
+    scene.collection.objects.link(duplicate)
+    duplicate.sprune.enabled = True
     look((0, -30, 1), (0, 0, 1))
     results = {}
     scene.sprune_cache_dir = os.path.join(work, "missing")
     render("missing")
     results["missing folder"] = addon.log[-1] if addon.log else None
     render("missing-again")  # a second render job: its own messages
+    scene.sprune_cache_dir = work
+    render("shared")  # the two sharing a mesh pruned, the bad two again
+    results["shared"] = addon.log[-1]
     out["results"] = results
     out["mesh"] = mesh_digest(bpy.data.objects["plant"].data)
+    out["shared"] = [bpy.data.objects["plant copy"].data.name, bpy.data.objects["plant"].data.use_fake_user,
+                     bpy.data.objects["plant"].data.users]
     out["stand_ins_left"] = [o.name for o in bpy.data.objects if " (sprune)" in o.name]
 elif case == "readonly":
     # The .blend in a folder this process may not write: its cache folder

@@ -188,10 +188,15 @@ def check_behaviour(a, path):
               ("missing", "does not exist")]
     for name, text in wanted:
         found = [m for m in said if text in m]
-        # Two render jobs: once in each.
-        want = 2
+        # Once a render job: three for the curve and the faceless mesh, the
+        # last with a cache folder that exists.
+        want = 2 if name == "missing" else 3
         check(len(found) == want, "'%s': %d message(s) (want %d, one a render): %s" % (name, len(found), want, found))
     check(r["results"]["missing folder"]["objects"] == {}, "a missing cache folder: the plant rendered unpruned")
+    shared = r["results"]["shared"]["objects"]
+    check(sorted(shared) == ["plant", "plant copy"], "both objects sharing a mesh pruned: %s" % sorted(shared))
+    check(r["shared"] == ["plant", False, 2], "a mesh shared by two marked objects: theirs again, no fake user, "
+          "2 users: %s" % r["shared"])
     check(r["mesh"][1:] == [8000, 2000, r["mesh"][3]] and r["mesh"][0] == "plant" and not r["stand_ins_left"],
           "after the bad renders the plant's mesh is its own and no stand-in is left (%s)" % r["stand_ins_left"])
 

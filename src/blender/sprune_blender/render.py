@@ -132,9 +132,16 @@ def occurrences(scene, depsgraph, marked):
     marked object; a geometry-nodes instance names its host object, and its
     geometry is the marked object's mesh."""
     found = {obj.name: [] for obj in marked}
+    # Geometry-nodes instances are matched by mesh only where every object
+    # using that mesh is marked: an unmarked one keeps drawing it whole.
+    marked_users = {}
+    for obj in marked:
+        marked_users[obj.data.name] = marked_users.get(obj.data.name, 0) + 1
     by_mesh = {}
     for obj in marked:
-        by_mesh.setdefault(obj.data.name, obj)
+        users = obj.data.users - (1 if obj.data.use_fake_user else 0)
+        if marked_users[obj.data.name] == users:
+            by_mesh.setdefault(obj.data.name, obj)
     for inst in depsgraph.object_instances:
         evaluated = inst.object
         original = evaluated.original
