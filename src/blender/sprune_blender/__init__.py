@@ -25,7 +25,7 @@ except ImportError:  # installed under another prefix: the path cmake --install 
     except ImportError:
         sprune = None
 
-# The command line's defaults (sprune prune's -h, -t and --kmax).
+# The command line's defaults (sprune prune's --h and -t).
 DEFAULT_H, DEFAULT_TRANSITION = 3.0, 0.1
 
 
