@@ -83,6 +83,23 @@ double element_size(std::span<const element_type> types, uint64_t n, double leng
 // high with vertical field of view fov_deg, at the given distance.
 double z_from_distance(double distance, double fov_deg, int height_px, double element_size);
 
+// The effective footprint of a blurred pixel, in pixels: how many times
+// farther an unblurred object would have to be for a pixel to average as
+// many of its elements as this one's blur does (so z_eff = z w, for
+// pruning and for k = k1 z_eff^2 alike). A pixel's samples spread over
+// the pixel box (width 1), the lens's circle of confusion (a disc of
+// diameter coc_px) and the object's motion on the film over the shutter (a
+// segment of length motion_px). The elements a filter averages grow with its
+// noise-equivalent area, 1 / integral of the normalised filter squared;
+// each part replaced by the Gaussian of the same variance (per axis: the box
+// 1/12, the disc coc^2/16, the segment motion^2/12 along its direction) it is
+// proportional to the product of the two axes' standard deviations, so
+//   w^2 = sqrt((1 + motion^2 + 3/4 coc^2) (1 + 3/4 coc^2)),
+// 1 without blur. A disc grows the area in both directions (w ~ 0.87 coc),
+// a motion in one only (w ~ sqrt(motion)): docs/results.md measures it
+// against the unpruned blurred render.
+double blur_footprint(double coc_px, double motion_px);
+
 // k1 estimate: n divided by the pixels the object covers at z = 1. The
 // covered area is the mean projected area of the bounding box (its surface
 // area / 4, Cauchy's formula), measured in pixels of side element_size.

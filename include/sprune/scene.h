@@ -21,7 +21,22 @@ struct camera {
     vec3f up{0, 0, 1};
     double fov_deg = 40;  // vertical field of view, (0, 180)
     int width = 256, height = 256;  // pixels, >= 1
+    // Depth of field: a thin lens of this radius (world units) in the
+    // camera's plane, focused on the plane at focus_distance along the view
+    // direction. A point at depth d (along the view direction) is spread
+    // over a circle of confusion 2 lens_radius |1/d - 1/focus| across, in
+    // the film's tangent units (lens_coc_pixels: in pixels). 0: a pinhole.
+    double lens_radius = 0;     // >= 0, finite
+    double focus_distance = 0;  // > 0; 0: the distance to look_at
+    double focus() const { return focus_distance > 0 ? focus_distance : double(length(look_at - position)); }
 };
+
+// A thin lens from its focal length and f-number (the scene's "f_number"
+// with "focal_length", in world units): its radius is focal / (2 f_number).
+double lens_radius_from_f_number(double focal_length, double f_number);
+// The circle of confusion's diameter in pixels of c's film (its height and
+// fov) of a point at depth d > 0 along its view direction; 0 for a pinhole.
+double lens_coc_pixels(const camera& c, double depth);
 
 struct sun_light {
     vec3f direction{0.3f, -0.5f, 0.8f};  // toward the sun (normalised when used), not zero
@@ -152,18 +167,44 @@ struct render_settings {
     instancing_mode instancing = instancing_mode::automatic;
     int u_levels = 4;      // instancing: levels of u per halving, >= 1 (u is rounded up to 2^(-i / u_levels))
     bool progress = true;  // progress bars on standard error, when it is a terminal (sprune/render/progress.h)
+    // Blur-driven pruning: an object's z is its screen-size z times its
+    // effective footprint in pixels, the pixel combined with its circle of
+    // confusion and its motion on screen over the shutter (render.cpp's
+    // blur_footprint). false: screen size alone, whatever the blur.
+    bool blur_prune = true;
     // Pixels whose rays provably miss (outside the scene's bounds projected
     // onto the film) are the background without being traced; true traces
     // them anyway, for tests and timings that compare the two (same image).
     bool trace_every_pixel = false;
 };
 
+// The camera at one frame. Frames are numbers (a key may sit between two
+// integer frames).
+struct camera_key {
+    double frame = 1;
+    vec3f position{0, -5, 1};
+    vec3f look_at{0, 0, 1};
+    double fov_deg = 40;  // vertical field of view, (0, 180)
+};
+
+
+// Motion over the shutter: a ray at shutter time t in [0, 1] (0 the
+// shutter's opening, 1 its closing) sees the camera along these keys, their
+// frame being t (camera_at; empty: render_scene::cam at every time).
+// sequence_frame (sprune/render/sequence.h) makes them from a sequence's
+// camera path and its shutter; times are stratified with the pixel's samples.
+struct shutter_motion {
+    std::vector<camera_key> camera;
+    bool any() const { return !camera.empty(); }
+};
+
 struct render_scene {
-    camera cam;
+    camera cam;  // the frame's camera: what objects are pruned for (its position, fov, lens)
     sun_light sun;
     vec3f sky{0.3f, 0.3f, 0.3f};  // constant ambient light
     render_settings settings;
     std::vector<render_object> objects;
+    shutter_motion motion;  // none: a still camera
 };
 
 // render()'s rules for the values a scene holds, shared with the scene
@@ -174,6 +215,7 @@ std::string spp_problem(int spp);                // [1, 64]
 std::string image_side_problem(int pixels);      // width or height, [1, 65536]
 std::string fov_problem(double degrees);         // (0, 180)
 std::string camera_problem(const camera& c);     // finite; look_at apart from position; up not along the view
+std::string lens_problem(const camera& c);       // lens_radius >= 0 and focus_distance >= 0, both finite
 std::string transform_problem(const std::array<float, 12>& m);  // finite, invertible
 std::string u_levels_problem(int levels);        // [1, 64]
 std::string prepass_divisor_problem(int divisor);  // >= 1
@@ -181,15 +223,6 @@ std::string prepass_divisor_problem(int divisor);  // >= 1
 // "123", "512M", "8G", "1.5GiB", "64 KB": bytes; K, M, G, T are powers of 1024.
 // Throws error naming the text if it is not one.
 uint64_t parse_byte_size(const std::string& text);
-
-// The camera at one frame. Frames are numbers (a key may sit between two
-// integer frames).
-struct camera_key {
-    double frame = 1;
-    vec3f position{0, -5, 1};
-    vec3f look_at{0, 0, 1};
-    double fov_deg = 40;  // vertical field of view, (0, 180)
-};
 
 // The camera over time: base's up, width and height, and keys' position,
 // look-at and field of view. No keys: base at every frame.
@@ -221,6 +254,9 @@ struct render_sequence {
     frame_range frames;  // "frames"; without it the integer frames within the keys' span, else 1-1
     bool frames_given = false;    // the scene has "frames"
     bool seed_per_frame = false;  // frame f renders with seed + f; false: every frame the scene's seed
+    // "shutter": [open, close], frames relative to the frame (frame f's
+    // shutter is open from f + open to f + close); open == close: no motion blur.
+    double shutter_open = 0, shutter_close = 0;
     bool animated() const { return !keys.empty() || frames_given; }
 };
 

@@ -1,6 +1,7 @@
 // sprune render: a .sprune file (camera by flags) or a JSON scene, ray traced;
 // a JSON scene's frames (its camera keyframes) one image each, with --frames.
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -40,6 +41,9 @@ struct render_flags {
     bool count_elements = false, quiet = false, chunks = false;
     std::string memory_budget;
     std::vector<float> sun_dir, sun_color, sky, background;
+    double lens_radius = 0, f_number = 0, focal_length = 0, focus_distance = 0;
+    std::vector<double> shutter;
+    std::string blur_prune = name_of(on_off_names, render_settings{}.blur_prune);
 };
 
 bool ends_with(const std::string& s, const std::string& suffix) {
@@ -158,6 +162,21 @@ void add_render(CLI::App& command) {
     c->add_option("--memory-budget", f->memory_budget,
                   "bytes a pass may need, e.g. 8G, 512M (default: 80% of physical memory); a scene "
                   "estimated over it stops before building");
+    c->add_option("--lens-radius", f->lens_radius,
+                  "depth of field: a thin lens of this radius in world units (0: a pinhole)");
+    c->add_option("--f-number", f->f_number, "depth of field: the lens's f-number, with --focal-length");
+    c->add_option("--focal-length", f->focal_length,
+                  "depth of field: the lens's focal length in world units, with --f-number (radius: focal / (2 N))");
+    c->add_option("--focus-distance", f->focus_distance,
+                  "depth of field: the distance in focus, along the view (default: to the camera's look-at point)");
+    c->add_option("--shutter", f->shutter,
+                  "motion blur: open,close in frames from the frame (a JSON scene's camera keyframes move over it)")
+        ->delimiter(',')
+        ->expected(2);
+    c->add_option("--blur-prune", f->blur_prune,
+                  "on: z from each object's effective footprint (pixel, circle of confusion, motion); off: "
+                  "screen size alone")
+        ->capture_default_str();
     c->add_flag("--quiet", f->quiet, "no progress bars (they are drawn only on a terminal anyway)");
     c->add_option("--sun-dir", f->sun_dir, "direction toward the sun, x,y,z")->delimiter(',')->expected(3);
     c->add_option("--sun-color", f->sun_color, "sun colour, r,g,b")->delimiter(',')->expected(3);
@@ -203,6 +222,27 @@ void add_render(CLI::App& command) {
             scene.cam.height = f->view.height_px;
             scene.cam.width = c->count("--width") ? f->width : f->view.height_px;
         }
+        // The lens: a radius, or an f-number with a focal length.
+        if (c->count("--lens-radius") && (c->count("--f-number") || c->count("--focal-length")))
+            throw error("--lens-radius: give either it, or --f-number with --focal-length");
+        if (c->count("--f-number") != c->count("--focal-length"))
+            throw error("--f-number and --focal-length go together (the lens radius is focal / (2 f-number))");
+        if (c->count("--lens-radius")) scene.cam.lens_radius = f->lens_radius;
+        if (c->count("--f-number")) scene.cam.lens_radius = lens_radius_from_f_number(f->focal_length, f->f_number);
+        if (c->count("--focus-distance")) {
+            if (!(f->focus_distance > 0 && std::isfinite(f->focus_distance)))
+                throw error("--focus-distance must be a finite number > 0");
+            scene.cam.focus_distance = f->focus_distance;
+        }
+        if (const std::string problem = lens_problem(scene.cam); !problem.empty()) throw error(problem);
+        if (c->count("--shutter")) {
+            if (!json_scene) throw error("--shutter needs a JSON scene whose camera has keyframes; " + f->input + " is not one");
+            const double open = f->shutter[0], close = f->shutter[1];
+            if (!(open >= -1 && open <= close && close <= 1))
+                throw error("--shutter: expected open,close in frames with -1 <= open <= close <= 1");
+            sequence.shutter_open = open, sequence.shutter_close = close;
+        }
+        scene.settings.blur_prune = parse_name(on_off_names, f->blur_prune, "--blur-prune");
         if (c->count("--compact")) scene.settings.compact = parse_compact_mode(f->compact);
         if (c->count("--instancing")) scene.settings.instancing = parse_instancing_mode(f->instancing);
         if (c->count("--u-levels")) scene.settings.u_levels = f->u_levels;

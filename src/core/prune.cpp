@@ -94,6 +94,12 @@ double z_from_distance(double distance, double fov_deg, int height_px, double el
     return distance * pixel_angle / element_size;
 }
 
+double blur_footprint(double coc_px, double motion_px) {
+    const double across = 1 + 0.75 * coc_px * coc_px;  // the axis across the motion
+    const double along = across + motion_px * motion_px;
+    return std::pow(along * across, 0.25);
+}
+
 double estimate_k1(uint64_t n, const bounds3f& bounds, double element_size) {
     vec3f e = bounds.extent();
     double surface = 2.0 * (double(e.x) * e.y + double(e.y) * e.z + double(e.z) * e.x);

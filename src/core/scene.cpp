@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <numbers>
 #include <string>
 
 #include "sprune/transform.h"
@@ -40,6 +41,31 @@ std::string camera_problem(const camera& c) {
     if (!(length(cross(normalize(forward), normalize(c.up))) > 1e-6f))
         return "up must not be parallel to the view direction";
     return "";
+}
+
+std::string lens_problem(const camera& c) {
+    if (!(c.lens_radius >= 0 && std::isfinite(c.lens_radius)))
+        return "lens radius must be a finite number >= 0 (got " + short_number(c.lens_radius) + ")";
+    if (!(c.focus_distance >= 0 && std::isfinite(c.focus_distance)))
+        return "focus distance must be a finite number > 0, or 0 for the distance to look_at (got " +
+               short_number(c.focus_distance) + ")";
+    return "";
+}
+
+double lens_radius_from_f_number(double focal_length, double f_number) {
+    if (!(focal_length > 0 && std::isfinite(focal_length)))
+        throw error("focal length must be a finite number > 0 (got " + short_number(focal_length) + ")");
+    if (!(f_number > 0 && std::isfinite(f_number)))
+        throw error("f-number must be a finite number > 0 (got " + short_number(f_number) + ")");
+    return focal_length / (2 * f_number);
+}
+
+double lens_coc_pixels(const camera& c, double depth) {
+    if (!(c.lens_radius > 0) || !(depth > 0)) return 0;
+    // A pixel's angular size in tangent units: the film spans 2 tan(fov / 2)
+    // over its height.
+    const double pixel = 2 * std::tan(c.fov_deg * std::numbers::pi / 360) / c.height;
+    return 2 * c.lens_radius * std::fabs(1 / depth - 1 / c.focus()) / pixel;
 }
 
 std::string transform_problem(const std::array<float, 12>& m) {

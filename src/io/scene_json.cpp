@@ -7,6 +7,12 @@
 //               {"keyframes": [{"frame": 1, "position": [...], "look_at": [...], "fov": 40}, ...],
 //                "up": [0, 0, 1], "fov": 40 (a key's fov where it gives none)},
 //               keys in strictly increasing frame, the camera linear between them;
+//               with a thin lens (depth of field; scene.h's camera): "lens_radius": R (world
+//               units), or "f_number": N with "focal_length": F (R = F / (2 N)), and
+//               "focus_distance": D (along the view; default: the distance to look_at);
+//     "shutter": [open, close]   motion blur: frame f's shutter is open from f + open to
+//                        f + close, -1 <= open <= close <= 1 (default [0, 0]: none); the
+//                        camera moves along its keyframes over it;
 //     "frames": [A, B]   the sequence's frames, integers 0 <= A <= B (default: the integer
 //                        frames within the keys' span; a scene without keys is frame 1);
 //     "seed_per_frame": false   (true: frame f samples with seed + f; default: the same seed
@@ -283,10 +289,32 @@ render_sequence read_sequence_json(const std::string& path, const std::set<std::
     scene_reader r{path, {}, overridden};
     render_sequence sequence;
     render_scene& scene = sequence.scene;
-    r.only_keys(root, "scene", {"camera", "image", "sun", "sky", "objects", "frames", "seed_per_frame"});
+    r.only_keys(root, "scene", {"camera", "image", "sun", "sky", "objects", "frames", "seed_per_frame", "shutter"});
     if (root.contains("camera")) {
         const json& c = root["camera"];
-        r.only_keys(c, "camera", {"position", "look_at", "up", "fov", "keyframes"});
+        r.only_keys(c, "camera",
+                    {"position", "look_at", "up", "fov", "keyframes", "lens_radius", "f_number", "focal_length",
+                     "focus_distance"});
+        // The lens: a radius, or an f-number with a focal length (not both).
+        if (c.contains("lens_radius") && (c.contains("f_number") || c.contains("focal_length")))
+            r.fail("camera", "give either lens_radius, or f_number with focal_length, not both");
+        if (c.contains("f_number") != c.contains("focal_length"))
+            r.fail(c.contains("f_number") ? "camera.f_number" : "camera.focal_length",
+                   "f_number and focal_length go together (the lens radius is focal_length / (2 f_number))");
+        if (c.contains("lens_radius")) scene.cam.lens_radius = r.number(c["lens_radius"], "camera.lens_radius");
+        if (c.contains("f_number")) {
+            const double f_number = r.number(c["f_number"], "camera.f_number");
+            const double focal = r.number(c["focal_length"], "camera.focal_length");
+            if (!(f_number > 0 && std::isfinite(f_number))) r.fail("camera.f_number", "expected a finite number > 0");
+            if (!(focal > 0 && std::isfinite(focal))) r.fail("camera.focal_length", "expected a finite number > 0");
+            scene.cam.lens_radius = lens_radius_from_f_number(focal, f_number);
+        }
+        if (c.contains("focus_distance")) {
+            scene.cam.focus_distance = r.number(c["focus_distance"], "camera.focus_distance");
+            if (!(scene.cam.focus_distance > 0 && std::isfinite(scene.cam.focus_distance)))
+                r.fail("camera.focus_distance", "expected a finite number > 0");
+        }
+        r.check("camera", lens_problem(scene.cam));
         if (c.contains("position")) scene.cam.position = r.vector3(c["position"], "camera.position");
         if (c.contains("look_at")) scene.cam.look_at = r.vector3(c["look_at"], "camera.look_at");
         if (c.contains("up")) scene.cam.up = r.vector3(c["up"], "camera.up");
@@ -326,6 +354,14 @@ render_sequence read_sequence_json(const std::string& path, const std::set<std::
         if (!none) sequence.frames = {int64_t(first), int64_t(last)};
     }
     if (root.contains("seed_per_frame")) sequence.seed_per_frame = r.boolean(root["seed_per_frame"], "seed_per_frame");
+    if (root.contains("shutter")) {
+        const json& sh = root["shutter"];
+        const char* rule = "expected [open, close], frames from the frame with -1 <= open <= close <= 1";
+        if (!sh.is_array() || sh.size() != 2) r.fail("shutter", rule);
+        const double open = r.number(sh[0], "shutter[0]"), close = r.number(sh[1], "shutter[1]");
+        if (!(open >= -1 && open <= close && close <= 1)) r.fail("shutter", rule);
+        sequence.shutter_open = open, sequence.shutter_close = close;
+    }
     if (root.contains("image")) {
         const json& im = root["image"];
         r.only_keys(im, "image",
@@ -473,6 +509,8 @@ void write_scene_json(const std::string& path, const render_scene& scene) {
                       {"look_at", w.vector3(c.look_at, "camera.look_at")},
                       {"up", w.vector3(c.up, "camera.up")},
                       {"fov", w.number(c.fov_deg, "camera.fov")}};
+    if (c.lens_radius != 0) root["camera"]["lens_radius"] = w.number(c.lens_radius, "camera.lens_radius");
+    if (c.focus_distance != 0) root["camera"]["focus_distance"] = w.number(c.focus_distance, "camera.focus_distance");
     json image = {{"width", c.width}, {"height", c.height}, {"spp", s.spp}, {"seed", s.seed}};
     if (s.background) image["background"] = w.vector3(*s.background, "image.background");
     if (s.compact != d.compact) image["compact"] = to_string(s.compact);

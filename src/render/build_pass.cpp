@@ -212,6 +212,13 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
     s.z = asked.z;
     s.kmax = params.kmax;
     s.distance = planned.distance;
+    s.coc_px = planned.blur.coc_px;
+    s.motion_px = planned.blur.motion_px;
+    s.footprint_px = planned.footprint_px;
+    s.z_screen = planned.blur.screen_z;
+    s.u_screen = planned.u_screen;
+    s.u_defocus = planned.u_defocus;
+    s.u_motion = planned.u_motion;
     return obj;
 }
 

@@ -4,6 +4,7 @@
 // build (build_pass.cpp) both start from it.
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <map>
 #include <string>
 
@@ -13,6 +14,43 @@
 #include "sprune/render/render.h"
 
 namespace sprune::render_detail {
+
+object_blur blur_of(const render_object& spec, const render_scene& scene, const file_info& info) {
+    object_blur b;
+    const affine xf{spec.transform};
+    const camera& cam = scene.cam;
+    const vec3f forward = normalize(cam.look_at - cam.position);
+    if (cam.lens_radius > 0 && !info.bounds.empty()) {
+        double near = INFINITY, far = -INFINITY;
+        for (int corner = 0; corner < 8; ++corner) {
+            const double depth = dot(xf.apply(info.bounds.corner(corner)) - cam.position, forward);
+            near = std::min(near, depth), far = std::max(far, depth);
+        }
+        const double focus = cam.focus();
+        // Behind the camera, or straddling the focus plane: some part is sharp.
+        if (near > 0 && !(near <= focus && focus <= far))
+            b.coc_px = std::min(lens_coc_pixels(cam, near), lens_coc_pixels(cam, far));
+    }
+    if (scene.motion.any()) {
+        // The film is the frame's: cam's width, height and (per time) fov.
+        const vec3f centre = xf.apply(info.bounds.center());
+        const camera_path path{cam, scene.motion.camera};
+        double last_x = 0, last_y = 0;
+        constexpr int steps = 16;
+        for (int step = 0; step <= steps; ++step) {
+            const camera c = camera_at(path, double(step) / steps);
+            const vec3f f = normalize(c.look_at - c.position), right = normalize(cross(f, c.up));
+            const vec3f up = cross(right, f), d = centre - c.position;
+            const double depth = dot(d, f);
+            if (!(depth > 0)) return b.motion_px = 0, b;  // behind the camera at some time: not measured
+            const double pixel = 2 * std::tan(c.fov_deg * std::numbers::pi / 360) / cam.height;
+            const double x = dot(d, right) / depth / pixel, y = dot(d, up) / depth / pixel;
+            if (step > 0) b.motion_px += std::hypot(x - last_x, y - last_y);
+            last_x = x, last_y = y;
+        }
+    }
+    return b;
+}
 
 void look_up_table(object_plan& p, const render_object& spec, const render_scene& scene, const file_info& info,
                    double u) {
@@ -24,9 +62,12 @@ void look_up_table(object_plan& p, const render_object& spec, const render_scene
     // The pixel's footprint in element sizes from the camera, even where u
     // is forced: k depends on what a pixel covers, not on how u was chosen.
     const double element_size = sprune::element_size(info.types, info.element_count, xf.scale());
+    // A blurred pixel averages the elements of its effective footprint,
+    // whatever drove u (blur-driven or not): k, and so alpha, are the table's there.
     const double footprint =
         std::max(1e-9, z_from_distance(std::max(1e-9, double(length(to_camera))), scene.cam.fov_deg, scene.cam.height,
-                                       element_size));
+                                       element_size) *
+                           p.footprint_px);
     p.table = info.calibration;
     p.lookup = look_up(*info.calibration, u, footprint, p.params.kmax, view, sun);
 }
@@ -61,12 +102,27 @@ object_plan plan_object(const render_object& spec, const render_scene& scene, co
     // k1 is scale-free (n over covered pixels, both in element sizes), so
     // only z needs the world element size; make_plan estimates k1.
     const bool forced = spec.view.u > 0 || spec.view.z > 0;
+    // Blur: a pixel's samples spread over its effective footprint w
+    // (blur_footprint), so it averages the elements of a pixel w times wider,
+    // as if the object were w times farther: z_eff = z w. Blur-driven
+    // pruning takes u at z_eff; without it u is screen size's, but k and
+    // alpha are still at z_eff (the image is blurred either way).
+    p.blur = blur_of(spec, scene, info);
+    p.footprint_px = blur_footprint(p.blur.coc_px, p.blur.motion_px);
+    const double screen_z =
+        std::max(z_from_distance(p.distance, scene.cam.fov_deg, scene.cam.height, element_size), 1e-9);  // a camera at the centre: z -> 0
+    p.blur.screen_z = screen_z;
     view_spec from_camera;
-    if (!forced) {
-        double z = z_from_distance(p.distance, scene.cam.fov_deg, scene.cam.height, element_size);
-        from_camera.z = std::max(z, 1e-9);  // a camera at the centre: z -> 0, nothing pruned
-    }
+    if (!forced) from_camera.z = scene.settings.blur_prune ? screen_z * p.footprint_px : screen_z;
     p.plan = make_plan(info.types, info.element_count, info.bounds, forced ? spec.view : from_camera, params);
+    if (!forced && !scene.settings.blur_prune && p.footprint_px != 1) {
+        p.plan.z = screen_z * p.footprint_px;
+        p.plan.k = p.plan.k1 * p.plan.z * p.plan.z;
+        p.plan.alpha = params.contrast ? contrast_alpha(p.plan.region.u, p.plan.z, p.plan.k1, params.kmax) : 1;
+    }
+    p.u_screen = unpruned_fraction(screen_z, params.h);
+    p.u_defocus = unpruned_fraction(screen_z * blur_footprint(p.blur.coc_px, 0), params.h);
+    p.u_motion = unpruned_fraction(screen_z * blur_footprint(0, p.blur.motion_px), params.h);
     p.asked = p.plan;
     if (p.unpruned) p.plan = make_plan(info.types, info.element_count, info.bounds, {.u = 1}, params);
     if (spec.table_in_use && !p.unpruned) look_up_table(p, spec, scene, info, p.plan.region.u);

@@ -124,6 +124,15 @@ void validate(const render_scene& scene) {
     check("height", image_side_problem(c.height));
     check("fov", fov_problem(c.fov_deg));
     check("camera", camera_problem(c));
+    check("camera", lens_problem(c));
+    if (scene.motion.any()) {
+        const camera_path path{c, scene.motion.camera};
+        for (double t : {0.0, 0.5, 1.0}) {
+            const camera at = camera_at(path, t);  // throws for keys out of order
+            check("camera over the shutter", camera_problem(at));
+            check("camera over the shutter: fov", fov_problem(at.fov_deg));
+        }
+    }
     if (!is_finite(scene.sun.direction) || !(length(scene.sun.direction) > 0))
         throw error("sun direction must be finite and not zero");
     if (!is_finite(scene.sun.color) || !is_finite(scene.sky) ||

@@ -33,6 +33,17 @@ struct object_plan;
 void look_up_table(object_plan& p, const render_object& spec, const render_scene& scene, const file_info& info,
                    double u);
 
+// What blurs an object on the film (pass_layout.cpp's blur_of): the
+// circle of confusion's diameter in pixels, the least over the depths of
+// its transformed bounds (its sharpest part decides; 0 where the focus
+// plane crosses them), and the distance its bounds' centre moves on the
+// film over the shutter, in pixels (the path over shutter steps).
+struct object_blur {
+    double coc_px = 0, motion_px = 0;
+    double screen_z = 0;  // z from screen size alone (the camera's distance)
+};
+object_blur blur_of(const render_object& spec, const render_scene& scene, const file_info& info);
+
 // An object's plan for a pass, from its file's header alone.
 struct object_plan {
     prune_plan plan;   // what is loaded
@@ -40,6 +51,11 @@ struct object_plan {
     prune_params params;
     double distance = 0;
     bool unpruned = false;
+    object_blur blur;
+    double footprint_px = 1;  // blur_footprint(blur): asked.z is screen_z times it (or a forced z)
+    // The u of each cause alone: screen size, screen size with the defocus,
+    // screen size with the motion (blur-driven pruning uses both together).
+    double u_screen = 1, u_defocus = 1, u_motion = 1;
     // table_in_use: the table's values for this view (instances: at their u level).
     std::shared_ptr<const calibration_table> table;
     calibration_lookup lookup;

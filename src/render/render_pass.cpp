@@ -26,10 +26,12 @@ struct pixel_rng {
     float next() { return bits.next_float(); }  // uniform in [0, 1)
 };
 
-// The camera's film: a ray direction for each position on it.
+// The camera's film: a ray direction for each position on it, and with a
+// thin lens, a ray through each point of the lens too.
 struct camera_frame {
     vec3f origin, forward, right, up;
     float tan_half_y, tan_half_x;
+    float lens_radius, focus;
     int width, height;
 
     camera_frame(const camera& c, int w, int h) : width(w), height(h) {
@@ -39,12 +41,27 @@ struct camera_frame {
         up = cross(right, forward);
         tan_half_y = float(std::tan(c.fov_deg * std::numbers::pi / 360));
         tan_half_x = tan_half_y * float(w) / float(h);
+        lens_radius = float(c.lens_radius);
+        focus = float(c.focus());
     }
     // Film position in pixels, (0, 0) the top left corner.
     vec3f direction(float px, float py) const {
         float sx = (2 * px / float(width) - 1) * tan_half_x;
         float sy = (1 - 2 * py / float(height)) * tan_half_y;
         return normalize(forward + right * sx + up * sy);
+    }
+    // The ray through film position (px, py) and the lens at (lx, ly) of the
+    // unit disc: from that point of the lens toward where the pinhole ray
+    // meets the plane in focus, so that the plane is sharp and a point at
+    // depth d spreads over 2 lens_radius |1/d - 1/focus| of the film's
+    // tangent units (camera::lens_radius).
+    void ray(float px, float py, float lx, float ly, vec3f& org, vec3f& dir) const {
+        dir = direction(px, py);
+        org = origin;
+        if (!(lens_radius > 0)) return;
+        const vec3f in_focus = origin + dir * (focus / dot(dir, forward));
+        org = origin + (right * lx + up * ly) * lens_radius;
+        dir = normalize(in_focus - org);
     }
     // The inverse of direction(): the film position (px, py) of a point in
     // front of the camera; false where it is not in front by more than float
@@ -59,6 +76,24 @@ struct camera_frame {
     }
 };
 
+// A point of the unit square to the unit disc, preserving area and keeping
+// a stratum of the square a compact patch of the disc (the concentric map of
+// Shirley and Chiu): the lens samples stay stratified.
+void square_to_disc(float a, float b, float& x, float& y) {
+    a = 2 * a - 1, b = 2 * b - 1;
+    if (a == 0 && b == 0) {
+        x = y = 0;
+        return;
+    }
+    constexpr float quarter = float(std::numbers::pi / 4);
+    float r, phi;
+    if (std::fabs(a) > std::fabs(b))
+        r = a, phi = quarter * (b / a);
+    else
+        r = b, phi = 2 * quarter - quarter * (a / b);
+    x = r * std::cos(phi), y = r * std::sin(phi);
+}
+
 // The film rectangle, in full-frame pixels, outside which no camera ray can
 // hit anything: the corners of the scene's bounds projected, a pixel to spare.
 // A pixel wholly outside it is the background, as its rays would have found,
@@ -71,7 +106,14 @@ struct film_window {
     }
 };
 
-film_window hit_window(const camera_frame& frame, RTCScene rtc) {
+// With a lens, the rectangle grows by the largest circle of confusion over
+// the bounds' depths (at their nearest or farthest corner: it is monotone on
+// either side of the focus); with a moving camera, it is the union over
+// shutter_steps + 1 times, grown by the farthest a corner's projection moves
+// between two of them (its path between the times is within that of the chord).
+constexpr int shutter_steps = 16;
+
+film_window hit_window(const render_scene& scene, RTCScene rtc) {
     RTCBounds b;
     rtcGetSceneBounds(rtc, &b);
     film_window w;
@@ -86,17 +128,49 @@ film_window hit_window(const camera_frame& frame, RTCScene rtc) {
     }
     const bounds3f box{{b.lower_x, b.lower_y, b.lower_z}, {b.upper_x, b.upper_y, b.upper_z}};
     float x0 = INFINITY, y0 = INFINITY, x1 = -INFINITY, y1 = -INFINITY;
-    for (int corner = 0; corner < 8; ++corner) {
-        // Every corner in front of the camera: the box's projection is then
-        // the hull of its corners' projections.
-        float px, py;
-        if (!frame.film_position(box.corner(corner), px, py)) return w;
-        x0 = std::min(x0, px), x1 = std::max(x1, px);
-        y0 = std::min(y0, py), y1 = std::max(y1, py);
+    const int steps = scene.motion.any() ? shutter_steps : 0;
+    float moved = 0;  // the most a corner's projection moved between two times
+    float last_x[8], last_y[8];
+    for (int step = 0; step <= steps; ++step) {
+        const camera c = steps > 0 ? camera_at({scene.cam, scene.motion.camera}, double(step) / steps) : scene.cam;
+        const camera_frame frame(c, scene.cam.width, scene.cam.height);
+        double near = INFINITY, far = 0;
+        float sx0 = INFINITY, sy0 = INFINITY, sx1 = -INFINITY, sy1 = -INFINITY;
+        for (int corner = 0; corner < 8; ++corner) {
+            // Every corner in front of the camera: the box's projection is then
+            // the hull of its corners' projections.
+            float px, py;
+            const vec3f p = box.corner(corner);
+            if (!frame.film_position(p, px, py)) return w;
+            sx0 = std::min(sx0, px), sx1 = std::max(sx1, px);
+            sy0 = std::min(sy0, py), sy1 = std::max(sy1, py);
+            const double depth = dot(p - frame.origin, frame.forward);
+            near = std::min(near, depth), far = std::max(far, depth);
+            if (step > 0) moved = std::max(moved, std::hypot(px - last_x[corner], py - last_y[corner]));
+            last_x[corner] = px, last_y[corner] = py;
+        }
+        const float spread = 0.5f * float(std::max(lens_coc_pixels(c, near), lens_coc_pixels(c, far)));
+        if (!std::isfinite(spread)) return w;
+        x0 = std::min(x0, sx0 - spread), x1 = std::max(x1, sx1 + spread);
+        y0 = std::min(y0, sy0 - spread), y1 = std::max(y1, sy1 + spread);
     }
     w.everywhere = false;
-    w.x0 = x0 - 1, w.y0 = y0 - 1, w.x1 = x1 + 1, w.y1 = y1 + 1;
+    w.x0 = x0 - 1 - moved, w.y0 = y0 - 1 - moved, w.x1 = x1 + 1 + moved, w.y1 = y1 + 1 + moved;
     return w;
+}
+
+// A random order of the n strata of one pixel's samples, from its own
+// generator: sample k takes stratum order[k] of the lens (m x m) and of the
+// shutter (m m intervals), so that each dimension is stratified and the
+// pairing with the film's strata is random (distribution ray tracing's
+// uncorrelated strata).
+void shuffle_strata(std::vector<uint16_t>& order, int n, pixel_rng& rng) {
+    order.resize(size_t(n));
+    for (int k = 0; k < n; ++k) order[size_t(k)] = uint16_t(k);
+    for (int k = n - 1; k > 0; --k) {
+        const int other = std::min(k, int(rng.next() * float(k + 1)));
+        std::swap(order[size_t(k)], order[size_t(other)]);
+    }
 }
 
 }  // namespace
@@ -117,12 +191,15 @@ image render_pass(const pass_input& in, pass_sums& totals) {
     std::vector<pass_sums> rows(size_t(in.height));
     if (in.measure_shaded || in.count_elements)
         for (auto& r : rows) r.resize(objects);
-    const film_window window = scene.settings.trace_every_pixel ? film_window{} : hit_window(frame, in.rtc);
+    const film_window window = scene.settings.trace_every_pixel ? film_window{} : hit_window(scene, in.rtc);
+    const bool lens = scene.cam.lens_radius > 0, moving = scene.motion.any();
+    const camera_path shutter_path{scene.cam, scene.motion.camera};
 
     tbb::parallel_for(tbb::blocked_range<int>(0, in.height), [&](const tbb::blocked_range<int>& range) {
         RTCIntersectContext context;
         std::vector<uint64_t> seen;  // counting: (object << 32 | element) per hit sample
         seen.reserve(size_t(samples));
+        std::vector<uint16_t> lens_order, time_order;
         for (int y = range.begin(); y < range.end(); ++y) {
             pass_sums& row = rows[size_t(y)];
             for (int x = 0; x < in.width; ++x) {
@@ -139,21 +216,40 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                 const bool traced = !window.outside(fx, fy);
                 if (!traced)
                     for (int k = 0; k < samples; ++k) sum = sum + miss;
+                // The lens's and the shutter's draws come from a generator of their
+                // own, so that the film's jitter is the same with and without blur.
+                pixel_rng blur_rng(scene.settings.seed ^ 0x9e3779b97f4a7c15ull,
+                                   uint64_t(fy) * uint64_t(frame.width) + uint64_t(fx));
+                if (traced && lens) shuffle_strata(lens_order, samples, blur_rng);
+                if (traced && moving) shuffle_strata(time_order, samples, blur_rng);
                 for (int j = 0; traced && j < m; ++j) {
                     for (int i = 0; i < m; ++i) {
                         float px = float(fx) + (float(i) + rng.next()) * inv_m;
                         float py = float(fy) + (float(j) + rng.next()) * inv_m;
-                        vec3f dir = frame.direction(px, py);
+                        const int k = j * m + i;
+                        float lx = 0, ly = 0, time = 0;
+                        if (lens) {
+                            const int stratum = lens_order[size_t(k)];
+                            square_to_disc((float(stratum % m) + blur_rng.next()) * inv_m,
+                                           (float(stratum / m) + blur_rng.next()) * inv_m, lx, ly);
+                        }
+                        if (moving) time = std::min(1.0f, (float(time_order[size_t(k)]) + blur_rng.next()) * inv_samples);
+                        vec3f org, dir;
+                        if (moving)
+                            camera_frame(camera_at(shutter_path, double(time)), frame.width, frame.height)
+                                .ray(px, py, lx, ly, org, dir);
+                        else
+                            frame.ray(px, py, lx, ly, org, dir);
                         RTCRayHit rh;
-                        rh.ray.org_x = frame.origin.x;
-                        rh.ray.org_y = frame.origin.y;
-                        rh.ray.org_z = frame.origin.z;
+                        rh.ray.org_x = org.x;
+                        rh.ray.org_y = org.y;
+                        rh.ray.org_z = org.z;
                         rh.ray.dir_x = dir.x;
                         rh.ray.dir_y = dir.y;
                         rh.ray.dir_z = dir.z;
                         rh.ray.tnear = 0;
                         rh.ray.tfar = INFINITY;
-                        rh.ray.time = 0;
+                        rh.ray.time = time;
                         rh.ray.mask = ~0u;
                         // The opacity fade's draw for this sample (embree_scene.cpp's filter).
                         const unsigned ray_id = unsigned(splitmix64_mix(
@@ -197,7 +293,7 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                         float cosine = dot(n, sun_dir);
                         vec3f light = scene.sky;
                         if (cosine > 0) {
-                            vec3f p = frame.origin + dir * rh.ray.tfar;
+                            vec3f p = org + dir * rh.ray.tfar;
                             RTCRay shadow;
                             // Off the surface along its normal: far enough for float error in
                             // p (which grows with the hit distance), much less than an element.
@@ -210,7 +306,7 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                             shadow.dir_z = sun_dir.z;
                             shadow.tnear = 0;
                             shadow.tfar = INFINITY;
-                            shadow.time = 0;
+                            shadow.time = time;  // the scene as the camera ray saw it
                             shadow.mask = ~0u;
                             shadow.id = ray_id ^ 0x5bd1e995u;
                             shadow.flags = 0;

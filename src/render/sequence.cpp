@@ -117,9 +117,31 @@ std::string camera_path_problem(const render_sequence& sequence, frame_range ran
     return "";
 }
 
+shutter_motion shutter_of(const render_sequence& sequence, int64_t frame) {
+    shutter_motion motion;
+    const double open = double(frame) + sequence.shutter_open, close = double(frame) + sequence.shutter_close;
+    if (sequence.keys.empty() || !(close > open)) return motion;
+    const camera_path path{sequence.scene.cam, sequence.keys};
+    auto key_at = [&](double at, double t) {
+        const camera c = camera_at(path, at);
+        return camera_key{t, c.position, c.look_at, c.fov_deg};
+    };
+    // The path is linear between keys: the camera at the shutter's ends and
+    // at every key inside it is the whole of it.
+    motion.camera.push_back(key_at(open, 0));
+    for (const camera_key& k : sequence.keys)
+        if (k.frame > open && k.frame < close) {
+            const double t = (k.frame - open) / (close - open);
+            if (t > motion.camera.back().frame && t < 1) motion.camera.push_back(key_at(k.frame, t));
+        }
+    motion.camera.push_back(key_at(close, 1));
+    return motion;
+}
+
 render_scene sequence_frame(const render_sequence& sequence, int64_t frame) {
     render_scene scene = sequence.scene;
     scene.cam = camera_at(camera_path{sequence.scene.cam, sequence.keys}, double(frame));
+    scene.motion = shutter_of(sequence, frame);
     if (sequence.seed_per_frame) scene.settings.seed += uint64_t(frame);
     return scene;
 }

@@ -14,7 +14,14 @@ std::string stats_json(const render_stats& s) {
                   {"u", o.u},                 {"alpha", o.alpha},
                   {"k", o.k},                 {"k1", o.k1},
                   {"z", o.z},                 {"kmax", o.kmax},
-                  {"distance", o.distance}};
+                  {"distance", o.distance},
+                  {"blur", {{"coc_px", o.coc_px},
+                            {"motion_px", o.motion_px},
+                            {"footprint_px", o.footprint_px},
+                            {"z_screen", o.z_screen},
+                            {"u_screen", o.u_screen},
+                            {"u_defocus", o.u_defocus},
+                            {"u_motion", o.u_motion}}}};
         if (!o.mean_shaded.empty()) {
             json means = json::array();
             for (vec3f c : o.mean_shaded) means.push_back({c.x, c.y, c.z});

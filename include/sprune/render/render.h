@@ -40,6 +40,13 @@ struct object_render_stats {
     uint64_t elements_total = 0, elements_loaded = 0;
     uint64_t triangles = 0;  // quads count twice
     double u = 1, alpha = 1, k = 0, k1 = 0, z = 1, kmax = 0, distance = 0;
+    // Blur (render_settings::blur_prune): the circle of confusion's diameter
+    // and the motion over the shutter, in pixels; the effective footprint w
+    // (prune.h's blur_footprint) and the screen-size z (z is z_screen w
+    // where blur drives pruning); the u that screen size alone, screen size
+    // with the defocus and screen size with the motion would give.
+    double coc_px = 0, motion_px = 0, footprint_px = 1, z_screen = 1;
+    double u_screen = 1, u_defocus = 1, u_motion = 1;
     // Shaded contrast only: per type, the mean shaded colour of hits measured
     // unpruned (the target) and pruned (the origin) by the pre-passes; alpha
     // is then the measured one.

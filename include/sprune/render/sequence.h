@@ -41,8 +41,14 @@ int64_t frame_of_file_name(const std::string& pattern, const std::string& name);
 // sequence is checked whole before its first frame is rendered.
 std::string camera_path_problem(const render_sequence& sequence, frame_range range);
 
+// A frame's shutter (sequence.shutter_open to shutter_close after the
+// frame): the camera at its opening (t = 0), at each key inside it and at
+// its closing (t = 1). None where the shutter is closed (open == close) or
+// the camera has no keys.
+shutter_motion shutter_of(const render_sequence& sequence, int64_t frame);
+
 // The scene of one frame: the camera at that frame (camera_at of
-// {scene.cam, keys}), and the seed.
+// {scene.cam, keys}), its shutter's motion (shutter_of), and the seed.
 render_scene sequence_frame(const render_sequence& sequence, int64_t frame);
 
 }  // namespace sprune

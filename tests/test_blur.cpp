@@ -1,0 +1,271 @@
+// Depth of field and motion blur: a small square defocused to its circle of
+// confusion and smeared along the camera's path (the second moments of its
+// coverage in closed form), the film window grown by the blur (the same image
+// traced everywhere), the scene keys and their errors, and blur-driven
+// pruning's footprint and u.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <nlohmann/json.hpp>
+
+#include "cli_util.h"
+#include "sprune/pipeline.h"
+#include "sprune/plant.h"
+#include "sprune/render/render.h"
+#include "sprune/render/sequence.h"
+#include "sprune/scene_json.h"
+#include "test_util.h"
+
+using namespace sprune;
+using namespace sprune::testing;
+
+namespace {
+
+// A square of side `side` in the plane y = 0, centred on the origin: one element.
+void write_square(const std::string& path, float side) {
+    mesh m;
+    const float h = side / 2;
+    for (vec3f c : {vec3f{-h, 0, -h}, vec3f{h, 0, -h}, vec3f{h, 0, h}, vec3f{-h, 0, h}}) {
+        m.face_indices.push_back(uint32_t(m.positions.size()));
+        m.positions.push_back(c);
+        m.colors.push_back({0.5f, 0.5f, 0.5f});
+    }
+    m.face_sizes.push_back(4);
+    write_sprune(path, prepare_elements(m, {}), {});
+}
+
+// The camera 5 units in front of the square, looking at it (+y), unpruned.
+render_scene square_scene(const std::string& file, int size, int spp) {
+    render_scene s;
+    s.cam.position = {0, -5, 0};
+    s.cam.look_at = {0, 0, 0};
+    s.cam.width = s.cam.height = size;
+    s.settings.spp = spp;
+    s.settings.threads = 2;
+    s.settings.progress = false;
+    render_object o;
+    o.file = file;
+    o.prune = false;
+    s.objects.push_back(o);
+    return s;
+}
+
+// A pixel's size in the film's tangent units.
+double pixel_tangent(const render_scene& s) { return 2 * std::tan(s.cam.fov_deg * M_PI / 360) / s.cam.height; }
+
+// The coverage's mass, centroid and variance along x and y (pixel centres).
+struct moments {
+    double mass = 0, cx = 0, cy = 0, vx = 0, vy = 0, reach = 0;  // reach: the farthest covered pixel centre
+};
+moments coverage_moments(const image& img) {
+    moments m;
+    for (int y = 0; y < img.height; ++y)
+        for (int x = 0; x < img.width; ++x) {
+            const double a = img.pixel(x, y)[3];
+            m.mass += a, m.cx += a * (x + 0.5), m.cy += a * (y + 0.5);
+        }
+    m.cx /= m.mass, m.cy /= m.mass;
+    for (int y = 0; y < img.height; ++y)
+        for (int x = 0; x < img.width; ++x) {
+            const double a = img.pixel(x, y)[3], dx = x + 0.5 - m.cx, dy = y + 0.5 - m.cy;
+            m.vx += a * dx * dx, m.vy += a * dy * dy;
+            if (a > 0) m.reach = std::max(m.reach, std::hypot(dx, dy));
+        }
+    m.vx /= m.mass, m.vy /= m.mass;
+    return m;
+}
+
+}  // namespace
+
+// A square 3 pixels across at depth 5 with the focus at 2.5: each of its
+// points spreads over a disc of diameter c = 2 R |1/5 - 1/2.5| / pixel. Its
+// coverage is then the disc convolved with the square, binned into pixels:
+// per axis a variance of c^2/16 (a uniform disc of radius r: r^2/4) plus
+// side^2/12 (the square) plus 1/12 (the pixel's box), its mass the square's
+// area (blur moves coverage, never adds it), and nothing beyond c/2 plus
+// the square's half-diagonal plus a pixel. 16 x 16 stratified samples a
+// pixel over about 450 covered pixels put the variances within 3%.
+TEST(Blur, DefocusedSquareSpreadsOverItsCircleOfConfusion) {
+    temp_dir dir("blur-dof");
+    const std::string file = dir / "square.sprune";
+    render_scene s = square_scene(file, 64, 16);
+    const double side_px = 3, side = side_px * pixel_tangent(s) * 5;
+    write_square(file, float(side));
+    const moments sharp = coverage_moments(render(s).img);
+    EXPECT_NEAR(sharp.mass, side_px * side_px, 0.05 * side_px * side_px);
+    EXPECT_NEAR(sharp.vx, side_px * side_px / 12 + 1.0 / 12, 0.1);
+
+    const double coc = 24;  // pixels
+    s.cam.focus_distance = 2.5;
+    s.cam.lens_radius = coc * pixel_tangent(s) / (2 * std::fabs(1 / 5.0 - 1 / 2.5));
+    EXPECT_NEAR(lens_coc_pixels(s.cam, 5), coc, 1e-9);
+    const image blurred = render(s).img;
+    const moments m = coverage_moments(blurred);
+    const double expected = coc * coc / 16 + side_px * side_px / 12 + 1.0 / 12;
+    EXPECT_NEAR(m.mass, side_px * side_px, 0.03 * side_px * side_px);
+    EXPECT_NEAR(m.vx, expected, 0.03 * expected);
+    EXPECT_NEAR(m.vy, expected, 0.03 * expected);
+    EXPECT_NEAR(m.cx, 32, 0.2);
+    EXPECT_NEAR(m.cy, 32, 0.2);
+    EXPECT_LE(m.reach, coc / 2 + side_px * M_SQRT1_2 + 1);
+    EXPECT_GE(m.reach, coc / 2 - 1);
+
+    // The window of pixels worth tracing grew by the blur: tracing every
+    // pixel gives the same image, bit for bit.
+    s.settings.trace_every_pixel = true;
+    EXPECT_EQ(render(s).img.rgba, blurred.rgba);
+
+    // In focus, the lens changes nothing but noise: the square is sharp.
+    s.cam.focus_distance = 5;
+    s.settings.trace_every_pixel = false;
+    const moments focused = coverage_moments(render(s).img);
+    EXPECT_NEAR(focused.vx, sharp.vx, 0.05);
+    EXPECT_LE(focused.reach, side_px * M_SQRT1_2 + 1);
+}
+
+// The camera slides along x by M pixels' worth over the shutter (keys at
+// frames 1 and 2, shutter [0, 1] of frame 1): the square is smeared into a
+// segment of length M, a variance of M^2/12 + side^2/12 + 1/12 along x and
+// of side^2/12 + 1/12 across it; its shadows are the scene's at each ray's
+// time (a still scene: the lit colour throughout).
+TEST(Blur, CameraMotionSmearsAlongItsPathOverTheShutter) {
+    temp_dir dir("blur-motion");
+    const std::string file = dir / "square.sprune";
+    render_sequence seq;
+    seq.scene = square_scene(file, 64, 16);
+    const double side_px = 3, side = side_px * pixel_tangent(seq.scene) * 5, motion = 24;
+    write_square(file, float(side));
+    const float slide = float(motion * pixel_tangent(seq.scene) * 5);
+    seq.keys = {{1, {0, -5, 0}, {0, 0, 0}, 40}, {2, {slide, -5, 0}, {slide, 0, 0}, 40}};
+    seq.shutter_open = 0, seq.shutter_close = 1;
+    render_scene frame = sequence_frame(seq, 1);
+    ASSERT_TRUE(frame.motion.any());
+    render_result r = render(frame);
+    const moments m = coverage_moments(r.img);
+    const double along = motion * motion / 12 + side_px * side_px / 12 + 1.0 / 12;
+    const double across = side_px * side_px / 12 + 1.0 / 12;
+    EXPECT_NEAR(m.mass, side_px * side_px, 0.03 * side_px * side_px);
+    EXPECT_NEAR(m.vx, along, 0.03 * along);
+    EXPECT_NEAR(m.vy, across, 0.1);
+    EXPECT_NEAR(m.cx, 32 - motion / 2, 0.2);  // the camera moves right, the square left
+    ASSERT_EQ(r.stats.objects.size(), 1u);
+    EXPECT_NEAR(r.stats.objects[0].motion_px, motion, 0.01 * motion);
+    EXPECT_EQ(r.stats.objects[0].coc_px, 0);
+
+    frame.settings.trace_every_pixel = true;
+    EXPECT_EQ(render(frame).img.rgba, r.img.rgba);
+
+    // A shutter that is closed, or a frame past the last key, does not blur.
+    seq.shutter_close = 0;
+    EXPECT_FALSE(sequence_frame(seq, 1).motion.any());
+    seq.shutter_close = 0.5;
+    render_scene still = sequence_frame(seq, 3);
+    const moments s3 = coverage_moments(render(still).img);
+    EXPECT_NEAR(s3.vx, across, 0.1);
+}
+
+// The lens and shutter keys, read, written back and refused.
+TEST(Blur, SceneKeysReadAndRefuse) {
+    temp_dir dir("blur-json");
+    const std::string file = dir / "square.sprune";
+    write_square(file, 0.1f);
+    const std::string scene = dir / "scene.json";
+    write_file(scene, R"({"camera": {"position": [0, -5, 0], "look_at": [0, 0, 0], "f_number": 2,
+                                    "focal_length": 0.05, "focus_distance": 3},
+                          "objects": [{"file": "square.sprune"}]})");
+    render_scene s = read_scene_json(scene);
+    EXPECT_DOUBLE_EQ(s.cam.lens_radius, 0.05 / 4);
+    EXPECT_DOUBLE_EQ(s.cam.focus_distance, 3);
+    const std::string again = dir / "again.json";
+    write_scene_json(again, s);
+    render_scene back = read_scene_json(again);
+    EXPECT_EQ(back.cam.lens_radius, s.cam.lens_radius);
+    EXPECT_EQ(back.cam.focus_distance, 3);
+
+    write_file(scene, R"({"camera": {"keyframes": [{"frame": 1, "position": [0, -5, 0], "look_at": [0, 0, 0]},
+                                                   {"frame": 3, "position": [1, -5, 0], "look_at": [1, 0, 0]}],
+                                     "lens_radius": 0.1},
+                          "shutter": [-0.25, 0.25], "objects": [{"file": "square.sprune"}]})");
+    render_sequence seq = read_sequence_json(scene);
+    EXPECT_EQ(seq.shutter_open, -0.25);
+    EXPECT_EQ(seq.shutter_close, 0.25);
+    EXPECT_EQ(seq.scene.cam.lens_radius, 0.1);
+    const shutter_motion motion = shutter_of(seq, 2);
+    ASSERT_EQ(motion.camera.size(), 2u);
+    EXPECT_NEAR(motion.camera[0].position.x, 0.375, 1e-6);
+    EXPECT_NEAR(motion.camera[1].position.x, 0.625, 1e-6);
+    // Frame 1's shutter opens before the first key (the camera holds there
+    // until it) and closes on the path: the key is a corner at t = 0.5.
+    const shutter_motion first = shutter_of(seq, 1);
+    ASSERT_EQ(first.camera.size(), 3u);
+    EXPECT_NEAR(first.camera[0].position.x, 0, 1e-6);
+    EXPECT_NEAR(first.camera[1].frame, 0.5, 1e-12);
+    EXPECT_NEAR(first.camera[1].position.x, 0, 1e-6);
+    EXPECT_NEAR(first.camera[2].position.x, 0.125, 1e-6);
+
+    auto refused = [&](const std::string& text, const std::string& needle) {
+        write_file(scene, text);
+        const std::string message = error_message([&] { read_sequence_json(scene); });
+        EXPECT_NE(message.find(needle), std::string::npos) << message;
+        EXPECT_NE(message.find("scene.json"), std::string::npos) << message;
+    };
+    refused(R"({"camera": {"lens_radius": 0.1, "f_number": 2, "focal_length": 0.05}, "objects": [{"file": "square.sprune"}]})",
+            "not both");
+    refused(R"({"camera": {"f_number": 2}, "objects": [{"file": "square.sprune"}]})", "camera.f_number");
+    refused(R"({"camera": {"f_number": 0, "focal_length": 1}, "objects": [{"file": "square.sprune"}]})",
+            "camera.f_number");
+    refused(R"({"camera": {"lens_radius": -1}, "objects": [{"file": "square.sprune"}]})", "lens radius");
+    refused(R"({"camera": {"focus_distance": 0}, "objects": [{"file": "square.sprune"}]})", "camera.focus_distance");
+    refused(R"({"shutter": [0.5, 0], "objects": [{"file": "square.sprune"}]})", "shutter");
+    refused(R"({"shutter": [0, 2], "objects": [{"file": "square.sprune"}]})", "shutter");
+    refused(R"({"shutter": 1, "objects": [{"file": "square.sprune"}]})", "shutter");
+}
+
+// The effective footprint: 1 without blur, about 0.87 c for a disc of
+// diameter c, about sqrt(m) for a motion of m pixels.
+TEST(Blur, FootprintFormula) {
+    EXPECT_EQ(blur_footprint(0, 0), 1);
+    EXPECT_NEAR(blur_footprint(16, 0), std::sqrt(1 + 0.75 * 256), 1e-12);
+    EXPECT_NEAR(blur_footprint(0, 100), std::pow(1 + 1e4, 0.25), 1e-12);
+    EXPECT_GT(blur_footprint(8, 8), blur_footprint(8, 0));
+    EXPECT_GT(blur_footprint(8, 8), blur_footprint(0, 8));
+}
+
+// A plant out of focus: blur-driven pruning takes z at z_screen w with w the
+// footprint of its circle of confusion (stats), so it keeps fewer elements
+// than screen size alone, whose u is u_screen; off, u is screen size's and k
+// is still at the effective footprint.
+TEST(Blur, DefocusDrivesZAndOffPrunesByScreenSize) {
+    temp_dir dir("blur-plant");
+    const std::string file = dir / "plant.sprune";
+    write_sprune(file, prepare_elements(generate_plant({.leaves = 2000, .seed = 1}), {}), {});
+    render_scene s;
+    s.cam.position = {0, -12, 1};
+    s.cam.look_at = {0, 0, 1};
+    s.cam.width = s.cam.height = 64;
+    s.cam.lens_radius = 0.3;
+    s.cam.focus_distance = 4;
+    s.settings.spp = 2;
+    s.settings.threads = 2;
+    s.settings.progress = false;
+    render_object o;
+    o.file = file;
+    o.contrast = contrast_mode::albedo;
+    o.visible_area = false;
+    s.objects.push_back(o);
+    const object_render_stats blur = render(s).stats.objects.at(0);
+    EXPECT_GT(blur.coc_px, 8);
+    EXPECT_NEAR(blur.footprint_px, blur_footprint(blur.coc_px, 0), 1e-9);
+    EXPECT_NEAR(blur.z, blur.z_screen * blur.footprint_px, 1e-9 * blur.z);
+    EXPECT_NEAR(blur.u, unpruned_fraction(blur.z, 3), 1e-12);
+    EXPECT_NEAR(blur.u_defocus, blur.u, 1e-12);
+    EXPECT_EQ(blur.u_motion, blur.u_screen);
+    EXPECT_LT(blur.u, blur.u_screen);
+    s.settings.blur_prune = false;
+    const object_render_stats screen = render(s).stats.objects.at(0);
+    EXPECT_NEAR(screen.u, screen.u_screen, 1e-12);
+    EXPECT_EQ(screen.u_screen, blur.u_screen);
+    EXPECT_GT(screen.elements_loaded, blur.elements_loaded);
+    EXPECT_NEAR(screen.z, blur.z, 1e-9 * blur.z);  // k and alpha at the effective footprint either way
+    EXPECT_NEAR(screen.k, blur.k, 1e-9 * blur.k);
+}
