@@ -5,6 +5,7 @@
 // pruning's footprint and u.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <nlohmann/json.hpp>
 
@@ -21,17 +22,22 @@ using namespace sprune::testing;
 
 namespace {
 
-// A square of side `side` in the plane y = 0, centred on the origin: one element.
-void write_square(const std::string& path, float side) {
+// One grey quad: one element.
+void write_quad(const std::string& path, std::array<vec3f, 4> corners) {
     mesh m;
-    const float h = side / 2;
-    for (vec3f c : {vec3f{-h, 0, -h}, vec3f{h, 0, -h}, vec3f{h, 0, h}, vec3f{-h, 0, h}}) {
+    for (vec3f c : corners) {
         m.face_indices.push_back(uint32_t(m.positions.size()));
         m.positions.push_back(c);
         m.colors.push_back({0.5f, 0.5f, 0.5f});
     }
     m.face_sizes.push_back(4);
     write_sprune(path, prepare_elements(m, {}), {});
+}
+
+// A square of side `side` in the plane y = 0, centred on the origin.
+void write_square(const std::string& path, float side) {
+    const float h = side / 2;
+    write_quad(path, {vec3f{-h, 0, -h}, vec3f{h, 0, -h}, vec3f{h, 0, h}, vec3f{-h, 0, h}});
 }
 
 // The camera 5 units in front of the square, looking at it (+y), unpruned.
@@ -73,6 +79,18 @@ moments coverage_moments(const image& img) {
         }
     m.vx /= m.mass, m.vy /= m.mass;
     return m;
+}
+
+// The sliding tests' sequence: a square 3 pixels across 5 units in front of
+// the camera, 64 x 64 at 16 x 16 samples, the shutter [0, 1] of frame 1;
+// returns how far `pixels` on the film is in world units at its depth.
+constexpr double sliding_side_px = 3;
+float sliding_square(const temp_dir& dir, render_sequence& seq, double pixels) {
+    const std::string file = dir / "square.sprune";
+    seq.scene = square_scene(file, 64, 16);
+    write_square(file, float(sliding_side_px * pixel_tangent(seq.scene) * 5));
+    seq.shutter_open = 0, seq.shutter_close = 1;
+    return float(pixels * pixel_tangent(seq.scene) * 5);
 }
 
 }  // namespace
@@ -130,14 +148,10 @@ TEST(Blur, DefocusedSquareSpreadsOverItsCircleOfConfusion) {
 // time (a still scene: the lit colour throughout).
 TEST(Blur, CameraMotionSmearsAlongItsPathOverTheShutter) {
     temp_dir dir("blur-motion");
-    const std::string file = dir / "square.sprune";
     render_sequence seq;
-    seq.scene = square_scene(file, 64, 16);
-    const double side_px = 3, side = side_px * pixel_tangent(seq.scene) * 5, motion = 24;
-    write_square(file, float(side));
-    const float slide = float(motion * pixel_tangent(seq.scene) * 5);
+    const double side_px = sliding_side_px, motion = 24;
+    const float slide = sliding_square(dir, seq, motion);
     seq.keys = {{1, {0, -5, 0}, {0, 0, 0}, 40}, {2, {slide, -5, 0}, {slide, 0, 0}, 40}};
-    seq.shutter_open = 0, seq.shutter_close = 1;
     render_scene frame = sequence_frame(seq, 1);
     ASSERT_TRUE(frame.motion.any());
     render_result r = render(frame);
@@ -268,4 +282,73 @@ TEST(Blur, DefocusDrivesZAndOffPrunesByScreenSize) {
     EXPECT_GT(screen.elements_loaded, blur.elements_loaded);
     EXPECT_NEAR(screen.z, blur.z, 1e-9 * blur.z);  // k and alpha at the effective footprint either way
     EXPECT_NEAR(screen.k, blur.k, 1e-9 * blur.k);
+}
+
+// An object with transform keys slides along x by M pixels' worth over the
+// shutter (a motion-blur instance, flattened into a scene of its own or an
+// instance of a prototype): smeared like the camera's motion, the other way.
+TEST(Blur, ObjectKeyframesMoveItOverTheShutter) {
+    temp_dir dir("blur-object");
+    render_sequence seq;
+    const double side_px = sliding_side_px, motion = 20;
+    const float slide = sliding_square(dir, seq, motion);
+    render_object& o = seq.scene.objects[0];
+    o.keys = {{1, {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0}}, {2, {1, 0, 0, slide, 0, 1, 0, 0, 0, 0, 1, 0}}};
+    for (instancing_mode mode : {instancing_mode::off, instancing_mode::on}) {
+        render_scene frame = sequence_frame(seq, 1);
+        frame.settings.instancing = mode;
+        ASSERT_EQ(frame.objects[0].motion.size(), 2u);
+        render_result r = render(frame);
+        const moments m = coverage_moments(r.img);
+        const double along = motion * motion / 12 + side_px * side_px / 12 + 1.0 / 12;
+        EXPECT_NEAR(m.mass, side_px * side_px, 0.03 * side_px * side_px);
+        EXPECT_NEAR(m.vx, along, 0.03 * along);
+        EXPECT_NEAR(m.vy, side_px * side_px / 12 + 1.0 / 12, 0.1);
+        EXPECT_NEAR(m.cx, 32 + motion / 2, 0.2);
+        EXPECT_NEAR(r.stats.objects.at(0).motion_px, motion, 0.01 * motion);
+        frame.settings.trace_every_pixel = true;
+        EXPECT_EQ(render(frame).img.rgba, r.img.rgba);
+    }
+}
+
+// Shadows at the ray's time: a floor lit from straight above, under an
+// occluder (out of the camera's view) that slides off it over the shutter. A
+// floor point at x is shadowed while the occluder, [-1, 1] + 2t, covers it:
+// for t < (x + 1) / 2. The two pixels either side of the frame's centre see
+// x from -0.16 to 0.16, symmetric about 0, and the fraction is linear in x:
+// together they are shadowed half the shutter, albedo (sky + sun / 2). Their
+// 16 x 16 samples take 256 strata of the shutter each, and the film's jitter
+// moves x by up to a sixteenth of a pixel: the fraction within 1%.
+TEST(Blur, ShadowsAreCastAtTheRaysTime) {
+    temp_dir dir("blur-shadow");
+    const std::string floor_file = dir / "floor.sprune", occluder_file = dir / "occluder.sprune";
+    for (const std::string& file : {floor_file, occluder_file}) {
+        const float h = file == floor_file ? 4.0f : 1.0f;
+        write_quad(file, {vec3f{-h, -h, 0}, vec3f{h, -h, 0}, vec3f{h, h, 0}, vec3f{-h, h, 0}});
+    }
+    render_sequence seq;
+    render_scene& s = seq.scene;
+    s.cam.position = {0, -3, 2};
+    s.cam.look_at = {0, 0, 0};
+    s.cam.width = s.cam.height = 16;
+    s.settings.spp = 16;
+    s.settings.threads = 2;
+    s.settings.progress = false;
+    s.sun.direction = {0, 0, 1};
+    s.sun.color = {1, 1, 1};
+    s.sky = {0.2f, 0.2f, 0.2f};
+    render_object floor;
+    floor.file = floor_file;
+    floor.prune = false;
+    render_object occluder = floor;
+    occluder.file = occluder_file;
+    occluder.keys = {{1, {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 3}}, {2, {1, 0, 0, 2, 0, 1, 0, 0, 0, 0, 1, 3}}};
+    s.objects = {floor, occluder};
+    seq.shutter_open = 0, seq.shutter_close = 1;
+    const image img = render(sequence_frame(seq, 1)).img;
+    EXPECT_NEAR((img.pixel(7, 8)[0] + img.pixel(8, 8)[0]) / 2, 0.5 * (0.2 + 0.5), 0.5 * 0.01);
+    EXPECT_LT(img.pixel(8, 8)[0], img.pixel(7, 8)[0]);  // x > 0: shadowed longer
+    // At the shutter's opening alone (a closed shutter), it is all shadow.
+    seq.shutter_close = 0;
+    EXPECT_NEAR(render(sequence_frame(seq, 1)).img.pixel(8, 8)[0], 0.5 * 0.2, 1e-4);
 }

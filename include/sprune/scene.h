@@ -8,6 +8,7 @@
 #include <array>
 #include <cstdint>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -100,10 +101,31 @@ struct element_variation {
     bool any() const { return bend > 0 || jitter > 0; }
 };
 
+// An object's transform at one frame (a JSON object's "keyframes").
+struct transform_key {
+    double frame = 1;
+    std::array<float, 12> transform{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
+};
+
+// The transform at a frame: linear between the two keys around it, entry by
+// entry (as Embree interpolates a motion-blur instance's matrices: exact for
+// translation and scale, a rotation's in-between shrinks a little); the
+// first key's before it and the last key's after it. No keys: fallback.
+std::array<float, 12> transform_at(std::span<const transform_key> keys, double frame,
+                                   const std::array<float, 12>& fallback);
+
 struct render_object {
     std::string file;  // a .sprune file
     // Row-major 3x4 affine transform, object to world: p' = M p (last column translation).
     std::array<float, 12> transform{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
+    // A transform path (strictly increasing frames): sequence_frame sets
+    // transform to the frame's and motion to the shutter's. Empty: still.
+    std::vector<transform_key> keys;
+    // Motion over the shutter: the transform at motion.size() >= 2 equally
+    // spaced shutter times t = i / (size - 1), linear between them (an
+    // Embree motion-blur instance; a ray at time t sees the object there,
+    // its shadow ray too). Empty: transform at every time.
+    std::vector<std::array<float, 12>> motion;
     prune_params params;  // params.contrast is ignored: contrast below decides
     bool kmax_given = false;  // false: params.kmax is set to the samples per pixel m * m
     bool prune = true;        // false: u forced to 1 (everything, uncorrected)
@@ -257,7 +279,12 @@ struct render_sequence {
     // "shutter": [open, close], frames relative to the frame (frame f's
     // shutter is open from f + open to f + close); open == close: no motion blur.
     double shutter_open = 0, shutter_close = 0;
-    bool animated() const { return !keys.empty() || frames_given; }
+    bool animated() const {
+        if (!keys.empty() || frames_given) return true;
+        for (const render_object& o : scene.objects)
+            if (!o.keys.empty()) return true;
+        return false;
+    }
 };
 
 }  // namespace sprune

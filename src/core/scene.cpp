@@ -68,6 +68,22 @@ double lens_coc_pixels(const camera& c, double depth) {
     return 2 * c.lens_radius * std::fabs(1 / depth - 1 / c.focus()) / pixel;
 }
 
+std::array<float, 12> transform_at(std::span<const transform_key> keys, double frame,
+                                   const std::array<float, 12>& fallback) {
+    if (keys.empty()) return fallback;
+    if (!(frame > keys.front().frame)) return keys.front().transform;
+    if (!(frame < keys.back().frame)) return keys.back().transform;
+    auto after = std::upper_bound(keys.begin(), keys.end(), frame,
+                                  [](double f, const transform_key& k) { return f < k.frame; });
+    const transform_key& a = *(after - 1);
+    const transform_key& b = *after;
+    const double w = (frame - a.frame) / (b.frame - a.frame);
+    std::array<float, 12> m;
+    for (size_t i = 0; i < m.size(); ++i)
+        m[i] = float(double(a.transform[i]) + w * (double(b.transform[i]) - double(a.transform[i])));
+    return m;
+}
+
 std::string transform_problem(const std::array<float, 12>& m) {
     for (float v : m)
         if (!std::isfinite(v)) return "must be finite";

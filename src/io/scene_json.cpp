@@ -34,6 +34,8 @@
 //       "variation": {"bend": 0, "jitter": 0, "seed": 0}   (render.h's element_variation),
 //       "chunks": false   (true: z per chunk of elements, for an object spanning distances),
 //       "fade": "area" | "opacity"   (how the transition region fades, prune.h's fade_mode)
+//       "keyframes": [{"frame": F, "transform": [...]}, ...]   instead of "transform": a
+//                    path, linear between keys; over a "shutter" the object moves (motion blur)
 //     }]
 //   }
 // Syntax errors name the line ("scene.json:14: ..."); other errors name the
@@ -196,7 +198,7 @@ struct scene_reader {
     render_object object(const json& j, const std::string& where, const std::filesystem::path& folder) const {
         only_keys(j, where,
                   {"file", "transform", "prune", "u", "z", "h", "transition", "kmax", "k1", "area",
-                   "exact_area", "contrast", "visible_area", "use_table", "variation", "chunks", "fade"});
+                   "exact_area", "contrast", "visible_area", "use_table", "variation", "chunks", "fade", "keyframes"});
         render_object o;
         if (!j.contains("file")) fail(where, "missing key 'file'");
         std::filesystem::path file(text(j["file"], where + ".file"));
@@ -216,6 +218,27 @@ struct scene_reader {
         if (j.contains("transform")) {
             o.transform = transform(j["transform"], where + ".transform");
             check_world_bounds(o, where + ".transform");
+        }
+        if (j.contains("keyframes")) {
+            if (j.contains("transform")) fail(where, "give either transform or keyframes, not both");
+            const json& keys = j["keyframes"];
+            const std::string at = where + ".keyframes";
+            if (!keys.is_array() || keys.empty()) fail(at, "expected a non-empty array of {\"frame\", \"transform\"}");
+            for (size_t i = 0; i < keys.size(); ++i) {
+                const std::string key_at = at + "[" + std::to_string(i) + "]";
+                only_keys(keys[i], key_at, {"frame", "transform"});
+                if (!keys[i].contains("frame") || !keys[i].contains("transform"))
+                    fail(key_at, "expected \"frame\" and \"transform\"");
+                transform_key k;
+                k.frame = number(keys[i]["frame"], key_at + ".frame");
+                if (!std::isfinite(k.frame)) fail(key_at + ".frame", "expected a finite number");
+                if (i > 0 && !(k.frame > o.keys.back().frame))
+                    fail(key_at + ".frame", "key frames must increase strictly");
+                k.transform = transform(keys[i]["transform"], key_at + ".transform");
+                o.transform = k.transform;
+                check_world_bounds(o, key_at + ".transform");
+                o.keys.push_back(k);
+            }
         }
         if (j.contains("prune")) o.prune = boolean(j["prune"], where + ".prune");
         view_spec& view = o.view;
@@ -421,8 +444,21 @@ render_sequence read_sequence_json(const std::string& path, const std::set<std::
     const json& objects = root["objects"];
     for (size_t i = 0; i < objects.size(); ++i)
         scene.objects.push_back(r.object(objects[i], "objects[" + std::to_string(i) + "]", folder));
+    // Without camera keys or "frames", the objects' keys span the frames.
+    if (!root.contains("frames") && sequence.keys.empty()) {
+        double first = INFINITY, last = -INFINITY;
+        for (const render_object& o : scene.objects)
+            if (!o.keys.empty()) first = std::min(first, o.keys.front().frame), last = std::max(last, o.keys.back().frame);
+        if (first <= last) {
+            first = std::max(0.0, std::ceil(first)), last = std::floor(last);
+            if (first > last || last >= 1e9)
+                r.fail("objects", "no frame from 0 to 999999999 within the objects' keys' span: give \"frames\"");
+            sequence.frames = {int64_t(first), int64_t(last)};
+        }
+    }
     // A reader of one image (read_scene_json) gets the sequence's first frame.
     scene.cam = camera_at(camera_path{scene.cam, sequence.keys}, double(sequence.frames.first));
+    for (render_object& o : scene.objects) o.transform = transform_at(o.keys, double(sequence.frames.first), o.transform);
     return sequence;
 }
 

@@ -138,6 +138,7 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
         obj.stats.mean_pruned = obj.mean_pruned;
     };
     obj.contrast = spec.contrast;
+    obj.motion = spec.motion;
     double alpha = 1;
     if (prototype) {
         obj.geom = prototype;
@@ -171,8 +172,9 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
             obj.albedo_alpha = 1;
         } else {
             const double factor = unpruned ? 1.0 : spec.area_factor * (table && spec.visible_area ? look.area_factor : 1.0);
+            // A moving object stays in its own space: its motion-blur instance places it.
             owned.push_back(load_geometry(headers.reader(spec.file), plan, params, factor, spec.variation,
-                                          affine{spec.transform}, spec.fade));
+                                          spec.motion.empty() ? affine{spec.transform} : affine{}, spec.fade));
             obj.albedo_alpha = float(plan.alpha);
             if (table && spec.contrast == contrast_mode::shaded) use_table_means();
         }
@@ -279,16 +281,21 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
             b.objects.push_back(load_object(scene.objects[i], scene, ol, headers, proto, b.geometries));
             const loaded_object& o = b.objects.back();
             const geometry& g = *o.geom;
+            const bool moving = !o.motion.empty();
+            if (o.instanced || moving) {
+                // The geometry's bounds, placed (at each step, moving): enough for the shadow offset's scale.
+                for (const auto& m : moving ? o.motion : std::vector<std::array<float, 12>>{scene.objects[i].transform}) {
+                    const bounds3f placed = affine{m}.apply(g.bounds);
+                    if (!placed.empty()) world.add(placed.lo), world.add(placed.hi);
+                }
+            }
             if (o.instanced) {
-                // The prototype's bounds, placed: enough for the shadow offset's scale.
-                const bounds3f placed = affine{scene.objects[i].transform}.apply(g.bounds);
-                if (!placed.empty()) world.add(placed.lo), world.add(placed.hi);
                 ++b.instances;
             } else {
                 quads += g.prefix.faces.size();
                 b.elements_stored += o.stats.elements_loaded;
-                if (!g.bounds.empty()) world.add(g.bounds.lo), world.add(g.bounds.hi);
-                if (own_bvh && !g.prefix.faces.empty()) {
+                if (!moving && !g.bounds.empty()) world.add(g.bounds.lo), world.add(g.bounds.hi);
+                if ((own_bvh || moving) && !g.prefix.faces.empty()) {
                     own_scene[i] = int64_t(b.object_scenes.size());
                     auto& scene_of = b.object_scenes.emplace_back(std::make_unique<embree_scene>(device, own_compact));
                     b.compact = b.compact || own_compact;
@@ -321,8 +328,13 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
         const loaded_object& o = b.objects[i];
         const geometry& g = *o.geom;
         static constexpr std::array<float, 12> identity{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
-        if (o.instanced && !g.prefix.faces.empty())
+        const bool moving = !o.motion.empty();
+        if (o.instanced && !g.prefix.faces.empty() && moving)
+            b.rtc->add_instance(*b.object_scenes[size_t(layout.objects[i].prototype)], o.motion);
+        else if (o.instanced && !g.prefix.faces.empty())
             b.rtc->add_instance(*b.object_scenes[size_t(layout.objects[i].prototype)], scene.objects[i].transform);
+        else if (own_scene[i] >= 0 && moving)
+            b.rtc->add_instance(*b.object_scenes[size_t(own_scene[i])], o.motion);  // object space
         else if (own_scene[i] >= 0)
             b.rtc->add_instance(*b.object_scenes[size_t(own_scene[i])], identity);  // world space already
         else

@@ -127,10 +127,15 @@ unsigned embree_scene::add_quads(std::span<const face> faces, const vec3f* posit
 }
 
 unsigned embree_scene::add_instance(const embree_scene& prototype, const std::array<float, 12>& transform) {
+    return add_instance(prototype, std::span<const std::array<float, 12>>(&transform, 1));
+}
+
+unsigned embree_scene::add_instance(const embree_scene& prototype, std::span<const std::array<float, 12>> steps) {
     RTCGeometry geometry = rtcNewGeometry(device_.get(), RTC_GEOMETRY_TYPE_INSTANCE);
     rtcSetGeometryInstancedScene(geometry, prototype.get());
-    rtcSetGeometryTimeStepCount(geometry, 1);
-    rtcSetGeometryTransform(geometry, 0, RTC_FORMAT_FLOAT3X4_ROW_MAJOR, transform.data());
+    rtcSetGeometryTimeStepCount(geometry, unsigned(steps.size()));
+    for (size_t step = 0; step < steps.size(); ++step)
+        rtcSetGeometryTransform(geometry, unsigned(step), RTC_FORMAT_FLOAT3X4_ROW_MAJOR, steps[step].data());
     rtcCommitGeometry(geometry);
     unsigned id = rtcAttachGeometry(scene_, geometry);
     rtcReleaseGeometry(geometry);

@@ -64,6 +64,9 @@ public:
     // own geometry id and primitive in geomID and primID, with Ng in the
     // prototype's object space. Returns the geometry id.
     unsigned add_instance(const embree_scene& prototype, const std::array<float, 12>& transform);
+    // A motion-blur instance: the transform at steps.size() >= 2 equally
+    // spaced times of [0, 1], linear between them (a ray's time picks it).
+    unsigned add_instance(const embree_scene& prototype, std::span<const std::array<float, 12>> steps);
     // Builds the BVH; throws error on any Embree error. progress, if given,
     // follows Embree's build progress (set_fraction from its build threads).
     void commit(progress_bar* progress = nullptr);

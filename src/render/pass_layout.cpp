@@ -31,14 +31,16 @@ object_blur blur_of(const render_object& spec, const render_scene& scene, const 
         if (near > 0 && !(near <= focus && focus <= far))
             b.coc_px = std::min(lens_coc_pixels(cam, near), lens_coc_pixels(cam, far));
     }
-    if (scene.motion.any()) {
+    if (scene.motion.any() || !spec.motion.empty()) {
         // The film is the frame's: cam's width, height and (per time) fov.
-        const vec3f centre = xf.apply(info.bounds.center());
         const camera_path path{cam, scene.motion.camera};
         double last_x = 0, last_y = 0;
         constexpr int steps = 16;
         for (int step = 0; step <= steps; ++step) {
-            const camera c = camera_at(path, double(step) / steps);
+            const double t = double(step) / steps;
+            const camera c = scene.motion.any() ? camera_at(path, t) : cam;
+            const vec3f centre =
+                (spec.motion.empty() ? xf : affine{motion_transform(spec.motion, t)}).apply(info.bounds.center());
             const vec3f f = normalize(c.look_at - c.position), right = normalize(cross(f, c.up));
             const vec3f up = cross(right, f), d = centre - c.position;
             const double depth = dot(d, f);

@@ -156,6 +156,9 @@ void validate(const render_scene& scene) {
             throw error(o.file + ": variation bend and jitter must be in [0, 10]");
         if (o.chunks && o.variation.any()) throw error(o.file + ": a chunked object cannot be varied");
         if (o.chunks && o.fade == fade_mode::opacity) throw error(o.file + ": a chunked object fades by area only");
+        if (o.motion.size() == 1) throw error(o.file + ": motion needs two or more transforms over the shutter");
+        if (o.chunks && !o.motion.empty()) throw error(o.file + ": a chunked object cannot move over the shutter");
+        for (const auto& m : o.motion) check(o.file + ": motion transform", transform_problem(m));
     }
 }
 

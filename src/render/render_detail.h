@@ -2,6 +2,7 @@
 // render.cpp) and the memory estimate (memory.cpp) share.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <map>
@@ -18,6 +19,18 @@
 namespace sprune::render_detail {
 
 enum class pass_kind { image, prepass };
+
+// A moving object's transform at shutter time t in [0, 1]: linear between
+// its equally spaced steps (render_object::motion), as Embree's instance is.
+inline std::array<float, 12> motion_transform(const std::vector<std::array<float, 12>>& steps, double t) {
+    const double at = std::clamp(t, 0.0, 1.0) * double(steps.size() - 1);
+    const size_t step = std::min(steps.size() - 2, size_t(at));
+    const double w = at - double(step);
+    std::array<float, 12> m;
+    for (size_t i = 0; i < m.size(); ++i)
+        m[i] = float(double(steps[step][i]) + w * (double(steps[step + 1][i]) - double(steps[step][i])));
+    return m;
+}
 
 inline bool needs_calibration(const render_object& o) {
     return o.prune && !o.chunks && !o.table_in_use &&

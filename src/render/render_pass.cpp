@@ -193,6 +193,9 @@ image render_pass(const pass_input& in, pass_sums& totals) {
         for (auto& r : rows) r.resize(objects);
     const film_window window = scene.settings.trace_every_pixel ? film_window{} : hit_window(scene, in.rtc);
     const bool lens = scene.cam.lens_radius > 0, moving = scene.motion.any();
+    // Rays carry times where anything moves over the shutter: the camera or an object.
+    const bool timed = moving || std::any_of(objects.begin(), objects.end(),
+                                             [](const loaded_object& o) { return !o.motion.empty(); });
     const camera_path shutter_path{scene.cam, scene.motion.camera};
 
     tbb::parallel_for(tbb::blocked_range<int>(0, in.height), [&](const tbb::blocked_range<int>& range) {
@@ -221,7 +224,7 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                 pixel_rng blur_rng(scene.settings.seed ^ 0x9e3779b97f4a7c15ull,
                                    uint64_t(fy) * uint64_t(frame.width) + uint64_t(fx));
                 if (traced && lens) shuffle_strata(lens_order, samples, blur_rng);
-                if (traced && moving) shuffle_strata(time_order, samples, blur_rng);
+                if (traced && timed) shuffle_strata(time_order, samples, blur_rng);
                 for (int j = 0; traced && j < m; ++j) {
                     for (int i = 0; i < m; ++i) {
                         float px = float(fx) + (float(i) + rng.next()) * inv_m;
@@ -233,7 +236,7 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                             square_to_disc((float(stratum % m) + blur_rng.next()) * inv_m,
                                            (float(stratum / m) + blur_rng.next()) * inv_m, lx, ly);
                         }
-                        if (moving) time = std::min(1.0f, (float(time_order[size_t(k)]) + blur_rng.next()) * inv_samples);
+                        if (timed) time = std::min(1.0f, (float(time_order[size_t(k)]) + blur_rng.next()) * inv_samples);
                         vec3f org, dir;
                         if (moving)
                             camera_frame(camera_at(shutter_path, double(time)), frame.width, frame.height)
@@ -288,7 +291,7 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                                                         vs[f.v[3]].color * (1 - u);
                         // Two-sided Lambert: the normal turned toward the viewer.
                         albedo = obj.albedo(albedo, rh.hit.primID);
-                        vec3f n = normalize(obj.normal_to_world({rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z}));
+                        vec3f n = normalize(obj.normal_to_world({rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z}, time));
                         if (dot(n, dir) > 0) n = n * -1.0f;
                         float cosine = dot(n, sun_dir);
                         vec3f light = scene.sky;

@@ -76,6 +76,10 @@ struct loaded_object {
     prune_plan plan;                 // the object's: its geometry's, with its own alpha
     bool instanced = false;
     std::array<float, 9> normal_matrix{};  // instances: object to world for normals (affine::normal_matrix)
+    // A moving object (render_object::motion): its transform's steps over
+    // the shutter; it is drawn as a motion-blur instance, its normals turned
+    // by the transform at the ray's time.
+    std::vector<std::array<float, 12>> motion;
     float albedo_alpha = 1;  // albedo contrast (equation 8) applied per hit to the file's colours
     contrast_mode contrast = contrast_mode::off;
     float shade_alpha = 1;                  // shaded contrast: alpha applied to shaded colours
@@ -100,9 +104,9 @@ struct loaded_object {
         vec3f mean = means[type < means.size() ? type : 0];
         return c * albedo_alpha + mean * (1 - albedo_alpha);
     }
-    vec3f normal_to_world(vec3f n) const {
-        if (!instanced) return n;
-        const auto& m = normal_matrix;
+    vec3f normal_to_world(vec3f n, float time) const {
+        if (!instanced && motion.empty()) return n;
+        const std::array<float, 9> m = motion.empty() ? normal_matrix : affine{motion_transform(motion, time)}.normal_matrix();
         return {m[0] * n.x + m[1] * n.y + m[2] * n.z, m[3] * n.x + m[4] * n.y + m[5] * n.z,
                 m[6] * n.x + m[7] * n.y + m[8] * n.z};
     }

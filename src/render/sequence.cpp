@@ -117,6 +117,23 @@ std::string camera_path_problem(const render_sequence& sequence, frame_range ran
     return "";
 }
 
+// Object motion: equally spaced shutter times (Embree's time steps are),
+// two where no key lies inside the shutter (the path is then one line),
+// else enough that a key is at most a sixteenth of the shutter from a step.
+constexpr int object_motion_steps = 17;
+
+std::vector<std::array<float, 12>> object_motion(const render_object& o, double open, double close) {
+    std::vector<std::array<float, 12>> steps;
+    if (o.keys.empty() || !(close > open)) return steps;
+    bool inside = false;
+    for (const transform_key& k : o.keys) inside = inside || (k.frame > open && k.frame < close);
+    const int count = inside ? object_motion_steps : 2;
+    for (int i = 0; i < count; ++i)
+        steps.push_back(transform_at(o.keys, open + (close - open) * double(i) / (count - 1), o.transform));
+    if (std::all_of(steps.begin(), steps.end(), [&](const auto& m) { return m == steps.front(); })) steps.clear();
+    return steps;
+}
+
 shutter_motion shutter_of(const render_sequence& sequence, int64_t frame) {
     shutter_motion motion;
     const double open = double(frame) + sequence.shutter_open, close = double(frame) + sequence.shutter_close;
@@ -142,6 +159,11 @@ render_scene sequence_frame(const render_sequence& sequence, int64_t frame) {
     render_scene scene = sequence.scene;
     scene.cam = camera_at(camera_path{sequence.scene.cam, sequence.keys}, double(frame));
     scene.motion = shutter_of(sequence, frame);
+    const double open = double(frame) + sequence.shutter_open, close = double(frame) + sequence.shutter_close;
+    for (render_object& o : scene.objects) {
+        o.motion = object_motion(o, open, close);
+        o.transform = transform_at(o.keys, double(frame), o.transform);
+    }
     if (sequence.seed_per_frame) scene.settings.seed += uint64_t(frame);
     return scene;
 }
