@@ -243,6 +243,12 @@ TEST(Blur, FootprintFormula) {
     EXPECT_NEAR(blur_footprint(0, 100), std::pow(1 + 1e4, 0.25), 1e-12);
     EXPECT_GT(blur_footprint(8, 8), blur_footprint(8, 0));
     EXPECT_GT(blur_footprint(8, 8), blur_footprint(0, 8));
+    // The contrast a blurred pixel corrects: all of it at w = 1, a 1 / w^2
+    // share of the extra variance beyond.
+    EXPECT_EQ(blurred_contrast_alpha(0.6, 1), 0.6);
+    EXPECT_NEAR(blurred_contrast_alpha(0.6, 2), std::sqrt(1 - 0.64 / 4), 1e-12);
+    EXPECT_GT(blurred_contrast_alpha(0.6, 8), blurred_contrast_alpha(0.6, 2));
+    EXPECT_EQ(blurred_contrast_alpha(1, 5), 1);
 }
 
 // A plant out of focus: blur-driven pruning takes z at z_screen w with w the

@@ -100,6 +100,19 @@ double z_from_distance(double distance, double fov_deg, int height_px, double el
 // against the unpruned blurred render.
 double blur_footprint(double coc_px, double motion_px);
 
+// The contrast alpha a blurred pixel takes, from the alpha of equation 17
+// (or the calibration table's) at the effective footprint w. Contrast is
+// corrected pixel by pixel (each hit, or each pixel about its 5 x 5 local
+// mean): it assumes that pruning's extra noise is independent from pixel to
+// pixel, each pixel averaging its own elements. Blurred over w pixels,
+// neighbouring pixels share their elements, so the extra noise is common to
+// the w x w pixels around; what differs from pixel to pixel is the
+// sampling's noise, which pruning does not raise. Only about 1 / w^2 of the
+// extra variance is the pixel's own, so
+//   alpha_w^2 = 1 - (1 - alpha^2) / w^2:
+// alpha at w = 1, toward 1 as the blur grows (docs/results.md measures it).
+double blurred_contrast_alpha(double alpha, double footprint_px);
+
 // k1 estimate: n divided by the pixels the object covers at z = 1. The
 // covered area is the mean projected area of the bounding box (its surface
 // area / 4, Cauchy's formula), measured in pixels of side element_size.

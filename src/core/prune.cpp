@@ -100,6 +100,11 @@ double blur_footprint(double coc_px, double motion_px) {
     return std::pow(along * across, 0.25);
 }
 
+double blurred_contrast_alpha(double alpha, double footprint_px) {
+    if (!(footprint_px > 1)) return alpha;
+    return std::sqrt(1 - (1 - alpha * alpha) / (footprint_px * footprint_px));
+}
+
 double estimate_k1(uint64_t n, const bounds3f& bounds, double element_size) {
     vec3f e = bounds.extent();
     double surface = 2.0 * (double(e.x) * e.y + double(e.y) * e.z + double(e.z) * e.x);

@@ -72,6 +72,7 @@ void look_up_table(object_plan& p, const render_object& spec, const render_scene
                            p.footprint_px);
     p.table = info.calibration;
     p.lookup = look_up(*info.calibration, u, footprint, p.params.kmax, view, sun);
+    p.lookup.alpha = blurred_contrast_alpha(p.lookup.alpha, p.footprint_px);
 }
 
 render_scene resolve_tables(const render_scene& scene) {
@@ -122,6 +123,7 @@ object_plan plan_object(const render_object& spec, const render_scene& scene, co
         p.plan.k = p.plan.k1 * p.plan.z * p.plan.z;
         p.plan.alpha = params.contrast ? contrast_alpha(p.plan.region.u, p.plan.z, p.plan.k1, params.kmax) : 1;
     }
+    p.plan.alpha = blurred_contrast_alpha(p.plan.alpha, p.footprint_px);
     p.u_screen = unpruned_fraction(screen_z, params.h);
     p.u_defocus = unpruned_fraction(screen_z * blur_footprint(p.blur.coc_px, 0), params.h);
     p.u_motion = unpruned_fraction(screen_z * blur_footprint(0, p.blur.motion_px), params.h);
@@ -203,7 +205,8 @@ pass_layout layout_pass(const render_scene& scene, pass_kind pass, header_cache&
         if (!p.unpruned && spec.contrast != contrast_mode::off && u_level < 1)
             ol.alpha = spec.alpha > 0 ? std::min(1.0, spec.alpha)
                        : p.table      ? p.lookup.alpha
-                                      : contrast_alpha(u_level, p.asked.z, p.asked.k1, p.params.kmax);
+                                      : blurred_contrast_alpha(contrast_alpha(u_level, p.asked.z, p.asked.k1, p.params.kmax),
+                                                               p.footprint_px);
     }
     uint64_t flat_objects = 0;
     double flat_quads = 0;
