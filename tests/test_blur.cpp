@@ -12,6 +12,9 @@
 #include "cli_util.h"
 #include "sprune/pipeline.h"
 #include "sprune/plant.h"
+#include "sprune/file.h"
+#include "sprune/render/calibrate.h"
+#include "sprune/render/metrics.h"
 #include "sprune/render/render.h"
 #include "sprune/render/sequence.h"
 #include "sprune/scene_json.h"
@@ -40,19 +43,25 @@ void write_square(const std::string& path, float side) {
     write_quad(path, {vec3f{-h, 0, -h}, vec3f{h, 0, -h}, vec3f{h, 0, h}, vec3f{-h, 0, h}});
 }
 
-// The camera 5 units in front of the square, looking at it (+y), unpruned.
-render_scene square_scene(const std::string& file, int size, int spp) {
+// One object seen from position toward look_at, size x size pixels, 2 threads.
+render_scene view_of(const std::string& file, vec3f position, vec3f look_at, int size, int spp) {
     render_scene s;
-    s.cam.position = {0, -5, 0};
-    s.cam.look_at = {0, 0, 0};
+    s.cam.position = position;
+    s.cam.look_at = look_at;
     s.cam.width = s.cam.height = size;
     s.settings.spp = spp;
     s.settings.threads = 2;
     s.settings.progress = false;
     render_object o;
     o.file = file;
-    o.prune = false;
     s.objects.push_back(o);
+    return s;
+}
+
+// The camera 5 units in front of the square, looking at it (+y), unpruned.
+render_scene square_scene(const std::string& file, int size, int spp) {
+    render_scene s = view_of(file, {0, -5, 0}, {0, 0, 0}, size, spp);
+    s.objects[0].prune = false;
     return s;
 }
 
@@ -357,4 +366,79 @@ TEST(Blur, ShadowsAreCastAtTheRaysTime) {
     // At the shutter's opening alone (a closed shutter), it is all shadow.
     seq.shutter_close = 0;
     EXPECT_NEAR(render(sequence_frame(seq, 1)).img.pixel(8, 8)[0], 0.5 * 0.2, 1e-4);
+}
+
+namespace {
+
+// The built-in plant of 20,000 leaves with a coarse calibration table (6
+// directions, 64 x 64 coverage samples: about 2 s, the default's 26
+// directions take 8 to 16 s; 32 x 32 put the sliding view's area factor at
+// 2.6 against the default table's 0.92), seen from -y like `render --distance`.
+std::string coarse_calibrated_plant(const temp_dir& dir) {
+    const element_set set = prepare_elements(generate_plant({.leaves = 20000, .seed = 1}), {});
+    const std::string raw = dir / "raw.sprune", path = dir / "plant.sprune";
+    write_sprune(raw, set, {});
+    calibrate_params params;
+    params.directions = 6;
+    params.resolution = 64;
+    params.threads = 2;
+    const calibration_table table = calibrate(raw, params);
+    write_sprune(path, set, {.calibration = &table});
+    return path;
+}
+
+render_scene plant_view(const std::string& file, int height, int spp, double distance) {
+    const vec3f centre = sprune_reader(file).info().bounds.center();
+    return view_of(file, centre - vec3f{0, float(distance), 0}, centre, height, spp);
+}
+
+}  // namespace
+
+// Blur-driven pruning against the unpruned render with the same blur and
+// samples (docs/results.md has the 20,000-leaf plant at 96 and 128 pixels,
+// 4 x 4 and 8 x 8 samples, with the default table). Out of focus by 22 px
+// (96 x 96, 4 x 4 samples): at most a quarter of the elements screen size
+// keeps, mean error <= 0.02, detail contrast in [0.85, 1.15]. Sliding 32 px
+// over the shutter the detail goal holds; a motion grows the elements a
+// pixel averages by m, not m^2, so it keeps 0.56 of them, not a quarter, and
+// its mean error, 0.0165 with the default table (results.md), is 0.025 with
+// this table's 6 directions: the test holds it to 0.03, the table's, not the goal.
+TEST(Blur, BlurDrivenPruningAgainstTheUnprunedBlurredRender) {
+    temp_dir dir("blur-goals");
+    const std::string plant = coarse_calibrated_plant(dir);
+    auto against_unpruned = [](render_scene s, const render_sequence* seq, double max_error) {
+        auto frame = [&](const render_scene& scene) {
+            if (!seq) return scene;
+            render_sequence moving = *seq;
+            moving.scene = scene;
+            return sequence_frame(moving, 1);
+        };
+        render_scene ref = s;
+        ref.objects[0].prune = false;
+        const image reference = render(frame(ref)).img;
+        render_result blur = render(frame(s));
+        s.settings.blur_prune = false;
+        render_result screen = render(frame(s));
+        const image_metrics m = compare_images(reference, blur.img);
+        EXPECT_LE(m.mean_rel_error, max_error);
+        EXPECT_GE(m.detail_contrast_ratio, 0.85);
+        EXPECT_LE(m.detail_contrast_ratio, 1.15);
+        return double(blur.stats.objects.at(0).elements_loaded) / double(screen.stats.objects.at(0).elements_loaded);
+    };
+    render_scene defocused = plant_view(plant, 96, 4, 6);
+    defocused.cam.lens_radius = 0.6;
+    defocused.cam.focus_distance = 3;
+    {
+        SCOPED_TRACE("out of focus");
+        EXPECT_LE(against_unpruned(defocused, nullptr, 0.02), 0.25);
+    }
+
+    render_scene sliding = plant_view(plant, 96, 4, 3);
+    render_sequence seq;
+    const float slide = float(32 * 2 * std::tan(M_PI / 9) / 96 * 3);
+    const vec3f p = sliding.cam.position, c = sliding.cam.look_at, dx{slide, 0, 0};
+    seq.keys = {{0, p - dx, c - dx, 40}, {2, p + dx, c + dx, 40}};
+    seq.shutter_open = -0.5, seq.shutter_close = 0.5;
+    SCOPED_TRACE("sliding");
+    EXPECT_LE(against_unpruned(sliding, &seq, 0.03), 0.6);
 }

@@ -236,7 +236,7 @@ void add_render(CLI::App& command) {
         }
         if (const std::string problem = lens_problem(scene.cam); !problem.empty()) throw error(problem);
         if (c->count("--shutter")) {
-            if (!json_scene) throw error("--shutter needs a JSON scene whose camera has keyframes; " + f->input + " is not one");
+            if (!json_scene) throw error("--shutter needs a JSON scene (camera or object keyframes move over it); " + f->input + " is not one");
             const double open = f->shutter[0], close = f->shutter[1];
             if (!(open >= -1 && open <= close && close <= 1))
                 throw error("--shutter: expected open,close in frames with -1 <= open <= close <= 1");
