@@ -85,6 +85,36 @@ double element_size(std::span<const element_type> types, uint64_t n, double leng
 // high with vertical field of view fov_deg, at the given distance.
 double z_from_distance(double distance, double fov_deg, int height_px, double element_size);
 
+// The effective footprint of a blurred pixel, in pixels: how many times
+// farther an unblurred object would have to be for a pixel to average as
+// many of its elements as this one's blur does (so z_eff = z w, for
+// pruning and for k = k1 z_eff^2 alike). A pixel's samples spread over
+// the pixel box (width 1), the lens's circle of confusion (a disc of
+// diameter coc_px) and the object's motion on the film over the shutter (a
+// segment of length motion_px). The elements a filter averages grow with its
+// noise-equivalent area, 1 / integral of the normalised filter squared;
+// each part replaced by the Gaussian of the same variance (per axis: the box
+// 1/12, the disc coc^2/16, the segment motion^2/12 along its direction) it is
+// proportional to the product of the two axes' standard deviations, so
+//   w^2 = sqrt((1 + motion^2 + 3/4 coc^2) (1 + 3/4 coc^2)),
+// 1 without blur. A disc grows the area in both directions (w ~ 0.87 coc),
+// a motion in one only (w ~ sqrt(motion)): docs/results.md measures it
+// against the unpruned blurred render.
+double blur_footprint(double coc_px, double motion_px);
+
+// The contrast alpha a blurred pixel takes, from the alpha of equation 17
+// (or the calibration table's) at the effective footprint w. Contrast is
+// corrected pixel by pixel (each hit, or each pixel about its 5 x 5 local
+// mean): it assumes that pruning's extra noise is independent from pixel to
+// pixel, each pixel averaging its own elements. Blurred over w pixels,
+// neighbouring pixels share their elements, so the extra noise is common to
+// the w x w pixels around; what differs from pixel to pixel is the
+// sampling's noise, which pruning does not raise. Only about 1 / w^2 of the
+// extra variance is the pixel's own, so
+//   alpha_w^2 = 1 - (1 - alpha^2) / w^2:
+// alpha at w = 1, toward 1 as the blur grows (docs/results.md measures it).
+double blurred_contrast_alpha(double alpha, double footprint_px);
+
 // k1 estimate: n divided by the pixels the object covers at z = 1. The
 // covered area is the mean projected area of the bounding box (its surface
 // area / 4, Cauchy's formula), measured in pixels of side element_size.

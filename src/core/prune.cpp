@@ -96,6 +96,17 @@ double z_from_distance(double distance, double fov_deg, int height_px, double el
     return distance * pixel_angle / element_size;
 }
 
+double blur_footprint(double coc_px, double motion_px) {
+    const double across = 1 + 0.75 * coc_px * coc_px;  // the axis across the motion
+    const double along = across + motion_px * motion_px;
+    return std::pow(along * across, 0.25);
+}
+
+double blurred_contrast_alpha(double alpha, double footprint_px) {
+    if (!(footprint_px > 1)) return alpha;
+    return std::sqrt(1 - (1 - alpha * alpha) / (footprint_px * footprint_px));
+}
+
 double estimate_k1(uint64_t n, const bounds3f& bounds, double element_size) {
     vec3f e = bounds.extent();
     double surface = 2.0 * (double(e.x) * e.y + double(e.y) * e.z + double(e.z) * e.x);

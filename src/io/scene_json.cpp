@@ -7,6 +7,12 @@
 //               {"keyframes": [{"frame": 1, "position": [...], "look_at": [...], "fov": 40}, ...],
 //                "up": [0, 0, 1], "fov": 40 (a key's fov where it gives none)},
 //               keys in strictly increasing frame, the camera linear between them;
+//               with a thin lens (depth of field; scene.h's camera): "lens_radius": R (world
+//               units), or "f_number": N with "focal_length": F (R = F / (2 N)), and
+//               "focus_distance": D (along the view; default: the distance to look_at);
+//     "shutter": [open, close]   motion blur: frame f's shutter is open from f + open to
+//                        f + close, -1 <= open <= close <= 1 (default [0, 0]: none); the
+//                        camera moves along its keyframes over it;
 //     "frames": [A, B]   the sequence's frames, integers 0 <= A <= B (default: the integer
 //                        frames within the keys' span; a scene without keys is frame 1);
 //     "seed_per_frame": false   (true: frame f samples with seed + f; default: the same seed
@@ -28,6 +34,8 @@
 //       "variation": {"bend": 0, "jitter": 0, "seed": 0}   (render.h's element_variation),
 //       "chunks": false   (true: z per chunk of elements, for an object spanning distances),
 //       "fade": "area" | "opacity"   (how the transition region fades, prune.h's fade_mode)
+//       "keyframes": [{"frame": F, "transform": [...]}, ...]   instead of "transform": a
+//                    path, linear between keys; over a "shutter" the object moves (motion blur)
 //     }]
 //   }
 // Syntax errors name the line ("scene.json:14: ..."); other errors name the
@@ -190,7 +198,7 @@ struct scene_reader {
     render_object object(const json& j, const std::string& where, const std::filesystem::path& folder) const {
         only_keys(j, where,
                   {"file", "transform", "prune", "u", "z", "h", "transition", "kmax", "k1", "area",
-                   "exact_area", "contrast", "visible_area", "use_table", "variation", "chunks", "fade"});
+                   "exact_area", "contrast", "visible_area", "use_table", "variation", "chunks", "fade", "keyframes"});
         render_object o;
         if (!j.contains("file")) fail(where, "missing key 'file'");
         std::filesystem::path file(text(j["file"], where + ".file"));
@@ -210,6 +218,27 @@ struct scene_reader {
         if (j.contains("transform")) {
             o.transform = transform(j["transform"], where + ".transform");
             check_world_bounds(o, where + ".transform");
+        }
+        if (j.contains("keyframes")) {
+            if (j.contains("transform")) fail(where, "give either transform or keyframes, not both");
+            const json& keys = j["keyframes"];
+            const std::string at = where + ".keyframes";
+            if (!keys.is_array() || keys.empty()) fail(at, "expected a non-empty array of {\"frame\", \"transform\"}");
+            for (size_t i = 0; i < keys.size(); ++i) {
+                const std::string key_at = at + "[" + std::to_string(i) + "]";
+                only_keys(keys[i], key_at, {"frame", "transform"});
+                if (!keys[i].contains("frame") || !keys[i].contains("transform"))
+                    fail(key_at, "expected \"frame\" and \"transform\"");
+                transform_key k;
+                k.frame = number(keys[i]["frame"], key_at + ".frame");
+                if (!std::isfinite(k.frame)) fail(key_at + ".frame", "expected a finite number");
+                if (i > 0 && !(k.frame > o.keys.back().frame))
+                    fail(key_at + ".frame", "key frames must increase strictly");
+                k.transform = transform(keys[i]["transform"], key_at + ".transform");
+                o.transform = k.transform;
+                check_world_bounds(o, key_at + ".transform");
+                o.keys.push_back(k);
+            }
         }
         if (j.contains("prune")) o.prune = boolean(j["prune"], where + ".prune");
         view_spec& view = o.view;
@@ -283,10 +312,32 @@ render_sequence read_sequence_json(const std::string& path, const std::set<std::
     scene_reader r{path, {}, overridden};
     render_sequence sequence;
     render_scene& scene = sequence.scene;
-    r.only_keys(root, "scene", {"camera", "image", "sun", "sky", "objects", "frames", "seed_per_frame"});
+    r.only_keys(root, "scene", {"camera", "image", "sun", "sky", "objects", "frames", "seed_per_frame", "shutter"});
     if (root.contains("camera")) {
         const json& c = root["camera"];
-        r.only_keys(c, "camera", {"position", "look_at", "up", "fov", "keyframes"});
+        r.only_keys(c, "camera",
+                    {"position", "look_at", "up", "fov", "keyframes", "lens_radius", "f_number", "focal_length",
+                     "focus_distance"});
+        // The lens: a radius, or an f-number with a focal length (not both).
+        if (c.contains("lens_radius") && (c.contains("f_number") || c.contains("focal_length")))
+            r.fail("camera", "give either lens_radius, or f_number with focal_length, not both");
+        if (c.contains("f_number") != c.contains("focal_length"))
+            r.fail(c.contains("f_number") ? "camera.f_number" : "camera.focal_length",
+                   "f_number and focal_length go together (the lens radius is focal_length / (2 f_number))");
+        if (c.contains("lens_radius")) scene.cam.lens_radius = r.number(c["lens_radius"], "camera.lens_radius");
+        if (c.contains("f_number")) {
+            const double f_number = r.number(c["f_number"], "camera.f_number");
+            const double focal = r.number(c["focal_length"], "camera.focal_length");
+            if (!(f_number > 0 && std::isfinite(f_number))) r.fail("camera.f_number", "expected a finite number > 0");
+            if (!(focal > 0 && std::isfinite(focal))) r.fail("camera.focal_length", "expected a finite number > 0");
+            scene.cam.lens_radius = lens_radius_from_f_number(focal, f_number);
+        }
+        if (c.contains("focus_distance")) {
+            scene.cam.focus_distance = r.number(c["focus_distance"], "camera.focus_distance");
+            if (!(scene.cam.focus_distance > 0 && std::isfinite(scene.cam.focus_distance)))
+                r.fail("camera.focus_distance", "expected a finite number > 0");
+        }
+        r.check("camera", lens_problem(scene.cam));
         if (c.contains("position")) scene.cam.position = r.vector3(c["position"], "camera.position");
         if (c.contains("look_at")) scene.cam.look_at = r.vector3(c["look_at"], "camera.look_at");
         if (c.contains("up")) scene.cam.up = r.vector3(c["up"], "camera.up");
@@ -326,6 +377,14 @@ render_sequence read_sequence_json(const std::string& path, const std::set<std::
         if (!none) sequence.frames = {int64_t(first), int64_t(last)};
     }
     if (root.contains("seed_per_frame")) sequence.seed_per_frame = r.boolean(root["seed_per_frame"], "seed_per_frame");
+    if (root.contains("shutter")) {
+        const json& sh = root["shutter"];
+        const char* rule = "expected [open, close], frames from the frame with -1 <= open <= close <= 1";
+        if (!sh.is_array() || sh.size() != 2) r.fail("shutter", rule);
+        const double open = r.number(sh[0], "shutter[0]"), close = r.number(sh[1], "shutter[1]");
+        if (!(open >= -1 && open <= close && close <= 1)) r.fail("shutter", rule);
+        sequence.shutter_open = open, sequence.shutter_close = close;
+    }
     if (root.contains("image")) {
         const json& im = root["image"];
         r.only_keys(im, "image",
@@ -385,8 +444,21 @@ render_sequence read_sequence_json(const std::string& path, const std::set<std::
     const json& objects = root["objects"];
     for (size_t i = 0; i < objects.size(); ++i)
         scene.objects.push_back(r.object(objects[i], "objects[" + std::to_string(i) + "]", folder));
+    // Without camera keys or "frames", the objects' keys span the frames.
+    if (!root.contains("frames") && sequence.keys.empty()) {
+        double first = INFINITY, last = -INFINITY;
+        for (const render_object& o : scene.objects)
+            if (!o.keys.empty()) first = std::min(first, o.keys.front().frame), last = std::max(last, o.keys.back().frame);
+        if (first <= last) {
+            first = std::max(0.0, std::ceil(first)), last = std::floor(last);
+            if (first > last || last >= 1e9)
+                r.fail("objects", "no frame from 0 to 999999999 within the objects' keys' span: give \"frames\"");
+            sequence.frames = {int64_t(first), int64_t(last)};
+        }
+    }
     // A reader of one image (read_scene_json) gets the sequence's first frame.
     scene.cam = camera_at(camera_path{scene.cam, sequence.keys}, double(sequence.frames.first));
+    for (render_object& o : scene.objects) o.transform = transform_at(o.keys, double(sequence.frames.first), o.transform);
     return sequence;
 }
 
@@ -473,6 +545,8 @@ void write_scene_json(const std::string& path, const render_scene& scene) {
                       {"look_at", w.vector3(c.look_at, "camera.look_at")},
                       {"up", w.vector3(c.up, "camera.up")},
                       {"fov", w.number(c.fov_deg, "camera.fov")}};
+    if (c.lens_radius != 0) root["camera"]["lens_radius"] = w.number(c.lens_radius, "camera.lens_radius");
+    if (c.focus_distance != 0) root["camera"]["focus_distance"] = w.number(c.focus_distance, "camera.focus_distance");
     json image = {{"width", c.width}, {"height", c.height}, {"spp", s.spp}, {"seed", s.seed}};
     if (s.background) image["background"] = w.vector3(*s.background, "image.background");
     if (s.compact != d.compact) image["compact"] = to_string(s.compact);

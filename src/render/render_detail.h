@@ -2,6 +2,7 @@
 // render.cpp) and the memory estimate (memory.cpp) share.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <map>
@@ -19,6 +20,18 @@ namespace sprune::render_detail {
 
 enum class pass_kind { image, prepass };
 
+// A moving object's transform at shutter time t in [0, 1]: linear between
+// its equally spaced steps (render_object::motion), as Embree's instance is.
+inline std::array<float, 12> motion_transform(const std::vector<std::array<float, 12>>& steps, double t) {
+    const double at = std::clamp(t, 0.0, 1.0) * double(steps.size() - 1);
+    const size_t step = std::min(steps.size() - 2, size_t(at));
+    const double w = at - double(step);
+    std::array<float, 12> m;
+    for (size_t i = 0; i < m.size(); ++i)
+        m[i] = float(double(steps[step][i]) + w * (double(steps[step + 1][i]) - double(steps[step][i])));
+    return m;
+}
+
 inline bool needs_calibration(const render_object& o) {
     return o.prune && !o.chunks && !o.table_in_use &&
            (o.contrast == contrast_mode::shaded || (o.visible_area && o.params.area));
@@ -33,6 +46,17 @@ struct object_plan;
 void look_up_table(object_plan& p, const render_object& spec, const render_scene& scene, const file_info& info,
                    double u);
 
+// What blurs an object on the film (pass_layout.cpp's blur_of): the
+// circle of confusion's diameter in pixels, the least over the depths of
+// its transformed bounds (its sharpest part decides; 0 where the focus
+// plane crosses them), and the distance its bounds' centre moves on the
+// film over the shutter, in pixels (the path over shutter steps).
+struct object_blur {
+    double coc_px = 0, motion_px = 0;
+    double screen_z = 0;  // z from screen size alone (the camera's distance)
+};
+object_blur blur_of(const render_object& spec, const render_scene& scene, const file_info& info);
+
 // An object's plan for a pass, from its file's header alone.
 struct object_plan {
     prune_plan plan;   // what is loaded
@@ -40,6 +64,11 @@ struct object_plan {
     prune_params params;
     double distance = 0;
     bool unpruned = false;
+    object_blur blur;
+    double footprint_px = 1;  // blur_footprint(blur): asked.z is screen_z times it (or a forced z)
+    // The u of each cause alone: screen size, screen size with the defocus,
+    // screen size with the motion (blur-driven pruning uses both together).
+    double u_screen = 1, u_defocus = 1, u_motion = 1;
     // table_in_use: the table's values for this view (instances: at their u level).
     std::shared_ptr<const calibration_table> table;
     calibration_lookup lookup;

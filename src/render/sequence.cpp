@@ -117,9 +117,53 @@ std::string camera_path_problem(const render_sequence& sequence, frame_range ran
     return "";
 }
 
+// Object motion: equally spaced shutter times (Embree's time steps are),
+// two where no key lies inside the shutter (the path is then one line),
+// else enough that a key is at most a sixteenth of the shutter from a step.
+constexpr int object_motion_steps = 17;
+
+std::vector<std::array<float, 12>> object_motion(const render_object& o, double open, double close) {
+    std::vector<std::array<float, 12>> steps;
+    if (o.keys.empty() || !(close > open)) return steps;
+    bool inside = false;
+    for (const transform_key& k : o.keys) inside = inside || (k.frame > open && k.frame < close);
+    const int count = inside ? object_motion_steps : 2;
+    for (int i = 0; i < count; ++i)
+        steps.push_back(transform_at(o.keys, open + (close - open) * double(i) / (count - 1), o.transform));
+    if (std::all_of(steps.begin(), steps.end(), [&](const auto& m) { return m == steps.front(); })) steps.clear();
+    return steps;
+}
+
+shutter_motion shutter_of(const render_sequence& sequence, int64_t frame) {
+    shutter_motion motion;
+    const double open = double(frame) + sequence.shutter_open, close = double(frame) + sequence.shutter_close;
+    if (sequence.keys.empty() || !(close > open)) return motion;
+    const camera_path path{sequence.scene.cam, sequence.keys};
+    auto key_at = [&](double at, double t) {
+        const camera c = camera_at(path, at);
+        return camera_key{t, c.position, c.look_at, c.fov_deg};
+    };
+    // The path is linear between keys: the camera at the shutter's ends and
+    // at every key inside it is the whole of it.
+    motion.camera.push_back(key_at(open, 0));
+    for (const camera_key& k : sequence.keys)
+        if (k.frame > open && k.frame < close) {
+            const double t = (k.frame - open) / (close - open);
+            if (t > motion.camera.back().frame && t < 1) motion.camera.push_back(key_at(k.frame, t));
+        }
+    motion.camera.push_back(key_at(close, 1));
+    return motion;
+}
+
 render_scene sequence_frame(const render_sequence& sequence, int64_t frame) {
     render_scene scene = sequence.scene;
     scene.cam = camera_at(camera_path{sequence.scene.cam, sequence.keys}, double(frame));
+    scene.motion = shutter_of(sequence, frame);
+    const double open = double(frame) + sequence.shutter_open, close = double(frame) + sequence.shutter_close;
+    for (render_object& o : scene.objects) {
+        o.motion = object_motion(o, open, close);
+        o.transform = transform_at(o.keys, double(frame), o.transform);
+    }
     if (sequence.seed_per_frame) scene.settings.seed += uint64_t(frame);
     return scene;
 }
