@@ -420,6 +420,11 @@ TEST(Blur, BlurDrivenPruningAgainstTheUnprunedBlurredRender) {
         s.settings.blur_prune = false;
         render_result screen = render(frame(s));
         const image_metrics m = compare_images(reference, blur.img);
+        std::printf("mean_rel_error %.4f, detail_contrast_ratio %.4f, alpha %.4f, kept %llu of %llu (screen size %llu)\n",
+                    m.mean_rel_error, m.detail_contrast_ratio, blur.stats.objects.at(0).alpha,
+                    (unsigned long long)blur.stats.objects.at(0).elements_loaded,
+                    (unsigned long long)blur.stats.objects.at(0).elements_total,
+                    (unsigned long long)screen.stats.objects.at(0).elements_loaded);
         EXPECT_LE(m.mean_rel_error, max_error);
         EXPECT_GE(m.detail_contrast_ratio, 0.85);
         EXPECT_LE(m.detail_contrast_ratio, 1.15);

@@ -108,7 +108,8 @@ void contrast_about_local_mean(image& img, double alpha, vec3f background) {
 constexpr int min_prepass_spp = 4;
 
 // The fewest covered pixels the sparse pre-passes may see before every
-// pre-pass is shot whole: at 4,096 the coverage's sampling error is under 1%.
+// pre-pass is shot whole (a 2,000-leaf plant at 96 x 96 left them about
+// 140, and its measured corrections several percent off).
 constexpr double min_sparse_covered = 4096;
 
 double seconds_since(clock_type::time_point start) {
@@ -351,7 +352,8 @@ render_result render(const render_scene& input) {
         // the guess), one more build and pre-pass.
         const double target = coverage_of(reference.img), at_one = coverage_of(first.img),
                      at_guess = coverage_of(pruned.img);
-        if (visible && area_factor != 1 && target > 0 && at_one > 0 && at_guess > 0 &&
+        const bool any_scaled = std::find(scaled.begin(), scaled.end(), true) != scaled.end();
+        if (any_scaled && area_factor != 1 && target > 0 && at_one > 0 && at_guess > 0 &&
             std::fabs(at_guess / target - 1) > 0.01) {
             const double slope = std::log(at_guess / at_one) / std::log(area_factor);
             if (slope > 0.05) {

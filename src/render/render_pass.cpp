@@ -232,9 +232,12 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                         const int k = j * m + i;
                         float lx = 0, ly = 0, time = 0;
                         if (lens) {
+                            // Drawn in a stated order: as two arguments of one call,
+                            // their order was the compiler's (GCC and Clang differ).
                             const int stratum = lens_order[size_t(k)];
-                            square_to_disc((float(stratum % m) + blur_rng.next()) * inv_m,
-                                           (float(stratum / m) + blur_rng.next()) * inv_m, lx, ly);
+                            const float jitter_y = blur_rng.next(), jitter_x = blur_rng.next();
+                            square_to_disc((float(stratum % m) + jitter_x) * inv_m,
+                                           (float(stratum / m) + jitter_y) * inv_m, lx, ly);
                         }
                         if (timed) time = std::min(1.0f, (float(time_order[size_t(k)]) + blur_rng.next()) * inv_samples);
                         vec3f org, dir;
