@@ -46,13 +46,20 @@ prepare_stats prepare_file(const std::string& input_path, const std::string& out
 
 // A pruned object: the plan, and the kept elements' new vertices; faces
 // and records are spans into the file's mapping (valid while it is open).
+// Under the opacity fade (prune.h's fade_mode, as `sprune render --fade`
+// applies it) the vertices are scaled by faded_shape(plan, fade), every kept
+// element at the full scale, and opacity holds each kept element's opacity
+// (element_opacity); otherwise opacity is empty.
 struct pruned_object {
     prune_plan plan;
+    fade_mode fade = fade_mode::area;
     element_prefix prefix;          // the kept elements as stored
     std::vector<vertex> vertices;   // scaled and recoloured, prefix.vertices.size()
     std::vector<vec3f> normals;     // empty if the file has none
+    std::vector<float> opacity;     // per kept element under the opacity fade, else empty
 };
-pruned_object prune_file(sprune_reader& file, const view_spec& view, const prune_params& params);
+pruned_object prune_file(sprune_reader& file, const view_spec& view, const prune_params& params,
+                         fade_mode fade = fade_mode::area);
 
 // Throws error if output names the same file as input (inputs are never modified).
 void refuse_overwrite(const std::string& input, const std::string& output);

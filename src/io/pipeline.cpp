@@ -82,17 +82,24 @@ prepare_stats prepare_file(const std::string& input_path, const std::string& out
     return stats;
 }
 
-pruned_object prune_file(sprune_reader& file, const view_spec& view, const prune_params& params) {
+pruned_object prune_file(sprune_reader& file, const view_spec& view, const prune_params& params,
+                         fade_mode fade) {
     const file_info& info = file.info();
     pruned_object out;
     out.plan = make_plan(info.types, info.element_count, info.bounds, view, params);
+    out.fade = fade;
     out.prefix = file.prefix(out.plan.kept);
     if (params.exact_area) apply_exact_area(out.plan, info.types, out.prefix.elements);
     if (params.use_table && info.calibration) apply_calibration(out.plan, *info.calibration, params);
+    if (fades_by_opacity(out.plan, fade)) {
+        out.opacity.resize(out.prefix.elements.size());
+        for (size_t i = 0; i < out.opacity.size(); ++i)
+            out.opacity[i] = float(element_opacity(out.plan, i));
+    }
     out.vertices.resize(out.prefix.vertices.size());
     out.normals.resize(out.prefix.normals.size());
-    prune_vertices(out.plan, out.prefix.elements, out.prefix.vertices, out.prefix.normals,
-                   out.vertices, out.normals);
+    prune_vertices(faded_shape(out.plan, fade), out.prefix.elements, out.prefix.vertices,
+                   out.prefix.normals, out.vertices, out.normals);
     return out;
 }
 

@@ -101,12 +101,25 @@ scale are computed copies.)");
                 const pruned_object& p = result_of(self).pruned;
                 py::array_t<double> result{py::ssize_t(p.prefix.elements.size())};
                 double* out = result.mutable_data();
+                const prune_plan shape = faded_shape(p.plan, p.fade);
                 for (size_t i = 0; i < p.prefix.elements.size(); ++i)
-                    out[i] = element_scale(p.plan, i, p.prefix.elements[i].type);
+                    out[i] = element_scale(shape, i, p.prefix.elements[i].type);
                 result.attr("setflags")(py::arg("write") = false);
                 return result;
             },
             "The area scale applied to each kept element, (kept,) float64 (computed).")
+        .def_property_readonly(
+            "opacity",
+            [](py::object self) -> py::object {
+                const std::vector<float>& opacity = result_of(self).pruned.opacity;
+                if (opacity.empty()) return py::none();
+                py::array_t<float> result{py::ssize_t(opacity.size())};
+                std::copy(opacity.begin(), opacity.end(), result.mutable_data());
+                result.attr("setflags")(py::arg("write") = false);
+                return std::move(result);
+            },
+            "Under fade='opacity', each kept element's opacity s(x_i) / s_max, (kept,) float32 "
+            "(computed); None under the area fade, or at u = 1.")
         .def_property_readonly("u", [](pruned_result& r) { return r.pruned.plan.region.u; },
                                "Fraction of elements unpruned, u.")
         .def_property_readonly("z", [](pruned_result& r) { return r.pruned.plan.z; },
@@ -149,7 +162,7 @@ scale are computed copies.)");
            std::optional<double> transition, std::optional<double> t, double kmax,
            std::optional<double> k1, bool area, bool contrast, bool exact_area, bool table, bool bake,
            std::optional<std::array<float, 3>> sun_dir, std::optional<std::array<float, 3>> sun_color,
-           std::optional<std::array<float, 3>> sky) {
+           std::optional<std::array<float, 3>> sky, const std::string& fade) {
             if (transition && t) throw error("give transition or t, not both");
             if ((sun_color || sky) && !sun_dir)
                 throw error("sun_color and sky need sun_dir (with no particular sun, the baked ratio is the "
@@ -178,11 +191,12 @@ scale are computed copies.)");
             }
             if (sun_color) params.light.sun_color = vec(*sun_color);
             if (sky) params.light.sky = vec(*sky);
+            const fade_mode fade_by = parse_fade_mode(fade);
             sprune_reader& reader = *self.cast<open_file&>().reader;
             pruned_result result{self, {}};
             {
                 py::gil_scoped_release unlocked;
-                result.pruned = prune_file(reader, view, params);
+                result.pruned = prune_file(reader, view, params, fade_by);
             }
             return result;
         },
@@ -194,6 +208,7 @@ scale are computed copies.)");
         py::arg("area") = true, py::arg("contrast") = true, py::arg("exact_area") = false,
         py::arg("table") = true, py::arg("bake") = true, py::arg("sun_dir") = py::none(),
         py::arg("sun_color") = py::none(), py::arg("sky") = py::none(),
+        py::arg("fade") = to_string(fade_mode::area),
         R"(Prunes the file as `sprune prune` does; returns a sprune.Pruned.
 
 Give exactly one of u (fraction kept, (0, 1]), z (scaled distance, > 0) or
@@ -207,7 +222,10 @@ table=False is --no-table (the file's calibration table ignored),
 bake=False is --no-bake (no shading ratio baked into the colours), and
 sun_dir, sun_color, sky (three numbers each) are --sun-dir, --sun-color, --sky:
 the light whose shading the table's ratio bakes (sun_color and sky need sun_dir).
-Reads only the kept prefix of the file. Raises sprune.Error on bad values.)");
+fade is `sprune render --fade`: "area" (the elements of the transition region
+shrink) or "opacity" (every kept element at the full scale, its opacity in
+Pruned.opacity, for the caller's renderer to apply); `sprune prune` has no
+such flag, its PLY no opacity. Reads only the kept prefix of the file. Raises sprune.Error on bad values.)");
 }
 
 }  // namespace sprune::python

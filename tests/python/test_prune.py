@@ -82,6 +82,40 @@ def test_result_arrays(opened):
     np.testing.assert_allclose(r.scale, expected, rtol=1e-12, atol=1e-12)
 
 
+def test_opacity_fade(opened):
+    # fade="opacity" (sprune render's --fade): the same plan and colours, every
+    # kept element at the full scale s_max = 4, and its opacity s(x_i) / s_max,
+    # so that scale times opacity is the area fade's scale.
+    f = opened
+    area = f.prune(u=0.25, table=False)
+    faded = f.prune(u=0.25, table=False, fade="opacity")
+    assert area.opacity is None
+    assert faded.plan == area.plan
+    np.testing.assert_array_equal(faded.colors, area.colors)
+    np.testing.assert_array_equal(faded.scale, np.full(faded.kept, 4.0))
+    assert faded.opacity.dtype == np.float32 and faded.opacity.shape == (faded.kept,)
+    assert not faded.opacity.flags.writeable
+    np.testing.assert_allclose(faded.scale * faded.opacity, area.scale, rtol=1e-6, atol=1e-6)
+    # Before the transition region (x < u - t) nothing fades: those elements
+    # are where the area fade puts them, bit for bit; in it they are larger.
+    full = faded.opacity == 1
+    assert 0 < full.sum() < faded.kept and np.all(faded.opacity > 0)
+    vertex_element = np.repeat(np.arange(faded.kept), faded.elements["vertex_count"])
+    np.testing.assert_array_equal(faded.positions[full[vertex_element]], area.positions[full[vertex_element]])
+    assert not np.array_equal(faded.positions, area.positions)
+    # With no transition region every opacity is 1; at u = 1 there is none.
+    # Either way the elements are where the area fade puts them.
+    for keywords in (dict(u=0.25, t=0), dict(u=1)):
+        sharp = f.prune(table=False, fade="opacity", **keywords)
+        if keywords["u"] == 1:
+            assert sharp.opacity is None
+        else:
+            np.testing.assert_array_equal(sharp.opacity, np.ones(sharp.kept, np.float32))
+        np.testing.assert_array_equal(sharp.positions, f.prune(table=False, **keywords).positions)
+    with pytest.raises(sprune.Error, match="fade"):
+        f.prune(u=0.25, fade="blur")
+
+
 def test_near_keeps_everything_bit_for_bit(opened):
     # z <= 1 (and u = 1): u = 1, alpha = 1, the output is the input.
     for r in (opened.prune(z=1), opened.prune(u=1)):
