@@ -69,6 +69,95 @@ def save_blend(name):
     bpy.ops.wm.save_as_mainfile(filepath=os.path.join(work, name), copy=True)
 
 
+class FakeLayout:
+    """Records what a panel's draw() puts in it, and whether each property
+    it names is one of the data's."""
+
+    def __init__(self, log):
+        self.log, self.active, self.use_property_split = log, True, False
+
+    def column(self, **kw):
+        return FakeLayout(self.log)
+
+    row = column
+
+    def prop(self, data, name, **kw):
+        self.log.append(["prop", name, name in data.bl_rna.properties])
+
+    def label(self, text="", **kw):
+        self.log.append(["label", text])
+
+    def operator(self, idname, **kw):
+        group, name = idname.split(".")
+        self.log.append(["operator", idname, hasattr(getattr(bpy.ops, group), name)])
+
+
+class FakeWorkspace:
+    def __init__(self):
+        self.texts = []
+
+    def status_text_set(self, text):
+        self.texts.append(text)
+
+
+class FakeWindowManager:
+    """What status.deliver() calls: each window's status bar, and the
+    cursor's progress."""
+
+    def __init__(self, count):
+        self.windows = [type("Window", (), {"workspace": FakeWorkspace()})() for _ in range(count)]
+        self.calls = []
+
+    def progress_begin(self, low, high):
+        self.calls.append(["begin", low, high])
+
+    def progress_update(self, value):
+        self.calls.append(["update", value])
+
+    def progress_end(self):
+        self.calls.append(["end"])
+
+
+def interface_checks(plant):
+    """The panel drawn into a fake layout, the operators' poll(), and the
+    status bar's timer given a fake window manager (background mode has no
+    windows)."""
+    import threading
+    import types
+    from sprune_blender import status
+    result = {"lock_interface": scene.render.use_lock_interface}
+    panel = sprune_blender.SPRUNE_PT_object
+    for name, obj in (("mesh", plant), ("camera", camera)):
+        log = []
+        fake = types.SimpleNamespace(layout=FakeLayout(log))
+        context = types.SimpleNamespace(object=obj, scene=scene)
+        panel.draw_header(fake, context)
+        panel.draw(fake, context)
+        result["panel " + name] = log
+    polls = {}
+    for name, obj in (("mesh", plant), ("camera", camera), ("none", None)):
+        with bpy.context.temp_override(object=obj):
+            polls[name] = bpy.ops.sprune.prepare.poll()
+    result["poll"] = polls
+    result["timer registered"] = bpy.app.timers.is_registered(status.timer)
+    wm = FakeWindowManager(2)
+    steps = []
+    status.show("sprune: calibrating 'x'", 1, 2)
+    steps.append([status.deliver(wm), [w.workspace.texts[-1:] for w in wm.windows], list(wm.calls)])
+    steps.append([status.deliver(wm), len(wm.windows[0].workspace.texts), list(wm.calls)])
+    thread = threading.Thread(target=status.report, args=("reported from a thread",))
+    thread.start()
+    thread.join()
+    steps.append(list(status.state["messages"]))
+    status.show(None)
+    steps.append([status.deliver(wm), [w.workspace.texts[-1] for w in wm.windows], list(wm.calls),
+                  list(status.state["messages"])])
+    steps.append([status.deliver(wm), len(wm.windows[0].workspace.texts), list(wm.calls)])
+    result["status"] = steps
+    result["intervals"] = [status.INTERVAL, status.IDLE_INTERVAL]
+    return result
+
+
 case = job["case"]
 if case == "save":
     # Saved during the render (a handler after the add-on's, when the
@@ -110,6 +199,60 @@ if case == "save":
     bpy.data.objects["plant"].data.vertices[0].co.x += 0.01
     render("edited")
     out["cache"].append(sorted(os.listdir(cache)))
+    # The opacity fade: the stand-in is what the module prunes with
+    # fade="opacity" (every kept leaf at full size, each face's leaf's
+    # opacity an attribute), its material a copy of the plant's that reads
+    # it; the plant's material untouched and no copy left afterwards.
+    plant = bpy.data.objects["plant"]
+    leaf = bpy.data.materials.new("leaf")
+    leaf.use_nodes = True
+    plant.data.materials.append(leaf)
+    leaf_nodes = sorted(n.bl_idname for n in leaf.node_tree.nodes)
+    plant.sprune.fade = "OPACITY"
+    faded = {}
+
+    def check_fade(scene, *args):
+        import sprune
+        from sprune_blender import cache as addon_cache
+        (stand_in,) = addon.current.objects
+        mesh = stand_in.data
+        original = addon.current.moved[0][1]
+        arrays = addon_cache.mesh_arrays(original)
+        f = sprune.open(addon_cache.prepared_path(cache, addon_cache.content_key(arrays)))
+        view = addon.camera_view(scene)
+        record = addon.log[-1]["objects"]["plant"]["direct"][0]
+        pruned = f.prune(distance=record["distance"], fov=view["fov"], height=view["height"],
+                         **addon.prune_params(plant, scene))
+        by_area = f.prune(distance=record["distance"], fov=view["fov"], height=view["height"],
+                          **dict(addon.prune_params(plant, scene), fade="area"))
+        co = numpy.empty(3 * len(mesh.vertices), numpy.float32)
+        mesh.vertices.foreach_get("co", co)
+        opacity = numpy.empty(len(mesh.polygons), numpy.float32)
+        mesh.attributes["sprune_opacity"].data.foreach_get("value", opacity)
+        material = mesh.materials[0]
+        nodes = material.node_tree.nodes
+        mix = [n for n in nodes if n.bl_idname == "ShaderNodeMixShader"]
+        faded.update({
+            "u": pruned.u, "kept": pruned.kept,
+            "positions_equal": bool(numpy.array_equal(co, numpy.asarray(pruned.positions).ravel())),
+            "opacity_equal": bool(numpy.array_equal(opacity, numpy.asarray(pruned.opacity)[
+                numpy.asarray(pruned.face_element)])),
+            "opacity_range": [float(opacity.min()), float(opacity.max())],
+            "fading_faces": int((opacity < 1).sum()),
+            "scale_range": [float(numpy.min(pruned.scale)), float(numpy.max(pruned.scale))],
+            "area_scale_range": [float(numpy.min(by_area.scale)), float(numpy.max(by_area.scale))],
+            "area_fade_opacity": by_area.opacity is None,
+            "material": material.name,
+            "mix_from": [[link.from_node.bl_idname, getattr(link.from_node, "attribute_name", "")]
+                         for m in mix for link in m.inputs["Fac"].links],
+            "mix_to": [link.to_node.bl_idname for m in mix for link in m.outputs["Shader"].links]})
+    bpy.app.handlers.render_pre.append(check_fade)
+    render("opacity")
+    bpy.app.handlers.render_pre.remove(check_fade)
+    faded["after"] = {"materials": [m.name if m else None for m in plant.data.materials],
+                      "leaf_nodes": sorted(n.bl_idname for n in leaf.node_tree.nodes) == leaf_nodes,
+                      "copies_left": [m.name for m in bpy.data.materials if "(sprune" in m.name]}
+    out["fade"] = faded
 elif case == "bad":
     # Four bad inputs; each one message, the render goes on, nothing lost.
     plant = import_plant("plant")
@@ -161,7 +304,9 @@ elif case == "animation":
     # The camera recedes linearly from 8 to 8 + 2 (N - 1) units: each frame
     # pruned for its own distance.
     plant = import_plant("plant")
+    scene.render.use_lock_interface = False
     plant.sprune.enabled = True
+    out["ui"] = interface_checks(plant)
     scene.sprune_cache_dir = work
     bpy.context.view_layer.objects.active = plant
     out["prepare_operator"] = sorted(bpy.ops.sprune.prepare())  # before the render, which then finds the file

@@ -16,10 +16,15 @@ alternating), pruned against unpruned.
 a save during the render and after it keeps the original mesh and none of
 the stand-ins; bad input (a curve marked, a mesh with no faces, a missing
 cache folder, a read-only .blend folder) gives one message each and the
-render goes on unpruned; an animation (--frames, 3 in CTest) prunes each
+render goes on unpruned; an animation (--frames, 24 in CTest) prunes each
 frame for its own camera; --instances collection instances (200 in CTest),
 10 particles and 4 geometry-nodes instances, each at its own distance's u
-level, one mesh a level, and none of the plant's own leaves drawn.
+level, one mesh a level, and none of the plant's own leaves drawn. Also:
+the opacity fade (the stand-in is the module's fade='opacity' prune, its
+material a copy that reads the leaves' opacity, the plant's own material
+untouched); the preparation's progress, step by step (background mode's
+lines; the status bar's timer given a fake window manager); the panel
+drawn into a fake layout, and Prepare now's poll().
 
 --install BUILD_DIR (CTest: blender_addon_install): `cmake --install
 BUILD_DIR --prefix` a temporary folder, then Blender, told of that prefix's
@@ -182,6 +187,34 @@ def check_behaviour(a, path):
           "the cache: %s after a render, the same after another (nothing prepared), one more file after an "
           "edit; prepared 3 times (the first .blend, after.blend, the edit): %d" % (again, len(prepared)))
 
+    # The preparation's progress, as background mode shows it (a line per
+    # step; in the interface, the status bar: status.py): each of the three
+    # preparations its two steps, then done.
+    steps = [line for line in stdout.splitlines() if re.match(r"sprune: (preparing|calibrating) 'plant'", line)
+             or line.startswith("sprune: prepared and calibrated")]
+    want = ["sprune: preparing 'plant' (step 1 of 2)", "sprune: calibrating 'plant' (step 2 of 2)", "done"] * 3
+    check([("done" if l.startswith("sprune: prepared") else l) for l in steps] == want,
+          "the progress of each preparation at render time, step by step: %s" % steps)
+
+    fade = r["fade"]
+    check(fade["positions_equal"] and fade["opacity_equal"],
+          "the opacity fade: the stand-in's vertices and its faces' opacity are the module's fade='opacity' "
+          "prune (u %.3f, kept %d)" % (fade["u"], fade["kept"]))
+    check(0 < fade["opacity_range"][0] < 1 and fade["opacity_range"][1] == 1 and fade["fading_faces"] > 0,
+          "the opacity fade: opacity in %s, %d faces fading" % (fade["opacity_range"], fade["fading_faces"]))
+    check(fade["scale_range"][0] == fade["scale_range"][1] and fade["area_fade_opacity"]
+          and fade["area_scale_range"][0] < fade["area_scale_range"][1],
+          "the opacity fade: every kept leaf at one scale (%s), where the area fade's shrink (%s) and have no "
+          "opacity" % (fade["scale_range"], fade["area_scale_range"]))
+    check(fade["material"] == "leaf (sprune opacity fade)"
+          and fade["mix_from"] == [["ShaderNodeAttribute", "sprune_opacity"]]
+          and fade["mix_to"] == ["ShaderNodeOutputMaterial"],
+          "the opacity fade: the stand-in's material %s mixes by %s into %s"
+          % (fade["material"], fade["mix_from"], fade["mix_to"]))
+    check(fade["after"] == {"materials": ["leaf"], "leaf_nodes": True, "copies_left": []},
+          "after the opacity fade's render the plant has its own material, unchanged, and no copy is left: %s"
+          % fade["after"])
+
     r, stdout = results["bad"]
     said = messages(stdout)
     wanted = [("a curve", "is a curve, not a mesh"), ("no faces", "has no faces"),
@@ -207,6 +240,34 @@ def check_behaviour(a, path):
     check(r["mesh"][:3] == ["plant", 8000, 2000], "the plant's mesh is its own after it: %s" % r["mesh"])
 
     r, stdout = results["animation"]
+    ui = r["ui"]
+    check(ui["lock_interface"], "marking an object turns the render's Lock Interface on")
+    settings = ["enabled", "h", "transition", "fade", "kmax", "area", "contrast", "table", "bake",
+                "sprune_cache_dir"]
+    check(ui["panel mesh"] == [["prop", name, True] for name in settings] + [["operator", "sprune.prepare", True]],
+          "the panel of a mesh: its header's tick, every setting (each a property), Prepare now: %s"
+          % ui["panel mesh"])
+    check(ui["panel camera"] == [["prop", "enabled", True],
+                                 ["label", "Only meshes are pruned: this renders unpruned"]],
+          "the panel of a camera: its tick and why it is not pruned: %s" % ui["panel camera"])
+    check(ui["poll"] == {"mesh": True, "camera": False, "none": False}, "Prepare now's poll(): %s" % ui["poll"])
+    interval, idle = ui["intervals"]
+    shown, again, queued, cleared, idle_again = ui["status"]
+    text = shown[1][0][0] if shown[1][0] else ""
+    check(not ui["timer registered"] and shown[0] == interval and shown[1] == [[text], [text]]
+          and re.fullmatch(r"sprune: calibrating 'x' \(\d+ s\)", text) and shown[2] == [["begin", 0, 2], ["update", 1]],
+          "the status bar's timer (not registered in background): the text in each window's status bar, the "
+          "cursor's progress begun at step 2 of 2: %s" % shown)
+    check(again == [interval, 2, shown[2] + [["update", 1]]], "its next run updates them: %s" % again)
+    check(queued == ["reported from a thread"] and cleared == [idle, [None, None], again[2] + [["end"]], []]
+          and idle_again == [idle, 3, cleared[2]],
+          "a report from another thread waits for the timer; when the preparation ends the timer clears the "
+          "status bars and ends the progress, once: %s, %s, %s" % (queued, cleared, idle_again))
+    check(messages(stdout) == ["Warning: sprune: reported from a thread"],
+          "the timer puts the thread's message in Blender's report: %s" % messages(stdout))
+    steps = [line for line in stdout.splitlines() if re.match(r"sprune: (preparing|calibrating) 'plant'", line)]
+    check(steps == ["sprune: preparing 'plant' (step 1 of 2)", "sprune: calibrating 'plant' (step 2 of 2)"],
+          "Prepare now's progress, step by step: %s" % steps)
     prepared = [line for line in stdout.splitlines() if line.startswith("sprune: prepared and calibrated")]
     check(r["prepare_operator"] == ["FINISHED"] and len(prepared) == 1,
           "Prepare now: %s, and the animation's frames prepared nothing more (%d in all)"
@@ -282,7 +343,7 @@ def main():
     ap.add_argument("--cycles", action="store_true")
     ap.add_argument("--behaviour", action="store_true")
     ap.add_argument("--install")
-    ap.add_argument("--frames", type=int, default=3)
+    ap.add_argument("--frames", type=int, default=24)
     ap.add_argument("--instances", type=int, default=200)
     ap.add_argument("--work")
     a = ap.parse_args()

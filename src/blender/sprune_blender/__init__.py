@@ -47,7 +47,13 @@ class SpruneObjectSettings(bpy.types.PropertyGroup):
         description="The footprint z (pixel size over leaf size) at which half the leaves are pruned")
     transition: bpy.props.FloatProperty(
         name="Transition", default=DEFAULT_TRANSITION, min=0.0, max=0.5,
-        description="Half-size of the region over which leaves fade out (by area), as a fraction of u")
+        description="Half-size of the region over which leaves fade out, as a fraction of u")
+    fade: bpy.props.EnumProperty(
+        name="Fade", default="AREA",
+        items=[("AREA", "Area", "The leaves of the transition region shrink as they fade out"),
+               ("OPACITY", "Opacity", "Every kept leaf at its full size, the transition region's made "
+                "transparent: the render's materials are copies that mix in a Transparent BSDF")],
+        description="How the leaves of the transition region fade out (sprune render's --fade)")
     kmax: bpy.props.IntProperty(
         name="kmax", default=0, min=0,
         description="The most leaves a pixel sees; 0: Cycles' samples per pixel")
@@ -69,8 +75,23 @@ class SPRUNE_OT_report(bpy.types.Operator):
     message: bpy.props.StringProperty()
 
     def execute(self, context):
+        # Called from Python, an operator's reports are its caller's: printed
+        # (the console, in background mode), not put in the window's report.
         self.report({"WARNING"}, "sprune: " + self.message)
         return {"FINISHED"}
+
+    def invoke(self, context, event):
+        # A modal operator's reports go to the window manager's (the status
+        # bar, the Info editor): report from modal(), at once.
+        self.timer = context.window_manager.event_timer_add(0.01, window=context.window)
+        context.window_manager.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        context.window_manager.event_timer_remove(self.timer)
+        return self.execute(context)
 
 
 class SPRUNE_OT_prepare(bpy.types.Operator):
@@ -83,18 +104,13 @@ class SPRUNE_OT_prepare(bpy.types.Operator):
         return context.object is not None and context.object.type == "MESH"
 
     def modal(self, context, event):
+        # The status bar shows the progress (status.py's timer); this waits for the thread.
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
         work = self.work
         if work["thread"].is_alive():
-            stage, seconds = work["progress"]
-            context.workspace.status_text_set("sprune: %s '%s' (%.0f s)" % (
-                "preparing" if stage == "prepare" else "calibrating", work["name"], seconds))
-            context.window_manager.progress_update(1 if stage == "prepare" else 2)
             return {"RUNNING_MODAL"}
         context.window_manager.event_timer_remove(work["timer"])
-        context.window_manager.progress_end()
-        context.workspace.status_text_set(None)
         return self.finish(work)
 
     def finish(self, work):
@@ -106,7 +122,7 @@ class SPRUNE_OT_prepare(bpy.types.Operator):
 
     def execute(self, context):
         import threading
-        from . import cache
+        from . import cache, status
         obj = context.object
         depsgraph = context.evaluated_depsgraph_get()
         evaluated = obj.evaluated_get(depsgraph)
@@ -126,21 +142,21 @@ class SPRUNE_OT_prepare(bpy.types.Operator):
         key = cache.content_key(arrays)
         # What the preparing thread shares with the modal operator: plain
         # Python, never the operator (which Blender may free first).
-        work = {"name": obj.name, "path": cache.prepared_path(folder, key), "error": None,
-                "progress": ("prepare", 0.0)}
+        work = {"name": obj.name, "path": cache.prepared_path(folder, key), "error": None}
         if os.path.exists(work["path"]):
             self.report({"INFO"}, "sprune: '%s' is prepared: %s" % (obj.name, work["path"]))
             return {"FINISHED"}
 
         def prepare():
-            def progress(stage, seconds):
-                work["progress"] = (stage, seconds)
+            name = "'%s'" % work["name"]
             try:
-                cache.prepare(arrays, folder, key, "'%s'" % work["name"], progress)
+                cache.prepare(arrays, folder, key, name, status.preparing(name))
             except cache.Refused as e:
                 work["error"] = str(e)
             except Exception as e:  # reported, never raised into Blender's event loop
                 work["error"] = "%s: %s" % (type(e).__name__, e)
+            finally:
+                status.show(None)
 
         if bpy.app.background or context.window is None:  # no status bar to show it in
             prepare()
@@ -148,7 +164,6 @@ class SPRUNE_OT_prepare(bpy.types.Operator):
         work["thread"] = threading.Thread(target=prepare)
         work["thread"].start()
         self.work = work
-        context.window_manager.progress_begin(0, 3)
         work["timer"] = context.window_manager.event_timer_add(0.25, window=context.window)
         context.window_manager.modal_handler_add(self)
         return {"RUNNING_MODAL"}
@@ -178,6 +193,7 @@ class SPRUNE_PT_object(bpy.types.Panel):
         column.use_property_split = True
         column.prop(settings, "h")
         column.prop(settings, "transition")
+        column.prop(settings, "fade", expand=True)
         column.prop(settings, "kmax")
         corrections = column.column(heading="Corrections")
         corrections.prop(settings, "area")
@@ -199,13 +215,15 @@ def register():
         name="Cache folder", subtype="DIR_PATH", default="",
         description="Where the .sprune files go; empty: a folder beside the .blend")
     if sprune is not None:
-        from . import render
+        from . import render, status
         render.register()
+        status.register()
 
 
 def unregister():
     if sprune is not None:
-        from . import render
+        from . import render, status
+        status.unregister()
         render.unregister()
     del bpy.types.Scene.sprune_cache_dir
     del bpy.types.Object.sprune

@@ -14,7 +14,12 @@ back afterwards; while moved, the original mesh holds a fake user, so that
 nothing saved in between (an autosave) can drop it, and a save during the
 render (save_pre) puts everything back first and save_post redoes it.
 Instances share one pruned mesh per u level, u rounded up to 2^(-i / 4) as
-sprune's renderer does; the object itself is pruned at its own u."""
+sprune's renderer does; the object itself is pruned at its own u.
+
+Under the opacity fade every kept leaf is drawn at its full size, and the
+stand-ins' materials are per-render copies of the object's that mix in a
+Transparent BSDF by each leaf's opacity (a face attribute): Cycles'
+transparency then fades the leaves of the transition region."""
 import math
 import os
 
@@ -24,11 +29,12 @@ from mathutils import Vector
 
 import sprune
 
-from . import cache
+from . import cache, status
 
 U_LEVELS = 4  # levels of u per halving, sprune render's default instancing levels
 EMPTY_MESH = "sprune: hidden for the render"
 COLLECTION = "sprune: pruned for the render"
+OPACITY = "sprune_opacity"  # the stand-ins' face attribute under the opacity fade
 
 
 class Swap:
@@ -40,6 +46,7 @@ class Swap:
         self.collection = None
         self.meshes = []
         self.objects = []
+        self.materials = []  # the opacity fade's copies
         self.linked = False
 
 
@@ -56,10 +63,7 @@ def report(message):
     if message in reported:
         return
     reported.add(message)
-    try:
-        bpy.ops.sprune.report(message=message)
-    except Exception:  # no operator context (a render thread): the console only
-        print("sprune: " + message)
+    status.report(message)
 
 
 def camera_view(scene):
@@ -98,10 +102,11 @@ def local_distance(view, matrix, centre):
     return max(world, 1e-6) / max(scale, 1e-12)
 
 
-def build_mesh(pruned, name, source, color_name):
+def build_mesh(pruned, name, materials, color_name):
     """A Blender mesh of a pruned result: its faces (quads, triangles where
     the file repeats a corner), its corrected colours as a float point colour
-    attribute named as the source's colour attribute, the source's materials."""
+    attribute named as the source's colour attribute, under the opacity fade
+    each face's leaf's opacity (the face attribute OPACITY), and materials."""
     mesh = bpy.data.meshes.new(name)
     positions = np.ascontiguousarray(pruned.positions, np.float32)
     faces = np.asarray(pruned.faces)
@@ -120,10 +125,57 @@ def build_mesh(pruned, name, source, color_name):
     rgba[:, :3] = pruned.colors
     colour.data.foreach_set("color", rgba.ravel())
     mesh.color_attributes.active_color = colour
+    if fading(pruned):
+        opacity = mesh.attributes.new(OPACITY, "FLOAT", "FACE")
+        opacity.data.foreach_set("value", np.asarray(pruned.opacity)[np.asarray(pruned.face_element)])
     mesh.update()
-    for material in source.materials:
+    for material in materials:
         mesh.materials.append(material)
     return mesh
+
+
+def fading(pruned):
+    """Whether some of the pruned leaves fade by opacity (the opacity fade,
+    u < 1 and a transition region)."""
+    return pruned.opacity is not None and bool((np.asarray(pruned.opacity) < 1).any())
+
+
+def faded_material(material, swap):
+    """A copy of material (None: Cycles' default grey diffuse) whose
+    surface is mixed with a Transparent BSDF by the OPACITY attribute, kept
+    in swap for the render. A material without nodes becomes a diffuse of
+    its colour, as Cycles draws it."""
+    name = "%s (sprune opacity fade)" % (material.name if material is not None else "default")
+    copy = material.copy() if material is not None else bpy.data.materials.new(name)
+    copy.name = name
+    swap.materials.append(copy)
+    colour = tuple(material.diffuse_color) if material is not None else (0.8, 0.8, 0.8, 1.0)
+    fresh = not copy.use_nodes
+    copy.use_nodes = True
+    nodes, links = copy.node_tree.nodes, copy.node_tree.links
+    if fresh:
+        nodes.clear()
+    output = next((n for n in nodes if n.bl_idname == "ShaderNodeOutputMaterial" and n.is_active_output), None)
+    if output is None:
+        output = nodes.new("ShaderNodeOutputMaterial")
+        output.is_active_output = True
+    surface = output.inputs["Surface"]
+    if surface.links:
+        shader = surface.links[0].from_socket
+    else:
+        diffuse = nodes.new("ShaderNodeBsdfDiffuse")
+        diffuse.inputs["Color"].default_value = colour
+        shader = diffuse.outputs["BSDF"]
+    attribute = nodes.new("ShaderNodeAttribute")
+    attribute.attribute_type, attribute.attribute_name = "GEOMETRY", OPACITY
+    transparent = nodes.new("ShaderNodeBsdfTransparent")
+    mix = nodes.new("ShaderNodeMixShader")
+    links.new(attribute.outputs["Fac"], mix.inputs["Fac"])  # 0: transparent, 1: the material
+    links.new(transparent.outputs["BSDF"], mix.inputs[1])
+    links.new(shader, mix.inputs[2])
+    links.new(mix.outputs["Shader"], surface)
+    copy.blend_method = copy.shadow_method = "HASHED"  # EEVEE's stochastic transparency, as Cycles'
+    return copy
 
 
 def occurrences(scene, depsgraph, marked):
@@ -164,7 +216,7 @@ def prune_params(obj, scene):
     p = obj.sprune
     kmax = p.kmax if p.kmax > 0 else (scene.cycles.samples if hasattr(scene, "cycles") else 64)
     return {"h": p.h, "transition": p.transition, "kmax": float(kmax), "area": p.area,
-            "contrast": p.contrast, "table": p.table, "bake": p.bake}
+            "contrast": p.contrast, "table": p.table, "bake": p.bake, "fade": p.fade.lower()}
 
 
 def object_file(obj, depsgraph, scene):
@@ -184,7 +236,10 @@ def object_file(obj, depsgraph, scene):
     if not os.path.exists(path):
         if not os.access(folder, os.W_OK):
             raise cache.Refused("the cache folder %s is not writable" % folder)
-        cache.prepare(arrays, folder, key, "'%s'" % obj.name)
+        try:
+            cache.prepare(arrays, folder, key, "'%s'" % obj.name, status.preparing("'%s'" % obj.name))
+        finally:
+            status.show(None)
     try:
         return sprune.open(path), arrays["color_name"]
     except sprune.Error as e:
@@ -218,6 +273,13 @@ def apply(scene):
     marked = [obj for obj in marked if obj.type == "MESH"]
     found = occurrences(scene, depsgraph, marked)
     swap = current = Swap()  # current at once: whatever a failure leaves, restore() removes
+    faded = {}  # the opacity fade's copy of each material (by name; None: the default), for the frame
+
+    def faded_of(material):
+        key = material.name if material is not None else None
+        if key not in faded:
+            faded[key] = faded_material(material, swap)
+        return faded[key]
     frame = {"frame": scene.frame_current, "objects": {}}
     for obj in marked:
         if not found[obj.name]:
@@ -237,13 +299,20 @@ def apply(scene):
         record = {"direct": [], "instances": []}
         by_level = {}
         instances = [m for instance, m in found[obj.name] if instance]
+
+        def materials(pruned):
+            # The object's own, or under the opacity fade (where leaves fade) their faded copies.
+            if not fading(pruned):
+                return list(obj.data.materials)
+            return [faded_of(m) for m in (list(obj.data.materials) or [None])]
         try:
             for instance, matrix in found[obj.name]:
                 if instance:
                     continue
                 distance = local_distance(view, matrix, centre)
                 pruned = f.prune(distance=distance, fov=view["fov"], height=view["height"], **params)
-                stand_ins.append((build_mesh(pruned, obj.name + " pruned", obj.data, color_name), matrix))
+                stand_ins.append((build_mesh(pruned, obj.name + " pruned", materials(pruned), color_name),
+                                  matrix))
                 record["direct"].append({"u": pruned.u, "kept": pruned.kept, "total": pruned.total,
                                          "distance": distance, "z": pruned.z})
             if instances:
@@ -258,7 +327,7 @@ def apply(scene):
                         u_level = 2.0 ** (-level / U_LEVELS)
                         pruned = f.prune(u=u_level, **params)
                         by_level[level] = (build_mesh(pruned, "%s pruned, level %d" % (obj.name, level),
-                                                      obj.data, color_name), pruned)
+                                                      materials(pruned), color_name), pruned)
                     stand_ins.append((by_level[level][0], matrix))
                     record["instances"].append({"u": u, "level": level, "distance": distance,
                                                 "kept": by_level[level][1].kept})
@@ -281,7 +350,8 @@ def apply(scene):
             for index, slot in enumerate(obj.material_slots):
                 if slot.link == "OBJECT" and index < len(stand_in.material_slots):
                     stand_in.material_slots[index].link = "OBJECT"
-                    stand_in.material_slots[index].material = slot.material
+                    stand_in.material_slots[index].material = (
+                        faded_of(slot.material) if OPACITY in mesh.attributes else slot.material)
             swap.collection.objects.link(stand_in)
             swap.objects.append(stand_in)
         swap.meshes.extend({id(m): m for m, _ in stand_ins}.values())
@@ -335,6 +405,9 @@ def restore():
     for mesh in swap.meshes:
         if mesh.users == 0:
             bpy.data.meshes.remove(mesh)
+    for material in swap.materials:
+        if material.users == 0:
+            bpy.data.materials.remove(material)
 
 
 @bpy.app.handlers.persistent
