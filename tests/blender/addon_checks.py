@@ -284,6 +284,8 @@ elif case == "bad":
     out["shared"] = [bpy.data.objects["plant copy"].data.name, bpy.data.objects["plant"].data.use_fake_user,
                      bpy.data.objects["plant"].data.users]
     out["stand_ins_left"] = [o.name for o in bpy.data.objects if " (sprune)" in o.name]
+    out["bad_objects"] = [[o.name, o.data.name, len(o.data.vertices) if o.type == "MESH" else None]
+                          for o in (bpy.data.objects["a curve"], bpy.data.objects["no faces"])]
 elif case == "readonly":
     # The .blend in a folder this process may not write: its cache folder
     # cannot be made there.

@@ -232,6 +232,8 @@ def check_behaviour(a, path):
           "2 users: %s" % r["shared"])
     check(r["mesh"][1:] == [8000, 2000, r["mesh"][3]] and r["mesh"][0] == "plant" and not r["stand_ins_left"],
           "after the bad renders the plant's mesh is its own and no stand-in is left (%s)" % r["stand_ins_left"])
+    check(r["bad_objects"] == [["a curve", "a curve", None], ["no faces", "points", 3]],
+          "the curve and the mesh with no faces keep their own data: %s" % r["bad_objects"])
 
     r, stdout = results["readonly"]
     said = messages(stdout)
