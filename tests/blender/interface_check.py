@@ -11,9 +11,11 @@
 # renders (F12, in the render job's thread, as a user's render) and writes
 # OUT/interface.json and screenshots: panel.png (the Object properties'
 # sprune panel), preparing-1.png and preparing-2.png (the status bar while
-# the plant is prepared at render time), info.png (the Info editor: the
-# curve's message). interface.json: whether the status bar's timer ran with
-# the preparation's text during the render, and what the render pruned.
+# the plant is prepared at render time), then, after "Prepare now" on an
+# edited copy of the plant, prepare-now.png (the status bar meanwhile) and
+# info.png (the Info editor: the curve's message, Prepare now's report).
+# interface.json: whether the status bar's timer ran with the preparation's
+# text during the render and during Prepare now, and what the render pruned.
 import json
 import os
 import sys
@@ -52,7 +54,7 @@ scene.collection.objects.link(curve)
 curve.sprune.enabled = True
 scene.sprune_cache_dir = OUT
 seen = {"lock_interface": scene.render.use_lock_interface, "timer": bpy.app.timers.is_registered(status.timer),
-        "status_during_render": [], "rendered": False}
+        "status_during_render": [], "status_during_prepare_now": [], "rendered": False}
 bpy.app.handlers.render_post.append(lambda *a: seen.update(rendered=True))
 
 
@@ -95,9 +97,35 @@ def watch():
             shoot("preparing-%d" % len(seen["status_during_render"]))
         return 1.0
     if seen["rendered"]:
+        bpy.app.timers.register(prepare_now, first_interval=1.0)
+        return None
+    return 0.2
+
+
+def prepare_now():
+    copy = plant.copy()
+    copy.data = plant.data.copy()
+    copy.data.vertices[0].co.x += 0.01  # another mesh content: not prepared yet
+    copy.name = "plant 2"
+    scene.collection.objects.link(copy)
+    bpy.context.view_layer.objects.active = copy
+    win = window()
+    area = next(a for a in win.screen.areas if a.type == "VIEW_3D")
+    with bpy.context.temp_override(window=win, screen=win.screen, area=area):
+        seen["prepare_now"] = sorted(bpy.ops.sprune.prepare("INVOKE_DEFAULT"))
+    bpy.app.timers.register(watch_prepare_now, first_interval=0.5)
+
+
+def watch_prepare_now():
+    if status.state["shown"]:
+        seen["status_during_prepare_now"].append(status.status_text())
+        if len(seen["status_during_prepare_now"]) == 1:
+            shoot("prepare-now")
+        return 1.0
+    if seen["status_during_prepare_now"] and status.state["text"] is None:
         area = next(a for a in window().screen.areas if a.type == "VIEW_3D")
         area.type = "INFO"
-        bpy.app.timers.register(finish, first_interval=1.0)
+        bpy.app.timers.register(finish, first_interval=1.5)
         return None
     return 0.2
 
