@@ -316,7 +316,7 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
     calibration_table table;
     table.type_count = uint32_t(std::max<size_t>(1, info.types.size()));
     table.transition = float(params.transition);
-    table.footprints = {1, 2, 4, 8, 16, 32};
+    table.footprints = {0.25, 0.5, 1, 2, 4, 8, 16, 32};
     table.levels = {1};
     for (int l = 1; l <= 64; ++l) {
         double u = std::exp2(-0.5 * l);
@@ -329,7 +329,7 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
     // file without it (the sun table grows with their square, the file with
     // its elements; a table the file already has does not count). Never
     // fewer than 6: a file too small for even their table (the built-in
-    // plant under about 1,100 leaves, 190 KB) gets them anyway, as views
+    // plant under about 1,150 leaves, 210 KB) gets them anyway, as views
     // between fewer would interpolate too badly.
     int directions = params.directions;
     if (directions == 0) {
