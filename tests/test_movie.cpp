@@ -52,6 +52,42 @@ TEST(Movie, RejectsBadParameters) {
                   p.variants[1].name = "../x";
               }).find("folder name"),
               std::string::npos);
+    EXPECT_NE(message([](movie_params& p) { p.shutter = 1.5; }).find("shutter"), std::string::npos);
+    EXPECT_NE(message([](movie_params& p) { p.shutter = -0.1; }).find("shutter"), std::string::npos);
+    EXPECT_NE(message([](movie_params& p) {
+                  p.shutter = 0.5;
+                  p.camera_z = 5;
+              }).find("fixed camera"),
+              std::string::npos);
+}
+
+// Motion blur over half a frame: the plans (u per frame) are the frames'
+// own, as without it, while the camera's recession over the shutter changes
+// what the unpruned plant covers (its frames are blurred toward the next).
+TEST(Movie, ShutterBlursTheRecedingCameraAndKeepsThePlans) {
+    movie_params p;
+    p.dir = test_dir();
+    p.leaves = 2000;
+    p.frames = 4;
+    p.z_far = 8;
+    p.width = 32, p.height = 24, p.spp = 2;
+    p.strip_frames = 0;
+    p.write_frames = false;
+    p.video = false;
+    const movie_result still = make_recede_movie(p);
+    p.shutter = 0.5;
+    const movie_result blurred = make_recede_movie(p);
+    ASSERT_EQ(still.variants.size(), blurred.variants.size());
+    for (size_t i = 0; i < still.variants.size(); ++i) EXPECT_EQ(still.variants[i].u, blurred.variants[i].u);
+    ASSERT_EQ(still.reference_pixels.size(), 4u);
+    for (size_t f = 0; f < 4; ++f) {
+        SCOPED_TRACE(f);
+        // Receding over the shutter the plant shrinks: it covers less than at the shutter's opening.
+        EXPECT_LT(blurred.reference_pixels[f], still.reference_pixels[f]);
+        EXPECT_GT(blurred.reference_pixels[f], 0.5 * still.reference_pixels[f]);
+    }
+    EXPECT_NE(blurred.markdown.find("--shutter 0.5"), std::string::npos);
+    EXPECT_NE(blurred.markdown.find("motion blur"), std::string::npos);
 }
 
 // A small movie: 8 frames, tiny images, every file where it should be.

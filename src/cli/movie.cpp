@@ -51,6 +51,9 @@ void add_movie(CLI::App& command) {
     add_movie_flags(recede, *p, *no_video);
     recede->add_option("--z-near", p->z_near, "z of the first frame")->capture_default_str();
     recede->add_option("--z-far", p->z_far, "z of the last frame")->capture_default_str();
+    recede->add_option("--shutter", p->shutter,
+                       "motion blur: the shutter open for this fraction of a frame (0: none), the camera receding over it")
+        ->capture_default_str();
     recede->add_flag("--decompose", p->decompose,
                      "split each flicker into the camera's motion floor and the pruning step's change (one more "
                      "render a frame)");

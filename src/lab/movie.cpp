@@ -174,7 +174,11 @@ std::string markdown_text(const movie_params& p, const movie_result& r) {
               std::to_string(r.z.size()) + " frames evenly spaced in log z, ";
     md += std::to_string(p.width) + "x" + std::to_string(p.height) + " pixels, " + std::to_string(p.spp) + "x" +
           std::to_string(p.spp) + " samples per pixel (kmax = " + std::to_string(p.spp * p.spp) + "), h = " +
-          fmt("%g", p.h) + ", the same sample seed in every frame.\n\n";
+          fmt("%g", p.h) + ", the same sample seed in every frame" +
+          (p.shutter > 0 ? "; motion blur, the shutter open for " + fmt("%g", p.shutter) +
+                               " of a frame while the camera recedes (each frame's plan its own)"
+                         : "") +
+          ".\n\n";
     md += "- Pruned variants: the renderer's defaults (visible area, shaded contrast), their corrections from "
           "the plant's calibration table (as Figure 7 renders them; no unpruned pre-pass), measured in " +
           fmt("%.1f", r.calibration.seconds) + " s before the first frame.\n";
@@ -206,7 +210,8 @@ std::string markdown_text(const movie_params& p, const movie_result& r) {
           (fixed_camera ? "sweep -o " + p.dir + size + " --u-first " + fmt("%g", u_first) + " --u-last " +
                               fmt("%g", u_last) + " --camera-z " + fmt("%g", p.camera_z)
                         : "recede -o " + p.dir + size + " --z-near " + fmt("%g", p.z_near) + " --z-far " +
-                              fmt("%g", p.z_far) + (p.decompose ? " --decompose" : "")) +
+                              fmt("%g", p.z_far) + (p.shutter > 0 ? " --shutter " + fmt("%g", p.shutter) : "") +
+                              (p.decompose ? " --decompose" : "")) +
           "`.\n";
     if (!r.video_note.empty()) md += "\n" + r.video_note + "\n";
     return md;
@@ -256,6 +261,10 @@ void validate(const movie_params& p) {
     if (!(p.camera_z >= 0 && std::isfinite(p.camera_z)))
         throw error("movie: the camera's z must be a finite number > 0, or 0 for a receding camera (got " +
                     fmt("%g", p.camera_z) + ")");
+    if (!(p.shutter >= 0 && p.shutter <= 1))
+        throw error("movie: the shutter must be a fraction of a frame in [0, 1] (got " + fmt("%g", p.shutter) + ")");
+    if (p.camera_z > 0 && p.shutter > 0)
+        throw error("movie: a fixed camera does not move over the shutter (no shutter with a fixed camera)");
     if (p.camera_z > 0 && p.decompose)
         throw error("movie: a fixed camera has no motion to split off: its flicker is the step change (no decompose)");
     if (!p.variants.empty()) {
@@ -336,6 +345,14 @@ movie_result make_recede_movie(const movie_params& params) {
             auto render_variant = [&](double plan_z) {
                 render_scene scene = figure7_scene(view, camera_z, v.prune);
                 scene.settings.progress = false;
+                if (p.shutter > 0) {
+                    // The camera over the shutter: from this frame's distance toward
+                    // the next frame's, p.shutter of the way in log z.
+                    const double step = f + 1 < result.z.size() ? result.z[f + 1] / z : z / result.z[f - 1];
+                    const camera far = figure7_scene(view, z * std::pow(step, p.shutter), v.prune).cam;
+                    scene.motion.camera = {camera_key{0, scene.cam.position, scene.cam.look_at, scene.cam.fov_deg},
+                                           camera_key{1, far.position, far.look_at, far.fov_deg}};
+                }
                 render_object& o = scene.objects.front();
                 if (v.prune) o.view.z = plan_z;
                 o.params.transition = v.transition;

@@ -68,6 +68,11 @@ struct movie_params {
     // motion: movie_variant_result::step); the unpruned reference, the same
     // in every frame, is rendered once. 0: the camera recedes with the plan.
     double camera_z = 0;
+    // > 0: motion blur, the shutter open for this fraction of a frame: frame
+    // f's rays see the camera between its distance and the way to frame f + 1's
+    // that fraction along (in log z, as the frames are spaced; the last frame
+    // steps on as far). The plans stay each frame's own. Not with a fixed camera.
+    double shutter = 0;
 };
 // Throws error naming the parameter if any is out of range.
 void validate(const movie_params& params);
