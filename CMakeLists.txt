@@ -202,6 +202,16 @@ if(SPRUNE_TESTS)
       "PYTHONPATH=$<TARGET_FILE_DIR:sprune_python>;SPRUNE_CLI=$<TARGET_FILE:sprune_cli>;PYTHONDONTWRITEBYTECODE=1")
     add_dependencies(sprune_tests sprune_python)
   endif()
+  # sprune farm against a real single-node Slurm (munged, slurmctld and
+  # slurmd from Debian, started and stopped by the script): 2 frames in 4
+  # tiles against the one-process render, a task failing once resubmitted,
+  # one failing twice reported (about 20 s). Skipped where Slurm cannot run
+  # (not root, not installed); Release only: the sanitized build's programs
+  # run several times slower, and the suite's time is spent elsewhere.
+  if(NOT SPRUNE_SANITIZE)
+    add_test(NAME slurm_farm COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/slurm/run_farm_test.sh $<TARGET_FILE:sprune_cli>)
+    set_tests_properties(slurm_farm PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120 RUN_SERIAL TRUE)
+  endif()
   # sprune's PLY, OBJ and glTF through Blender's importers, and a Blender
   # tree through sprune (tests/blender): skipped where blender is absent.
   add_test(NAME blender_roundtrip

@@ -172,6 +172,13 @@ struct render_object {
     fade_mode fade = fade_mode::area;  // chunked objects fade by area only
 };
 
+// A rectangle of a frame's pixels: columns [x, x + width), rows [y, y + height).
+struct pixel_rect {
+    int x = 0, y = 0, width = 0, height = 0;
+    bool empty() const { return width <= 0 || height <= 0; }
+    bool operator==(const pixel_rect&) const = default;
+};
+
 struct render_settings {
     int spp = 8;          // m: m x m samples per pixel (kmax = m * m), >= 1
     uint64_t seed = 1;
@@ -198,6 +205,14 @@ struct render_settings {
     // onto the film) are the background without being traced; true traces
     // them anyway, for tests and timings that compare the two (same image).
     bool trace_every_pixel = false;
+    // Empty: the whole frame. Else only these pixels of the camera's frame
+    // are rendered (the image is the tile's size), the same bits as the
+    // whole frame's: pruning is planned for the whole frame, and objects
+    // that can neither be seen through the tile nor shadow what is seen
+    // through it are not loaded (render.h's render_stats::objects_skipped).
+    // Needs no calibration pre-passes (a file with a calibration table, or
+    // --calibration table); sprune/render/tile.h splits a frame into tiles.
+    pixel_rect tile;
 };
 
 // The camera at one frame. Frames are numbers (a key may sit between two

@@ -33,6 +33,8 @@ void add_flicker(CLI::App& command);
 void add_plot(CLI::App& command);
 void add_movie(CLI::App& command);  // `movie recede`
 void add_calibrate(CLI::App& command);
+void add_assemble(CLI::App& command);
+void add_farm(CLI::App& command);
 
 // Measures the calibration table of the .sprune file at `measured`, which
 // holds set (written with wp's order, seed and chunking), writes set with it

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <set>
 #include <utility>
 
@@ -12,6 +13,7 @@
 #include "sprune/file.h"
 #include "sprune/render/render.h"
 #include "sprune/render/sequence.h"
+#include "sprune/render/tile.h"
 #include "sprune/text_file.h"
 
 namespace sprune::cli {
@@ -27,7 +29,7 @@ constexpr enum_name<area_choice> area_names[] = {
 constexpr enum_name<bool> calibration_names[] = {{true, "table"}, {false, "measured"}};  // use_table
 
 struct render_flags {
-    std::string input, output, stats, frames;
+    std::string input, output, stats, frames, tile;
     prune_params params;
     view_spec view;
     int width = 0, spp = 8;
@@ -103,6 +105,10 @@ void print_summary(const render_stats& s, const std::string& output) {
     if (s.counted)
         std::printf("; counted k %.4g (effective %.4g) over %llu pixels", first.counted_k, first.effective_k,
                     (unsigned long long)first.counted_pixels);
+    if (!s.tile.empty())
+        std::printf("; tile %dx%d at %d,%d: %llu objects loaded, %llu skipped", s.tile.width, s.tile.height, s.tile.x,
+                    s.tile.y, (unsigned long long)(s.objects.size() - s.objects_skipped),
+                    (unsigned long long)s.objects_skipped);
     std::printf("; wrote %s\n", output.c_str());
 }
 
@@ -177,6 +183,9 @@ void add_render(CLI::App& command) {
                   "on: z from each object's effective footprint (pixel, circle of confusion, motion); off: "
                   "screen size alone")
         ->capture_default_str();
+    c->add_option("--tile", f->tile,
+                  "render only tile I of N (1-based; a near-square grid in reading order), the same pixels as the "
+                  "whole frame's; writes a sidecar IMAGE.json beside the image for sprune assemble");
     c->add_flag("--quiet", f->quiet, "no progress bars (they are drawn only on a terminal anyway)");
     c->add_option("--sun-dir", f->sun_dir, "direction toward the sun, x,y,z")->delimiter(',')->expected(3);
     c->add_option("--sun-color", f->sun_color, "sun colour, r,g,b")->delimiter(',')->expected(3);
@@ -303,12 +312,31 @@ void add_render(CLI::App& command) {
                 throw error(out + ": folder '" + parent + "' does not exist");
         }
 
+        // A tile: the same tile of every frame, each with its sidecar.
+        std::optional<tile_spec> tile;
+        std::string scene_hash;
+        if (c->count("--tile")) {
+            tile = parse_tile(f->tile);
+            tile_rect(scene.cam.width, scene.cam.height, *tile);  // the grid fits the frame, checked before rendering
+            scene_hash = scene_file_hash(f->input);
+        }
+
         // Each frame is rendered from scratch: the same image whichever
         // frames share the run (a farm's job may hold one). A still scene
         // is rendered as it is (no frame's seed).
         for (int64_t frame = range.first; frame <= range.last; ++frame) {
-            render_result r = render(named_frames || sequence.animated() ? sequence_frame(sequence, frame) : scene);
+            const bool of_frame = named_frames || sequence.animated();
+            render_scene shot = of_frame ? sequence_frame(sequence, frame) : scene;
+            if (tile) shot.settings.tile = tile_rect(shot.cam.width, shot.cam.height, *tile);
+            render_result r = render(shot);
             write_image(name(f->output, frame), r.img);
+            if (tile) {
+                const std::string image_path = name(f->output, frame);
+                tile_record record{*tile, shot.settings.tile, shot.cam.width, shot.cam.height, of_frame ? frame : 0,
+                                   shot.settings.seed, shot.settings.spp, scene_hash,
+                                   std::filesystem::path(image_path).filename().string()};
+                write_tile_record(tile_sidecar_path(image_path), record);
+            }
             if (!json_scene && !r.stats.objects.empty() && r.stats.objects.front().chunks == 0) {
                 const object_render_stats& o = r.stats.objects.front();
                 warn_if_pruned_whole(f->input, make_transition(o.u, scene.objects.front().params.transition),

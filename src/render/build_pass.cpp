@@ -224,6 +224,52 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
     return obj;
 }
 
+// The object's geometry's bounds, placed (at each step, moving), added to
+// world: the scale of the shadow rays' offset.
+void add_bounds(bounds3f& world, const loaded_object& o, const render_object& spec) {
+    const geometry& g = *o.geom;
+    const bool moving = !o.motion.empty();
+    if (o.instanced || moving) {
+        for (const auto& m : moving ? o.motion : std::vector<std::array<float, 12>>{spec.transform}) {
+            const bounds3f placed = affine{m}.apply(g.bounds);
+            if (!placed.empty()) world.add(placed.lo), world.add(placed.hi);
+        }
+    } else if (!g.bounds.empty()) {
+        world.add(g.bounds.lo), world.add(g.bounds.hi);
+    }
+}
+
+// A tile's pass: the shadow offset is the whole frame's, so world must also
+// hold the bounds of the objects the tile did not load. Only one whose
+// conservative reach (cull_for_tile's) leaves world can change it: that one
+// is loaded as the frame would load it, measured, and released at once.
+void add_culled_bounds(bounds3f& world, const render_scene& scene, const pass_layout& layout, header_cache& headers) {
+    auto inside = [&world](const bounds3f& b) {
+        return !world.empty() && b.lo.x >= world.lo.x && b.lo.y >= world.lo.y && b.lo.z >= world.lo.z &&
+               b.hi.x <= world.hi.x && b.hi.y <= world.hi.y && b.hi.z <= world.hi.z;
+    };
+    for (size_t i = 0; i < scene.objects.size(); ++i) {
+        const object_layout& ol = layout.objects[i];
+        if (!ol.culled || ol.reach.empty() || inside(ol.reach)) continue;
+        const render_object& spec = scene.objects[i];
+        object_layout frame = ol;
+        std::vector<std::unique_ptr<geometry>> owned;
+        const geometry* proto = nullptr;
+        if (ol.prototype >= 0) {
+            const prototype_spec& p = layout.prototypes[size_t(ol.prototype)];
+            prune_plan plan = p.plan;
+            plan.kept = p.frame_kept;
+            owned.push_back(load_geometry(headers.reader(p.file), plan, layout.objects[p.first_object].planned.params,
+                                          p.area_factor, {}, affine{}, scene.objects[p.first_object].fade));
+            proto = owned.back().get();
+        } else {
+            frame.planned.plan.kept = ol.frame_kept;
+        }
+        const loaded_object o = load_object(spec, scene, frame, headers, proto, owned);
+        add_bounds(world, o, spec);
+    }
+}
+
 // "1.23 M", "45.6 k", "789": a count for people.
 std::string count_text(uint64_t n) {
     char text[32];
@@ -282,19 +328,12 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
             const loaded_object& o = b.objects.back();
             const geometry& g = *o.geom;
             const bool moving = !o.motion.empty();
-            if (o.instanced || moving) {
-                // The geometry's bounds, placed (at each step, moving): enough for the shadow offset's scale.
-                for (const auto& m : moving ? o.motion : std::vector<std::array<float, 12>>{scene.objects[i].transform}) {
-                    const bounds3f placed = affine{m}.apply(g.bounds);
-                    if (!placed.empty()) world.add(placed.lo), world.add(placed.hi);
-                }
-            }
+            add_bounds(world, o, scene.objects[i]);
             if (o.instanced) {
                 ++b.instances;
             } else {
                 quads += g.prefix.faces.size();
                 b.elements_stored += o.stats.elements_loaded;
-                if (!moving && !g.bounds.empty()) world.add(g.bounds.lo), world.add(g.bounds.hi);
                 if ((own_bvh || moving) && !g.prefix.faces.empty()) {
                     own_scene[i] = int64_t(b.object_scenes.size());
                     auto& scene_of = b.object_scenes.emplace_back(std::make_unique<embree_scene>(device, own_compact));
@@ -306,6 +345,7 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
             loading.add(1);
         }
     }
+    if (layout.culled > 0) add_culled_bounds(world, scene, layout, headers);
     b.prototypes = layout.prototypes.size();
     for (const auto& g : b.geometries)
         b.vertex_bytes += g->positions.capacity() * sizeof(vec3f) + g->own_vertices.capacity() * sizeof(vertex) +
@@ -316,9 +356,17 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
         const file_info& info = reader->info();
         b.mapped_bytes += std::min(info.file_bytes, table_bytes(info) + reader->chunks_verified() * info.chunk_bytes);
     }
-    uint64_t flat_quads = 0;  // in the top-level BVH
-    for (size_t i = 0; i < b.objects.size(); ++i)
-        if (!b.objects[i].instanced && own_scene[i] < 0) flat_quads += b.objects[i].geom->prefix.faces.size();
+    uint64_t flat_quads = 0;  // in the top-level BVH; a tile's culled objects count as the frame holds them
+    for (size_t i = 0; i < b.objects.size(); ++i) {
+        if (b.objects[i].instanced || own_scene[i] >= 0) continue;
+        const object_layout& ol = layout.objects[i];
+        const bool held_apart = (own_bvh || !scene.objects[i].motion.empty()) && ol.frame_kept > 0;  // its own BVH in the frame
+        if (ol.culled && !held_apart && !scene.objects[i].chunks)
+            flat_quads += headers.reader(scene.objects[i].file)->prefix(ol.frame_kept).faces.size();
+        else
+            flat_quads += b.objects[i].geom->prefix.faces.size();
+    }
+    b.culled = layout.culled;
     const bool flat_compact = compact_for(flat_quads);
     b.compact = b.compact || flat_compact;
     b.rtc = std::make_unique<embree_scene>(device, flat_compact);

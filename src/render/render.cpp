@@ -146,6 +146,11 @@ void validate(const render_scene& scene) {
     check("prepass divisor", prepass_divisor_problem(s.prepass_divisor));
     if (s.threads < 0) throw error("threads must be >= 0");
     check("u levels", u_levels_problem(s.u_levels));
+    const pixel_rect& t = s.tile;
+    if (!t.empty() && (t.x < 0 || t.y < 0 || t.x + int64_t(t.width) > c.width || t.y + int64_t(t.height) > c.height))
+        throw error("tile " + std::to_string(t.width) + "x" + std::to_string(t.height) + " at " + std::to_string(t.x) +
+                    "," + std::to_string(t.y) + " is not inside the " + std::to_string(c.width) + "x" +
+                    std::to_string(c.height) + " frame");
     for (const render_object& o : scene.objects) {
         const view_spec& v = o.view;
         if (v.u != 0 && !(v.u > 0 && v.u <= 1)) throw error(o.file + ": u must be in (0, 1]");
@@ -180,6 +185,12 @@ render_result render(const render_scene& input) {
     // The memory budget, checked for every pass before anything is built:
     // the pre-pass's unpruned geometry is usually the largest.
     const bool calibrated = std::any_of(scene.objects.begin(), scene.objects.end(), needs_calibration);
+    if (calibrated && !s.tile.empty()) {
+        // The pre-passes measure the whole frame: a tile alone cannot.
+        const auto o = std::find_if(scene.objects.begin(), scene.objects.end(), needs_calibration);
+        throw error(o->file + ": a tile cannot measure the calibration pre-passes over the whole frame: give the "
+                    "file a calibration table (sprune calibrate), or render the frame whole");
+    }
     const uint64_t budget = s.memory_budget > 0 ? s.memory_budget : default_memory_budget();
     {
         header_cache headers;
@@ -404,16 +415,37 @@ render_result render(const render_scene& input) {
     start = clock_type::now();
     pass_sums sums;
     sums.resize(main_pass.objects);
-    pass_input in{&scene,         main_pass.rtc->get(), &main_pass.objects, scene.cam.width, scene.cam.height,
+    // A tile: its pixels, and around them the contrast window's reach (its
+    // local means need the neighbours the whole frame would give them).
+    const bool local_mean = main_pass.objects.size() == 1 && main_pass.objects[0].image_alpha < 1;
+    pixel_rect shot{0, 0, scene.cam.width, scene.cam.height};
+    if (!s.tile.empty()) {
+        const int halo = local_mean ? contrast_radius : 0;
+        shot.x = std::max(0, s.tile.x - halo), shot.y = std::max(0, s.tile.y - halo);
+        shot.width = std::min(scene.cam.width, s.tile.x + s.tile.width + halo) - shot.x;
+        shot.height = std::min(scene.cam.height, s.tile.y + s.tile.height + halo) - shot.y;
+    }
+    pass_input in{&scene,         main_pass.rtc->get(), &main_pass.objects, shot.width, shot.height,
                   false,          s.count_elements,     main_pass.shadow_epsilon};
-    progress_bar bar(progress_out, "rendering", uint64_t(scene.cam.height));
+    in.x0 = shot.x, in.y0 = shot.y;
+    progress_bar bar(progress_out, "rendering", uint64_t(shot.height));
     if (progress_out) in.progress = &bar;
     arena.execute([&] { result.img = render_pass(in, sums); });
     bar.finish();
     device.check("rendering");
-    if (main_pass.objects.size() == 1 && main_pass.objects[0].image_alpha < 1)
-        contrast_about_local_mean(result.img, main_pass.objects[0].image_alpha, miss);
+    if (local_mean) contrast_about_local_mean(result.img, main_pass.objects[0].image_alpha, miss);
+    if (!s.tile.empty() && !(shot == s.tile)) {
+        image tile(s.tile.width, s.tile.height);
+        tile.opaque = result.img.opaque;
+        for (int y = 0; y < tile.height; ++y)
+            std::copy(result.img.pixel(s.tile.x - shot.x, s.tile.y - shot.y + y),
+                      result.img.pixel(s.tile.x - shot.x, s.tile.y - shot.y + y) + 4 * size_t(tile.width),
+                      tile.pixel(0, y));
+        result.img = std::move(tile);
+    }
     st.render_seconds = seconds_since(start);
+    st.tile = s.tile;
+    st.objects_skipped = main_pass.culled;
 
     for (size_t o = 0; o < main_pass.objects.size(); ++o) {
         object_render_stats os = main_pass.objects[o].stats;

@@ -86,11 +86,18 @@ struct prototype_spec {
     uint64_t first_object = 0;  // the first instance's index (its spec gives the params)
     double area_factor = 1;     // the further area factor of its kept elements (the key's)
     uint64_t instances = 0;
+    uint64_t frame_kept = 0;  // a tile's pass: what the frame keeps (plan.kept is 0 where no instance is loaded)
 };
 struct object_layout {
     object_plan planned;  // instances: planned.plan is the prototype's
     int64_t prototype = -1;  // >= 0: an instance of pass_layout::prototypes[prototype]
     double alpha = 1;        // instances: the albedo contrast alpha applied per hit
+    // A tile's pass (render_settings::tile): the object can neither be seen
+    // through the tile nor shadow what is; planned.plan.kept is then 0 and
+    // frame_kept what the whole frame keeps.
+    bool culled = false;
+    uint64_t frame_kept = 0;
+    bounds3f reach;  // a tile's pass: where the object's kept geometry can be, at most (world space)
 };
 struct pass_layout {
     std::vector<object_layout> objects;
@@ -103,9 +110,16 @@ struct pass_layout {
     // they all keep plus one object's scratch.
     bool own_bvh = false;
     bool own_compact = false;  // those BVHs compact (from the flattened objects' planned quads)
+    uint64_t culled = 0;       // a tile's pass: the objects not loaded (object_layout::culled)
 };
 struct header_cache;
 pass_layout layout_pass(const render_scene& scene, pass_kind pass, header_cache& headers);
+
+// A tile's pass: marks the objects that cannot matter to the tile's pixels
+// culled (tile_cull.cpp). Decided from the headers, the plans and the
+// largest distance a kept element's vertex can move from its pivot; the
+// layout's other decisions (instancing, BVHs) stay the whole frame's.
+void cull_for_tile(const render_scene& scene, pass_layout& layout, header_cache& headers);
 
 // What a chunked object's chunks are pruned for: the camera and its transform (pass_layout.cpp).
 chunk_view chunk_view_of(const render_object& spec, const render_scene& scene);

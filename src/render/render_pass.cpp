@@ -26,56 +26,6 @@ struct pixel_rng {
     float next() { return bits.next_float(); }  // uniform in [0, 1)
 };
 
-// The camera's film: a ray direction for each position on it, and with a
-// thin lens, a ray through each point of the lens too.
-struct camera_frame {
-    vec3f origin, forward, right, up;
-    float tan_half_y, tan_half_x;
-    float lens_radius, focus;
-    int width, height;
-
-    camera_frame(const camera& c, int w, int h) : width(w), height(h) {
-        origin = c.position;
-        forward = normalize(c.look_at - c.position);
-        right = normalize(cross(forward, c.up));
-        up = cross(right, forward);
-        tan_half_y = float(std::tan(c.fov_deg * std::numbers::pi / 360));
-        tan_half_x = tan_half_y * float(w) / float(h);
-        lens_radius = float(c.lens_radius);
-        focus = float(c.focus());
-    }
-    // Film position in pixels, (0, 0) the top left corner.
-    vec3f direction(float px, float py) const {
-        float sx = (2 * px / float(width) - 1) * tan_half_x;
-        float sy = (1 - 2 * py / float(height)) * tan_half_y;
-        return normalize(forward + right * sx + up * sy);
-    }
-    // The ray through film position (px, py) and the lens at (lx, ly) of the
-    // unit disc: from that point of the lens toward where the pinhole ray
-    // meets the plane in focus, so that the plane is sharp and a point at
-    // depth d spreads over 2 lens_radius |1/d - 1/focus| of the film's
-    // tangent units (camera::lens_radius).
-    void ray(float px, float py, float lx, float ly, vec3f& org, vec3f& dir) const {
-        dir = direction(px, py);
-        org = origin;
-        if (!(lens_radius > 0)) return;
-        const vec3f in_focus = origin + dir * (focus / dot(dir, forward));
-        org = origin + (right * lx + up * ly) * lens_radius;
-        dir = normalize(in_focus - org);
-    }
-    // The inverse of direction(): the film position (px, py) of a point in
-    // front of the camera; false where it is not in front by more than float
-    // error, or its position is not finite.
-    bool film_position(vec3f p, float& px, float& py) const {
-        const vec3f d = p - origin;
-        const float depth = dot(d, forward);
-        if (!(depth > 1e-6f * std::max(1.0f, length(d)))) return false;
-        px = (dot(d, right) / depth / tan_half_x + 1) * 0.5f * float(width);
-        py = (1 - dot(d, up) / depth / tan_half_y) * 0.5f * float(height);
-        return std::isfinite(px) && std::isfinite(py);
-    }
-};
-
 // A point of the unit square to the unit disc, preserving area and keeping
 // a stratum of the square a compact patch of the disc (the concentric map of
 // Shirley and Chiu): the lens samples stay stratified.
@@ -206,8 +156,8 @@ image render_pass(const pass_input& in, pass_sums& totals) {
         for (int y = range.begin(); y < range.end(); ++y) {
             pass_sums& row = rows[size_t(y)];
             for (int x = 0; x < in.width; ++x) {
-                const int fx = in.stride == 1 ? x : std::min(scene.cam.width - 1, (x / 2) * in.stride + offset + x % 2);
-                const int fy = in.stride == 1 ? y : y * in.stride + offset;
+                const int fx = in.stride == 1 ? in.x0 + x : std::min(scene.cam.width - 1, (x / 2) * in.stride + offset + x % 2);
+                const int fy = in.stride == 1 ? in.y0 + y : y * in.stride + offset;
                 pixel_rng rng(scene.settings.seed,
                               uint64_t(fy) * uint64_t(frame.width) + uint64_t(fx));
                 vec3f sum{};

@@ -8,7 +8,9 @@
 #include <algorithm>
 #include <array>
 #include <cstdint>
+#include <cmath>
 #include <memory>
+#include <numbers>
 #include <vector>
 
 #include "embree_scene.h"
@@ -19,6 +21,56 @@
 #include "sprune/render/render.h"
 
 namespace sprune::render_detail {
+
+// The camera's film: a ray direction for each position on it, and with a
+// thin lens, a ray through each point of the lens too.
+struct camera_frame {
+    vec3f origin, forward, right, up;
+    float tan_half_y, tan_half_x;
+    float lens_radius, focus;
+    int width, height;
+
+    camera_frame(const camera& c, int w, int h) : width(w), height(h) {
+        origin = c.position;
+        forward = normalize(c.look_at - c.position);
+        right = normalize(cross(forward, c.up));
+        up = cross(right, forward);
+        tan_half_y = float(std::tan(c.fov_deg * std::numbers::pi / 360));
+        tan_half_x = tan_half_y * float(w) / float(h);
+        lens_radius = float(c.lens_radius);
+        focus = float(c.focus());
+    }
+    // Film position in pixels, (0, 0) the top left corner.
+    vec3f direction(float px, float py) const {
+        float sx = (2 * px / float(width) - 1) * tan_half_x;
+        float sy = (1 - 2 * py / float(height)) * tan_half_y;
+        return normalize(forward + right * sx + up * sy);
+    }
+    // The ray through film position (px, py) and the lens at (lx, ly) of the
+    // unit disc: from that point of the lens toward where the pinhole ray
+    // meets the plane in focus, so that the plane is sharp and a point at
+    // depth d spreads over 2 lens_radius |1/d - 1/focus| of the film's
+    // tangent units (camera::lens_radius).
+    void ray(float px, float py, float lx, float ly, vec3f& org, vec3f& dir) const {
+        dir = direction(px, py);
+        org = origin;
+        if (!(lens_radius > 0)) return;
+        const vec3f in_focus = origin + dir * (focus / dot(dir, forward));
+        org = origin + (right * lx + up * ly) * lens_radius;
+        dir = normalize(in_focus - org);
+    }
+    // The inverse of direction(): the film position (px, py) of a point in
+    // front of the camera; false where it is not in front by more than float
+    // error, or its position is not finite.
+    bool film_position(vec3f p, float& px, float& py) const {
+        const vec3f d = p - origin;
+        const float depth = dot(d, forward);
+        if (!(depth > 1e-6f * std::max(1.0f, length(d)))) return false;
+        px = (dot(d, right) / depth / tan_half_x + 1) * 0.5f * float(width);
+        py = (1 - dot(d, up) / depth / tan_half_y) * 0.5f * float(height);
+        return std::isfinite(px) && std::isfinite(py);
+    }
+};
 
 // A pruned prefix of a file, ready for Embree: a flattened object's own
 // (world space), or a prototype shared by instances (object space).
@@ -163,6 +215,8 @@ struct pass_input {
     // full-frame columns stride i + stride / 2 and the one after it).
     int stride = 1;
     progress_bar* progress = nullptr;  // counts rows done
+    // stride 1: the pass's pixel (0, 0) is the frame's (x0, y0) (a tile's corner).
+    int x0 = 0, y0 = 0;
 };
 
 // Shoots a pass: its image, and what it adds up added to totals (render_pass.cpp).
@@ -178,6 +232,7 @@ struct built_pass {
     float shadow_epsilon = 0;
     uint64_t vertex_bytes = 0, mapped_bytes = 0;  // measured: the vertex copies, the file bytes touched
     uint64_t prototypes = 0, instances = 0, elements_stored = 0;
+    uint64_t culled = 0;  // a tile's pass: the objects not loaded (cull_for_tile)
 };
 
 // Loads a pass's objects as layout_pass places them and builds the Embree

@@ -77,7 +77,10 @@ std::string stats_json(const render_stats& s) {
               {"elements_stored", s.elements_stored},
               {"spp", s.spp},
               {"width", s.width},
-              {"height", s.height}};
+              {"height", s.height},
+              {"objects_loaded", s.objects.size() - s.objects_skipped},
+              {"objects_skipped", s.objects_skipped}};
+    if (!s.tile.empty()) j["tile"] = {s.tile.x, s.tile.y, s.tile.width, s.tile.height};
     // The first object's plan at the top level (the one-object case's keys).
     const object_render_stats first = s.objects.empty() ? object_render_stats{} : s.objects.front();
     for (const char* key : {"u", "alpha", "k", "k1", "z", "kmax"}) j[key] = object(first)[key];

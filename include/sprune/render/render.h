@@ -113,7 +113,11 @@ struct render_stats {
     uint64_t prototypes = 0, instances = 0, elements_stored = 0;
     bool compact = false;  // the image's scene was built with RTC_SCENE_FLAG_COMPACT
     bool counted = false;  // count_elements was on: counted_k and counted_pixels are meaningful
-    int spp = 0, width = 0, height = 0;
+    int spp = 0, width = 0, height = 0;  // the frame's size (a tile's image is the tile's)
+    // A tile's render (render_settings::tile): its rectangle, and the
+    // objects not loaded because they cannot matter to it (empty, 0: the frame).
+    pixel_rect tile;
+    uint64_t objects_skipped = 0;
 };
 
 struct render_result {
