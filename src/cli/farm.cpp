@@ -31,7 +31,10 @@ void add_farm(CLI::App& command) {
     c->add_option("--cpus-per-task", p->cpus_per_task, "CPUs a task asks for; its render uses as many threads")
         ->capture_default_str();
     c->add_option("--time", p->time_limit, "a task's time limit, as sbatch --time takes it (default: the partition's)");
-    c->add_option("--sbatch-arg", p->sbatch_args, "a further sbatch argument for every job (repeat for more), e.g. --sbatch-arg=--qos=low");
+    c->add_option("--sbatch-arg", p->sbatch_args,
+                  "a further sbatch argument for every job, one a flag (repeat it for more), e.g. --sbatch-arg=--qos=low")
+        ->expected(1)
+        ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
     c->add_option("--sprune", p->sprune, "the sprune program the tasks run, as the nodes see it (default: this one)");
     c->add_option("--format", p->format, "the frames' format: png or exr")->capture_default_str();
     c->add_option("--retries", p->retries, "times a failed task is resubmitted")->capture_default_str();
