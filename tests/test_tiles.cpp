@@ -98,8 +98,9 @@ TEST(Tiles, GridIsNearSquareAndCoversTheFrameOnce) {
     EXPECT_EQ(grid_for(1280, 720, 2).columns, 2);  // side by side: 640 x 720 is nearer square than 1280 x 360
     EXPECT_EQ(grid_for(100, 1000, 2).rows, 2);
     EXPECT_EQ(grid_for(64, 48, 7).columns, 7);  // prime: a row of them
-    for (auto [w, h] : {std::pair{64, 48}, {1280, 720}, {33, 17}, {5, 5}})
+    for (const std::pair<int, int>& size : {std::pair{64, 48}, {1280, 720}, {33, 17}, {5, 5}})
         for (int n : {1, 2, 3, 4, 5, 6, 12, 16, 25}) {
+            const int w = size.first, h = size.second;  // not a structured binding: lambdas capture these
             if (grid_for(w, h, n).columns > w || grid_for(w, h, n).rows > h) {
                 EXPECT_NE(error_message([&] { tile_rect(w, h, {1, n}); }).find("cannot hold"), std::string::npos);
                 continue;
@@ -116,14 +117,17 @@ TEST(Tiles, GridIsNearSquareAndCoversTheFrameOnce) {
         }
 }
 
-// Pruned, varied, shadowed plants: 4 tiles (a grid) and 3 tiles (a row of
-// columns) give the whole frame's bits, with a background and without.
+// Pruned, shadowed plants, varied (each its own geometry) or not (instances
+// of shared prototypes): 4 tiles (a grid) and 3 tiles (a row of columns)
+// give the whole frame's bits, with a background and without.
 TEST(Tiles, AssembledTilesAreTheWholeFramesBits) {
     temp_dir dir("tiles-bits");
     const std::string file = plant_file(dir, 3000);
     for (bool background : {false, true}) {
         render_scene scene = row_of_plants(file, 5, 5, {0.4f, -0.3f, 1});
         if (background) scene.settings.background = vec3f{0.3f, 0.4f, 0.6f};
+        if (background)  // the second round instanced
+            for (render_object& o : scene.objects) o.variation = {};
         const render_result full = render(scene);
         const image& whole = full.img;
         // Something to get right: plants on screen, pruned, in shadow and in sun.
@@ -135,6 +139,7 @@ TEST(Tiles, AssembledTilesAreTheWholeFramesBits) {
         expect_same_bits(render_in_tiles(scene, 4, &skipped), whole);
         expect_same_bits(render_in_tiles(scene, 3), whole);
         EXPECT_GT(skipped, 0u) << "some plant should lie outside some tile";
+        EXPECT_EQ(full.stats.prototypes > 0, background) << "varied: flattened; not varied: instanced";
     }
 }
 
