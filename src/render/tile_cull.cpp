@@ -4,7 +4,9 @@
 //   (a) its bounds meet the tile's frustum (camera rays can hit it), or
 //   (b) its bounds, swept away from the sun, meet the region where (a)'s
 //       objects can be hit: the frustum and the box around (a)'s bounds
-//       (it can then stand between a hit and the sun).
+//       (it can then stand between a hit and the sun); the sweep is cut to
+//       the stretch that stays in that box before it is tested against the
+//       frustum's planes.
 // Both tests are conservative (a plane that separates, a slab test), so a
 // culled object cannot change a pixel: the tile is the frame's, bit for bit.
 //
@@ -63,22 +65,26 @@ std::vector<plane> tile_frustum(const render_scene& scene) {
     return planes;
 }
 
-// Whether the box, swept along `away` (t >= 0; zero vector: not swept), lies
-// wholly outside one of the planes.
-bool separated(const bounds3f& box, dvec away, const std::vector<plane>& planes) {
+// Whether the box, moved along `away` by every t in [t0, t1] (away zero: not
+// moved), lies wholly outside one of the planes. Its distance to a plane is
+// linear in t: the least is at t0 or t1.
+bool separated(const bounds3f& box, dvec away, double t0, double t1, const std::vector<plane>& planes) {
     for (const plane& p : planes) {
         double least = INFINITY;
         for (int k = 0; k < 8; ++k) least = std::min(least, dot(p.n, minus(of(box.corner(k)), p.origin)));
+        const double along = dot(p.n, away);
+        least += along >= 0 ? t0 * along : (std::isinf(t1) ? -INFINITY : t1 * along);
         // A little slack for the float error of the corners and the rays.
         const double slack = 1e-6 * (std::fabs(dot(p.n, minus(of(box.center()), p.origin))) + 1e-9);
-        if (least > slack && dot(p.n, away) >= 0) return true;
+        if (least > slack) return true;
     }
     return false;
 }
 
-// Whether the box swept along away (t >= 0) meets the box target (slabs).
-bool sweep_meets(const bounds3f& box, dvec away, const bounds3f& target) {
-    double t0 = 0, t1 = INFINITY;
+// The t >= 0 for which the box moved along away by t meets the box target
+// (slabs): false where there are none, else [t0, t1].
+bool sweep_meets(const bounds3f& box, dvec away, const bounds3f& target, double& t0, double& t1) {
+    t0 = 0, t1 = INFINITY;
     const double lo[3] = {box.lo.x, box.lo.y, box.lo.z}, hi[3] = {box.hi.x, box.hi.y, box.hi.z};
     const double tlo[3] = {target.lo.x, target.lo.y, target.lo.z}, thi[3] = {target.hi.x, target.hi.y, target.hi.z};
     const double d[3] = {away.x, away.y, away.z};
@@ -169,12 +175,16 @@ void cull_for_tile(const render_scene& scene, pass_layout& layout, header_cache&
     std::vector<bool> keep(n, false);
     bounds3f seen;  // around the objects camera rays can hit
     for (size_t i = 0; i < n; ++i) {
-        keep[i] = !cullable[i] || (!world[i].empty() && !separated(world[i], {}, frustum));
+        keep[i] = !cullable[i] || (!world[i].empty() && !separated(world[i], {}, 0, 0, frustum));
         if (keep[i] && !world[i].empty()) seen.add(world[i].lo), seen.add(world[i].hi);
     }
-    for (size_t i = 0; i < n; ++i)
+    // A shadow ray leaves a hit p toward the sun and meets the object at q:
+    // p = q + s away, s >= 0, and p lies in the frustum and in `seen`.
+    for (size_t i = 0; i < n; ++i) {
+        double t0 = 0, t1 = 0;
         if (!keep[i] && !world[i].empty() && !seen.empty())
-            keep[i] = sweep_meets(world[i], away, seen) && !separated(world[i], away, frustum);
+            keep[i] = sweep_meets(world[i], away, seen, t0, t1) && !separated(world[i], away, t0, t1, frustum);
+    }
 
     std::vector<bool> prototype_used(layout.prototypes.size(), false);
     for (prototype_spec& p : layout.prototypes) p.frame_kept = p.plan.kept;
