@@ -5,7 +5,9 @@
 # ends. A tiny landscape's 2 frames in 4 tiles each are farmed and assembled,
 # and each frame must be byte-identical to the one-process render; then one
 # task is made to fail once (a wrapper program in place of sprune), and must
-# be resubmitted once, reported, and the frames still identical.
+# be resubmitted once, reported, and the frames still identical; one that
+# always fails must end the farm with an error naming it; and whole frames
+# (no tiles) are farmed without an assembly.
 #
 # usage: run_farm_test.sh SPRUNE   (exit 77, ctest's skip, where Slurm cannot run here)
 set -uo pipefail
@@ -145,3 +147,11 @@ fi
 grep -q "task 1 (frame 1, tile 2/4) failed 2 times" "$work/farm3.out" || { cat "$work/farm3.out"; fail "the final failure was not reported"; }
 echo "ok: a task failing twice ends the farm with its name ($(( $(date +%s) - start )) s in all)"
 
+
+# Whole frames: a task a frame, no tiles and no assembly.
+"$sprune" farm "$json" --frames 1-2 -o "$work/farm4" --poll 0.5 >"$work/farm4.out" 2>&1 ||
+    { cat "$work/farm4.out"; fail "sprune farm of whole frames failed"; }
+grep -q "submitted 2 render tasks" "$work/farm4.out" || fail "farm did not submit a task a frame"
+grep -q "assembly" "$work/farm4.out" && fail "an assembly was submitted for whole frames"
+check_frames "$work/farm4"
+echo "ok: whole frames farmed, byte-identical ($(( $(date +%s) - start )) s in all)"
