@@ -12,12 +12,13 @@
 //
 // An object's bounds are its file's bounds grown by what pruning and
 // variation can move a kept element's vertex: area scaling s (at most
-// s_max times the object's area factors) moves it at most max(s, 1) R from
-// its pivot, R the largest pivot-to-vertex distance among the kept elements
-// (measured over the file's kept prefix, once a file); jitter moves the
-// pivot by at most jitter sqrt(largest area), and the wind bend moves a
-// vertex at most bend h across and bend^2 h / 2 down (variation.cpp, h the
-// file's height). Objects with exact area (its factors are known only once
+// s_max times the object's area factors) moves it at most |s - 1| R, R the
+// largest pivot-to-vertex distance among the kept elements (measured over
+// the file's kept prefix, once a file); jitter turns it about its pivot by
+// at most jitter pi / 4 and moves the pivot by at most jitter sqrt(largest
+// area), and the wind bend moves a vertex at most bend h across and
+// bend^2 h / 2 down (variation.cpp, h the file's height). An unpruned,
+// unvaried object (a ground) keeps its file's bounds. Objects with exact area (its factors are known only once
 // loaded) and chunked objects are never culled, nor is anything when the
 // camera has a lens or moves (its rays no longer share an origin).
 #include <algorithm>
@@ -157,8 +158,13 @@ void cull_for_tile(const render_scene& scene, pass_layout& layout, header_cache&
             }
         }
         for (double f : ol.planned.plan.type_factor) factor *= std::max(1.0, f);
+        // A vertex v of an element pivoted at p moves to p + S (v - p), |S| at
+        // most max(factor, 1): by at most |factor - 1| R. The jitter then turns
+        // it about p by at most jitter pi / 4 and moves p by jitter sqrt(area).
         const double height = double(b.hi.z - b.lo.z);
-        const double grow = 1.001 * (std::max(1.0, factor) * r.radius + spec.variation.jitter * std::sqrt(r.area)) +
+        const double jitter = spec.variation.jitter;
+        const double grow = 1.001 * (std::fabs(factor - 1) * r.radius +
+                                     jitter * (std::sqrt(r.area) + 0.7854 * std::max(1.0, factor) * r.radius)) +
                             1e-6 * double(length(b.extent()));
         const double across = spec.variation.bend * height, down = 0.5 * spec.variation.bend * spec.variation.bend * height;
         b.lo = b.lo - vec3f{float(grow + across), float(grow + across), float(grow + down)};
