@@ -33,6 +33,9 @@ void fake_sbatch(const temp_dir& dir) {
                        "n=$(wc -l < '" + (dir / "sbatch.args") + "')\n"
                        "echo $((100 + n))\n");
     ::chmod(script.c_str(), 0755);
+    // And a scontrol that says the cluster takes arrays of at most 5 tasks.
+    write_file(dir / "bin/scontrol", "#!/bin/sh\necho 'MaxArraySize            = 5'\n");
+    ::chmod((dir / "bin/scontrol").c_str(), 0755);
 }
 
 }  // namespace
@@ -47,21 +50,26 @@ TEST(Farm, SubmitsAnArrayAndADependentAssembly) {
             "--mem-per-task 2G --cpus-per-task 3 --detach",
         dir, (dir / "bin") + ":/usr/bin:/bin");
     ASSERT_EQ(r.code, 0) << r.err;
-    EXPECT_NE(r.out.find("submitted 8 render tasks as job array 101"), std::string::npos) << r.out;
-    EXPECT_NE(r.out.find("submitted the assembly as job 102, after job 101"), std::string::npos) << r.out;
-    EXPECT_NE(r.out.find("scancel 101 102"), std::string::npos) << r.out;
+    // 8 tasks in arrays of at most 5 (MaxArraySize): tasks 0-4 and 5-7, the
+    // second's indices 0-2 offset by 5 (the script's argument).
+    EXPECT_NE(r.out.find("submitted 8 render tasks as job arrays 101, 102"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("submitted the assembly as job 103, after jobs 101, 102"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("scancel 101 102 103"), std::string::npos) << r.out;
     const std::vector<std::string> calls = split(slurp(dir / "sbatch.args"), '\n');
-    ASSERT_GE(calls.size(), 2u);
-    const std::string& render = calls[0];
+    ASSERT_GE(calls.size(), 3u);
     for (const char* arg : {"--parsable", "--partition=render", "--account=shot12", "--time=1:00:00", "--qos=low",
-                            "--nice=5", "--mem=2048M", "--cpus-per-task=3", "--array=0-7", "jobs/render.sh"})
-        EXPECT_NE(render.find(arg), std::string::npos) << arg << " not in: " << render;
-    const std::string& assemble = calls[1];
-    for (const char* arg : {"--dependency=afterok:101", "--partition=render", "--account=shot12", "jobs/assemble.sh"})
+                            "--nice=5", "--mem=2048M", "--cpus-per-task=3", "--array=0-4", "jobs/render.sh 0"})
+        EXPECT_NE(calls[0].find(arg), std::string::npos) << arg << " not in: " << calls[0];
+    for (const char* arg : {"--array=0-2", "jobs/render.sh 5"})
+        EXPECT_NE(calls[1].find(arg), std::string::npos) << arg << " not in: " << calls[1];
+    const std::string& assemble = calls[2];
+    for (const char* arg : {"--dependency=afterok:101:102", "--partition=render", "--account=shot12", "jobs/assemble.sh"})
         EXPECT_NE(assemble.find(arg), std::string::npos) << arg << " not in: " << assemble;
     // Task t is frame 3 + t / 4, tile t % 4 + 1, by absolute paths on the shared filesystem.
     const std::string job = slurp(dir / "out/jobs/render.sh");
     EXPECT_NE(job.find("frame=$(( 3 + task / tiles ))"), std::string::npos) << job;
+    EXPECT_NE(job.find("task=$(( ${SLURM_ARRAY_TASK_ID:?run as a Slurm array task} + ${1:-0} ))"), std::string::npos)
+        << job;
     EXPECT_NE(job.find("--tile \"$tile/$tiles\""), std::string::npos) << job;
     EXPECT_NE(job.find("'" + scene + "'"), std::string::npos) << job;
     EXPECT_NE(slurp(dir / "out/jobs/assemble.sh").find(" assemble '" + (dir / "out/tiles") + "'"), std::string::npos);

@@ -1,5 +1,6 @@
 // sprune farm: a JSON scene's frames (or their tiles) rendered as a Slurm
 // job array and assembled (sprune/lab/farm.h).
+#include <algorithm>
 #include <cstdio>
 
 #include "commands.h"
@@ -47,10 +48,12 @@ void add_farm(CLI::App& command) {
         p->mem_per_task = *mem == "auto" ? 0 : parse_byte_size(*mem);
         p->wait = !*detach;
         farm_result r = run_farm(*p, stdout);
-        if (*detach)
-            std::printf("watch: squeue -j %s%s; cancel: scancel %s%s\n", r.render_job.c_str(),
-                        r.assemble_job.empty() ? "" : ("," + r.assemble_job).c_str(), r.render_job.c_str(),
-                        r.assemble_job.empty() ? "" : (" " + r.assemble_job).c_str());
+        if (*detach) {
+            const std::string jobs = r.render_job + (r.assemble_job.empty() ? "" : "," + r.assemble_job);
+            std::string spaced = jobs;
+            std::replace(spaced.begin(), spaced.end(), ',', ' ');
+            std::printf("watch: squeue -j %s; cancel: scancel %s\n", jobs.c_str(), spaced.c_str());
+        }
     });
 }
 

@@ -119,7 +119,9 @@ farm_result run_farm(const farm_params& input, FILE* out) {
                          "# sprune farm: one task per frame" + std::string(p.tiles > 1 ? " and tile" : "") + " of " +
                          shell_word(p.scene) + "\n"
                          "set -euo pipefail\n"
-                         "task=${SLURM_ARRAY_TASK_ID:?run as a Slurm array task}\n"
+                         "# The task: the array's index plus the array's first task ($1), as arrays\n"
+                         "# hold at most the cluster's MaxArraySize tasks.\n"
+                         "task=$(( ${SLURM_ARRAY_TASK_ID:?run as a Slurm array task} + ${1:-0} ))\n"
                          "tiles=" + std::to_string(p.tiles) + "\n"
                          "frame=$(( " + std::to_string(p.first) + " + task / tiles ))\n"
                          "tile=$(( task % tiles + 1 ))\n"
@@ -149,67 +151,110 @@ farm_result run_farm(const farm_params& input, FILE* out) {
     render_args.push_back(mem_flag(result.mem_per_task));
     render_args.push_back("--cpus-per-task=" + std::to_string(p.cpus_per_task));
     render_args.push_back("--output=" + logs + "/render.%A_%a.out");
-    auto submit_array = [&](const std::string& tasks) {
-        std::vector<std::string> a = render_args;
-        a.push_back("--array=" + tasks);
-        return slurm.submit(a, render_script);
+    // Arrays of at most MaxArraySize tasks (their indices must be below it):
+    // array k runs tasks k * chunk + its index.
+    const uint64_t chunk = slurm.max_array_size();
+    struct array_job {
+        std::string id;
+        uint64_t first = 0;           // its index 0 is this task
+        std::vector<uint64_t> tasks;  // the tasks it runs
     };
-    result.render_job = submit_array("0-" + std::to_string(result.tasks - 1));
-    std::fprintf(out, "submitted %llu render tasks as job array %s (%s per task, estimated %.1f MiB)\n",
-                 (unsigned long long)result.tasks, result.render_job.c_str(), mem_flag(result.mem_per_task).c_str() + 6,
-                 double(result.estimated_bytes) / double(mib));
+    auto submit_array = [&](uint64_t first, const std::vector<uint64_t>& tasks) {
+        std::vector<uint64_t> indices;
+        for (uint64_t t : tasks) indices.push_back(t - first);
+        std::vector<std::string> a = render_args;
+        a.push_back("--array=" + lab_detail::task_list(indices));
+        return array_job{slurm.submit(a, render_script, {std::to_string(first)}), first, tasks};
+    };
+    // The tasks grouped by the array of chunk they fall in, each group submitted.
+    auto submit_tasks = [&](const std::vector<uint64_t>& tasks) {
+        std::vector<array_job> arrays;
+        for (size_t i = 0; i < tasks.size();) {
+            const uint64_t first = tasks[i] / chunk * chunk;
+            std::vector<uint64_t> group;
+            for (; i < tasks.size() && tasks[i] < first + chunk; ++i) group.push_back(tasks[i]);
+            arrays.push_back(submit_array(first, group));
+        }
+        return arrays;
+    };
+    auto ids_of = [](const std::vector<array_job>& arrays, const char* separator) {
+        std::string ids;
+        for (const array_job& a : arrays) ids += (ids.empty() ? "" : separator) + a.id;
+        return ids;
+    };
+    std::vector<uint64_t> all_tasks(result.tasks);
+    for (uint64_t t = 0; t < result.tasks; ++t) all_tasks[t] = t;
+    const std::vector<array_job> arrays = submit_tasks(all_tasks);
+    result.render_job = ids_of(arrays, ",");
+    std::fprintf(out, "submitted %llu render tasks as job array%s %s (%s per task, estimated %.1f MiB)\n",
+                 (unsigned long long)result.tasks, arrays.size() == 1 ? "" : "s", ids_of(arrays, ", ").c_str(),
+                 mem_flag(result.mem_per_task).c_str() + 6, double(result.estimated_bytes) / double(mib));
+    if (arrays.size() > 1)
+        std::fprintf(out, "(at most %llu tasks an array: the cluster's MaxArraySize)\n", (unsigned long long)chunk);
     if (p.tiles > 1) {
         std::vector<std::string> a = common_args(p);
         a.push_back("--job-name=sprune-assemble");
-        a.push_back("--dependency=afterok:" + result.render_job);
+        a.push_back("--dependency=afterok:" + ids_of(arrays, ":"));
         a.push_back("--kill-on-invalid-dep=no");  // a failed task is resubmitted: the dependency moves to the retry
         a.push_back("--output=" + logs + "/assemble.%j.out");
         a.push_back(mem_flag(program_bytes + 64 * mib));
         result.assemble_job = slurm.submit(a, assemble_script);
-        std::fprintf(out, "submitted the assembly as job %s, after job %s\n", result.assemble_job.c_str(),
-                     result.render_job.c_str());
+        std::fprintf(out, "submitted the assembly as job %s, after job%s %s\n", result.assemble_job.c_str(),
+                     arrays.size() == 1 ? "" : "s", ids_of(arrays, ", ").c_str());
     }
     std::fflush(out);
     if (!p.wait) return result;
 
     const auto pause = std::chrono::duration<double>(p.poll_seconds);
-    // Follows an array to its end; the tasks that did not complete.
-    auto follow = [&](const std::string& job, const std::string& name, const std::vector<uint64_t>& tasks) {
+    // Follows arrays to their end; the tasks that did not complete.
+    auto follow = [&](const std::vector<array_job>& jobs_of, const std::string& name) {
         std::string last;
-        std::map<uint64_t, std::string> states, codes;
+        std::vector<std::map<uint64_t, std::string>> states(jobs_of.size()), codes(jobs_of.size());
         for (;;) {
-            states = slurm.array_states(job, tasks, &codes);
-            const std::string now = state_counts(states);
-            if (now != last) std::fprintf(out, "%s %s: %s\n", name.c_str(), job.c_str(), now.c_str()), std::fflush(out);
+            std::map<uint64_t, std::string> all;
+            bool done = true;
+            for (size_t j = 0; j < jobs_of.size(); ++j) {
+                std::vector<uint64_t> indices;
+                for (uint64_t t : jobs_of[j].tasks) indices.push_back(t - jobs_of[j].first);
+                states[j] = slurm.array_states(jobs_of[j].id, indices, &codes[j]);
+                for (const auto& [index, state] : states[j]) {
+                    all[jobs_of[j].first + index] = state;
+                    done = done && lab_detail::final_state(state);
+                }
+            }
+            const std::string now = state_counts(all);
+            if (now != last)
+                std::fprintf(out, "%s %s: %s\n", name.c_str(), ids_of(jobs_of, ",").c_str(), now.c_str()), std::fflush(out);
             last = now;
-            if (std::all_of(states.begin(), states.end(), [](const auto& s) { return lab_detail::final_state(s.second); }))
-                break;
+            if (done) break;
             std::this_thread::sleep_for(pause);
         }
         std::vector<uint64_t> failed;
-        for (const auto& [task, state] : states)
-            if (state != "COMPLETED") {
+        for (size_t j = 0; j < jobs_of.size(); ++j)
+            for (const auto& [index, state] : states[j]) {
+                if (state == "COMPLETED") continue;
+                const uint64_t task = jobs_of[j].first + index;
                 failed.push_back(task);
                 std::fprintf(out, "%s of job %s: %s (exit %s; log %s/render.%s_%llu.out)\n", task_text(p, task).c_str(),
-                             job.c_str(), state.c_str(), codes[task].c_str(), logs.c_str(), job.c_str(),
-                             (unsigned long long)task);
+                             jobs_of[j].id.c_str(), state.c_str(), codes[j][index].c_str(), logs.c_str(),
+                             jobs_of[j].id.c_str(), (unsigned long long)index);
             }
         std::fflush(out);
+        std::sort(failed.begin(), failed.end());
         return failed;
     };
-    std::vector<uint64_t> all_tasks(result.tasks);
-    for (uint64_t t = 0; t < result.tasks; ++t) all_tasks[t] = t;
-    std::vector<uint64_t> failed = follow(result.render_job, "render", all_tasks);
+    std::vector<uint64_t> failed = follow(arrays, "render");
     for (int attempt = 0; attempt < p.retries && !failed.empty(); ++attempt) {
-        const std::string list = lab_detail::task_list(failed);
-        const std::string retry = submit_array(list);
-        result.retry_jobs.push_back(retry);
+        const std::vector<array_job> retry = submit_tasks(failed);
+        for (const array_job& r : retry) result.retry_jobs.push_back(r.id);
         result.resubmitted.insert(result.resubmitted.end(), failed.begin(), failed.end());
-        std::fprintf(out, "resubmitted %zu failed task%s (%s) as job array %s\n", failed.size(),
-                     failed.size() == 1 ? "" : "s", list.c_str(), retry.c_str());
-        if (!result.assemble_job.empty()) slurm.set_dependency(result.assemble_job, "afterok:" + retry);
+        std::fprintf(out, "resubmitted %zu failed task%s (%s) as job array%s %s\n", failed.size(),
+                     failed.size() == 1 ? "" : "s", lab_detail::task_list(failed).c_str(), retry.size() == 1 ? "" : "s",
+                     ids_of(retry, ", ").c_str());
+        // The first arrays are over: the assembly now waits for the retries alone.
+        if (!result.assemble_job.empty()) slurm.set_dependency(result.assemble_job, "afterok:" + ids_of(retry, ":"));
         std::fflush(out);
-        failed = follow(retry, "retry", std::vector<uint64_t>(failed));
+        failed = follow(retry, "retry");
     }
     if (!failed.empty()) {
         if (!result.assemble_job.empty()) slurm.cancel(result.assemble_job);

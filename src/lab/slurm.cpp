@@ -108,10 +108,12 @@ int slurm_client::run(const std::string& name, const std::vector<std::string>& a
     return status;
 }
 
-std::string slurm_client::submit(const std::vector<std::string>& args, const std::string& script) const {
+std::string slurm_client::submit(const std::vector<std::string>& args, const std::string& script,
+                                 const std::vector<std::string>& script_args) const {
     std::vector<std::string> all{"--parsable"};
     all.insert(all.end(), args.begin(), args.end());
     all.push_back(script);
+    all.insert(all.end(), script_args.begin(), script_args.end());
     std::string out;
     const int status = run("sbatch", all, out);
     // --parsable prints "ID" or "ID;CLUSTER" as its last line (warnings may come first).
@@ -151,7 +153,7 @@ std::map<uint64_t, std::string> slurm_client::array_states(const std::string& jo
         }
     };
     // The controller: every task it still holds (finished ones for MinJobAge).
-    std::string out, acct, config;
+    std::string out, acct;
     if (run("scontrol", {"show", "job", "-o", job}, out) == 0) take_records(out, true);
     // Tasks it has forgotten: the accounting's records, where the cluster keeps them.
     if (missing() && run("sacct", {"-n", "-P", "-X", "-j", job, "--format=JobID,State,ExitCode"}, acct) == 0) {
@@ -170,16 +172,10 @@ std::map<uint64_t, std::string> slurm_client::array_states(const std::string& jo
         }
     }
     // Else the job-completion log, where it is a text file.
-    if (missing() && run("scontrol", {"show", "config"}, config) == 0) {
-        std::istringstream in(config);
-        std::string line, type, location;
-        while (std::getline(in, line)) {  // "KEY   = VALUE"
-            const size_t equals = line.find("= ");
-            if (equals == std::string::npos) continue;
-            const std::string key = line.substr(0, line.find(' ')), value = trimmed(line.substr(equals + 2));
-            if (key == "JobCompType") type = value;
-            if (key == "JobCompLoc") location = value;
-        }
+    if (missing()) {
+        const std::map<std::string, std::string> c = config();
+        const std::string type = c.count("JobCompType") ? c.at("JobCompType") : "",
+                          location = c.count("JobCompLoc") ? c.at("JobCompLoc") : "";
         if (type == "jobcomp/filetxt" && !location.empty()) {
             std::map<uint64_t, std::string> known = states;
             states.clear();
@@ -195,6 +191,30 @@ std::map<uint64_t, std::string> slurm_client::array_states(const std::string& jo
         if (!states.count(t)) states[t] = "UNKNOWN_END", codes[t] = "?";
     if (exit_codes) *exit_codes = codes;
     return states;
+}
+
+std::map<std::string, std::string> slurm_client::config() const {
+    std::map<std::string, std::string> c;
+    std::string text;
+    try {
+        if (run("scontrol", {"show", "config"}, text) != 0) return c;
+    } catch (const error&) {
+        return c;  // no scontrol: Slurm's defaults
+    }
+    std::istringstream in(text);
+    std::string line;
+    while (std::getline(in, line)) {  // "KEY   = VALUE"
+        const size_t equals = line.find("= ");
+        if (equals != std::string::npos) c[line.substr(0, line.find(' '))] = trimmed(line.substr(equals + 2));
+    }
+    return c;
+}
+
+uint64_t slurm_client::max_array_size() const {
+    const auto c = config();
+    uint64_t size = 0;
+    if (c.count("MaxArraySize") && parse_u64(c.at("MaxArraySize"), size) && size >= 1) return size;
+    return 1001;
 }
 
 std::string slurm_client::job_state(const std::string& job) const { return array_states(job, {0}).at(0); }

@@ -13,9 +13,13 @@ namespace sprune::lab_detail {
 struct slurm_client {
     std::string logs;  // folder of the clients' output (each call overwrites its own)
 
-    // sbatch --parsable ARGS SCRIPT: the job id. Throws error with sbatch's
-    // first line where it refuses.
-    std::string submit(const std::vector<std::string>& args, const std::string& script) const;
+    // sbatch --parsable ARGS SCRIPT SCRIPT_ARGS: the job id. Throws error
+    // with sbatch's first line where it refuses.
+    std::string submit(const std::vector<std::string>& args, const std::string& script,
+                       const std::vector<std::string>& script_args = {}) const;
+    // The cluster's MaxArraySize (scontrol show config): an array's task
+    // indices must be below it; Slurm's default, 1001, where it is not said.
+    uint64_t max_array_size() const;
     // The states of tasks (ids) of array job (PENDING, RUNNING, COMPLETED,
     // FAILED, ...): from `scontrol show job -o` while the controller holds
     // them; a task it has forgotten (MinJobAge) from sacct where the cluster
@@ -33,6 +37,8 @@ struct slurm_client {
     void cancel(const std::string& job) const;
 
 private:
+    // scontrol show config's KEY = VALUE lines; empty where it fails.
+    std::map<std::string, std::string> config() const;
     // Runs name with args; its output in `out`; returns its exit status.
     int run(const std::string& name, const std::vector<std::string>& args, std::string& out) const;
 };

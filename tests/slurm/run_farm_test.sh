@@ -74,6 +74,8 @@ ReturnToService=2
 SchedulerType=sched/backfill
 SchedulerParameters=sched_interval=1
 MinJobAge=600
+# Arrays of at most 5 tasks: the 8 tasks of 2 frames x 4 tiles take two.
+MaxArraySize=5
 NodeName=localhost NodeAddr=127.0.0.1 CPUs=$cpus RealMemory=${mem:-1000} State=UNKNOWN
 PartitionName=debug Nodes=ALL Default=YES MaxTime=INFINITE State=UP
 CONF
@@ -113,13 +115,14 @@ start=$(date +%s)
 "$sprune" farm "$json" --frames 1-2 --tiles 4 -o "$work/farm" --poll 0.5 | tee "$work/farm.out" ||
     fail "sprune farm failed"
 check_frames "$work/farm"
-grep -q "submitted 8 render tasks" "$work/farm.out" || fail "farm did not say it submitted 8 tasks"
+grep -q "submitted 8 render tasks as job arrays" "$work/farm.out" || fail "farm did not submit 8 tasks in two arrays"
 echo "ok: 2 frames x 4 tiles farmed and assembled, byte-identical ($(( $(date +%s) - start )) s)"
 
 # A task that fails once: the wrapper fails frame 2's tile 3 (task 6) the first time.
 cat > "$work/flaky-sprune" <<WRAP
 #!/bin/bash
-if [ "\${SLURM_ARRAY_TASK_ID:-}" = 6 ] && [ ! -e "$work/failed-once" ]; then
+case "\$*" in *"--frames 2 --tile 3/4 "*) task6=yes ;; *) task6=no ;; esac
+if [ "\$task6" = yes ] && [ ! -e "$work/failed-once" ]; then
     touch "$work/failed-once"; echo "failing on purpose" >&2; exit 3
 fi
 exec "$sprune" "\$@"
@@ -136,7 +139,7 @@ echo "ok: a failed task was resubmitted once and the frames are byte-identical"
 # A task that always fails: farm ends non-zero after one resubmission, naming it.
 cat > "$work/broken-sprune" <<WRAP
 #!/bin/bash
-[ "\${SLURM_ARRAY_TASK_ID:-}" = 1 ] && exit 4
+case "\$*" in *"--frames 1 --tile 2/4 "*) exit 4 ;; esac
 exec "$sprune" "\$@"
 WRAP
 chmod +x "$work/broken-sprune"

@@ -15,9 +15,9 @@
 //   logs/                             each job's standard output and error
 //   frame.NNNN.png                    the frames
 // One array task per frame (tiles = 1: it writes the frame itself) or per
-// frame and tile (task t: frame first + t / tiles, tile t % tiles + 1),
-// then, for tiles, one assemble job that depends on the array
-// (--dependency=afterok).
+// frame and tile (task t: frame first + t / tiles, tile t % tiles + 1), in
+// arrays of at most the cluster's MaxArraySize tasks, then, for tiles, one
+// assemble job that depends on them (--dependency=afterok).
 #pragma once
 
 #include <cstdint>
@@ -50,7 +50,10 @@ struct farm_params {
 };
 
 struct farm_result {
-    std::string render_job, assemble_job;  // Slurm job ids (assemble: none without tiles)
+    // Slurm job ids: the render arrays (several, comma-separated, where the
+    // tasks are more than the cluster's MaxArraySize) and the assembly (none
+    // without tiles).
+    std::string render_job, assemble_job;
     std::vector<std::string> retry_jobs;   // the arrays that resubmitted failed tasks
     uint64_t tasks = 0, mem_per_task = 0;  // mem_per_task: what was asked for, in bytes
     uint64_t estimated_bytes = 0;          // the largest task's estimate
