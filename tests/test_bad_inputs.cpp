@@ -549,6 +549,13 @@ TEST(BadInputs, Table) {
          "folder: cannot replace: Is a directory"},
         {"render output of an unknown format", render + "-o out.xyz", 1,
          "unsupported image format '.xyz'"},
+        // Tiles.
+        {"--tile past the last", render + "--tile 5/4 -o tile.exr", 1, "I must be in [1, 4]"},
+        {"--tile 0", render + "--tile 0/4 -o tile.exr", 1, "tiles count from 1"},
+        {"--tile not I/N", render + "--tile x/y -o tile.exr", 1, "expected I/N"},
+        {"--tile finer than the frame", render + "--tile 1/17 -o tile.exr", 1, "cannot hold a grid"},
+        {"assemble a folder without tiles", "assemble folder -o frame.png", 1, "no tile sidecars"},
+        {"assemble a file that is not a sidecar", "assemble plant.ply -o frame.png", 1, "not a tile sidecar"},
     };
 
     std::ofstream rows;
