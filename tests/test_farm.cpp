@@ -126,3 +126,39 @@ TEST(Farm, RefusesWithOneLine) {
                                                (dir / "bin") + ":/usr/bin:/bin"),
                           "invalid partition specified: nope");
 }
+
+// Following the tasks with the controller's memory gone: scontrol knows no
+// job, there is no sacct, and the states come from the job-completion log
+// (jobcomp/filetxt), where task 1 failed; it is resubmitted once, and the
+// retry's record says it completed.
+TEST(Farm, StatesFromTheJobCompletionLogAndOneRetry) {
+    temp_dir dir("farm-jobcomp");
+    const std::string scene = small_scene(dir);
+    fake_sbatch(dir);
+    write_file(dir / "jobcomp.log",
+               "JobId=7 UserId=u(1) Name=sprune-render JobState=COMPLETED ArrayJobId=101 ArrayTaskId=0 ExitCode=0:0\n"
+               "JobId=8 UserId=u(1) Name=sprune-render JobState=FAILED ArrayJobId=101 ArrayTaskId=1 ExitCode=3:0\n"
+               "JobId=9 UserId=u(1) Name=sprune-render JobState=COMPLETED ArrayJobId=102 ArrayTaskId=1 ExitCode=0:0\n");
+    write_file(dir / "bin/scontrol", "#!/bin/sh\n"
+                                     "if [ \"$1\" = show ] && [ \"$2\" = config ]; then\n"
+                                     "  echo 'JobCompType             = jobcomp/filetxt'\n"
+                                     "  echo 'JobCompLoc              = " + (dir / "jobcomp.log") + "'\n"
+                                     "  exit 0\n"
+                                     "fi\n"
+                                     "echo 'slurm_load_jobs error: Invalid job id specified' >&2\n"
+                                     "exit 1\n");
+    ::chmod((dir / "bin/scontrol").c_str(), 0755);
+    const run_result r = run_sprune_with_path("farm " + scene + " --frames 1-2 -o " + (dir / "out") + " --poll 0.05",
+                                              dir, (dir / "bin") + ":/usr/bin:/bin");
+    ASSERT_EQ(r.code, 0) << r.out << r.err;
+    EXPECT_NE(r.out.find("render 101: 1 COMPLETED, 1 FAILED"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("task 1 (frame 2) of job 101: FAILED (exit 3:0;"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("resubmitted 1 failed task (1) as job array 102"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("retry 102: 1 COMPLETED"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("frames 1-2 written"), std::string::npos) << r.out;
+    // The retry ran task 1 alone: index 1 of an array whose first task is 0.
+    const std::vector<std::string> calls = split(slurp(dir / "sbatch.args"), '\n');
+    ASSERT_GE(calls.size(), 2u);
+    EXPECT_NE(calls[1].find("--array=1 "), std::string::npos) << calls[1];
+}
+

@@ -156,7 +156,14 @@ std::map<uint64_t, std::string> slurm_client::array_states(const std::string& jo
     std::string out, acct;
     if (run("scontrol", {"show", "job", "-o", job}, out) == 0) take_records(out, true);
     // Tasks it has forgotten: the accounting's records, where the cluster keeps them.
-    if (missing() && run("sacct", {"-n", "-P", "-X", "-j", job, "--format=JobID,State,ExitCode"}, acct) == 0) {
+    auto sacct = [&] {
+        try {
+            return run("sacct", {"-n", "-P", "-X", "-j", job, "--format=JobID,State,ExitCode"}, acct) == 0;
+        } catch (const error&) {
+            return false;  // no sacct here: the job-completion log may still say
+        }
+    };
+    if (missing() && sacct()) {
         std::istringstream in(acct);
         std::string line;
         while (std::getline(in, line)) {
