@@ -127,8 +127,9 @@ TEST(Farm, RefusesWithOneLine) {
                           "invalid partition specified: nope");
 }
 
-// Following the tasks with the controller's memory gone: scontrol knows no
-// job, there is no sacct, and the states come from the job-completion log
+// Following the tasks with the controller's memory gone: scontrol first does
+// not answer (asked again), then knows no job; there is no sacct, and the
+// states come from the job-completion log
 // (jobcomp/filetxt), where task 1 failed; it is resubmitted once, and the
 // retry's record says it completed.
 TEST(Farm, StatesFromTheJobCompletionLogAndOneRetry) {
@@ -145,12 +146,19 @@ TEST(Farm, StatesFromTheJobCompletionLogAndOneRetry) {
                                      "  echo 'JobCompLoc              = " + (dir / "jobcomp.log") + "'\n"
                                      "  exit 0\n"
                                      "fi\n"
+                                     // The first look finds the controller away.
+                                     "if [ ! -e '" + (dir / "asked") + "' ]; then\n"
+                                     "  touch '" + (dir / "asked") + "'\n"
+                                     "  echo 'slurm_load_jobs error: Unable to contact slurm controller' >&2\n"
+                                     "  exit 1\n"
+                                     "fi\n"
                                      "echo 'slurm_load_jobs error: Invalid job id specified' >&2\n"
                                      "exit 1\n");
     ::chmod((dir / "bin/scontrol").c_str(), 0755);
     const run_result r = run_sprune_with_path("farm " + scene + " --frames 1-2 -o " + (dir / "out") + " --poll 0.05",
                                               dir, (dir / "bin") + ":/usr/bin:/bin");
     ASSERT_EQ(r.code, 0) << r.out << r.err;
+    EXPECT_NE(r.out.find("Unable to contact slurm controller; asking again"), std::string::npos) << r.out;
     EXPECT_NE(r.out.find("render 101: 1 COMPLETED, 1 FAILED"), std::string::npos) << r.out;
     EXPECT_NE(r.out.find("task 1 (frame 2) of job 101: FAILED (exit 3:0;"), std::string::npos) << r.out;
     EXPECT_NE(r.out.find("resubmitted 1 failed task (1) as job array 102"), std::string::npos) << r.out;

@@ -206,6 +206,24 @@ farm_result run_farm(const farm_params& input, FILE* out) {
     if (!p.wait) return result;
 
     const auto pause = std::chrono::duration<double>(p.poll_seconds);
+    // A controller that does not answer (restarting, overloaded) is asked
+    // again at the next look, for up to unanswered_limit looks in a row.
+    constexpr int unanswered_limit = 30;
+    int unanswered = 0;
+    auto states_of = [&](const std::string& job, const std::vector<uint64_t>& indices,
+                         std::map<uint64_t, std::string>& codes) {
+        for (;;) {
+            try {
+                auto s = slurm.array_states(job, indices, &codes);
+                unanswered = 0;
+                return s;
+            } catch (const error& e) {
+                if (++unanswered >= unanswered_limit) throw;
+                if (unanswered == 1) std::fprintf(out, "%s; asking again\n", e.what()), std::fflush(out);
+                std::this_thread::sleep_for(pause);
+            }
+        }
+    };
     // Follows arrays to their end; the tasks that did not complete.
     auto follow = [&](const std::vector<array_job>& jobs_of, const std::string& name) {
         std::string last;
@@ -216,7 +234,7 @@ farm_result run_farm(const farm_params& input, FILE* out) {
             for (size_t j = 0; j < jobs_of.size(); ++j) {
                 std::vector<uint64_t> indices;
                 for (uint64_t t : jobs_of[j].tasks) indices.push_back(t - jobs_of[j].first);
-                states[j] = slurm.array_states(jobs_of[j].id, indices, &codes[j]);
+                states[j] = states_of(jobs_of[j].id, indices, codes[j]);
                 for (const auto& [index, state] : states[j]) {
                     all[jobs_of[j].first + index] = state;
                     done = done && lab_detail::final_state(state);
@@ -265,7 +283,8 @@ farm_result run_farm(const farm_params& input, FILE* out) {
     if (!result.assemble_job.empty()) {
         std::string state;
         for (;;) {
-            state = slurm.job_state(result.assemble_job);
+            std::map<uint64_t, std::string> codes;
+            state = states_of(result.assemble_job, {0}, codes).at(0);
             if (lab_detail::final_state(state)) break;
             std::this_thread::sleep_for(pause);
         }

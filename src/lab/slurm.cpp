@@ -154,7 +154,10 @@ std::map<uint64_t, std::string> slurm_client::array_states(const std::string& jo
     };
     // The controller: every task it still holds (finished ones for MinJobAge).
     std::string out, acct;
-    if (run("scontrol", {"show", "job", "-o", job}, out) == 0) take_records(out, true);
+    if (run("scontrol", {"show", "job", "-o", job}, out) == 0)
+        take_records(out, true);
+    else if (out.find("Invalid job id") == std::string::npos)  // not forgotten: the controller did not answer
+        throw error("scontrol show job " + job + ": " + first_text_line(out));
     // Tasks it has forgotten: the accounting's records, where the cluster keeps them.
     auto sacct = [&] {
         try {
@@ -223,8 +226,6 @@ uint64_t slurm_client::max_array_size() const {
     if (c.count("MaxArraySize") && parse_u64(c.at("MaxArraySize"), size) && size >= 1) return size;
     return 1001;
 }
-
-std::string slurm_client::job_state(const std::string& job) const { return array_states(job, {0}).at(0); }
 
 void slurm_client::set_dependency(const std::string& job, const std::string& dependency) const {
     std::string out;

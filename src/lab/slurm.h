@@ -26,11 +26,11 @@ struct slurm_client {
     // keeps accounting, else from the job-completion log where it is a text
     // file (jobcomp/filetxt); a task none of them knows is UNKNOWN_END (a
     // final state: it ended, and how is not known). exit_codes gets Slurm's
-    // "code:signal" per task. A plain job is task 0.
+    // "code:signal" per task. A plain job is task 0. Throws error where
+    // scontrol fails otherwise than for a job it does not know (the
+    // controller unreachable, say).
     std::map<uint64_t, std::string> array_states(const std::string& job, const std::vector<uint64_t>& tasks,
                                                  std::map<uint64_t, std::string>* exit_codes = nullptr) const;
-    // One job's state (the first record's).
-    std::string job_state(const std::string& job) const;
     // scontrol update JobId=JOB Dependency=DEPENDENCY.
     void set_dependency(const std::string& job, const std::string& dependency) const;
     // scancel JOB; failures are ignored (the job may be over).
