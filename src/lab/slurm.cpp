@@ -62,7 +62,7 @@ std::string task_list(const std::vector<uint64_t>& ids) {
         while (j + 1 < ids.size() && ids[j + 1] == ids[j] + 1) ++j;
         if (!out.empty()) out += ",";
         out += std::to_string(ids[i]);
-        if (j > i) out += "-" + std::to_string(ids[j]);
+        if (j > i) out.append(1, '-').append(std::to_string(ids[j]));
         i = j + 1;
     }
     return out;
@@ -197,8 +197,9 @@ std::map<uint64_t, std::string> slurm_client::array_states(const std::string& jo
         }
     }
     // Known nowhere: gone without a record of how it ended.
+    const std::string unknown_end = "UNKNOWN_END", unknown_code = "unknown";
     for (uint64_t t : tasks)
-        if (!states.count(t)) states[t] = "UNKNOWN_END", codes[t] = "?";
+        if (states.emplace(t, unknown_end).second) codes[t] = unknown_code;
     if (exit_codes) *exit_codes = codes;
     return states;
 }
