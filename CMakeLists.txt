@@ -73,7 +73,7 @@ file(GLOB SPRUNE_RENDER_SOURCES CONFIGURE_DEPENDS src/render/*.cpp src/metrics/*
 if(SPRUNE_RENDER_SOURCES)
   add_library(sprune_render ${SPRUNE_RENDER_SOURCES})
   target_link_libraries(sprune_render PUBLIC sprune PRIVATE embree TBB::tbb PkgConfig::OIIO
-    nlohmann_json::nlohmann_json)
+    nlohmann_json::nlohmann_json PkgConfig::XXHASH)
 else()
   add_library(sprune_render INTERFACE)
   target_link_libraries(sprune_render INTERFACE sprune)

@@ -7,18 +7,30 @@
 // "sprune: error: <what>" on standard error and a non-zero exit.
 #pragma once
 
+#include <charconv>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
 #include <stdexcept>
 #include <string>
+#include <string_view>
+#include <system_error>
 
 namespace sprune {
 
 struct error : std::runtime_error {
     using std::runtime_error::runtime_error;
 };
+
+// An integer that is the whole of text (no sign for unsigned T, no spaces,
+// nothing after it): false, value unspecified, otherwise.
+template <class T>
+bool parse_whole(std::string_view text, T& value) {
+    if (text.empty()) return false;
+    const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
+    return ec == std::errc{} && end == text.data() + text.size();
+}
 
 // A number as error messages give it: printf's %g ("0.25", "1e+30", "nan").
 inline std::string short_number(double v) {

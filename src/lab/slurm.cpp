@@ -2,7 +2,6 @@
 #include "slurm.h"
 
 #include <algorithm>
-#include <charconv>
 #include <filesystem>
 #include <sstream>
 
@@ -13,12 +12,6 @@
 namespace sprune::lab_detail {
 
 namespace {
-
-bool parse_u64(std::string_view text, uint64_t& value) {
-    if (text.empty()) return false;
-    auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
-    return ec == std::errc{} && end == text.data() + text.size();
-}
 
 std::string trimmed(std::string s) {
     while (!s.empty() && (s.back() == '\n' || s.back() == ' ' || s.back() == '\r')) s.pop_back();
@@ -79,11 +72,11 @@ std::vector<uint64_t> parse_task_list(const std::string& text) {
         const size_t dash = part.find('-');
         uint64_t a = 0, b = 0;
         if (dash == std::string::npos) {
-            if (!parse_u64(part, a)) throw error("not a Slurm task list: '" + text + "'");
+            if (!parse_whole(part, a)) throw error("not a Slurm task list: '" + text + "'");
             ids.push_back(a);
         } else {
-            if (!parse_u64(std::string_view(part).substr(0, dash), a) ||
-                !parse_u64(std::string_view(part).substr(dash + 1), b) || b < a)
+            if (!parse_whole(std::string_view(part).substr(0, dash), a) ||
+                !parse_whole(std::string_view(part).substr(dash + 1), b) || b < a)
                 throw error("not a Slurm task list: '" + text + "'");
             for (uint64_t t = a; t <= b; ++t) ids.push_back(t);
         }
@@ -123,7 +116,7 @@ std::string slurm_client::submit(const std::vector<std::string>& args, const std
         line = trimmed(line);
         const std::string head = line.substr(0, line.find(';'));
         uint64_t value = 0;
-        if (parse_u64(head, value)) id = head;
+        if (parse_whole(head, value)) id = head;
     }
     if (status != 0 || id.empty())
         throw error("sbatch refused " + script + ": " +
@@ -224,7 +217,7 @@ std::map<std::string, std::string> slurm_client::config() const {
 uint64_t slurm_client::max_array_size() const {
     const auto c = config();
     uint64_t size = 0;
-    if (c.count("MaxArraySize") && parse_u64(c.at("MaxArraySize"), size) && size >= 1) return size;
+    if (c.count("MaxArraySize") && parse_whole(c.at("MaxArraySize"), size) && size >= 1) return size;
     return 1001;
 }
 

@@ -2,12 +2,12 @@
 // putting the tiles back together.
 #include "sprune/render/tile.h"
 
-#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <xxhash.h>
 
 #include "sprune/text_file.h"
 
@@ -16,12 +16,6 @@ namespace sprune {
 namespace {
 
 constexpr int most_tiles = 65536;
-
-bool parse_int(std::string_view text, int& value) {
-    if (text.empty()) return false;
-    auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
-    return ec == std::errc{} && end == text.data() + text.size();
-}
 
 std::string rect_text(const pixel_rect& r) {
     return std::to_string(r.width) + "x" + std::to_string(r.height) + " at " + std::to_string(r.x) + "," +
@@ -33,8 +27,8 @@ std::string rect_text(const pixel_rect& r) {
 tile_spec parse_tile(const std::string& text) {
     const size_t slash = text.find('/');
     tile_spec t;
-    if (slash == std::string::npos || !parse_int(std::string_view(text).substr(0, slash), t.index) ||
-        !parse_int(std::string_view(text).substr(slash + 1), t.count))
+    if (slash == std::string::npos || !parse_whole(std::string_view(text).substr(0, slash), t.index) ||
+        !parse_whole(std::string_view(text).substr(slash + 1), t.count))
         throw error("--tile: expected I/N, tile I of N (1-based), got '" + text + "'");
     if (t.count < 1 || t.count > most_tiles)
         throw error("--tile " + text + ": N must be in [1, " + std::to_string(most_tiles) + "]");
@@ -73,10 +67,8 @@ pixel_rect tile_rect(int width, int height, tile_spec t) {
 
 std::string scene_file_hash(const std::string& path) {
     const std::string bytes = read_regular_file(path);
-    uint64_t h = 0xcbf29ce484222325ull;
-    for (unsigned char c : bytes) h = (h ^ c) * 0x100000001b3ull;
     char text[17];
-    std::snprintf(text, sizeof text, "%016llx", (unsigned long long)h);
+    std::snprintf(text, sizeof text, "%016llx", (unsigned long long)XXH3_64bits(bytes.data(), bytes.size()));
     return text;
 }
 

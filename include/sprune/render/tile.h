@@ -56,8 +56,8 @@ struct tile_record {
     std::string image;  // the tile's image, as a path relative to the sidecar's folder
 };
 
-// 16 hex digits of a 64-bit FNV-1a hash of the file's bytes. Throws error
-// naming the file where it cannot be read.
+// 16 hex digits of the XXH3-64 hash of the file's bytes (the hash the .sprune
+// file's checksums use). Throws error naming the file where it cannot be read.
 std::string scene_file_hash(const std::string& path);
 
 // The sidecar's name for a tile image: IMAGE with its extension replaced by ".json".
