@@ -116,7 +116,7 @@ scale are computed copies.)");
                 py::array_t<float> result{py::ssize_t(opacity.size())};
                 std::copy(opacity.begin(), opacity.end(), result.mutable_data());
                 result.attr("setflags")(py::arg("write") = false);
-                return std::move(result);
+                return result;
             },
             "Under fade='opacity', each kept element's opacity s(x_i) / s_max, (kept,) float32 "
             "(computed); None under the area fade, or at u = 1.")
