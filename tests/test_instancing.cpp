@@ -24,30 +24,6 @@ using namespace sprune::testing;
 
 namespace {
 
-// n instances of one plant on a row, each turned and scaled differently, seen
-// from the front; albedo contrast, area 1/u (no calibration: instanceable).
-render_scene row_scene(const std::string& plant, int n, double spacing) {
-    render_scene s;
-    s.cam.position = {float(0.5 * spacing * (n - 1)), -9, 1.5f};
-    s.cam.look_at = {float(0.5 * spacing * (n - 1)), 0, 1.0f};
-    s.cam.width = 160;
-    s.cam.height = 64;
-    s.settings.spp = 3;
-    s.settings.threads = 2;
-    s.settings.progress = false;
-    for (int i = 0; i < n; ++i) {
-        render_object o;
-        o.file = plant;
-        o.contrast = contrast_mode::albedo;
-        o.visible_area = false;
-        double a = 0.7 * i, k = 0.8 + 0.1 * i;
-        float c = float(k * std::cos(a)), sn = float(k * std::sin(a));
-        o.transform = {c, -sn, 0, float(spacing * i), sn, c, 0, 0, 0, 0, float(k), 0};
-        s.objects.push_back(o);
-    }
-    return s;
-}
-
 double relative_difference(const image& a, const image& b) {
     return compare_images(a, b).mean_rel_error;
 }

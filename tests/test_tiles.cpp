@@ -143,6 +143,18 @@ TEST(Tiles, AssembledTilesAreTheWholeFramesBits) {
     }
 }
 
+// Packed faces choose their corners' grid from where the camera sees each
+// cluster, the whole frame's camera: tiles give the frame's bits too.
+TEST(Tiles, PackedFacesGiveTheWholeFramesBits) {
+    temp_dir dir("tiles-packed");
+    const std::string file = plant_file(dir, 3000);
+    render_scene scene = row_of_plants(file, 5, 5, {0.4f, -0.3f, 1});
+    scene.settings.packing = compact_mode::on;
+    const render_result full = render(scene);
+    EXPECT_GT(full.stats.packed_faces_8bit + full.stats.packed_faces_16bit, 0u);
+    expect_same_bits(render_in_tiles(scene, 4), full.img);
+}
+
 // One object alone, with a table's shaded contrast: the image's local-mean
 // correction reaches two pixels past a tile's edge.
 TEST(Tiles, LoneObjectsLocalMeanContrastMatchesAcrossTileEdges) {

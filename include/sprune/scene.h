@@ -63,6 +63,8 @@ inline constexpr enum_name<compact_mode> compact_mode_names[] = {
     {compact_mode::automatic, "auto"}, {compact_mode::on, "on"}, {compact_mode::off, "off"}};
 const char* to_string(compact_mode mode);
 compact_mode parse_compact_mode(const std::string& text);  // a name above; throws error
+// Packed faces (render_settings::packing) take the same three names.
+compact_mode parse_packing_mode(const std::string& text);
 
 // How objects that share a file enter Embree.
 //   automatic: instanced where two or more objects share a file;
@@ -187,6 +189,13 @@ struct render_settings {
     std::optional<vec3f> background;
     compact_mode compact = compact_mode::automatic;
     uint64_t compact_threshold = 1u << 20;  // automatic: compact from this many quads on
+    // Flattened objects' faces held packed: nearby faces in clusters, their
+    // corners quantised within each cluster's box (8 bits where that is
+    // under a 256th of a pixel from the camera, else 16), intersected by an
+    // Embree user geometry, instead of a copy of their positions under
+    // Embree's quads: about 16 to 28 bytes a kept quad with Embree's, against 85.
+    // automatic: where the flattened objects keep compact_threshold quads or more.
+    compact_mode packing = compact_mode::automatic;
     int threads = 0;                         // 0: all the machine's
     bool count_elements = false;  // count the distinct elements seen in each pixel
     int prepass_divisor = 4;      // calibration pre-passes: a pixel pair every this many pixels (1: all), >= 1

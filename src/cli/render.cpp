@@ -37,6 +37,7 @@ struct render_flags {
     std::string calibration = name_of(calibration_names, true);
     std::string prune = name_of(on_off_names, true), area = name_of(area_names, area_choice::visible);
     std::string contrast = to_string(render_object{}.contrast), compact = to_string(render_settings{}.compact);
+    std::string packing = to_string(render_settings{}.packing);
     std::string instancing = to_string(render_settings{}.instancing), fade = to_string(render_object{}.fade);
     int u_levels = 4;
     int threads = 0, prepass_divisor = 4;
@@ -146,6 +147,11 @@ void add_render(CLI::App& command) {
         ->capture_default_str();
     c->add_option("--compact", f->compact, "Embree's compact BVH: " + name_list(compact_mode_names))
         ->capture_default_str();
+    c->add_option("--packing", f->packing,
+                  "flattened objects' faces packed (clusters of nearby faces, corners quantised, an Embree "
+                  "user geometry) instead of a position copy under Embree's quads: auto (from a million kept "
+                  "quads), on, off")
+        ->capture_default_str();
     c->add_option("--instancing", f->instancing,
                   "objects sharing a file drawn as Embree instances of one pruned prototype: auto (where two "
                   "or more share it), on, or off (every object its own copy, the paper's renderer)")
@@ -253,6 +259,7 @@ void add_render(CLI::App& command) {
         }
         scene.settings.blur_prune = parse_name(on_off_names, f->blur_prune, "--blur-prune");
         if (c->count("--compact")) scene.settings.compact = parse_compact_mode(f->compact);
+        if (c->count("--packing")) scene.settings.packing = parse_packing_mode(f->packing);
         if (c->count("--instancing")) scene.settings.instancing = parse_instancing_mode(f->instancing);
         if (c->count("--u-levels")) scene.settings.u_levels = f->u_levels;
         scene.settings.threads = f->threads;

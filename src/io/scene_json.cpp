@@ -19,7 +19,8 @@
 //                                every frame, so that only the camera changes between frames);
 //     "image":  {"width": 256, "height": 256, "spp": 8, "seed": 1, "background": [r, g, b]
 //                (absent: none, a transparent image),
-//                "compact": "auto", "prepass_divisor": 4, "instancing": "auto" | "on" | "off",
+//                "compact": "auto", "packing": "auto", "prepass_divisor": 4,
+//                "instancing": "auto" | "on" | "off",
 //                "u_levels": 4 (instancing: u rounded up to 2^(-i / u_levels)),
 //                "memory_budget": 0 (bytes, or a string such as "8G"; 0: 80% of physical memory)},
 //     "sun":    {"direction": [x, y, z] (toward the sun), "color": [1, 1, 1]},
@@ -388,7 +389,7 @@ render_sequence read_sequence_json(const std::string& path, const std::set<std::
     if (root.contains("image")) {
         const json& im = root["image"];
         r.only_keys(im, "image",
-                    {"width", "height", "spp", "seed", "background", "compact", "prepass_divisor", "memory_budget",
+                    {"width", "height", "spp", "seed", "background", "compact", "packing", "prepass_divisor", "memory_budget",
                      "instancing", "u_levels"});
         if (im.contains("width")) scene.cam.width = r.integer(im["width"], "image.width");
         r.check("image.width", image_side_problem(scene.cam.width));
@@ -403,6 +404,8 @@ render_sequence read_sequence_json(const std::string& path, const std::set<std::
         r.check("image.u_levels", u_levels_problem(scene.settings.u_levels));
         if (im.contains("background")) scene.settings.background = r.vector3(im["background"], "image.background");
         if (im.contains("compact")) scene.settings.compact = r.choice(im["compact"], "image.compact", parse_compact_mode);
+        if (im.contains("packing"))
+            scene.settings.packing = r.choice(im["packing"], "image.packing", parse_packing_mode);
         if (im.contains("memory_budget")) {
             const json& budget = im["memory_budget"];
             if (budget.is_number_unsigned()) {
@@ -550,6 +553,7 @@ void write_scene_json(const std::string& path, const render_scene& scene) {
     json image = {{"width", c.width}, {"height", c.height}, {"spp", s.spp}, {"seed", s.seed}};
     if (s.background) image["background"] = w.vector3(*s.background, "image.background");
     if (s.compact != d.compact) image["compact"] = to_string(s.compact);
+    if (s.packing != d.packing) image["packing"] = to_string(s.packing);
     if (s.prepass_divisor != d.prepass_divisor) image["prepass_divisor"] = s.prepass_divisor;
     if (s.memory_budget != d.memory_budget) image["memory_budget"] = s.memory_budget;
     if (s.instancing != d.instancing) image["instancing"] = to_string(s.instancing);

@@ -297,6 +297,13 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
     uint64_t quads = 0;  // held: each prototype once
     bounds3f world;
     const bool own_bvh = layout.own_bvh, own_compact = layout.own_compact;
+    // Packed faces: 8-bit corners where they are within a 256th of a pixel of
+    // the camera's view, which a moving camera does not fix.
+    packing_view view;
+    view.fixed = !scene.motion.any();
+    view.origin = scene.cam.position;
+    view.origin_radius = float(scene.cam.lens_radius);
+    view.pixel_tangent = float(2 * std::tan(scene.cam.fov_deg * std::numbers::pi / 360) / double(scene.cam.height));
     std::vector<int64_t> own_scene(scene.objects.size(), -1);  // index into b.object_scenes
     {
         progress_bar loading(progress_out,
@@ -334,11 +341,22 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
             } else {
                 quads += g.prefix.faces.size();
                 b.elements_stored += o.stats.elements_loaded;
+                if (layout.packed && !g.prefix.faces.empty()) {
+                    // A moving object is packed in its own space, where the camera's view is not fixed.
+                    packing_view own = view;
+                    own.fixed = view.fixed && !moving;
+                    b.geometries.back()->pack(own);
+                    b.packed_faces_8bit += g.packed.faces_8bit;
+                    b.packed_faces_16bit += g.packed.faces_16bit;
+                }
                 if ((own_bvh || moving) && !g.prefix.faces.empty()) {
                     own_scene[i] = int64_t(b.object_scenes.size());
                     auto& scene_of = b.object_scenes.emplace_back(std::make_unique<embree_scene>(device, own_compact));
                     b.compact = b.compact || own_compact;
-                    scene_of->add_quads(g.prefix.faces, g.positions.data(), g.positions.size() - 1, g.face_opacity);
+                    if (g.is_packed)
+                        scene_of->add_packed(g.packed);
+                    else
+                        scene_of->add_quads(g.prefix.faces, g.positions.data(), g.positions.size() - 1, g.face_opacity);
                     scene_of->commit();
                 }
             }
@@ -348,7 +366,7 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
     if (layout.culled > 0) add_culled_bounds(world, scene, layout, headers);
     b.prototypes = layout.prototypes.size();
     for (const auto& g : b.geometries)
-        b.vertex_bytes += g->positions.capacity() * sizeof(vec3f) + g->own_vertices.capacity() * sizeof(vertex) +
+        b.vertex_bytes += g->positions.capacity() * sizeof(vec3f) + g->packed.bytes() + g->own_vertices.capacity() * sizeof(vertex) +
                           g->own_faces.capacity() * sizeof(face) + g->face_element.capacity() * sizeof(uint32_t);
     // Per file, once however many objects share it: the header and tables
     // (read at open), and every chunk verified.
@@ -385,6 +403,8 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
             b.rtc->add_instance(*b.object_scenes[size_t(own_scene[i])], o.motion);  // object space
         else if (own_scene[i] >= 0)
             b.rtc->add_instance(*b.object_scenes[size_t(own_scene[i])], identity);  // world space already
+        else if (!o.instanced && g.is_packed)
+            b.rtc->add_packed(g.packed);
         else
             b.rtc->add_quads(o.instanced ? std::span<const face>() : g.prefix.faces, g.positions.data(),
                              o.instanced ? 0 : g.positions.size() - 1,

@@ -88,13 +88,12 @@ struct tracer {
         return out;
     }
     bool occluded(vec3f org, vec3f dir) const {
-        RTCIntersectContext context;
-        rtcInitIntersectContext(&context);
+        shadow_context context;
         RTCRay ray{};
         ray.org_x = org.x, ray.org_y = org.y, ray.org_z = org.z;
         ray.dir_x = dir.x, ray.dir_y = dir.y, ray.dir_z = dir.z;
         ray.tnear = 0, ray.tfar = INFINITY, ray.mask = ~0u;
-        rtcOccluded1(scene, &context, &ray);
+        rtcOccluded1(scene, &context.rtc, &ray);
         ++*rays;
         return ray.tfar < 0;
     }

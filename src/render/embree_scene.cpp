@@ -1,8 +1,8 @@
 // The Embree device and scenes: error callback, memory monitor, shared buffers.
 #include "embree_scene.h"
 
+#include "packed_faces.h"
 #include "sprune/common.h"
-#include "sprune/random.h"
 
 namespace sprune::render_detail {
 
@@ -74,23 +74,15 @@ embree_scene::~embree_scene() {
 }
 
 namespace {
-// Stochastic transparency: keeps a hit with its face's opacity. The draw is
-// a hash of the ray's id (the renderer's per-sample value), the face, the
-// geometry and the instance, so that faces of different objects, instances
-// of one prototype and shadow rays draw apart.
+// Stochastic transparency: keeps a hit with its face's opacity (opacity_keeps).
 void opacity_filter(const RTCFilterFunctionNArguments* args) {
     const float* opacity = static_cast<const float*>(args->geometryUserPtr);
     for (unsigned i = 0; i < args->N; ++i) {
         if (args->valid[i] != -1) continue;
         const unsigned prim = RTCHitN_primID(args->hit, args->N, i);
-        const float o = opacity[prim];
-        if (o >= 1) continue;
-        const uint64_t key = uint64_t(RTCRayN_id(args->ray, args->N, i)) << 32 | prim;
-        // The geometry too: meshes of one BVH share instID (none) and primIDs.
-        const uint64_t where = uint64_t(RTCHitN_instID(args->hit, args->N, i, 0)) << 32 |
-                               RTCHitN_geomID(args->hit, args->N, i);
-        const float draw = float(splitmix64_mix(key ^ splitmix64_mix(where)) >> 40) * 0x1p-24f;
-        if (draw >= o) args->valid[i] = 0;
+        if (!opacity_keeps(opacity[prim], RTCRayN_id(args->ray, args->N, i), prim,
+                           RTCHitN_instID(args->hit, args->N, i, 0), RTCHitN_geomID(args->hit, args->N, i)))
+            args->valid[i] = 0;
     }
 }
 }  // namespace
@@ -118,12 +110,26 @@ unsigned embree_scene::add_quads(std::span<const face> faces, const vec3f* posit
         rtcSetGeometryIntersectFilterFunction(geometry, &opacity_filter);
         rtcSetGeometryOccludedFilterFunction(geometry, &opacity_filter);
     }
+    return attach(geometry, "cannot create quad mesh");
+}
+
+unsigned embree_scene::attach(RTCGeometry geometry, const char* what) {
     rtcCommitGeometry(geometry);
     unsigned id = rtcAttachGeometry(scene_, geometry);
     rtcReleaseGeometry(geometry);  // the scene holds it
-    device_.check("cannot create quad mesh");
+    device_.check(what);
     ++meshes_;
     return id;
+}
+
+unsigned embree_scene::add_packed(const packed_faces& faces) {
+    RTCGeometry geometry = rtcNewGeometry(device_.get(), RTC_GEOMETRY_TYPE_USER);
+    rtcSetGeometryUserPrimitiveCount(geometry, faces.cluster_count());
+    rtcSetGeometryUserData(geometry, const_cast<packed_faces*>(&faces));
+    rtcSetGeometryBoundsFunction(geometry, &packed_bounds, nullptr);
+    rtcSetGeometryIntersectFunction(geometry, &packed_intersect);
+    rtcSetGeometryOccludedFunction(geometry, &packed_occluded);
+    return attach(geometry, "cannot create packed faces");
 }
 
 unsigned embree_scene::add_instance(const embree_scene& prototype, const std::array<float, 12>& transform) {
@@ -136,12 +142,7 @@ unsigned embree_scene::add_instance(const embree_scene& prototype, std::span<con
     rtcSetGeometryTimeStepCount(geometry, unsigned(steps.size()));
     for (size_t step = 0; step < steps.size(); ++step)
         rtcSetGeometryTransform(geometry, unsigned(step), RTC_FORMAT_FLOAT3X4_ROW_MAJOR, steps[step].data());
-    rtcCommitGeometry(geometry);
-    unsigned id = rtcAttachGeometry(scene_, geometry);
-    rtcReleaseGeometry(geometry);
-    device_.check("cannot create instance");
-    ++meshes_;
-    return id;
+    return attach(geometry, "cannot create instance");
 }
 
 namespace {

@@ -13,9 +13,35 @@
 #include <string>
 
 #include "sprune/elements.h"
+#include "sprune/random.h"
 #include "sprune/render/progress.h"
 
 namespace sprune::render_detail {
+
+struct packed_faces;
+
+// The context of every shadow ray (rtcOccluded1) shot into the renderer's
+// scenes: the face the ray leaves, which packed faces never count as
+// occluding it (a face's quantised corners can fold it by more than the
+// ray's offset off it; a planar face cannot shadow itself). None: invalid ids.
+struct shadow_context {
+    RTCIntersectContext rtc;  // first: Embree's callbacks get its address
+    unsigned inst = RTC_INVALID_GEOMETRY_ID, geom = RTC_INVALID_GEOMETRY_ID, face = RTC_INVALID_GEOMETRY_ID;
+    shadow_context() { rtcInitIntersectContext(&rtc); }
+};
+
+// Stochastic transparency: whether a hit on face prim of opacity o is kept.
+// The draw is a hash of the ray's id (the renderer's per-sample value), the
+// face, the geometry and the instance, so that faces of different objects,
+// instances of one prototype and shadow rays draw apart.
+inline bool opacity_keeps(float o, unsigned ray_id, unsigned prim, unsigned inst, unsigned geom) {
+    if (o >= 1) return true;
+    const uint64_t key = uint64_t(ray_id) << 32 | prim;
+    // The geometry too: meshes of one BVH share instID (none) and primIDs.
+    const uint64_t where = uint64_t(inst) << 32 | geom;
+    const float draw = float(splitmix64_mix(key ^ splitmix64_mix(where)) >> 40) * 0x1p-24f;
+    return draw < o;
+}
 
 class embree_device {
 public:
@@ -58,6 +84,10 @@ public:
     // transparency, for primary and shadow rays alike).
     unsigned add_quads(std::span<const face> faces, const vec3f* positions, size_t vertex_count,
                        std::span<const float> face_opacity = {});
+    // Adds packed faces (packed_faces.h; shared, must outlive the scene) as
+    // a user geometry whose hits read like a quad mesh's: the face's index
+    // in primID, the quad's u, v and Ng. Returns the geometry id.
+    unsigned add_packed(const packed_faces& faces);
     // Adds an instance of a committed scene, placed by a row-major 3x4
     // object-to-world transform (copied). Its geometry id counts like a
     // mesh's; a hit on it reports the id in instID[0] and the prototype's
@@ -73,6 +103,9 @@ public:
     RTCScene get() const { return scene_; }
 
 private:
+    // Commits a new geometry, attaches it (the scene then holds it) and
+    // checks the device; its geometry id.
+    unsigned attach(RTCGeometry geometry, const char* what);
     embree_device& device_;
     RTCScene scene_ = nullptr;
     unsigned meshes_ = 0;

@@ -8,7 +8,9 @@
 #include <cstdio>
 #include <fstream>
 #include <map>
+#include <numbers>
 
+#include "packed_faces.h"
 #include "render_detail.h"
 
 namespace sprune {
@@ -38,6 +40,11 @@ constexpr double embree_compact_quad_bytes = 104;
 constexpr double embree_held_quad_bytes = 89;
 constexpr double embree_held_compact_quad_bytes = 41;
 constexpr uint64_t embree_object_bytes = 2048;
+// Packed faces (packed_faces.h), measured the same way on landscapes of
+// varied bushes (200 and 2,000 of 50 k leaves, clusters of 16): Embree's
+// user geometry holds about 75 bytes a cluster at its peak, with a margin
+// of 10%; the faces' own bytes are counted exactly below.
+constexpr double embree_packed_cluster_bytes = 82;
 // sprune's own per object: the loaded object, its reader, its stats (measured
 // sizeof about 0.6 KiB), and its reader's byte per checksum chunk (added below).
 constexpr uint64_t object_bytes = 1024;
@@ -51,6 +58,40 @@ std::string bytes_text(uint64_t bytes) {
     else
         std::snprintf(text, sizeof text, "%.1f KiB", double(bytes) / 1024);
     return text;
+}
+
+}  // namespace
+
+namespace {
+
+// The share of an object's packed faces whose clusters take 8-bit corners
+// (pack_faces): a cluster of packed_cluster_faces faces spans about the cube
+// root of its share of the object's volume, or two of its elements (as the
+// area correction grows them) where those are larger; its 8-bit grid's error
+// against the pixel's size at the nearest and farthest points of the
+// object's bounds, linear between them.
+double packed_share_8bit(const render_object& spec, const render_scene& scene, const file_info& info, uint64_t kept) {
+    if (scene.motion.any() || !spec.motion.empty() || kept == 0 || info.bounds.empty()) return 0;
+    const affine xf{spec.transform};
+    const bounds3f box = xf.apply(info.bounds);
+    const vec3f size = box.hi - box.lo;
+    const double volume = std::max(1e-30, double(size.x) * double(size.y) * double(size.z));
+    const double u = std::max(1e-9, double(kept) / double(std::max<uint64_t>(1, info.element_count)));
+    const double element = element_size(info.types, info.element_count, xf.scale()) / std::sqrt(u);
+    const double extent = std::max(std::cbrt(volume * packed_cluster_faces / double(kept)), 2 * element);
+    const double error = 0.5 * std::sqrt(3.0) * extent / 255;
+    const double pixel = 2 * std::tan(scene.cam.fov_deg * std::numbers::pi / 360) / double(scene.cam.height);
+    const vec3f c = scene.cam.position;
+    const vec3f nearest{std::clamp(c.x, box.lo.x, box.hi.x), std::clamp(c.y, box.lo.y, box.hi.y),
+                        std::clamp(c.z, box.lo.z, box.hi.z)};
+    const vec3f farthest{c.x < box.center().x ? box.hi.x : box.lo.x, c.y < box.center().y ? box.hi.y : box.lo.y,
+                         c.z < box.center().z ? box.hi.z : box.lo.z};
+    // The distance at which the grid's error is packed_pixel_tolerance of a pixel.
+    const double from = error / (double(packed_pixel_tolerance) * pixel) + scene.cam.lens_radius;
+    const double near = length(nearest - c), far = length(farthest - c);
+    if (from <= near) return 1;
+    if (from >= far) return 0;
+    return (far - from) / (far - near);
 }
 
 }  // namespace
@@ -71,7 +112,13 @@ memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_
     // and their order is random).
     // chunked: the object's kept faces and vertices are copies (recoloured),
     // with a face-to-element table, besides the positions.
-    auto hold = [&](const std::string& file, uint64_t kept_elements, bool chunked = false) -> uint64_t {
+    // A packed object: its faces' corners, 12 bytes (8 bits) or 24, the
+    // share of 8 bits from where its clusters are (packed_share_8bit), its
+    // face indices, clusters, and Embree's bytes a cluster; its positions
+    // only while it is packed.
+    double packed_embree = 0;
+    auto hold = [&](const std::string& file, uint64_t kept_elements, bool chunked = false,
+                    const render_object* packed = nullptr) -> uint64_t {
         const file_info& info = headers.get(file);
         const uint64_t n = info.element_count;
         const uint64_t kept = std::min(n, kept_elements);
@@ -80,9 +127,18 @@ memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_
         };
         const uint64_t faces = share(info.face_count), vertices = share(info.vertex_count);
         e.quads += faces;
-        e.vertex_bytes += (vertices + 1) * sizeof(vec3f);
+        if (packed && faces > 0) {
+            const uint64_t clusters = (faces + packed_cluster_faces - 1) / packed_cluster_faces;
+            const double narrow = packed_share_8bit(*packed, scene, info, kept);
+            e.vertex_bytes += uint64_t(double(clusters * packed_cluster_faces * 12) * (2 - narrow)) +
+                              faces * (faces <= 65536 ? 2 : 4) + clusters * sizeof(packed_faces::cluster);
+            packed_embree += double(clusters) * embree_packed_cluster_bytes;
+            scratch = std::max(scratch, vertices * (sizeof(vertex) + sizeof(vec3f)));
+        } else {
+            e.vertex_bytes += (vertices + 1) * sizeof(vec3f);
+            scratch = std::max(scratch, vertices * sizeof(vertex));
+        }
         if (chunked) e.vertex_bytes += vertices * sizeof(vertex) + faces * (sizeof(face) + sizeof(uint32_t));
-        scratch = std::max(scratch, vertices * sizeof(vertex));
         prefix_size& l = largest[file];
         if (kept > l.kept) l = {kept, faces, vertices};
         return faces;
@@ -112,6 +168,8 @@ memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_
         const object_layout& ol = layout.objects[i];
         if (ol.prototype >= 0)
             ++e.instances;
+        else if (layout.packed)
+            hold(spec.file, ol.planned.plan.kept, chunked(spec, ol), &spec);
         else if (layout.own_bvh)
             own_bvh(hold(spec.file, ol.planned.plan.kept, chunked(spec, ol)), layout.own_compact);
         else
@@ -131,7 +189,7 @@ memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_
         e.compact = e.compact || compact_for(flat_quads);
         embree += double(flat_quads) * (compact_for(flat_quads) ? embree_compact_quad_bytes : embree_quad_bytes);
     }
-    embree += scratch_bvh;
+    embree += scratch_bvh + packed_embree;
     e.embree_bytes = uint64_t(embree) + (e.objects + e.prototypes) * embree_object_bytes;
     // The image, and the calibration's images (at most three held at once):
     // whole frames, which they are where the objects cover few of the sparse

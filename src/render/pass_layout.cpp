@@ -221,6 +221,8 @@ pass_layout layout_pass(const render_scene& scene, pass_kind pass, header_cache&
     layout.own_bvh = s.instancing != instancing_mode::off && flat_objects >= 2;
     layout.own_compact = s.compact == compact_mode::on ||
                          (s.compact == compact_mode::automatic && flat_quads >= double(s.compact_threshold));
+    layout.packed = s.packing == compact_mode::on ||
+                    (s.packing == compact_mode::automatic && flat_quads >= double(s.compact_threshold));
     if (pass == pass_kind::image && !s.tile.empty()) cull_for_tile(scene, layout, headers);
     return layout;
 }

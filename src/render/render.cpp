@@ -466,6 +466,8 @@ render_result render(const render_scene& input) {
     st.embree_bytes_current = uint64_t(std::max<int64_t>(0, device.bytes_current()));
     st.peak_rss_bytes = peak_rss_bytes();
     st.compact = main_pass.compact;
+    st.packed_faces_8bit = main_pass.packed_faces_8bit;
+    st.packed_faces_16bit = main_pass.packed_faces_16bit;
     st.prototypes = main_pass.prototypes;
     st.instances = main_pass.instances;
     st.elements_stored = main_pass.elements_stored;

@@ -110,6 +110,7 @@ struct pass_layout {
     // they all keep plus one object's scratch.
     bool own_bvh = false;
     bool own_compact = false;  // those BVHs compact (from the flattened objects' planned quads)
+    bool packed = false;       // flattened objects' faces packed (render_settings::packing)
     uint64_t culled = 0;       // a tile's pass: the objects not loaded (object_layout::culled)
 };
 struct header_cache;

@@ -266,8 +266,11 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                             shadow.mask = ~0u;
                             shadow.id = ray_id ^ 0x5bd1e995u;
                             shadow.flags = 0;
-                            rtcInitIntersectContext(&context);
-                            rtcOccluded1(in.rtc, &context, &shadow);
+                            shadow_context leaving;
+                            leaving.inst = rh.hit.instID[0];
+                            leaving.geom = rh.hit.geomID;
+                            leaving.face = rh.hit.primID;
+                            rtcOccluded1(in.rtc, &leaving.rtc, &shadow);
                             ++row.rays;
                             if (shadow.tfar >= 0) light = light + scene.sun.color * cosine;
                         }

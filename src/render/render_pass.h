@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "embree_scene.h"
+#include "packed_faces.h"
 #include "render_detail.h"
 #include "sprune/file.h"
 #include "sprune/render/image.h"
@@ -92,6 +93,9 @@ struct geometry {
     double chunk_u_min = 1, chunk_u_max = 1;
     // Opacity fade: per face, its element's opacity s(x) / s_max (empty: all opaque).
     std::vector<float> face_opacity;
+    // Packed (pack()): the faces' corners in packed, positions released.
+    bool is_packed = false;
+    packed_faces packed;
     // Computed once (finish()), not per instance: thousands of instances share it.
     bounds3f bounds;         // of positions
     uint64_t triangles = 0;  // quads count twice
@@ -99,6 +103,15 @@ struct geometry {
     void finish() {
         for (size_t v = 0; v + 1 < positions.size(); ++v) bounds.add(positions[v]);
         for (const face& f : prefix.faces) triangles += f.is_triangle() ? 1 : 2;
+    }
+
+    // Packs the faces (packed_faces.h) and releases the positions; bounds
+    // and triangles stay as finish() found them.
+    void pack(const packing_view& view) {
+        packed = pack_faces(prefix.faces, positions.data(), view);
+        if (!face_opacity.empty()) packed.opacity = face_opacity.data();
+        std::vector<vec3f>().swap(positions);
+        is_packed = true;
     }
 
     uint32_t element_of_face(uint32_t face_index) const {
@@ -229,6 +242,7 @@ struct built_pass {
     std::vector<loaded_object> objects;
     std::unique_ptr<embree_scene> rtc;
     bool compact = false;  // any of its BVHs built compact
+    uint64_t packed_faces_8bit = 0, packed_faces_16bit = 0;  // faces packed (packed_faces.h), by corner size
     float shadow_epsilon = 0;
     uint64_t vertex_bytes = 0, mapped_bytes = 0;  // measured: the vertex copies, the file bytes touched
     uint64_t prototypes = 0, instances = 0, elements_stored = 0;

@@ -72,6 +72,8 @@ std::string stats_json(const render_stats& s) {
               {"prepass_stride", s.prepass_stride},
               {"memory_budget", s.memory_budget},
               {"compact", s.compact},
+              {"packed_faces_8bit", s.packed_faces_8bit},
+              {"packed_faces_16bit", s.packed_faces_16bit},
               {"prototypes", s.prototypes},
               {"instances", s.instances},
               {"elements_stored", s.elements_stored},

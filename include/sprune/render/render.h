@@ -96,7 +96,7 @@ struct render_stats {
     uint64_t embree_bytes_current = 0;  // bytes Embree held when the image was done
     uint64_t peak_rss_bytes = 0;        // the process's peak resident set so far
     // Memory of the passes, measured (the largest over the passes): the
-    // pruned vertex copies, and the file bytes the prefixes touched (header,
+    // pruned vertex copies (or packed faces), and the file bytes the prefixes touched (header,
     // tables and the checksum chunks verified).
     uint64_t vertex_bytes = 0, mapped_bytes = 0;
     // estimate_render_memory's figures: the largest pass's total (what the
@@ -112,6 +112,9 @@ struct render_stats {
     // once, each flattened object once) against elements_loaded (drawn).
     uint64_t prototypes = 0, instances = 0, elements_stored = 0;
     bool compact = false;  // the image's scene was built with RTC_SCENE_FLAG_COMPACT
+    // The image's faces held packed (render_settings::packing), by the size
+    // of their corners' grid: 8 bits, 16 bits (0, 0: none packed).
+    uint64_t packed_faces_8bit = 0, packed_faces_16bit = 0;
     bool counted = false;  // count_elements was on: counted_k and counted_pixels are meaningful
     int spp = 0, width = 0, height = 0;  // the frame's size (a tile's image is the tile's)
     // A tile's render (render_settings::tile): its rectangle, and the
@@ -135,7 +138,10 @@ render_result render(const render_scene& scene);
 // headers and the plans alone (no geometry is read). Per object: the kept
 // prefix's faces and vertices in proportion to its elements; then
 //   vertex_bytes: the pruned positions, 12 bytes a kept vertex plus one of padding
-//                 (colours are read from the file and corrected per hit);
+//                 (colours are read from the file and corrected per hit), or
+//                 packed faces (render_settings::packing): 12 or 24 bytes a
+//                 face's corners, as its clusters' distance from the camera
+//                 chooses, its index and its cluster's share;
 //   embree_bytes: Embree's BVH and quad data at the build's peak, a measured
 //                 constant per quad (compact or not) and per object (see
 //                 render.cpp, where they come from);
