@@ -193,7 +193,7 @@ struct render_settings {
     // corners quantised within each cluster's box (8 bits where that is
     // under a 256th of a pixel from the camera, else 16), intersected by an
     // Embree user geometry, instead of a copy of their positions under
-    // Embree's quads: about 16 to 28 bytes a kept quad with Embree's, against 85.
+    // Embree's quads: about 18 to 31 bytes a kept quad with Embree's, against 85.
     // automatic: where the flattened objects keep compact_threshold quads or more.
     compact_mode packing = compact_mode::automatic;
     int threads = 0;                         // 0: all the machine's

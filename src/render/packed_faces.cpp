@@ -14,7 +14,7 @@ namespace sprune::render_detail {
 namespace {
 
 constexpr uint32_t K = packed_cluster_faces;
-static_assert(K % 4 == 0);
+static_assert(K == 16, "four groups of four faces");
 
 using f4 = float __attribute__((vector_size(16)));
 using i4 = int32_t __attribute__((vector_size(16)));
@@ -69,6 +69,13 @@ void decode4(const packed_faces& p, uint32_t c, uint32_t k0, v4 corner[4]) {
     }
 }
 
+// The groups of cluster cl that hold a face (their box's lo is not over its hi).
+i4 gl_nonempty(const packed_faces::cluster& cl) {
+    i4 m;
+    for (int g = 0; g < 4; ++g) m[g] = cl.group_lo[0][g] <= cl.group_hi[0][g] ? -1 : 0;
+    return m;
+}
+
 // The ray-triangle test (Moeller and Trumbore) on four triangles (a, b, c):
 // a lane's mask is set where the ray meets its triangle strictly inside
 // (tnear, tfar), with t and b1, b2 (the weights of b and c) there.
@@ -105,8 +112,29 @@ bool cluster_hit(const packed_faces& p, uint32_t c, RTCRayN* ray, unsigned N, un
     float tfar = RTCRayN_tfar(ray, N, i);
     const unsigned id = RTCRayN_id(ray, N, i);
     bool any = false;
+    const packed_faces::cluster& cl = p.clusters[c];
+    // The groups' boxes the ray crosses within (tnear, tfar) (slabs; a zero
+    // direction's inverse huge and finite, so that no 0 * infinity appears).
+    const float d[3] = {dir.x[0], dir.y[0], dir.z[0]}, o[3] = {org.x[0], org.y[0], org.z[0]};
+    const float lo[3] = {cl.lo.x, cl.lo.y, cl.lo.z}, st[3] = {cl.step.x, cl.step.y, cl.step.z};
+    const float grid = cl.data & packed_faces::wide_flag ? 65535.0f / 255 : 1.0f;
+    f4 enter = tnear, leave = splat(tfar);
+    for (int a = 0; a < 3; ++a) {
+        const float inv = d[a] != 0 ? 1 / d[a] : std::copysign(1e30f, d[a]);
+        const f4 step8 = splat(st[a] * grid);
+        const u8x4 gl = {cl.group_lo[a][0], cl.group_lo[a][1], cl.group_lo[a][2], cl.group_lo[a][3]};
+        const u8x4 gh = {cl.group_hi[a][0], cl.group_hi[a][1], cl.group_hi[a][2], cl.group_hi[a][3]};
+        const f4 pad = splat(1e-6f * (std::fabs(lo[a]) + 255 * st[a] * grid));
+        const f4 t0 = (splat(lo[a]) + __builtin_convertvector(gl, f4) * step8 - pad - splat(o[a])) * splat(inv);
+        const f4 t1 = (splat(lo[a]) + __builtin_convertvector(gh, f4) * step8 + pad - splat(o[a])) * splat(inv);
+        const i4 swap = t0 > t1;
+        enter = select(enter > select(swap, t1, t0), enter, select(swap, t1, t0));
+        leave = select(leave < select(swap, t0, t1), leave, select(swap, t0, t1));
+    }
+    const i4 crossed = (enter <= leave) & (gl_nonempty(cl));
     const uint32_t count = p.count(c);
     for (uint32_t k0 = 0; k0 < count; k0 += 4) {
+        if (!crossed[k0 / 4]) continue;
         v4 v[4];
         decode4(p, c, k0, v);
         f4 ta, ua, va, tb, ub, vb;
@@ -137,28 +165,40 @@ bool cluster_hit(const packed_faces& p, uint32_t c, RTCRayN* ray, unsigned N, un
     return any;
 }
 
+// The faces' centres, an array an axis (the split's comparisons read one).
+struct centres {
+    std::vector<float> axis[3];
+};
+
 // Splits order[b, e) at the median of the centres along their widest axis,
 // at a multiple of packed_cluster_faces, until each part is one cluster: the
 // clusters then hold faces near each other, in small boxes. Each cluster's
 // faces end in ascending order, so that the result does not depend on how
 // nth_element orders equal halves.
-void split_clusters(std::vector<uint32_t>& order, size_t b, size_t e, const std::vector<vec3f>& centre) {
+void split_clusters(std::vector<uint32_t>& order, size_t b, size_t e, const centres& c) {
     if (e - b <= K) {
         std::sort(order.begin() + std::ptrdiff_t(b), order.begin() + std::ptrdiff_t(e));
         return;
     }
-    bounds3f box;
-    for (size_t i = b; i < e; ++i) grow(box, centre[order[i]]);
-    const vec3f size = box.hi - box.lo;
-    const int axis = size.x >= size.y && size.x >= size.z ? 0 : size.y >= size.z ? 1 : 2;
+    float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+    for (int a = 0; a < 3; ++a) {
+        const float* x = c.axis[a].data();
+        for (size_t i = b; i < e; ++i) {
+            const float v = x[order[i]];
+            lo[a] = v < lo[a] ? v : lo[a];
+            hi[a] = v > hi[a] ? v : hi[a];
+        }
+    }
+    const float size[3] = {hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]};
+    const int axis = size[0] >= size[1] && size[0] >= size[2] ? 0 : size[1] >= size[2] ? 1 : 2;
     const size_t mid = b + (e - b + 2 * K - 1) / (2 * K) * K;
+    const float* key = c.axis[axis].data();
     std::nth_element(order.begin() + std::ptrdiff_t(b), order.begin() + std::ptrdiff_t(mid),
-                     order.begin() + std::ptrdiff_t(e), [&](uint32_t x, uint32_t y) {
-                         const float cx = component(centre[x], axis), cy = component(centre[y], axis);
-                         return cx < cy || (cx == cy && x < y);
+                     order.begin() + std::ptrdiff_t(e), [key](uint32_t x, uint32_t y) {
+                         return key[x] < key[y] || (key[x] == key[y] && x < y);
                      });
-    split_clusters(order, b, mid, centre);
-    split_clusters(order, mid, e, centre);
+    split_clusters(order, b, mid, c);
+    split_clusters(order, mid, e, c);
 }
 
 }  // namespace
@@ -174,16 +214,19 @@ packed_faces pack_faces(std::span<const face> faces, const vec3f* positions, con
     packed_faces p;
     const size_t n = faces.size();
     p.faces = uint32_t(n);
-    std::vector<vec3f> centre(n);
-    for (size_t f = 0; f < n; ++f) {
-        vec3f c{};
-        for (int k = 0; k < 4; ++k) c = c + positions[faces[f].v[k]];
-        centre[f] = c * 0.25f;
-    }
     std::vector<uint32_t> order(n);
-    for (size_t f = 0; f < n; ++f) order[f] = uint32_t(f);
-    split_clusters(order, 0, n, centre);
-    std::vector<vec3f>().swap(centre);
+    {
+        centres centre;
+        for (auto& a : centre.axis) a.resize(n);
+        for (size_t f = 0; f < n; ++f) {
+            vec3f c{};
+            for (int k = 0; k < 4; ++k) c = c + positions[faces[f].v[k]];
+            c = c * 0.25f;
+            centre.axis[0][f] = c.x, centre.axis[1][f] = c.y, centre.axis[2][f] = c.z;
+            order[f] = uint32_t(f);
+        }
+        split_clusters(order, 0, n, centre);
+    }
     const size_t clusters = (n + K - 1) / K;
     p.clusters.reserve(clusters);
     if (n <= 65536)
@@ -225,8 +268,32 @@ packed_faces pack_faces(std::span<const face> faces, const vec3f* positions, con
                 }
             }
         }
-        (narrow ? p.faces_8bit : p.faces_16bit) += count;
+        // The groups' boxes, from their decoded corners, on the 8-bit grid.
         p.clusters.push_back(cl);
+        const float lo[3] = {cl.lo.x, cl.lo.y, cl.lo.z}, sz[3] = {size.x, size.y, size.z};
+        for (uint32_t g = 0; g < 4; ++g) {
+            bounds3f gb;
+            for (uint32_t k = 4 * g; k < std::min<size_t>(count, 4 * g + 4); ++k) {
+                vec3f v[4];
+                p.decode(uint32_t(c), k, v);
+                for (const vec3f& x : v) grow(gb, x);
+            }
+            for (int a = 0; a < 3; ++a) {
+                uint8_t& ql = p.clusters.back().group_lo[a][g];
+                uint8_t& qh = p.clusters.back().group_hi[a][g];
+                if (gb.empty()) {
+                    ql = 255, qh = 0;
+                    continue;
+                }
+                const float step8 = sz[a] / 255, glo = component(gb.lo, a), ghi = component(gb.hi, a);
+                int l = step8 > 0 ? int(std::clamp(std::floor((glo - lo[a]) / step8), 0.0f, 255.0f)) : 0;
+                int h = step8 > 0 ? int(std::clamp(std::ceil((ghi - lo[a]) / step8), 0.0f, 255.0f)) : 0;
+                while (l > 0 && lo[a] + float(l) * step8 > glo) --l;
+                while (h < 255 && lo[a] + float(h) * step8 < ghi) ++h;
+                ql = uint8_t(l), qh = uint8_t(h);
+            }
+        }
+        (narrow ? p.faces_8bit : p.faces_16bit) += count;
     }
     p.corners.shrink_to_fit();
     return p;

@@ -20,7 +20,7 @@
 
 namespace sprune::render_detail {
 
-inline constexpr uint32_t packed_cluster_faces = 16;
+inline constexpr uint32_t packed_cluster_faces = 16;  // four groups of four
 
 // Where a cluster's 8-bit corners would be seen from: the 8-bit grid is
 // used where its largest error (half a step along each axis) is at most
@@ -44,6 +44,10 @@ struct packed_faces {
     struct cluster {
         vec3f lo, step;  // a corner is lo + q * step, q in 0..255 (8 bits) or 0..65535
         uint32_t data;   // the byte offset of its corners; wide_flag: 16-bit corners
+        // The boxes of its four groups of four faces, on the box's 8-bit grid
+        // (lo + q * size / 255), grown to hold their corners: group_lo[axis][group]
+        // and group_hi; an empty group's lo is over its hi.
+        uint8_t group_lo[3][4], group_hi[3][4];
     };
     static constexpr uint32_t wide_flag = 0x80000000u;
     std::vector<cluster> clusters;
