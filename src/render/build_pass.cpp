@@ -341,7 +341,7 @@ built_pass build_pass(const render_scene& scene, embree_device& device, pass_kin
             } else {
                 quads += g.prefix.faces.size();
                 b.elements_stored += o.stats.elements_loaded;
-                if (layout.packed && !g.prefix.faces.empty()) {
+                if (layout.packed && !g.prefix.faces.empty() && g.prefix.faces.size() <= packed_max_faces) {
                     // A moving object is packed in its own space, where the camera's view is not fixed.
                     packing_view own = view;
                     own.fixed = view.fixed && !moving;

@@ -127,7 +127,7 @@ memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_
         };
         const uint64_t faces = share(info.face_count), vertices = share(info.vertex_count);
         e.quads += faces;
-        if (packed && faces > 0) {
+        if (packed && faces > 0 && faces <= packed_max_faces) {
             const uint64_t clusters = (faces + packed_cluster_faces - 1) / packed_cluster_faces;
             const double narrow = packed_share_8bit(*packed, scene, info, kept);
             e.vertex_bytes += uint64_t(double(clusters * packed_cluster_faces * 12) * (2 - narrow)) +
@@ -166,14 +166,17 @@ memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_
     for (size_t i = 0; i < scene.objects.size(); ++i) {
         const render_object& spec = scene.objects[i];
         const object_layout& ol = layout.objects[i];
-        if (ol.prototype >= 0)
+        if (ol.prototype >= 0) {
             ++e.instances;
-        else if (layout.packed)
-            hold(spec.file, ol.planned.plan.kept, chunked(spec, ol), &spec);
-        else if (layout.own_bvh)
-            own_bvh(hold(spec.file, ol.planned.plan.kept, chunked(spec, ol)), layout.own_compact);
-        else
-            flat_quads += hold(spec.file, ol.planned.plan.kept, chunked(spec, ol));
+        } else {
+            // Packed where it fits (hold counts it), else Embree's quads.
+            const uint64_t quads = hold(spec.file, ol.planned.plan.kept, chunked(spec, ol), layout.packed ? &spec : nullptr);
+            const bool packs = layout.packed && quads <= packed_max_faces;
+            if (!packs && layout.own_bvh)
+                own_bvh(quads, layout.own_compact);
+            else if (!packs)
+                flat_quads += quads;
+        }
         e.objects += 1;
         e.fixed_bytes += object_bytes;
         types += std::max<uint64_t>(1, headers.get(spec.file).types.size());

@@ -21,6 +21,9 @@
 namespace sprune::render_detail {
 
 inline constexpr uint32_t packed_cluster_faces = 16;  // four groups of four
+// The most faces one object packs (its corners' offsets are 31 bits, at most
+// 24 bytes a face); an object keeping more keeps Embree's quads.
+inline constexpr uint64_t packed_max_faces = (uint64_t(1) << 31) / 24 - packed_cluster_faces;
 
 // Where a cluster's 8-bit corners would be seen from: the 8-bit grid is
 // used where its largest error (half a step along each axis) is at most
