@@ -234,6 +234,19 @@ TEST(BadInputs, Table) {
     put("nan.obj", "v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n");
     put("word.obj", "v 0 0 0\nv 1 abc 0\nv 0 1 0\nf 1 2 3\n");
     put("no-faces.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n");
+    // Strands: OBJ "l" lines.
+    put("hair.obj", "v 0 0 0\nv 0 0 1\nv 0 0 2\nl 1 2 3\nl 2 3\n");
+    put("one-point.obj", "v 0 0 0\nv 0 0 1\nl 1 2\nl 2\n");
+    {
+        std::string long_line = "l", points;
+        for (int i = 1; i <= 65; ++i) {
+            const std::string n = std::to_string(i);
+            points.append("v 0 0 ").append(n).append("\n");
+            long_line.append(" ").append(n);
+        }
+        put("long-strand.obj", points.append(long_line).append("\n"));
+    }
+    put("faces-and-lines.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nl 1 2\n");
     put("empty.obj", "");
     put("plant.stl", "solid\n");
 
@@ -249,7 +262,7 @@ TEST(BadInputs, Table) {
     put("trailing.sprune", file + std::string(10, '\0'));
     put("magic.sprune", flipped(file, 1));
     std::string future = file;
-    future[off_version] = 3;
+    future[off_version] = 4;
     put("future.sprune", future);
     std::string zero_version = file;
     zero_version[off_version] = 0;
@@ -365,9 +378,24 @@ TEST(BadInputs, Table) {
          "nan.obj:2: vertex 2 has a non-finite coordinate"},
         {"OBJ coordinate that is not a number", "prepare word.obj -o out.sprune", 1,
          "has a bad coordinate 'abc'"},
-        {"OBJ with no faces", "prepare no-faces.obj -o out.sprune", 1,
+        {"OBJ with no faces and no lines", "prepare no-faces.obj -o out.sprune", 1,
          "no elements found: the mesh has no faces"},
         {"OBJ empty", "prepare empty.obj -o out.sprune", 1, "not an OBJ mesh (no vertices)"},
+        {"OBJ strand of one point", "prepare one-point.obj -o out.sprune --width 0.01", 1,
+         "one-point.obj: strand 1 has 1 point (a linear strand needs 2 to 64)"},
+        {"OBJ strand of 65 points", "prepare long-strand.obj -o out.sprune --width 0.01", 1,
+         "strand 0 has 65 points (a linear strand needs 2 to 64)"},
+        {"OBJ B-spline strand of 3 points", "prepare hair.obj -o out.sprune --width 0.01 --curve bspline", 1,
+         "strand 0 has 3 points (a bspline strand needs 4 to 64)"},
+        {"OBJ strands without widths", "prepare hair.obj -o out.sprune", 1,
+         "hair.obj: the strands have no widths: give --width"},
+        {"strand width zero", "prepare hair.obj -o out.sprune --width 0", 1, "--width must be finite and > 0 (got 0)"},
+        {"strand width negative", "prepare hair.obj -o out.sprune --width -0.5", 1,
+         "--width must be finite and > 0 (got -0.5)"},
+        {"strand width not finite", "prepare hair.obj -o out.sprune --width nan", 1,
+         "--width must be finite and > 0 (got nan)"},
+        {"OBJ with faces and lines", "prepare faces-and-lines.obj -o out.sprune", 1,
+         "the mesh has both faces (1) and lines (1): prepare each into a file of its own"},
         // .sprune files (info verifies every checksum; prune reads a prefix).
         {".sprune empty", "info empty.sprune", 1, "truncated (expected 4096 bytes, found 0)"},
         {".sprune truncated in the header", "info cut-header.sprune", 1,
@@ -388,7 +416,7 @@ TEST(BadInputs, Table) {
          "10 unexpected bytes after the end"},
         {".sprune with a wrong magic", "info magic.sprune", 1, "magic.sprune: not a .sprune file"},
         {".sprune of a future version", "info future.sprune", 1,
-         "format version 3 is newer than this sprune supports (2)"},
+         "format version 4 is newer than this sprune supports (3)"},
         {".sprune of version 0", "info version0.sprune", 1, "invalid format version 0"},
         {".sprune flipped byte in the header", "info flip-header.sprune", 1,
          "header checksum mismatch"},

@@ -60,7 +60,7 @@ strip_object make_strip(uint64_t n, float length, order_method order) {
     s.info.bounds = s.set.bounds();
     s.info.types = s.set.types;
     s.info.order = order;
-    s.prefix = {s.set.elements, s.set.faces, s.set.vertices, {}};
+    s.prefix = {s.set.elements, s.set.faces, s.set.vertices, {}, {}};
     return s;
 }
 

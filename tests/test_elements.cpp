@@ -200,7 +200,7 @@ TEST(ElementStats, RectangleLeaf) {
         expect_near_vec(e.pivot, {0.5f, 0.1f, 0}, 1e-7f);
         expect_near_vec(e.axis, {1, 0, 0}, 1e-6f);  // along the length
         EXPECT_EQ(set.types[0].mode, mode);
-        EXPECT_EQ(e.reserved, 0);
+        EXPECT_EQ(e.kind, element_kind::polygon);
     }
     const element_set uniform = find_elements(m, with_mode(scale_mode::uniform));
     expect_near_vec(uniform.elements[0].axis, {0, 0, 0}, 0);

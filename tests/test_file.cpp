@@ -577,10 +577,10 @@ TEST_F(File, NewerVersionIsRefused) {
     const std::string file = path("small.sprune");
     sprune::write_sprune(file, make_small_set(false), {});
     bytes_t b = read_bytes(file);
-    store<uint32_t>(b, off_version, 3);
+    store<uint32_t>(b, off_version, 4);
     reseal_header(b);
     write_bytes(file, b);
-    EXPECT_EQ(open_error(file), file + ": format version 3 is newer than this sprune supports (2)");
+    EXPECT_EQ(open_error(file), file + ": format version 4 is newer than this sprune supports (3)");
 }
 
 TEST_F(File, VersionTwoNeedsItsCalibrationSectionAndVersionOneNone) {

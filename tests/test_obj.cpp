@@ -131,7 +131,7 @@ TEST(ObjErrors, MeshWithNoFaces) {
     const std::string path = test_dir() + "/points.obj";
     write_file(path, "v 0 0 0\nv 1 0 0\n");
     EXPECT_EQ(error_message([&] { read_obj(path); }),
-              path + ": no elements found: the mesh has no faces");
+              path + ": no elements found: the mesh has no faces and no lines");
 }
 
 TEST(ReadMesh, DispatchesByExtensionIgnoringCase) {

@@ -1,8 +1,11 @@
 // sprune: elements, the unit that stochastic pruning keeps or drops.
 //
 // An element is a small connected polygon mesh (a leaf, a blade of grass)
-// with per-vertex colours, optional normals and a type. Elements are found
-// automatically as connected components of shared vertices. An object is a
+// with per-vertex colours, optional normals and a type, or a strand (a hair,
+// a blade of grass as a curve): a polyline or cubic B-spline through its
+// vertices, which are its control points, with a width at each. Polygon
+// elements are found automatically as connected components of shared
+// vertices; a strand is one element of its own. An object is a
 // set of elements stored structure-of-arrays, in the same layout as the
 // .sprune file, so that a prefix of the file is a prefix of every array.
 #pragma once
@@ -27,6 +30,21 @@ inline constexpr enum_name<scale_mode> scale_mode_names[] = {
 const char* to_string(scale_mode mode);
 scale_mode parse_scale_mode(const std::string& text);  // a name above; throws error
 
+// What an element is: a polygon mesh, or a strand of one of two bases.
+enum class element_kind : uint16_t {
+    polygon = 0,  // faces over its vertices
+    linear = 1,   // strand: a polyline through its control points (at least 2)
+    bspline = 2   // strand: a uniform cubic B-spline of its control points (at least 4)
+};
+inline constexpr enum_name<element_kind> element_kind_names[] = {
+    {element_kind::polygon, "polygon"}, {element_kind::linear, "linear"}, {element_kind::bspline, "bspline"}};
+const char* to_string(element_kind kind);
+element_kind parse_element_kind(const std::string& text);  // a name above; throws error
+inline bool is_strand(element_kind kind) { return kind != element_kind::polygon; }
+// The control points a strand may have: [strand_min_points(kind), strand_max_points].
+inline constexpr uint32_t strand_max_points = 64;
+inline uint32_t strand_min_points(element_kind kind) { return kind == element_kind::bspline ? 4 : 2; }
+
 // A vertex as stored in memory and in the file: 24 bytes.
 struct vertex {
     vec3f position;
@@ -47,6 +65,10 @@ static_assert(sizeof(face) == 16);
 // [first_vertex, first_vertex + vertex_count) and its faces
 // [first_face, first_face + face_count); both ranges follow the previous
 // element's, so any prefix of elements owns a prefix of vertices and faces.
+// A strand has no faces (face_count 0, first_face the next face's index);
+// its vertices are its control points, in order from root to tip, and its
+// area is its length times its mean width; its axis is zero (its width
+// scales, not its shape).
 struct element_record {
     vec3f pivot;            // area-weighted centroid: the point scaling keeps fixed
     vec3f axis;             // unit axis for width scaling; (0,0,0) means uniform scaling
@@ -56,7 +78,8 @@ struct element_record {
     uint32_t vertex_count;
     uint32_t face_count;
     uint16_t type;          // index into the object's types
-    uint16_t reserved;      // zero
+    element_kind kind;      // polygon, or a strand's basis
+    bool strand() const { return is_strand(kind); }
 };
 static_assert(sizeof(element_record) == 48);
 
@@ -77,9 +100,13 @@ struct element_set {
     std::vector<face> faces;
     std::vector<vertex> vertices;
     std::vector<vec3f> normals;  // empty, or one per vertex
+    std::vector<float> widths;   // empty (no strands), or one per vertex: a strand's
+                                 // width at each control point, > 0; 0 for polygon vertices
 
     bounds3f bounds() const;     // of all vertices
+    bool has_strands() const { return !widths.empty(); }
 };
+
 
 struct find_params {
     std::string type = "leaf";                   // type name given to every element

@@ -1,7 +1,7 @@
 // sprune: the .sprune file, elements stored in reverse pruning order.
 //
 // Layout (little-endian; docs/format.md has every field):
-//   [header 4096 B][type table][chunk checksums][elements][faces][vertices][normals]
+//   [header 4096 B][type table][chunk checksums][elements][faces][vertices][normals][widths]
 // Each section starts on a 4096-byte boundary. Sections after the checksum
 // table form the body, which is cut into chunks of chunk_bytes; each chunk
 // has an XXH3-64 checksum. A prefix of N elements lies in a prefix of each of
@@ -24,8 +24,10 @@ namespace sprune {
 class output_file;  // text_file.h
 
 // The newest version this sprune reads and writes: 2 adds the calibration
-// section; a file without one is written as version 1.
-inline constexpr uint32_t file_format_version = 2;
+// section, 3 strands (the widths section; the calibration section optional).
+// A file without strands is written as version 2 with a calibration
+// section, else 1, as before.
+inline constexpr uint32_t file_format_version = 3;
 
 struct file_info {
     uint32_t version = file_format_version;
@@ -33,6 +35,7 @@ struct file_info {
     uint64_t face_count = 0;
     uint64_t vertex_count = 0;
     bool has_normals = false;
+    bool has_strands = false;  // the widths section, one float per vertex
     bounds3f bounds;
     order_method order = order_method::stratified;
     uint64_t seed = 0;
@@ -65,6 +68,7 @@ struct element_prefix {
     std::span<const face> faces;
     std::span<const vertex> vertices;
     std::span<const vec3f> normals;  // empty if the file has none
+    std::span<const float> widths;   // empty if the file has no strands
 };
 
 // A .sprune file opened through a read-only memory map. Opening checks the
@@ -104,7 +108,7 @@ private:
     uint64_t size_ = 0;
     uint64_t body_offset_ = 0;
     uint64_t body_end_ = 0;  // the body's end: the calibration section, if any, follows
-    uint64_t sections_[4][2] = {};  // offset, bytes: elements, faces, vertices, normals
+    uint64_t sections_[5][2] = {};  // offset, bytes: elements, faces, vertices, normals, widths
     const uint64_t* checksums_ = nullptr;
     std::unique_ptr<std::atomic<uint8_t>[]> verified_;  // per chunk: 0 unknown, 1 good
     std::atomic<uint64_t> validated_elements_{0};  // records [0, this) checked by prefix()

@@ -28,12 +28,21 @@ struct mesh {
     // types): empty, or one index into group_names per face.
     std::vector<uint32_t> face_groups;
     std::vector<std::string> group_names;
+    // Lines, the strands of hair and fur as files hold them (OBJ "l" lines,
+    // what Blender writes for a hair system converted to a mesh): each a run
+    // of vertex indices from root to tip. A line of one point is kept as it
+    // is (prepare refuses it, naming it). The writers write no lines.
+    std::vector<uint32_t> line_sizes;    // points of each line
+    std::vector<uint32_t> line_indices;  // concatenated, line_sizes[i] per line
+    std::vector<float> widths;           // empty, or one per vertex: the strand width there
 
     size_t face_count() const { return face_sizes.size(); }
+    size_t line_count() const { return line_sizes.size(); }
 };
 
 // Readers. Each throws sprune::error naming the file (and line, for text
-// formats) on: a missing or unreadable file, a file that is not a mesh,
+// formats) on: a missing or unreadable file, a file that is not a mesh (read_obj:
+// neither faces nor lines),
 // truncation, NaN or infinite coordinates, indices out of range, counts
 // larger than the file could hold (refused before allocating).
 mesh read_ply(const std::string& path);

@@ -21,18 +21,26 @@ struct prepare_params {
     std::string type = "leaf";
     scale_mode mode = scale_mode::automatic;
     double weld = 0;
+    // A mesh's lines become strands (strands.h) of this type and basis; the
+    // width of every point where the mesh has no widths (0: none given, and
+    // such a mesh is refused).
+    std::string strand_type = "strand";
+    element_kind curve = element_kind::linear;
+    float width = 0;
 };
 
 struct prepare_stats {
     uint64_t faces_read = 0;
+    uint64_t lines_read = 0;
     uint64_t elements = 0;
     uint64_t zero_area_skipped = 0;  // elements of zero area, dropped (they draw nothing)
     double import_seconds = 0, elements_seconds = 0, order_seconds = 0, write_seconds = 0;
 };
 
-// Finds the elements of a mesh and puts them in reverse pruning order.
-// Elements of zero area are dropped (counted in stats); a mesh whose every
-// element has zero area is an error.
+// Finds the elements of a mesh and puts them in reverse pruning order: its
+// faces' connected components, or its lines as strands (a mesh with both is
+// refused). Elements of zero area are dropped (counted in stats); a mesh
+// whose every element has zero area is an error.
 element_set prepare_elements(const mesh& input, const prepare_params& params,
                              prepare_stats* stats = nullptr);
 // Reads a mesh file and prepares it (errors name the file): prepare_file
@@ -56,6 +64,7 @@ struct pruned_object {
     element_prefix prefix;          // the kept elements as stored
     std::vector<vertex> vertices;   // scaled and recoloured, prefix.vertices.size()
     std::vector<vec3f> normals;     // empty if the file has none
+    std::vector<float> widths;      // the strands' scaled widths (prune_widths); empty without strands
     std::vector<float> opacity;     // per kept element under the opacity fade, else empty
 };
 pruned_object prune_file(sprune_reader& file, const view_spec& view, const prune_params& params,

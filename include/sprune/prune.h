@@ -180,7 +180,8 @@ void apply_exact_area(prune_plan& plan, std::span<const element_type> types,
                       std::span<const element_record> kept_elements);
 
 // The per-element loop: writes the plan.kept elements' scaled and recoloured
-// vertices (and normals, if in_normals is not empty) to out, which must hold
+// vertices (a strand's positions are copied: its width scales instead,
+// prune_widths) (and normals, if in_normals is not empty) to out, which must hold
 // as many vertices as the kept elements own. A colour c becomes
 // r (alpha c + (1 - alpha) c-bar), r its type's plan.type_shading per
 // channel (1 where that is empty: the same bits as without it). Faces need
@@ -189,6 +190,15 @@ void apply_exact_area(prune_plan& plan, std::span<const element_type> types,
 void prune_vertices(const prune_plan& plan, std::span<const element_record> elements,
                     std::span<const vertex> in_vertices, std::span<const vec3f> in_normals,
                     std::span<vertex> out_vertices, std::span<vec3f> out_normals);
+
+// The widths of the kept strands (element_set::widths), each strand's
+// scaled by the s prune_vertices gives its element (a strand's area is its
+// length times its width, so the width scales by s; polygon vertices' 0
+// stay 0). out must hold as many widths as the kept elements own vertices.
+// At u = 1 (or with area correction off and no transition) the widths are
+// copied bit for bit.
+void prune_widths(const prune_plan& plan, std::span<const element_record> elements,
+                  std::span<const float> in_widths, std::span<float> out_widths);
 
 // One element's part of prune_vertices, for callers that choose each
 // element's scale and colour themselves (chunks.h): its vertices scaled by

@@ -1,6 +1,7 @@
 // sprune prepare: mesh -> elements -> reverse pruning order -> .sprune, and
 // its calibration table measured (unless --no-calibrate).
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 
 #include "commands.h"
@@ -27,6 +28,12 @@ void add_prepare(CLI::App& command) {
     c->add_option("--scale-mode", *mode, name_list(scale_mode_names))->capture_default_str();
     c->add_option("--weld", p->weld, "merge vertices closer than this before finding elements")
         ->capture_default_str();
+    auto curve = std::make_shared<std::string>(to_string(p->curve));
+    CLI::Option* width = c->add_option("--width", p->width, "strands (a mesh's lines): the width of every point, where the file has none");
+    c->add_option("--curve", *curve, "strands: linear (polylines) or bspline (cubic B-splines of the points)")
+        ->capture_default_str();
+    c->add_option("--strand-type", p->strand_type, "strands: their type name (hair, fur, grass, ...)")
+        ->capture_default_str();
     c->add_flag("--json", *json, "print statistics as JSON");
     CLI::Option* no_calibrate =
         c->add_flag("--no-calibrate{false}", *calibrate,
@@ -43,8 +50,15 @@ void add_prepare(CLI::App& command) {
         p->mode = parse_scale_mode(*mode);
         if (!(p->weld >= 0)) throw error("--weld must be >= 0");
         if (p->type.empty() || p->type.size() > 31) throw error("--type must be 1 to 31 characters");
+        if (p->strand_type.empty() || p->strand_type.size() > 31)
+            throw error("--strand-type must be 1 to 31 characters");
+        if (width->count() > 0 && !(std::isfinite(p->width) && p->width > 0))
+            throw error("--width must be finite and > 0 (got " + short_number(p->width) + ")");
+        p->curve = parse_element_kind(*curve);
+        if (!is_strand(p->curve)) throw error("--curve must be linear or bspline (got '" + *curve + "')");
         prepare_stats s;
         calibrated_file calibrated;
+        bool measured = *calibrate;
         if (*calibrate) {
             // The file without its table is written to the output's
             // temporary, measured there, and rewritten in it with the table
@@ -57,7 +71,15 @@ void add_prepare(CLI::App& command) {
             const auto start = std::chrono::steady_clock::now();
             write_sprune(staged, *output, set, wp);
             s.write_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-            calibrated = calibrate_into(staged.temp_path(), *output, set, wp, staged, *output, *cp, true);
+            if (set.has_strands()) {
+                // The calibration's renders draw polygons only.
+                staged.commit();
+                measured = false;
+                std::fprintf(stderr, "sprune: note: %s: strands are not calibrated (renders use the formula)\n",
+                             output->c_str());
+            } else {
+                calibrated = calibrate_into(staged.temp_path(), *output, set, wp, staged, *output, *cp, true);
+            }
         } else {
             s = prepare_file(*input, *output, *p);
         }
@@ -68,6 +90,7 @@ void add_prepare(CLI::App& command) {
                          input->c_str(), (unsigned long long)s.zero_area_skipped);
         if (*json) {
             nlohmann::json j = {{"faces", s.faces_read},
+                                {"lines", s.lines_read},
                                 {"elements", s.elements},
                                 {"zero_area_skipped", s.zero_area_skipped},
                                 {"import_seconds", s.import_seconds},
@@ -78,10 +101,15 @@ void add_prepare(CLI::App& command) {
                                 {"calibration_bytes", calibrated.calibration_bytes}};
             std::printf("%s\n", j.dump(2).c_str());
         } else {
-            std::printf("%s: %llu faces, %llu elements found; wrote %s (%s order", input->c_str(),
-                        (unsigned long long)s.faces_read, (unsigned long long)s.elements, output->c_str(),
-                        order->c_str());
-            if (*calibrate)
+            if (s.lines_read > 0)
+                std::printf("%s: %llu lines, %llu strands found; wrote %s (%s order", input->c_str(),
+                            (unsigned long long)s.lines_read, (unsigned long long)s.elements, output->c_str(),
+                            order->c_str());
+            else
+                std::printf("%s: %llu faces, %llu elements found; wrote %s (%s order", input->c_str(),
+                            (unsigned long long)s.faces_read, (unsigned long long)s.elements, output->c_str(),
+                            order->c_str());
+            if (measured)
                 std::printf("; calibrated in %.1f s, %zu levels and %zu directions: %llu bytes, %.2f%% of the file",
                             calibrated.seconds, calibrated.levels, calibrated.directions,
                             (unsigned long long)calibrated.calibration_bytes,

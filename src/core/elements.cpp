@@ -7,6 +7,7 @@
 // shared by faces of different colours is duplicated once per distinct
 // colour, so each face keeps its own colour exactly; else mid grey.
 #include "sprune/elements.h"
+#include "sprune/strands.h"
 
 #include <algorithm>
 #include <cmath>
@@ -19,6 +20,8 @@ namespace sprune {
 
 const char* to_string(scale_mode mode) { return name_of(scale_mode_names, mode); }
 scale_mode parse_scale_mode(const std::string& text) { return parse_name(scale_mode_names, text, "scale mode"); }
+const char* to_string(element_kind kind) { return name_of(element_kind_names, kind); }
+element_kind parse_element_kind(const std::string& text) { return parse_name(element_kind_names, text, "element kind"); }
 
 bounds3f element_set::bounds() const {
     bounds3f box;
@@ -244,6 +247,8 @@ void check_record(const element_set& set, const element_record& element) {
     if (uint64_t(element.first_vertex) + element.vertex_count > set.vertices.size() ||
         uint64_t(element.first_face) + element.face_count > set.faces.size())
         throw error("element refers to vertices or faces beyond the object's arrays");
+    if (element.strand() && element.face_count != 0) throw error("a strand element has faces");
+    if (element.kind > element_kind::bspline) throw error("element has an unknown kind");
     for (uint32_t i = 0; i < element.face_count; ++i)
         for (uint32_t index : set.faces[element.first_face + i].v)
             if (index >= set.vertices.size())
@@ -487,6 +492,9 @@ void update_element_stats(element_set& set) {
     if (!set.normals.empty() && set.normals.size() != set.vertices.size())
         throw error("object has " + std::to_string(set.normals.size()) + " normals for " +
                     std::to_string(set.vertices.size()) + " vertices");
+    if (!set.widths.empty() && set.widths.size() != set.vertices.size())
+        throw error("object has " + std::to_string(set.widths.size()) + " widths for " +
+                    std::to_string(set.vertices.size()) + " vertices");
 
     struct type_sums {
         double area = 0;
@@ -497,6 +505,23 @@ void update_element_stats(element_set& set) {
     std::vector<type_sums> sums(set.types.size());
 
     for (element_record& element : set.elements) {
+        if (element.strand()) {
+            if (set.widths.empty()) throw error("object has strands but no widths");
+            const strand_measure m = measure_strand(element.kind, &set.vertices[element.first_vertex],
+                                                    &set.widths[element.first_vertex], element.vertex_count);
+            element.pivot = m.pivot;
+            element.axis = {};
+            element.area = static_cast<float>(m.area);
+            type_sums& sum = sums[element.type];
+            sum.area += m.area;
+            sum.count += 1;
+            for (int k = 0; k < 3; ++k) {
+                const double c = k == 0 ? m.color.x : k == 1 ? m.color.y : m.color.z;
+                sum.weighted[k] += m.area * c;
+                sum.plain[k] += c;
+            }
+            continue;
+        }
         double area = 0;
         double centroid[3] = {0, 0, 0};
         for (uint32_t i = 0; i < element.face_count; ++i) {
@@ -527,7 +552,6 @@ void update_element_stats(element_set& set) {
             element.pivot = {};
         }
         element.area = static_cast<float>(area);
-        element.reserved = 0;
         switch (set.types[element.type].mode) {
             case scale_mode::uniform:
                 element.axis = {};
@@ -593,6 +617,11 @@ element_set reorder(const element_set& set, std::span<const uint32_t> order) {
     result.vertices.reserve(set.vertices.size());
     result.faces.reserve(set.faces.size());
     if (with_normals) result.normals.reserve(set.normals.size());
+    const bool with_widths = !set.widths.empty();
+    if (with_widths && set.widths.size() != set.vertices.size())
+        throw error("reorder: object has " + std::to_string(set.widths.size()) + " widths for " +
+                    std::to_string(set.vertices.size()) + " vertices");
+    if (with_widths) result.widths.reserve(set.widths.size());
     for (uint32_t index : order) {
         const element_record& old = set.elements[index];
         check_record(set, old);
@@ -604,6 +633,9 @@ element_set reorder(const element_set& set, std::span<const uint32_t> order) {
         if (with_normals)
             result.normals.insert(result.normals.end(), set.normals.begin() + old.first_vertex,
                                   set.normals.begin() + old.first_vertex + old.vertex_count);
+        if (with_widths)
+            result.widths.insert(result.widths.end(), set.widths.begin() + old.first_vertex,
+                                 set.widths.begin() + old.first_vertex + old.vertex_count);
         for (uint32_t i = 0; i < old.face_count; ++i) {
             face f = set.faces[old.first_face + i];
             for (uint32_t& v : f.v) {
@@ -620,6 +652,10 @@ element_set reorder(const element_set& set, std::span<const uint32_t> order) {
 
 vec3f element_color(const element_set& set, const element_record& element) {
     check_record(set, element);
+    if (element.strand() && set.widths.size() == set.vertices.size())
+        return measure_strand(element.kind, &set.vertices[element.first_vertex], &set.widths[element.first_vertex],
+                              element.vertex_count)
+            .color;
     double weighted[3] = {0, 0, 0}, plain[3] = {0, 0, 0};
     double total_area = 0;
     for (uint32_t i = 0; i < element.face_count; ++i) {

@@ -287,6 +287,12 @@ inline void transform_element(const element_record& e, float s, vec3f colour_sca
     // d = p - pivot across the axis by r = s, the part along it kept:
     //   p' = pivot + r d + (1 - r) (d . axis) axis.
     // Either way the element's area scales by s.
+    if (e.strand()) {  // its width scales (prune_widths); its points stay
+        for (uint32_t v = 0; v < e.vertex_count; ++v)
+            out[v] = {in[v].position, mul(in[v].color, colour_scale) + offset};
+        if (in_normals && out_normals) std::copy(in_normals, in_normals + e.vertex_count, out_normals);
+        return;
+    }
     bool uniform = e.axis.x == 0 && e.axis.y == 0 && e.axis.z == 0;
     float r = uniform ? std::sqrt(s) : s;
     auto transform = [&](uint32_t v) {
@@ -360,6 +366,25 @@ void prune_vertices(const prune_plan& plan, std::span<const element_record> elem
                           out_vertices.data() + e.first_vertex,
                           normals ? in_normals.data() + e.first_vertex : nullptr,
                           normals ? out_normals.data() + e.first_vertex : nullptr);
+    }
+}
+
+void prune_widths(const prune_plan& plan, std::span<const element_record> elements,
+                  std::span<const float> in_widths, std::span<float> out_widths) {
+    const uint64_t count = std::min<uint64_t>(plan.kept, elements.size());
+    const uint64_t widths = count ? uint64_t{elements[count - 1].first_vertex} + elements[count - 1].vertex_count : 0;
+    if (in_widths.size() < widths || out_widths.size() < widths)
+        throw error("prune_widths: fewer widths than the kept elements' vertices");
+    if (plan.region.u >= 1) {
+        std::copy(in_widths.begin(), in_widths.begin() + widths, out_widths.begin());
+        return;
+    }
+    const scale_by_index scale_at(plan);
+    for (uint64_t i = 0; i < count; ++i) {
+        const element_record& e = elements[i];
+        const double factor = plan.area && e.type < plan.type_factor.size() ? plan.type_factor[e.type] : 1.0;
+        const float s = e.strand() ? float(scale_at(i) * factor) : 1.0f;
+        for (uint32_t v = e.first_vertex; v < e.first_vertex + e.vertex_count; ++v) out_widths[v] = in_widths[v] * s;
     }
 }
 

@@ -166,6 +166,20 @@ mesh read_obj(const std::string& path) {
             group = uint32_t(it - result.group_names.begin());
             if (it == result.group_names.end()) result.group_names.push_back(name);
         }
+        const tinyobj::lines_t& lines = shape.lines;
+        for (size_t l = 0, k = 0; l < lines.num_line_vertices.size(); ++l) {
+            const size_t points = size_t(std::max(0, lines.num_line_vertices[l]));
+            if (k + points > lines.indices.size()) fail(path, "line " + std::to_string(result.line_count() + 1) + " is cut short");
+            for (size_t p = 0; p < points; ++p, ++k) {
+                const int v = lines.indices[k].vertex_index;
+                if (v < 0 || static_cast<size_t>(v) >= vertex_count)
+                    fail(path, "line " + std::to_string(result.line_count() + 1) +
+                                   " references a vertex that does not exist (" + std::to_string(vertex_count) +
+                                   " vertices)");
+                result.line_indices.push_back(uint32_t(v));
+            }
+            result.line_sizes.push_back(uint32_t(points));
+        }
         size_t corner = 0;
         for (size_t f = 0; f < shape_mesh.num_face_vertices.size(); ++f, ++face_number) {
             const unsigned corners = shape_mesh.num_face_vertices[f];
@@ -213,7 +227,8 @@ mesh read_obj(const std::string& path) {
             }
         }
     }
-    if (result.face_sizes.empty()) fail(path, "no elements found: the mesh has no faces");
+    if (result.face_sizes.empty() && result.line_sizes.empty())
+        fail(path, "no elements found: the mesh has no faces and no lines");
     if (any_normal && std::find(has_normal.begin(), has_normal.end(), false) != has_normal.end())
         complete_normals(result, has_normal);
     return result;

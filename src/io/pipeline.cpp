@@ -1,6 +1,8 @@
 // prepare and prune, from the stages.
 #include "sprune/pipeline.h"
 
+#include "sprune/strands.h"
+
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -32,8 +34,36 @@ uint64_t drop_zero_area(element_set& set) {
     set.vertices.resize(last.first_vertex + last.vertex_count);
     set.faces.resize(last.first_face + last.face_count);
     if (!set.normals.empty()) set.normals.resize(set.vertices.size());
+    if (!set.widths.empty()) set.widths.resize(set.vertices.size());
     update_element_stats(set);
     return dropped.size();
+}
+
+// A mesh's lines as strands, each point's width the mesh's or params.width.
+element_set find_strands(const mesh& input, const prepare_params& params) {
+    if (input.face_count() > 0)
+        throw error("the mesh has both faces (" + std::to_string(input.face_count()) + ") and lines (" +
+                    std::to_string(input.line_count()) + "): prepare each into a file of its own");
+    const bool widths = !input.widths.empty();
+    if (widths && input.widths.size() != input.positions.size())
+        throw error("mesh has " + std::to_string(input.widths.size()) + " widths for " +
+                    std::to_string(input.positions.size()) + " vertices");
+    if (!widths && !(params.width > 0 && std::isfinite(params.width)))
+        throw error(params.width == 0 ? "the strands have no widths: give --width"
+                                      : "--width must be finite and > 0 (got " + short_number(params.width) + ")");
+    const bool colours = input.colors.size() == input.positions.size();
+    strand_input strands;
+    strands.kind = params.curve;
+    strands.width = params.width;
+    strands.sizes = input.line_sizes;
+    strands.positions.reserve(input.line_indices.size());
+    for (uint32_t v : input.line_indices) {
+        if (v >= input.positions.size()) throw error("line index " + std::to_string(v) + " is out of range");
+        strands.positions.push_back(input.positions[v]);
+        if (colours) strands.colors.push_back(input.colors[v]);
+        if (widths) strands.widths.push_back(input.widths[v]);
+    }
+    return make_strands(strands, params.strand_type);
 }
 
 }  // namespace
@@ -41,7 +71,8 @@ uint64_t drop_zero_area(element_set& set) {
 element_set prepare_elements(const mesh& input, const prepare_params& params,
                              prepare_stats* stats) {
     auto start = std::chrono::steady_clock::now();
-    element_set found = find_elements(input, {params.type, params.mode, params.weld});
+    element_set found = input.line_count() > 0 ? find_strands(input, params)
+                                               : find_elements(input, {params.type, params.mode, params.weld});
     const uint64_t skipped = drop_zero_area(found);
     double found_seconds = seconds_since(start);
     start = std::chrono::steady_clock::now();
@@ -51,6 +82,7 @@ element_set prepare_elements(const mesh& input, const prepare_params& params,
     element_set ordered = reorder(found, order);
     if (stats) {
         stats->faces_read = input.face_count();
+        stats->lines_read = input.line_count();
         stats->elements = ordered.elements.size();
         stats->zero_area_skipped = skipped;
         stats->elements_seconds = found_seconds;
@@ -100,6 +132,8 @@ pruned_object prune_file(sprune_reader& file, const view_spec& view, const prune
     out.normals.resize(out.prefix.normals.size());
     prune_vertices(faded_shape(out.plan, fade), out.prefix.elements, out.prefix.vertices,
                    out.prefix.normals, out.vertices, out.normals);
+    out.widths.resize(out.prefix.widths.size());
+    if (!out.widths.empty()) prune_widths(faded_shape(out.plan, fade), out.prefix.elements, out.prefix.widths, out.widths);
     return out;
 }
 

@@ -10,6 +10,7 @@
 //   aligned      faces: face_count faces (16 bytes)
 //   aligned      vertices: vertex_count vertices (24 bytes)
 //   aligned      normals: vertex_count vec3f (12 bytes) if has_normals, else 0 bytes
+//   aligned      widths: vertex_count floats (4 bytes) if has_strands (version 3), else 0 bytes
 //   file_bytes   end, a multiple of 4096
 //
 // Checksums are XXH3_64bits (seed 0), in three layers that together cover
@@ -57,12 +58,14 @@ constexpr uint32_t header_bytes = 4096;
 // (7-bit transfer), CR LF (line-ending conversion), ^Z (DOS end of file), LF.
 constexpr uint8_t file_magic[8] = {0x89, 'S', 'P', 'R', '\r', '\n', 0x1a, '\n'};
 constexpr uint32_t flag_has_normals = 1;
+constexpr uint32_t flag_has_strands = 2;  // version 3
 constexpr uint64_t max_chunk_bytes = uint64_t{1} << 30;
 constexpr uint64_t max_type_count = uint64_t{std::numeric_limits<uint16_t>::max()} + 1;
 constexpr uint64_t max_u32_count = uint64_t{std::numeric_limits<uint32_t>::max()};
 
-enum section_id { sec_types, sec_checksums, sec_elements, sec_faces, sec_vertices, sec_normals };
-constexpr int section_count = 6;
+enum section_id { sec_types, sec_checksums, sec_elements, sec_faces, sec_vertices, sec_normals, sec_widths };
+constexpr int section_count = 7;
+constexpr int body_sections = section_count - sec_elements;
 
 struct raw_section {
     uint64_t offset;
@@ -84,7 +87,7 @@ struct raw_header {
     uint32_t type_count;     // 88
     uint32_t reserved;       // 92: zero
     raw_section
-        sections[section_count];  // 96: types, checksums, elements, faces, vertices, normals
+        sections[sec_widths];     // 96: types, checksums, elements, faces, vertices, normals
     uint64_t chunk_count;         // 192
     uint64_t body_offset;         // 200: = sections[elements].offset
     uint64_t file_bytes;          // 208
@@ -92,8 +95,9 @@ struct raw_header {
     uint64_t header_checksum;     // 224
     raw_section calibration;      // 232: version 2: the calibration section (offset, bytes); version 1: zero
     uint64_t calibration_checksum;  // 248: XXH3-64 of the calibration section's bytes
+    raw_section widths;           // 256: version 3: the widths section (offset, bytes); else zero
 };
-static_assert(sizeof(raw_header) == 256);
+static_assert(sizeof(raw_header) == 272);
 static_assert(offsetof(raw_header, sections) == 96);
 static_assert(offsetof(raw_header, header_checksum) == 224);
 
@@ -132,14 +136,18 @@ struct file_layout {
 };
 
 // The only layout a file with these counts may have. False on overflow.
+// A file without strands has a widths section of 0 bytes at its end, so its
+// other sections and its size are those of a version 1 or 2 file.
 bool compute_layout(uint64_t type_count, uint64_t element_count, uint64_t face_count,
-                    uint64_t vertex_count, bool has_normals, uint64_t chunk_bytes,
+                    uint64_t vertex_count, bool has_normals, bool has_strands, uint64_t chunk_bytes,
                     file_layout& layout) {
     const uint64_t record_bytes[section_count] = {sizeof(raw_type),       sizeof(uint64_t),
                                                   sizeof(element_record), sizeof(face),
-                                                  sizeof(vertex),         sizeof(vec3f)};
-    const uint64_t counts[section_count] = {
-        type_count, 0, element_count, face_count, vertex_count, has_normals ? vertex_count : 0};
+                                                  sizeof(vertex),         sizeof(vec3f),
+                                                  sizeof(float)};
+    const uint64_t counts[section_count] = {type_count,   0, element_count, face_count,
+                                            vertex_count, has_normals ? vertex_count : 0,
+                                            has_strands ? vertex_count : 0};
     uint64_t bytes[section_count];
     for (int s = 0; s < section_count; ++s)
         if (!checked_mul(counts[s], record_bytes[s], bytes[s])) return false;
@@ -191,7 +199,9 @@ void validate_set(const std::string& path, const element_set& set, const write_p
     if (!set.normals.empty() && set.normals.size() != set.vertices.size())
         fail(std::to_string(set.normals.size()) + " normals for " +
              std::to_string(set.vertices.size()) + " vertices");
-    uint64_t next_vertex = 0, next_face = 0;
+    if (!set.widths.empty() && set.widths.size() != set.vertices.size())
+        fail(std::to_string(set.widths.size()) + " widths for " + std::to_string(set.vertices.size()) + " vertices");
+    uint64_t next_vertex = 0, next_face = 0, strands = 0;
     for (size_t i = 0; i < set.elements.size(); ++i) {
         const element_record& e = set.elements[i];
         const std::string name = "element " + std::to_string(i);
@@ -204,6 +214,19 @@ void validate_set(const std::string& path, const element_set& set, const write_p
         if (e.type >= set.types.size())
             fail(name + " has type " + std::to_string(e.type) + " of " +
                  std::to_string(set.types.size()));
+        if (e.kind > element_kind::bspline) fail(name + " has an unknown kind");
+        if (e.strand()) {
+            ++strands;
+            if (set.widths.empty()) fail(name + " is a strand, but the object has no widths");
+            if (e.face_count != 0) fail(name + " is a strand with faces");
+            if (e.vertex_count < strand_min_points(e.kind) || e.vertex_count > strand_max_points)
+                fail(name + " is a " + to_string(e.kind) + " strand of " + std::to_string(e.vertex_count) +
+                     " points (" + std::to_string(strand_min_points(e.kind)) + " to " +
+                     std::to_string(strand_max_points) + ")");
+            for (uint64_t v = next_vertex; v < end_vertex; ++v)
+                if (!(std::isfinite(set.widths[v]) && set.widths[v] > 0))
+                    fail(name + " has a width that is not finite and > 0");
+        }
         for (uint64_t f = next_face; f < end_face; ++f)
             for (uint32_t index : set.faces[f].v)
                 if (index < next_vertex || index >= end_vertex)
@@ -214,6 +237,7 @@ void validate_set(const std::string& path, const element_set& set, const write_p
     }
     if (next_vertex != set.vertices.size() || next_face != set.faces.size())
         fail("vertices or faces not owned by any element");
+    if (!set.widths.empty() && strands == 0) fail("widths, but no strands");
 }
 
 // Writes the body sequentially from the caller's arrays (no copy) and
@@ -278,9 +302,10 @@ private:
 void write_valid_set(output_file& file, const std::string& path, const element_set& set,
                      const write_params& params) {
     const bool has_normals = !set.normals.empty();
+    const bool has_strands = set.has_strands();
     file_layout layout;
     if (!compute_layout(set.types.size(), set.elements.size(), set.faces.size(),
-                        set.vertices.size(), has_normals, params.chunk_bytes, layout))
+                        set.vertices.size(), has_normals, has_strands, params.chunk_bytes, layout))
         throw error(path + ": cannot write: the file would be too large");
 
     // The calibration section, if any, follows the body: its own offset, size
@@ -307,6 +332,7 @@ void write_valid_set(output_file& file, const std::string& path, const element_s
     write_section(sec_faces, set.faces.data());
     write_section(sec_vertices, set.vertices.data());
     write_section(sec_normals, set.normals.data());
+    write_section(sec_widths, set.widths.data());
     body.pad_to(layout.file_bytes);
     const std::vector<uint64_t> checksums = body.finish();
     if (checksums.size() != layout.chunk_count)
@@ -334,13 +360,14 @@ void write_valid_set(output_file& file, const std::string& path, const element_s
 
     raw_header header{};
     std::memcpy(header.magic, file_magic, sizeof file_magic);
-    // Version 1 where there is no calibration, so that older readers read it.
-    header.version = calibration.empty() ? 1 : file_format_version;
+    // Version 1 where there are no strands and no calibration, 2 with a
+    // calibration, so that older readers read what they can.
+    header.version = has_strands ? 3 : calibration.empty() ? 1 : 2;
     header.header_bytes = header_bytes;
     header.element_count = set.elements.size();
     header.face_count = set.faces.size();
     header.vertex_count = set.vertices.size();
-    header.flags = has_normals ? flag_has_normals : 0;
+    header.flags = (has_normals ? flag_has_normals : 0) | (has_strands ? flag_has_strands : 0);
     header.order = static_cast<uint32_t>(params.order);
     const bounds3f bounds = vertex_bounds(set.vertices);
     const float corners[6] = {bounds.lo.x, bounds.lo.y, bounds.lo.z,
@@ -349,7 +376,8 @@ void write_valid_set(output_file& file, const std::string& path, const element_s
     header.seed = params.seed;
     header.chunk_bytes = params.chunk_bytes;
     header.type_count = static_cast<uint32_t>(set.types.size());
-    std::memcpy(header.sections, layout.sections, sizeof layout.sections);
+    std::memcpy(header.sections, layout.sections, sizeof header.sections);
+    if (has_strands) header.widths = layout.sections[sec_widths];
     header.chunk_count = layout.chunk_count;
     header.body_offset = layout.body_offset;
     header.file_bytes = layout.file_bytes;
@@ -433,7 +461,8 @@ sprune_reader::sprune_reader(const std::string& path) : path_(path) {
         return error(path + ": inconsistent header: " + what + " (file damaged)");
     };
     if (header.header_bytes != header_bytes) throw inconsistent("header size");
-    if ((header.flags & ~flag_has_normals) != 0 || header.reserved != 0)
+    const uint32_t known_flags = flag_has_normals | (header.version >= 3 ? flag_has_strands : 0);
+    if ((header.flags & ~known_flags) != 0 || header.reserved != 0)
         throw inconsistent("unknown flags");
     if (header.order > static_cast<uint32_t>(order_method::stratified))
         throw inconsistent("unknown order method");
@@ -444,19 +473,25 @@ sprune_reader::sprune_reader(const std::string& path) : path_(path) {
     if (header.vertex_count > max_u32_count + 1 || header.face_count > max_u32_count + 1)
         throw inconsistent("vertex or face count");
     const bool has_normals = (header.flags & flag_has_normals) != 0;
+    const bool has_strands = (header.flags & flag_has_strands) != 0;
     file_layout layout;
     if (!compute_layout(header.type_count, header.element_count, header.face_count,
-                        header.vertex_count, has_normals, header.chunk_bytes, layout))
+                        header.vertex_count, has_normals, has_strands, header.chunk_bytes, layout))
         throw inconsistent("counts overflow");
-    if (std::memcmp(layout.sections, header.sections, sizeof layout.sections) != 0 ||
+    const raw_section no_section{};
+    const raw_section& widths = has_strands ? layout.sections[sec_widths] : no_section;
+    if (std::memcmp(layout.sections, header.sections, sizeof header.sections) != 0 ||
+        std::memcmp(&widths, &header.widths, sizeof widths) != 0 ||
         layout.chunk_count != header.chunk_count || layout.body_offset != header.body_offset ||
         layout.file_bytes != header.file_bytes)
         throw inconsistent("section table");
-    // Version 2 adds the calibration section right after the body.
+    // Version 2 adds the calibration section right after the body; in
+    // version 3 it is optional.
     uint64_t total_bytes = layout.file_bytes;
-    if (header.version < 2) {
-        if (header.calibration.offset != 0 || header.calibration.bytes != 0 || header.calibration_checksum != 0)
-            throw inconsistent("calibration section in a version 1 file");
+    const bool no_calibration =
+        header.calibration.offset == 0 && header.calibration.bytes == 0 && header.calibration_checksum == 0;
+    if (header.version < 2 || (header.version >= 3 && no_calibration)) {
+        if (!no_calibration) throw inconsistent("calibration section in a version 1 file");
     } else {
         if (header.calibration.offset != layout.file_bytes || header.calibration.bytes == 0 ||
             header.calibration.bytes > (uint64_t{1} << 30) ||
@@ -488,6 +523,7 @@ sprune_reader::sprune_reader(const std::string& path) : path_(path) {
         info_.face_count = header.face_count;
         info_.vertex_count = header.vertex_count;
         info_.has_normals = has_normals;
+        info_.has_strands = has_strands;
         info_.bounds.lo = {header.bounds[0], header.bounds[1], header.bounds[2]};
         info_.bounds.hi = {header.bounds[3], header.bounds[4], header.bounds[5]};
         info_.order = static_cast<order_method>(header.order);
@@ -526,7 +562,7 @@ sprune_reader::sprune_reader(const std::string& path) : path_(path) {
         }
         body_offset_ = layout.body_offset;
         body_end_ = layout.file_bytes;
-        for (int s = 0; s < 4; ++s) {
+        for (int s = 0; s < body_sections; ++s) {
             sections_[s][0] = layout.sections[sec_elements + s].offset;
             sections_[s][1] = layout.sections[sec_elements + s].bytes;
         }
@@ -588,6 +624,7 @@ element_prefix sprune_reader::prefix(uint64_t count) {
     const auto* faces = reinterpret_cast<const face*>(data_ + sections_[1][0]);
     const auto* vertices = reinterpret_cast<const vertex*>(data_ + sections_[2][0]);
     const auto* normals = reinterpret_cast<const vec3f*>(data_ + sections_[3][0]);
+    const auto* widths = reinterpret_cast<const float*>(data_ + sections_[4][0]);
     const auto damaged = [&](uint64_t element, const char* what) {
         return error(path_ + ": element " + std::to_string(element) + " " + what +
                      " (file damaged)");
@@ -603,6 +640,8 @@ element_prefix sprune_reader::prefix(uint64_t count) {
     verify_range(sections_[2][0], sections_[2][0] + vertex_end * sizeof(vertex));
     if (info_.has_normals)
         verify_range(sections_[3][0], sections_[3][0] + vertex_end * sizeof(vec3f));
+    if (info_.has_strands)
+        verify_range(sections_[4][0], sections_[4][0] + vertex_end * sizeof(float));
 
     // Checksums catch damage, not malice: check that the records exposed
     // are contiguous, typed and index only their own vertices. Records
@@ -626,6 +665,17 @@ element_prefix sprune_reader::prefix(uint64_t count) {
             if (end_v > vertex_end || end_f > face_end)
                 throw damaged(i, "runs past the end of the prefix");
             if (e.type >= type_count) throw damaged(i, "has an invalid type");
+            // Written as zero before version 3: a file without strands has only polygons.
+            if (e.kind > element_kind::bspline || (e.strand() && !info_.has_strands))
+                throw damaged(i, "has an unknown kind");
+            if (e.strand()) {
+                if (e.face_count != 0) throw damaged(i, "is a strand with faces");
+                if (e.vertex_count < strand_min_points(e.kind) || e.vertex_count > strand_max_points)
+                    throw damaged(i, "is a strand of too few or too many points");
+                for (uint64_t v = next_vertex; v < end_v; ++v)
+                    if (!(std::isfinite(widths[v]) && widths[v] > 0))
+                        throw damaged(i, "has a width that is not finite and > 0");
+            }
             for (uint64_t f = next_face; f < end_f; ++f) {
                 const face& q = faces[f];
                 for (uint32_t index : q.v)
@@ -644,6 +694,7 @@ element_prefix sprune_reader::prefix(uint64_t count) {
     result.faces = {faces, face_end};
     result.vertices = {vertices, vertex_end};
     if (info_.has_normals) result.normals = {normals, vertex_end};
+    if (info_.has_strands) result.widths = {widths, vertex_end};
     return result;
 }
 
@@ -682,7 +733,7 @@ namespace {
 file_layout layout_of(const file_info& info) {
     file_layout layout;
     compute_layout(info.types.size(), info.element_count, info.face_count, info.vertex_count, info.has_normals,
-                   std::max(page_bytes, info.chunk_bytes), layout);
+                   info.has_strands, std::max(page_bytes, info.chunk_bytes), layout);
     return layout;
 }
 }  // namespace
@@ -696,12 +747,13 @@ uint64_t uncalibrated_bytes(const file_info& info) { return layout_of(info).file
 
 uint64_t prefix_bytes(const file_info& info, uint64_t elements, uint64_t faces, uint64_t vertices) {
     const file_layout layout = layout_of(info);
-    const uint64_t prefix_section_bytes[4] = {elements * sizeof(element_record), faces * sizeof(face),
-                                              vertices * sizeof(vertex),
-                                              info.has_normals ? vertices * sizeof(vec3f) : 0};
+    const uint64_t prefix_section_bytes[body_sections] = {elements * sizeof(element_record), faces * sizeof(face),
+                                                          vertices * sizeof(vertex),
+                                                          info.has_normals ? vertices * sizeof(vec3f) : 0,
+                                                          info.has_strands ? vertices * sizeof(float) : 0};
     const uint64_t chunk = std::max(page_bytes, info.chunk_bytes);
     uint64_t chunks = 0, last_chunk = UINT64_MAX;  // the last chunk counted
-    for (int i = 0; i < 4; ++i) {
+    for (int i = 0; i < body_sections; ++i) {
         if (prefix_section_bytes[i] == 0) continue;
         const uint64_t offset = layout.sections[sec_elements + i].offset - layout.body_offset;
         uint64_t first = offset / chunk, end = (offset + prefix_section_bytes[i] - 1) / chunk + 1;
@@ -731,6 +783,7 @@ element_set read_sprune(const std::string& path) {
     copy(all.faces, set.faces);
     copy(all.vertices, set.vertices);
     copy(all.normals, set.normals);
+    copy(all.widths, set.widths);
     return set;
 }
 

@@ -32,7 +32,7 @@ const py::dtype& record_dtype() {
     static const py::dtype& dtype = *new py::dtype(structured(
         {{"pivot", "(3,)<f4", 0}, {"axis", "(3,)<f4", 12}, {"area", "<f4", 24},
          {"first_vertex", "<u4", 28}, {"first_face", "<u4", 32}, {"vertex_count", "<u4", 36},
-         {"face_count", "<u4", 40}, {"type", "<u2", 44}, {"reserved", "<u2", 46}},
+         {"face_count", "<u4", 40}, {"type", "<u2", 44}, {"kind", "<u2", 46}},
         sizeof(element_record)));
     return dtype;
 }
@@ -68,7 +68,7 @@ void def_geometry(Class& cls, Spans spans_of) {
            "elements",
            [=](py::object self) { return records_view(spans_of(self).elements, self); },
            "The element records (numpy structured array, 48 bytes each: pivot, axis, area, "
-           "first_vertex, first_face, vertex_count, face_count, type, reserved). A view.")
+           "first_vertex, first_face, vertex_count, face_count, type, kind: 0 polygon, 1 linear strand, 2 B-spline strand). A view.")
         .def_property_readonly(
             "faces", [=](py::object self) { return faces_view(spans_of(self).faces, self); },
             "Faces, (F, 4) uint32 indices into the vertices; a triangle repeats its third "
