@@ -77,7 +77,8 @@ void refuse_overwrite(const std::string& input, const std::string& output);
 mesh to_mesh(std::span<const face> faces, std::span<const vertex> vertices,
              std::span<const vec3f> normals);
 // A pruned object as a mesh whose face groups are its element types (types:
-// the file's, info().types), for writers that keep them (OBJ, glTF).
+// the file's, info().types), for writers that keep them (OBJ, glTF). Throws
+// error for an object with strands (the writers write no lines).
 mesh to_mesh(const pruned_object& pruned, std::span<const element_type> types);
 
 }  // namespace sprune

@@ -83,6 +83,13 @@ inline constexpr enum_name<instancing_mode> instancing_mode_names[] = {
 const char* to_string(instancing_mode mode);
 instancing_mode parse_instancing_mode(const std::string& text);  // a name above; throws error
 
+// How strands (sprune/strands.h) are drawn: Embree's flat curves (ribbons
+// always facing the ray, the cheaper) or round ones (tubes).
+enum class strand_shape { flat, round };
+inline constexpr enum_name<strand_shape> strand_shape_names[] = {{strand_shape::flat, "flat"}, {strand_shape::round, "round"}};
+const char* to_string(strand_shape shape);
+strand_shape parse_strand_shape(const std::string& text);  // a name above; throws error
+
 // Per-object variation of the elements, as production plants have it: it
 // makes every object unique, so a varied object is never instanced.
 // Deterministic for a seed, and the same for an element whatever the prefix
@@ -186,6 +193,7 @@ struct render_settings {
     // image is transparent.
     std::optional<vec3f> background;
     compact_mode compact = compact_mode::automatic;
+    strand_shape strands = strand_shape::flat;  // how strands are drawn
     uint64_t compact_threshold = 1u << 20;  // automatic: compact from this many quads on
     int threads = 0;                         // 0: all the machine's
     bool count_elements = false;  // count the distinct elements seen in each pixel

@@ -46,6 +46,7 @@ struct render_flags {
     double lens_radius = 0, f_number = 0, focal_length = 0, focus_distance = 0;
     std::vector<double> shutter;
     std::string blur_prune = name_of(on_off_names, render_settings{}.blur_prune);
+    std::string strand_shape = to_string(render_settings{}.strands);
 };
 
 bool ends_with(const std::string& s, const std::string& suffix) {
@@ -145,6 +146,8 @@ void add_render(CLI::App& command) {
                   "(pre-passes over the unpruned object, every render)")
         ->capture_default_str();
     c->add_option("--compact", f->compact, "Embree's compact BVH: " + name_list(compact_mode_names))
+        ->capture_default_str();
+    c->add_option("--strand-shape", f->strand_shape, "strands drawn as Embree's " + name_list(strand_shape_names) + " curves")
         ->capture_default_str();
     c->add_option("--instancing", f->instancing,
                   "objects sharing a file drawn as Embree instances of one pruned prototype: auto (where two "
@@ -253,6 +256,7 @@ void add_render(CLI::App& command) {
         }
         scene.settings.blur_prune = parse_name(on_off_names, f->blur_prune, "--blur-prune");
         if (c->count("--compact")) scene.settings.compact = parse_compact_mode(f->compact);
+        if (c->count("--strand-shape")) scene.settings.strands = parse_strand_shape(f->strand_shape);
         if (c->count("--instancing")) scene.settings.instancing = parse_instancing_mode(f->instancing);
         if (c->count("--u-levels")) scene.settings.u_levels = f->u_levels;
         scene.settings.threads = f->threads;

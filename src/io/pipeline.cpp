@@ -164,6 +164,7 @@ mesh to_mesh(std::span<const face> faces, std::span<const vertex> vertices,
 }
 
 mesh to_mesh(const pruned_object& pruned, std::span<const element_type> types) {
+    if (!pruned.widths.empty()) throw error("strands cannot be written as a mesh");
     mesh m = to_mesh(pruned.prefix.faces, pruned.vertices, pruned.normals);
     for (const element_type& type : types) m.group_names.push_back(type.name);
     m.face_groups.resize(m.face_count());

@@ -312,6 +312,7 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
     const file_info& info = reader->info();
     if (info.element_count == 0) throw error(path + ": cannot calibrate an object with no elements");
     if (!(total_area(info.types) > 0)) throw error(path + ": cannot calibrate an object with no area");
+    if (info.has_strands) throw error(path + ": cannot calibrate strands (renders use the formula's corrections)");
 
     calibration_table table;
     table.type_count = uint32_t(std::max<size_t>(1, info.types.size()));

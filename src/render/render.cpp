@@ -19,6 +19,7 @@
 #include <string>
 
 #include "calibration.h"
+#include "curves.h"
 #include "render_detail.h"
 #include "render_pass.h"
 #include "sprune/file.h"
@@ -176,6 +177,7 @@ void validate(const render_scene& scene) {
 
 render_result render(const render_scene& input) {
     validate(input);
+    if (scene_has_strands(input)) return render_strands(input);
     // Objects whose file has a calibration table take their corrections from it.
     const render_scene scene = resolve_tables(input);
     render_result result;

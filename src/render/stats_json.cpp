@@ -52,6 +52,7 @@ std::string stats_json(const render_stats& s) {
             j["pooled_k"] = o.pooled_k;
             j["counted_pixels"] = o.counted_pixels;
         }
+        if (o.segments > 0) j["segments"] = o.segments;  // strands only
         return j;
     };
     json j = {{"elements_total", s.elements_total},
@@ -90,6 +91,7 @@ std::string stats_json(const render_stats& s) {
         j["pooled_k"] = first.pooled_k;
         j["counted_pixels"] = first.counted_pixels;
     }
+    if (s.segments > 0) j["segments"] = s.segments;  // strands only
     json list = json::array();
     for (const auto& o : s.objects) list.push_back(object(o));
     j["objects"] = list;

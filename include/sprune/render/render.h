@@ -39,6 +39,7 @@ struct object_render_stats {
     std::string file;
     uint64_t elements_total = 0, elements_loaded = 0;
     uint64_t triangles = 0;  // quads count twice
+    uint64_t segments = 0;   // strands: the curve segments drawn (a polyline's between points, a B-spline's spans)
     double u = 1, alpha = 1, k = 0, k1 = 0, z = 1, kmax = 0, distance = 0;
     // Blur (render_settings::blur_prune): the circle of confusion's diameter
     // and the motion over the shutter, in pixels; the effective footprint w
@@ -87,6 +88,7 @@ struct object_render_stats {
 struct render_stats {
     std::vector<object_render_stats> objects;
     uint64_t elements_total = 0, elements_loaded = 0, triangles = 0;  // over all objects
+    uint64_t segments = 0;  // strands' curve segments, over all objects
     double build_seconds = 0;    // reading, pruning and Embree's build, both passes
     double prepass_seconds = 0;  // rendering the shaded-contrast pre-pass
     double render_seconds = 0;   // rendering the image
