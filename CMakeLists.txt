@@ -100,7 +100,7 @@ add_library(sprune::lab ALIAS sprune_lab)
 # sit beside `sprune` in the build folder and are installed in
 # libexec/sprune; main.cpp is built into each with SPRUNE_CLI_PROGRAM.
 set(SPRUNE_CLI_CORE_SOURCES src/cli/demo.cpp src/cli/flags.cpp src/cli/generate.cpp
-  src/cli/generate_field.cpp src/cli/info.cpp src/cli/prepare.cpp src/cli/programs.cpp src/cli/prune.cpp)
+  src/cli/generate_field.cpp src/cli/generate_fur.cpp src/cli/info.cpp src/cli/prepare.cpp src/cli/programs.cpp src/cli/prune.cpp)
 set(SPRUNE_CLI_CALIBRATE_SOURCES src/cli/calibrate.cpp)
 file(GLOB SPRUNE_CLI_FULL_SOURCES CONFIGURE_DEPENDS src/cli/*.cpp)
 list(REMOVE_ITEM SPRUNE_CLI_FULL_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/cli/main.cpp)

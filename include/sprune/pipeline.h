@@ -43,6 +43,11 @@ struct prepare_stats {
 // whose every element has zero area is an error.
 element_set prepare_elements(const mesh& input, const prepare_params& params,
                              prepare_stats* stats = nullptr);
+// Strands (strands.h's make_strands, of type params.strand_type) in reverse
+// pruning order, as prepare_elements puts a mesh's lines.
+struct strand_input;
+element_set prepare_strands(const strand_input& input, const prepare_params& params,
+                            prepare_stats* stats = nullptr);
 // Reads a mesh file and prepares it (errors name the file): prepare_file
 // without the write.
 element_set prepare_mesh_file(const std::string& input_path, const prepare_params& params,

@@ -19,6 +19,7 @@ namespace sprune::cli {
 // its description (main.cpp's table of commands).
 void add_generate(CLI::App& command);
 void add_generate_field(CLI::App& generate);  // `generate field`, under generate
+void add_generate_fur(CLI::App& generate);    // `generate fur`, under generate
 void add_prepare(CLI::App& command);
 void add_info(CLI::App& command);
 void add_prune(CLI::App& command);

@@ -54,6 +54,7 @@ void add_generate(CLI::App& command) {
                     stats.seconds);
     });
     add_generate_field(*generate);
+    add_generate_fur(*generate);
 }
 
 }  // namespace sprune::cli

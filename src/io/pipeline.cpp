@@ -68,11 +68,10 @@ element_set find_strands(const mesh& input, const prepare_params& params) {
 
 }  // namespace
 
-element_set prepare_elements(const mesh& input, const prepare_params& params,
-                             prepare_stats* stats) {
-    auto start = std::chrono::steady_clock::now();
-    element_set found = input.line_count() > 0 ? find_strands(input, params)
-                                               : find_elements(input, {params.type, params.mode, params.weld});
+namespace {
+// Zero-area elements dropped, the rest in reverse pruning order; start: when finding them began.
+element_set order_found(element_set found, const prepare_params& params, prepare_stats* stats,
+                        std::chrono::steady_clock::time_point start) {
     const uint64_t skipped = drop_zero_area(found);
     double found_seconds = seconds_since(start);
     start = std::chrono::steady_clock::now();
@@ -81,14 +80,32 @@ element_set prepare_elements(const mesh& input, const prepare_params& params,
     std::vector<uint32_t> order = pruning_order(pivots, params.order, params.seed);
     element_set ordered = reorder(found, order);
     if (stats) {
-        stats->faces_read = input.face_count();
-        stats->lines_read = input.line_count();
         stats->elements = ordered.elements.size();
         stats->zero_area_skipped = skipped;
         stats->elements_seconds = found_seconds;
         stats->order_seconds = seconds_since(start);
     }
     return ordered;
+}
+}  // namespace
+
+element_set prepare_elements(const mesh& input, const prepare_params& params,
+                             prepare_stats* stats) {
+    auto start = std::chrono::steady_clock::now();
+    element_set found = input.line_count() > 0 ? find_strands(input, params)
+                                               : find_elements(input, {params.type, params.mode, params.weld});
+    if (stats) {
+        stats->faces_read = input.face_count();
+        stats->lines_read = input.line_count();
+    }
+    return order_found(std::move(found), params, stats, start);
+}
+
+element_set prepare_strands(const strand_input& input, const prepare_params& params, prepare_stats* stats) {
+    auto start = std::chrono::steady_clock::now();
+    element_set found = make_strands(input, params.strand_type);
+    if (stats) stats->lines_read = input.sizes.size();
+    return order_found(std::move(found), params, stats, start);
 }
 
 element_set prepare_mesh_file(const std::string& input_path, const prepare_params& params,
