@@ -4,8 +4,10 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <numbers>
 #include <set>
 
 #include "embree_scene.h"
@@ -29,6 +31,7 @@ double seconds_since(clock_type::time_point start) {
 struct curve_buffers {
     std::vector<float> points;     // 4 per control point, and 4 of padding
     std::vector<uint32_t> segments;
+    std::vector<uint32_t> element_of;  // per segment, its strand's index in the prefix
 };
 
 // The uniform cubic B-spline's derivative along t, over p0..p3.
@@ -97,16 +100,17 @@ render_result render_strands(const render_scene& scene) {
     const file_info& info = reader->info();
     object_plan planned = plan_object(spec, scene, info, pass_kind::image);
     prune_plan plan = planned.plan;
-    // The formula's corrections: width by 1/u (times the object's factor),
-    // colours by equation 17's alpha (the file has no calibration table).
-    if (spec.alpha > 0 && planned.params.contrast && !planned.unpruned) plan.alpha = std::min(1.0, spec.alpha);
+    // Width by 1/u (times the object's factor); the colours untouched here:
+    // contrast is corrected on the image, below.
     if (planned.params.area && spec.area_factor != 1)
         for (double& f : plan.type_factor) f *= spec.area_factor;
     const element_prefix prefix = reader->prefix(plan.kept);
     if (planned.params.exact_area) apply_exact_area(plan, info.types, prefix.elements);
     std::vector<vertex> vertices(prefix.vertices.size());
     std::vector<float> widths(prefix.widths.size());
-    prune_vertices(plan, prefix.elements, prefix.vertices, {}, vertices, {});
+    prune_plan shape = plan;
+    shape.alpha = 1;
+    prune_vertices(shape, prefix.elements, prefix.vertices, {}, vertices, {});
     prune_widths(plan, prefix.elements, prefix.widths, widths);
 
     // The control points placed by the object's transform; a width by its
@@ -115,7 +119,8 @@ render_result render_strands(const render_scene& scene) {
     const float width_scale = float(xf.scale());
     curve_buffers buffers[2];  // linear, B-spline
     uint64_t strands_drawn = 0;
-    for (const element_record& e : prefix.elements) {
+    for (uint32_t i = 0; i < prefix.elements.size(); ++i) {
+        const element_record& e = prefix.elements[i];
         if (!e.strand()) continue;  // polygons of a mixed object are not drawn here
         ++strands_drawn;
         const bool bspline = e.kind == element_kind::bspline;
@@ -125,8 +130,26 @@ render_result render_strands(const render_scene& scene) {
             const vec3f p = xf.apply(vertices[v].position);
             b.points.insert(b.points.end(), {p.x, p.y, p.z, 0.5f * widths[v] * width_scale});
         }
+        if (!bspline) {
+            // Embree caps a linear curve's ends with half discs (flat) or
+            // half spheres (round) of the end's radius r, which draw pi r^2
+            // more than length times width: the ends move in by pi r / 4
+            // (at most half their segment), so that the strand draws its
+            // area, widened or not.
+            auto pull_in = [&](uint32_t end, uint32_t next) {
+                float* a = &b.points[4 * size_t(first + end)];
+                const float* c = &b.points[4 * size_t(first + next)];
+                const vec3f d{c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+                const float len = length(d);
+                if (!(len > 0)) return;
+                const float step = std::min(float(std::numbers::pi / 4) * a[3], 0.5f * len) / len;
+                a[0] += d.x * step, a[1] += d.y * step, a[2] += d.z * step;
+            };
+            pull_in(0, 1);
+            pull_in(e.vertex_count - 1, e.vertex_count - 2);
+        }
         const uint32_t span = bspline ? 3 : 1;
-        for (uint32_t k = 0; k + span < e.vertex_count; ++k) b.segments.push_back(first + k);
+        for (uint32_t k = 0; k + span < e.vertex_count; ++k) b.segments.push_back(first + k), b.element_of.push_back(i);
     }
     // Each curve buffer's colours, in its own point order.
     std::vector<vertex> colours[2];
@@ -159,7 +182,7 @@ render_result render_strands(const render_scene& scene) {
         geometry_basis[basis] = rtcAttachGeometry(rtc, g);
         rtcReleaseGeometry(g);
         segments += b.segments.size();
-        st.vertex_bytes += b.points.size() * sizeof(float) + b.segments.size() * sizeof(uint32_t);
+        st.vertex_bytes += b.points.size() * sizeof(float) + 2 * b.segments.size() * sizeof(uint32_t);
     }
     rtcCommitScene(rtc);
     device.check("building the strands' scene");
@@ -174,16 +197,20 @@ render_result render_strands(const render_scene& scene) {
     const vec3f miss = settings.background.value_or(vec3f{0, 0, 0});
     image img(scene.cam.width, scene.cam.height);
     img.opaque = settings.background.has_value();
-    std::vector<uint64_t> row_rays(size_t(img.height), 0);
+    std::vector<uint64_t> row_rays(size_t(img.height), 0), row_full(size_t(img.height), 0);
+    std::vector<double> row_share_squared(size_t(img.height), 0.0);
     const bool lens = scene.cam.lens_radius > 0;
     tbb::parallel_for(tbb::blocked_range<int>(0, img.height), [&](const tbb::blocked_range<int>& range) {
         RTCIntersectContext context;
+        std::vector<uint64_t> seen;  // the strands a pixel's samples hit
+        seen.reserve(size_t(samples));
         for (int y = range.begin(); y < range.end(); ++y) {
             for (int x = 0; x < img.width; ++x) {
                 splitmix64 rng{splitmix64_mix(settings.seed * splitmix64_increment +
                                               splitmix64_mix(uint64_t(y) * uint64_t(img.width) + uint64_t(x)))};
                 vec3f sum{};
                 int hits = 0;
+                seen.clear();
                 for (int j = 0; j < m; ++j)
                     for (int i = 0; i < m; ++i) {
                         const float px = float(x) + (float(i) + rng.next_float()) * inv_m;
@@ -217,6 +244,7 @@ render_result render_strands(const render_scene& scene) {
                         ++hits;
                         const int basis = rh.hit.geomID == geometry_basis[1] ? 1 : 0;
                         const strand_hit h = hit_of(buffers[basis], colours[basis].data(), basis == 1, rh.hit.primID, rh.hit.u);
+                        seen.push_back(buffers[basis].element_of[rh.hit.primID]);
                         // Kajiya-Kay: the fibre lit by its sine to the light, its
                         // highlight on the cone of reflections around the tangent.
                         const vec3f eye = dir * -1.0f;
@@ -248,6 +276,18 @@ render_result render_strands(const render_scene& scene) {
                         if (lit) c = c + scene.sun.color * highlight;
                         sum = sum + c;
                     }
+                if (hits == samples) {
+                    // A covered pixel's sum of squared shares of its strands.
+                    std::sort(seen.begin(), seen.end());
+                    double squares = 0;
+                    for (size_t a = 0, b = 0; a < seen.size(); a = b) {
+                        while (b < seen.size() && seen[b] == seen[a]) ++b;
+                        const double share = double(b - a) * inv_samples;
+                        squares += share * share;
+                    }
+                    row_share_squared[size_t(y)] += squares;
+                    ++row_full[size_t(y)];
+                }
                 float* out = img.pixel(x, y);
                 out[0] = sum.x * inv_samples;
                 out[1] = sum.y * inv_samples;
@@ -257,6 +297,32 @@ render_result render_strands(const render_scene& scene) {
         }
     });
     device.check("rendering the strands");
+
+    // Contrast, measured in this very pass. A covered pixel whose samples
+    // hit strands with shares w_i holds about 1 / sum(w_i^2) of them
+    // (pooled over the covered pixels: k_seen). Among N samples that is
+    // 1 / (1 / k + 1 / N) for k strands seen whole: k = 1 / (1 / k_seen - 1 / N).
+    // Unpruned, strands 1/s_max as wide, a pixel would see s_max k of them;
+    // the pixel variance is (1 / k + 1 / N) times the strands', so
+    //   alpha^2 = (1 / (s_max k) + 1 / N) / (1 / k + 1 / N),
+    // applied about the image's local mean hit colour, as for a lone
+    // calibrated polygon object (the shading's variance is pruning's too,
+    // not only the albedo's). A forced alpha is applied the same way.
+    uint64_t full = 0;
+    double share_squared = 0;
+    for (size_t y = 0; y < row_full.size(); ++y) full += row_full[y], share_squared += row_share_squared[y];
+    const double k_seen = full > 0 ? double(full) / share_squared : 0;
+    double alpha = 1;
+    if (planned.params.contrast && !planned.unpruned && plan.region.u < 1) {
+        if (spec.alpha > 0) {
+            alpha = std::min(1.0, spec.alpha);
+        } else if (full > 0) {
+            const double inv_n = double(inv_samples), inv_k = std::max(0.0, 1 / k_seen - inv_n);
+            const double s_max = planned.params.area ? plan.region.s_max : 1;
+            alpha = std::sqrt(std::min(1.0, (inv_k / s_max + inv_n) / (inv_k + inv_n)));
+        }
+    }
+    if (alpha < 1) contrast_about_local_mean(img, alpha, miss);
     result.img = std::move(img);
     st.render_seconds = seconds_since(render_start);
     for (uint64_t r : row_rays) st.rays += r;
@@ -273,12 +339,13 @@ render_result render_strands(const render_scene& scene) {
     o.elements_loaded = strands_drawn;
     o.segments = segments;
     o.u = plan.region.u;
-    o.alpha = plan.alpha;
+    o.alpha = alpha;
+    o.effective_k = k_seen, o.pooled_k = k_seen, o.counted_pixels = full;
     o.k = planned.asked.k, o.k1 = planned.asked.k1, o.z = planned.asked.z, o.kmax = planned.params.kmax;
     o.distance = planned.distance;
     o.coc_px = planned.blur.coc_px, o.footprint_px = planned.footprint_px, o.z_screen = planned.blur.screen_z;
     o.u_screen = planned.u_screen, o.u_defocus = planned.u_defocus, o.u_motion = planned.u_motion;
-    o.calibration = planned.unpruned || plan.region.u >= 1 ? "none" : "formula";
+    o.calibration = planned.unpruned || plan.region.u >= 1 ? "none" : "measured";
     st.elements_total = o.elements_total;
     st.elements_loaded = o.elements_loaded;
     st.segments = segments;

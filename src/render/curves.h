@@ -2,9 +2,7 @@
 //
 // A scene whose object's file has strands (sprune/strands.h) is rendered
 // here, not by the polygon passes: the object's pruned prefix, its widths
-// scaled by the plan (prune_widths) and its colours pulled toward the type
-// mean by the formula's alpha (equation 8, the file has no calibration), as
-// one Embree curve geometry per basis (polylines: *_LINEAR_CURVE; B-splines:
+// scaled by the plan (prune_widths), as one Embree curve geometry per basis (polylines: *_LINEAR_CURVE; B-splines:
 // *_BSPLINE_CURVE), flat (ribbons facing the ray) or round (tubes) by
 // render_settings::strand_shape.
 //
@@ -13,6 +11,11 @@
 //   albedo (sky + sun sin(T, L) visible) + sun ks (max(0, sin(T,L) sin(T,E) - cos(T,L) cos(T,E)))^p visible
 // with ks = strand_specular and p = strand_shininess, visible 0 or 1 from a
 // shadow ray toward the sun (the sky, as for polygons, is unoccluded).
+//
+// Contrast is measured in the image's own pass and corrected on it: alpha
+// from the strands the covered pixels see (their effective count, in the
+// stats' effective_k), each hit colour pulled toward the local mean hit
+// colour (render.cpp's contrast_about_local_mean); curves.cpp has the formula.
 //
 // Limits, each refused with an error naming the file: a scene of more than
 // one object, a tile, motion over the shutter, chunks, the opacity fade.

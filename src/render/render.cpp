@@ -40,6 +40,10 @@ using namespace render_detail;
 using render_detail::embree_device;
 using clock_type = std::chrono::steady_clock;
 
+}  // namespace
+
+namespace render_detail {
+
 // Shaded contrast for a lone object, about the image's own local mean hit
 // colour. A pixel of coverage a (hits h of N samples) holds (sum of hit
 // colours + (N - h) background) / N. Pruning adds noise that is independent
@@ -105,6 +109,12 @@ void contrast_about_local_mean(image& img, double alpha, vec3f background) {
         }
     }
 }
+
+}  // namespace render_detail
+
+namespace {
+
+using namespace render_detail;
 
 constexpr int min_prepass_spp = 4;
 

@@ -74,6 +74,11 @@ struct object_plan {
     calibration_lookup lookup;
 };
 
+// A lone object's shaded contrast, after its pass: each hit colour pulled
+// toward the mean hit colour of the pixels around by alpha, background
+// where a pixel is not covered (render.cpp).
+void contrast_about_local_mean(image& img, double alpha, vec3f background);
+
 // An object's plan for a pass, from its file's header alone (pass_layout.cpp).
 object_plan plan_object(const render_object& spec, const render_scene& scene, const file_info& info,
                         pass_kind pass);

@@ -1,0 +1,183 @@
+// Strands drawn by Embree's curves: coverage against the strands' area,
+// pruned coverage against unpruned, Kajiya-Kay's value where it is known in
+// closed form, shadows; and the fur generator.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <set>
+#include <string>
+
+#include "sprune/file.h"
+#include "sprune/fur.h"
+#include "sprune/pipeline.h"
+#include "sprune/render/render.h"
+#include "sprune/strands.h"
+#include "test_util.h"
+
+using namespace sprune;
+using namespace sprune::testing;
+
+namespace {
+
+// Straight strands along x in the plane y = 0, rows `spacing` apart in z
+// and columns 1.5 lengths apart in x, centred on the origin; colour grey 0.5.
+strand_input rows_of_strands(int rows, int columns, float length, float width, float spacing) {
+    strand_input in;
+    for (int r = 0; r < rows; ++r)
+        for (int c = 0; c < columns; ++c) {
+            const float x0 = 1.5f * length * (float(c) - 0.5f * float(columns));
+            const float z = -0.5f * float(rows - 1) * spacing + float(r) * spacing;
+            for (float x : {x0, x0 + length}) {
+                in.positions.push_back({x, 0, z});
+                in.colors.push_back({0.5f, 0.5f, 0.5f});
+                in.widths.push_back(width);
+            }
+            in.sizes.push_back(2);
+        }
+    return in;
+}
+
+// A camera on -y looking at the origin through a narrow field of view (the
+// ribbons, which face the camera, then face the film to within cos 5 deg).
+render_scene looking_at(const std::string& file, int pixels, double frame_height) {
+    render_scene scene;
+    scene.cam.fov_deg = 10;
+    const double distance = 0.5 * frame_height / std::tan(5 * 3.14159265358979 / 180);
+    scene.cam.position = {0, -float(distance), 0};
+    scene.cam.look_at = {0, 0, 0};
+    scene.cam.up = {0, 0, 1};
+    scene.cam.width = scene.cam.height = pixels;
+    scene.settings.spp = 4;
+    scene.settings.progress = false;
+    render_object obj;
+    obj.file = file;
+    obj.prune = false;
+    scene.objects.push_back(obj);
+    return scene;
+}
+
+double coverage(const image& img) {
+    double sum = 0;
+    for (int y = 0; y < img.height; ++y)
+        for (int x = 0; x < img.width; ++x) sum += img.pixel(x, y)[3];
+    return sum / (double(img.width) * img.height);
+}
+
+}  // namespace
+
+TEST(StrandRender, CoverageIsTheStrandsArea) {
+    const std::string path = test_dir() + "/rows.sprune";
+    // 10 x 4 strands of 0.3 x 0.02 in a frame 2 high (and wide): 0.24 of 4.
+    write_sprune(path, make_strands(rows_of_strands(10, 4, 0.3f, 0.02f, 0.15f), "hair"), {});
+    const render_result r = render(looking_at(path, 64, 2.0));
+    // The ribbons' edges are sampled 4 x 4 a pixel over ~6,000 pixels of
+    // edge: the coverage is known to well under 1%; the ribbons face the
+    // ray, 5 deg at most off the film's normal (cos 5 = 0.996).
+    EXPECT_NEAR(coverage(r.img), 40 * 0.3 * 0.02 / 4.0, 0.01 * 0.06);
+    EXPECT_EQ(r.stats.segments, 40u);
+    EXPECT_GT(r.stats.embree_bytes, 0u);
+}
+
+TEST(StrandRender, PrunedStrandsCoverWhatAllDid) {
+    // Strands far enough apart that four times their width does not overlap:
+    // a quarter of them, each four times as wide, cover the same pixels' worth.
+    const std::string path = test_dir() + "/grid.sprune";
+    prepare_params order;
+    write_sprune(path, prepare_strands(rows_of_strands(20, 10, 0.12f, 0.01f, 0.1f), order), {});
+    render_scene scene = looking_at(path, 96, 2.2);
+    const double unpruned = coverage(render(scene).img);
+    scene.objects[0].prune = true;
+    scene.objects[0].view.u = 0.25;
+    scene.objects[0].params.transition = 0;  // 50 strands at 4x width
+    scene.objects[0].visible_area = false;
+    const render_result pruned = render(scene);
+    EXPECT_EQ(pruned.stats.elements_loaded, 50u);
+    // Which 50 is the order's draw; the strands are alike, so only edge
+    // sampling separates the two: well under 2%.
+    EXPECT_NEAR(coverage(pruned.img) / unpruned, 1.0, 0.02);
+    EXPECT_NEAR(pruned.stats.objects[0].u, 0.25, 1e-12);
+}
+
+TEST(StrandRender, KajiyaKayAndShadow) {
+    // A wide strand along x facing the camera on -y, the sun overhead (+z):
+    // T . L = 0 and T . E = x / |camera - (x, 0, 0)|, so the pixel is
+    // albedo (sky + sun) + sun ks (1 - (T . E)^2)^(p / 2).
+    // A second strand 0.5 above it, between it and the sun, must leave the
+    // part below it in shadow: albedo sky alone.
+    const std::string path = test_dir() + "/lit.sprune";
+    strand_input in;
+    for (float z : {0.0f, 0.5f})
+        for (float x : {-0.8f, 0.8f}) {
+            in.positions.push_back({x, 0, z});
+            in.colors.push_back({0.5f, 0.5f, 0.5f});
+            in.widths.push_back(0.3f);
+        }
+    in.positions[2].x = 0.0f;  // the upper strand covers only x in [0, 0.8]
+    in.sizes = {2, 2};
+    write_sprune(path, make_strands(in, "hair"), {});
+    render_scene scene = looking_at(path, 64, 2.0);
+    scene.sun.direction = {0, 0, 1};
+    scene.sun.color = {1, 1, 1};
+    scene.sky = {0.3f, 0.3f, 0.3f};
+    const image img = render(scene).img;
+    auto at = [&](float x, float z) {  // the pixel showing world (x, 0, z)
+        return img.pixel(int((x + 1) / 2 * 64), int((1 - z) / 2 * 64));
+    };
+    const double distance = -scene.cam.position.y;
+    auto lit = [&](double x) {
+        const double cos_e = x / std::sqrt(x * x + distance * distance);
+        return 0.5 * 1.3 + 0.06 * std::pow(1 - cos_e * cos_e, 20.0);
+    };
+    // T . E varies across the pixel by its width over the distance (0.003):
+    // the highlight by 40 (T . E) 0.003 of itself, under 2e-4.
+    EXPECT_NEAR(at(-0.4f, 0)[0], lit(-0.4), 2e-4);
+    EXPECT_NEAR(at(-0.4f, 0)[3], 1.0f, 0);
+    EXPECT_NEAR(at(0.4f, 0)[0], 0.5f * 0.3f, 1e-5f);  // shadowed: the sky alone
+    EXPECT_NEAR(at(0.4f, 0.5f)[0], lit(0.4), 2e-4);  // the occluder itself is lit
+}
+
+TEST(StrandRender, RefusedWhereNotDrawnYet) {
+    const std::string path = test_dir() + "/one.sprune";
+    write_sprune(path, make_strands(rows_of_strands(1, 1, 0.3f, 0.02f, 0.1f), "hair"), {});
+    render_scene scene = looking_at(path, 16, 2.0);
+    scene.objects[0].fade = fade_mode::opacity;
+    try {
+        render(scene);
+        ADD_FAILURE() << "the opacity fade accepted";
+    } catch (const error& e) {
+        EXPECT_EQ(std::string(e.what()), path + ": strands cannot be drawn with the opacity fade yet");
+    }
+    scene.objects[0].fade = fade_mode::area;
+    scene.objects.push_back(scene.objects[0]);
+    EXPECT_THROW(render(scene), error);
+}
+
+TEST(GenerateFur, StrandsOnTheBody) {
+    fur_params p;
+    p.strands = 3000;
+    const strand_input fur = generate_fur(p);
+    ASSERT_EQ(fur.sizes.size(), 3000u);
+    ASSERT_EQ(fur.positions.size(), 3000u * p.points);
+    std::set<float> reds;
+    for (size_t s = 0; s < fur.sizes.size(); ++s) {
+        const vec3f root = fur.positions[s * p.points], tip = fur.positions[s * p.points + p.points - 1];
+        EXPECT_NEAR(length(root), float(p.radius), 1e-5f) << s;  // rooted on the sphere
+        // Grown outward: at most its length (1.2 x 0.3), curl (0.15 of it) and the
+        // clump's pull (its roots' spread) beyond the body.
+        EXPECT_GT(length(tip), float(p.radius)) << s;
+        EXPECT_LT(length(tip), float(p.radius * (1 + 1.2 * p.length * 1.15) + 0.3)) << s;
+        EXPECT_LT(fur.widths[s * p.points + p.points - 1], fur.widths[s * p.points]);  // tapered
+        reds.insert(fur.colors[s * p.points + p.points - 1].x / fur.colors[s * p.points].x);
+    }
+    // Two coats: tips' red spans both colours' range.
+    float lo = 1e9f, hi = 0;
+    for (size_t v = p.points - 1; v < fur.colors.size(); v += p.points)
+        lo = std::min(lo, fur.colors[v].x), hi = std::max(hi, fur.colors[v].x);
+    EXPECT_LT(lo, 0.30f * 1.15f + 1e-6f);
+    EXPECT_GT(hi, 0.80f * 0.85f - 1e-6f);
+    // Deterministic for a seed, different for another.
+    EXPECT_EQ(generate_fur(p).positions[1234].x, fur.positions[1234].x);
+    p.seed = 2;
+    EXPECT_NE(generate_fur(p).positions[1234].x, fur.positions[1234].x);
+    EXPECT_NO_THROW(make_strands(fur, "fur"));
+}
