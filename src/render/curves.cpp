@@ -42,10 +42,9 @@ vec3f bspline_tangent(vec3f p0, vec3f p1, vec3f p2, vec3f p3, float t) {
 
 struct strand_hit {
     vec3f point, tangent, albedo;
-    float radius = 0;
 };
 
-// The hit's curve point, tangent, colour and radius from its segment and parameter.
+// The hit's curve point, tangent and colour from its segment and parameter.
 strand_hit hit_of(const curve_buffers& b, const vertex* colours, bool bspline, uint32_t segment, float t) {
     const uint32_t first = b.segments[segment];
     const float* p = &b.points[4 * size_t(first)];
@@ -56,16 +55,25 @@ strand_hit hit_of(const curve_buffers& b, const vertex* colours, bool bspline, u
         h.tangent = bspline_tangent(at(0), at(1), at(2), at(3), t);
         h.albedo = bspline_point(colours[first].color, colours[first + 1].color, colours[first + 2].color,
                                  colours[first + 3].color, t);
-        h.radius = bspline_point(p[3], p[7], p[11], p[15], t);
     } else {
         h.point = at(0) * (1 - t) + at(1) * t;
         h.tangent = at(1) - at(0);
         h.albedo = colours[first].color * (1 - t) + colours[first + 1].color * t;
-        h.radius = p[3] * (1 - t) + p[7] * t;
     }
     const float len = length(h.tangent);
     h.tangent = len > 0 ? h.tangent * (1 / len) : vec3f{0, 0, 1};
     return h;
+}
+
+// Shadow rays carry the strand they leave in their id: a strand does not
+// shadow itself (its own curl aside, a strand's width away from its hit).
+void skip_own_strand(const RTCFilterFunctionNArguments* args) {
+    const auto* b = static_cast<const curve_buffers*>(args->geometryUserPtr);
+    for (unsigned i = 0; i < args->N; ++i) {
+        if (args->valid[i] == 0) continue;
+        const unsigned prim = RTCHitN_primID(args->hit, args->N, i);
+        if (b->element_of[prim] == RTCRayN_id(args->ray, args->N, i)) args->valid[i] = 0;
+    }
 }
 
 RTCGeometryType curve_type(bool bspline, strand_shape shape) {
@@ -178,6 +186,8 @@ render_result render_strands(const render_scene& scene) {
                                    4 * sizeof(float), count);
         rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT, b.segments.data(), 0,
                                    sizeof(uint32_t), b.segments.size());
+        rtcSetGeometryUserData(g, &b);
+        rtcSetGeometryOccludedFilterFunction(g, skip_own_strand);
         rtcCommitGeometry(g);
         geometry_basis[basis] = rtcAttachGeometry(rtc, g);
         rtcReleaseGeometry(g);
@@ -253,18 +263,17 @@ render_result render_strands(const render_scene& scene) {
                         const float sin_e = std::sqrt(std::max(0.0f, 1 - cos_e * cos_e));
                         const float highlight =
                             strand_specular * std::pow(std::max(0.0f, sin_l * sin_e - cos_l * cos_e), strand_shininess);
-                        // The shadow ray starts on the curve's axis side of the hit and skips
-                        // the strand's own thickness (two radii), much less than the gaps
-                        // between strands.
+                        // The shadow ray leaves from the hit; its own strand does not stop it
+                        // (skip_own_strand), every other one does.
                         const vec3f p = org + dir * rh.ray.tfar;
                         RTCRay shadow;
                         shadow.org_x = p.x, shadow.org_y = p.y, shadow.org_z = p.z;
                         shadow.dir_x = sun_dir.x, shadow.dir_y = sun_dir.y, shadow.dir_z = sun_dir.z;
-                        shadow.tnear = 2.02f * h.radius + 4e-6f * rh.ray.tfar;
+                        shadow.tnear = 0;
                         shadow.tfar = INFINITY;
                         shadow.time = 0;
                         shadow.mask = ~0u;
-                        shadow.id = 0;
+                        shadow.id = buffers[basis].element_of[rh.hit.primID];
                         shadow.flags = 0;
                         rtcInitIntersectContext(&context);
                         rtcOccluded1(rtc, &context, &shadow);
