@@ -247,6 +247,15 @@ TEST(BadInputs, Table) {
         put("long-strand.obj", points.append(long_line).append("\n"));
     }
     put("faces-and-lines.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nl 1 2\n");
+    // Strands: the PLY strand element, widths per vertex.
+    const std::string strand_header =
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+        "property float width\nelement strand 1\nproperty list uchar uint vertex_indices\nend_header\n";
+    put("zero-width.ply", strand_header + "0 0 0 0.01\n0 0 1 0\n0 0 2 0.01\n3 0 1 2\n");
+    put("negative-width.ply", strand_header + "0 0 0 0.01\n0 0 1 -0.01\n0 0 2 0.01\n3 0 1 2\n");
+    put("nan-width.ply", strand_header + "0 0 0 nan\n0 0 1 0.01\n0 0 2 0.01\n3 0 1 2\n");
+    put("no-strands.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+                          "property float z\nelement strand 0\nproperty list uchar uint vertex_indices\nend_header\n0 0 0\n");
     put("empty.obj", "");
     put("plant.stl", "solid\n");
 
@@ -394,6 +403,14 @@ TEST(BadInputs, Table) {
          "--width must be finite and > 0 (got -0.5)"},
         {"strand width not finite", "prepare hair.obj -o out.sprune --width nan", 1,
          "--width must be finite and > 0 (got nan)"},
+        {"PLY strand of zero width", "prepare zero-width.ply -o out.sprune", 1,
+         "zero-width.ply: strand 0 has a width of 0 at point 1 (widths must be finite and > 0)"},
+        {"PLY strand of negative width", "prepare negative-width.ply -o out.sprune", 1,
+         "strand 0 has a width of -0.01 at point 1 (widths must be finite and > 0)"},
+        {"PLY strand of non-finite width", "prepare nan-width.ply -o out.sprune", 1,
+         "strand 0 has a width of nan at point 0 (widths must be finite and > 0)"},
+        {"PLY strand element with no strands", "prepare no-strands.ply -o out.sprune", 1,
+         "no-strands.ply: no elements found: the file has no faces and no strands"},
         {"OBJ with faces and lines", "prepare faces-and-lines.obj -o out.sprune", 1,
          "the mesh has both faces (1) and lines (1): prepare each into a file of its own"},
         // .sprune files (info verifies every checksum; prune reads a prefix).
@@ -549,7 +566,7 @@ TEST(BadInputs, Table) {
          "--no-calibrate excludes --directions"},
         {"subcommand unknown", "prepar plant.ply", 2, "unknown command 'prepar' (sprune has generate, prepare,"},
         {"subcommand of generate unknown", "generate bush -o out.ply", 2,
-         "unknown command 'bush' (sprune generate has plant, landscape, field)"},
+         "unknown command 'bush' (sprune generate has plant, landscape, field, fur)"},
         {"negative count (--leaves -5)", "generate plant --leaves -5 -o out.ply", 2,
          "--leaves: must not be negative (got -5)"},
         {"negative seed (--seed -1)", "prepare plant.ply -o out.sprune --seed -1", 2,

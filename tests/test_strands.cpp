@@ -213,3 +213,31 @@ TEST(StrandObj, LinesPreparedAsStrands) {
         EXPECT_STREQ(e.what(), "strand 1 has 1 point (a linear strand needs 2 to 64)");
     }
 }
+
+TEST(StrandPly, StrandElementWithWidths) {
+    const std::string path = test_dir() + "/hair.ply";
+    const std::string header =
+        "ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nproperty float y\nproperty float z\n"
+        "property float width\nelement strand 2\nproperty list uchar uint vertex_indices\nend_header\n";
+    write_file(path, header + "0 0 0 0.02\n0 0 1 0.01\n0 0 2 0.01\n1 0 0 0.02\n1 0 1 0.02\n3 0 1 2\n2 3 4\n");
+    const mesh m = read_ply(path);
+    EXPECT_EQ(m.line_sizes, (std::vector<uint32_t>{3, 2}));
+    EXPECT_EQ(m.widths, (std::vector<float>{0.02f, 0.01f, 0.01f, 0.02f, 0.02f}));
+    const element_set set = prepare_elements(m, {});  // widths from the file: no --width needed
+    EXPECT_NEAR(total_area(set.types), 0.015 + 0.01 + 0.02, 1e-7);
+    write_file(path, header + "0 0 0 0.02\n0 0 1 0\n0 0 2 0.01\n1 0 0 0.02\n1 0 1 0.02\n3 0 1 2\n2 3 4\n");
+    try {
+        prepare_elements(read_ply(path), {});
+        ADD_FAILURE() << "a zero width accepted";
+    } catch (const error& e) {
+        EXPECT_STREQ(e.what(), "strand 0 has a width of 0 at point 1 (widths must be finite and > 0)");
+    }
+    write_file(path, "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
+                     "element strand 0\nproperty list uchar uint vertex_indices\nend_header\n0 0 0\n");
+    try {
+        read_ply(path);
+        ADD_FAILURE() << "a file of no strands accepted";
+    } catch (const error& e) {
+        EXPECT_EQ(std::string(e.what()), path + ": no elements found: the file has no faces and no strands");
+    }
+}

@@ -121,7 +121,7 @@ bool parse_scalar(std::string_view name, scalar& type) {
 }
 
 // What a property means to us.
-enum class role : uint8_t { skip, x, y, z, nx, ny, nz, red, green, blue, indices };
+enum class role : uint8_t { skip, x, y, z, nx, ny, nz, red, green, blue, indices, width };
 
 struct property {
     std::string name;
@@ -169,6 +169,7 @@ role vertex_role(std::string_view name) {
     if (name == "red") return role::red;
     if (name == "green") return role::green;
     if (name == "blue") return role::blue;
+    if (name == "width") return role::width;
     return role::skip;
 }
 
@@ -231,10 +232,10 @@ ply_header parse_header(const std::string& path, std::string_view data) {
                     fail_at(path, line_number,
                             "unknown property type '" + std::string(words[3]) + "'");
                 prop.name = std::string(words[4]);
-                if (element.name == "face" &&
+                if ((element.name == "face" || element.name == "strand") &&
                     (prop.name == "vertex_indices" || prop.name == "vertex_index")) {
                     if (is_float(prop.type))
-                        fail_at(path, line_number, "face indices must be integers");
+                        fail_at(path, line_number, element.name + " indices must be integers");
                     prop.meaning = role::indices;
                 }
             } else {
@@ -489,7 +490,9 @@ void read_body(const std::string& path, const ply_header& header, Source& source
         if (element.name == "vertex") {
             const bool with_normals = has_roles(element, role::nx, role::ny, role::nz);
             const bool with_colors = has_roles(element, role::red, role::green, role::blue);
+            const bool with_widths = has_roles(element, role::width, role::width, role::width);
             result.positions.resize(element.count);
+            if (with_widths) result.widths.resize(element.count);
             if (with_normals) result.normals.resize(element.count);
             if (with_colors) result.colors.resize(element.count);
             // Fixed-size entries: one bounds check per vertex.
@@ -503,7 +506,7 @@ void read_body(const std::string& path, const ply_header& header, Source& source
             }
             for (uint64_t i = 0; i < element.count; ++i) {
                 context.entry = i;
-                double values[10] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+                double values[12] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
                 scalar color_types[3] = {scalar::uint8, scalar::uint8, scalar::uint8};
                 if constexpr (binary) {
                     if (fixed) source.require(entry_bytes);
@@ -535,6 +538,8 @@ void read_body(const std::string& path, const ply_header& header, Source& source
                     throw error(where(path, source) + "vertex " + std::to_string(i) +
                                 " has a non-finite coordinate");
                 result.positions[i] = p;
+                // Checked where strands are made (prepare names the strand and point).
+                if (with_widths) result.widths[i] = static_cast<float>(values[static_cast<int>(role::width)]);
                 if (with_normals) {
                     vec3f n{static_cast<float>(values[4]), static_cast<float>(values[5]),
                             static_cast<float>(values[6])};
@@ -635,6 +640,36 @@ void read_body(const std::string& path, const ply_header& header, Source& source
                                              decode_channel(channels[2], color_types[2])};
                 }
             }
+        } else if (element.name == "strand") {
+            for (uint64_t i = 0; i < element.count; ++i) {
+                context.entry = i;
+                int64_t points = -1;
+                for (const property& prop : element.properties) {
+                    if (!prop.is_list) {
+                        source.number(prop.type);
+                        continue;
+                    }
+                    const int64_t items = source.integer(prop.count_type);
+                    if (items < 0)
+                        throw error(where(path, source) + "negative list length in strand " + std::to_string(i));
+                    const bool used = prop.meaning == role::indices && points < 0;
+                    for (int64_t k = 0; k < items; ++k) {
+                        if (!used) {
+                            source.number(prop.type);
+                            continue;
+                        }
+                        const int64_t index = source.integer(prop.type);
+                        if (index < 0 || index > UINT32_MAX)
+                            throw error(where(path, source) + "strand " + std::to_string(i) +
+                                        " has an invalid vertex index " + std::to_string(index));
+                        result.line_indices.push_back(static_cast<uint32_t>(index));
+                    }
+                    if (used) points = items;
+                }
+                if (points < 0)
+                    throw error(where(path, source) + "strand " + std::to_string(i) + " has no vertex_indices");
+                result.line_sizes.push_back(static_cast<uint32_t>(points));
+            }
         } else {
             // An element we don't use: read past it.
             for (uint64_t i = 0; i < element.count; ++i) {
@@ -676,7 +711,8 @@ void check_counts(const std::string& path, const ply_header& header, size_t data
             fail_at(path, element.line,
                     "element '" + element.name + "' claims " + std::to_string(element.count) +
                         " entries, more than the file can hold");
-        if ((element.name == "vertex" || element.name == "face") && element.count > UINT32_MAX)
+        if ((element.name == "vertex" || element.name == "face" || element.name == "strand") &&
+            element.count > UINT32_MAX)
             fail_at(
                 path, element.line,
                 "too many " + element.name + " entries (" + std::to_string(element.count) + ")");
@@ -692,13 +728,15 @@ mesh read_ply(const std::string& path) {
 
     const element_desc* vertices = nullptr;
     const element_desc* faces = nullptr;
+    const element_desc* strands = nullptr;
     for (const element_desc& element : header.elements) {
         if (element.name == "vertex" && !vertices) vertices = &element;
         if (element.name == "face" && !faces) faces = &element;
+        if (element.name == "strand" && !strands) strands = &element;
     }
     for (const element_desc& element : header.elements) {
         if ((element.name == "vertex" && &element != vertices) ||
-            (element.name == "face" && &element != faces))
+            (element.name == "face" && &element != faces) || (element.name == "strand" && &element != strands))
             fail_at(path, element.line, "duplicate element '" + element.name + "'");
     }
     if (!vertices) fail(path, "not a mesh: the PLY file has no vertex element");
@@ -727,8 +765,16 @@ mesh read_ply(const std::string& path) {
         read_body(path, header, source, context, result);
     }
 
-    if (result.face_sizes.empty()) fail(path, "no elements found: the mesh has no faces");
+    if (result.face_sizes.empty() && result.line_sizes.empty())
+        fail(path, strands ? "no elements found: the file has no faces and no strands"
+                           : "no elements found: the mesh has no faces");
     const size_t vertex_count = result.positions.size();
+    for (size_t l = 0, k = 0; l < result.line_sizes.size(); ++l)
+        for (uint32_t p = 0; p < result.line_sizes[l]; ++p, ++k)
+            if (result.line_indices[k] >= vertex_count)
+                fail(path, "strand " + std::to_string(l) + " references vertex " +
+                               std::to_string(result.line_indices[k]) + ", but there are only " +
+                               std::to_string(vertex_count) + " vertices");
     size_t corner = 0;
     for (size_t f = 0; f < result.face_sizes.size(); ++f) {
         for (uint32_t k = 0; k < result.face_sizes[f]; ++k, ++corner) {
