@@ -147,8 +147,6 @@ void add_render(CLI::App& command) {
         ->capture_default_str();
     c->add_option("--compact", f->compact, "Embree's compact BVH: " + name_list(compact_mode_names))
         ->capture_default_str();
-    c->add_option("--strand-shape", f->strand_shape, "strands drawn as Embree's " + name_list(strand_shape_names) + " curves")
-        ->capture_default_str();
     c->add_option("--instancing", f->instancing,
                   "objects sharing a file drawn as Embree instances of one pruned prototype: auto (where two "
                   "or more share it), on, or off (every object its own copy, the paper's renderer)")
@@ -185,6 +183,8 @@ void add_render(CLI::App& command) {
     c->add_option("--blur-prune", f->blur_prune,
                   "on: z from each object's effective footprint (pixel, circle of confusion, motion); off: "
                   "screen size alone")
+        ->capture_default_str();
+    c->add_option("--strand-shape", f->strand_shape, "strands drawn as Embree's " + name_list(strand_shape_names) + " curves")
         ->capture_default_str();
     c->add_option("--tile", f->tile,
                   "render only tile I of N (1-based; a near-square grid in reading order), the same pixels as the "
@@ -256,7 +256,6 @@ void add_render(CLI::App& command) {
         }
         scene.settings.blur_prune = parse_name(on_off_names, f->blur_prune, "--blur-prune");
         if (c->count("--compact")) scene.settings.compact = parse_compact_mode(f->compact);
-        if (c->count("--strand-shape")) scene.settings.strands = parse_strand_shape(f->strand_shape);
         if (c->count("--instancing")) scene.settings.instancing = parse_instancing_mode(f->instancing);
         if (c->count("--u-levels")) scene.settings.u_levels = f->u_levels;
         scene.settings.threads = f->threads;
@@ -267,6 +266,7 @@ void add_render(CLI::App& command) {
         scene.sun.direction = triple(f->sun_dir, scene.sun.direction);
         scene.sun.color = triple(f->sun_color, scene.sun.color);
         scene.sky = triple(f->sky, scene.sky);
+        if (c->count("--strand-shape")) scene.settings.strands = parse_strand_shape(f->strand_shape);
         if (f->background.size() == 3) scene.settings.background = triple(f->background, {});
         // The Figure 2 switches (and --no-area / --no-contrast) apply to every object.
         bool prune = parse_name(on_off_names, f->prune, "--prune");

@@ -16,12 +16,12 @@ const char* to_string(contrast_mode mode) { return name_of(contrast_mode_names, 
 contrast_mode parse_contrast_mode(const std::string& text) { return parse_name(contrast_mode_names, text, "contrast"); }
 const char* to_string(compact_mode mode) { return name_of(compact_mode_names, mode); }
 compact_mode parse_compact_mode(const std::string& text) { return parse_name(compact_mode_names, text, "compact"); }
-const char* to_string(strand_shape shape) { return name_of(strand_shape_names, shape); }
-strand_shape parse_strand_shape(const std::string& text) { return parse_name(strand_shape_names, text, "strand shape"); }
 const char* to_string(instancing_mode mode) { return name_of(instancing_mode_names, mode); }
 instancing_mode parse_instancing_mode(const std::string& text) {
     return parse_name(instancing_mode_names, text, "instancing");
 }
+const char* to_string(strand_shape shape) { return name_of(strand_shape_names, shape); }
+strand_shape parse_strand_shape(const std::string& text) { return parse_name(strand_shape_names, text, "strand shape"); }
 
 std::string spp_problem(int spp) {
     return spp >= 1 && spp <= 64 ? "" : "must be in [1, 64] (got " + std::to_string(spp) + ")";
