@@ -234,6 +234,28 @@ TEST(BadInputs, Table) {
     put("nan.obj", "v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n");
     put("word.obj", "v 0 0 0\nv 1 abc 0\nv 0 1 0\nf 1 2 3\n");
     put("no-faces.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n");
+    // Strands: OBJ "l" lines.
+    put("hair.obj", "v 0 0 0\nv 0 0 1\nv 0 0 2\nl 1 2 3\nl 2 3\n");
+    put("one-point.obj", "v 0 0 0\nv 0 0 1\nl 1 2\nl 2\n");
+    {
+        std::string long_line = "l", points;
+        for (int i = 1; i <= 65; ++i) {
+            const std::string n = std::to_string(i);
+            points.append("v 0 0 ").append(n).append("\n");
+            long_line.append(" ").append(n);
+        }
+        put("long-strand.obj", points.append(long_line).append("\n"));
+    }
+    put("faces-and-lines.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nl 1 2\n");
+    // Strands: the PLY strand element, widths per vertex.
+    const std::string strand_header =
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+        "property float width\nelement strand 1\nproperty list uchar uint vertex_indices\nend_header\n";
+    put("zero-width.ply", strand_header + "0 0 0 0.01\n0 0 1 0\n0 0 2 0.01\n3 0 1 2\n");
+    put("negative-width.ply", strand_header + "0 0 0 0.01\n0 0 1 -0.01\n0 0 2 0.01\n3 0 1 2\n");
+    put("nan-width.ply", strand_header + "0 0 0 nan\n0 0 1 0.01\n0 0 2 0.01\n3 0 1 2\n");
+    put("no-strands.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+                          "property float z\nelement strand 0\nproperty list uchar uint vertex_indices\nend_header\n0 0 0\n");
     put("empty.obj", "");
     put("plant.stl", "solid\n");
 
@@ -249,7 +271,7 @@ TEST(BadInputs, Table) {
     put("trailing.sprune", file + std::string(10, '\0'));
     put("magic.sprune", flipped(file, 1));
     std::string future = file;
-    future[off_version] = 3;
+    future[off_version] = 4;
     put("future.sprune", future);
     std::string zero_version = file;
     zero_version[off_version] = 0;
@@ -365,9 +387,32 @@ TEST(BadInputs, Table) {
          "nan.obj:2: vertex 2 has a non-finite coordinate"},
         {"OBJ coordinate that is not a number", "prepare word.obj -o out.sprune", 1,
          "has a bad coordinate 'abc'"},
-        {"OBJ with no faces", "prepare no-faces.obj -o out.sprune", 1,
+        {"OBJ with no faces and no lines", "prepare no-faces.obj -o out.sprune", 1,
          "no elements found: the mesh has no faces"},
         {"OBJ empty", "prepare empty.obj -o out.sprune", 1, "not an OBJ mesh (no vertices)"},
+        {"OBJ strand of one point", "prepare one-point.obj -o out.sprune --width 0.01", 1,
+         "one-point.obj: strand 1 has 1 point (a linear strand needs 2 to 64)"},
+        {"OBJ strand of 65 points", "prepare long-strand.obj -o out.sprune --width 0.01", 1,
+         "strand 0 has 65 points (a linear strand needs 2 to 64)"},
+        {"OBJ B-spline strand of 3 points", "prepare hair.obj -o out.sprune --width 0.01 --curve bspline", 1,
+         "strand 0 has 3 points (a bspline strand needs 4 to 64)"},
+        {"OBJ strands without widths", "prepare hair.obj -o out.sprune", 1,
+         "hair.obj: the strands have no widths: give --width"},
+        {"strand width zero", "prepare hair.obj -o out.sprune --width 0", 1, "--width must be finite and > 0 (got 0)"},
+        {"strand width negative", "prepare hair.obj -o out.sprune --width -0.5", 1,
+         "--width must be finite and > 0 (got -0.5)"},
+        {"strand width not finite", "prepare hair.obj -o out.sprune --width nan", 1,
+         "--width must be finite and > 0 (got nan)"},
+        {"PLY strand of zero width", "prepare zero-width.ply -o out.sprune", 1,
+         "zero-width.ply: strand 0 has a width of 0 at point 1 (widths must be finite and > 0)"},
+        {"PLY strand of negative width", "prepare negative-width.ply -o out.sprune", 1,
+         "strand 0 has a width of -0.01 at point 1 (widths must be finite and > 0)"},
+        {"PLY strand of non-finite width", "prepare nan-width.ply -o out.sprune", 1,
+         "strand 0 has a width of nan at point 0 (widths must be finite and > 0)"},
+        {"PLY strand element with no strands", "prepare no-strands.ply -o out.sprune", 1,
+         "no-strands.ply: no elements found: the file has no faces and no strands"},
+        {"OBJ with faces and lines", "prepare faces-and-lines.obj -o out.sprune", 1,
+         "the mesh has both faces (1) and lines (1): prepare each into a file of its own"},
         // .sprune files (info verifies every checksum; prune reads a prefix).
         {".sprune empty", "info empty.sprune", 1, "truncated (expected 4096 bytes, found 0)"},
         {".sprune truncated in the header", "info cut-header.sprune", 1,
@@ -388,7 +433,7 @@ TEST(BadInputs, Table) {
          "10 unexpected bytes after the end"},
         {".sprune with a wrong magic", "info magic.sprune", 1, "magic.sprune: not a .sprune file"},
         {".sprune of a future version", "info future.sprune", 1,
-         "format version 3 is newer than this sprune supports (2)"},
+         "format version 4 is newer than this sprune supports (3)"},
         {".sprune of version 0", "info version0.sprune", 1, "invalid format version 0"},
         {".sprune flipped byte in the header", "info flip-header.sprune", 1,
          "header checksum mismatch"},
@@ -521,7 +566,7 @@ TEST(BadInputs, Table) {
          "--no-calibrate excludes --directions"},
         {"subcommand unknown", "prepar plant.ply", 2, "unknown command 'prepar' (sprune has generate, prepare,"},
         {"subcommand of generate unknown", "generate bush -o out.ply", 2,
-         "unknown command 'bush' (sprune generate has plant, landscape, field)"},
+         "unknown command 'bush' (sprune generate has plant, landscape, field, fur)"},
         {"negative count (--leaves -5)", "generate plant --leaves -5 -o out.ply", 2,
          "--leaves: must not be negative (got -5)"},
         {"negative seed (--seed -1)", "prepare plant.ply -o out.sprune --seed -1", 2,

@@ -47,6 +47,7 @@ struct render_flags {
     double lens_radius = 0, f_number = 0, focal_length = 0, focus_distance = 0;
     std::vector<double> shutter;
     std::string blur_prune = name_of(on_off_names, render_settings{}.blur_prune);
+    std::string strand_shape = to_string(render_settings{}.strands);
 };
 
 bool ends_with(const std::string& s, const std::string& suffix) {
@@ -189,6 +190,8 @@ void add_render(CLI::App& command) {
                   "on: z from each object's effective footprint (pixel, circle of confusion, motion); off: "
                   "screen size alone")
         ->capture_default_str();
+    c->add_option("--strand-shape", f->strand_shape, "strands drawn as Embree's " + name_list(strand_shape_names) + " curves")
+        ->capture_default_str();
     c->add_option("--tile", f->tile,
                   "render only tile I of N (1-based; a near-square grid in reading order), the same pixels as the "
                   "whole frame's; writes a sidecar IMAGE.json beside the image for sprune assemble");
@@ -270,6 +273,7 @@ void add_render(CLI::App& command) {
         scene.sun.direction = triple(f->sun_dir, scene.sun.direction);
         scene.sun.color = triple(f->sun_color, scene.sun.color);
         scene.sky = triple(f->sky, scene.sky);
+        if (c->count("--strand-shape")) scene.settings.strands = parse_strand_shape(f->strand_shape);
         if (f->background.size() == 3) scene.settings.background = triple(f->background, {});
         // The Figure 2 switches (and --no-area / --no-contrast) apply to every object.
         bool prune = parse_name(on_off_names, f->prune, "--prune");

@@ -21,6 +21,8 @@ const char* to_string(instancing_mode mode) { return name_of(instancing_mode_nam
 instancing_mode parse_instancing_mode(const std::string& text) {
     return parse_name(instancing_mode_names, text, "instancing");
 }
+const char* to_string(strand_shape shape) { return name_of(strand_shape_names, shape); }
+strand_shape parse_strand_shape(const std::string& text) { return parse_name(strand_shape_names, text, "strand shape"); }
 
 std::string spp_problem(int spp) {
     return spp >= 1 && spp <= 64 ? "" : "must be in [1, 64] (got " + std::to_string(spp) + ")";

@@ -1,6 +1,8 @@
 // prepare and prune, from the stages.
 #include "sprune/pipeline.h"
 
+#include "sprune/strands.h"
+
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -32,16 +34,44 @@ uint64_t drop_zero_area(element_set& set) {
     set.vertices.resize(last.first_vertex + last.vertex_count);
     set.faces.resize(last.first_face + last.face_count);
     if (!set.normals.empty()) set.normals.resize(set.vertices.size());
+    if (!set.widths.empty()) set.widths.resize(set.vertices.size());
     update_element_stats(set);
     return dropped.size();
 }
 
+// A mesh's lines as strands, each point's width the mesh's or params.width.
+element_set find_strands(const mesh& input, const prepare_params& params) {
+    if (input.face_count() > 0)
+        throw error("the mesh has both faces (" + std::to_string(input.face_count()) + ") and lines (" +
+                    std::to_string(input.line_count()) + "): prepare each into a file of its own");
+    const bool widths = !input.widths.empty();
+    if (widths && input.widths.size() != input.positions.size())
+        throw error("mesh has " + std::to_string(input.widths.size()) + " widths for " +
+                    std::to_string(input.positions.size()) + " vertices");
+    if (!widths && !(params.width > 0 && std::isfinite(params.width)))
+        throw error(params.width == 0 ? "the strands have no widths: give --width"
+                                      : "--width must be finite and > 0 (got " + short_number(params.width) + ")");
+    const bool colours = input.colors.size() == input.positions.size();
+    strand_input strands;
+    strands.kind = params.curve;
+    strands.width = params.width;
+    strands.sizes = input.line_sizes;
+    strands.positions.reserve(input.line_indices.size());
+    for (uint32_t v : input.line_indices) {
+        if (v >= input.positions.size()) throw error("line index " + std::to_string(v) + " is out of range");
+        strands.positions.push_back(input.positions[v]);
+        if (colours) strands.colors.push_back(input.colors[v]);
+        if (widths) strands.widths.push_back(input.widths[v]);
+    }
+    return make_strands(strands, params.strand_type);
+}
+
 }  // namespace
 
-element_set prepare_elements(const mesh& input, const prepare_params& params,
-                             prepare_stats* stats) {
-    auto start = std::chrono::steady_clock::now();
-    element_set found = find_elements(input, {params.type, params.mode, params.weld});
+namespace {
+// Zero-area elements dropped, the rest in reverse pruning order; start: when finding them began.
+element_set order_found(element_set found, const prepare_params& params, prepare_stats* stats,
+                        std::chrono::steady_clock::time_point start) {
     const uint64_t skipped = drop_zero_area(found);
     double found_seconds = seconds_since(start);
     start = std::chrono::steady_clock::now();
@@ -50,13 +80,32 @@ element_set prepare_elements(const mesh& input, const prepare_params& params,
     std::vector<uint32_t> order = pruning_order(pivots, params.order, params.seed);
     element_set ordered = reorder(found, order);
     if (stats) {
-        stats->faces_read = input.face_count();
         stats->elements = ordered.elements.size();
         stats->zero_area_skipped = skipped;
         stats->elements_seconds = found_seconds;
         stats->order_seconds = seconds_since(start);
     }
     return ordered;
+}
+}  // namespace
+
+element_set prepare_elements(const mesh& input, const prepare_params& params,
+                             prepare_stats* stats) {
+    auto start = std::chrono::steady_clock::now();
+    element_set found = input.line_count() > 0 ? find_strands(input, params)
+                                               : find_elements(input, {params.type, params.mode, params.weld});
+    if (stats) {
+        stats->faces_read = input.face_count();
+        stats->lines_read = input.line_count();
+    }
+    return order_found(std::move(found), params, stats, start);
+}
+
+element_set prepare_strands(const strand_input& input, const prepare_params& params, prepare_stats* stats) {
+    auto start = std::chrono::steady_clock::now();
+    element_set found = make_strands(input, params.strand_type);
+    if (stats) stats->lines_read = input.sizes.size();
+    return order_found(std::move(found), params, stats, start);
 }
 
 element_set prepare_mesh_file(const std::string& input_path, const prepare_params& params,
@@ -100,6 +149,8 @@ pruned_object prune_file(sprune_reader& file, const view_spec& view, const prune
     out.normals.resize(out.prefix.normals.size());
     prune_vertices(faded_shape(out.plan, fade), out.prefix.elements, out.prefix.vertices,
                    out.prefix.normals, out.vertices, out.normals);
+    out.widths.resize(out.prefix.widths.size());
+    if (!out.widths.empty()) prune_widths(faded_shape(out.plan, fade), out.prefix.elements, out.prefix.widths, out.widths);
     return out;
 }
 
@@ -130,6 +181,7 @@ mesh to_mesh(std::span<const face> faces, std::span<const vertex> vertices,
 }
 
 mesh to_mesh(const pruned_object& pruned, std::span<const element_type> types) {
+    if (!pruned.widths.empty()) throw error("strands cannot be written as a mesh");
     mesh m = to_mesh(pruned.prefix.faces, pruned.vertices, pruned.normals);
     for (const element_type& type : types) m.group_names.push_back(type.name);
     m.face_groups.resize(m.face_count());

@@ -19,6 +19,7 @@
 #include <string>
 
 #include "calibration.h"
+#include "curves.h"
 #include "render_detail.h"
 #include "render_pass.h"
 #include "sprune/file.h"
@@ -38,6 +39,10 @@ namespace {
 using namespace render_detail;
 using render_detail::embree_device;
 using clock_type = std::chrono::steady_clock;
+
+}  // namespace
+
+namespace render_detail {
 
 // Shaded contrast for a lone object, about the image's own local mean hit
 // colour. A pixel of coverage a (hits h of N samples) holds (sum of hit
@@ -104,6 +109,12 @@ void contrast_about_local_mean(image& img, double alpha, vec3f background) {
         }
     }
 }
+
+}  // namespace render_detail
+
+namespace {
+
+using namespace render_detail;
 
 constexpr int min_prepass_spp = 4;
 
@@ -176,6 +187,7 @@ void validate(const render_scene& scene) {
 
 render_result render(const render_scene& input) {
     validate(input);
+    if (scene_has_strands(input)) return render_strands(input);
     // Objects whose file has a calibration table take their corrections from it.
     const render_scene scene = resolve_tables(input);
     render_result result;
