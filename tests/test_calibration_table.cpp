@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <tuple>
 #include <nlohmann/json.hpp>
 
@@ -79,12 +80,82 @@ TEST(CalibrationTable, LookupInterpolatesLevelsInLogUAndKInLogLog) {
     EXPECT_NEAR(at(0.5, 8).k_unpruned, 640, 1e-3);
     // alpha^2: the pixel variances (1 - 1/64) / k_eff + 1/64 of 64 samples,
     // unpruned over pruned: at z = 1 k_eff is 5 and 2.5, at z = 4 80 and 40.
-    EXPECT_NEAR(at(0.5, 1).alpha, std::sqrt((63.0 / 64 / 5 + 1.0 / 64) / (63.0 / 64 / 2.5 + 1.0 / 64)), 1e-6);
-    EXPECT_NEAR(at(0.5, 4).alpha, std::sqrt((63.0 / 64 / 80 + 1.0 / 64) / (63.0 / 64 / 40 + 1.0 / 64)), 1e-6);
+    EXPECT_NEAR(at(0.5, 1).alpha_k, std::sqrt((63.0 / 64 / 5 + 1.0 / 64) / (63.0 / 64 / 2.5 + 1.0 / 64)), 1e-6);
+    EXPECT_NEAR(at(0.5, 4).alpha_k, std::sqrt((63.0 / 64 / 80 + 1.0 / 64) / (63.0 / 64 / 40 + 1.0 / 64)), 1e-6);
+    // No detail measured (all zeros): alpha is alpha_k.
+    EXPECT_FALSE(at(0.5, 4).alpha_from_detail);
+    EXPECT_EQ(at(0.5, 4).alpha, at(0.5, 4).alpha_k);
     EXPECT_NEAR(at(0.5, 4).k_effective_unpruned, 80, 1e-4);
     EXPECT_NEAR(at(0.5, 1).sunlit_unpruned[0], 0.2, 1e-6);
     EXPECT_NEAR(at(0.5, 1).sunlit_pruned[0], 0.3, 1e-6);
     EXPECT_NEAR(at(0.5, 1).albedo_pruned[0].y, 0.2, 1e-6);
+}
+
+// Measured detail: alpha^2 is the unpruned over the pruned detail at the
+// footprint, log-log between footprints, linear in log u between levels;
+// directions that measured nothing are left out of the kernel's mean, and
+// where most of it measured nothing alpha falls back to alpha_k.
+TEST(CalibrationTable, AlphaFromTheMeasuredDetail) {
+    calibration_table t = level_table();
+    const size_t D = t.direction_count();
+    // Detail 4e-4 at footprint 1 and 1e-4 at 4 unpruned; the levels: 2x and 3x that.
+    for (size_t l = 0; l < 3; ++l)
+        for (size_t d = 0; d < D; ++d) {
+            const float scale = l == 0 ? 1.0f : l == 1 ? 2.0f : 3.0f;
+            t.detail[(l * 2 + 0) * D + d] = 4e-4f * scale;
+            t.detail[(l * 2 + 1) * D + d] = 1e-4f * scale;
+        }
+    const vec3f view{0, 0, 1}, sun{0, 0.6f, 0.8f};
+    auto at = [&](const calibration_table& table, double u, double z) { return sprune::look_up(table, u, z, 64, view, sun); };
+    EXPECT_TRUE(at(t, 0.5, 1).alpha_from_detail);
+    EXPECT_NEAR(at(t, 0.5, 1).alpha, std::sqrt(1 / 2.0), 1e-6);
+    EXPECT_NEAR(at(t, 0.25, 4).alpha, std::sqrt(1 / 3.0), 1e-6);
+    EXPECT_NEAR(at(t, 0.5, 2).detail_unpruned, 2e-4, 1e-9);  // log-log between 4e-4 and 1e-4
+    EXPECT_NEAR(at(t, 0.5, 8).detail_unpruned, 1e-4 / 4, 1e-9);  // past the largest footprint: 1 / z^2
+    // Midway in log u between the levels: the geometric mean of their details.
+    EXPECT_NEAR(at(t, std::sqrt(0.125), 1).detail_pruned, 4e-4 * std::sqrt(6.0), 1e-9);
+    EXPECT_EQ(at(t, 1, 1).alpha, 1);
+    // A pruned detail below the unpruned one: no correction (alpha at most 1).
+    calibration_table smoother = t;
+    for (size_t i = 2 * D; i < smoother.detail.size(); ++i) smoother.detail[i] = 1e-5f;
+    EXPECT_EQ(at(smoother, 0.5, 1).alpha, 1);
+    // Half the directions unmeasured at level 1 (0): left out of the mean, the rest's alpha.
+    calibration_table holes = t;
+    for (size_t d = 0; d < D; d += 2) holes.detail[(1 * 2 + 0) * D + d] = 0;
+    for (size_t d = 1; d < D; d += 2) holes.detail[(1 * 2 + 0) * D + d] = 8e-4f;
+    EXPECT_NEAR(at(holes, 0.5, 1).detail_pruned, 8e-4, 1e-9);
+    // None measured at level 1: alpha_k.
+    calibration_table none = t;
+    for (size_t d = 0; d < D; ++d) none.detail[(1 * 2 + 0) * D + d] = none.detail[(1 * 2 + 1) * D + d] = 0;
+    EXPECT_FALSE(at(none, 0.5, 1).alpha_from_detail);
+    EXPECT_EQ(at(none, 0.5, 1).alpha, at(none, 0.5, 1).alpha_k);
+}
+
+// A table without the detail array is written and read as table version 1,
+// byte for byte the earlier format; with it, version 2.
+TEST(CalibrationTable, TablesWithoutDetailAreVersionOne) {
+    calibration_table t = level_table();
+    const std::vector<uint8_t> v2 = sprune::serialize(t);
+    uint32_t version = 0;
+    std::memcpy(&version, v2.data() + 8, 4);
+    EXPECT_EQ(version, 2u);
+    calibration_table old = t;
+    old.detail.clear();
+    const std::vector<uint8_t> v1 = sprune::serialize(old);
+    std::memcpy(&version, v1.data() + 8, 4);
+    EXPECT_EQ(version, 1u);
+    EXPECT_EQ(v2.size() - v1.size(), 4 * t.detail.size());
+    EXPECT_EQ(v1.size(), sprune::serialized_bytes(old));
+    const calibration_table read = sprune::parse_calibration(v1, "x");
+    EXPECT_TRUE(read.detail.empty());
+    EXPECT_EQ(sprune::serialize(read), v1);
+    // A version 1 table with a detail array's bytes after it is damaged.
+    std::vector<uint8_t> padded = v1;
+    padded.resize(v2.size(), 0);
+    EXPECT_THROW(sprune::parse_calibration(padded, "x"), sprune::error);
+    std::vector<uint8_t> future = v2;
+    future[8] = 3;
+    EXPECT_THROW(sprune::parse_calibration(future, "x"), sprune::error);
 }
 
 TEST(CalibrationTable, BytesRoundTripAndDamageIsRefused) {
@@ -223,8 +294,9 @@ TEST(CalibrationTable, InstancesTakeTheTablesAreaFactor) {
 // default view (not one the table was measured from), at footprints 2 and 4,
 // unpruned and pruned: its effective k, counted among 16 x 16 samples, within
 // 15% of what a render of 16 x 16 samples counts (the spread of 20-150
-// counted pixels; measured 0.97-1.09, docs/results.md); and the alpha the
-// render takes from it, at the default 8 x 8 samples, within 0.05 (a third of
+// counted pixels; measured 0.97-1.09, docs/results.md); and equation 17's
+// alpha from it (alpha_k; the render applies the table's measured detail's
+// alpha where it has one), at the default 8 x 8 samples, within 0.05 (a third of
 // the detail-contrast goal's 15%; measured within 0.03) of the alpha of the
 // shares the render counts: alpha^2 is the ratio of the pixel variances, whose
 // factor is the pixels' mean sum(w_i^2) = 1 / pooled_k.
@@ -260,7 +332,7 @@ TEST(CalibrationTable, EffectiveKMatchesTheCounter) {
         const double shares_alpha =
             std::min(1.0, std::sqrt(pruned8["pooled_k"].get<double>() / unpruned8["pooled_k"].get<double>()));
         EXPECT_LT(shares_alpha, 0.95) << "at z " << z << " pruning must leave something for alpha to correct";
-        EXPECT_NEAR(pruned8["alpha"].get<double>(), shares_alpha, 0.05) << "at z " << z;
+        EXPECT_NEAR(pruned8["table_alpha_k"].get<double>(), shares_alpha, 0.05) << "at z " << z;
     }
 }
 

@@ -23,7 +23,14 @@
 //    size, the z of the pruning math), unpruned and at each level. A pixel
 //    mean of N samples over elements of colour variance s^2 has variance
 //    s^2 ((1 - 1/N) / k_eff + 1/N): equation 17's min(k, kmax) made exact,
-//    and alpha^2 the ratio of the unpruned to the pruned variance.
+//    and alpha^2 the ratio of the unpruned to the pruned variance;
+//  - detail: what equation 17 models, measured instead. A pixel's colour
+//    varies from its neighbours' by more than its elements' colours
+//    averaged independently: the colour of an object varies over it, and
+//    neighbouring leaves share it. The table holds, per footprint, half the
+//    mean squared difference of the mean albedo luminance of two adjacent
+//    fully covered pixels, unpruned and at each level; alpha^2 is their
+//    ratio, the part of a pixel's albedo contrast that pruning added.
 // Everything is in the object's own space: a renderer turns its view and sun
 // directions into the object's frame before looking them up.
 #pragma once
@@ -53,6 +60,10 @@ struct calibration_table {
     std::vector<float> albedo;       // [L][T][D][3] mean albedo of the type's visible hits
     std::vector<float> hit_share;    // [L][T][D] fraction of the visible hits of that type
     std::vector<float> sunlit;       // [L][T][D view][D sun]
+    // [L][F][D] half the mean squared difference of two adjacent fully
+    // covered pixels' mean albedo luminance; empty in a table written before
+    // it was measured (format version 1), whose alpha comes from k.
+    std::vector<float> detail;
 
     size_t level_count() const { return levels.size(); }
     size_t direction_count() const { return directions.size(); }
@@ -77,7 +88,12 @@ calibration_table parse_calibration(std::span<const uint8_t> bytes, const std::s
 // direction: every direction weighs the same (no particular view or sun).
 struct calibration_lookup {
     double area_factor = 1;  // further area factor of the kept elements
-    double alpha = 1;        // equation 17's alpha from the counted k
+    // The albedo contrast to apply: from the measured detail where the table
+    // has it (alpha^2 = unpruned over pruned detail, at most 1), else alpha_k.
+    double alpha = 1;
+    double alpha_k = 1;  // equation 17's alpha from the counted k
+    bool alpha_from_detail = false;
+    double detail_unpruned = 0, detail_pruned = 0;
     double k_unpruned = 0, k_pruned = 0;                    // distinct elements per pixel
     double k_effective_unpruned = 0, k_effective_pruned = 0;  // 1 / sum(w_i^2)
     // Per type: mean albedo of visible hits and sunlit fraction, unpruned and pruned.

@@ -13,14 +13,19 @@ namespace sprune {
 namespace {
 
 constexpr char table_magic[8] = {'S', 'P', 'R', 'C', 'A', 'L', 'I', 'B'};
-constexpr uint32_t table_version = 1;
+// Version 2 adds the detail array; version 1 tables are read (no detail).
+constexpr uint32_t table_version = 2;
 // Bounds on the grid: far above what calibrate writes, low enough that a
 // crafted count cannot ask for a huge allocation before the size check.
 constexpr uint32_t max_levels = 64, max_directions = 256, max_footprints = 32, max_types = 1024;
 
-constexpr int array_count = 7;
+constexpr int array_count = 8;
 
-size_t sizes_of(const calibration_table& t, size_t out[array_count]) {
+// The arrays of a table of that version: version 1 has no detail.
+int arrays_in(uint32_t version) { return version >= 2 ? array_count : array_count - 1; }
+uint32_t version_of(const calibration_table& t) { return t.detail.empty() ? 1 : table_version; }
+
+size_t sizes_of(const calibration_table& t, size_t out[array_count], int arrays = array_count) {
     const size_t L = t.levels.size(), D = t.directions.size(), F = t.footprints.size(), T = t.type_count;
     out[0] = L * D;          // coverage
     out[1] = L * D;          // area_factor
@@ -29,6 +34,7 @@ size_t sizes_of(const calibration_table& t, size_t out[array_count]) {
     out[4] = L * T * D;      // hit_share
     out[5] = L * T * D * D;  // sunlit
     out[6] = L * F * D;      // k_effective
+    out[7] = arrays > 7 ? L * F * D : 0;  // detail
     size_t total = 0;
     for (int i = 0; i < array_count; ++i) total += out[i];
     return total;
@@ -37,8 +43,8 @@ size_t sizes_of(const calibration_table& t, size_t out[array_count]) {
 // The table's arrays in their order in the file (const or not, one list).
 template <class Table>
 auto* arrays_of(Table& t, int i) {
-    decltype(&t.coverage) a[array_count] = {&t.coverage,  &t.area_factor, &t.k,          &t.albedo,
-                                             &t.hit_share, &t.sunlit,      &t.k_effective};
+    decltype(&t.coverage) a[array_count] = {&t.coverage,  &t.area_factor, &t.k,           &t.albedo,
+                                             &t.hit_share, &t.sunlit,      &t.k_effective, &t.detail};
     return a[i];
 }
 
@@ -107,7 +113,7 @@ void calibration_table::validate(const std::string& what) const {
             throw bad("footprints must increase, > 0");
     if (!(transition >= 0 && transition <= 0.5f)) throw bad("transition");
     size_t sizes[array_count];
-    sizes_of(*this, sizes);
+    sizes_of(*this, sizes, arrays_in(version_of(*this)));
     for (int i = 0; i < array_count; ++i) {
         const std::vector<float>& a = *arrays_of(*this, i);
         if (a.size() != sizes[i]) throw bad("array size");
@@ -120,7 +126,7 @@ void calibration_table::validate(const std::string& what) const {
 
 size_t serialized_bytes(const calibration_table& t) {
     size_t sizes[array_count];
-    const size_t values = sizes_of(t, sizes);
+    const size_t values = sizes_of(t, sizes, arrays_in(version_of(t)));
     return 8 + 5 * 4 + 4 + 4 * (t.levels.size() + 3 * t.directions.size() + t.footprints.size() + values);
 }
 
@@ -135,7 +141,7 @@ std::vector<uint8_t> serialize(const calibration_table& t) {
     };
     auto put_u32 = [&](uint32_t v) { put(&v, 4); };
     put(table_magic, 8);
-    put_u32(table_version);
+    put_u32(version_of(t));
     put_u32(uint32_t(t.levels.size()));
     put_u32(uint32_t(t.directions.size()));
     put_u32(uint32_t(t.footprints.size()));
@@ -161,7 +167,7 @@ calibration_table parse_calibration(std::span<const uint8_t> bytes, const std::s
     if (std::memcmp(magic, table_magic, 8) != 0) throw bad("wrong magic");
     uint32_t version, L, D, F, T;
     get(&version, 4);
-    if (version != table_version)
+    if (version < 1 || version > table_version)
         throw bad("table version " + std::to_string(version) + " (this sprune reads " +
                   std::to_string(table_version) + ")");
     get(&L, 4), get(&D, 4), get(&F, 4), get(&T, 4);
@@ -178,7 +184,7 @@ calibration_table parse_calibration(std::span<const uint8_t> bytes, const std::s
     get(t.directions.data(), 12 * size_t(D));
     get(t.footprints.data(), 4 * size_t(F));
     size_t sizes[array_count];
-    sizes_of(t, sizes);
+    sizes_of(t, sizes, arrays_in(version));
     for (int i = 0; i < array_count; ++i) {
         arrays_of(t, i)->resize(sizes[i]);
         get(arrays_of(t, i)->data(), 4 * sizes[i]);
@@ -270,7 +276,40 @@ calibration_lookup look_up(const calibration_table& t, double u, double z, doubl
     // A pixel's variance over its N = kmax samples: s^2 ((1 - 1/N) / k_eff + 1/N).
     const double n = std::max(1.0, kmax);
     auto variance = [&](double k_eff) { return (1 - 1 / n) / std::max(1.0, k_eff) + 1 / n; };
-    r.alpha = std::sqrt(std::min(1.0, variance(r.k_effective_unpruned) / variance(r.k_effective_pruned)));
+    r.alpha_k = std::sqrt(std::min(1.0, variance(r.k_effective_unpruned) / variance(r.k_effective_pruned)));
+    r.alpha = r.alpha_k;
+    // The measured detail at footprint z, like k in log-log between
+    // footprints; past the largest it falls as 1 / z^2 (a pixel averages z^2
+    // times more of the object's area), below the smallest it is as there.
+    if (!t.detail.empty()) {
+        // Over the directions that measured it (0: too few pixel pairs there).
+        auto detail_at = [&](size_t l) {
+            auto of = [&](size_t f) {
+                double sum = 0, weight = 0;
+                for (size_t d = 0; d < D; ++d)
+                    if (t.detail[(l * F + f) * D + d] > 0) sum += wv[d] * t.detail[(l * F + f) * D + d], weight += wv[d];
+                return weight > 0.5 ? sum / weight : 0.0;  // most of the kernel measured it
+            };
+            const double zz = std::max(z, 1e-9);
+            if (zz > t.footprints.back()) return of(F - 1) * std::pow(t.footprints.back() / zz, 2);
+            size_t fi;
+            double fw;
+            bracket(log_f, std::log(zz), fi, fw);
+            if (F < 2) return of(0);
+            const double a = of(fi), b = of(fi + 1);
+            if (!(a > 0 && b > 0)) return 0.0;
+            return std::exp((1 - fw) * std::log(a) + fw * std::log(b));
+        };
+        r.detail_unpruned = detail_at(0);
+        const double smaller_detail = detail_at(smaller), larger_detail = detail_at(larger);
+        if (smaller_detail > 0 && larger_detail > 0)
+            r.detail_pruned = std::exp((1 - w) * std::log(smaller_detail) + w * std::log(larger_detail));
+        if (u >= 1) r.detail_pruned = r.detail_unpruned;
+        if (r.detail_unpruned > 0 && r.detail_pruned > 0) {
+            r.alpha = std::sqrt(std::min(1.0, r.detail_unpruned / r.detail_pruned));
+            r.alpha_from_detail = true;
+        }
+    }
     r.albedo_unpruned.resize(T), r.albedo_pruned.resize(T);
     r.sunlit_unpruned.resize(T), r.sunlit_pruned.resize(T);
     for (size_t type = 0; type < T; ++type) {

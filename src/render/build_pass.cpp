@@ -110,7 +110,8 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
     const bool unpruned = planned.unpruned;
     // The file's calibration table, where it replaces the pre-passes: the
     // albedo is pulled toward the mean albedo of the hits this view sees by
-    // the table's alpha (equation 8 with the counted effective k), and the
+    // the table's alpha (its measured detail, or equation 17 with the counted
+    // effective k in a table without it), and the
     // shaded colour then moves by m_u - m_p, the unpruned and pruned mean
     // shaded colours m = albedo (sky + sun sunlit) of the table for this
     // scene's sky and sun (a difference, so that the table's own
@@ -155,8 +156,8 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
         else if (table && params.contrast) plan.alpha = look.alpha;
         alpha = plan.alpha;
         // Alone in the scene, every hit of the image is this object's: its
-        // shaded colours can be pulled toward the image's own local mean hit
-        // colour after the pass, which needs no estimate of that mean.
+        // albedo can be pulled toward the image's own local mean albedo after
+        // the pass, which needs no estimate of that mean.
         if (table && spec.contrast == contrast_mode::shaded && scene.objects.size() == 1 && !spec.chunks) {
             obj.image_alpha = plan.alpha;
             plan.alpha = 1;
@@ -206,6 +207,9 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
         s.table_k_pruned = look.k_pruned;
         s.table_k_effective_unpruned = look.k_effective_unpruned;
         s.table_k_effective_pruned = look.k_effective_pruned;
+        s.table_alpha_k = look.alpha_k;
+        s.table_detail_unpruned = look.detail_unpruned;
+        s.table_detail_pruned = look.detail_pruned;
     }
     // Drawn whole, nothing corrected: unpruned, or every chunk at u = 1.
     if (!spec.prune || (g.chunks > 0 ? g.chunk_u_min >= 1 : g.plan.region.u >= 1)) s.calibration = "none";

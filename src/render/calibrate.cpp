@@ -102,11 +102,16 @@ struct tracer {
 // The range of a stored area factor.
 constexpr double min_factor = 1.0 / 64, max_factor = 64;
 
+// The fewest pairs of adjacent covered pixels a view's detail is
+// measured from (its relative error about 1 / sqrt(pairs / 2)).
+constexpr uint64_t min_detail_pairs = 8;
+
 // What one view of one build measures.
 struct view_measure {
     double coverage = 0;
     std::vector<double> hits, albedo, lum, sunlit;  // [T], [T][3], [T], [T][D]
     std::vector<double> k, k_effective;             // [F]
+    std::vector<double> detail;                     // [F], 0: no pair of fully covered pixels
     uint64_t rays = 0;
 };
 
@@ -202,32 +207,74 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
             }
         }
     // k: distinct elements of fully covered pixels, footprint by footprint,
-    // pixels centred on hits spread over the view.
+    // pixels centred on hits spread over the view. Detail: each pixel's mean
+    // albedo luminance against its neighbour's one pixel over (its own
+    // samples), where both are at least a quarter covered.
     out.k.assign(F, 0);
     out.k_effective.assign(F, 0);
+    out.detail.assign(F, 0);
     const int K = m.params->k_samples;
     const size_t pixel_stride = std::max<size_t>(1, hit_cells.size() / size_t(std::max(1, m.params->k_pixels)));
     std::vector<uint32_t> seen;
     for (size_t f = 0; f < F; ++f) {
         const double side = (*m.footprints)[f] * m.element_size / m.radius;  // in view-plane units
-        double sum = 0, sum_effective = 0;
-        uint64_t pixels = 0;
+        double sum = 0, sum_effective = 0, sum_detail = 0;
+        uint64_t pixels = 0, pairs = 0;
+        // A pixel's K x K samples, offset by `over` pixels along e1: the
+        // fraction that hit and the mean albedo luminance of those hits.
+        // Counting (keep): stops at the first miss, the pixel not fully covered.
+        // EXPERIMENT: the shaded luminance under 4 suns of the upper hemisphere
+        // (sky 0.3, sun 1), the detail averaged over them.
+        static const std::vector<vec3f> suns = [] {
+            std::vector<vec3f> all = sphere_directions(8), up;
+            for (vec3f v : all) if (v.z > 0) up.push_back(v);
+            return up;
+        }();
+        constexpr size_t NS = 4;
+        struct pixel_albedo {
+            double coverage = 0;
+            double shaded[NS] = {0, 0, 0, 0};
+        };
+        auto sample_pixel = [&](size_t i, int over, bool keep) {
+            pixel_albedo out;
+            int hits = 0;
+            for (int a = 0; a < K; ++a)
+                for (int b = 0; b < K; ++b) {
+                    const uint64_t key = (((((uint64_t(d) * F + f) * hit_cells.size() + i) * K + a) * K + b) * 2 + uint64_t(over)) * 2;
+                    float sx = hit_cells[i].first + float(side * (over + (a + draw(key)) / K - 0.5));
+                    float sy = hit_cells[i].second + float(side * ((b + draw(key + 1)) / K - 0.5));
+                    const vec3f org = fr.origin(sx, sy);
+                    traced h = tr.trace(org, dir, tfar);
+                    if (!h.hit) {
+                        if (keep) keep = false, seen.clear();
+                        continue;
+                    }
+                    ++hits;
+                    if (keep) seen.push_back(h.element);
+                    const double lum = luminance(h.albedo);
+                    const vec3f p = org + dir * h.t;
+                    const vec3f start = p + h.normal * (m.shadow_epsilon + 4e-6f * h.t);
+                    for (size_t j = 0; j < NS && j < suns.size(); ++j) {
+                        const float cosine = dot(h.normal, suns[j]);
+                        double light = 0.3;
+                        if (cosine > 0 && !tr.occluded(start, suns[j])) light += cosine;
+                        out.shaded[j] += lum * light;
+                    }
+                }
+            out.coverage = double(hits) / double(K * K);
+            if (hits > 0) for (double& v : out.shaded) v /= hits;
+            return out;
+        };
         for (size_t i = pixel_stride / 2; i < hit_cells.size(); i += pixel_stride) {
             seen.clear();
-            bool full_pixel = true;
-            for (int a = 0; a < K && full_pixel; ++a)
-                for (int b = 0; b < K; ++b) {
-                    const uint64_t key = ((((uint64_t(d) * F + f) * hit_cells.size() + i) * K + a) * K + b) * 2;
-                    float sx = hit_cells[i].first + float(side * ((a + draw(key)) / K - 0.5));
-                    float sy = hit_cells[i].second + float(side * ((b + draw(key + 1)) / K - 0.5));
-                    traced h = tr.trace(fr.origin(sx, sy), dir, tfar);
-                    if (!h.hit) {
-                        full_pixel = false;
-                        break;
-                    }
-                    seen.push_back(h.element);
-                }
-            if (!full_pixel) continue;
+            const pixel_albedo here = sample_pixel(i, 0, true), next = sample_pixel(i, 1, false);
+            if (here.coverage >= 0.25 && next.coverage >= 0.25) {
+                double sq = 0;
+                for (size_t j = 0; j < NS; ++j) sq += (here.shaded[j] - next.shaded[j]) * (here.shaded[j] - next.shaded[j]);
+                sum_detail += 0.5 * here.coverage * next.coverage * sq / NS;
+                ++pairs;
+            }
+            if (here.coverage < 1) continue;
             std::sort(seen.begin(), seen.end());
             double distinct = 0, sum_w2 = 0;
             for (size_t a = 0; a < seen.size();) {
@@ -244,6 +291,9 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
         }
         out.k[f] = pixels > 0 ? sum / double(pixels) : 0;
         out.k_effective[f] = pixels > 0 ? sum_effective / double(pixels) : 0;
+        // Too few pairs to estimate a variance: not measured (0), and a
+        // lookup there takes equation 17's alpha instead.
+        out.detail[f] = pairs >= min_detail_pairs ? sum_detail / double(pairs) : 0;
     }
     return out;
 }
@@ -336,6 +386,7 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
         for (int candidate : {42, 26, 12, 6}) {
             directions = candidate;
             table.directions = sphere_directions(candidate);
+            table.allocate();  // every array sized, so that its bytes count
             if (double(serialized_bytes(table)) <= budget) break;
         }
     }
@@ -392,6 +443,7 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
                 };
                 table.k[(l * F + f) * D + d] = float(counted(v.k[f], table.k));
                 table.k_effective[(l * F + f) * D + d] = float(counted(v.k_effective[f], table.k_effective));
+                table.detail[(l * F + f) * D + d] = float(v.detail[f]);
             }
             for (size_t t = 0; t < T; ++t) {
                 const double h = v.hits[t];

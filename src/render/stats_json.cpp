@@ -41,6 +41,8 @@ std::string stats_json(const render_stats& s) {
             j["area_factor"] = o.area_factor;
             j["table_k"] = {o.table_k_unpruned, o.table_k_pruned};
             j["table_k_effective"] = {o.table_k_effective_unpruned, o.table_k_effective_pruned};
+            j["table_alpha_k"] = o.table_alpha_k;
+            if (o.table_detail_unpruned > 0) j["table_detail"] = {o.table_detail_unpruned, o.table_detail_pruned};
         }
         if (o.chunks > 0) {
             j["chunks"] = o.chunks;

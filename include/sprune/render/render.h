@@ -68,8 +68,12 @@ struct object_render_stats {
     std::string calibration = "formula";
     double table_k_unpruned = 0, table_k_pruned = 0;  // the table's k at this z (table only)
     // The table's effective k (1 / sum(w_i^2), counted among its 16 x 16
-    // samples) at this z, unpruned and pruned: what alpha is computed from.
+    // samples) at this z, unpruned and pruned: equation 17's alpha_k.
     double table_k_effective_unpruned = 0, table_k_effective_pruned = 0;
+    double table_alpha_k = 1;
+    // The table's measured detail at this z, unpruned and pruned: alpha where
+    // the table has it (a table of format version 1 does not: alpha_k).
+    double table_detail_unpruned = 0, table_detail_pruned = 0;
     // count_elements: the mean number of distinct elements seen by the pixels
     // whose every sample hit this object, and how many such pixels there were.
     // effective_k: the mean over those pixels of 1 / sum(w_i^2), w_i the
