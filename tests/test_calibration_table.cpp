@@ -102,8 +102,9 @@ TEST(CalibrationTable, AlphaFromTheMeasuredDetail) {
     for (size_t l = 0; l < 3; ++l)
         for (size_t d = 0; d < D; ++d) {
             const float scale = l == 0 ? 1.0f : l == 1 ? 2.0f : 3.0f;
-            t.detail[(l * 2 + 0) * D + d] = 4e-4f * scale;
-            t.detail[(l * 2 + 1) * D + d] = 1e-4f * scale;
+            // All of it colour (no coverage part): alpha^2 is the ratio.
+            t.detail[(l * 2 + 0) * D + d] = t.detail_colour[(l * 2 + 0) * D + d] = 4e-4f * scale;
+            t.detail[(l * 2 + 1) * D + d] = t.detail_colour[(l * 2 + 1) * D + d] = 1e-4f * scale;
         }
     const vec3f view{0, 0, 1}, sun{0, 0.6f, 0.8f};
     auto at = [&](const calibration_table& table, double u, double z) { return sprune::look_up(table, u, z, 64, view, sun); };
@@ -129,9 +130,63 @@ TEST(CalibrationTable, AlphaFromTheMeasuredDetail) {
     for (size_t d = 0; d < D; ++d) none.detail[(1 * 2 + 0) * D + d] = none.detail[(1 * 2 + 1) * D + d] = 0;
     EXPECT_FALSE(at(none, 0.5, 1).alpha_from_detail);
     EXPECT_EQ(at(none, 0.5, 1).alpha, at(none, 0.5, 1).alpha_k);
+    // Half the pruned detail from coverage (flat), the rest colour: alpha
+    // must take twice the colour away, alpha^2 = (4e-4 - 4e-4) / 4e-4 at
+    // level 1's 8e-4 (flat 4e-4, colour 4e-4, no cross term): 0.
+    calibration_table gaps = t;
+    for (size_t f = 0; f < 2; ++f)
+        for (size_t d = 0; d < D; ++d) {
+            const size_t i = (1 * 2 + f) * D + d;
+            gaps.detail_flat[i] = gaps.detail_colour[i] = gaps.detail[i] / 2;
+        }
+    EXPECT_NEAR(at(gaps, 0.5, 1).detail_pruned_flat, 4e-4, 1e-9);
+    EXPECT_NEAR(at(gaps, 0.5, 1).alpha, 0, 1e-6);
+    // A quarter flat: alpha^2 = (4e-4 - 2e-4) / 6e-4.
+    for (size_t f = 0; f < 2; ++f)
+        for (size_t d = 0; d < D; ++d) {
+            const size_t i = (1 * 2 + f) * D + d;
+            gaps.detail_flat[i] = gaps.detail[i] / 4, gaps.detail_colour[i] = 3 * gaps.detail[i] / 4;
+        }
+    EXPECT_NEAR(at(gaps, 0.5, 1).alpha, std::sqrt(2.0 / 6.0), 1e-5);
 }
 
-// A table without the detail array is written and read as table version 1,
+// alpha_for_detail: the alpha whose detail flat + cross alpha + colour
+// alpha^2 is the target, over a range of parts; 1 where pruning added no
+// detail, and the least detail's alpha where none reaches the target.
+TEST(CalibrationTable, AlphaForDetailReachesTheTarget) {
+    using sprune::alpha_for_detail;
+    EXPECT_EQ(alpha_for_detail(2, 1, 0, 1), 1);
+    EXPECT_EQ(alpha_for_detail(2, 2, 0, 2), 1);
+    EXPECT_NEAR(alpha_for_detail(1, 4, 0, 4), 0.5, 1e-12);  // all colour: alpha^2 the ratio
+    int reached = 0, unreachable = 0;
+    for (int i = 0; i < 20; ++i)
+        for (int j = 0; j < 20; ++j)
+            for (int c = -4; c <= 4; ++c) {
+                const double flat = 0.05 * i, colour = 0.05 * j + 0.01, cross = 0.05 * c;
+                const double whole = flat + cross + colour, target = 0.5;
+                if (!(whole > target) || 2 * std::sqrt(flat * colour) < std::fabs(cross)) continue;  // not a variance
+                const double alpha = alpha_for_detail(target, whole, flat, colour);
+                ASSERT_GE(alpha, 0);
+                ASSERT_LE(alpha, 1);
+                auto detail = [&](double a) { return flat + cross * a + colour * a * a; };
+                double least = detail(1);
+                for (int k = 0; k <= 100; ++k) least = std::min(least, detail(k / 100.0));
+                if (least <= target) {
+                    EXPECT_NEAR(detail(alpha), target, 1e-9) << flat << " " << cross << " " << colour;
+                    // The root nearest 1: no alpha above it reaches the target.
+                    for (int k = 0; k <= 100; ++k)
+                        if (k / 100.0 > alpha + 1e-9) EXPECT_GT(detail(k / 100.0), target - 1e-9);
+                    ++reached;
+                } else {
+                    EXPECT_NEAR(detail(alpha), least, 1e-3) << flat << " " << cross << " " << colour;
+                    ++unreachable;
+                }
+            }
+    EXPECT_GT(reached, 100);
+    EXPECT_GT(unreachable, 10);
+}
+
+// A table without the detail arrays is written and read as table version 1,
 // byte for byte the earlier format; with it, version 2.
 TEST(CalibrationTable, TablesWithoutDetailAreVersionOne) {
     calibration_table t = level_table();
@@ -140,11 +195,11 @@ TEST(CalibrationTable, TablesWithoutDetailAreVersionOne) {
     std::memcpy(&version, v2.data() + 8, 4);
     EXPECT_EQ(version, 2u);
     calibration_table old = t;
-    old.detail.clear();
+    old.detail.clear(), old.detail_flat.clear(), old.detail_colour.clear();
     const std::vector<uint8_t> v1 = sprune::serialize(old);
     std::memcpy(&version, v1.data() + 8, 4);
     EXPECT_EQ(version, 1u);
-    EXPECT_EQ(v2.size() - v1.size(), 4 * t.detail.size());
+    EXPECT_EQ(v2.size() - v1.size(), 3 * 4 * t.detail.size());
     EXPECT_EQ(v1.size(), sprune::serialized_bytes(old));
     const calibration_table read = sprune::parse_calibration(v1, "x");
     EXPECT_TRUE(read.detail.empty());

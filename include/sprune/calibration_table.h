@@ -27,10 +27,17 @@
 //  - detail: what equation 17 models, measured instead. A pixel's colour
 //    varies from its neighbours' by more than its elements' colours
 //    averaged independently: the colour of an object varies over it, and
-//    neighbouring leaves share it. The table holds, per footprint, half the
-//    mean squared difference of the mean albedo luminance of two adjacent
-//    fully covered pixels, unpruned and at each level; alpha^2 is their
-//    ratio, the part of a pixel's albedo contrast that pruning added.
+//    neighbouring leaves share it. And a pixel's coverage varies too: fewer,
+//    larger survivors leave larger gaps between them, so the pruned pixels'
+//    coverage differs more from pixel to pixel, structure that pulling
+//    colours toward their mean cannot take away. The table holds, per
+//    footprint, unpruned and at each level, from adjacent pixel pairs of the
+//    shaded luminance: the whole pixel detail (coverage times colour), its
+//    flat part (each pair's colours replaced by their mean: coverage alone)
+//    and its colour part (the colours' deviations from that mean). alpha
+//    scales the deviations alone, so it is the alpha whose detail,
+//    flat + (whole - flat - colour) alpha + colour alpha^2, is the
+//    unpruned whole (alpha_for_detail).
 // Everything is in the object's own space: a renderer turns its view and sun
 // directions into the object's frame before looking them up.
 #pragma once
@@ -60,10 +67,17 @@ struct calibration_table {
     std::vector<float> albedo;       // [L][T][D][3] mean albedo of the type's visible hits
     std::vector<float> hit_share;    // [L][T][D] fraction of the visible hits of that type
     std::vector<float> sunlit;       // [L][T][D view][D sun]
-    // [L][F][D] half the mean squared difference of two adjacent fully
-    // covered pixels' mean albedo luminance; empty in a table written before
-    // it was measured (format version 1), whose alpha comes from k.
+    // [L][F][D] half the mean squared difference of two adjacent pixels'
+    // shaded luminance times coverage (both at least a quarter covered),
+    // averaged over four suns; 0 where too few pairs were measured; empty in
+    // a table written before it was measured (format version 1), whose alpha
+    // comes from k.
     std::vector<float> detail;
+    // [L][F][D] the same with each pair's colours replaced by their
+    // coverage-weighted mean (what coverage alone varies), and the same of
+    // the colours' deviations from that mean, each times its coverage (what
+    // alpha scales). Empty where detail is.
+    std::vector<float> detail_flat, detail_colour;
 
     size_t level_count() const { return levels.size(); }
     size_t direction_count() const { return directions.size(); }
@@ -88,12 +102,14 @@ calibration_table parse_calibration(std::span<const uint8_t> bytes, const std::s
 // direction: every direction weighs the same (no particular view or sun).
 struct calibration_lookup {
     double area_factor = 1;  // further area factor of the kept elements
-    // The albedo contrast to apply: from the measured detail where the table
-    // has it (alpha^2 = unpruned over pruned detail, at most 1), else alpha_k.
+    // The contrast to apply: from the measured detail where the table has it
+    // (alpha_for_detail of the unpruned detail and the pruned one's parts),
+    // else alpha_k.
     double alpha = 1;
     double alpha_k = 1;  // equation 17's alpha from the counted k
     bool alpha_from_detail = false;
     double detail_unpruned = 0, detail_pruned = 0;
+    double detail_pruned_flat = 0, detail_pruned_colour = 0;  // the pruned detail's parts
     double k_unpruned = 0, k_pruned = 0;                    // distinct elements per pixel
     double k_effective_unpruned = 0, k_effective_pruned = 0;  // 1 / sum(w_i^2)
     // Per type: mean albedo of visible hits and sunlit fraction, unpruned and pruned.
@@ -103,6 +119,13 @@ struct calibration_lookup {
 };
 calibration_lookup look_up(const calibration_table& table, double u, double z, double kmax, vec3f view_dir,
                            vec3f sun_dir);
+
+// The contrast alpha that gives a pruned object the detail target (the
+// unpruned one's), where its own detail is whole, of which flat stays
+// whatever alpha is and colour scales as alpha^2 (the rest, coverage and
+// colour varying together, as alpha): in [0, 1], 1 where whole <= target;
+// where no alpha reaches the target, the alpha of the least detail.
+double alpha_for_detail(double target, double whole, double flat, double colour);
 
 // The shading another renderer will draw less of on a pruned object: per
 // type, the table's unpruned over pruned mean shading, for no particular

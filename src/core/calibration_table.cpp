@@ -19,10 +19,11 @@ constexpr uint32_t table_version = 2;
 // crafted count cannot ask for a huge allocation before the size check.
 constexpr uint32_t max_levels = 64, max_directions = 256, max_footprints = 32, max_types = 1024;
 
-constexpr int array_count = 8;
+constexpr int array_count = 10;
 
-// The arrays of a table of that version: version 1 has no detail.
-int arrays_in(uint32_t version) { return version >= 2 ? array_count : array_count - 1; }
+// The arrays of a table of that version: version 1 has none of the three
+// detail arrays.
+int arrays_in(uint32_t version) { return version >= 2 ? array_count : array_count - 3; }
 uint32_t version_of(const calibration_table& t) { return t.detail.empty() ? 1 : table_version; }
 
 size_t sizes_of(const calibration_table& t, size_t out[array_count], int arrays = array_count) {
@@ -35,6 +36,8 @@ size_t sizes_of(const calibration_table& t, size_t out[array_count], int arrays 
     out[5] = L * T * D * D;  // sunlit
     out[6] = L * F * D;      // k_effective
     out[7] = arrays > 7 ? L * F * D : 0;  // detail
+    out[8] = arrays > 8 ? L * F * D : 0;  // detail_flat
+    out[9] = arrays > 9 ? L * F * D : 0;  // detail_colour
     size_t total = 0;
     for (int i = 0; i < array_count; ++i) total += out[i];
     return total;
@@ -44,7 +47,8 @@ size_t sizes_of(const calibration_table& t, size_t out[array_count], int arrays 
 template <class Table>
 auto* arrays_of(Table& t, int i) {
     decltype(&t.coverage) a[array_count] = {&t.coverage,  &t.area_factor, &t.k,           &t.albedo,
-                                             &t.hit_share, &t.sunlit,      &t.k_effective, &t.detail};
+                                             &t.hit_share, &t.sunlit,      &t.k_effective, &t.detail,
+                                             &t.detail_flat, &t.detail_colour};
     return a[i];
 }
 
@@ -231,6 +235,21 @@ std::vector<double> direction_weights(std::span<const vec3f> directions, vec3f d
     return w;
 }
 
+double alpha_for_detail(double target, double whole, double flat, double colour) {
+    if (!(whole > target)) return 1;  // pruning added no detail: nothing to take away
+    // f(alpha) = flat + (whole - flat - colour) alpha + colour alpha^2, the
+    // detail of the pixels with their colours' deviations scaled by alpha
+    // (the middle term: coverage and colour varying together); f(1) = whole.
+    const double a = colour, b = whole - flat - colour, c = flat - target;
+    if (!(a > 0)) return b > 0 ? std::clamp(-c / b, 0.0, 1.0) : 1;
+    const double disc = b * b - 4 * a * c;
+    // No alpha reaches the target (coverage alone has more detail than the
+    // unpruned object): the alpha of the least detail.
+    if (disc < 0) return std::clamp(-b / (2 * a), 0.0, 1.0);
+    // f(1) > target: the largest root is the one below 1 closest to it.
+    return std::clamp((-b + std::sqrt(disc)) / (2 * a), 0.0, 1.0);
+}
+
 calibration_lookup look_up(const calibration_table& t, double u, double z, double kmax, vec3f view_dir,
                            vec3f sun_dir) {
     calibration_lookup r;
@@ -281,32 +300,63 @@ calibration_lookup look_up(const calibration_table& t, double u, double z, doubl
     // The measured detail at footprint z, like k in log-log between
     // footprints; past the largest it falls as 1 / z^2 (a pixel averages z^2
     // times more of the object's area), below the smallest it is as there.
+    // Its coverage share (flat over whole) is linear in log z and log u.
+    struct detail_parts {
+        double whole = 0, colour = 0, flat_share = 0;  // whole 0: not measured
+    };
     if (!t.detail.empty()) {
         // Over the directions that measured it (0: too few pixel pairs there).
         auto detail_at = [&](size_t l) {
             auto of = [&](size_t f) {
-                double sum = 0, weight = 0;
-                for (size_t d = 0; d < D; ++d)
-                    if (t.detail[(l * F + f) * D + d] > 0) sum += wv[d] * t.detail[(l * F + f) * D + d], weight += wv[d];
-                return weight > 0.5 ? sum / weight : 0.0;  // most of the kernel measured it
+                double whole = 0, colour = 0, flat = 0, weight = 0;
+                for (size_t d = 0; d < D; ++d) {
+                    const size_t i = (l * F + f) * D + d;
+                    if (!(t.detail[i] > 0)) continue;
+                    whole += wv[d] * t.detail[i], colour += wv[d] * t.detail_colour[i];
+                    flat += wv[d] * t.detail_flat[i], weight += wv[d];
+                }
+                detail_parts p;
+                if (weight > 0.5)  // most of the kernel measured it
+                    p.whole = whole / weight, p.colour = colour / weight, p.flat_share = flat / whole;
+                return p;
             };
             const double zz = std::max(z, 1e-9);
-            if (zz > t.footprints.back()) return of(F - 1) * std::pow(t.footprints.back() / zz, 2);
+            if (zz > t.footprints.back()) {
+                detail_parts p = of(F - 1);
+                const double fall = std::pow(t.footprints.back() / zz, 2);
+                p.whole *= fall, p.colour *= fall;
+                return p;
+            }
             size_t fi;
             double fw;
             bracket(log_f, std::log(zz), fi, fw);
             if (F < 2) return of(0);
-            const double a = of(fi), b = of(fi + 1);
-            if (!(a > 0 && b > 0)) return 0.0;
-            return std::exp((1 - fw) * std::log(a) + fw * std::log(b));
+            const detail_parts a = of(fi), b = of(fi + 1);
+            detail_parts p;
+            if (!(a.whole > 0 && b.whole > 0)) return p;
+            auto log_lerp = [](double x, double y, double at) {
+                return x > 0 && y > 0 ? std::exp((1 - at) * std::log(x) + at * std::log(y)) : (1 - at) * x + at * y;
+            };
+            p.whole = log_lerp(a.whole, b.whole, fw), p.colour = log_lerp(a.colour, b.colour, fw);
+            p.flat_share = (1 - fw) * a.flat_share + fw * b.flat_share;
+            return p;
         };
-        r.detail_unpruned = detail_at(0);
-        const double smaller_detail = detail_at(smaller), larger_detail = detail_at(larger);
-        if (smaller_detail > 0 && larger_detail > 0)
-            r.detail_pruned = std::exp((1 - w) * std::log(smaller_detail) + w * std::log(larger_detail));
-        if (u >= 1) r.detail_pruned = r.detail_unpruned;
+        const detail_parts unpruned = detail_at(0), small = detail_at(smaller), large = detail_at(larger);
+        detail_parts pruned;
+        if (small.whole > 0 && large.whole > 0) {
+            pruned.whole = std::exp((1 - w) * std::log(small.whole) + w * std::log(large.whole));
+            pruned.colour = small.colour > 0 && large.colour > 0
+                                ? std::exp((1 - w) * std::log(small.colour) + w * std::log(large.colour))
+                                : (1 - w) * small.colour + w * large.colour;
+            pruned.flat_share = (1 - w) * small.flat_share + w * large.flat_share;
+        }
+        if (u >= 1) pruned = unpruned;
+        r.detail_unpruned = unpruned.whole;
+        r.detail_pruned = pruned.whole;
         if (r.detail_unpruned > 0 && r.detail_pruned > 0) {
-            r.alpha = std::sqrt(std::min(1.0, r.detail_unpruned / r.detail_pruned));
+            r.detail_pruned_flat = pruned.flat_share * pruned.whole;
+            r.detail_pruned_colour = pruned.colour;
+            r.alpha = alpha_for_detail(r.detail_unpruned, r.detail_pruned, r.detail_pruned_flat, r.detail_pruned_colour);
             r.alpha_from_detail = true;
         }
     }

@@ -105,13 +105,31 @@ constexpr double min_factor = 1.0 / 64, max_factor = 64;
 // The fewest pairs of adjacent covered pixels a view's detail is
 // measured from (its relative error about 1 / sqrt(pairs / 2)).
 constexpr uint64_t min_detail_pairs = 8;
+// The coverage both pixels of a measured pair need.
+constexpr double min_detail_coverage = 0.5;
+
+// The suns the detail is shaded under: the upper half of an 8-direction
+// Fibonacci sphere (in the object's frame, z up).
+constexpr size_t detail_sun_count = 4;
+const std::vector<vec3f>& detail_suns() {
+    static const std::vector<vec3f> suns = [] {
+        std::vector<vec3f> up;
+        for (vec3f v : sphere_directions(8))
+            if (v.z > 0) up.push_back(v);
+        if (up.size() != detail_sun_count) throw error("calibrate: the detail's suns are not 4");
+        return up;
+    }();
+    return suns;
+}
 
 // What one view of one build measures.
 struct view_measure {
     double coverage = 0;
     std::vector<double> hits, albedo, lum, sunlit;  // [T], [T][3], [T], [T][D]
     std::vector<double> k, k_effective;             // [F]
-    std::vector<double> detail;                     // [F], 0: no pair of fully covered pixels
+    // [F] each: the pixel pairs' whole detail (0: too few pairs), its flat
+    // and colour parts (calibration_table.h).
+    std::vector<double> detail, detail_flat, detail_colour;
     uint64_t rays = 0;
 };
 
@@ -207,74 +225,40 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
             }
         }
     // k: distinct elements of fully covered pixels, footprint by footprint,
-    // pixels centred on hits spread over the view. Detail: each pixel's mean
-    // albedo luminance against its neighbour's one pixel over (its own
-    // samples), where both are at least a quarter covered.
+    // pixels centred on hits spread over the view. Detail: each pixel's
+    // coverage and mean shaded luminance against its neighbour's one pixel
+    // over (its own samples), where both are at least half covered.
     out.k.assign(F, 0);
     out.k_effective.assign(F, 0);
     out.detail.assign(F, 0);
+    out.detail_flat.assign(F, 0);
+    out.detail_colour.assign(F, 0);
     const int K = m.params->k_samples;
     const size_t pixel_stride = std::max<size_t>(1, hit_cells.size() / size_t(std::max(1, m.params->k_pixels)));
+    const int KD = m.params->detail_samples;
+    const size_t detail_stride = std::max<size_t>(1, hit_cells.size() / size_t(std::max(1, m.params->detail_pixels)));
     std::vector<uint32_t> seen;
     for (size_t f = 0; f < F; ++f) {
         const double side = (*m.footprints)[f] * m.element_size / m.radius;  // in view-plane units
-        double sum = 0, sum_effective = 0, sum_detail = 0;
+        double sum = 0, sum_effective = 0, sum_detail = 0, sum_flat = 0, sum_colour = 0;
         uint64_t pixels = 0, pairs = 0;
-        // A pixel's K x K samples, offset by `over` pixels along e1: the
-        // fraction that hit and the mean albedo luminance of those hits.
-        // Counting (keep): stops at the first miss, the pixel not fully covered.
-        // EXPERIMENT: the shaded luminance under 4 suns of the upper hemisphere
-        // (sky 0.3, sun 1), the detail averaged over them.
-        static const std::vector<vec3f> suns = [] {
-            std::vector<vec3f> all = sphere_directions(8), up;
-            for (vec3f v : all) if (v.z > 0) up.push_back(v);
-            return up;
-        }();
-        constexpr size_t NS = 4;
-        struct pixel_albedo {
-            double coverage = 0;
-            double shaded[NS] = {0, 0, 0, 0};
-        };
-        auto sample_pixel = [&](size_t i, int over, bool keep) {
-            pixel_albedo out;
-            int hits = 0;
-            for (int a = 0; a < K; ++a)
-                for (int b = 0; b < K; ++b) {
-                    const uint64_t key = (((((uint64_t(d) * F + f) * hit_cells.size() + i) * K + a) * K + b) * 2 + uint64_t(over)) * 2;
-                    float sx = hit_cells[i].first + float(side * (over + (a + draw(key)) / K - 0.5));
-                    float sy = hit_cells[i].second + float(side * ((b + draw(key + 1)) / K - 0.5));
-                    const vec3f org = fr.origin(sx, sy);
-                    traced h = tr.trace(org, dir, tfar);
-                    if (!h.hit) {
-                        if (keep) keep = false, seen.clear();
-                        continue;
-                    }
-                    ++hits;
-                    if (keep) seen.push_back(h.element);
-                    const double lum = luminance(h.albedo);
-                    const vec3f p = org + dir * h.t;
-                    const vec3f start = p + h.normal * (m.shadow_epsilon + 4e-6f * h.t);
-                    for (size_t j = 0; j < NS && j < suns.size(); ++j) {
-                        const float cosine = dot(h.normal, suns[j]);
-                        double light = 0.3;
-                        if (cosine > 0 && !tr.occluded(start, suns[j])) light += cosine;
-                        out.shaded[j] += lum * light;
-                    }
-                }
-            out.coverage = double(hits) / double(K * K);
-            if (hits > 0) for (double& v : out.shaded) v /= hits;
-            return out;
-        };
+        // k: a pixel's K x K samples; stops at the first miss (not fully covered).
         for (size_t i = pixel_stride / 2; i < hit_cells.size(); i += pixel_stride) {
             seen.clear();
-            const pixel_albedo here = sample_pixel(i, 0, true), next = sample_pixel(i, 1, false);
-            if (here.coverage >= 0.25 && next.coverage >= 0.25) {
-                double sq = 0;
-                for (size_t j = 0; j < NS; ++j) sq += (here.shaded[j] - next.shaded[j]) * (here.shaded[j] - next.shaded[j]);
-                sum_detail += 0.5 * here.coverage * next.coverage * sq / NS;
-                ++pairs;
-            }
-            if (here.coverage < 1) continue;
+            bool full_pixel = true;
+            for (int a = 0; a < K && full_pixel; ++a)
+                for (int b = 0; b < K; ++b) {
+                    const uint64_t key = ((((uint64_t(d) * F + f) * hit_cells.size() + i) * K + a) * K + b) * 2;
+                    float sx = hit_cells[i].first + float(side * ((a + draw(key)) / K - 0.5));
+                    float sy = hit_cells[i].second + float(side * ((b + draw(key + 1)) / K - 0.5));
+                    traced h = tr.trace(fr.origin(sx, sy), dir, tfar);
+                    if (!h.hit) {
+                        full_pixel = false;
+                        break;
+                    }
+                    seen.push_back(h.element);
+                }
+            if (!full_pixel) continue;
             std::sort(seen.begin(), seen.end());
             double distinct = 0, sum_w2 = 0;
             for (size_t a = 0; a < seen.size();) {
@@ -289,11 +273,77 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
             sum_effective += 1 / sum_w2;
             ++pixels;
         }
+        // Detail: a pixel's KD x KD samples, offset by `over` pixels along
+        // e1: the fraction that hit and the mean shaded luminance of those
+        // hits under each of 4 suns of the upper hemisphere (sky 0.3, sun 1),
+        // whose details are averaged: shadows that fewer, larger neighbours
+        // cast are part of what pruning adds.
+        const std::vector<vec3f>& suns = detail_suns();
+        struct pixel_shade {
+            double coverage = 0;
+            double shaded[detail_sun_count] = {};
+        };
+        auto sample_pixel = [&](size_t i, int over) {
+            pixel_shade px;
+            int hits = 0;
+            for (int a = 0; a < KD; ++a)
+                for (int b = 0; b < KD; ++b) {
+                    // Keys of their own (odd), apart from k's (even).
+                    const uint64_t key =
+                        ((((((uint64_t(d) * F + f) * hit_cells.size() + i) * KD + a) * KD + b) * 2 + uint64_t(over)) * 2 + 1) * 2;
+                    float sx = hit_cells[i].first + float(side * (over + (a + draw(key)) / KD - 0.5));
+                    float sy = hit_cells[i].second + float(side * ((b + draw(key + 1)) / KD - 0.5));
+                    const vec3f org = fr.origin(sx, sy);
+                    traced h = tr.trace(org, dir, tfar);
+                    if (!h.hit) continue;
+                    ++hits;
+                    const double lum = luminance(h.albedo);
+                    const vec3f p = org + dir * h.t;
+                    const vec3f start = p + h.normal * (m.shadow_epsilon + 4e-6f * h.t);
+                    for (size_t j = 0; j < detail_sun_count; ++j) {
+                        const float cosine = dot(h.normal, suns[j]);
+                        double light = 0.3;
+                        if (cosine > 0 && !tr.occluded(start, suns[j])) light += cosine;
+                        px.shaded[j] += lum * light;
+                    }
+                }
+            px.coverage = double(hits) / double(KD * KD);
+            if (hits > 0)
+                for (double& v : px.shaded) v /= hits;
+            return px;
+        };
+        for (size_t i = detail_stride / 2; i < hit_cells.size(); i += detail_stride) {
+            const pixel_shade here = sample_pixel(i, 0), next = sample_pixel(i, 1);
+            // Inside the object, as an image metric's mask is (pixels over
+            // half covered): the silhouette's outline is not detail, and its
+            // sparse fringe, where enlarged survivors make neighbours alike,
+            // would dilute what pruning adds inside.
+            if (!(here.coverage >= min_detail_coverage && next.coverage >= min_detail_coverage)) continue;
+            // Pixel values c m (against black) and, about the pair's
+            // coverage-weighted mean colour M, the flat part (c1 - c2) M
+            // and the colour part c1 (m1 - M) - c2 (m2 - M).
+            const double c1 = here.coverage, c2 = next.coverage;
+            double whole = 0, flat = 0, colour = 0;
+            for (size_t j = 0; j < detail_sun_count; ++j) {
+                const double m1 = here.shaded[j], m2 = next.shaded[j];
+                const double mean = (c1 * m1 + c2 * m2) / (c1 + c2);
+                const double step = c1 * m1 - c2 * m2, step_flat = (c1 - c2) * mean;
+                whole += step * step, flat += step_flat * step_flat;
+                colour += (step - step_flat) * (step - step_flat);
+            }
+            const double per_sun = 0.5 / double(detail_sun_count);
+            sum_detail += per_sun * whole, sum_flat += per_sun * flat, sum_colour += per_sun * colour;
+            ++pairs;
+        }
         out.k[f] = pixels > 0 ? sum / double(pixels) : 0;
         out.k_effective[f] = pixels > 0 ? sum_effective / double(pixels) : 0;
         // Too few pairs to estimate a variance: not measured (0), and a
         // lookup there takes equation 17's alpha instead.
-        out.detail[f] = pairs >= min_detail_pairs ? sum_detail / double(pairs) : 0;
+        if (pairs >= min_detail_pairs && sum_detail > 0) {
+            out.detail[f] = sum_detail / double(pairs);
+            out.detail_flat[f] = sum_flat / double(pairs);
+            out.detail_colour[f] = sum_colour / double(pairs);
+        }
     }
     return out;
 }
@@ -444,6 +494,8 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
                 table.k[(l * F + f) * D + d] = float(counted(v.k[f], table.k));
                 table.k_effective[(l * F + f) * D + d] = float(counted(v.k_effective[f], table.k_effective));
                 table.detail[(l * F + f) * D + d] = float(v.detail[f]);
+                table.detail_flat[(l * F + f) * D + d] = float(v.detail_flat[f]);
+                table.detail_colour[(l * F + f) * D + d] = float(v.detail_colour[f]);
             }
             for (size_t t = 0; t < T; ++t) {
                 const double h = v.hits[t];

@@ -199,10 +199,11 @@ memory_estimate estimate_pass(const render_scene& scene, pass_kind pass, header_
     if (std::any_of(scene.objects.begin(), scene.objects.end(), needs_calibration))
         e.fixed_bytes += 3 * 4 * sizeof(float) * pixels;
     // A lone object's shaded contrast from its table, applied after the
-    // pass (render.cpp): per pixel its hits' light, albedo and shading shift,
-    // and the window's sums (an upper bound: the object's table is not read here).
+    // pass (render.cpp): per pixel its hit colour and coverage, and their
+    // sums along rows and over the window (an upper bound: the object's
+    // table is not read here, and the sums cover its rectangle alone).
     if (pass == pass_kind::image && scene.objects.size() == 1 && scene.objects[0].contrast == contrast_mode::shaded)
-        e.fixed_bytes += (9 * sizeof(float) + 3 * 4 * sizeof(double)) * pixels;
+        e.fixed_bytes += 3 * 4 * sizeof(double) * pixels;
     // The per-row sums (pass_sums, one per image row): per object a vector of
     // 4 doubles a type and three counters, with the vectors' own headers.
     // Only passes that measure per object (calibration, counting) keep them.

@@ -23,6 +23,12 @@ struct calibrate_params {
     int reference_shading_resolution = 384;
     int k_pixels = 32;         // fully covered pixels per footprint and view whose elements are counted
     int k_samples = 16;        // their samples per axis (16 x 16: k counted up to 256)
+    // Pixel pairs per footprint and view whose detail is measured, and their
+    // samples per axis (a render's default 8 x 8): a pair's squared
+    // difference is heavy-tailed (a few pairs straddle a lit and a shadowed
+    // leaf), so many pairs of fewer samples, not a few of many.
+    int detail_pixels = 128;
+    int detail_samples = 8;
     double min_u = 1.0 / 256;  // the smallest level
     uint64_t min_kept = 16;    // levels keep at least this many elements
     double transition = 0.1;   // the transition half-size the levels are pruned with
