@@ -152,7 +152,8 @@ TEST(CalibrationTable, AlphaFromTheMeasuredDetail) {
 
 // alpha_for_detail: the alpha whose detail flat + cross alpha + colour
 // alpha^2 is the target, over a range of parts; 1 where pruning added no
-// detail, and the least detail's alpha where none reaches the target.
+// detail, and the least detail's alpha where coverage alone (flat) has the
+// target's.
 TEST(CalibrationTable, AlphaForDetailReachesTheTarget) {
     using sprune::alpha_for_detail;
     EXPECT_EQ(alpha_for_detail(2, 1, 0, 1), 1);
@@ -171,7 +172,7 @@ TEST(CalibrationTable, AlphaForDetailReachesTheTarget) {
                 auto detail = [&](double a) { return flat + cross * a + colour * a * a; };
                 double least = detail(1);
                 for (int k = 0; k <= 100; ++k) least = std::min(least, detail(k / 100.0));
-                if (least <= target) {
+                if (flat < target) {
                     EXPECT_NEAR(detail(alpha), target, 1e-9) << flat << " " << cross << " " << colour;
                     // The root nearest 1: no alpha above it reaches the target.
                     for (int k = 0; k <= 100; ++k)

@@ -124,7 +124,7 @@ calibration_lookup look_up(const calibration_table& table, double u, double z, d
 // unpruned one's), where its own detail is whole, of which flat stays
 // whatever alpha is and colour scales as alpha^2 (the rest, coverage and
 // colour varying together, as alpha): in [0, 1], 1 where whole <= target;
-// where no alpha reaches the target, the alpha of the least detail.
+// where flat alone is at least the target, the alpha of the least detail.
 double alpha_for_detail(double target, double whole, double flat, double colour);
 
 // The shading another renderer will draw less of on a pruned object: per

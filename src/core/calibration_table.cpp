@@ -241,13 +241,12 @@ double alpha_for_detail(double target, double whole, double flat, double colour)
     // detail of the pixels with their colours' deviations scaled by alpha
     // (the middle term: coverage and colour varying together); f(1) = whole.
     const double a = colour, b = whole - flat - colour, c = flat - target;
-    if (!(a > 0)) return b > 0 ? std::clamp(-c / b, 0.0, 1.0) : 1;
-    const double disc = b * b - 4 * a * c;
-    // No alpha reaches the target (coverage alone has more detail than the
-    // unpruned object): the alpha of the least detail.
-    if (disc < 0) return std::clamp(-b / (2 * a), 0.0, 1.0);
-    // f(1) > target: the largest root is the one below 1 closest to it.
-    return std::clamp((-b + std::sqrt(disc)) / (2 * a), 0.0, 1.0);
+    // Coverage alone has at least the target's detail: the alpha nearest
+    // it, the minimum of the convex curve.
+    if (!(c < 0)) return a > 0 ? std::clamp(-b / (2 * a), 0.0, 1.0) : 0.0;
+    // f(0) < target < f(1): one crossing in (0, 1), the larger root.
+    if (!(a > 0)) return std::clamp(-c / b, 0.0, 1.0);
+    return std::clamp((-b + std::sqrt(std::max(0.0, b * b - 4 * a * c))) / (2 * a), 0.0, 1.0);
 }
 
 calibration_lookup look_up(const calibration_table& t, double u, double z, double kmax, vec3f view_dir,

@@ -1,6 +1,8 @@
 // The calibration math of render()'s pre-passes (calibration.h).
 #include "calibration.h"
 
+#include "sprune/calibration_table.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -79,19 +81,8 @@ double solve_area_factor(const image& reference, const image& trial, int samples
 }
 
 double solve_alpha(const noise_curve& now, double target) {
-    if (!(now.at(1) > target)) return 1;
-    // now.at(0) < target < now.at(1): bisection keeps a crossing in [lo, hi].
-    double lo = 0, hi = 1;
-    if (now.at(0) >= target) {
-        // Coverage noise alone exceeds the target: the alpha nearest it,
-        // the minimum of the convex curve.
-        return now.bb > 0 ? std::clamp(-now.ab / now.bb, 0.0, 1.0) : 0.0;
-    }
-    for (int i = 0; i < 60; ++i) {
-        double mid = 0.5 * (lo + hi);
-        (now.at(mid) < target ? lo : hi) = mid;
-    }
-    return 0.5 * (lo + hi);
+    // now.at(alpha) = flat + (whole - flat - colour) alpha + colour alpha^2.
+    return alpha_for_detail(target, now.at(1), 0.5 * now.aa, 0.5 * now.bb);
 }
 
 }  // namespace sprune::render_detail
