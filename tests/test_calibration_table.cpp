@@ -122,8 +122,10 @@ TEST(CalibrationTable, AlphaFromTheMeasuredDetail) {
     EXPECT_EQ(at(smoother, 0.5, 1).alpha, 1);
     // Half the directions unmeasured at level 1 (0): left out of the mean, the rest's alpha.
     calibration_table holes = t;
-    for (size_t d = 0; d < D; d += 2) holes.detail[(1 * 2 + 0) * D + d] = 0;
-    for (size_t d = 1; d < D; d += 2) holes.detail[(1 * 2 + 0) * D + d] = 8e-4f;
+    // (The odd ones: from the view (0, 0, 1), directions 0, 2 and 4 hold
+    // most of the kernel's weight.)
+    for (size_t d = 1; d < D; d += 2) holes.detail[(1 * 2 + 0) * D + d] = 0;
+    for (size_t d = 0; d < D; d += 2) holes.detail[(1 * 2 + 0) * D + d] = 8e-4f;
     EXPECT_NEAR(at(holes, 0.5, 1).detail_pruned, 8e-4, 1e-9);
     // None measured at level 1: alpha_k.
     calibration_table none = t;
