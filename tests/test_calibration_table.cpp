@@ -177,8 +177,11 @@ TEST(CalibrationTable, AlphaForDetailReachesTheTarget) {
                 if (flat < target) {
                     EXPECT_NEAR(detail(alpha), target, 1e-9) << flat << " " << cross << " " << colour;
                     // The root nearest 1: no alpha above it reaches the target.
-                    for (int k = 0; k <= 100; ++k)
-                        if (k / 100.0 > alpha + 1e-9) EXPECT_GT(detail(k / 100.0), target - 1e-9);
+                    for (int k = 0; k <= 100; ++k) {
+                        if (k / 100.0 > alpha + 1e-9) {
+                            EXPECT_GT(detail(k / 100.0), target - 1e-9);
+                        }
+                    }
                     ++reached;
                 } else {
                     EXPECT_NEAR(detail(alpha), least, 1e-3) << flat << " " << cross << " " << colour;
