@@ -13,14 +13,20 @@ namespace sprune {
 namespace {
 
 constexpr char table_magic[8] = {'S', 'P', 'R', 'C', 'A', 'L', 'I', 'B'};
-constexpr uint32_t table_version = 1;
+// Version 2 adds the detail array; version 1 tables are read (no detail).
+constexpr uint32_t table_version = 2;
 // Bounds on the grid: far above what calibrate writes, low enough that a
 // crafted count cannot ask for a huge allocation before the size check.
 constexpr uint32_t max_levels = 64, max_directions = 256, max_footprints = 32, max_types = 1024;
 
-constexpr int array_count = 7;
+constexpr int array_count = 10;
 
-size_t sizes_of(const calibration_table& t, size_t out[array_count]) {
+// The arrays of a table of that version: version 1 has none of the three
+// detail arrays.
+int arrays_in(uint32_t version) { return version >= 2 ? array_count : array_count - 3; }
+uint32_t version_of(const calibration_table& t) { return t.detail.empty() ? 1 : table_version; }
+
+size_t sizes_of(const calibration_table& t, size_t out[array_count], int arrays = array_count) {
     const size_t L = t.levels.size(), D = t.directions.size(), F = t.footprints.size(), T = t.type_count;
     out[0] = L * D;          // coverage
     out[1] = L * D;          // area_factor
@@ -29,6 +35,9 @@ size_t sizes_of(const calibration_table& t, size_t out[array_count]) {
     out[4] = L * T * D;      // hit_share
     out[5] = L * T * D * D;  // sunlit
     out[6] = L * F * D;      // k_effective
+    out[7] = arrays > 7 ? L * F * D : 0;  // detail
+    out[8] = arrays > 8 ? L * F * D : 0;  // detail_flat
+    out[9] = arrays > 9 ? L * F * D : 0;  // detail_colour
     size_t total = 0;
     for (int i = 0; i < array_count; ++i) total += out[i];
     return total;
@@ -37,8 +46,9 @@ size_t sizes_of(const calibration_table& t, size_t out[array_count]) {
 // The table's arrays in their order in the file (const or not, one list).
 template <class Table>
 auto* arrays_of(Table& t, int i) {
-    decltype(&t.coverage) a[array_count] = {&t.coverage,  &t.area_factor, &t.k,          &t.albedo,
-                                             &t.hit_share, &t.sunlit,      &t.k_effective};
+    decltype(&t.coverage) a[array_count] = {&t.coverage,  &t.area_factor, &t.k,           &t.albedo,
+                                             &t.hit_share, &t.sunlit,      &t.k_effective, &t.detail,
+                                             &t.detail_flat, &t.detail_colour};
     return a[i];
 }
 
@@ -107,7 +117,7 @@ void calibration_table::validate(const std::string& what) const {
             throw bad("footprints must increase, > 0");
     if (!(transition >= 0 && transition <= 0.5f)) throw bad("transition");
     size_t sizes[array_count];
-    sizes_of(*this, sizes);
+    sizes_of(*this, sizes, arrays_in(version_of(*this)));
     for (int i = 0; i < array_count; ++i) {
         const std::vector<float>& a = *arrays_of(*this, i);
         if (a.size() != sizes[i]) throw bad("array size");
@@ -120,7 +130,7 @@ void calibration_table::validate(const std::string& what) const {
 
 size_t serialized_bytes(const calibration_table& t) {
     size_t sizes[array_count];
-    const size_t values = sizes_of(t, sizes);
+    const size_t values = sizes_of(t, sizes, arrays_in(version_of(t)));
     return 8 + 5 * 4 + 4 + 4 * (t.levels.size() + 3 * t.directions.size() + t.footprints.size() + values);
 }
 
@@ -135,7 +145,7 @@ std::vector<uint8_t> serialize(const calibration_table& t) {
     };
     auto put_u32 = [&](uint32_t v) { put(&v, 4); };
     put(table_magic, 8);
-    put_u32(table_version);
+    put_u32(version_of(t));
     put_u32(uint32_t(t.levels.size()));
     put_u32(uint32_t(t.directions.size()));
     put_u32(uint32_t(t.footprints.size()));
@@ -161,7 +171,7 @@ calibration_table parse_calibration(std::span<const uint8_t> bytes, const std::s
     if (std::memcmp(magic, table_magic, 8) != 0) throw bad("wrong magic");
     uint32_t version, L, D, F, T;
     get(&version, 4);
-    if (version != table_version)
+    if (version < 1 || version > table_version)
         throw bad("table version " + std::to_string(version) + " (this sprune reads " +
                   std::to_string(table_version) + ")");
     get(&L, 4), get(&D, 4), get(&F, 4), get(&T, 4);
@@ -178,7 +188,7 @@ calibration_table parse_calibration(std::span<const uint8_t> bytes, const std::s
     get(t.directions.data(), 12 * size_t(D));
     get(t.footprints.data(), 4 * size_t(F));
     size_t sizes[array_count];
-    sizes_of(t, sizes);
+    sizes_of(t, sizes, arrays_in(version));
     for (int i = 0; i < array_count; ++i) {
         arrays_of(t, i)->resize(sizes[i]);
         get(arrays_of(t, i)->data(), 4 * sizes[i]);
@@ -223,6 +233,20 @@ std::vector<double> direction_weights(std::span<const vec3f> directions, vec3f d
     }
     for (double& v : w) v /= sum;
     return w;
+}
+
+double alpha_for_detail(double target, double whole, double flat, double colour) {
+    if (!(whole > target)) return 1;  // pruning added no detail: nothing to take away
+    // f(alpha) = flat + (whole - flat - colour) alpha + colour alpha^2, the
+    // detail of the pixels with their colours' deviations scaled by alpha
+    // (the middle term: coverage and colour varying together); f(1) = whole.
+    const double a = colour, b = whole - flat - colour, c = flat - target;
+    // Coverage alone has at least the target's detail: the alpha nearest
+    // it, the minimum of the convex curve.
+    if (!(c < 0)) return a > 0 ? std::clamp(-b / (2 * a), 0.0, 1.0) : 0.0;
+    // f(0) < target < f(1): one crossing in (0, 1), the larger root.
+    if (!(a > 0)) return std::clamp(-c / b, 0.0, 1.0);
+    return std::clamp((-b + std::sqrt(std::max(0.0, b * b - 4 * a * c))) / (2 * a), 0.0, 1.0);
 }
 
 calibration_lookup look_up(const calibration_table& t, double u, double z, double kmax, vec3f view_dir,
@@ -270,7 +294,71 @@ calibration_lookup look_up(const calibration_table& t, double u, double z, doubl
     // A pixel's variance over its N = kmax samples: s^2 ((1 - 1/N) / k_eff + 1/N).
     const double n = std::max(1.0, kmax);
     auto variance = [&](double k_eff) { return (1 - 1 / n) / std::max(1.0, k_eff) + 1 / n; };
-    r.alpha = std::sqrt(std::min(1.0, variance(r.k_effective_unpruned) / variance(r.k_effective_pruned)));
+    r.alpha_k = std::sqrt(std::min(1.0, variance(r.k_effective_unpruned) / variance(r.k_effective_pruned)));
+    r.alpha = r.alpha_k;
+    // The measured detail at footprint z, like k in log-log between
+    // footprints; past the largest it falls as 1 / z^2 (a pixel averages z^2
+    // times more of the object's area), below the smallest it is as there.
+    // Its coverage share (flat over whole) is linear in log z and log u.
+    struct detail_parts {
+        double whole = 0, colour = 0, flat_share = 0;  // whole 0: not measured
+    };
+    if (!t.detail.empty()) {
+        // Over the directions that measured it (0: too few pixel pairs there).
+        auto detail_at = [&](size_t l) {
+            auto of = [&](size_t f) {
+                double whole = 0, colour = 0, flat = 0, weight = 0;
+                for (size_t d = 0; d < D; ++d) {
+                    const size_t i = (l * F + f) * D + d;
+                    if (!(t.detail[i] > 0)) continue;
+                    whole += wv[d] * t.detail[i], colour += wv[d] * t.detail_colour[i];
+                    flat += wv[d] * t.detail_flat[i], weight += wv[d];
+                }
+                detail_parts p;
+                if (weight > 0.5)  // most of the kernel measured it
+                    p.whole = whole / weight, p.colour = colour / weight, p.flat_share = flat / whole;
+                return p;
+            };
+            const double zz = std::max(z, 1e-9);
+            if (zz > t.footprints.back()) {
+                detail_parts p = of(F - 1);
+                const double fall = std::pow(t.footprints.back() / zz, 2);
+                p.whole *= fall, p.colour *= fall;
+                return p;
+            }
+            size_t fi;
+            double fw;
+            bracket(log_f, std::log(zz), fi, fw);
+            if (F < 2) return of(0);
+            const detail_parts a = of(fi), b = of(fi + 1);
+            detail_parts p;
+            if (!(a.whole > 0 && b.whole > 0)) return p;
+            auto log_lerp = [](double x, double y, double at) {
+                return x > 0 && y > 0 ? std::exp((1 - at) * std::log(x) + at * std::log(y)) : (1 - at) * x + at * y;
+            };
+            p.whole = log_lerp(a.whole, b.whole, fw), p.colour = log_lerp(a.colour, b.colour, fw);
+            p.flat_share = (1 - fw) * a.flat_share + fw * b.flat_share;
+            return p;
+        };
+        const detail_parts unpruned = detail_at(0), small = detail_at(smaller), large = detail_at(larger);
+        detail_parts pruned;
+        if (small.whole > 0 && large.whole > 0) {
+            pruned.whole = std::exp((1 - w) * std::log(small.whole) + w * std::log(large.whole));
+            pruned.colour = small.colour > 0 && large.colour > 0
+                                ? std::exp((1 - w) * std::log(small.colour) + w * std::log(large.colour))
+                                : (1 - w) * small.colour + w * large.colour;
+            pruned.flat_share = (1 - w) * small.flat_share + w * large.flat_share;
+        }
+        if (u >= 1) pruned = unpruned;
+        r.detail_unpruned = unpruned.whole;
+        r.detail_pruned = pruned.whole;
+        if (r.detail_unpruned > 0 && r.detail_pruned > 0) {
+            r.detail_pruned_flat = pruned.flat_share * pruned.whole;
+            r.detail_pruned_colour = pruned.colour;
+            r.alpha = alpha_for_detail(r.detail_unpruned, r.detail_pruned, r.detail_pruned_flat, r.detail_pruned_colour);
+            r.alpha_from_detail = true;
+        }
+    }
     r.albedo_unpruned.resize(T), r.albedo_pruned.resize(T);
     r.sunlit_unpruned.resize(T), r.sunlit_pruned.resize(T);
     for (size_t type = 0; type < T; ++type) {
