@@ -163,6 +163,7 @@ calibration_table parse_calibration(std::span<const uint8_t> bytes, const std::s
     auto bad = [&](const std::string& why) { return error(what + ": invalid calibration section: " + why); };
     auto get = [&](void* p, size_t n) {
         if (bytes.size() - at < n) throw bad("truncated");
+        if (n == 0) return;  // an empty array: its data() may be null, which memcpy must not get
         std::memcpy(p, bytes.data() + at, n);
         at += n;
     };
