@@ -203,11 +203,13 @@ void split_clusters(std::vector<uint32_t>& order, size_t b, size_t e, const cent
 
 }  // namespace
 
-void packed_faces::decode(uint32_t c, uint32_t k, vec3f out[4]) const {
+bounds3f packed_faces::group_box(uint32_t c, uint32_t g) const {
+    bounds3f box;
     v4 v[4];
-    decode4(*this, c, k & ~3u, v);
-    const int lane = int(k & 3);
-    for (int j = 0; j < 4; ++j) out[j] = {v[j].x[lane], v[j].y[lane], v[j].z[lane]};
+    decode4(*this, c, 4 * g, v);
+    for (uint32_t lane = 0; 4 * g + lane < count(c) && lane < 4; ++lane)
+        for (int j = 0; j < 4; ++j) grow(box, {v[j].x[lane], v[j].y[lane], v[j].z[lane]});
+    return box;
 }
 
 packed_faces pack_faces(std::span<const face> faces, const vec3f* positions, const packing_view& view) {
@@ -272,12 +274,7 @@ packed_faces pack_faces(std::span<const face> faces, const vec3f* positions, con
         p.clusters.push_back(cl);
         const float lo[3] = {cl.lo.x, cl.lo.y, cl.lo.z}, sz[3] = {size.x, size.y, size.z};
         for (uint32_t g = 0; g < 4; ++g) {
-            bounds3f gb;
-            for (uint32_t k = 4 * g; k < std::min<size_t>(count, 4 * g + 4); ++k) {
-                vec3f v[4];
-                p.decode(uint32_t(c), k, v);
-                for (const vec3f& x : v) grow(gb, x);
-            }
+            const bounds3f gb = p.group_box(uint32_t(c), g);
             for (int a = 0; a < 3; ++a) {
                 uint8_t& ql = p.clusters.back().group_lo[a][g];
                 uint8_t& qh = p.clusters.back().group_hi[a][g];
@@ -303,10 +300,9 @@ void packed_bounds(const RTCBoundsFunctionArguments* args) {
     const auto* p = static_cast<const packed_faces*>(args->geometryUserPtr);
     const uint32_t c = args->primID;
     bounds3f box;
-    vec3f v[4];
-    for (uint32_t k = 0; k < p->count(c); ++k) {
-        p->decode(c, k, v);
-        for (const vec3f& x : v) grow(box, x);
+    for (uint32_t g = 0; 4 * g < p->count(c); ++g) {
+        const bounds3f gb = p->group_box(c, g);
+        grow(box, gb.lo), grow(box, gb.hi);
     }
     // A margin for the traversal's rounding: a millionth of the box and of its place.
     const vec3f size = box.hi - box.lo;

@@ -73,8 +73,9 @@ struct packed_faces {
         return clusters.capacity() * sizeof(cluster) + face16.capacity() * sizeof(uint16_t) +
                face32.capacity() * sizeof(uint32_t) + corners.capacity();
     }
-    // Face k's corners, decoded (k a packed face of cluster c).
-    void decode(uint32_t c, uint32_t k, vec3f out[4]) const;
+    // The box of the decoded corners of group g (faces 4g to 4g + 3) of
+    // cluster c; empty where the group holds no face.
+    bounds3f group_box(uint32_t c, uint32_t g) const;
 };
 
 // Packs faces (indices into positions; triangles as quads with v[3] == v[2])
