@@ -55,11 +55,7 @@ render_scene grid_scene(const std::string& file, double u, double transition, fa
     return s;
 }
 
-double coverage(const image& img) {
-    double sum = 0;
-    for (size_t p = 3; p < img.rgba.size(); p += 4) sum += img.rgba[p];
-    return sum;
-}
+double coverage(const image& img) { return total_alpha(img); }
 
 }  // namespace
 

@@ -63,9 +63,7 @@ void expect_same_image(const renders& r) {
     const image_metrics noise = compare_images(r.quads.img, r.quads_other_seed.img);
     EXPECT_LE(packed.rmse, 0.1 * noise.rmse);
     EXPECT_NEAR(packed.detail_contrast_ratio, 1.0, 0.1 * std::fabs(noise.detail_contrast_ratio - 1) + 1e-3);
-    double coverage_quads = 0, coverage_packed = 0;
-    for (size_t i = 3; i < r.quads.img.rgba.size(); i += 4)
-        coverage_quads += r.quads.img.rgba[i], coverage_packed += r.packed.img.rgba[i];
+    const double coverage_quads = total_alpha(r.quads.img), coverage_packed = total_alpha(r.packed.img);
     EXPECT_GT(coverage_quads, 250);
     EXPECT_NEAR(coverage_packed, coverage_quads, 0.002 * coverage_quads);
 }

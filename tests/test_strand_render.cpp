@@ -56,12 +56,8 @@ render_scene looking_at(const std::string& file, int pixels, double frame_height
     return scene;
 }
 
-double coverage(const image& img) {
-    double sum = 0;
-    for (int y = 0; y < img.height; ++y)
-        for (int x = 0; x < img.width; ++x) sum += img.pixel(x, y)[3];
-    return sum / (double(img.width) * img.height);
-}
+// The mean alpha over the frame.
+double coverage(const image& img) { return total_alpha(img) / (double(img.width) * img.height); }
 
 }  // namespace
 

@@ -13,6 +13,13 @@
 
 namespace sprune::testing {
 
+// The sum of an image's alpha: its covered pixels' worth.
+inline double total_alpha(const image& img) {
+    double sum = 0;
+    for (size_t p = 3; p < img.rgba.size(); p += 4) sum += img.rgba[p];
+    return sum;
+}
+
 // n copies of one plant on a row, each turned and scaled differently, seen
 // from the front (distance away); albedo contrast, area 1/u (no calibration: instanceable).
 inline render_scene row_scene(const std::string& plant, int n, double spacing, float distance = 9) {
