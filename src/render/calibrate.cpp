@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <span>
 
 #include "render_pass.h"
 #include "sprune/prune.h"
@@ -87,15 +88,29 @@ struct tracer {
         if (dot(out.normal, dir) > 0) out.normal = out.normal * -1.0f;  // two-sided, toward the viewer
         return out;
     }
-    bool occluded(vec3f org, vec3f dir) const {
-        shadow_context context;
-        RTCRay ray{};
-        ray.org_x = org.x, ray.org_y = org.y, ray.org_z = org.z;
-        ray.dir_x = dir.x, ray.dir_y = dir.y, ray.dir_z = dir.z;
-        ray.tnear = 0, ray.tfar = INFINITY, ray.mask = ~0u;
-        rtcOccluded1(scene, &context.rtc, &ray);
-        ++*rays;
-        return ray.tfar < 0;
+    // Shadow rays toward one direction from many origins, 16 to a packet:
+    // neighbouring origins toward one sun are coherent, which Embree's
+    // packet kernels trace for less than one at a time. visible[i] is
+    // whether origins[i] sees dir (its tfar not set to -inf by a hit).
+    void visible_toward(std::span<const vec3f> origins, vec3f dir, std::vector<uint8_t>& visible) const {
+        visible.resize(origins.size());
+        for (size_t at = 0; at < origins.size(); at += 16) {
+            const size_t n = std::min<size_t>(16, origins.size() - at);
+            alignas(64) int valid[16];
+            alignas(64) RTCRay16 rays16;
+            for (size_t i = 0; i < 16; ++i) {
+                const vec3f o = origins[at + std::min(i, n - 1)];
+                valid[i] = i < n ? -1 : 0;
+                rays16.org_x[i] = o.x, rays16.org_y[i] = o.y, rays16.org_z[i] = o.z;
+                rays16.dir_x[i] = dir.x, rays16.dir_y[i] = dir.y, rays16.dir_z[i] = dir.z;
+                rays16.tnear[i] = 0, rays16.tfar[i] = INFINITY, rays16.time[i] = 0;
+                rays16.mask[i] = ~0u, rays16.id[i] = 0, rays16.flags[i] = 0;
+            }
+            shadow_context context;
+            rtcOccluded16(valid, scene, &context.rtc, &rays16);
+            for (size_t i = 0; i < n; ++i) visible[at + i] = !(rays16.tfar[i] < 0);
+            *rays += n;
+        }
     }
 };
 
@@ -202,7 +217,15 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
     // part rests on the few visible hits that see the sun: the coverage
     // grid's hits alone leave it a few percent off.
     out.hits.assign(T, 0), out.albedo.assign(3 * T, 0), out.lum.assign(T, 0), out.sunlit.assign(T * D, 0);
+    // The hits first, then each direction's shadow rays in packets, then the
+    // sums in the hits' order.
     const int S = shading_resolution;
+    struct shading_hit {
+        vec3f start, normal;
+        double lum;
+        size_t type;
+    };
+    std::vector<shading_hit> shading_hits;
     for (int y = 0; y < S; ++y)
         for (int x = 0; x < S; ++x) {
             const uint64_t key = (uint64_t(d) * S + y) * S + x;
@@ -216,14 +239,30 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
             const double lum = luminance(h.albedo);
             out.lum[type] += lum;
             const vec3f p = org + dir * h.t;
-            const vec3f start = p + h.normal * (m.shadow_epsilon + 4e-6f * h.t);
-            for (size_t j = 0; j < D; ++j) {
-                const vec3f sun = (*m.directions)[j];
-                const float cosine = dot(h.normal, sun);
-                if (cosine <= 0) continue;
-                if (!tr.occluded(start, sun)) out.sunlit[type * D + j] += lum * cosine;
-            }
+            shading_hits.push_back({p + h.normal * (m.shadow_epsilon + 4e-6f * h.t), h.normal, lum, type});
         }
+    std::vector<uint8_t> lit(shading_hits.size() * D, 0);  // [hit][direction]
+    {
+        std::vector<vec3f> origins;
+        std::vector<size_t> which;
+        std::vector<uint8_t> visible;
+        for (size_t j = 0; j < D; ++j) {
+            const vec3f sun = (*m.directions)[j];
+            origins.clear(), which.clear();
+            for (size_t i = 0; i < shading_hits.size(); ++i)
+                if (dot(shading_hits[i].normal, sun) > 0) origins.push_back(shading_hits[i].start), which.push_back(i);
+            tr.visible_toward(origins, sun, visible);
+            for (size_t i = 0; i < which.size(); ++i) lit[which[i] * D + j] = visible[i];
+        }
+    }
+    for (size_t i = 0; i < shading_hits.size(); ++i) {
+        const shading_hit& h = shading_hits[i];
+        for (size_t j = 0; j < D; ++j) {
+            const float cosine = dot(h.normal, (*m.directions)[j]);
+            if (cosine <= 0) continue;
+            if (lit[i * D + j]) out.sunlit[h.type * D + j] += h.lum * cosine;
+        }
+    }
     // k: distinct elements of fully covered pixels, footprint by footprint,
     // pixels centred on hits spread over the view. Detail: each pixel's
     // coverage and mean shaded luminance against its neighbour's one pixel
@@ -279,13 +318,20 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
         // whose details are averaged: shadows that fewer, larger neighbours
         // cast are part of what pruning adds.
         const std::vector<vec3f>& suns = detail_suns();
+        // A pixel's hits first; the shadow rays only for pairs that are
+        // measured (both pixels at least half covered): most of a sparse
+        // object's pairs are not, and their shading would be thrown away.
+        struct pixel_hit {
+            vec3f start, normal;
+            double lum;
+        };
         struct pixel_shade {
             double coverage = 0;
             double shaded[detail_sun_count] = {};
         };
-        auto sample_pixel = [&](size_t i, int over) {
-            pixel_shade px;
-            int hits = 0;
+        std::vector<pixel_hit> hits_here, hits_next;
+        auto trace_pixel = [&](size_t i, int over, std::vector<pixel_hit>& hits) {
+            hits.clear();
             for (int a = 0; a < KD; ++a)
                 for (int b = 0; b < KD; ++b) {
                     // Keys of their own (odd), apart from k's (even).
@@ -296,29 +342,48 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
                     const vec3f org = fr.origin(sx, sy);
                     traced h = tr.trace(org, dir, tfar);
                     if (!h.hit) continue;
-                    ++hits;
-                    const double lum = luminance(h.albedo);
                     const vec3f p = org + dir * h.t;
-                    const vec3f start = p + h.normal * (m.shadow_epsilon + 4e-6f * h.t);
-                    for (size_t j = 0; j < detail_sun_count; ++j) {
-                        const float cosine = dot(h.normal, suns[j]);
-                        double light = 0.3;
-                        if (cosine > 0 && !tr.occluded(start, suns[j])) light += cosine;
-                        px.shaded[j] += lum * light;
-                    }
+                    hits.push_back({p + h.normal * (m.shadow_epsilon + 4e-6f * h.t), h.normal, luminance(h.albedo)});
                 }
-            px.coverage = double(hits) / double(KD * KD);
-            if (hits > 0)
-                for (double& v : px.shaded) v /= hits;
+            return double(hits.size()) / double(KD * KD);
+        };
+        std::vector<vec3f> sun_origins;
+        std::vector<size_t> sun_hits;
+        std::vector<uint8_t> visible, hit_lit;
+        auto shade_pixel = [&](const std::vector<pixel_hit>& hits, double coverage) {
+            pixel_shade px;
+            px.coverage = coverage;
+            hit_lit.assign(hits.size() * detail_sun_count, 0);  // [hit][sun]
+            for (size_t j = 0; j < detail_sun_count; ++j) {
+                sun_origins.clear(), sun_hits.clear();
+                for (size_t i = 0; i < hits.size(); ++i)
+                    if (dot(hits[i].normal, suns[j]) > 0) sun_origins.push_back(hits[i].start), sun_hits.push_back(i);
+                tr.visible_toward(sun_origins, suns[j], visible);
+                for (size_t i = 0; i < sun_hits.size(); ++i) hit_lit[sun_hits[i] * detail_sun_count + j] = visible[i];
+            }
+            for (size_t i = 0; i < hits.size(); ++i) {
+                const pixel_hit& h = hits[i];
+                for (size_t j = 0; j < detail_sun_count; ++j) {
+                    const float cosine = dot(h.normal, suns[j]);
+                    double light = 0.3;
+                    if (cosine > 0 && hit_lit[i * detail_sun_count + j]) light += cosine;
+                    px.shaded[j] += h.lum * light;
+                }
+            }
+            if (!hits.empty())
+                for (double& v : px.shaded) v /= double(hits.size());
             return px;
         };
         for (size_t i = detail_stride / 2; i < hit_cells.size(); i += detail_stride) {
-            const pixel_shade here = sample_pixel(i, 0), next = sample_pixel(i, 1);
             // Inside the object, as an image metric's mask is (pixels over
             // half covered): the silhouette's outline is not detail, and its
             // sparse fringe, where enlarged survivors make neighbours alike,
             // would dilute what pruning adds inside.
-            if (!(here.coverage >= min_detail_coverage && next.coverage >= min_detail_coverage)) continue;
+            const double coverage_here = trace_pixel(i, 0, hits_here);
+            if (!(coverage_here >= min_detail_coverage)) continue;
+            const double coverage_next = trace_pixel(i, 1, hits_next);
+            if (!(coverage_next >= min_detail_coverage)) continue;
+            const pixel_shade here = shade_pixel(hits_here, coverage_here), next = shade_pixel(hits_next, coverage_next);
             // Pixel values c m (against black) and, about the pair's
             // coverage-weighted mean colour M, the flat part (c1 - c2) M
             // and the colour part c1 (m1 - M) - c2 (m2 - M).
@@ -429,7 +494,7 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
     // file without it (the sun table grows with their square, the file with
     // its elements; a table the file already has does not count). Never
     // fewer than 6: a file too small for even their table (the built-in
-    // plant under about 1,150 leaves, 210 KB) gets them anyway, as views
+    // plant under about 1,300 leaves, 230 KB) gets them anyway, as views
     // between fewer would interpolate too badly.
     int directions = params.directions;
     if (directions == 0) {
@@ -570,6 +635,7 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
     }
     rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (report) *report = rep;
+    round_to_stored_precision(table);
     table.validate(path);
     return table;
 }
