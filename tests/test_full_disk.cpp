@@ -89,7 +89,9 @@ struct inputs {
         params.leaves = 300;
         write_mesh(dir + "/plant.ply", generate_plant(params));
         temp_dir scratch("full-disk-inputs");
-        run_result r = run_sprune("prepare " + dir + "/plant.ply -o " + dir + "/plant.sprune", scratch);
+        // Uncalibrated: the writers' cases read it, and what a full disk does
+        // to prepare's calibrated output is the prepare case's.
+        run_result r = run_sprune("prepare " + dir + "/plant.ply -o " + dir + "/plant.sprune --no-calibrate", scratch);
         EXPECT_EQ(r.code, 0) << r.err;
         for (const char* sub : {"ref", "test", "frames"}) fs::create_directories(dir + "/" + sub);
         for (int f = 1; f <= 3; ++f) {
