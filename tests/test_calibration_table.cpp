@@ -193,30 +193,71 @@ TEST(CalibrationTable, AlphaForDetailReachesTheTarget) {
 }
 
 // A table without the detail arrays is written and read as table version 1,
-// byte for byte the earlier format; with it, version 2.
-TEST(CalibrationTable, TablesWithoutDetailAreVersionOne) {
+// byte for byte the earlier format; with them, version 3, whose five
+// per-footprint arrays are 16-bit (bfloat16, rounded to nearest); version 2
+// (those arrays in 32 bits) is read as before.
+TEST(CalibrationTable, TableVersionsOneTwoAndThree) {
     calibration_table t = level_table();
-    const std::vector<uint8_t> v2 = sprune::serialize(t);
-    uint32_t version = 0;
-    std::memcpy(&version, v2.data() + 8, 4);
-    EXPECT_EQ(version, 2u);
+    sprune::round_to_stored_precision(t);
+    const std::vector<uint8_t> v3 = sprune::serialize(t);
+    auto version_of = [](const std::vector<uint8_t>& bytes) {
+        uint32_t version = 0;
+        std::memcpy(&version, bytes.data() + 8, 4);
+        return version;
+    };
+    EXPECT_EQ(version_of(v3), 3u);
+    EXPECT_EQ(v3.size(), sprune::serialized_bytes(t));
     calibration_table old = t;
     old.detail.clear(), old.detail_flat.clear(), old.detail_colour.clear();
     const std::vector<uint8_t> v1 = sprune::serialize(old);
-    std::memcpy(&version, v1.data() + 8, 4);
-    EXPECT_EQ(version, 1u);
-    EXPECT_EQ(v2.size() - v1.size(), 3 * 4 * t.detail.size());
+    EXPECT_EQ(version_of(v1), 1u);
+    // k and k_effective shrink to 2 bytes a value and the detail arrays add
+    // 2 bytes each.
+    EXPECT_EQ(v3.size() + 2 * 2 * t.k.size(), v1.size() + 3 * 2 * t.detail.size());
     EXPECT_EQ(v1.size(), sprune::serialized_bytes(old));
-    const calibration_table read = sprune::parse_calibration(v1, "x");
-    EXPECT_TRUE(read.detail.empty());
-    EXPECT_EQ(sprune::serialize(read), v1);
+    const calibration_table read1 = sprune::parse_calibration(v1, "x");
+    EXPECT_TRUE(read1.detail.empty());
+    EXPECT_EQ(sprune::serialize(read1), v1);
+    // Version 2: the same values (already rounded) in 32 bits, read back
+    // equal; written again, version 3.
+    const std::vector<uint8_t> v2 = sprune::serialize(t, 2);
+    EXPECT_EQ(version_of(v2), 2u);
+    EXPECT_EQ(v2.size(), v1.size() + 3 * 4 * t.detail.size());
+    const calibration_table read2 = sprune::parse_calibration(v2, "x");
+    EXPECT_EQ(read2.k, t.k);
+    EXPECT_EQ(read2.detail_colour, t.detail_colour);
+    EXPECT_EQ(sprune::serialize(read2), v3);
+    EXPECT_THROW(sprune::serialize(old, 3), sprune::error);
+    EXPECT_THROW(sprune::serialize(t, 4), sprune::error);
     // A version 1 table with a detail array's bytes after it is damaged.
     std::vector<uint8_t> padded = v1;
     padded.resize(v2.size(), 0);
     EXPECT_THROW(sprune::parse_calibration(padded, "x"), sprune::error);
-    std::vector<uint8_t> future = v2;
-    future[8] = 3;
+    std::vector<uint8_t> future = v3;
+    future[8] = 4;
     EXPECT_THROW(sprune::parse_calibration(future, "x"), sprune::error);
+}
+
+// The 16-bit values are the nearest bfloat16 (8 significant bits), ties to
+// even: rounding moves a value by at most 2^-8 of it, and a rounded value
+// stays as it is.
+TEST(CalibrationTable, SixteenBitValuesRoundToNearest) {
+    calibration_table t = level_table();
+    const std::vector<float> exact = {1.0f, 1.0f + 0x1.0p-8f, 1.0f + 0x1.8p-8f, 1.0f + 0x1.0p-9f, 3.0e-7f, 255.7f, 0.0f};
+    // 1 + 2^-8 is a tie: to even (1); 1 + 1.5 * 2^-8 rounds up to 1 + 2^-7.
+    const std::vector<float> want = {1.0f, 1.0f, 1.0f + 0x1.0p-7f, 1.0f, -1, -1, 0.0f};
+    for (size_t i = 0; i < exact.size(); ++i) t.k[i] = exact[i];
+    calibration_table rounded = t;
+    sprune::round_to_stored_precision(rounded);
+    for (size_t i = 0; i < exact.size(); ++i) {
+        if (want[i] >= 0) EXPECT_EQ(rounded.k[i], want[i]) << exact[i];
+        EXPECT_LE(std::fabs(rounded.k[i] - exact[i]), 0x1.0p-8f * exact[i]) << exact[i];
+    }
+    EXPECT_EQ(rounded.coverage, t.coverage) << "32-bit arrays are not rounded";
+    calibration_table twice = rounded;
+    sprune::round_to_stored_precision(twice);
+    EXPECT_EQ(twice.k, rounded.k);
+    EXPECT_EQ(sprune::parse_calibration(sprune::serialize(t), "x").k, rounded.k);
 }
 
 TEST(CalibrationTable, BytesRoundTripAndDamageIsRefused) {

@@ -89,8 +89,16 @@ struct calibration_table {
 };
 
 // The table's bytes in the file (docs/format.md, "Calibration section"):
-// deterministic, the same table gives the same bytes.
+// deterministic, the same table gives the same bytes. Table version 3 (1
+// for a table without detail) stores k, k_effective and the detail arrays
+// in 16 bits, rounded to nearest; the version argument writes a table with
+// detail as version 2 instead (all 32 bits, what earlier sprune wrote), for
+// tests of the reader. Throws error for any other version.
 std::vector<uint8_t> serialize(const calibration_table& table);
+std::vector<uint8_t> serialize(const calibration_table& table, uint32_t version);
+// Rounds the arrays version 3 stores in 16 bits as serialize does, so that
+// a measured table is the one its file gives back (calibrate calls it).
+void round_to_stored_precision(calibration_table& table);
 // The size serialize gives a table of this grid (its counts alone).
 size_t serialized_bytes(const calibration_table& table);
 // Parses and validates; throws error(what + ": ...") on any malformed byte.

@@ -13,8 +13,9 @@ namespace sprune {
 namespace {
 
 constexpr char table_magic[8] = {'S', 'P', 'R', 'C', 'A', 'L', 'I', 'B'};
-// Version 2 adds the detail array; version 1 tables are read (no detail).
-constexpr uint32_t table_version = 2;
+// Version 2 adds the three detail arrays; version 3 stores the five
+// per-footprint arrays in 16 bits. Versions 1 (no detail) and 2 are read.
+constexpr uint32_t table_version = 3;
 // Bounds on the grid: far above what calibrate writes, low enough that a
 // crafted count cannot ask for a huge allocation before the size check.
 constexpr uint32_t max_levels = 64, max_directions = 256, max_footprints = 32, max_types = 1024;
@@ -25,6 +26,29 @@ constexpr int array_count = 10;
 // detail arrays.
 int arrays_in(uint32_t version) { return version >= 2 ? array_count : array_count - 3; }
 uint32_t version_of(const calibration_table& t) { return t.detail.empty() ? 1 : table_version; }
+
+// The arrays a version stores in 16 bits (bfloat16: a float's upper half):
+// from version 3, the per-footprint ones (k, k_effective and the detail's),
+// estimates whose sampling error is far above bfloat16's rounding (at most
+// 2^-8 of the value).
+bool is_half(int array, uint32_t version) {
+    return version >= 3 && (array == 2 || array == 6 || array == 7 || array == 8 || array == 9);
+}
+
+// The nearest bfloat16, ties to even (finite values: calibrate's are
+// finite and far from float's largest).
+uint16_t to_half(float v) {
+    uint32_t bits;
+    std::memcpy(&bits, &v, 4);
+    bits += 0x7fff + ((bits >> 16) & 1);
+    return uint16_t(bits >> 16);
+}
+float from_half(uint16_t h) {
+    const uint32_t bits = uint32_t(h) << 16;
+    float v;
+    std::memcpy(&v, &bits, 4);
+    return v;
+}
 
 size_t sizes_of(const calibration_table& t, size_t out[array_count], int arrays = array_count) {
     const size_t L = t.levels.size(), D = t.directions.size(), F = t.footprints.size(), T = t.type_count;
@@ -128,14 +152,27 @@ void calibration_table::validate(const std::string& what) const {
         if (!(f > 0)) throw bad("area factors must be > 0");
 }
 
-size_t serialized_bytes(const calibration_table& t) {
-    size_t sizes[array_count];
-    const size_t values = sizes_of(t, sizes, arrays_in(version_of(t)));
-    return 8 + 5 * 4 + 4 + 4 * (t.levels.size() + 3 * t.directions.size() + t.footprints.size() + values);
+void round_to_stored_precision(calibration_table& t) {
+    for (int i = 0; i < array_count; ++i)
+        if (is_half(i, table_version))
+            for (float& v : *arrays_of(t, i)) v = from_half(to_half(v));
 }
 
-std::vector<uint8_t> serialize(const calibration_table& t) {
+size_t serialized_bytes(const calibration_table& t) {
+    const uint32_t version = version_of(t);
+    size_t sizes[array_count];
+    sizes_of(t, sizes, arrays_in(version));
+    size_t bytes = 8 + 5 * 4 + 4 + 4 * (t.levels.size() + 3 * t.directions.size() + t.footprints.size());
+    for (int i = 0; i < array_count; ++i) bytes += (is_half(i, version) ? 2 : 4) * sizes[i];
+    return bytes;
+}
+
+std::vector<uint8_t> serialize(const calibration_table& t) { return serialize(t, version_of(t)); }
+
+std::vector<uint8_t> serialize(const calibration_table& t, uint32_t version) {
     t.validate("calibration table");
+    if (version != version_of(t) && !(version == 2 && version_of(t) == 3))
+        throw error("calibration table: cannot be written as table version " + std::to_string(version));
     std::vector<uint8_t> out;
     auto put = [&](const void* p, size_t n) {
         if (n == 0) return;
@@ -145,7 +182,7 @@ std::vector<uint8_t> serialize(const calibration_table& t) {
     };
     auto put_u32 = [&](uint32_t v) { put(&v, 4); };
     put(table_magic, 8);
-    put_u32(version_of(t));
+    put_u32(version);
     put_u32(uint32_t(t.levels.size()));
     put_u32(uint32_t(t.directions.size()));
     put_u32(uint32_t(t.footprints.size()));
@@ -154,7 +191,17 @@ std::vector<uint8_t> serialize(const calibration_table& t) {
     put(t.levels.data(), 4 * t.levels.size());
     put(t.directions.data(), 12 * t.directions.size());
     put(t.footprints.data(), 4 * t.footprints.size());
-    for (int i = 0; i < array_count; ++i) put(arrays_of(t, i)->data(), 4 * arrays_of(t, i)->size());
+    std::vector<uint16_t> halves;
+    for (int i = 0; i < array_count; ++i) {
+        const std::vector<float>& a = *arrays_of(t, i);
+        if (!is_half(i, version)) {
+            put(a.data(), 4 * a.size());
+            continue;
+        }
+        halves.resize(a.size());
+        for (size_t j = 0; j < a.size(); ++j) halves[j] = to_half(a[j]);
+        put(halves.data(), 2 * halves.size());
+    }
     return out;
 }
 
@@ -190,9 +237,17 @@ calibration_table parse_calibration(std::span<const uint8_t> bytes, const std::s
     get(t.footprints.data(), 4 * size_t(F));
     size_t sizes[array_count];
     sizes_of(t, sizes, arrays_in(version));
+    std::vector<uint16_t> halves;
     for (int i = 0; i < array_count; ++i) {
-        arrays_of(t, i)->resize(sizes[i]);
-        get(arrays_of(t, i)->data(), 4 * sizes[i]);
+        std::vector<float>& a = *arrays_of(t, i);
+        a.resize(sizes[i]);
+        if (!is_half(i, version)) {
+            get(a.data(), 4 * sizes[i]);
+            continue;
+        }
+        halves.resize(sizes[i]);
+        get(halves.data(), 2 * sizes[i]);
+        for (size_t j = 0; j < sizes[i]; ++j) a[j] = from_half(halves[j]);
     }
     if (at != bytes.size()) throw bad(std::to_string(bytes.size() - at) + " bytes after the table");
     t.validate(what);

@@ -13,7 +13,7 @@ namespace sprune {
 struct calibrate_params {
     // View (and sun) directions over the whole sphere; 0: the most of 42, 26,
     // 12 and 6 whose table stays within 5% of the file without it, and 6
-    // where none does (a file under about 190 KB).
+    // where none does (a file under about 230 KB).
     int directions = 0;
     int resolution = 128;      // coverage samples per view: resolution^2 over its projected bounds
     // Shading samples per view, S x S over the same bounds: every hit
