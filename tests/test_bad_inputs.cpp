@@ -256,6 +256,48 @@ TEST(BadInputs, Table) {
     put("nan-width.ply", strand_header + "0 0 0 nan\n0 0 1 0.01\n0 0 2 0.01\n3 0 1 2\n");
     put("no-strands.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
                           "property float z\nelement strand 0\nproperty list uchar uint vertex_indices\nend_header\n0 0 0\n");
+    // Strands: glTF line primitives over three points, buffers beside the files.
+    // Widths empty: the points' widths are in the buffer, but no primitive names them.
+    const auto put_strand_gltf = [&](const std::string& name, int mode, std::vector<float> widths,
+                                     const std::vector<uint16_t>& indices, bool second_without_widths = false) {
+        const bool named = !widths.empty();
+        if (!named) widths = {0.01f, 0.01f, 0.01f};
+        std::string bin;
+        const auto add = [&bin](const void* data, size_t bytes) {
+            bin.append(static_cast<const char*>(data), bytes);
+            while (bin.size() % 4) bin.push_back(0);
+        };
+        const float positions[9] = {0, 0, 0, 0, 0, 1, 0, 0, 2};
+        add(positions, sizeof positions);
+        add(widths.data(), widths.size() * 4);
+        const size_t index_at = bin.size();
+        add(indices.data(), indices.size() * 2);
+        put(name + ".bin", bin);
+        const std::string width = named ? ", \"_WIDTH\": 1" : "";
+        const std::string primitive =
+            "{\"mode\": " + std::to_string(mode) + ", \"indices\": 2, \"attributes\": {\"POSITION\": 0" + width + "}}";
+        const std::string bare = "{\"mode\": " + std::to_string(mode) + ", \"indices\": 2, \"attributes\": {\"POSITION\": 0}}";
+        put(name + ".gltf",
+            "{\"asset\": {\"version\": \"2.0\"}, \"buffers\": [{\"uri\": \"" + name + ".bin\", \"byteLength\": " +
+                std::to_string(bin.size()) + "}], \"bufferViews\": [" +
+                "{\"buffer\": 0, \"byteOffset\": 0, \"byteLength\": 36}, {\"buffer\": 0, \"byteOffset\": 36, "
+                "\"byteLength\": " + std::to_string(widths.size() * 4) +
+                "}, {\"buffer\": 0, \"byteOffset\": " + std::to_string(index_at) + ", \"byteLength\": " +
+                std::to_string(indices.size() * 2) + "}], \"accessors\": [" +
+                "{\"bufferView\": 0, \"componentType\": 5126, \"count\": 3, \"type\": \"VEC3\"}, " +
+                "{\"bufferView\": 1, \"componentType\": 5126, \"count\": " + std::to_string(widths.size()) +
+                ", \"type\": \"SCALAR\"}, {\"bufferView\": 2, \"componentType\": 5123, \"count\": " +
+                std::to_string(indices.size()) + ", \"type\": \"SCALAR\"}], \"meshes\": [{\"primitives\": [" + primitive +
+                (second_without_widths ? ", " + bare : "") + "]}]}\n");
+    };
+    const std::vector<float> widths3 = {0.02f, 0.01f, 0.01f};
+    put_strand_gltf("one-point-strip", 3, widths3, {2});
+    put_strand_gltf("long-strip", 3, widths3, std::vector<uint16_t>(65, 1));
+    put_strand_gltf("zero-width-strip", 3, {0.02f, 0, 0.01f}, {0, 1, 2});
+    put_strand_gltf("odd-lines", 1, widths3, {0, 1, 2});
+    put_strand_gltf("some-widths", 3, widths3, {0, 1, 2}, true);
+    put_strand_gltf("no-widths", 3, {}, {0, 1, 2});
+    put_strand_gltf("points-only", 0, widths3, {0, 1, 2});
     put("empty.obj", "");
     put("plant.stl", "solid\n");
 
@@ -411,6 +453,20 @@ TEST(BadInputs, Table) {
          "strand 0 has a width of nan at point 0 (widths must be finite and > 0)"},
         {"PLY strand element with no strands", "prepare no-strands.ply -o out.sprune", 1,
          "no-strands.ply: no elements found: the file has no faces and no strands"},
+        {"glTF LINE_STRIP of one point", "prepare one-point-strip.gltf -o out.sprune", 1,
+         "one-point-strip.gltf: strand 0 has 1 point (a linear strand needs 2 to 64)"},
+        {"glTF LINE_STRIP of 65 points", "prepare long-strip.gltf -o out.sprune", 1,
+         "long-strip.gltf: strand 0 has 65 points (a linear strand needs 2 to 64)"},
+        {"glTF strand of zero _WIDTH", "prepare zero-width-strip.gltf -o out.sprune", 1,
+         "zero-width-strip.gltf: strand 0 has a width of 0 at point 1 (widths must be finite and > 0)"},
+        {"glTF LINES of an odd number of indices", "prepare odd-lines.gltf -o out.sprune", 1,
+         "odd-lines.gltf: mesh 0 primitive 0: 3 indices for LINES, not a multiple of 2"},
+        {"glTF line primitives with and without _WIDTH", "prepare some-widths.gltf -o out.sprune", 1,
+         "some-widths.gltf: mesh 0 primitive 1: has no _WIDTH and an earlier line primitive has"},
+        {"glTF strands without widths", "prepare no-widths.gltf -o out.sprune", 1,
+         "no-widths.gltf: the strands have no widths: give --width"},
+        {"glTF of points only (no strands, no faces)", "prepare points-only.gltf -o out.sprune", 1,
+         "points-only.gltf: no elements found: the glTF scene has no triangles and no lines"},
         {"OBJ with faces and lines", "prepare faces-and-lines.obj -o out.sprune", 1,
          "the mesh has both faces (1) and lines (1): prepare each into a file of its own"},
         // .sprune files (info verifies every checksum; prune reads a prefix).

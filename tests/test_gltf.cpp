@@ -11,6 +11,8 @@
 
 #include "cli_util.h"
 #include "sprune/mesh.h"
+#include "sprune/pipeline.h"
+#include "sprune/prune.h"
 #include "test_util.h"
 
 namespace fs = std::filesystem;
@@ -396,10 +398,92 @@ TEST(Gltf, StripsFansAndSkippedModes) {
     b.primitive()["mode"] = 6;  // fan of 4
     m = read_gltf(b.write(dir + "/f.gltf"));
     EXPECT_EQ(m.face_indices, (std::vector<uint32_t>{0, 1, 2, 0, 2, 3}));
-    b.primitive()["mode"] = 0;  // only points and lines: nothing to prune
+    b.primitive()["mode"] = 0;  // only points and a line loop: nothing to prune
+    b.doc["meshes"][0]["primitives"][1]["mode"] = 2;
     EXPECT_NE(error_message([&] { read_gltf(b.write(dir + "/p.gltf")); })
-                  .find("no elements found: the glTF scene has no triangles"),
+                  .find("no elements found: the glTF scene has no triangles and no lines"),
               std::string::npos);
+}
+
+// Five points: a strand of 3 (0-2) and one of 2 (3-4), widths at each.
+gltf_builder strand_builder() {
+    gltf_builder b;
+    b.bytes.clear();
+    append<float>(b.bytes, {0, 0, 0, 0, 0, 1, 0, 0.1f, 2, 1, 0, 0, 1, 0, 1});
+    b.doc["bufferViews"][0]["byteLength"] = 60;
+    b.doc["accessors"][0]["count"] = 5;
+    const int widths = b.add<float>({0.02f, 0.01f, 0.01f, 0.03f, 0.02f}, 5126, "SCALAR", 5);
+    const int colours = b.add<float>({1, 0, 0, 0, 1, 0, 0, 0, 1, 1, 1, 0, 0, 1, 1}, 5126, "VEC3", 5);
+    b.primitive() = {{"attributes", {{"POSITION", 0}, {"_WIDTH", widths}, {"COLOR_0", colours}}}};
+    return b;
+}
+
+TEST(Gltf, LineStripsAndLinesBecomeStrands) {
+    const std::string dir = test_dir();
+    gltf_builder b = strand_builder();
+    json strip = b.primitive();
+    strip["mode"] = 3;
+    strip["indices"] = b.add<uint16_t>({0, 1, 2}, 5123, "SCALAR", 3);
+    json lines = b.primitive();
+    lines["mode"] = 1;
+    lines["indices"] = b.add<uint16_t>({3, 4}, 5123, "SCALAR", 2);
+    b.doc["meshes"][0]["primitives"] = {strip, lines};
+    b.doc["nodes"][0]["scale"] = {2, 2, 2};
+    const mesh m = read_gltf(b.write(dir + "/hair.gltf"));
+    EXPECT_EQ(m.face_count(), 0u);
+    EXPECT_EQ(m.line_sizes, (std::vector<uint32_t>{3, 2}));
+    EXPECT_EQ(m.line_indices, (std::vector<uint32_t>{0, 1, 2, 8, 9}));  // each primitive its own vertices
+    ASSERT_EQ(m.widths.size(), 10u);
+    EXPECT_FLOAT_EQ(m.widths[1], 0.02f);  // times the node's scale
+    EXPECT_FLOAT_EQ(m.widths[8], 0.06f);
+    EXPECT_FLOAT_EQ(m.positions[2].y, 0.2f);
+    EXPECT_FLOAT_EQ(m.positions[2].z, 4);
+    EXPECT_EQ(m.colors[9].x, 0);
+    EXPECT_EQ(m.colors[9].z, 1);
+    const element_set set = prepare_elements(m, {});
+    ASSERT_EQ(set.elements.size(), 2u);
+    EXPECT_NEAR(total_area(set.types), 4 * (0.015 + 0.01 * std::sqrt(1.01)) + 4 * 0.025, 1e-6);
+
+    // LINES segments chain while each starts where the last ended.
+    b.doc["meshes"][0]["primitives"] = {lines};
+    b.doc["meshes"][0]["primitives"][0]["indices"] = b.add<uint32_t>({0, 1, 1, 2, 3, 4}, 5125, "SCALAR", 6);
+    EXPECT_EQ(read_gltf(b.write(dir + "/segments.gltf")).line_sizes, (std::vector<uint32_t>{3, 2}));
+}
+
+TEST(Gltf, BadStrandsRefused) {
+    const std::string dir = test_dir();
+    auto refusal = [&](gltf_builder& b, bool prepare = false) {
+        const std::string path = b.write(dir + "/bad.gltf");
+        return error_message([&] {
+            const mesh m = read_gltf(path);
+            if (prepare) prepare_elements(m, {});
+        });
+    };
+    gltf_builder b = strand_builder();
+    b.primitive()["mode"] = 1;
+    b.primitive()["indices"] = b.add<uint16_t>({0, 1, 2}, 5123, "SCALAR", 3);
+    EXPECT_NE(refusal(b).find("3 indices for LINES, not a multiple of 2"), std::string::npos);
+    b.primitive()["mode"] = 3;
+    b.primitive()["indices"] = b.add<uint16_t>({4}, 5123, "SCALAR", 1);
+    EXPECT_EQ(refusal(b, true), "strand 0 has 1 point (a linear strand needs 2 to 64)");
+    std::vector<uint16_t> long_strip(65);
+    for (size_t i = 0; i < long_strip.size(); ++i) long_strip[i] = uint16_t(i % 5);
+    b.primitive()["indices"] = b.add<uint16_t>({}, 5123, "SCALAR", 65);
+    for (uint16_t v : long_strip) append<uint16_t>(b.bytes, {v});
+    b.doc["bufferViews"].back()["byteLength"] = 130;
+    EXPECT_EQ(refusal(b, true), "strand 0 has 65 points (a linear strand needs 2 to 64)");
+    b = strand_builder();
+    b.primitive()["mode"] = 3;
+    b.primitive()["attributes"]["_WIDTH"] = b.add<float>({0.02f, 0, 0.01f, 0.03f, 0.02f}, 5126, "SCALAR", 5);
+    EXPECT_EQ(refusal(b, true), "strand 0 has a width of 0 at point 1 (widths must be finite and > 0)");
+    json bare = b.primitive();
+    bare["attributes"].erase("_WIDTH");
+    b.doc["meshes"][0]["primitives"].push_back(bare);
+    EXPECT_NE(refusal(b).find("primitive 1: has no _WIDTH and an earlier line primitive has"), std::string::npos);
+    b.doc["meshes"][0]["primitives"] = {bare};
+    EXPECT_EQ(refusal(b, true), "the strands have no widths: give --width");
+    b.primitive()["attributes"]["_WIDTH"] = b.add<uint16_t>({1, 2, 3, 4, 5}, 5123, "SCALAR", 5);
+    EXPECT_NE(refusal(b).find("_WIDTH (accessor"), std::string::npos);
 }
 
 TEST(Gltf, MalformedFilesRefused) {

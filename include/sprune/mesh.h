@@ -31,7 +31,7 @@ struct mesh {
     // Lines, the strands of hair and fur as files hold them (OBJ "l" lines,
     // what Blender writes for a hair system converted to a mesh): each a run
     // of vertex indices from root to tip. A line of one point is kept as it
-    // is (prepare refuses it, naming it). The writers write no lines.
+    // is (prepare refuses it, naming it); the writers refuse it.
     std::vector<uint32_t> line_sizes;    // points of each line
     std::vector<uint32_t> line_indices;  // concatenated, line_sizes[i] per line
     std::vector<float> widths;           // empty, or one per vertex: the strand width there
@@ -51,7 +51,12 @@ mesh read_obj(const std::string& path);
 // told apart by its magic, not its name). The default scene's nodes (every
 // mesh once, untransformed, when the file has no scene) with their
 // transforms applied. Each primitive of mode TRIANGLES, TRIANGLE_STRIP or
-// TRIANGLE_FAN becomes triangles; POINTS and LINES primitives are skipped.
+// TRIANGLE_FAN becomes triangles; each LINE_STRIP primitive one line
+// (strand), and each LINES primitive lines of its segments, a segment
+// continuing the line before it where it starts at the index where that one
+// ended; the `_WIDTH` attribute (float scalar), where line primitives have
+// it (all or none), their vertices' widths, times the node's scale (the cube
+// root of its matrix's determinant). POINTS and LINE_LOOP are skipped.
 // POSITION float vec3; NORMAL float vec3 (where only some primitives have
 // it, the others' computed by complete_normals); COLOR_0 float, unorm8 or unorm16, vec3 or vec4 (alpha dropped), times
 // the material's baseColorFactor. Base-colour textures are not sampled (nor
@@ -59,7 +64,8 @@ mesh read_obj(const std::string& path);
 // named after it. Indices of any unsigned type. Refused with an error:
 // sparse accessors, quantised positions, compressed geometry (Draco,
 // meshopt), accessors or buffer views outside their buffers, indices out of
-// range, missing buffers, node cycles, no triangles.
+// range, missing buffers, node cycles, neither triangles nor lines, an odd
+// number of LINES indices, _WIDTH on some line primitives and not others.
 mesh read_gltf(const std::string& path);
 // Picks the reader by extension (.ply, .obj, .gltf, .glb), case-insensitive.
 mesh read_mesh(const std::string& path);
@@ -73,6 +79,10 @@ mesh read_mesh(const std::string& path);
 void check_vertex_arrays(const std::string& path, const mesh& m);
 void check_face_groups(const std::string& path, const mesh& m);
 size_t check_faces(const std::string& path, const mesh& m, uint32_t max_face_size = UINT32_MAX);
+// Lines of 2 to max_line_size points whose sizes add up to the indices,
+// every index naming a vertex, and widths absent or one per vertex; returns
+// the points.
+size_t check_lines(const std::string& path, const mesh& m, uint32_t max_line_size = UINT32_MAX);
 
 // Where a file gives normals for some vertices only (OBJ "vn" on some faces,
 // glTF NORMAL on some primitives): the normal of each vertex without one
@@ -83,20 +93,30 @@ void complete_normals(mesh& m, const std::vector<bool>& given);
 
 // Writes binary little-endian PLY with float x,y,z, optional float nx,ny,nz,
 // uchar red,green,blue (sRGB-encoded), and faces as uchar-counted uint lists.
+// A mesh with lines: its colours float (linear, as read back), a float
+// `width` per vertex where it has widths, and the lines as the `strand`
+// element (uchar-counted uint vertex_indices; at most 255 points a line).
 // Atomic: writes a temporary file beside path, fsyncs, renames.
 void write_ply(const std::string& path, const mesh& m);
 
 // Writes OBJ: "v x y z r g b" (colours sRGB-encoded, 6 decimals) or "v x y
 // z", "vn" normals, and faces under a "g <name>" line per face group (faces
-// reordered so that each group is one run; file order within a group kept).
-// Face colours are not written. Atomic.
+// reordered so that each group is one run; file order within a group kept),
+// and lines as "l" lines after the faces. OBJ has no widths: they are not
+// written (the PLY and glTF writers keep them). Face colours are not
+// written. Atomic.
 void write_obj(const std::string& path, const mesh& m);
 
 // Writes glTF 2.0: binary (.glb) when binary, else text with the buffer
 // embedded as a data URI. One mesh and node per face group (one in all
 // without groups), named after it, each with one TRIANGLES primitive
 // (polygons fan-split) of its own vertices: POSITION, NORMAL, COLOR_0 (float
-// vec3, linear), uint32 indices. Face colours are not written. Atomic.
+// vec3, linear), uint32 indices. Lines: one more mesh and node, "strands",
+// with one LINES primitive of their own vertices (POSITION, COLOR_0 and the
+// float `_WIDTH` where the mesh has widths), each line's segments chained
+// (i, i+1, i+1, i+2, ...: read back as the same lines). glTF has no
+// primitive restart, so a LINE_STRIP would be one primitive per strand.
+// Face colours are not written. Atomic.
 void write_gltf(const std::string& path, const mesh& m, bool binary);
 
 // Picks the writer by extension (.ply, .obj, .glb, .gltf), case-insensitive;

@@ -82,8 +82,11 @@ void refuse_overwrite(const std::string& input, const std::string& output);
 mesh to_mesh(std::span<const face> faces, std::span<const vertex> vertices,
              std::span<const vec3f> normals);
 // A pruned object as a mesh whose face groups are its element types (types:
-// the file's, info().types), for writers that keep them (OBJ, glTF). Throws
-// error for an object with strands (the writers write no lines).
+// the file's, info().types), for writers that keep them (OBJ, glTF). An
+// object of strands becomes lines, one a kept strand through its own
+// vertices, with the pruned widths (and no groups); a B-spline's control
+// points are written as they are (the files have no basis: prepare it again
+// with --curve bspline).
 mesh to_mesh(const pruned_object& pruned, std::span<const element_type> types);
 
 }  // namespace sprune

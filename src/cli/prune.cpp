@@ -41,8 +41,6 @@ void add_prune(CLI::App& command) {
         validate(*params);
         refuse_overwrite(*input, *output);
         sprune_reader file(*input);
-        if (file.info().has_strands)
-            throw error(*input + ": has strands, and sprune prune writes meshes of polygons only");
         if (sun && !file.info().calibration)
             std::fprintf(stderr, "sprune: warning: %s has no calibration table: --sun-dir bakes nothing\n",
                          input->c_str());

@@ -193,8 +193,9 @@ public:
         } else {
             for (size_t m = 0; m < model_.meshes.size(); ++m) add_mesh(m, identity);
         }
-        if (out_.face_sizes.empty())
-            fail(path_, "no elements found: the glTF scene has no triangles");
+        if (out_.face_sizes.empty() && out_.line_sizes.empty())
+            fail(path_, "no elements found: the glTF scene has no triangles and no lines");
+        if (lines_have_widths_) out_.widths.resize(out_.positions.size(), 0.0f);
         // Normals where some primitives give them: the others' computed.
         if (std::find(normal_given_.begin(), normal_given_.end(), true) == normal_given_.end())
             out_.normals.clear();
@@ -252,12 +253,10 @@ private:
     void add_primitive(const tinygltf::Primitive& primitive, const mat4& world, uint32_t group,
                        const std::string& where) {
         const int mode = primitive.mode < 0 ? TINYGLTF_MODE_TRIANGLES : primitive.mode;
-        if (mode != TINYGLTF_MODE_TRIANGLES && mode != TINYGLTF_MODE_TRIANGLE_STRIP &&
-            mode != TINYGLTF_MODE_TRIANGLE_FAN) {
-            if (mode < 0 || mode > TINYGLTF_MODE_TRIANGLE_FAN)
-                fail(path_, where + "unknown mode " + std::to_string(mode));
-            return;  // points and lines: nothing to prune
-        }
+        if (mode < 0 || mode > TINYGLTF_MODE_TRIANGLE_FAN)
+            fail(path_, where + "unknown mode " + std::to_string(mode));
+        if (mode == TINYGLTF_MODE_POINTS || mode == TINYGLTF_MODE_LINE_LOOP) return;  // nothing to prune
+        const bool lines = mode == TINYGLTF_MODE_LINE || mode == TINYGLTF_MODE_LINE_STRIP;
         auto position = primitive.attributes.find("POSITION");
         if (position == primitive.attributes.end()) fail(path_, where + "has no POSITION");
         const accessor_values positions =
@@ -274,7 +273,7 @@ private:
             out_.positions.push_back(p);
         }
 
-        auto normal = primitive.attributes.find("NORMAL");
+        auto normal = lines ? primitive.attributes.end() : primitive.attributes.find("NORMAL");
         normal_given_.resize(base + vertex_count, normal != primitive.attributes.end());
         if (normal != primitive.attributes.end()) {
             const accessor_values normals = read_vertex_attribute(
@@ -336,6 +335,10 @@ private:
                 fail(path_, where + "index " + std::to_string(indices[k]) + " out of range (" +
                                 std::to_string(vertex_count) + " vertices)");
 
+        if (lines) {
+            add_lines(primitive, mode, indices, world, base, vertex_count, where);
+            return;
+        }
         // A mirroring transform (negative determinant) turns the winding
         // round (glTF 2.0, 3.7.4): swapping two corners keeps the faces
         // counter-clockwise about their normals.
@@ -370,6 +373,49 @@ private:
         } else {
             for (size_t k = 1; k + 1 < indices.size(); ++k)
                 add_triangle(indices[0], indices[k], indices[k + 1]);
+        }
+    }
+
+    // A LINE_STRIP primitive is one strand through its indices; a LINES
+    // primitive's segments (pairs of indices) are joined into one strand
+    // while each segment starts at the index where the one before it ended.
+    // Widths: the _WIDTH attribute (float scalar) times the node's scale (the
+    // cube root of its determinant), or none, where the whole scene must
+    // have none (prepare's --width then gives them).
+    void add_lines(const tinygltf::Primitive& primitive, int mode, const std::vector<uint32_t>& indices,
+                   const mat4& world, size_t base, size_t vertex_count, const std::string& where) {
+        auto width = primitive.attributes.find("_WIDTH");
+        const bool with_widths = width != primitive.attributes.end();
+        if (lines_seen_ && with_widths != lines_have_widths_)
+            fail(path_, where + (with_widths ? "has _WIDTH and an earlier line primitive has not"
+                                             : "has no _WIDTH and an earlier line primitive has"));
+        lines_seen_ = true;
+        lines_have_widths_ = with_widths;
+        if (with_widths) {
+            const accessor_values widths = read_vertex_attribute(
+                width->second, where + "_WIDTH", {TINYGLTF_COMPONENT_TYPE_FLOAT}, {1}, vertex_count);
+            const float scale = float(std::cbrt(std::fabs(determinant3(world))));
+            out_.widths.resize(base, 0.0f);
+            for (double w : widths.values) out_.widths.push_back(float(w) * scale);  // checked by prepare
+        }
+        auto add_point = [&](uint32_t index) { out_.line_indices.push_back(uint32_t(base + index)); };
+        if (mode == TINYGLTF_MODE_LINE_STRIP) {
+            if (indices.empty()) return;
+            for (uint32_t index : indices) add_point(index);
+            out_.line_sizes.push_back(uint32_t(indices.size()));
+            return;
+        }
+        if (indices.size() % 2 != 0)
+            fail(path_, where + std::to_string(indices.size()) + " indices for LINES, not a multiple of 2");
+        for (size_t k = 0; k < indices.size(); k += 2) {
+            if (k > 0 && indices[k] == indices[k - 1]) {  // continues the strand
+                add_point(indices[k + 1]);
+                ++out_.line_sizes.back();
+                continue;
+            }
+            add_point(indices[k]);
+            add_point(indices[k + 1]);
+            out_.line_sizes.push_back(2);
         }
     }
 
@@ -485,6 +531,7 @@ private:
     std::vector<bool> visited_;
     std::vector<bool> normal_given_;  // per vertex: whether its primitive has NORMAL
     bool any_color_ = false;
+    bool lines_seen_ = false, lines_have_widths_ = false;
 };
 
 // tinygltf 2.7 reads a GLB's BIN chunk as the chunk's length of bytes after
@@ -574,6 +621,7 @@ void write_gltf(const std::string& path, const mesh& m, bool binary) {
     check_vertex_arrays(path, m);
     check_face_groups(path, m);
     check_faces(path, m);
+    check_lines(path, m);
     const bool grouped = !m.face_groups.empty();
 
     const size_t group_count = grouped ? m.group_names.size() : 1;
@@ -644,37 +692,77 @@ void write_gltf(const std::string& path, const mesh& m, bool binary) {
         return add_accessor(view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3,
                             geometry.source_vertex.size());
     };
-
-    for (size_t g = 0; g < group_count; ++g) {
-        const group_geometry& geometry = groups[g];
-        if (geometry.indices.empty()) continue;
+    // A primitive of the geometry's positions (with their bounds), normals
+    // (where asked and the mesh has them), colours and indices.
+    auto make_primitive = [&](int mode, const group_geometry& geometry, bool with_normals) {
         tinygltf::Primitive primitive;
-        primitive.mode = TINYGLTF_MODE_TRIANGLES;
+        primitive.mode = mode;
         const int positions = add_vec3(m.positions, geometry);
         bounds3f box;
         for (uint32_t v : geometry.source_vertex) box.add(m.positions[v]);
         model.accessors[size_t(positions)].minValues = {box.lo.x, box.lo.y, box.lo.z};
         model.accessors[size_t(positions)].maxValues = {box.hi.x, box.hi.y, box.hi.z};
         primitive.attributes["POSITION"] = positions;
-        if (!m.normals.empty()) primitive.attributes["NORMAL"] = add_vec3(m.normals, geometry);
+        if (with_normals && !m.normals.empty()) primitive.attributes["NORMAL"] = add_vec3(m.normals, geometry);
         if (!m.colors.empty()) primitive.attributes["COLOR_0"] = add_vec3(m.colors, geometry);
         const size_t offset = data.size();
         append_values(data, geometry.indices.data(), geometry.indices.size());
         primitive.indices = add_accessor(
             add_view(offset, geometry.indices.size() * 4, TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER),
             TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR, geometry.indices.size());
-
+        return primitive;
+    };
+    // A mesh of the one primitive, and a node of it in the scene.
+    auto add_mesh_node = [&](const tinygltf::Primitive& primitive, const std::string& name) {
         tinygltf::Mesh out_mesh;
-        out_mesh.name = grouped ? m.group_names[g] : "sprune";
+        out_mesh.name = name;
         out_mesh.primitives.push_back(primitive);
         model.meshes.push_back(out_mesh);
         tinygltf::Node node;
-        node.name = out_mesh.name;
+        node.name = name;
         node.mesh = int(model.meshes.size() - 1);
         model.nodes.push_back(node);
         scene.nodes.push_back(int(model.nodes.size() - 1));
+    };
+
+    for (size_t g = 0; g < group_count; ++g) {
+        const group_geometry& geometry = groups[g];
+        if (geometry.indices.empty()) continue;
+        add_mesh_node(make_primitive(TINYGLTF_MODE_TRIANGLES, geometry, true), grouped ? m.group_names[g] : "sprune");
     }
-    if (model.meshes.empty()) fail(path, "cannot write: the mesh has no faces");
+    if (!m.line_sizes.empty()) {
+        // The lines' vertices, in their first use's order, and their chained segments.
+        group_geometry geometry;
+        std::fill(local_group.begin(), local_group.end(), UINT32_MAX);
+        for (size_t l = 0, point = 0; l < m.line_sizes.size(); ++l)
+            for (uint32_t k = 0, previous = 0; k < m.line_sizes[l]; ++k) {
+                const uint32_t v = m.line_indices[point++];
+                // A line starting where the one before ended gets a copy of
+                // that vertex, or the reader would join the two.
+                const bool joins = k == 0 && !geometry.indices.empty() && local_group[v] == 0 &&
+                                   geometry.indices.back() == local[v];
+                if (local_group[v] != 0 || joins) {
+                    local_group[v] = 0;
+                    local[v] = uint32_t(geometry.source_vertex.size());
+                    geometry.source_vertex.push_back(v);
+                }
+                if (k > 0) geometry.indices.insert(geometry.indices.end(), {previous, local[v]});
+                previous = local[v];
+            }
+        tinygltf::Primitive primitive = make_primitive(TINYGLTF_MODE_LINE, geometry, false);
+        if (!m.widths.empty()) {
+            std::vector<float> widths;
+            widths.reserve(geometry.source_vertex.size());
+            for (uint32_t v : geometry.source_vertex) widths.push_back(m.widths[v]);
+            const size_t offset = data.size();
+            append_values(data, widths.data(), widths.size());
+            primitive.attributes["_WIDTH"] =
+                add_accessor(add_view(offset, widths.size() * 4, TINYGLTF_TARGET_ARRAY_BUFFER),
+                             TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, widths.size());
+        }
+        add_mesh_node(primitive, "strands");
+    }
+    if (model.meshes.empty()) fail(path, "cannot write: the mesh has no faces and no lines");
     model.scenes.push_back(scene);
     model.defaultScene = 0;
 

@@ -51,6 +51,30 @@ void check_vertex_arrays(const std::string& path, const mesh& m) {
                     std::to_string(vertex_count) + " vertices");
 }
 
+size_t check_lines(const std::string& path, const mesh& m, uint32_t max_line_size) {
+    const size_t vertex_count = m.positions.size();
+    if (!m.widths.empty() && m.widths.size() != vertex_count)
+        throw error(path + ": cannot write: mesh has " + std::to_string(m.widths.size()) + " widths for " +
+                    std::to_string(vertex_count) + " vertices");
+    if (m.line_sizes.size() > UINT32_MAX) throw error(path + ": cannot write: too many lines for 32-bit counts");
+    size_t points = 0;
+    for (size_t l = 0; l < m.line_sizes.size(); ++l) {
+        if (m.line_sizes[l] < 2 || m.line_sizes[l] > max_line_size)
+            throw error(path + ": cannot write: line " + std::to_string(l) + " has " +
+                        std::to_string(m.line_sizes[l]) + " points (2 to " + std::to_string(max_line_size) +
+                        " allowed)");
+        points += m.line_sizes[l];
+    }
+    if (points != m.line_indices.size())
+        throw error(path + ": cannot write: line sizes add up to " + std::to_string(points) +
+                    " indices but the mesh has " + std::to_string(m.line_indices.size()));
+    for (uint32_t v : m.line_indices)
+        if (v >= vertex_count)
+            throw error(path + ": cannot write: line index " + std::to_string(v) + " out of range (" +
+                        std::to_string(vertex_count) + " vertices)");
+    return points;
+}
+
 void check_face_groups(const std::string& path, const mesh& m) {
     if (m.face_groups.empty()) return;
     if (m.face_groups.size() != m.face_sizes.size())

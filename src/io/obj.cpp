@@ -250,6 +250,7 @@ void write_obj(const std::string& path, const mesh& m) {
     check_vertex_arrays(path, m);
     check_face_groups(path, m);
     const size_t corners = check_faces(path, m);
+    const size_t points = check_lines(path, m);
     const bool grouped = !m.face_groups.empty();
 
     std::vector<size_t> first_corner(face_count);
@@ -259,7 +260,7 @@ void write_obj(const std::string& path, const mesh& m) {
     }
 
     std::string out = "# written by sprune: vertex colours sRGB-encoded\n";
-    out.reserve(vertex_count * (m.colors.empty() ? 40 : 70) + corners * 12);
+    out.reserve(vertex_count * (m.colors.empty() ? 40 : 70) + (corners + points) * 12);
     char line[256];
     for (size_t i = 0; i < vertex_count; ++i) {
         const vec3f p = m.positions[i];
@@ -299,6 +300,14 @@ void write_obj(const std::string& path, const mesh& m) {
             out += "g " + obj_group_name(m.group_names[g], g) + "\n";
             for (uint32_t f : members[g]) write_face(f);
         }
+    }
+    for (size_t l = 0, point = 0; l < m.line_sizes.size(); ++l) {  // strands; OBJ holds no widths
+        out.push_back('l');
+        for (uint32_t k = 0; k < m.line_sizes[l]; ++k) {
+            const int n = std::snprintf(line, sizeof line, " %u", m.line_indices[point++] + 1);
+            out.append(line, size_t(n));
+        }
+        out.push_back('\n');
     }
     write_text_file(path, out);
 }

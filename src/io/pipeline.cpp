@@ -180,8 +180,36 @@ mesh to_mesh(std::span<const face> faces, std::span<const vertex> vertices,
     return m;
 }
 
+namespace {
+// A pruned object of strands: each kept strand a line through its own
+// vertices (scaled and recoloured), with its scaled widths.
+mesh strands_mesh(const pruned_object& pruned) {
+    mesh m;
+    m.positions.resize(pruned.vertices.size());
+    m.colors.resize(pruned.vertices.size());
+    for (size_t i = 0; i < pruned.vertices.size(); ++i) {
+        m.positions[i] = pruned.vertices[i].position;
+        m.colors[i] = pruned.vertices[i].color;
+    }
+    m.widths = pruned.widths;
+    if (m.widths.size() != m.positions.size()) throw error("strand widths do not match the vertices");
+    const std::span<const element_record> elements = pruned.prefix.elements;
+    const uint32_t first = elements.empty() ? 0 : elements.front().first_vertex;
+    m.line_sizes.reserve(elements.size());
+    m.line_indices.reserve(m.positions.size());
+    for (const element_record& element : elements) {
+        if (!element.strand()) throw error("an object of strands and polygons cannot be written as a mesh");
+        if (element.first_vertex - first + uint64_t(element.vertex_count) > m.positions.size())
+            throw error("element vertices out of range");
+        m.line_sizes.push_back(element.vertex_count);
+        for (uint32_t k = 0; k < element.vertex_count; ++k) m.line_indices.push_back(element.first_vertex - first + k);
+    }
+    return m;
+}
+}  // namespace
+
 mesh to_mesh(const pruned_object& pruned, std::span<const element_type> types) {
-    if (!pruned.widths.empty()) throw error("strands cannot be written as a mesh");
+    if (!pruned.widths.empty()) return strands_mesh(pruned);
     mesh m = to_mesh(pruned.prefix.faces, pruned.vertices, pruned.normals);
     for (const element_type& type : types) m.group_names.push_back(type.name);
     m.face_groups.resize(m.face_count());
