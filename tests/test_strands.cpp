@@ -1,5 +1,6 @@
 // Strands as elements: their checks and measures, the .sprune file's widths
-// section, pruning's widening, and OBJ "l" lines through prepare.
+// section, pruning's widening, OBJ "l" lines through prepare, and the grass
+// field's blades as strands.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -7,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "sprune/field.h"
 #include "sprune/file.h"
 #include "sprune/mesh.h"
 #include "sprune/pipeline.h"
@@ -240,4 +242,33 @@ TEST(StrandPly, StrandElementWithWidths) {
     } catch (const error& e) {
         EXPECT_EQ(std::string(e.what()), path + ": no elements found: the file has no faces and no strands");
     }
+}
+
+TEST(StrandField, TheSameBladesAsStrands) {
+    field_params params;
+    params.blades = 500;
+    params.length = 5;
+    const mesh polygons = generate_field(params);
+    const strand_input strands = generate_field_strands(params);
+    ASSERT_EQ(strands.sizes, std::vector<uint32_t>(500, 3));
+    ASSERT_EQ(strands.positions.size(), 1500u);
+    for (size_t i = 0; i < 500; ++i) {
+        const vec3f* blade = &polygons.positions[5 * i];
+        const vec3f root = (blade[0] + blade[1]) * 0.5f, middle = (blade[2] + blade[3]) * 0.5f;
+        EXPECT_LT(length(strands.positions[3 * i] - root), 1e-5f) << i;
+        EXPECT_LT(length(strands.positions[3 * i + 1] - middle), 1e-5f) << i;
+        EXPECT_EQ(length(strands.positions[3 * i + 2] - blade[4]), 0) << i;
+        EXPECT_EQ(strands.colors[3 * i].x, polygons.colors[5 * i].x) << i;  // the same green at the root
+        EXPECT_GT(strands.widths[3 * i], strands.widths[3 * i + 1]);
+        EXPECT_GT(strands.widths[3 * i + 2], 0);
+    }
+    prepare_params prepare;
+    prepare.strand_type = "grass";
+    const element_set set = prepare_strands(strands, prepare);
+    EXPECT_EQ(set.elements.size(), 500u);
+    EXPECT_TRUE(set.elements[0].strand());
+    // About the polygon blades' area: the strand's widths follow the blade's.
+    prepare.mode = scale_mode::width;
+    const double polygon_area = total_area(prepare_elements(polygons, prepare).types);
+    EXPECT_NEAR(total_area(set.types) / polygon_area, 1.0, 0.03);
 }

@@ -5,6 +5,7 @@
 #include <cstdint>
 
 #include "sprune/mesh.h"
+#include "sprune/strands.h"
 
 namespace sprune {
 
@@ -24,5 +25,11 @@ struct field_params {
 // ground itself is not emitted. Deterministic for a seed. Throws error for
 // a count of 0 or over 200,000,000, or a size that is not a positive number.
 mesh generate_field(const field_params& params);
+
+// The same field's blades (the same seed, the same blades) as strands
+// (`generate field --curves`): each a polyline of 3 points, the polygon
+// blade's root, middle and tip, of widths 1, 0.8 and 0.05 times its base
+// width (about its area), a colour per point, darker at the root.
+strand_input generate_field_strands(const field_params& params);
 
 }  // namespace sprune

@@ -19,17 +19,22 @@ void add_generate_field(CLI::App& generate) {
     field->add_option("--length", params->length, "metres along +y from y = 0")->capture_default_str();
     field->add_option("--seed", params->seed, "random seed (of the blades and of the order)")
         ->capture_default_str();
-    field->callback([params, output] {
+    auto curves = std::make_shared<bool>(false);
+    field->add_flag("--curves", *curves, "blades as strands (polylines of 3 points with widths), not polygons");
+    field->callback([params, output, curves] {
         auto start = std::chrono::steady_clock::now();
         prepare_params prepare;
         prepare.seed = params->seed;
         prepare.type = "grass";
+        prepare.strand_type = "grass";
         prepare.mode = scale_mode::width;  // blades are thinned, not shortened
-        element_set set = prepare_elements(generate_field(*params), prepare);
+        element_set set = *curves ? prepare_strands(generate_field_strands(*params), prepare)
+                                  : prepare_elements(generate_field(*params), prepare);
         write_sprune(*output, set, {prepare.order, prepare.seed});
         double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-        std::printf("wrote %s: %zu blades, %zu vertices, %g x %g m, in %.2f s\n", output->c_str(),
-                    set.elements.size(), set.vertices.size(), params->width, params->length, seconds);
+        std::printf("wrote %s: %zu blades%s, %zu vertices, %g x %g m, in %.2f s\n", output->c_str(),
+                    set.elements.size(), *curves ? " as strands" : "", set.vertices.size(), params->width,
+                    params->length, seconds);
     });
 }
 
