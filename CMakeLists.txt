@@ -228,6 +228,16 @@ if(SPRUNE_TESTS)
   add_test(NAME blender_cycles_export
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/blender/run.sh check_cycles.py $<TARGET_FILE:sprune_cli> --goal)
   set_tests_properties(blender_cycles_export PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 400)
+  # A fur ball of 20,000 strands pruned to u = 0.1, written as strands
+  # (PLY), made curves in Blender and rendered in Cycles beside the
+  # unpruned ball (tests/blender/check_strands.py, about 10 s): the setup
+  # and the goal (mean error <= 0.03, detail contrast in [0.8, 1.25]) on
+  # the test's view, where it measured 0.0047 and 1.072; two other views
+  # and 100,000 strands miss the mean error goal (0.049-0.169):
+  # docs/meshes.md, "Strands in Cycles".
+  add_test(NAME blender_strands_export
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tests/blender/run.sh check_strands.py $<TARGET_FILE:sprune_cli> --goal)
+  set_tests_properties(blender_strands_export PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 200)
   if(SPRUNE_PYTHON)
     # The Blender add-on (src/blender; tests/blender/check_addon.py): the
     # Sapling tree pruned by it at render time to u = 0.1 in Cycles against

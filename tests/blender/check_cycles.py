@@ -92,7 +92,6 @@ def prune(prepared, out, *flags):
 
 
 def main():
-    global SPRUNE, BLENDER
     ap = argparse.ArgumentParser(usage=__doc__)
     ap.add_argument("sprune")
     ap.add_argument("--goal", action="store_true")
@@ -100,17 +99,26 @@ def main():
     ap.add_argument("--view", action="append", default=[])
     ap.add_argument("--work")
     a = ap.parse_args()
+    return run_checks(a, TEST_VIEW, measure, "cycles")
+
+
+def run_checks(a, test_view, measure, name):
+    """The Blender checks' main: sprune (a.sprune) and blender found (77
+    without blender), the views test_view and a.view parsed, measure(views,
+    a, path) run in a.work or a temporary folder (removed after), and the
+    exit code the checks give."""
+    global SPRUNE, BLENDER
     SPRUNE = os.path.abspath(a.sprune)
     BLENDER = shutil.which("blender")
     if BLENDER is None:
         print("blender is not installed: skipped")
         return 77
-    views = [[float(x) for x in v.split(",")] for v in [TEST_VIEW] + a.view]
+    views = [[float(x) for x in v.split(",")] for v in [test_view] + a.view]
     if any(len(v) != 5 for v in views):
-        raise SystemExit("check_cycles: --view takes ELEV,AZIM,SX,SY,SZ")
-    work = a.work or tempfile.mkdtemp(prefix="sprune-cycles-")
+        raise SystemExit("check_%s: --view takes ELEV,AZIM,SX,SY,SZ" % name)
+    work = a.work or tempfile.mkdtemp(prefix="sprune-%s-" % name)
     os.makedirs(work, exist_ok=True)
-    path = lambda name: os.path.join(work, name)
+    path = lambda file: os.path.join(work, file)
     try:
         measure(views, a, path)
     finally:

@@ -1,4 +1,7 @@
-# Run inside Blender: renders PLY meshes in Cycles for check_cycles.py, each
+# Run inside Blender: renders PLY meshes in Cycles for check_cycles.py and
+# check_strands.py (a PLY of sprune's strand element becomes curves of
+# radius width / 2, drawn as Cycles' round hair curves, its colours the
+# albedo), each
 # mesh alone with the same camera, sun, sky and samples, to linear RGBA
 # OpenEXR (transparent film: alpha is the coverage, the colour the hits over
 # black, as `sprune compare` reads them).
@@ -70,8 +73,120 @@ if "addon" in job:
     from sprune_blender import render as addon
     scene.sprune_cache_dir = job["addon"]["cache"]
 
+def read_strand_ply(path):
+    """sprune's strand PLY (binary little-endian, as `sprune prune` writes it:
+    docs/meshes.md): the points, their linear colours and widths, and each
+    strand's point count."""
+    with open(path, "rb") as f:
+        data = f.read()
+    end = data.index(b"end_header\n") + len(b"end_header\n")
+    header = data[:end].decode("ascii").splitlines()
+    if "format binary_little_endian 1.0" not in header:
+        raise SystemExit("render_cycles.py: %s: not binary little-endian" % path)
+    types = {"float": "<f4", "uchar": "u1", "uint": "<u4", "int": "<i4"}
+    fields, counts, element = [], {}, None
+    for line in header:
+        words = line.split()
+        if words[0] == "element":
+            element = words[1]
+            counts[element] = int(words[2])
+        elif words[0] == "property" and element == "vertex":
+            fields.append((words[2], types[words[1]]))
+    vertices = numpy.frombuffer(data, dtype=numpy.dtype(fields), count=counts["vertex"], offset=end)
+    at = end + vertices.nbytes
+    sizes = []
+    for _ in range(counts.get("strand", 0)):  # uchar count, then that many uint indices
+        n = data[at]
+        sizes.append(n)
+        at += 1 + 4 * n
+    if not sizes or any(w not in vertices.dtype.names for w in ("width", "red")):
+        raise SystemExit("render_cycles.py: %s has no strands with widths and colours" % path)
+    points = numpy.stack([vertices[c] for c in ("x", "y", "z")], axis=1)
+    colours = numpy.stack([vertices[c] for c in ("red", "green", "blue")], axis=1)
+    return points, colours, numpy.asarray(vertices["width"]), sizes
+
+
+strand_material = bpy.data.materials.new("strand albedo")
+strand_material.use_nodes = True
+strand_nodes = strand_material.node_tree.nodes
+strand_nodes.clear()
+strand_colour = strand_nodes.new("ShaderNodeAttribute")
+strand_colour.attribute_name = "Col"
+strand_diffuse = strand_nodes.new("ShaderNodeBsdfDiffuse")
+strand_output = strand_nodes.new("ShaderNodeOutputMaterial")
+if "albedo" in job:
+    strand_diffuse.inputs["Color"].default_value = (*job["albedo"], 1)
+else:
+    strand_material.node_tree.links.new(strand_colour.outputs["Color"], strand_diffuse.inputs["Color"])
+strand_material.node_tree.links.new(strand_diffuse.outputs["BSDF"], strand_output.inputs["Surface"])
+
+
+def strands_to_curves(source):
+    """A geometry-nodes tree for a hair curves object: the mesh object
+    source's loose edges (one chain a strand) as curves whose radius is its
+    points' `radius` attribute, in the strand material. Cycles draws a
+    curves object as its hair curves (a mesh object's curves it would not
+    draw)."""
+    tree = bpy.data.node_groups.new("strands", "GeometryNodeTree")
+    tree.inputs.new("NodeSocketGeometry", "Geometry")
+    tree.outputs.new("NodeSocketGeometry", "Geometry")
+    nodes, links = tree.nodes, tree.links
+    nodes.new("NodeGroupInput")
+    sink = nodes.new("NodeGroupOutput")
+    info = nodes.new("GeometryNodeObjectInfo")
+    info.inputs["Object"].default_value = source
+    info.transform_space = "ORIGINAL"
+    to_curve = nodes.new("GeometryNodeMeshToCurve")
+    radius = nodes.new("GeometryNodeSetCurveRadius")
+    named = nodes.new("GeometryNodeInputNamedAttribute")
+    named.data_type = "FLOAT"
+    named.inputs["Name"].default_value = "radius"
+    material = nodes.new("GeometryNodeSetMaterial")
+    material.inputs["Material"].default_value = strand_material
+    links.new(info.outputs["Geometry"], to_curve.inputs["Mesh"])
+    links.new(to_curve.outputs["Curve"], radius.inputs["Curve"])
+    links.new(named.outputs["Attribute"], radius.inputs["Radius"])
+    links.new(radius.outputs["Curve"], material.inputs["Geometry"])
+    links.new(material.outputs["Geometry"], sink.inputs[0])
+    return tree
+
+
+def load_strands(name, path):
+    """A strand PLY as Blender curves: each strand a poly curve through its
+    points, radius width / 2 at each, its colour the point attribute Col.
+    Returns the curves object (the mesh of edges it is made from is hidden)."""
+    points, colours, widths, sizes = read_strand_ply(path)
+    edges = []
+    at = 0
+    for n in sizes:  # the writer gives each strand its own run of vertices
+        edges.extend((at + k, at + k + 1) for k in range(n - 1))
+        at += n
+    data = bpy.data.meshes.new(name + " edges")
+    data.vertices.add(len(points))
+    data.vertices.foreach_set("co", points.astype(numpy.float32).ravel())
+    data.edges.add(len(edges))
+    data.edges.foreach_set("vertices", numpy.asarray(edges, dtype=numpy.int32).ravel())
+    data.attributes.new("radius", "FLOAT", "POINT").data.foreach_set("value", (widths / 2).astype(numpy.float32))
+    rgba = numpy.concatenate([colours, numpy.ones((len(colours), 1))], axis=1).astype(numpy.float32)
+    data.attributes.new("Col", "FLOAT_COLOR", "POINT").data.foreach_set("color", rgba.ravel())
+    data.update()
+    source = bpy.data.objects.new(name + " edges", data)
+    scene.collection.objects.link(source)
+    source.hide_render = True
+    curves = bpy.data.hair_curves.new(name)
+    curves.materials.append(strand_material)
+    obj = bpy.data.objects.new(name, curves)
+    scene.collection.objects.link(obj)
+    obj.modifiers.new("strands", "NODES").node_group = strands_to_curves(source)
+    return obj
+
+
 meshes = {}
 for name, path in job["meshes"].items():
+    with open(path, "rb") as f:
+        if b"\nelement strand " in f.read(4096):
+            meshes[name] = load_strands(name, path)
+            continue
     before = set(bpy.data.objects)
     bpy.ops.import_mesh.ply(filepath=path)
     (obj,) = set(bpy.data.objects) - before
@@ -113,6 +228,7 @@ scene.cycles.max_bounces = 0
 scene.cycles.pixel_filter_type = "BOX"
 scene.cycles.filter_width = 1.0
 scene.cycles.use_animated_seed = False
+scene.cycles_curves.shape = "THICK"  # strands as round 3D curves
 scene.render.film_transparent = True
 scene.render.resolution_x = scene.render.resolution_y = job["size"]
 scene.render.resolution_percentage = 100
