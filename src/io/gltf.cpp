@@ -398,6 +398,8 @@ private:
             out_.widths.resize(base, 0.0f);
             for (double w : widths.values) out_.widths.push_back(float(w) * scale);  // checked by prepare
         }
+        if (out_.line_indices.size() + indices.size() > UINT32_MAX)
+            fail(path_, where + "makes more than 2^32 - 1 line points in all");
         auto add_point = [&](uint32_t index) { out_.line_indices.push_back(uint32_t(base + index)); };
         if (mode == TINYGLTF_MODE_LINE_STRIP) {
             if (indices.empty()) return;
