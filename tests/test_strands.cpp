@@ -207,6 +207,12 @@ TEST(StrandObj, LinesPreparedAsStrands) {
     EXPECT_NEAR(total_area(set.types), 0.01 * (1 + std::sqrt(1.01) + 1), 1e-6);
     for (float w : set.widths) EXPECT_EQ(w, 0.01f);
 
+    // One "l a b" line an edge, as Blender writes a strand: joined back.
+    write_file(path, "v 0 0 0\nv 0 0 1\nv 0 0 2\nv 1 0 0\nv 1 0 1\nl 1 2\nl 2 3\nl 4 5\nl 1 4\n");
+    const mesh edges = read_obj(path);
+    EXPECT_EQ(edges.line_sizes, (std::vector<uint32_t>{3, 2, 2}));
+    EXPECT_EQ(edges.line_indices, (std::vector<uint32_t>{0, 1, 2, 3, 4, 0, 3}));
+
     write_file(path, "v 0 0 0\nv 0 0 1\nl 1 2\nl 2\n");
     try {
         prepare_elements(read_obj(path), params);

@@ -46,6 +46,9 @@ struct mesh {
 // truncation, NaN or infinite coordinates, indices out of range, counts
 // larger than the file could hold (refused before allocating).
 mesh read_ply(const std::string& path);
+// read_obj: an "l" line of 2 or more points that starts at the vertex where
+// the line before it ended continues that line (Blender writes a strand as
+// one "l a b" line an edge).
 mesh read_obj(const std::string& path);
 // glTF 2.0, text (.gltf, buffers embedded or beside it) or binary (.glb,
 // told apart by its magic, not its name). The default scene's nodes (every
@@ -102,8 +105,11 @@ void write_ply(const std::string& path, const mesh& m);
 // Writes OBJ: "v x y z r g b" (colours sRGB-encoded, 6 decimals) or "v x y
 // z", "vn" normals, and faces under a "g <name>" line per face group (faces
 // reordered so that each group is one run; file order within a group kept),
-// and lines as "l" lines after the faces. OBJ has no widths: they are not
-// written (the PLY and glTF writers keep them). Face colours are not
+// and lines after the faces, one "l a b" line a segment, in order (as
+// Blender writes them, and the only lines its importer reads whole; read_obj
+// joins them back, so a line must not start at the vertex where the line
+// before it ended). OBJ has no widths: they are not written (the PLY and
+// glTF writers keep them). Face colours are not
 // written. Atomic.
 void write_obj(const std::string& path, const mesh& m);
 

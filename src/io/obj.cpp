@@ -157,6 +157,7 @@ mesh read_obj(const std::string& path) {
     size_t face_number = 0;
     const bool named = std::any_of(shapes.begin(), shapes.end(),
                                    [](const tinyobj::shape_t& s) { return !s.name.empty(); });
+    size_t line_number = 0;  // "l" lines read, for messages
     for (const tinyobj::shape_t& shape : shapes) {
         const tinyobj::mesh_t& shape_mesh = shape.mesh;
         uint32_t group = 0;
@@ -166,19 +167,28 @@ mesh read_obj(const std::string& path) {
             group = uint32_t(it - result.group_names.begin());
             if (it == result.group_names.end()) result.group_names.push_back(name);
         }
+        // A line of 2 or more points that starts at the vertex where the
+        // line before it ended continues it: Blender writes a strand as one
+        // "l a b" line an edge, in order.
         const tinyobj::lines_t& lines = shape.lines;
         for (size_t l = 0, k = 0; l < lines.num_line_vertices.size(); ++l) {
+            ++line_number;
             const size_t points = size_t(std::max(0, lines.num_line_vertices[l]));
-            if (k + points > lines.indices.size()) fail(path, "line " + std::to_string(result.line_count() + 1) + " is cut short");
+            if (k + points > lines.indices.size()) fail(path, "line " + std::to_string(line_number) + " is cut short");
+            const bool continues = points >= 2 && !result.line_indices.empty() && result.line_sizes.back() >= 2 &&
+                                   lines.indices[k].vertex_index == int(result.line_indices.back());
             for (size_t p = 0; p < points; ++p, ++k) {
                 const int v = lines.indices[k].vertex_index;
                 if (v < 0 || static_cast<size_t>(v) >= vertex_count)
-                    fail(path, "line " + std::to_string(result.line_count() + 1) +
+                    fail(path, "line " + std::to_string(line_number) +
                                    " references a vertex that does not exist (" + std::to_string(vertex_count) +
                                    " vertices)");
-                result.line_indices.push_back(uint32_t(v));
+                if (!(continues && p == 0)) result.line_indices.push_back(uint32_t(v));
             }
-            result.line_sizes.push_back(uint32_t(points));
+            if (continues)
+                result.line_sizes.back() += uint32_t(points - 1);
+            else
+                result.line_sizes.push_back(uint32_t(points));
         }
         size_t corner = 0;
         for (size_t f = 0; f < shape_mesh.num_face_vertices.size(); ++f, ++face_number) {
@@ -301,14 +311,15 @@ void write_obj(const std::string& path, const mesh& m) {
             for (uint32_t f : members[g]) write_face(f);
         }
     }
-    for (size_t l = 0, point = 0; l < m.line_sizes.size(); ++l) {  // strands; OBJ holds no widths
-        out.push_back('l');
-        for (uint32_t k = 0; k < m.line_sizes[l]; ++k) {
-            const int n = std::snprintf(line, sizeof line, " %u", m.line_indices[point++] + 1);
+    // Strands, one "l a b" line a segment, in order, as Blender writes and
+    // reads them (its importer keeps only a longer line's first segment);
+    // the reader joins them back. OBJ holds no widths.
+    for (size_t l = 0, point = 0; l < m.line_sizes.size(); ++l, ++point)
+        for (uint32_t k = 0; k + 1 < m.line_sizes[l]; ++k, ++point) {
+            const int n = std::snprintf(line, sizeof line, "l %u %u\n", m.line_indices[point] + 1,
+                                        m.line_indices[point + 1] + 1);
             out.append(line, size_t(n));
         }
-        out.push_back('\n');
-    }
     write_text_file(path, out);
 }
 
