@@ -146,14 +146,16 @@ scale are computed copies.)");
         .def(
             "write_ply",
             [](pruned_result& r, const std::filesystem::path& path) {
-                refuse_overwrite(r.file.cast<open_file&>().reader->path(), path.string());
+                const sprune_reader& reader = *r.file.cast<open_file&>().reader;
+                refuse_overwrite(reader.path(), path.string());
                 const pruned_object& p = r.pruned;
                 py::gil_scoped_release unlocked;
-                write_ply(path.string(), to_mesh(p.prefix.faces, p.vertices, p.normals));
+                write_ply(path.string(), to_mesh(p, reader.info().types));
             },
             py::arg("path"),
-            "Writes the result as `sprune prune -o path` does: binary PLY, sRGB 8-bit colours, "
-            "atomically. Refuses to write over the .sprune file.");
+            "Writes the result as `sprune prune -o path` does: binary PLY, sRGB 8-bit colours "
+            "(strands: the strand element, float colours and widths), atomically. Refuses to "
+            "write over the .sprune file.");
 
     file.def(
         "prune",

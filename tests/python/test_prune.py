@@ -160,3 +160,13 @@ def test_math():
     for bad in (256, -1, [3, 300]):  # refused, not wrapped to a valid code
         with pytest.raises(sprune.Error, match="outside"):
             sprune.srgb8_to_linear(bad)
+
+
+def test_write_ply_writes_strands_as_the_command_line_does(tmp_path):
+    fur = tmp_path / "fur.sprune"
+    run_cli("generate", "fur", "--strands", "300", "-o", fur)
+    run_cli("prune", fur, "--u", "0.4", "-o", tmp_path / "cli.ply")
+    sprune.open(fur).prune(u=0.4).write_ply(tmp_path / "module.ply")
+    written = (tmp_path / "module.ply").read_bytes()
+    assert b"element strand " in written and b"property float width" in written
+    assert written == (tmp_path / "cli.ply").read_bytes()
