@@ -1,5 +1,6 @@
 // Strands as elements: their checks and measures, the .sprune file's widths
-// section, pruning's widening, and OBJ "l" lines through prepare.
+// section, pruning's widening, OBJ "l" lines through prepare, and the grass
+// field's blades as strands.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -7,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "sprune/field.h"
 #include "sprune/file.h"
 #include "sprune/mesh.h"
 #include "sprune/pipeline.h"
@@ -205,6 +207,12 @@ TEST(StrandObj, LinesPreparedAsStrands) {
     EXPECT_NEAR(total_area(set.types), 0.01 * (1 + std::sqrt(1.01) + 1), 1e-6);
     for (float w : set.widths) EXPECT_EQ(w, 0.01f);
 
+    // One "l a b" line an edge, as Blender writes a strand: joined back.
+    write_file(path, "v 0 0 0\nv 0 0 1\nv 0 0 2\nv 1 0 0\nv 1 0 1\nl 1 2\nl 2 3\nl 4 5\nl 1 4\n");
+    const mesh edges = read_obj(path);
+    EXPECT_EQ(edges.line_sizes, (std::vector<uint32_t>{3, 2, 2}));
+    EXPECT_EQ(edges.line_indices, (std::vector<uint32_t>{0, 1, 2, 3, 4, 0, 3}));
+
     write_file(path, "v 0 0 0\nv 0 0 1\nl 1 2\nl 2\n");
     try {
         prepare_elements(read_obj(path), params);
@@ -240,4 +248,33 @@ TEST(StrandPly, StrandElementWithWidths) {
     } catch (const error& e) {
         EXPECT_EQ(std::string(e.what()), path + ": no elements found: the file has no faces and no strands");
     }
+}
+
+TEST(StrandField, TheSameBladesAsStrands) {
+    field_params params;
+    params.blades = 500;
+    params.length = 5;
+    const mesh polygons = generate_field(params);
+    const strand_input strands = generate_field_strands(params);
+    ASSERT_EQ(strands.sizes, std::vector<uint32_t>(500, 3));
+    ASSERT_EQ(strands.positions.size(), 1500u);
+    for (size_t i = 0; i < 500; ++i) {
+        const vec3f* blade = &polygons.positions[5 * i];
+        const vec3f root = (blade[0] + blade[1]) * 0.5f, middle = (blade[2] + blade[3]) * 0.5f;
+        EXPECT_LT(length(strands.positions[3 * i] - root), 1e-5f) << i;
+        EXPECT_LT(length(strands.positions[3 * i + 1] - middle), 1e-5f) << i;
+        EXPECT_EQ(length(strands.positions[3 * i + 2] - blade[4]), 0) << i;
+        EXPECT_EQ(strands.colors[3 * i].x, polygons.colors[5 * i].x) << i;  // the same green at the root
+        EXPECT_GT(strands.widths[3 * i], strands.widths[3 * i + 1]);
+        EXPECT_GT(strands.widths[3 * i + 2], 0);
+    }
+    prepare_params prepare;
+    prepare.strand_type = "grass";
+    const element_set set = prepare_strands(strands, prepare);
+    EXPECT_EQ(set.elements.size(), 500u);
+    EXPECT_TRUE(set.elements[0].strand());
+    // About the polygon blades' area: the strand's widths follow the blade's.
+    prepare.mode = scale_mode::width;
+    const double polygon_area = total_area(prepare_elements(polygons, prepare).types);
+    EXPECT_NEAR(total_area(set.types) / polygon_area, 1.0, 0.03);
 }
