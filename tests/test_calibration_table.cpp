@@ -198,7 +198,15 @@ TEST(CalibrationTable, AlphaForDetailReachesTheTarget) {
 // (those arrays in 32 bits) is read as before.
 TEST(CalibrationTable, TableVersionsOneTwoAndThree) {
     calibration_table t = level_table();
+    // Detail values bfloat16 cannot hold exactly, each array its own.
+    for (size_t i = 0; i < t.detail.size(); ++i) {
+        t.detail[i] = 0.001f * (1 + 0.37f * float(i));
+        t.detail_flat[i] = 0.0003f * (1 + 0.53f * float(i));
+        t.detail_colour[i] = 0.0007f * (1 + 0.29f * float(i));
+    }
+    const calibration_table measured = t;
     sprune::round_to_stored_precision(t);
+    EXPECT_NE(t.detail, measured.detail) << "the test's values are not all bfloat16 values";
     const std::vector<uint8_t> v3 = sprune::serialize(t);
     auto version_of = [](const std::vector<uint8_t>& bytes) {
         uint32_t version = 0;
@@ -225,7 +233,15 @@ TEST(CalibrationTable, TableVersionsOneTwoAndThree) {
     EXPECT_EQ(v2.size(), v1.size() + 3 * 4 * t.detail.size());
     const calibration_table read2 = sprune::parse_calibration(v2, "x");
     EXPECT_EQ(read2.k, t.k);
+    EXPECT_EQ(read2.detail, t.detail);
+    EXPECT_EQ(read2.detail_flat, t.detail_flat);
     EXPECT_EQ(read2.detail_colour, t.detail_colour);
+    // Version 3 gives back the rounded values, each array in its place.
+    const calibration_table read3 = sprune::parse_calibration(v3, "x");
+    EXPECT_EQ(read3.detail, t.detail);
+    EXPECT_EQ(read3.detail_flat, t.detail_flat);
+    EXPECT_EQ(read3.detail_colour, t.detail_colour);
+    EXPECT_EQ(sprune::serialize(sprune::parse_calibration(sprune::serialize(measured), "x")), v3);
     EXPECT_EQ(sprune::serialize(read2), v3);
     EXPECT_THROW(sprune::serialize(old, 3), sprune::error);
     EXPECT_THROW(sprune::serialize(t, 4), sprune::error);
@@ -243,15 +259,22 @@ TEST(CalibrationTable, TableVersionsOneTwoAndThree) {
 // stays as it is.
 TEST(CalibrationTable, SixteenBitValuesRoundToNearest) {
     calibration_table t = level_table();
-    const std::vector<float> exact = {1.0f, 1.0f + 0x1.0p-8f, 1.0f + 0x1.8p-8f, 1.0f + 0x1.0p-9f, 3.0e-7f, 255.7f, 0.0f};
-    // 1 + 2^-8 is a tie: to even (1); 1 + 1.5 * 2^-8 rounds up to 1 + 2^-7.
-    const std::vector<float> want = {1.0f, 1.0f, 1.0f + 0x1.0p-7f, 1.0f, -1, -1, 0.0f};
+    const std::vector<float> exact = {1.0f,    1.0f + 0x1.0p-8f, 1.0f + 3 * 0x1.0p-8f, 1.0f + 0x1.8p-8f, 1.0f + 0x1.0p-9f,
+                                      3.0e-7f, 255.7f,           0.0f,                 3.4e38f};
+    // Ties to even: 1 + 2^-8 (between 1 and 1 + 2^-7) to 1, 1 + 3 * 2^-8
+    // (between 1 + 2^-7 and 1 + 2^-6) to 1 + 2^-6; 1 + 1.5 * 2^-8 is nearer
+    // 1 + 2^-7. A value past bfloat16's largest finite one becomes it.
+    const std::vector<float> want = {1.0f, 1.0f, 1.0f + 0x1.0p-6f, 1.0f + 0x1.0p-7f, 1.0f, -1, -1, 0.0f, 0x1.fep127f};
     for (size_t i = 0; i < exact.size(); ++i) t.k[i] = exact[i];
     calibration_table rounded = t;
     sprune::round_to_stored_precision(rounded);
     for (size_t i = 0; i < exact.size(); ++i) {
-        if (want[i] >= 0) EXPECT_EQ(rounded.k[i], want[i]) << exact[i];
-        EXPECT_LE(std::fabs(rounded.k[i] - exact[i]), 0x1.0p-8f * exact[i]) << exact[i];
+        if (want[i] >= 0) {
+            EXPECT_EQ(rounded.k[i], want[i]) << exact[i];
+        }
+        if (exact[i] < 0x1.fep127f) {
+            EXPECT_LE(std::fabs(rounded.k[i] - exact[i]), 0x1.0p-8f * exact[i]) << exact[i];
+        }
     }
     EXPECT_EQ(rounded.coverage, t.coverage) << "32-bit arrays are not rounded";
     calibration_table twice = rounded;
@@ -273,6 +296,12 @@ TEST(CalibrationTable, BytesRoundTripAndDamageIsRefused) {
     std::vector<uint8_t> magic = bytes;
     magic[0] ^= 1;
     EXPECT_THROW(sprune::parse_calibration(magic, "x"), sprune::error);
+    // The largest grid the reader takes, its arrays' bytes missing (about
+    // 17 GB of them): refused as truncated, before anything is allocated.
+    std::vector<uint8_t> huge(bytes.begin(), bytes.begin() + 8);
+    for (uint32_t v : {3u, 64u, 256u, 32u, 1024u, 0u}) huge.insert(huge.end(), (uint8_t*)&v, (uint8_t*)&v + 4);
+    huge.resize(huge.size() + 4 * (64 + 3 * 256 + 32), 0);
+    EXPECT_THROW(sprune::parse_calibration(huge, "x"), sprune::error);
     calibration_table negative = t;
     negative.area_factor[3] = -1;
     EXPECT_THROW(sprune::serialize(negative), sprune::error);

@@ -16,8 +16,8 @@ constexpr char table_magic[8] = {'S', 'P', 'R', 'C', 'A', 'L', 'I', 'B'};
 // Version 2 adds the three detail arrays; version 3 stores the five
 // per-footprint arrays in 16 bits. Versions 1 (no detail) and 2 are read.
 constexpr uint32_t table_version = 3;
-// Bounds on the grid: far above what calibrate writes, low enough that a
-// crafted count cannot ask for a huge allocation before the size check.
+// Bounds on the grid: far above what calibrate writes (the arrays' bytes
+// are checked to be there before they are allocated).
 constexpr uint32_t max_levels = 64, max_directions = 256, max_footprints = 32, max_types = 1024;
 
 constexpr int array_count = 10;
@@ -35,11 +35,15 @@ bool is_half(int array, uint32_t version) {
     return version >= 3 && (array == 2 || array == 6 || array == 7 || array == 8 || array == 9);
 }
 
-// The nearest bfloat16, ties to even (finite values: calibrate's are
-// finite and far from float's largest).
+// The nearest bfloat16, ties to even; a finite value beyond bfloat16's
+// largest becomes that largest (not infinity, which a reader refuses), and
+// a NaN stays a NaN (which validate refuses before anything is written).
 uint16_t to_half(float v) {
     uint32_t bits;
     std::memcpy(&bits, &v, 4);
+    const uint32_t sign = bits & 0x80000000u, magnitude = bits & 0x7fffffffu;
+    if (magnitude > 0x7f800000u) return uint16_t(sign >> 16 | 0x7fc0);
+    if (magnitude >= 0x7f7f8000u && magnitude < 0x7f800000u) return uint16_t(sign >> 16 | 0x7f7f);
     bits += 0x7fff + ((bits >> 16) & 1);
     return uint16_t(bits >> 16);
 }
@@ -237,6 +241,11 @@ calibration_table parse_calibration(std::span<const uint8_t> bytes, const std::s
     get(t.footprints.data(), 4 * size_t(F));
     size_t sizes[array_count];
     sizes_of(t, sizes, arrays_in(version));
+    // The arrays' bytes must all be there before any is allocated: a crafted
+    // grid's counts could otherwise ask for gigabytes a short section lacks.
+    size_t array_bytes = 0;
+    for (int i = 0; i < array_count; ++i) array_bytes += (is_half(i, version) ? 2 : 4) * sizes[i];
+    if (bytes.size() - at < array_bytes) throw bad("truncated");
     std::vector<uint16_t> halves;
     for (int i = 0; i < array_count; ++i) {
         std::vector<float>& a = *arrays_of(t, i);

@@ -635,8 +635,8 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
     }
     rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (report) *report = rep;
-    round_to_stored_precision(table);
     table.validate(path);
+    round_to_stored_precision(table);
     return table;
 }
 
