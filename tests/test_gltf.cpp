@@ -445,7 +445,7 @@ TEST(Gltf, LineStripsAndLinesBecomeStrands) {
     EXPECT_NEAR(total_area(set.types), 4 * (0.015 + 0.01 * std::sqrt(1.01)) + 4 * 0.025, 1e-6);
 
     // LINES segments chain while each starts where the last ended.
-    b.doc["meshes"][0]["primitives"] = {lines};
+    b.doc["meshes"][0]["primitives"] = json::array({lines});
     b.doc["meshes"][0]["primitives"][0]["indices"] = b.add<uint32_t>({0, 1, 1, 2, 3, 4}, 5125, "SCALAR", 6);
     EXPECT_EQ(read_gltf(b.write(dir + "/segments.gltf")).line_sizes, (std::vector<uint32_t>{3, 2}));
 }
@@ -480,7 +480,7 @@ TEST(Gltf, BadStrandsRefused) {
     bare["attributes"].erase("_WIDTH");
     b.doc["meshes"][0]["primitives"].push_back(bare);
     EXPECT_NE(refusal(b).find("primitive 1: has no _WIDTH and an earlier line primitive has"), std::string::npos);
-    b.doc["meshes"][0]["primitives"] = {bare};
+    b.doc["meshes"][0]["primitives"] = json::array({bare});
     EXPECT_EQ(refusal(b, true), "the strands have no widths: give --width");
     b.primitive()["attributes"]["_WIDTH"] = b.add<uint16_t>({1, 2, 3, 4, 5}, 5123, "SCALAR", 5);
     EXPECT_NE(refusal(b).find("_WIDTH (accessor"), std::string::npos);
