@@ -59,6 +59,10 @@ struct tracer {
     RTCScene scene;
     const geometry* g;
     uint64_t* rays;
+    // Scratch of lit_by, kept between calls.
+    std::vector<vec3f> lit_origins{};
+    std::vector<size_t> lit_facing{};
+    std::vector<uint8_t> lit_visible{};
 
     traced trace(vec3f org, vec3f dir, float tfar) const {
         RTCIntersectContext context;
@@ -110,6 +114,21 @@ struct tracer {
             rtcOccluded16(valid, scene, &context.rtc, &rays16);
             for (size_t i = 0; i < n; ++i) visible[at + i] = !(rays16.tfar[i] < 0);
             *rays += n;
+        }
+    }
+    // lit[i * directions.size() + j]: whether hit i (its .normal and the
+    // .start of its shadow rays) faces direction j and sees along it; each
+    // direction's shadow rays traced together (visible_toward).
+    template <class Hit>
+    void lit_by(const std::vector<Hit>& hits, std::span<const vec3f> directions, std::vector<uint8_t>& lit) {
+        const size_t D = directions.size();
+        lit.assign(hits.size() * D, 0);
+        for (size_t j = 0; j < D; ++j) {
+            lit_origins.clear(), lit_facing.clear();
+            for (size_t i = 0; i < hits.size(); ++i)
+                if (dot(hits[i].normal, directions[j]) > 0) lit_origins.push_back(hits[i].start), lit_facing.push_back(i);
+            visible_toward(lit_origins, directions[j], lit_visible);
+            for (size_t i = 0; i < lit_facing.size(); ++i) lit[lit_facing[i] * D + j] = lit_visible[i];
         }
     }
 };
@@ -241,20 +260,8 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
             const vec3f p = org + dir * h.t;
             shading_hits.push_back({p + h.normal * (m.shadow_epsilon + 4e-6f * h.t), h.normal, lum, type});
         }
-    std::vector<uint8_t> lit(shading_hits.size() * D, 0);  // [hit][direction]
-    {
-        std::vector<vec3f> origins;
-        std::vector<size_t> which;
-        std::vector<uint8_t> visible;
-        for (size_t j = 0; j < D; ++j) {
-            const vec3f sun = (*m.directions)[j];
-            origins.clear(), which.clear();
-            for (size_t i = 0; i < shading_hits.size(); ++i)
-                if (dot(shading_hits[i].normal, sun) > 0) origins.push_back(shading_hits[i].start), which.push_back(i);
-            tr.visible_toward(origins, sun, visible);
-            for (size_t i = 0; i < which.size(); ++i) lit[which[i] * D + j] = visible[i];
-        }
-    }
+    std::vector<uint8_t> lit;  // [hit][direction]
+    tr.lit_by(shading_hits, *m.directions, lit);
     for (size_t i = 0; i < shading_hits.size(); ++i) {
         const shading_hit& h = shading_hits[i];
         for (size_t j = 0; j < D; ++j) {
@@ -347,20 +354,11 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
                 }
             return double(hits.size()) / double(KD * KD);
         };
-        std::vector<vec3f> sun_origins;
-        std::vector<size_t> sun_hits;
-        std::vector<uint8_t> visible, hit_lit;
+        std::vector<uint8_t> hit_lit;  // [hit][sun]
         auto shade_pixel = [&](const std::vector<pixel_hit>& hits, double coverage) {
             pixel_shade px;
             px.coverage = coverage;
-            hit_lit.assign(hits.size() * detail_sun_count, 0);  // [hit][sun]
-            for (size_t j = 0; j < detail_sun_count; ++j) {
-                sun_origins.clear(), sun_hits.clear();
-                for (size_t i = 0; i < hits.size(); ++i)
-                    if (dot(hits[i].normal, suns[j]) > 0) sun_origins.push_back(hits[i].start), sun_hits.push_back(i);
-                tr.visible_toward(sun_origins, suns[j], visible);
-                for (size_t i = 0; i < sun_hits.size(); ++i) hit_lit[sun_hits[i] * detail_sun_count + j] = visible[i];
-            }
+            tr.lit_by(hits, suns, hit_lit);
             for (size_t i = 0; i < hits.size(); ++i) {
                 const pixel_hit& h = hits[i];
                 for (size_t j = 0; j < detail_sun_count; ++j) {
