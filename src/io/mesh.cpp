@@ -28,6 +28,19 @@ extension extension_of(const std::string& path) {
     return e;
 }
 
+// A writer's check of runs of indices (faces' corners, lines' points):
+// their sizes add up to the indices there are, each names a vertex.
+void check_indices(const std::string& path, const char* run, size_t total, const std::vector<uint32_t>& indices,
+                   const char* index, size_t vertex_count) {
+    if (total != indices.size())
+        throw error(path + ": cannot write: " + run + " sizes add up to " + std::to_string(total) +
+                    " indices but the mesh has " + std::to_string(indices.size()));
+    for (uint32_t v : indices)
+        if (v >= vertex_count)
+            throw error(path + ": cannot write: " + index + " " + std::to_string(v) + " out of range (" +
+                        std::to_string(vertex_count) + " vertices)");
+}
+
 }  // namespace
 
 mesh read_mesh(const std::string& path) {
@@ -65,13 +78,7 @@ size_t check_lines(const std::string& path, const mesh& m, uint32_t max_line_siz
                         " allowed)");
         points += m.line_sizes[l];
     }
-    if (points != m.line_indices.size())
-        throw error(path + ": cannot write: line sizes add up to " + std::to_string(points) +
-                    " indices but the mesh has " + std::to_string(m.line_indices.size()));
-    for (uint32_t v : m.line_indices)
-        if (v >= vertex_count)
-            throw error(path + ": cannot write: line index " + std::to_string(v) + " out of range (" +
-                        std::to_string(vertex_count) + " vertices)");
+    check_indices(path, "line", points, m.line_indices, "line index", vertex_count);
     return points;
 }
 
@@ -100,13 +107,7 @@ size_t check_faces(const std::string& path, const mesh& m, uint32_t max_face_siz
                         " allowed)");
         corners += m.face_sizes[f];
     }
-    if (corners != m.face_indices.size())
-        throw error(path + ": cannot write: face sizes add up to " + std::to_string(corners) +
-                    " indices but the mesh has " + std::to_string(m.face_indices.size()));
-    for (uint32_t v : m.face_indices)
-        if (v >= vertex_count)
-            throw error(path + ": cannot write: index " + std::to_string(v) + " out of range (" +
-                        std::to_string(vertex_count) + " vertices)");
+    check_indices(path, "face", corners, m.face_indices, "index", vertex_count);
     return corners;
 }
 
