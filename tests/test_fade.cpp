@@ -1,9 +1,11 @@
 // The two ways to fade: by area (elements shrink across the
-// transition region) and by opacity (full size, stochastic transparency).
+// transition region) and by opacity (full size, blended by their opacity).
 // Both keep the expected covered area; they differ in how.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <fstream>
+#include <numbers>
 
 #include "cli_util.h"
 #include "test_util.h"
@@ -19,9 +21,8 @@ namespace {
 
 // A grid of n x n small square quads in the plane y = 0, far enough apart
 // that no scaling here makes them overlap: covered area is their sum.
-void write_grid(const std::string& path, int n) {
+void write_grid(const std::string& path, int n, float pitch = 0.2f, float half = 0.03f) {
     mesh m;
-    const float pitch = 0.2f, half = 0.03f;
     for (int a = 0; a < n; ++a)
         for (int b = 0; b < n; ++b) {
             float x = (a - 0.5f * (n - 1)) * pitch, z = (b - 0.5f * (n - 1)) * pitch;
@@ -119,4 +120,47 @@ TEST(Fade, ParsesAndRefusesBadCombinations) {
     run_result r = run_sprune("render " + file + " --u 0.5 --fade sideways -o " + dir / "x.png", dir);
     EXPECT_NE(r.code, 0);
     EXPECT_NE(r.err.find("fade"), std::string::npos) << r.err;
+}
+
+// The opacity fade blends a fading element by its opacity in every sample
+// (alpha compositing), rather than keeping it in a drawn share of the
+// samples: a pixel wholly inside a fading quad has the quad's opacity as its
+// coverage, not a multiple of 1 / samples, and the coverage is the same
+// whatever the sample seed.
+TEST(Fade, OpacityBlendsFadingElementsInEverySample) {
+    temp_dir dir("fade-blend");
+    std::string file = dir / "grid.sprune";
+    const int n = 20;
+    const float pitch = 0.3f;
+    write_grid(file, n, pitch, 0.06f);  // 400 quads, 0.12 across: apart even at 1/u
+    render_scene s = grid_scene(file, 0.3, 0.1, fade_mode::opacity);
+    s.cam.position = {0, -6, 0};
+    s.cam.fov_deg = 60;
+    s.cam.width = s.cam.height = 400;
+    const int samples = s.settings.spp * s.settings.spp;
+    const image one = render(s).img;
+    s.settings.seed = 2;
+    const image two = render(s).img;
+    // Pixels per world unit at the grid's plane (y = 0, 6 from the camera).
+    const double per_unit = s.cam.height / (2 * 6 * std::tan(30 * std::numbers::pi / 180));
+    int whole = 0, fading = 0, off_the_sample_grid = 0;
+    for (int a = 0; a < n; ++a)
+        for (int b = 0; b < n; ++b) {
+            const double x = (a - 0.5 * (n - 1)) * pitch, z = (b - 0.5 * (n - 1)) * pitch;
+            const int px = int(std::floor(s.cam.width / 2.0 + x * per_unit));
+            const int py = int(std::floor(s.cam.height / 2.0 - z * per_unit));
+            const float alpha = one.pixel(px, py)[3];
+            EXPECT_FLOAT_EQ(alpha, two.pixel(px, py)[3]) << "quad " << a << ", " << b;
+            if (alpha >= 1) ++whole;
+            if (alpha > 0 && alpha < 1) {
+                ++fading;
+                const double in_samples = alpha * samples;
+                if (std::fabs(in_samples - std::round(in_samples)) > 0.01) ++off_the_sample_grid;
+            }
+        }
+    std::printf("whole %d, fading %d, off the sample grid %d\n", whole, fading, off_the_sample_grid);
+    EXPECT_GT(whole, 50);
+    EXPECT_GT(fading, 50);
+    // Drawn per sample, every one of these would be k / samples.
+    EXPECT_GE(off_the_sample_grid, fading * 9 / 10) << off_the_sample_grid << " of " << fading;
 }

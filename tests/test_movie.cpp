@@ -267,13 +267,11 @@ TEST(Movie, FixedCameraSweepMeasuresTheStepAlone) {
 // 0.1's, by area and by opacity, is at most 0.6 of abrupt's in RMS and at
 // most 0.3 of it at its largest pixel. Stated on the 320,000-leaf plant
 // seen from z = 3, 128 x 128, 8 x 8 samples, 40 frames from u = 0.5 to 0.05
-// (`sprune movie sweep`: area 0.503 and 0.202, opacity 0.657 and 0.170),
-// checked here on 40,000 leaves at 64 x 64 with the same camera z, samples
-// and frames (area 0.464 and 0.196, opacity 0.597 and 0.207), which keeps
-// each leaf's size in pixels and samples and so the sampling that decides
-// how smoothly a leaf can fade. The opacity fade's RMS misses at the stated
-// size, so it is not checked here, where it happens to pass by 0.003:
-// DISABLED_OpacityFadeStepRmsAtTheStatedSize checks it where it is stated.
+// (`sprune movie sweep`: area 0.497 and 0.182, opacity 0.401 and 0.116;
+// OpacityFadeStepRmsAtTheStatedSize checks the opacity fade there), checked
+// here on 40,000 leaves at 64 x 64 with the same camera z, samples and
+// frames, which keeps each leaf's size in pixels and samples and so the
+// sampling that decides how smoothly a leaf can fade.
 TEST(Movie, StatedThresholds) {
     sweep_params s;
     s.movie = measured_only(40000, 40, 64, 8);
@@ -284,20 +282,17 @@ TEST(Movie, StatedThresholds) {
     ASSERT_EQ(opacity.variant.fade, fade_mode::opacity);
     EXPECT_LE(area.step.rms, 0.6 * abrupt.step.rms);
     EXPECT_LE(area.step.max, 0.3 * abrupt.step.max);
+    EXPECT_LE(opacity.step.rms, 0.6 * abrupt.step.rms);
     EXPECT_LE(opacity.step.max, 0.3 * abrupt.step.max);
     std::printf("%s", r.table.c_str());
 }
 
-// The opacity fade's step RMS at the stated size (320,000 leaves, 128 x 128,
-// 8 x 8 samples; 142 s here, the machine shared): 0.657 of abrupt's, over
-// the 0.6 set, and disabled because it fails. The cause is the samples:
-// stochastic transparency turns each sample's view of a fading leaf off at
-// once, on the frame its fixed draw is crossed, so at 8 x 8 samples the fade
-// is a few whole-sample flips per leaf and pixel, not a smooth change; with
-// 16 x 16 samples (kmax 256) the same sweep gives 0.417 (area 0.345), while
-// abrupt's step RMS, whole leaves popping, falls only from 0.222 to 0.182
-// (docs/results.md, "Animation"). Run with --gtest_also_run_disabled_tests.
-TEST(Movie, DISABLED_OpacityFadeStepRmsAtTheStatedSize) {
+// The opacity fade at the stated size (320,000 leaves, 128 x 128, 8 x 8
+// samples). Each sample blends a fading leaf by its opacity, so the leaf
+// fades smoothly in every sample: drawn per sample (stochastic
+// transparency), a sample lost the leaf whole on the frame its draw was
+// crossed, and the step RMS was 0.654 of abrupt's, over the 0.6 set.
+TEST(Movie, OpacityFadeStepRmsAtTheStatedSize) {
     sweep_params s;
     s.movie = measured_only(320000, 40, 128, 8);
     movie_result r = make_sweep_movie(s);

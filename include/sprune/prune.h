@@ -156,9 +156,10 @@ prune_plan make_plan(std::span<const element_type> types, uint64_t n, const boun
 //   opacity: by transparency: every kept element takes the full scale
 //            s_max, and its opacity is s(x_i) / s_max (element_opacity): the
 //            same expected area times opacity, without the shrinking. The
-//            renderer applies it by stochastic transparency (an Embree
-//            filter accepts a ray's hit with that probability, drawn from
-//            the ray and the element).
+//            renderer blends a fading element by its opacity in every
+//            sample (alpha compositing, front to back, and shadow rays
+//            attenuated by 1 - opacity); its pre-passes keep or pass it by
+//            a draw, the same in expectation.
 enum class fade_mode { area, opacity };
 inline constexpr enum_name<fade_mode> fade_mode_names[] = {{fade_mode::area, "area"}, {fade_mode::opacity, "opacity"}};
 const char* to_string(fade_mode mode);

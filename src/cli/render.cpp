@@ -165,7 +165,7 @@ void add_render(CLI::App& command) {
         ->capture_default_str();
     c->add_option("--fade", f->fade,
                   "how elements fade out across the transition region: area (they shrink) or opacity "
-                  "(stochastic transparency)")
+                  "(full size, blended by their opacity)")
         ->capture_default_str();
     c->add_flag("--chunks", f->chunks,
                 "a z per chunk of elements, for an object that spans many distances (a field as one mesh)");

@@ -74,14 +74,43 @@ embree_scene::~embree_scene() {
 }
 
 namespace {
-// Stochastic transparency: keeps a hit with its face's opacity (opacity_keeps).
-void opacity_filter(const RTCFilterFunctionNArguments* args) {
+// A camera ray meeting a face of opacity < 1: gathered (camera_context's
+// composite) or kept by a draw (opacity_keeps). Embree gives the candidate
+// hit's distance as the ray's tfar; a rejected hit leaves the ray as it was.
+void opacity_intersect_filter(const RTCFilterFunctionNArguments* args) {
     const float* opacity = static_cast<const float*>(args->geometryUserPtr);
+    auto* camera = reinterpret_cast<camera_context*>(args->context);
     for (unsigned i = 0; i < args->N; ++i) {
         if (args->valid[i] != -1) continue;
         const unsigned prim = RTCHitN_primID(args->hit, args->N, i);
-        if (!opacity_keeps(opacity[prim], RTCRayN_id(args->ray, args->N, i), prim,
-                           RTCHitN_instID(args->hit, args->N, i, 0), RTCHitN_geomID(args->hit, args->N, i)))
+        if (opacity[prim] >= 1) continue;
+        const unsigned inst = RTCHitN_instID(args->hit, args->N, i, 0), geom = RTCHitN_geomID(args->hit, args->N, i);
+        if (camera->composite) {
+            const float t = RTCRayN_tfar(args->ray, args->N, i);
+            if (camera->through_before(t) < camera_context::cut_below) continue;  // taken as opaque
+            camera->gather({t, RTCHitN_u(args->hit, args->N, i), RTCHitN_v(args->hit, args->N, i),
+                            RTCHitN_Ng_x(args->hit, args->N, i), RTCHitN_Ng_y(args->hit, args->N, i),
+                            RTCHitN_Ng_z(args->hit, args->N, i), prim, geom, inst, opacity[prim]});
+            args->valid[i] = 0;
+        } else if (!opacity_keeps(opacity[prim], RTCRayN_id(args->ray, args->N, i), prim, inst, geom)) {
+            args->valid[i] = 0;
+        }
+    }
+}
+
+// A shadow ray meeting a face of opacity < 1: attenuated by it
+// (shadow_context's composite) or blocked by a draw.
+void opacity_occluded_filter(const RTCFilterFunctionNArguments* args) {
+    const float* opacity = static_cast<const float*>(args->geometryUserPtr);
+    auto* shadow = reinterpret_cast<shadow_context*>(args->context);
+    for (unsigned i = 0; i < args->N; ++i) {
+        if (args->valid[i] != -1) continue;
+        const unsigned prim = RTCHitN_primID(args->hit, args->N, i);
+        if (opacity[prim] >= 1) continue;
+        if (shadow->composite ? shadow->pass_through(opacity[prim])
+                              : !opacity_keeps(opacity[prim], RTCRayN_id(args->ray, args->N, i), prim,
+                                               RTCHitN_instID(args->hit, args->N, i, 0),
+                                               RTCHitN_geomID(args->hit, args->N, i)))
             args->valid[i] = 0;
     }
 }
@@ -107,8 +136,8 @@ unsigned embree_scene::add_quads(std::span<const face> faces, const vec3f* posit
                                sizeof(vec3f), vertex_count);
     if (!faces.empty() && face_opacity.size() == faces.size()) {
         rtcSetGeometryUserData(geometry, const_cast<float*>(face_opacity.data()));
-        rtcSetGeometryIntersectFilterFunction(geometry, &opacity_filter);
-        rtcSetGeometryOccludedFilterFunction(geometry, &opacity_filter);
+        rtcSetGeometryIntersectFilterFunction(geometry, &opacity_intersect_filter);
+        rtcSetGeometryOccludedFilterFunction(geometry, &opacity_occluded_filter);
     }
     return attach(geometry, "cannot create quad mesh");
 }

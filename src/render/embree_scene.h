@@ -24,10 +24,67 @@ struct packed_faces;
 // scenes: the face the ray leaves, which packed faces never count as
 // occluding it (a face's quantised corners can fold it by more than the
 // ray's offset off it; a planar face cannot shadow itself). None: invalid ids.
+// With composite set, a face of opacity o < 1 (the opacity fade) does not
+// stop the ray: it lets 1 - o of the light through (transmittance), unless
+// so little is left that the ray counts as blocked.
 struct shadow_context {
     RTCIntersectContext rtc;  // first: Embree's callbacks get its address
     unsigned inst = RTC_INVALID_GEOMETRY_ID, geom = RTC_INVALID_GEOMETRY_ID, face = RTC_INVALID_GEOMETRY_ID;
+    bool composite = false;
+    float transmittance = 1;
     shadow_context() { rtcInitIntersectContext(&rtc); }
+    // Passes through a face of opacity o < 1; false once the ray is blocked.
+    bool pass_through(float o) {
+        transmittance *= 1 - o;
+        return transmittance > blocked_below;
+    }
+    static constexpr float blocked_below = 1.0f / 256;
+};
+
+// A camera ray's hit on a face of opacity < 1.
+struct fading_hit {
+    float t, u, v;
+    float ng_x, ng_y, ng_z;
+    unsigned prim, geom, inst;
+    float opacity;
+};
+
+// The context of every camera ray the renderer shoots (rtcIntersect1).
+// With composite set, a hit on a face of opacity < 1 is gathered rather than
+// drawn (the nearest max_layers of them kept) and the traversal goes on to
+// the nearest opaque face; the renderer then blends the layers in front of
+// it by their opacities (alpha compositing, front to back). A fading face
+// behind gathered ones that let less than cut_below of the light through
+// is taken as the nearest opaque one: what is behind it would add less than
+// that, and the traversal can stop there. Without composite, the hit is
+// kept or passed by a draw (opacity_keeps).
+struct camera_context {
+    RTCIntersectContext rtc;  // first: Embree's callbacks get its address
+    bool composite = false;
+    static constexpr int max_layers = 16;
+    static constexpr float cut_below = 1.0f / 256;
+    int count = 0;
+    std::array<fading_hit, max_layers> layers;
+    camera_context() { rtcInitIntersectContext(&rtc); }
+    // The light the gathered layers nearer than t let through.
+    float through_before(float t) const {
+        float through = 1;
+        for (int l = 0; l < count; ++l)
+            if (layers[size_t(l)].t < t) through *= 1 - layers[size_t(l)].opacity;
+        return through;
+    }
+    void gather(const fading_hit& h) {
+        if (count < max_layers) {
+            layers[size_t(count++)] = h;
+            return;
+        }
+        // Full: the nearest are kept (those behind weigh least, by the
+        // transmittance of all in front).
+        fading_hit* far = &layers[0];
+        for (fading_hit& l : layers)
+            if (l.t > far->t) far = &l;
+        if (h.t < far->t) *far = h;
+    }
 };
 
 // Stochastic transparency: whether a hit on face prim of opacity o is kept.

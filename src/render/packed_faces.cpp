@@ -105,7 +105,8 @@ struct face_hit {
 // of v1 and v3, and (v2, v3, v1), u and v mirrored (1 - the weights of v3 and
 // v1); Ng the hit triangle's cross(e1, e2).
 bool cluster_hit(const packed_faces& p, uint32_t c, RTCRayN* ray, unsigned N, unsigned i, unsigned inst, unsigned geom,
-                 bool nearest, face_hit& best, uint32_t& best_face, uint32_t skip = ~0u) {
+                 bool nearest, face_hit& best, uint32_t& best_face, uint32_t skip = ~0u, camera_context* camera = nullptr,
+                 shadow_context* shadow = nullptr) {
     const v4 org{splat(RTCRayN_org_x(ray, N, i)), splat(RTCRayN_org_y(ray, N, i)), splat(RTCRayN_org_z(ray, N, i))};
     const v4 dir{splat(RTCRayN_dir_x(ray, N, i)), splat(RTCRayN_dir_y(ray, N, i)), splat(RTCRayN_dir_z(ray, N, i))};
     const f4 tnear = splat(RTCRayN_tnear(ray, N, i));
@@ -147,14 +148,28 @@ bool cluster_hit(const packed_faces& p, uint32_t c, RTCRayN* ray, unsigned N, un
                 if (!(t < tfar)) continue;
                 const uint32_t f = p.face_index(c, k0 + uint32_t(lane));
                 if (f == skip) continue;
-                if (p.opacity && !opacity_keeps(p.opacity[f], id, f, inst, geom)) continue;
                 const v4& a = second ? v[2] : v[0];
                 const v4& b = second ? v[3] : v[1];
                 const v4& cc = second ? v[1] : v[3];
                 const vec3f e1{b.x[lane] - a.x[lane], b.y[lane] - a.y[lane], b.z[lane] - a.z[lane]};
                 const vec3f e2{cc.x[lane] - a.x[lane], cc.y[lane] - a.y[lane], cc.z[lane] - a.z[lane]};
-                best = second ? face_hit{t, 1 - ub[lane], 1 - vb[lane], cross(e1, e2)}
-                              : face_hit{t, ua[lane], va[lane], cross(e1, e2)};
+                const face_hit h = second ? face_hit{t, 1 - ub[lane], 1 - vb[lane], cross(e1, e2)}
+                                          : face_hit{t, ua[lane], va[lane], cross(e1, e2)};
+                if (p.opacity && p.opacity[f] < 1) {
+                    // A fading face: gathered, passed through or drawn, as the
+                    // quads' filters do (embree_scene.cpp).
+                    if (camera && camera->composite) {
+                        if (camera->through_before(h.t) >= camera_context::cut_below) {
+                            camera->gather({h.t, h.u, h.v, h.ng.x, h.ng.y, h.ng.z, f, geom, inst, p.opacity[f]});
+                            continue;
+                        }
+                    } else if (shadow && shadow->composite) {
+                        if (shadow->pass_through(p.opacity[f])) continue;
+                    } else if (!opacity_keeps(p.opacity[f], id, f, inst, geom)) {
+                        continue;
+                    }
+                }
+                best = h;
                 best_face = f;
                 any = true;
                 if (!nearest) return true;
@@ -319,11 +334,13 @@ void packed_intersect(const RTCIntersectFunctionNArguments* args) {
     RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, args->N);
     RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, args->N);
     const unsigned inst = args->context->instID[0];
+    // Faded faces come with the renderer's camera rays alone (render_pass.cpp).
+    auto* camera = p->opacity ? reinterpret_cast<camera_context*>(args->context) : nullptr;
     for (unsigned i = 0; i < args->N; ++i) {
         if (args->valid[i] != -1) continue;
         face_hit h;
         uint32_t f = 0;
-        if (!cluster_hit(*p, args->primID, ray, args->N, i, inst, args->geomID, true, h, f)) continue;
+        if (!cluster_hit(*p, args->primID, ray, args->N, i, inst, args->geomID, true, h, f, ~0u, camera)) continue;
         RTCRayN_tfar(ray, args->N, i) = h.t;
         RTCHitN_Ng_x(hit, args->N, i) = h.ng.x;
         RTCHitN_Ng_y(hit, args->N, i) = h.ng.y;
@@ -340,13 +357,13 @@ void packed_occluded(const RTCOccludedFunctionNArguments* args) {
     const auto* p = static_cast<const packed_faces*>(args->geometryUserPtr);
     RTCRayN* ray = args->ray;
     const unsigned inst = args->context->instID[0];
-    const auto* leaving = reinterpret_cast<const shadow_context*>(args->context);
+    auto* leaving = reinterpret_cast<shadow_context*>(args->context);
     const uint32_t skip = leaving->inst == inst && leaving->geom == args->geomID ? leaving->face : ~0u;
     for (unsigned i = 0; i < args->N; ++i) {
         if (args->valid[i] != -1) continue;
         face_hit h;
         uint32_t f = 0;
-        if (cluster_hit(*p, args->primID, ray, args->N, i, inst, args->geomID, false, h, f, skip))
+        if (cluster_hit(*p, args->primID, ray, args->N, i, inst, args->geomID, false, h, f, skip, nullptr, leaving))
             RTCRayN_tfar(ray, args->N, i) = -INFINITY;
     }
 }

@@ -149,10 +149,84 @@ image render_pass(const pass_input& in, pass_sums& totals) {
     const camera_path shutter_path{scene.cam, scene.motion.camera};
 
     tbb::parallel_for(tbb::blocked_range<int>(0, in.height), [&](const tbb::blocked_range<int>& range) {
-        RTCIntersectContext context;
+        camera_context context;
+        // Fading faces (the opacity fade) are blended by their opacities, except
+        // in the pre-passes, whose sums count each sample's one hit (they then
+        // keep or pass a fading face by a draw: the same in expectation).
+        context.composite = !in.measure_shaded && !in.count_elements;
         std::vector<uint64_t> seen;  // counting: (object << 32 | element) per hit sample
         seen.reserve(size_t(samples));
         std::vector<uint16_t> lens_order, time_order;
+        // A camera ray's hit on face prim of object index, at distance t (u, v
+        // and the geometric normal ng as Embree gives them; inst and geom its
+        // ids, which its shadow ray does not hit again): its colour, lit by the
+        // sky and, unless shadowed, the sun, and corrected for contrast.
+        auto shade = [&](unsigned index, unsigned prim, float u, float v, vec3f ng, float t, unsigned inst,
+                         unsigned geom_id, vec3f org, vec3f dir, float time, unsigned ray_id,
+                         pass_sums& row) -> vec3f {
+            const loaded_object& obj = objects[index];
+            const geometry& g = *obj.geom;
+            const face& f = g.prefix.faces[prim];
+            // Embree's quad is the triangles (v0, v1, v3) and (v2, v3, v1),
+            // the second's u, v mirrored to 1 - u, 1 - v: interpolate linearly
+            // in the triangle that was hit.
+            const vertex* vs = g.prefix.vertices.data();  // the file's colours
+            vec3f albedo = u + v <= 1 ? vs[f.v[0]].color * (1 - u - v) + vs[f.v[1]].color * u + vs[f.v[3]].color * v
+                                      : vs[f.v[2]].color * (u + v - 1) + vs[f.v[1]].color * (1 - v) +
+                                            vs[f.v[3]].color * (1 - u);
+            // Two-sided Lambert: the normal turned toward the viewer.
+            albedo = obj.albedo(albedo, prim);
+            vec3f n = normalize(obj.normal_to_world(ng, time));
+            if (dot(n, dir) > 0) n = n * -1.0f;
+            float cosine = dot(n, sun_dir);
+            vec3f light = scene.sky;
+            if (cosine > 0) {
+                vec3f p = org + dir * t;
+                RTCRay shadow;
+                // Off the surface along its normal: far enough for float error in
+                // p (which grows with the hit distance), much less than an element.
+                vec3f start = p + n * (in.shadow_epsilon + 4e-6f * t);
+                shadow.org_x = start.x;
+                shadow.org_y = start.y;
+                shadow.org_z = start.z;
+                shadow.dir_x = sun_dir.x;
+                shadow.dir_y = sun_dir.y;
+                shadow.dir_z = sun_dir.z;
+                shadow.tnear = 0;
+                shadow.tfar = INFINITY;
+                shadow.time = time;  // the scene as the camera ray saw it
+                shadow.mask = ~0u;
+                shadow.id = ray_id ^ 0x5bd1e995u;
+                shadow.flags = 0;
+                shadow_context leaving;
+                leaving.inst = inst;
+                leaving.geom = geom_id;
+                leaving.face = prim;
+                leaving.composite = context.composite;
+                rtcOccluded1(in.rtc, &leaving.rtc, &shadow);
+                ++row.rays;
+                if (shadow.tfar >= 0) light = light + scene.sun.color * (cosine * leaving.transmittance);
+            }
+            vec3f c = mul(albedo, light);
+            if (obj.contrast == contrast_mode::shaded || in.measure_shaded) {
+                uint16_t type = g.type_of_face(prim);
+                if (in.measure_shaded) {
+                    double* acc = &row.shaded[index][4 * size_t(type)];
+                    acc[0] += c.x;
+                    acc[1] += c.y;
+                    acc[2] += c.z;
+                    acc[3] += 1;
+                } else if (type < obj.mean_known.size() && obj.mean_known[type]) {
+                    // From the pruned mean toward the unpruned one, deviations
+                    // scaled by the measured alpha: corrects the mean shift
+                    // (survivors lose their pruned neighbours' shadows) and the
+                    // contrast together.
+                    c = obj.mean_shaded[type] + (c - obj.mean_pruned[type]) * obj.shade_alpha;
+                }
+            }
+            if (in.count_elements) seen.push_back(uint64_t(index) << 32 | g.element_of_face(prim));
+            return c;
+        };
         for (int y = range.begin(); y < range.end(); ++y) {
             pass_sums& row = rows[size_t(y)];
             for (int x = 0; x < in.width; ++x) {
@@ -161,7 +235,8 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                 pixel_rng rng(scene.settings.seed,
                               uint64_t(fy) * uint64_t(frame.width) + uint64_t(fx));
                 vec3f sum{};
-                int hits = 0;
+                int hits = 0;         // samples whose ray met an opaque face
+                float covered = 0;    // and their coverage, with the fading faces' shares
                 unsigned pixel_object = RTC_INVALID_GEOMETRY_ID;
                 bool one_object = true;
                 seen.clear();
@@ -215,92 +290,56 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                         rh.ray.flags = 0;
                         rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
                         rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-                        rtcInitIntersectContext(&context);
-                        rtcIntersect1(in.rtc, &context, &rh);
+                        rtcInitIntersectContext(&context.rtc);
+                        context.count = 0;
+                        rtcIntersect1(in.rtc, &context.rtc, &rh);
                         ++row.rays;
+                        // The sample's light: the fading faces in front of the
+                        // nearest opaque one, nearest first, each taking its
+                        // opacity's share of what still comes through, then the
+                        // opaque face or the background with the rest.
+                        float through = 1;
+                        if (context.count > 0) {
+                            std::sort(context.layers.begin(), context.layers.begin() + context.count,
+                                      [](const fading_hit& a, const fading_hit& b) { return a.t < b.t; });
+                            for (int l = 0; l < context.count && through > 0; ++l) {
+                                const fading_hit& layer = context.layers[size_t(l)];
+                                if (!(layer.t < rh.ray.tfar)) break;
+                                const unsigned index = layer.inst != RTC_INVALID_GEOMETRY_ID ? layer.inst : layer.geom;
+                                const float share = through * layer.opacity;
+                                sum = sum + shade(index, layer.prim, layer.u, layer.v,
+                                                  {layer.ng_x, layer.ng_y, layer.ng_z}, layer.t, layer.inst,
+                                                  layer.geom, org, dir, time, ray_id, row) *
+                                                share;
+                                covered += share;
+                                through -= share;
+                                if (pixel_object == RTC_INVALID_GEOMETRY_ID) pixel_object = index;
+                                if (index != pixel_object) one_object = false;
+                            }
+                        }
                         if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) {
-                            sum = sum + miss;
+                            sum = sum + miss * through;
                             one_object = false;
                             continue;
                         }
                         ++hits;
+                        covered += through;
                         // An instance's hit names it in instID[0] (its top-level geometry id,
                         // which is its object index), a flattened object's in geomID.
                         const unsigned geom =
                             rh.hit.instID[0] != RTC_INVALID_GEOMETRY_ID ? rh.hit.instID[0] : rh.hit.geomID;
                         if (pixel_object == RTC_INVALID_GEOMETRY_ID) pixel_object = geom;
                         if (geom != pixel_object) one_object = false;
-                        const loaded_object& obj = objects[geom];
-                        const geometry& g = *obj.geom;
-                        const face& f = g.prefix.faces[rh.hit.primID];
-                        // Embree's quad is the triangles (v0, v1, v3) and (v2, v3, v1),
-                        // the second's u, v mirrored to 1 - u, 1 - v: interpolate linearly
-                        // in the triangle that was hit.
-                        float u = rh.hit.u, v = rh.hit.v;
-                        const vertex* vs = g.prefix.vertices.data();  // the file's colours
-                        vec3f albedo = u + v <= 1 ? vs[f.v[0]].color * (1 - u - v) + vs[f.v[1]].color * u +
-                                                        vs[f.v[3]].color * v
-                                                  : vs[f.v[2]].color * (u + v - 1) + vs[f.v[1]].color * (1 - v) +
-                                                        vs[f.v[3]].color * (1 - u);
-                        // Two-sided Lambert: the normal turned toward the viewer.
-                        albedo = obj.albedo(albedo, rh.hit.primID);
-                        vec3f n = normalize(obj.normal_to_world({rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z}, time));
-                        if (dot(n, dir) > 0) n = n * -1.0f;
-                        float cosine = dot(n, sun_dir);
-                        vec3f light = scene.sky;
-                        if (cosine > 0) {
-                            vec3f p = org + dir * rh.ray.tfar;
-                            RTCRay shadow;
-                            // Off the surface along its normal: far enough for float error in
-                            // p (which grows with the hit distance), much less than an element.
-                            vec3f start = p + n * (in.shadow_epsilon + 4e-6f * rh.ray.tfar);
-                            shadow.org_x = start.x;
-                            shadow.org_y = start.y;
-                            shadow.org_z = start.z;
-                            shadow.dir_x = sun_dir.x;
-                            shadow.dir_y = sun_dir.y;
-                            shadow.dir_z = sun_dir.z;
-                            shadow.tnear = 0;
-                            shadow.tfar = INFINITY;
-                            shadow.time = time;  // the scene as the camera ray saw it
-                            shadow.mask = ~0u;
-                            shadow.id = ray_id ^ 0x5bd1e995u;
-                            shadow.flags = 0;
-                            shadow_context leaving;
-                            leaving.inst = rh.hit.instID[0];
-                            leaving.geom = rh.hit.geomID;
-                            leaving.face = rh.hit.primID;
-                            rtcOccluded1(in.rtc, &leaving.rtc, &shadow);
-                            ++row.rays;
-                            if (shadow.tfar >= 0) light = light + scene.sun.color * cosine;
-                        }
-                        vec3f c = mul(albedo, light);
-                        if (obj.contrast == contrast_mode::shaded || in.measure_shaded) {
-                            uint16_t type = g.type_of_face(rh.hit.primID);
-                            if (in.measure_shaded) {
-                                double* acc = &row.shaded[geom][4 * size_t(type)];
-                                acc[0] += c.x;
-                                acc[1] += c.y;
-                                acc[2] += c.z;
-                                acc[3] += 1;
-                            } else if (type < obj.mean_known.size() && obj.mean_known[type]) {
-                                // From the pruned mean toward the unpruned one, deviations
-                                // scaled by the measured alpha: corrects the mean shift
-                                // (survivors lose their pruned neighbours' shadows) and the
-                                // contrast together.
-                                c = obj.mean_shaded[type] + (c - obj.mean_pruned[type]) * obj.shade_alpha;
-                            }
-                        }
-                        sum = sum + c;
-                        if (in.count_elements)
-                            seen.push_back(uint64_t(geom) << 32 | g.element_of_face(rh.hit.primID));
+                        sum = sum + shade(geom, rh.hit.primID, rh.hit.u, rh.hit.v, {rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z},
+                                          rh.ray.tfar, rh.hit.instID[0], rh.hit.geomID, org, dir, time, ray_id, row) *
+                                        through;
                     }
                 }
                 float* out = img.pixel(x, y);
                 out[0] = sum.x * inv_samples;
                 out[1] = sum.y * inv_samples;
                 out[2] = sum.z * inv_samples;
-                out[3] = float(hits) * inv_samples;
+                out[3] = covered * inv_samples;
                 if (in.count_elements && hits == samples && one_object) {
                     // Distinct elements, and the effective number 1 / sum(w_i^2) with w_i
                     // the fraction of samples element i took (the k of the variance
