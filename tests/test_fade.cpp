@@ -94,7 +94,7 @@ TEST(Fade, NoTransitionMeansTheSameImage) {
               render(grid_scene(file, 1, 0.1, fade_mode::opacity)).img.rgba);
 }
 
-// The opacity draws depend on the sample, not the thread: deterministic.
+// The opacity fade depends on the sample, not the thread: deterministic.
 TEST(Fade, OpacityIsDeterministicAcrossThreadCounts) {
     temp_dir dir("fade-threads");
     std::string file = dir / "grid.sprune";

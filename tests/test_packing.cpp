@@ -104,7 +104,7 @@ TEST(Packing, TheOpacityFadeDrawsAsQuadsDo) {
     }
     renders r = both(s);
     expect_same_image(r);
-    // The transparency is drawn: without the fade the image differs.
+    // The transparency is blended: without the fade the image differs.
     for (render_object& o : s.objects) o.fade = fade_mode::area;
     s.settings.packing = compact_mode::on;
     EXPECT_GT(compare_images(r.packed.img, render(s).img).mean_rel_error, 0.005);

@@ -88,10 +88,10 @@ void opacity_intersect_filter(const RTCFilterFunctionNArguments* args) {
         if (camera->composite) {
             const float t = RTCRayN_tfar(args->ray, args->N, i);
             if (camera->through_before(t) < camera_context::cut_below) continue;  // taken as opaque
-            camera->gather({t, RTCHitN_u(args->hit, args->N, i), RTCHitN_v(args->hit, args->N, i),
-                            RTCHitN_Ng_x(args->hit, args->N, i), RTCHitN_Ng_y(args->hit, args->N, i),
-                            RTCHitN_Ng_z(args->hit, args->N, i), prim, geom, inst, opacity[prim]});
-            args->valid[i] = 0;
+            if (camera->gather({t, RTCHitN_u(args->hit, args->N, i), RTCHitN_v(args->hit, args->N, i),
+                                RTCHitN_Ng_x(args->hit, args->N, i), RTCHitN_Ng_y(args->hit, args->N, i),
+                                RTCHitN_Ng_z(args->hit, args->N, i), prim, geom, inst, opacity[prim]}))
+                args->valid[i] = 0;
         } else if (!opacity_keeps(opacity[prim], RTCRayN_id(args->ray, args->N, i), prim, inst, geom)) {
             args->valid[i] = 0;
         }
@@ -107,10 +107,9 @@ void opacity_occluded_filter(const RTCFilterFunctionNArguments* args) {
         if (args->valid[i] != -1) continue;
         const unsigned prim = RTCHitN_primID(args->hit, args->N, i);
         if (opacity[prim] >= 1) continue;
-        if (shadow->composite ? shadow->pass_through(opacity[prim])
-                              : !opacity_keeps(opacity[prim], RTCRayN_id(args->ray, args->N, i), prim,
-                                               RTCHitN_instID(args->hit, args->N, i, 0),
-                                               RTCHitN_geomID(args->hit, args->N, i)))
+        const unsigned inst = RTCHitN_instID(args->hit, args->N, i, 0), geom = RTCHitN_geomID(args->hit, args->N, i);
+        if (shadow->composite ? shadow->pass_through(opacity[prim], prim, geom, inst)
+                              : !opacity_keeps(opacity[prim], RTCRayN_id(args->ray, args->N, i), prim, inst, geom))
             args->valid[i] = 0;
     }
 }

@@ -6,6 +6,7 @@
 
 #include <embree3/rtcore.h>
 
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <mutex>
@@ -30,15 +31,26 @@ struct packed_faces;
 struct shadow_context {
     RTCIntersectContext rtc;  // first: Embree's callbacks get its address
     unsigned inst = RTC_INVALID_GEOMETRY_ID, geom = RTC_INVALID_GEOMETRY_ID, face = RTC_INVALID_GEOMETRY_ID;
+    // One ray at a time (rtcOccluded1): the transmittance is the context's.
     bool composite = false;
     float transmittance = 1;
     shadow_context() { rtcInitIntersectContext(&rtc); }
-    // Passes through a face of opacity o < 1; false once the ray is blocked.
-    bool pass_through(float o) {
+    // Passes through face prim of geometry geom, instance inst, of opacity
+    // o < 1; false once the ray is blocked. A face met again (a ray on its
+    // edge, both halves of a folded quad) is passed once, among the last
+    // few faces passed.
+    bool pass_through(float o, unsigned prim, unsigned geom_id, unsigned inst_id) {
+        for (int k = 0; k < std::min(passed, remembered); ++k)
+            if (last[size_t(k)][0] == prim && last[size_t(k)][1] == geom_id && last[size_t(k)][2] == inst_id)
+                return true;
+        last[size_t(passed++ % remembered)] = {prim, geom_id, inst_id};
         transmittance *= 1 - o;
         return transmittance > blocked_below;
     }
     static constexpr float blocked_below = 1.0f / 256;
+    static constexpr int remembered = 8;
+    int passed = 0;
+    std::array<std::array<unsigned, 3>, remembered> last{};
 };
 
 // A camera ray's hit on a face of opacity < 1.
@@ -73,17 +85,29 @@ struct camera_context {
             if (layers[size_t(l)].t < t) through *= 1 - layers[size_t(l)].opacity;
         return through;
     }
-    void gather(const fading_hit& h) {
+    // Gathers h; false where it is not (full, and h behind every layer):
+    // the caller then takes it as opaque, its cut. A face met twice (a ray
+    // on an edge, or both halves of a folded quad) is one layer, the nearer.
+    bool gather(const fading_hit& h) {
+        for (int l = 0; l < count; ++l) {
+            fading_hit& same = layers[size_t(l)];
+            if (same.prim == h.prim && same.geom == h.geom && same.inst == h.inst) {
+                if (h.t < same.t) same = h;
+                return true;
+            }
+        }
         if (count < max_layers) {
             layers[size_t(count++)] = h;
-            return;
+            return true;
         }
         // Full: the nearest are kept (those behind weigh least, by the
         // transmittance of all in front).
         fading_hit* far = &layers[0];
         for (fading_hit& l : layers)
             if (l.t > far->t) far = &l;
-        if (h.t < far->t) *far = h;
+        if (!(h.t < far->t)) return false;
+        *far = h;
+        return true;
     }
 };
 

@@ -159,12 +159,11 @@ bool cluster_hit(const packed_faces& p, uint32_t c, RTCRayN* ray, unsigned N, un
                     // A fading face: gathered, passed through or drawn, as the
                     // quads' filters do (embree_scene.cpp).
                     if (camera && camera->composite) {
-                        if (camera->through_before(h.t) >= camera_context::cut_below) {
-                            camera->gather({h.t, h.u, h.v, h.ng.x, h.ng.y, h.ng.z, f, geom, inst, p.opacity[f]});
+                        if (camera->through_before(h.t) >= camera_context::cut_below &&
+                            camera->gather({h.t, h.u, h.v, h.ng.x, h.ng.y, h.ng.z, f, geom, inst, p.opacity[f]}))
                             continue;
-                        }
                     } else if (shadow && shadow->composite) {
-                        if (shadow->pass_through(p.opacity[f])) continue;
+                        if (shadow->pass_through(p.opacity[f], f, geom, inst)) continue;
                     } else if (!opacity_keeps(p.opacity[f], id, f, inst, geom)) {
                         continue;
                     }

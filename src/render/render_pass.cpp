@@ -151,9 +151,9 @@ image render_pass(const pass_input& in, pass_sums& totals) {
     tbb::parallel_for(tbb::blocked_range<int>(0, in.height), [&](const tbb::blocked_range<int>& range) {
         camera_context context;
         // Fading faces (the opacity fade) are blended by their opacities, except
-        // in the pre-passes, whose sums count each sample's one hit (they then
-        // keep or pass a fading face by a draw: the same in expectation).
-        context.composite = !in.measure_shaded && !in.count_elements;
+        // in the shading pre-passes, whose sums take each sample's one hit
+        // (they keep or pass a fading face by a draw: the same in expectation).
+        context.composite = !in.measure_shaded;
         std::vector<uint64_t> seen;  // counting: (object << 32 | element) per hit sample
         seen.reserve(size_t(samples));
         std::vector<uint16_t> lens_order, time_order;
@@ -224,7 +224,6 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                     c = obj.mean_shaded[type] + (c - obj.mean_pruned[type]) * obj.shade_alpha;
                 }
             }
-            if (in.count_elements) seen.push_back(uint64_t(index) << 32 | g.element_of_face(prim));
             return c;
         };
         for (int y = range.begin(); y < range.end(); ++y) {
@@ -235,7 +234,7 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                 pixel_rng rng(scene.settings.seed,
                               uint64_t(fy) * uint64_t(frame.width) + uint64_t(fx));
                 vec3f sum{};
-                int hits = 0;         // samples whose ray met an opaque face
+                int hits = 0;         // samples whose ray met a face
                 float covered = 0;    // and their coverage, with the fading faces' shares
                 unsigned pixel_object = RTC_INVALID_GEOMETRY_ID;
                 bool one_object = true;
@@ -299,6 +298,7 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                         // opacity's share of what still comes through, then the
                         // opaque face or the background with the rest.
                         float through = 1;
+                        bool met = false;  // a fading face: counting takes the nearest face met
                         if (context.count > 0) {
                             std::sort(context.layers.begin(), context.layers.begin() + context.count,
                                       [](const fading_hit& a, const fading_hit& b) { return a.t < b.t; });
@@ -313,13 +313,20 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                                                 share;
                                 covered += share;
                                 through -= share;
+                                if (!met && in.count_elements)
+                                    seen.push_back(uint64_t(index) << 32 |
+                                                   objects[index].geom->element_of_face(layer.prim));
+                                met = true;
                                 if (pixel_object == RTC_INVALID_GEOMETRY_ID) pixel_object = index;
                                 if (index != pixel_object) one_object = false;
                             }
                         }
                         if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) {
                             sum = sum + miss * through;
-                            one_object = false;
+                            if (met)
+                                ++hits;
+                            else
+                                one_object = false;
                             continue;
                         }
                         ++hits;
@@ -333,6 +340,8 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                         sum = sum + shade(geom, rh.hit.primID, rh.hit.u, rh.hit.v, {rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z},
                                           rh.ray.tfar, rh.hit.instID[0], rh.hit.geomID, org, dir, time, ray_id, row) *
                                         through;
+                        if (!met && in.count_elements)
+                            seen.push_back(uint64_t(geom) << 32 | objects[geom].geom->element_of_face(rh.hit.primID));
                     }
                 }
                 float* out = img.pixel(x, y);
