@@ -47,11 +47,18 @@ view_frame frame_of(vec3f d, vec3f centre, float radius) {
 // builds' coverages differ by geometry, not by sampling).
 float draw(uint64_t key) { return float(splitmix64_mix(key) >> 40) * 0x1.0p-24f; }
 
+// A primary ray's closest hit as Embree reports it: its face, distance,
+// barycentrics and geometric normal. What it shows (tracer::surface_of) and
+// its element are read where they are needed.
 struct traced {
     bool hit = false;
-    uint32_t element = 0;
-    uint16_t type = 0;
-    float t = 0;
+    uint32_t face = 0;
+    float t = 0, u = 0, v = 0;
+    vec3f ng;
+};
+
+// What a hit shows: its albedo and normal (toward the viewer).
+struct surface {
     vec3f albedo, normal;
 };
 
@@ -64,6 +71,8 @@ struct tracer {
     std::vector<size_t> lit_facing{};
     std::vector<uint8_t> lit_visible{};
 
+    // One ray (tnear 0), Embree's single-ray kernel: its barycentrics (the
+    // albedo's weights) are rounded otherwise than its packet kernels'.
     traced trace(vec3f org, vec3f dir, float tfar) const {
         RTCIntersectContext context;
         rtcInitIntersectContext(&context);
@@ -75,41 +84,72 @@ struct tracer {
         rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
         rtcIntersect1(scene, &context, &rh);
         ++*rays;
-        traced out;
-        if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return out;
-        out.hit = true;
-        out.t = rh.ray.tfar;
-        out.element = g->element_of_face(rh.hit.primID);
-        out.type = g->prefix.elements[out.element].type;
-        const face& f = g->prefix.faces[rh.hit.primID];
+        if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return {};
+        return {true, rh.hit.primID, rh.ray.tfar, rh.hit.u, rh.hit.v, {rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z}};
+    }
+    // Rays origins[at, at + 16) along dir (tnear 0, tfar) as a packet, the
+    // lanes past the end masked off; how many are real.
+    static size_t load_packet(std::span<const vec3f> origins, size_t at, vec3f dir, float tfar, int* valid,
+                              RTCRay16& r) {
+        const size_t n = std::min<size_t>(16, origins.size() - at);
+        for (size_t i = 0; i < 16; ++i) {
+            const vec3f o = origins[at + std::min(i, n - 1)];
+            valid[i] = i < n ? -1 : 0;
+            r.org_x[i] = o.x, r.org_y[i] = o.y, r.org_z[i] = o.z;
+            r.dir_x[i] = dir.x, r.dir_y[i] = dir.y, r.dir_z[i] = dir.z;
+            r.tnear[i] = 0, r.tfar[i] = tfar, r.time[i] = 0;
+            r.mask[i] = ~0u, r.id[i] = 0, r.flags[i] = 0;
+        }
+        return n;
+    }
+    // The faces that rays along one direction from origins close together
+    // (a pixel's samples) hit first, 16 to a packet: the same faces and
+    // distances as one ray at a time, not the same barycentrics (trace's).
+    void faces_hit(std::span<const vec3f> origins, vec3f dir, float tfar, std::vector<traced>& hits) const {
+        hits.resize(origins.size());
+        for (size_t at = 0; at < origins.size(); at += 16) {
+            alignas(64) int valid[16];
+            alignas(64) RTCRayHit16 rh;
+            const size_t n = load_packet(origins, at, dir, tfar, valid, rh.ray);
+            for (size_t i = 0; i < 16; ++i) rh.hit.geomID[i] = rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
+            RTCIntersectContext context;
+            rtcInitIntersectContext(&context);
+            rtcIntersect16(valid, scene, &context, &rh);
+            for (size_t i = 0; i < n; ++i) {
+                traced& h = hits[at + i];
+                h = {};
+                if (rh.hit.geomID[i] == RTC_INVALID_GEOMETRY_ID) continue;
+                h.hit = true, h.face = rh.hit.primID[i], h.t = rh.ray.tfar[i];
+                h.ng = {rh.hit.Ng_x[i], rh.hit.Ng_y[i], rh.hit.Ng_z[i]};
+            }
+            *rays += n;
+        }
+    }
+    // As the renderer reads a hit (render_pass.cpp), h from trace.
+    surface surface_of(const traced& h, vec3f dir) const {
+        surface out;
+        const face& f = g->prefix.faces[h.face];
         const vertex* vs = g->prefix.vertices.data();
-        const float u = rh.hit.u, v = rh.hit.v;
-        // As the renderer interpolates (render_pass.cpp): Embree's two triangles of a quad.
+        const float u = h.u, v = h.v;
+        // Embree's two triangles of a quad.
         out.albedo = u + v <= 1 ? vs[f.v[0]].color * (1 - u - v) + vs[f.v[1]].color * u + vs[f.v[3]].color * v
                                 : vs[f.v[2]].color * (u + v - 1) + vs[f.v[1]].color * (1 - v) +
                                       vs[f.v[3]].color * (1 - u);
-        out.normal = normalize(vec3f{rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z});
+        out.normal = normalize(h.ng);
         if (dot(out.normal, dir) > 0) out.normal = out.normal * -1.0f;  // two-sided, toward the viewer
         return out;
     }
     // Shadow rays toward one direction from many origins, 16 to a packet:
     // neighbouring origins toward one sun are coherent, which Embree's
     // packet kernels trace for less than one at a time. visible[i] is
-    // whether origins[i] sees dir (its tfar not set to -inf by a hit).
-    void visible_toward(std::span<const vec3f> origins, vec3f dir, std::vector<uint8_t>& visible) const {
+    // whether origins[i] sees dir up to tfar (its tfar not set to -inf by a hit).
+    void visible_toward(std::span<const vec3f> origins, vec3f dir, std::vector<uint8_t>& visible,
+                        float tfar = INFINITY) const {
         visible.resize(origins.size());
         for (size_t at = 0; at < origins.size(); at += 16) {
-            const size_t n = std::min<size_t>(16, origins.size() - at);
             alignas(64) int valid[16];
             alignas(64) RTCRay16 rays16;
-            for (size_t i = 0; i < 16; ++i) {
-                const vec3f o = origins[at + std::min(i, n - 1)];
-                valid[i] = i < n ? -1 : 0;
-                rays16.org_x[i] = o.x, rays16.org_y[i] = o.y, rays16.org_z[i] = o.z;
-                rays16.dir_x[i] = dir.x, rays16.dir_y[i] = dir.y, rays16.dir_z[i] = dir.z;
-                rays16.tnear[i] = 0, rays16.tfar[i] = INFINITY, rays16.time[i] = 0;
-                rays16.mask[i] = ~0u, rays16.id[i] = 0, rays16.flags[i] = 0;
-            }
+            const size_t n = load_packet(origins, at, dir, tfar, valid, rays16);
             shadow_context context;
             rtcOccluded16(valid, scene, &context.rtc, &rays16);
             for (size_t i = 0; i < n; ++i) visible[at + i] = !(rays16.tfar[i] < 0);
@@ -214,17 +254,33 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
     auto at = [&](int x, int y, float jx, float jy, int n) {
         return std::pair<float, float>{lo[0] + width * (x + jx) / n, lo[1] + height * (y + jy) / n};
     };
+    // The coverage grid: whether each cell's jittered sample hits anything
+    // (an occlusion test: any hit, not the first), 4 x 4 neighbouring cells
+    // to a packet; counted row by row.
+    std::vector<uint32_t> tile_cells;
+    std::vector<vec3f> tile_origins;
+    std::vector<std::pair<float, float>> positions(size_t(R) * size_t(R));  // by cell
+    for (int ty = 0; ty < R; ty += 4)
+        for (int tx = 0; tx < R; tx += 4)
+            for (int y = ty; y < std::min(R, ty + 4); ++y)
+                for (int x = tx; x < std::min(R, tx + 4); ++x) {
+                    const uint64_t key = (uint64_t(d) * R + y) * R + x;
+                    const uint32_t cell = uint32_t(y) * uint32_t(R) + uint32_t(x);
+                    positions[cell] = at(x, y, draw(key * 4 + 0), draw(key * 4 + 1), R);
+                    tile_cells.push_back(cell);
+                    tile_origins.push_back(fr.origin(positions[cell].first, positions[cell].second));
+                }
+    std::vector<uint8_t> clear;  // by tile_cells' order
+    tr.visible_toward(tile_origins, dir, clear, tfar);
+    std::vector<uint8_t> cell_hit(positions.size());
+    for (size_t i = 0; i < tile_cells.size(); ++i) cell_hit[tile_cells[i]] = !clear[i];
     std::vector<std::pair<float, float>> hit_cells;  // view-plane positions of hits
     uint64_t hit_count = 0;
-    for (int y = 0; y < R; ++y)
-        for (int x = 0; x < R; ++x) {
-            const uint64_t key = (uint64_t(d) * R + y) * R + x;
-            const auto [sx, sy] = at(x, y, draw(key * 4 + 0), draw(key * 4 + 1), R);
-            traced h = tr.trace(fr.origin(sx, sy), dir, tfar);
-            if (!h.hit) continue;
-            ++hit_count;
-            if (full) hit_cells.push_back({sx, sy});
-        }
+    for (size_t cell = 0; cell < positions.size(); ++cell) {
+        if (!cell_hit[cell]) continue;
+        ++hit_count;
+        if (full) hit_cells.push_back(positions[cell]);
+    }
     // As a fraction of the whole square (side 2).
     out.coverage = double(hit_count) / (double(R) * R) * (double(width) * height / 4);
     if (!full) return out;
@@ -250,15 +306,16 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
             const uint64_t key = (uint64_t(d) * S + y) * S + x;
             const auto [sx, sy] = at(x, y, draw(key * 4 + 2), draw(key * 4 + 3), S);
             const vec3f org = fr.origin(sx, sy);
-            traced h = tr.trace(org, dir, tfar);
+            const traced h = tr.trace(org, dir, tfar);
             if (!h.hit) continue;
-            const size_t type = std::min<size_t>(h.type, T - 1);
+            const surface hs = tr.surface_of(h, dir);
+            const size_t type = std::min<size_t>(g.type_of_face(h.face), T - 1);
             out.hits[type] += 1;
-            out.albedo[3 * type] += h.albedo.x, out.albedo[3 * type + 1] += h.albedo.y, out.albedo[3 * type + 2] += h.albedo.z;
-            const double lum = luminance(h.albedo);
+            out.albedo[3 * type] += hs.albedo.x, out.albedo[3 * type + 1] += hs.albedo.y, out.albedo[3 * type + 2] += hs.albedo.z;
+            const double lum = luminance(hs.albedo);
             out.lum[type] += lum;
             const vec3f p = org + dir * h.t;
-            shading_hits.push_back({p + h.normal * (m.shadow_epsilon + 4e-6f * h.t), h.normal, lum, type});
+            shading_hits.push_back({p + hs.normal * (m.shadow_epsilon + 4e-6f * h.t), hs.normal, lum, type});
         }
     std::vector<uint8_t> lit;  // [hit][direction]
     tr.lit_by(shading_hits, *m.directions, lit);
@@ -283,7 +340,10 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
     const size_t pixel_stride = std::max<size_t>(1, hit_cells.size() / size_t(std::max(1, m.params->k_pixels)));
     const int KD = m.params->detail_samples;
     const size_t detail_stride = std::max<size_t>(1, hit_cells.size() / size_t(std::max(1, m.params->detail_pixels)));
-    std::vector<uint32_t> seen;
+    std::vector<uint32_t> seen;                                   // a pixel's samples' faces
+    std::vector<std::pair<uint32_t, uint32_t>> seen_elements;  // (element, samples)
+    std::vector<vec3f> pixel_origins;  // a pixel's samples
+    std::vector<traced> pixel_hits;
     for (size_t f = 0; f < F; ++f) {
         const double side = (*m.footprints)[f] * m.element_size / m.radius;  // in view-plane units
         double sum = 0, sum_effective = 0, sum_detail = 0, sum_flat = 0, sum_colour = 0;
@@ -292,25 +352,44 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
         for (size_t i = pixel_stride / 2; i < hit_cells.size(); i += pixel_stride) {
             seen.clear();
             bool full_pixel = true;
-            for (int a = 0; a < K && full_pixel; ++a)
-                for (int b = 0; b < K; ++b) {
+            // A packet's worth at a time (a packet of the first miss traced whole).
+            for (int first = 0; first < K * K && full_pixel; first += 16) {
+                pixel_origins.clear();
+                for (int s = first; s < std::min(K * K, first + 16); ++s) {
+                    const int a = s / K, b = s % K;
                     const uint64_t key = ((((uint64_t(d) * F + f) * hit_cells.size() + i) * K + a) * K + b) * 2;
                     float sx = hit_cells[i].first + float(side * ((a + draw(key)) / K - 0.5));
                     float sy = hit_cells[i].second + float(side * ((b + draw(key + 1)) / K - 0.5));
-                    traced h = tr.trace(fr.origin(sx, sy), dir, tfar);
+                    pixel_origins.push_back(fr.origin(sx, sy));
+                }
+                tr.faces_hit(pixel_origins, dir, tfar, pixel_hits);
+                for (const traced& h : pixel_hits) {
                     if (!h.hit) {
                         full_pixel = false;
                         break;
                     }
-                    seen.push_back(h.element);
+                    seen.push_back(h.face);
                 }
+            }
             if (!full_pixel) continue;
+            // The samples' elements in order, counted: each face seen once
+            // looked up (a few faces make a pixel's hundreds of samples).
             std::sort(seen.begin(), seen.end());
-            double distinct = 0, sum_w2 = 0;
+            seen_elements.clear();
             for (size_t a = 0; a < seen.size();) {
                 size_t b = a;
                 while (b < seen.size() && seen[b] == seen[a]) ++b;
-                const double w = double(b - a) / double(seen.size());
+                seen_elements.push_back({g.element_of_face(seen[a]), uint32_t(b - a)});
+                a = b;
+            }
+            std::sort(seen_elements.begin(), seen_elements.end());
+            double distinct = 0, sum_w2 = 0;
+            for (size_t a = 0; a < seen_elements.size();) {
+                size_t b = a;
+                uint32_t count = 0;
+                while (b < seen_elements.size() && seen_elements[b].first == seen_elements[a].first)
+                    count += seen_elements[b++].second;
+                const double w = double(count) / double(seen.size());
                 distinct += 1;
                 sum_w2 += w * w;
                 a = b;
@@ -339,6 +418,7 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
         std::vector<pixel_hit> hits_here, hits_next;
         auto trace_pixel = [&](size_t i, int over, std::vector<pixel_hit>& hits) {
             hits.clear();
+            pixel_origins.clear();
             for (int a = 0; a < KD; ++a)
                 for (int b = 0; b < KD; ++b) {
                     // Keys of their own (odd), apart from k's (even).
@@ -346,12 +426,15 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
                         ((((((uint64_t(d) * F + f) * hit_cells.size() + i) * KD + a) * KD + b) * 2 + uint64_t(over)) * 2 + 1) * 2;
                     float sx = hit_cells[i].first + float(side * (over + (a + draw(key)) / KD - 0.5));
                     float sy = hit_cells[i].second + float(side * ((b + draw(key + 1)) / KD - 0.5));
-                    const vec3f org = fr.origin(sx, sy);
-                    traced h = tr.trace(org, dir, tfar);
-                    if (!h.hit) continue;
-                    const vec3f p = org + dir * h.t;
-                    hits.push_back({p + h.normal * (m.shadow_epsilon + 4e-6f * h.t), h.normal, luminance(h.albedo)});
+                    pixel_origins.push_back(fr.origin(sx, sy));
                 }
+            for (const vec3f& org : pixel_origins) {
+                const traced h = tr.trace(org, dir, tfar);
+                if (!h.hit) continue;
+                const surface hs = tr.surface_of(h, dir);
+                const vec3f p = org + dir * h.t;
+                hits.push_back({p + hs.normal * (m.shadow_epsilon + 4e-6f * h.t), hs.normal, luminance(hs.albedo)});
+            }
             return double(hits.size()) / double(KD * KD);
         };
         std::vector<uint8_t> hit_lit;  // [hit][sun]
