@@ -344,6 +344,22 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
     std::vector<std::pair<uint32_t, uint32_t>> seen_elements;  // (element, samples)
     std::vector<vec3f> pixel_origins;  // a pixel's samples
     std::vector<traced> pixel_hits;
+    const std::vector<vec3f>& suns = detail_suns();
+    struct pixel_hit {
+        vec3f start, normal;
+        double lum;
+    };
+    struct measured_pixel {
+        size_t first, count;  // its hits in pair_hits
+        double coverage;
+    };
+    struct pixel_shade {
+        double coverage = 0;
+        double shaded[detail_sun_count] = {};
+    };
+    std::vector<pixel_hit> pair_hits;
+    std::vector<std::pair<measured_pixel, measured_pixel>> measured;  // (here, next)
+    std::vector<uint8_t> hit_lit;                                      // [pair hit][sun]
     for (size_t f = 0; f < F; ++f) {
         const double side = (*m.footprints)[f] * m.element_size / m.radius;  // in view-plane units
         double sum = 0, sum_effective = 0, sum_detail = 0, sum_flat = 0, sum_colour = 0;
@@ -402,22 +418,15 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
         // e1: the fraction that hit and the mean shaded luminance of those
         // hits under each of 4 suns of the upper hemisphere (sky 0.3, sun 1),
         // whose details are averaged: shadows that fewer, larger neighbours
-        // cast are part of what pruning adds.
-        const std::vector<vec3f>& suns = detail_suns();
-        // A pixel's hits first; the shadow rays only for pairs that are
-        // measured (both pixels at least half covered): most of a sparse
-        // object's pairs are not, and their shading would be thrown away.
-        struct pixel_hit {
-            vec3f start, normal;
-            double lum;
-        };
-        struct pixel_shade {
-            double coverage = 0;
-            double shaded[detail_sun_count] = {};
-        };
-        std::vector<pixel_hit> hits_here, hits_next;
-        auto trace_pixel = [&](size_t i, int over, std::vector<pixel_hit>& hits) {
-            hits.clear();
+        // cast are part of what pruning adds. The pairs' hits first; the
+        // shadow rays only for pairs that are measured (both pixels at least
+        // half covered): most of a sparse object's pairs are not, and their
+        // shading would be thrown away. Then all measured pairs' shadow rays
+        // toward each sun together: a pixel's few alone would leave much of
+        // their packets empty.
+        pair_hits.clear();
+        measured.clear();
+        auto trace_pixel = [&](size_t i, int over) {
             pixel_origins.clear();
             for (int a = 0; a < KD; ++a)
                 for (int b = 0; b < KD; ++b) {
@@ -428,31 +437,16 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
                     float sy = hit_cells[i].second + float(side * ((b + draw(key + 1)) / KD - 0.5));
                     pixel_origins.push_back(fr.origin(sx, sy));
                 }
+            measured_pixel px{pair_hits.size(), 0, 0};
             for (const vec3f& org : pixel_origins) {
                 const traced h = tr.trace(org, dir, tfar);
                 if (!h.hit) continue;
                 const surface hs = tr.surface_of(h, dir);
                 const vec3f p = org + dir * h.t;
-                hits.push_back({p + hs.normal * (m.shadow_epsilon + 4e-6f * h.t), hs.normal, luminance(hs.albedo)});
+                pair_hits.push_back({p + hs.normal * (m.shadow_epsilon + 4e-6f * h.t), hs.normal, luminance(hs.albedo)});
             }
-            return double(hits.size()) / double(KD * KD);
-        };
-        std::vector<uint8_t> hit_lit;  // [hit][sun]
-        auto shade_pixel = [&](const std::vector<pixel_hit>& hits, double coverage) {
-            pixel_shade px;
-            px.coverage = coverage;
-            tr.lit_by(hits, suns, hit_lit);
-            for (size_t i = 0; i < hits.size(); ++i) {
-                const pixel_hit& h = hits[i];
-                for (size_t j = 0; j < detail_sun_count; ++j) {
-                    const float cosine = dot(h.normal, suns[j]);
-                    double light = 0.3;
-                    if (cosine > 0 && hit_lit[i * detail_sun_count + j]) light += cosine;
-                    px.shaded[j] += h.lum * light;
-                }
-            }
-            if (!hits.empty())
-                for (double& v : px.shaded) v /= double(hits.size());
+            px.count = pair_hits.size() - px.first;
+            px.coverage = double(px.count) / double(KD * KD);
             return px;
         };
         for (size_t i = detail_stride / 2; i < hit_cells.size(); i += detail_stride) {
@@ -460,11 +454,38 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
             // half covered): the silhouette's outline is not detail, and its
             // sparse fringe, where enlarged survivors make neighbours alike,
             // would dilute what pruning adds inside.
-            const double coverage_here = trace_pixel(i, 0, hits_here);
-            if (!(coverage_here >= min_detail_coverage)) continue;
-            const double coverage_next = trace_pixel(i, 1, hits_next);
-            if (!(coverage_next >= min_detail_coverage)) continue;
-            const pixel_shade here = shade_pixel(hits_here, coverage_here), next = shade_pixel(hits_next, coverage_next);
+            const size_t mark = pair_hits.size();
+            const measured_pixel here = trace_pixel(i, 0);
+            if (!(here.coverage >= min_detail_coverage)) {
+                pair_hits.resize(mark);
+                continue;
+            }
+            const measured_pixel next = trace_pixel(i, 1);
+            if (!(next.coverage >= min_detail_coverage)) {
+                pair_hits.resize(mark);
+                continue;
+            }
+            measured.push_back({here, next});
+        }
+        tr.lit_by(pair_hits, suns, hit_lit);
+        auto shade_pixel = [&](const measured_pixel& mp) {
+            pixel_shade px;
+            px.coverage = mp.coverage;
+            for (size_t i = mp.first; i < mp.first + mp.count; ++i) {
+                const pixel_hit& h = pair_hits[i];
+                for (size_t j = 0; j < detail_sun_count; ++j) {
+                    const float cosine = dot(h.normal, suns[j]);
+                    double light = 0.3;
+                    if (cosine > 0 && hit_lit[i * detail_sun_count + j]) light += cosine;
+                    px.shaded[j] += h.lum * light;
+                }
+            }
+            if (mp.count > 0)
+                for (double& v : px.shaded) v /= double(mp.count);
+            return px;
+        };
+        for (const auto& [measured_here, measured_next] : measured) {
+            const pixel_shade here = shade_pixel(measured_here), next = shade_pixel(measured_next);
             // Pixel values c m (against black) and, about the pair's
             // coverage-weighted mean colour M, the flat part (c1 - c2) M
             // and the colour part c1 (m1 - M) - c2 (m2 - M).
