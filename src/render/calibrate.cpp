@@ -437,8 +437,13 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
                     float sy = hit_cells[i].second + float(side * ((b + draw(key + 1)) / KD - 0.5));
                     pixel_origins.push_back(fr.origin(sx, sy));
                 }
+            // Stops once it can no longer be half covered (its pair is then
+            // not measured).
             measured_pixel px{pair_hits.size(), 0, 0};
-            for (const vec3f& org : pixel_origins) {
+            for (size_t s = 0; s < pixel_origins.size(); ++s) {
+                const size_t rest = pixel_origins.size() - s;
+                if (!(double(pair_hits.size() - px.first + rest) / double(KD * KD) >= min_detail_coverage)) break;
+                const vec3f org = pixel_origins[s];
                 const traced h = tr.trace(org, dir, tfar);
                 if (!h.hit) continue;
                 const surface hs = tr.surface_of(h, dir);
