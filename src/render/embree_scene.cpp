@@ -74,44 +74,44 @@ embree_scene::~embree_scene() {
 }
 
 namespace {
-// A camera ray meeting a face of opacity < 1: gathered (camera_context's
-// composite) or kept by a draw (opacity_keeps). Embree gives the candidate
-// hit's distance as the ray's tfar; a rejected hit leaves the ray as it was.
-void opacity_intersect_filter(const RTCFilterFunctionNArguments* args) {
+// Asks keep(lane, prim, inst, geom, o) of each candidate hit on a face of
+// opacity o < 1 (a fading face) and rejects those it does not keep; a
+// rejected hit leaves the ray as it was. Opaque faces' hits stand.
+template <class Keep>
+void filter_fading(const RTCFilterFunctionNArguments* args, Keep keep) {
     const float* opacity = static_cast<const float*>(args->geometryUserPtr);
-    auto* camera = reinterpret_cast<camera_context*>(args->context);
     for (unsigned i = 0; i < args->N; ++i) {
         if (args->valid[i] != -1) continue;
         const unsigned prim = RTCHitN_primID(args->hit, args->N, i);
         if (opacity[prim] >= 1) continue;
         const unsigned inst = RTCHitN_instID(args->hit, args->N, i, 0), geom = RTCHitN_geomID(args->hit, args->N, i);
-        if (camera->composite) {
-            const float t = RTCRayN_tfar(args->ray, args->N, i);
-            if (camera->through_before(t) < camera_context::cut_below) continue;  // taken as opaque
-            if (camera->gather({t, RTCHitN_u(args->hit, args->N, i), RTCHitN_v(args->hit, args->N, i),
-                                RTCHitN_Ng_x(args->hit, args->N, i), RTCHitN_Ng_y(args->hit, args->N, i),
-                                RTCHitN_Ng_z(args->hit, args->N, i), prim, geom, inst, opacity[prim]}))
-                args->valid[i] = 0;
-        } else if (!opacity_keeps(opacity[prim], RTCRayN_id(args->ray, args->N, i), prim, inst, geom)) {
-            args->valid[i] = 0;
-        }
+        if (!keep(i, prim, inst, geom, opacity[prim])) args->valid[i] = 0;
     }
 }
 
-// A shadow ray meeting a face of opacity < 1: attenuated by it
-// (shadow_context's composite) or blocked by a draw.
+// A camera ray meeting a fading face: gathered (camera_context's composite;
+// Embree gives the candidate hit's distance as the ray's tfar) or kept by a
+// draw (opacity_keeps).
+void opacity_intersect_filter(const RTCFilterFunctionNArguments* args) {
+    auto* camera = reinterpret_cast<camera_context*>(args->context);
+    filter_fading(args, [&](unsigned i, unsigned prim, unsigned inst, unsigned geom, float o) {
+        if (!camera->composite) return opacity_keeps(o, RTCRayN_id(args->ray, args->N, i), prim, inst, geom);
+        const float t = RTCRayN_tfar(args->ray, args->N, i);
+        if (camera->through_before(t) < camera_context::cut_below) return true;  // taken as opaque
+        return !camera->gather({t, RTCHitN_u(args->hit, args->N, i), RTCHitN_v(args->hit, args->N, i),
+                                RTCHitN_Ng_x(args->hit, args->N, i), RTCHitN_Ng_y(args->hit, args->N, i),
+                                RTCHitN_Ng_z(args->hit, args->N, i), prim, geom, inst, o});
+    });
+}
+
+// A shadow ray meeting a fading face: attenuated by it (shadow_context's
+// composite) or blocked by a draw.
 void opacity_occluded_filter(const RTCFilterFunctionNArguments* args) {
-    const float* opacity = static_cast<const float*>(args->geometryUserPtr);
     auto* shadow = reinterpret_cast<shadow_context*>(args->context);
-    for (unsigned i = 0; i < args->N; ++i) {
-        if (args->valid[i] != -1) continue;
-        const unsigned prim = RTCHitN_primID(args->hit, args->N, i);
-        if (opacity[prim] >= 1) continue;
-        const unsigned inst = RTCHitN_instID(args->hit, args->N, i, 0), geom = RTCHitN_geomID(args->hit, args->N, i);
-        if (shadow->composite ? shadow->pass_through(opacity[prim], prim, geom, inst)
-                              : !opacity_keeps(opacity[prim], RTCRayN_id(args->ray, args->N, i), prim, inst, geom))
-            args->valid[i] = 0;
-    }
+    filter_fading(args, [&](unsigned i, unsigned prim, unsigned inst, unsigned geom, float o) {
+        return shadow->composite ? !shadow->pass_through(o, prim, geom, inst)
+                                 : opacity_keeps(o, RTCRayN_id(args->ray, args->N, i), prim, inst, geom);
+    });
 }
 }  // namespace
 
