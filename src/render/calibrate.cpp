@@ -128,13 +128,7 @@ struct tracer {
     // As the renderer reads a hit (render_pass.cpp), h from trace.
     surface surface_of(const traced& h, vec3f dir) const {
         surface out;
-        const face& f = g->prefix.faces[h.face];
-        const vertex* vs = g->prefix.vertices.data();
-        const float u = h.u, v = h.v;
-        // Embree's two triangles of a quad.
-        out.albedo = u + v <= 1 ? vs[f.v[0]].color * (1 - u - v) + vs[f.v[1]].color * u + vs[f.v[3]].color * v
-                                : vs[f.v[2]].color * (u + v - 1) + vs[f.v[1]].color * (1 - v) +
-                                      vs[f.v[3]].color * (1 - u);
+        out.albedo = g->color_at(h.face, h.u, h.v);
         out.normal = normalize(h.ng);
         if (dot(out.normal, dir) > 0) out.normal = out.normal * -1.0f;  // two-sided, toward the viewer
         return out;

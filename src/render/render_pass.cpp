@@ -109,6 +109,11 @@ film_window hit_window(const render_scene& scene, RTCScene rtc) {
     return w;
 }
 
+// The object a hit belongs to: an instance's hit names it in instID[0] (its
+// top-level geometry id, which is its object index), a flattened object's in
+// geomID.
+unsigned object_index(unsigned inst, unsigned geom) { return inst != RTC_INVALID_GEOMETRY_ID ? inst : geom; }
+
 // A random order of the n strata of one pixel's samples, from its own
 // generator: sample k takes stratum order[k] of the lens (m x m) and of the
 // shutter (m m intervals), so that each dimension is stratified and the
@@ -166,16 +171,8 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                          pass_sums& row) -> vec3f {
             const loaded_object& obj = objects[index];
             const geometry& g = *obj.geom;
-            const face& f = g.prefix.faces[prim];
-            // Embree's quad is the triangles (v0, v1, v3) and (v2, v3, v1),
-            // the second's u, v mirrored to 1 - u, 1 - v: interpolate linearly
-            // in the triangle that was hit.
-            const vertex* vs = g.prefix.vertices.data();  // the file's colours
-            vec3f albedo = u + v <= 1 ? vs[f.v[0]].color * (1 - u - v) + vs[f.v[1]].color * u + vs[f.v[3]].color * v
-                                      : vs[f.v[2]].color * (u + v - 1) + vs[f.v[1]].color * (1 - v) +
-                                            vs[f.v[3]].color * (1 - u);
+            const vec3f albedo = obj.albedo(g.color_at(prim, u, v), prim);
             // Two-sided Lambert: the normal turned toward the viewer.
-            albedo = obj.albedo(albedo, prim);
             vec3f n = normalize(obj.normal_to_world(ng, time));
             if (dot(n, dir) > 0) n = n * -1.0f;
             float cosine = dot(n, sun_dir);
@@ -298,14 +295,21 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                         // opacity's share of what still comes through, then the
                         // opaque face or the background with the rest.
                         float through = 1;
-                        bool met = false;  // a fading face: counting takes the nearest face met
+                        bool met = false;  // a face: the pixel's object and counting take the nearest
+                        auto meet = [&](unsigned index, unsigned prim) {
+                            if (pixel_object == RTC_INVALID_GEOMETRY_ID) pixel_object = index;
+                            if (index != pixel_object) one_object = false;
+                            if (!met && in.count_elements)
+                                seen.push_back(uint64_t(index) << 32 | objects[index].geom->element_of_face(prim));
+                            met = true;
+                        };
                         if (context.count > 0) {
                             std::sort(context.layers.begin(), context.layers.begin() + context.count,
                                       [](const fading_hit& a, const fading_hit& b) { return a.t < b.t; });
                             for (int l = 0; l < context.count && through > 0; ++l) {
                                 const fading_hit& layer = context.layers[size_t(l)];
                                 if (!(layer.t < rh.ray.tfar)) break;
-                                const unsigned index = layer.inst != RTC_INVALID_GEOMETRY_ID ? layer.inst : layer.geom;
+                                const unsigned index = object_index(layer.inst, layer.geom);
                                 const float share = through * layer.opacity;
                                 sum = sum + shade(index, layer.prim, layer.u, layer.v,
                                                   {layer.ng_x, layer.ng_y, layer.ng_z}, layer.t, layer.inst,
@@ -313,12 +317,7 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                                                 share;
                                 covered += share;
                                 through -= share;
-                                if (!met && in.count_elements)
-                                    seen.push_back(uint64_t(index) << 32 |
-                                                   objects[index].geom->element_of_face(layer.prim));
-                                met = true;
-                                if (pixel_object == RTC_INVALID_GEOMETRY_ID) pixel_object = index;
-                                if (index != pixel_object) one_object = false;
+                                meet(index, layer.prim);
                             }
                         }
                         if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) {
@@ -331,17 +330,11 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                         }
                         ++hits;
                         covered += through;
-                        // An instance's hit names it in instID[0] (its top-level geometry id,
-                        // which is its object index), a flattened object's in geomID.
-                        const unsigned geom =
-                            rh.hit.instID[0] != RTC_INVALID_GEOMETRY_ID ? rh.hit.instID[0] : rh.hit.geomID;
-                        if (pixel_object == RTC_INVALID_GEOMETRY_ID) pixel_object = geom;
-                        if (geom != pixel_object) one_object = false;
+                        const unsigned geom = object_index(rh.hit.instID[0], rh.hit.geomID);
                         sum = sum + shade(geom, rh.hit.primID, rh.hit.u, rh.hit.v, {rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z},
                                           rh.ray.tfar, rh.hit.instID[0], rh.hit.geomID, org, dir, time, ray_id, row) *
                                         through;
-                        if (!met && in.count_elements)
-                            seen.push_back(uint64_t(geom) << 32 | objects[geom].geom->element_of_face(rh.hit.primID));
+                        meet(geom, rh.hit.primID);
                     }
                 }
                 float* out = img.pixel(x, y);

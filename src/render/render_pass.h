@@ -114,6 +114,17 @@ struct geometry {
         is_packed = true;
     }
 
+    // The file's colour at a hit on face face_index with Embree's u, v:
+    // Embree's quad is the triangles (v0, v1, v3) and (v2, v3, v1), the
+    // second's u, v mirrored to 1 - u, 1 - v, so it is interpolated linearly
+    // in the triangle that was hit.
+    vec3f color_at(uint32_t face_index, float u, float v) const {
+        const face& f = prefix.faces[face_index];
+        const vertex* vs = prefix.vertices.data();
+        return u + v <= 1 ? vs[f.v[0]].color * (1 - u - v) + vs[f.v[1]].color * u + vs[f.v[3]].color * v
+                          : vs[f.v[2]].color * (u + v - 1) + vs[f.v[1]].color * (1 - v) + vs[f.v[3]].color * (1 - u);
+    }
+
     uint32_t element_of_face(uint32_t face_index) const {
         if (!face_element.empty()) return face_element[face_index];
         // Elements own consecutive face ranges in order: the last one starting at or before it.
