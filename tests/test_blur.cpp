@@ -44,20 +44,6 @@ void write_square(const std::string& path, float side) {
 }
 
 // One object seen from position toward look_at, size x size pixels, 2 threads.
-render_scene view_of(const std::string& file, vec3f position, vec3f look_at, int size, int spp) {
-    render_scene s;
-    s.cam.position = position;
-    s.cam.look_at = look_at;
-    s.cam.width = s.cam.height = size;
-    s.settings.spp = spp;
-    s.settings.threads = 2;
-    s.settings.progress = false;
-    render_object o;
-    o.file = file;
-    s.objects.push_back(o);
-    return s;
-}
-
 // The camera 5 units in front of the square, looking at it (+y), unpruned.
 render_scene square_scene(const std::string& file, int size, int spp) {
     render_scene s = view_of(file, {0, -5, 0}, {0, 0, 0}, size, spp);
@@ -361,23 +347,7 @@ TEST(Blur, ShadowsAreCastAtTheRaysTime) {
 
 namespace {
 
-// The built-in plant of 20,000 leaves with a coarse calibration table (6
-// directions, 64 x 64 coverage samples: about 2 s, the default's 26
-// directions take 8 to 16 s; 32 x 32 put the sliding view's area factor at
-// 2.6 against the default table's 0.92), seen from -y like `render --distance`.
-std::string coarse_calibrated_plant(const temp_dir& dir) {
-    const element_set set = prepare_elements(generate_plant({.leaves = 20000, .seed = 1}), {});
-    const std::string raw = dir / "raw.sprune", path = dir / "plant.sprune";
-    write_sprune(raw, set, {});
-    calibrate_params params;
-    params.directions = 6;
-    params.resolution = 64;
-    params.threads = 2;
-    const calibration_table table = calibrate(raw, params);
-    write_sprune(path, set, {.calibration = &table});
-    return path;
-}
-
+// The plant seen from -y like `render --distance`.
 render_scene plant_view(const std::string& file, int height, int spp, double distance) {
     const vec3f centre = sprune_reader(file).info().bounds.center();
     return view_of(file, centre - vec3f{0, float(distance), 0}, centre, height, spp);
@@ -396,7 +366,7 @@ render_scene plant_view(const std::string& file, int height, int spp, double dis
 // this table's 6 directions: the test holds it to 0.03, the table's, not the goal.
 TEST(Blur, BlurDrivenPruningAgainstTheUnprunedBlurredRender) {
     temp_dir dir("blur-goals");
-    const std::string plant = coarse_calibrated_plant(dir);
+    const std::string plant = coarse_calibrated_plant(dir.path.string(), 20000);
     auto against_unpruned = [](render_scene s, const render_sequence* seq, double max_error) {
         auto frame = [&](const render_scene& scene) {
             if (!seq) return scene;

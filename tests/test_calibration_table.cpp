@@ -378,6 +378,22 @@ TEST(CalibrationTable, CalibratedPlantRendersFaithfullyWithoutPrepass) {
         EXPECT_LE(m["mean_rel_error"].get<double>(), 0.02) << tag << " (formula's: " << c["mean_rel_error"] << ")";
         EXPECT_GE(m["detail_contrast_ratio"].get<double>(), 0.85) << tag << " (formula's: " << c["detail_contrast_ratio"] << ")";
         EXPECT_LE(m["detail_contrast_ratio"].get<double>(), 1.15) << tag << " (formula's: " << c["detail_contrast_ratio"] << ")";
+        // Faded by opacity (every kept leaf fades at u = 0.1): the table's
+        // corrections, measured with the area fade, carried over by pre-passes
+        // of the pruned plant faded both ways; no unpruned geometry. Without
+        // them these views' detail contrast was 0.74-0.77 (their errors 0.001-0.002).
+        nlohmann::json blended = scene(tag + "opacity", {{"u", 0.1}, {"fade", "opacity"}});
+        nlohmann::json blended_cheap =
+            scene(tag + "opacitycheap", {{"u", 0.1}, {"fade", "opacity"}, {"visible_area", false}, {"contrast", "albedo"}});
+        const nlohmann::json& o = blended["objects"][0];
+        EXPECT_EQ(o["calibration"], "table");
+        ASSERT_TRUE(o.contains("fade_coverage")) << tag;
+        EXPECT_NEAR(o["fade_coverage"][2].get<double>() / o["fade_coverage"][0].get<double>(), 1.0, 0.02) << tag;
+        EXPECT_LE(blended["embree_bytes"].get<double>(), 1.1 * blended_cheap["embree_bytes"].get<double>());
+        nlohmann::json b = metrics(dir, tag + "ref.exr", tag + "opacity.exr");
+        EXPECT_LE(b["mean_rel_error"].get<double>(), 0.02) << tag;
+        EXPECT_GE(b["detail_contrast_ratio"].get<double>(), 0.85) << tag;
+        EXPECT_LE(b["detail_contrast_ratio"].get<double>(), 1.15) << tag;
     }
 }
 

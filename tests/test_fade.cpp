@@ -164,3 +164,33 @@ TEST(Fade, OpacityBlendsFadingElementsInEverySample) {
     // Drawn per sample, every one of these would be k / samples.
     EXPECT_GE(off_the_sample_grid, fading * 9 / 10) << off_the_sample_grid << " of " << fading;
 }
+
+// The opacity fade under a calibration table, which measured the area fade:
+// the render carries the table's corrections over by pre-passes of the
+// pruned plant faded both ways, no unpruned geometry built
+// (docs/calibration.md). At u = 0.1 every kept leaf fades; from two views,
+// the opacity-faded image covers what the area-faded one covers, and its
+// mean luminance is the area-faded one's within 1% (taking the table's
+// corrections as they are, the first view's covers 3.8% more and its mean
+// is 2.3% off).
+TEST(Fade, OpacityUnderATableTakesTheAreaFadesCorrections) {
+    temp_dir dir("fade-table");
+    const std::string file = coarse_calibrated_plant(dir.path.string(), 5000);
+    const vec3f centre = sprune_reader(file).info().bounds.center();
+    for (vec3f from : {vec3f{0, -4, 0.5f}, vec3f{2.5f, 2.5f, 2}}) {
+        SCOPED_TRACE(::testing::Message() << "from " << from.x << ", " << from.y << ", " << from.z);
+        render_scene s = view_of(file, centre + from, centre, 128, 6);
+        s.objects[0].view.u = 0.1;
+        const render_result area = render(s);
+        s.objects[0].fade = fade_mode::opacity;
+        const render_result opacity = render(s);
+        EXPECT_NEAR(coverage(opacity.img) / coverage(area.img), 1.0, 0.02);
+        EXPECT_LE(compare_images(area.img, opacity.img).mean_rel_error, 0.01);
+        EXPECT_LE(double(opacity.stats.embree_bytes), 1.1 * double(area.stats.embree_bytes));
+        const object_render_stats& st = opacity.stats.objects[0];
+        EXPECT_EQ(st.calibration, "table");
+        ASSERT_GT(st.fade_coverage[0], 0);
+        EXPECT_NEAR(st.fade_coverage[2] / st.fade_coverage[0], 1.0, 0.01);
+        EXPECT_EQ(area.stats.objects[0].fade_coverage[0], 0.0) << "the area fade measures nothing";
+    }
+}

@@ -1,5 +1,10 @@
 #include "test_util.h"
 
+#include "sprune/file.h"
+#include "sprune/pipeline.h"
+#include "sprune/plant.h"
+#include "sprune/render/calibrate.h"
+
 namespace {
 // Removes the run's folder once every test has run.
 struct remove_run_dir : ::testing::Environment {
@@ -11,3 +16,34 @@ struct remove_run_dir : ::testing::Environment {
 [[maybe_unused]] ::testing::Environment* const cleanup =
     ::testing::AddGlobalTestEnvironment(new remove_run_dir);
 }  // namespace
+
+namespace sprune::testing {
+
+render_scene view_of(const std::string& file, vec3f position, vec3f look_at, int size, int spp) {
+    render_scene s;
+    s.cam.position = position;
+    s.cam.look_at = look_at;
+    s.cam.width = s.cam.height = size;
+    s.settings.spp = spp;
+    s.settings.threads = 2;
+    s.settings.progress = false;
+    render_object o;
+    o.file = file;
+    s.objects.push_back(o);
+    return s;
+}
+
+std::string coarse_calibrated_plant(const std::string& dir, int leaves) {
+    const element_set set = prepare_elements(generate_plant({.leaves = leaves, .seed = 1}), {});
+    const std::string raw = dir + "/raw.sprune", path = dir + "/plant.sprune";
+    write_sprune(raw, set, {});
+    calibrate_params params;
+    params.directions = 6;
+    params.resolution = 64;
+    params.threads = 2;
+    const calibration_table table = calibrate(raw, params);
+    write_sprune(path, set, {.calibration = &table});
+    return path;
+}
+
+}  // namespace sprune::testing

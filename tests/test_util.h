@@ -20,6 +20,17 @@ inline double total_alpha(const image& img) {
     return sum;
 }
 
+// One object of file seen from position toward look_at, size x size pixels,
+// spp x spp samples, 2 threads, no progress (test_util.cpp).
+render_scene view_of(const std::string& file, vec3f position, vec3f look_at, int size, int spp);
+
+// The built-in plant of `leaves` leaves (seed 1) written to DIR/plant.sprune
+// with a coarse calibration table (6 directions, 64 x 64 coverage samples:
+// about 2 s for 20,000 leaves, the default's 26 directions take 8 to 16 s;
+// 32 x 32 put a sliding view's area factor at 2.6 against the default
+// table's 0.92); returns its path (test_util.cpp).
+std::string coarse_calibrated_plant(const std::string& dir, int leaves);
+
 // n copies of one plant on a row, each turned and scaled differently, seen
 // from the front (distance away); albedo contrast, area 1/u (no calibration: instanceable).
 inline render_scene row_scene(const std::string& plant, int n, double spacing, float distance = 9) {

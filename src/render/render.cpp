@@ -183,13 +183,23 @@ void validate(const render_scene& scene) {
     }
 }
 
+// Marks the objects that take the table's corrections and fade by opacity
+// in this view: render() carries the corrections over from the area fade.
+render_scene match_fades(render_scene scene) {
+    header_cache headers;
+    for (render_object& o : scene.objects)
+        if (o.table_in_use && o.fade == fade_mode::opacity)
+            o.fade_matched = fades_by_opacity(plan_object(o, scene, headers.get(o.file), pass_kind::image).plan, o.fade);
+    return scene;
+}
+
 }  // namespace
 
 render_result render(const render_scene& input) {
     validate(input);
     if (scene_has_strands(input)) return render_strands(input);
     // Objects whose file has a calibration table take their corrections from it.
-    const render_scene scene = resolve_tables(input);
+    const render_scene scene = match_fades(resolve_tables(input));
     render_result result;
     render_stats& st = result.stats;
     const render_settings& s = scene.settings;
@@ -221,6 +231,8 @@ render_result render(const render_scene& input) {
         return needs_calibration(o) && o.visible_area && o.params.area;
     });
     int prepass_count = calibrated ? (visible ? 3 : 2) : 0;  // one more where the area factor takes a second step
+    if (std::any_of(scene.objects.begin(), scene.objects.end(), [](const render_object& o) { return o.fade_matched; }))
+        prepass_count += 2;  // the opacity fade against the area fade (below)
     int prepasses_done = 0;
     auto record_memory = [&st](const built_pass& pass) {
         st.vertex_bytes = std::max(st.vertex_bytes, pass.vertex_bytes);
@@ -267,13 +279,14 @@ render_result render(const render_scene& input) {
     // one where the objects cover too few of the sparse pixels (see below).
     int prepass_stride = s.prepass_divisor;
     if (scene.cam.width < 2 * prepass_stride || scene.cam.height < 2 * prepass_stride) prepass_stride = 1;
-    auto calibrate = [&](built_pass& pass) {
-        const int stride = prepass_stride;
+    auto calibrate = [&](built_pass& pass, bool blend = false, int stride_given = 0) {
+        const int stride = stride_given > 0 ? stride_given : prepass_stride;
         int w = stride == 1 ? scene.cam.width : 2 * std::max(1, scene.cam.width / stride);
         int h = stride == 1 ? scene.cam.height : std::max(1, scene.cam.height / stride);
         pass_sums sums;
         sums.resize(pass.objects);
         pass_input in{&prepass_scene, pass.rtc->get(), &pass.objects, w, h, true, false, pass.shadow_epsilon, stride};
+        in.blend = blend;
         ++prepasses_done;
         progress_bar bar(progress_out,
                          "calibrating (pre-pass " + std::to_string(prepasses_done) + " of " +
@@ -304,13 +317,13 @@ render_result render(const render_scene& input) {
     const double background_y = luminance(miss);
     auto dense = [&] { return prepass_stride == 1; };
     // The image pass of a scene built into pass, and a pre-pass shot over it.
-    auto build_and_measure = [&](const render_scene& of, built_pass& pass) {
+    auto build_and_measure = [&](const render_scene& of, built_pass& pass, bool blend = false, int stride = 0) {
         auto started = clock_type::now();
         arena.execute([&] { pass = build_pass(of, device, pass_kind::image); });
         st.build_seconds += seconds_since(started);
         record_memory(pass);
         started = clock_type::now();
-        calibration c = calibrate(pass);
+        calibration c = calibrate(pass, blend, stride);
         st.prepass_seconds += seconds_since(started);
         return c;
     };
@@ -357,6 +370,59 @@ render_result render(const render_scene& input) {
                 }
             }
         }
+    }
+
+    // The opacity fade under a calibration table. The table measured the
+    // area fade, whose fading elements shrink about their pivots; the
+    // opacity fade keeps them whole and blends them, and they overlap and
+    // shadow their neighbours otherwise: at u = 0.1 on the built-in plant the
+    // same area factor covers about a tenth more, and the pruned hits are
+    // darker rather than brighter. The difference between the two fades is
+    // measured here on pruned geometry alone, no unpruned object built, by
+    // sparse pre-passes (colours as the image pass has them before the
+    // table's shift and its image-space alpha): the objects faded by area
+    // with the table's area factor (pre-pass A: the coverage, per type the
+    // mean shaded colour m_A, the pixel noise), then faded by opacity and
+    // blended as in the image (pre-pass O). The opacity-faded objects take a
+    // further area factor that gives them A's coverage (the coverage model's
+    // step, then a secant step where that is still more than 1% off), the
+    // mean m_A + (m_u - m_p) (A's, moved by the table's shift) as the target
+    // of their hits, and, alone in the scene, in place of the table's alpha
+    // the one that brings their pixel noise to A's at the table's alpha
+    // (blended, they are less noisy than faded by area). Only one
+    // pass is built at a time, so the Embree peak is one pass's. Sparse
+    // as the other pre-passes are, and likewise shot whole where the objects
+    // cover too few of the sparse pixels (faded both ways on the same
+    // pixels, a small object's coverage still differs by a few percent
+    // there from pixel sampling alone).
+    int fade_stride = prepass_stride;
+    calibration by_area;
+    std::vector<size_t> matched;  // the objects so corrected (flattened; instances keep the table's)
+    auto measure = [&](built_pass& pass, bool blend) {
+        const auto started = clock_type::now();
+        calibration c = calibrate(pass, blend, fade_stride);
+        st.prepass_seconds += seconds_since(started);
+        return c;
+    };
+    if (std::any_of(adjusted.objects.begin(), adjusted.objects.end(), [](const render_object& o) { return o.fade_matched; })) {
+        render_scene area_scene = adjusted;
+        for (render_object& o : area_scene.objects)
+            if (o.fade_matched) o.fade = fade_mode::area;
+        built_pass pass;
+        const auto started = clock_type::now();
+        arena.execute([&] { pass = build_pass(area_scene, device, pass_kind::image); });
+        st.build_seconds += seconds_since(started);
+        record_memory(pass);
+        for (size_t o = 0; o < pass.objects.size(); ++o)
+            if (adjusted.objects[o].fade_matched && !pass.objects[o].instanced) matched.push_back(o);
+        if (!matched.empty()) by_area = measure(pass, false);
+        if (!matched.empty() && fade_stride > 1 &&
+            coverage_of(by_area.img) * double(by_area.img.width) * by_area.img.height < min_sparse_covered) {
+            fade_stride = 1;
+            ++prepass_count;
+            by_area = measure(pass, false);
+        }
+        if (!matched.empty()) st.prepass_stride = st.prepass_stride > 0 ? std::min(st.prepass_stride, fade_stride) : fade_stride;
     }
 
     auto start = clock_type::now();
@@ -421,6 +487,67 @@ render_result render(const render_scene& input) {
             double a = measured ? alpha : obj.stats.alpha;
             obj.shade_alpha = float(a);
             obj.stats.alpha = a;
+        }
+    }
+
+    if (!matched.empty()) {
+        calibration blended = measure(main_pass, true);
+        const double target = coverage_of(by_area.img), before = coverage_of(blended.img);
+        const bool any_area = std::any_of(matched.begin(), matched.end(), [&](size_t o) {
+            return adjusted.objects[o].visible_area && adjusted.objects[o].params.area;
+        });
+        // Coverage against the further factor: the model's step, then, where
+        // that is still more than 1% off, a secant step in log-log.
+        double factor = 1, covered = before;
+        auto rebuild = [&](double step) {
+            factor *= step;
+            for (size_t o : matched)
+                if (adjusted.objects[o].visible_area && adjusted.objects[o].params.area) adjusted.objects[o].area_factor *= step;
+            ++prepass_count;
+            main_pass = built_pass{};  // released before the next is built
+            const auto started = clock_type::now();
+            arena.execute([&] { main_pass = build_pass(adjusted, device, pass_kind::image); });
+            st.build_seconds += seconds_since(started);
+            record_memory(main_pass);
+            blended = measure(main_pass, true);
+            covered = coverage_of(blended.img);
+        };
+        auto off = [&] { return std::fabs(covered / target - 1) > 0.01; };
+        if (any_area && target > 0 && before > 0 && off()) {
+            const double step = solve_area_factor(by_area.img, blended.img, prepass_scene.settings.spp * prepass_scene.settings.spp);
+            if (step != 1) rebuild(step);
+            const double slope = factor != 1 && covered > 0 ? std::log(covered / before) / std::log(factor) : 0;
+            if (off() && slope > 0.05) rebuild(std::clamp(std::exp(std::log(target / covered) / slope), 0.5, 2.0));
+        }
+        const noise_curve area_noise = pixel_noise(by_area.img, by_area.img, background_y, fade_stride == 1);
+        const noise_curve now = pixel_noise(by_area.img, blended.img, background_y, fade_stride == 1);
+        for (size_t o : matched) {
+            loaded_object& obj = main_pass.objects[o];
+            const render_object& spec = adjusted.objects[o];
+            object_render_stats& os = obj.stats;
+            os.fade_coverage = {target, before, covered};
+            if (obj.plan.area && spec.visible_area) os.area_factor *= factor;
+            if (obj.contrast == contrast_mode::shaded)
+                for (size_t t = 0; t < obj.mean_shaded.size(); ++t) {
+                    const bool known = obj.mean_known[t] && t < by_area.known[o].size() && by_area.known[o][t] &&
+                                       t < blended.known[o].size() && blended.known[o][t];
+                    obj.mean_known[t] = known;
+                    if (!known) continue;
+                    obj.mean_shaded[t] = by_area.mean[o][t] + (obj.mean_shaded[t] - obj.mean_pruned[t]);
+                    obj.mean_pruned[t] = blended.mean[o][t];
+                }
+            os.mean_shaded = obj.mean_shaded;
+            os.mean_pruned = obj.mean_pruned;
+            // Alone, the object's alpha is applied to the image afterwards
+            // (its pre-passes' colours are raw): the one that gives it the
+            // area-faded object's pixel noise at the table's alpha. In a scene
+            // the albedo is pulled by the table's alpha in both pre-passes and
+            // in the image alike, and so it stays.
+            if (!spec.params.contrast || adjusted.objects.size() != 1 || spec.contrast != contrast_mode::shaded) continue;
+            const double table_alpha = os.alpha;
+            const double a = area_noise.pairs > 0 && now.pairs > 0 ? solve_alpha(now, area_noise.at(table_alpha)) : table_alpha;
+            obj.image_alpha = a;
+            os.alpha = a;
         }
     }
 

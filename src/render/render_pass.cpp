@@ -158,7 +158,7 @@ image render_pass(const pass_input& in, pass_sums& totals) {
         // Fading faces (the opacity fade) are blended by their opacities, except
         // in the shading pre-passes, whose sums take each sample's one hit
         // (they keep or pass a fading face by a draw: the same in expectation).
-        context.composite = !in.measure_shaded;
+        context.composite = !in.measure_shaded || in.blend;
         std::vector<uint64_t> seen;  // counting: (object << 32 | element) per hit sample
         seen.reserve(size_t(samples));
         std::vector<uint16_t> lens_order, time_order;
@@ -167,7 +167,7 @@ image render_pass(const pass_input& in, pass_sums& totals) {
         // ids, which its shadow ray does not hit again): its colour, lit by the
         // sky and, unless shadowed, the sun, and corrected for contrast.
         auto shade = [&](unsigned index, unsigned prim, float u, float v, vec3f ng, float t, unsigned inst,
-                         unsigned geom_id, vec3f org, vec3f dir, float time, unsigned ray_id,
+                         unsigned geom_id, vec3f org, vec3f dir, float time, unsigned ray_id, float weight,
                          pass_sums& row) -> vec3f {
             const loaded_object& obj = objects[index];
             const geometry& g = *obj.geom;
@@ -209,10 +209,10 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                 uint16_t type = g.type_of_face(prim);
                 if (in.measure_shaded) {
                     double* acc = &row.shaded[index][4 * size_t(type)];
-                    acc[0] += c.x;
-                    acc[1] += c.y;
-                    acc[2] += c.z;
-                    acc[3] += 1;
+                    acc[0] += c.x * weight;
+                    acc[1] += c.y * weight;
+                    acc[2] += c.z * weight;
+                    acc[3] += weight;
                 } else if (type < obj.mean_known.size() && obj.mean_known[type]) {
                     // From the pruned mean toward the unpruned one, deviations
                     // scaled by the measured alpha: corrects the mean shift
@@ -313,7 +313,7 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                                 const float share = through * layer.opacity;
                                 sum = sum + shade(index, layer.prim, layer.u, layer.v,
                                                   {layer.ng_x, layer.ng_y, layer.ng_z}, layer.t, layer.inst,
-                                                  layer.geom, org, dir, time, ray_id, row) *
+                                                  layer.geom, org, dir, time, ray_id, share, row) *
                                                 share;
                                 covered += share;
                                 through -= share;
@@ -332,7 +332,7 @@ image render_pass(const pass_input& in, pass_sums& totals) {
                         covered += through;
                         const unsigned geom = object_index(rh.hit.instID[0], rh.hit.geomID);
                         sum = sum + shade(geom, rh.hit.primID, rh.hit.u, rh.hit.v, {rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z},
-                                          rh.ray.tfar, rh.hit.instID[0], rh.hit.geomID, org, dir, time, ray_id, row) *
+                                          rh.ray.tfar, rh.hit.instID[0], rh.hit.geomID, org, dir, time, ray_id, through, row) *
                                         through;
                         meet(geom, rh.hit.primID);
                     }

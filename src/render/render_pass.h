@@ -241,6 +241,10 @@ struct pass_input {
     progress_bar* progress = nullptr;  // counts rows done
     // stride 1: the pass's pixel (0, 0) is the frame's (x0, y0) (a tile's corner).
     int x0 = 0, y0 = 0;
+    // A shading pre-pass that blends fading faces as the image pass does, its
+    // sums weighted by each layer's share (else each sample's one hit, a
+    // fading face kept or passed by a draw).
+    bool blend = false;
 };
 
 // Shoots a pass: its image, and what it adds up added to totals (render_pass.cpp).

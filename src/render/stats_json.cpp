@@ -30,6 +30,7 @@ std::string stats_json(const render_stats& s) {
             for (vec3f c : o.mean_pruned) pruned.push_back({c.x, c.y, c.z});
             j["mean_pruned"] = pruned;
         }
+        if (o.fade_coverage[0] > 0) j["fade_coverage"] = {o.fade_coverage[0], o.fade_coverage[1], o.fade_coverage[2]};
         if (o.prepass_coverage[0] > 0) {
             j["area_factor"] = o.area_factor;
             j["prepass_coverage"] = {o.prepass_coverage[0], o.prepass_coverage[1], o.prepass_coverage[2]};

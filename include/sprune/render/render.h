@@ -63,6 +63,10 @@ struct object_render_stats {
     // off and a second step followed: the model's factor and the coverage it
     // gave (both 0 where there was no second step).
     std::array<double, 2> area_first_guess{0, 0};
+    // The opacity fade under a table: the coverage of the pruned object faded
+    // by area (the reference), by opacity with the table's area factor, and
+    // by opacity with the factor applied (area_factor); 0 where not measured.
+    std::array<double, 3> fade_coverage{0, 0, 0};
     // Which corrections were used: "table" (the file's calibration table),
     // "measured" (the pre-passes), "formula" (1/u and equation 17 from the
     // header's k1 estimate), or "none" (drawn whole: prune off, or u = 1).
