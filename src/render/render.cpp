@@ -279,13 +279,14 @@ render_result render(const render_scene& input) {
     // one where the objects cover too few of the sparse pixels (see below).
     int prepass_stride = s.prepass_divisor;
     if (scene.cam.width < 2 * prepass_stride || scene.cam.height < 2 * prepass_stride) prepass_stride = 1;
-    auto calibrate = [&](built_pass& pass, bool blend = false, int stride_given = 0) {
-        const int stride = stride_given > 0 ? stride_given : prepass_stride;
+    auto calibrate = [&](built_pass& pass, bool blend = false, const render_scene* shot = nullptr) {
+        const render_scene& of = shot ? *shot : prepass_scene;
+        const int stride = shot ? 1 : prepass_stride;
         int w = stride == 1 ? scene.cam.width : 2 * std::max(1, scene.cam.width / stride);
         int h = stride == 1 ? scene.cam.height : std::max(1, scene.cam.height / stride);
         pass_sums sums;
         sums.resize(pass.objects);
-        pass_input in{&prepass_scene, pass.rtc->get(), &pass.objects, w, h, true, false, pass.shadow_epsilon, stride};
+        pass_input in{&of, pass.rtc->get(), &pass.objects, w, h, true, false, pass.shadow_epsilon, stride};
         in.blend = blend;
         ++prepasses_done;
         progress_bar bar(progress_out,
@@ -317,13 +318,13 @@ render_result render(const render_scene& input) {
     const double background_y = luminance(miss);
     auto dense = [&] { return prepass_stride == 1; };
     // The image pass of a scene built into pass, and a pre-pass shot over it.
-    auto build_and_measure = [&](const render_scene& of, built_pass& pass, bool blend = false, int stride = 0) {
+    auto build_and_measure = [&](const render_scene& of, built_pass& pass) {
         auto started = clock_type::now();
         arena.execute([&] { pass = build_pass(of, device, pass_kind::image); });
         st.build_seconds += seconds_since(started);
         record_memory(pass);
         started = clock_type::now();
-        calibration c = calibrate(pass, blend, stride);
+        calibration c = calibrate(pass);
         st.prepass_seconds += seconds_since(started);
         return c;
     };
@@ -379,8 +380,8 @@ render_result render(const render_scene& input) {
     // same area factor covers about a tenth more, and the pruned hits are
     // darker rather than brighter. The difference between the two fades is
     // measured here on pruned geometry alone, no unpruned object built, by
-    // sparse pre-passes (colours as the image pass has them before the
-    // table's shift and its image-space alpha): the objects faded by area
+    // pre-passes (colours as the image pass has them before the table's
+    // shift and its image-space alpha): the objects faded by area
     // with the table's area factor (pre-pass A: the coverage, per type the
     // mean shaded colour m_A, the pixel noise), then faded by opacity and
     // blended as in the image (pre-pass O). The opacity-faded objects take a
@@ -390,17 +391,19 @@ render_result render(const render_scene& input) {
     // of their hits, and, alone in the scene, in place of the table's alpha
     // the one that brings their pixel noise to A's at the table's alpha
     // (blended, they are less noisy than faded by area). Only one
-    // pass is built at a time, so the Embree peak is one pass's. Sparse
-    // as the other pre-passes are, and likewise shot whole where the objects
-    // cover too few of the sparse pixels (faded both ways on the same
-    // pixels, a small object's coverage still differs by a few percent
-    // there from pixel sampling alone).
-    int fade_stride = prepass_stride;
+    // pass is built at a time, so the Embree peak is one pass's. These
+    // pre-passes shoot every pixel, at the pre-passes' fewest samples (4 x 4):
+    // a sparse pass's pixel pairs (one pair in 8 pixels), though the same both
+    // ways, put the 20,000-leaf plant's opacity-faded image 1-2% off the
+    // area-faded one at 320 x 320 (the two fades differ unevenly over the
+    // object), where every pixel at 4 x 4 samples puts it within 0.1%.
+    render_scene fade_scene = prepass_scene;
+    fade_scene.settings.spp = min_prepass_spp;
     calibration by_area;
     std::vector<size_t> matched;  // the objects so corrected (flattened; instances keep the table's)
     auto measure = [&](built_pass& pass, bool blend) {
         const auto started = clock_type::now();
-        calibration c = calibrate(pass, blend, fade_stride);
+        calibration c = calibrate(pass, blend, &fade_scene);
         st.prepass_seconds += seconds_since(started);
         return c;
     };
@@ -415,14 +418,10 @@ render_result render(const render_scene& input) {
         record_memory(pass);
         for (size_t o = 0; o < pass.objects.size(); ++o)
             if (adjusted.objects[o].fade_matched && !pass.objects[o].instanced) matched.push_back(o);
-        if (!matched.empty()) by_area = measure(pass, false);
-        if (!matched.empty() && fade_stride > 1 &&
-            coverage_of(by_area.img) * double(by_area.img.width) * by_area.img.height < min_sparse_covered) {
-            fade_stride = 1;
-            ++prepass_count;
+        if (!matched.empty()) {
             by_area = measure(pass, false);
+            if (st.prepass_stride == 0) st.prepass_stride = 1;
         }
-        if (!matched.empty()) st.prepass_stride = st.prepass_stride > 0 ? std::min(st.prepass_stride, fade_stride) : fade_stride;
     }
 
     auto start = clock_type::now();
@@ -514,13 +513,13 @@ render_result render(const render_scene& input) {
         };
         auto off = [&] { return std::fabs(covered / target - 1) > 0.01; };
         if (any_area && target > 0 && before > 0 && off()) {
-            const double step = solve_area_factor(by_area.img, blended.img, prepass_scene.settings.spp * prepass_scene.settings.spp);
+            const double step = solve_area_factor(by_area.img, blended.img, min_prepass_spp * min_prepass_spp);
             if (step != 1) rebuild(step);
             const double slope = factor != 1 && covered > 0 ? std::log(covered / before) / std::log(factor) : 0;
             if (off() && slope > 0.05) rebuild(std::clamp(std::exp(std::log(target / covered) / slope), 0.5, 2.0));
         }
-        const noise_curve area_noise = pixel_noise(by_area.img, by_area.img, background_y, fade_stride == 1);
-        const noise_curve now = pixel_noise(by_area.img, blended.img, background_y, fade_stride == 1);
+        const noise_curve area_noise = pixel_noise(by_area.img, by_area.img, background_y, true);
+        const noise_curve now = pixel_noise(by_area.img, blended.img, background_y, true);
         for (size_t o : matched) {
             loaded_object& obj = main_pass.objects[o];
             const render_object& spec = adjusted.objects[o];
