@@ -43,7 +43,6 @@ void write_square(const std::string& path, float side) {
     write_quad(path, {vec3f{-h, 0, -h}, vec3f{h, 0, -h}, vec3f{h, 0, h}, vec3f{-h, 0, h}});
 }
 
-// One object seen from position toward look_at, size x size pixels, 2 threads.
 // The camera 5 units in front of the square, looking at it (+y), unpruned.
 render_scene square_scene(const std::string& file, int size, int spp) {
     render_scene s = view_of(file, {0, -5, 0}, {0, 0, 0}, size, spp);

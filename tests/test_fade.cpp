@@ -171,7 +171,7 @@ TEST(Fade, OpacityBlendsFadingElementsInEverySample) {
 // (docs/calibration.md). At u = 0.1 every kept leaf fades; from two views,
 // the opacity-faded image covers what the area-faded one covers, and its
 // mean luminance is the area-faded one's within 1% (taking the table's
-// corrections as they are, the first view's covers 3.8% more and its mean
+// corrections unchanged, the first view's covers 3.8% more and its mean
 // is 2.3% off).
 TEST(Fade, OpacityUnderATableTakesTheAreaFadesCorrections) {
     temp_dir dir("fade-table");
@@ -193,4 +193,15 @@ TEST(Fade, OpacityUnderATableTakesTheAreaFadesCorrections) {
         EXPECT_NEAR(st.fade_coverage[2] / st.fade_coverage[0], 1.0, 0.01);
         EXPECT_EQ(area.stats.objects[0].fade_coverage[0], 0.0) << "the area fade measures nothing";
     }
+    // Two flattened objects (the second varied, so neither is an instance):
+    // a tile cannot measure the other object's share of the frame, and says so.
+    render_scene two = view_of(file, centre + vec3f{0, -4, 0.5f}, centre, 64, 2);
+    two.objects[0].view.u = 0.1;
+    two.objects[0].fade = fade_mode::opacity;
+    two.objects.push_back(two.objects[0]);
+    two.objects[1].variation.jitter = 0.1;
+    two.objects[1].transform[3] = 0.5f;
+    EXPECT_GT(render(two).stats.objects[1].fade_coverage[0], 0.0);
+    two.settings.tile = {0, 0, 32, 32};
+    EXPECT_THROW(render(two), error);
 }

@@ -145,13 +145,24 @@ bool instanceable(const render_object& spec) {
 }
 }  // namespace
 
+std::vector<bool> instanced_objects(const render_scene& scene) {
+    std::map<std::string, uint64_t> sharing;  // instanceable objects per file
+    for (const render_object& o : scene.objects)
+        if (instanceable(o)) ++sharing[o.file];
+    const instancing_mode mode = scene.settings.instancing;
+    std::vector<bool> out;
+    out.reserve(scene.objects.size());
+    for (const render_object& o : scene.objects)
+        out.push_back(mode != instancing_mode::off && instanceable(o) &&
+                      (mode == instancing_mode::on || sharing[o.file] >= 2));
+    return out;
+}
+
 pass_layout layout_pass(const render_scene& scene, pass_kind pass, header_cache& headers) {
     pass_layout layout;
     layout.objects.reserve(scene.objects.size());
     const render_settings& s = scene.settings;
-    std::map<std::string, uint64_t> sharing;  // instanceable objects per file
-    for (const render_object& o : scene.objects)
-        if (instanceable(o)) ++sharing[o.file];
+    const std::vector<bool> instanced = instanced_objects(scene);
     // What makes two instances' geometry the same: the file, u's level, and
     // what shapes the pruned elements besides u.
     struct key {
@@ -171,9 +182,7 @@ pass_layout layout_pass(const render_scene& scene, pass_kind pass, header_cache&
         ol.planned = plan_object(spec, scene, info, pass);
         if (spec.chunks && !ol.planned.unpruned)  // the prefix its nearest part needs
             ol.planned.plan.kept = chunked_prefix_count(info, chunk_view_of(spec, scene), ol.planned.params);
-        const bool instance = s.instancing != instancing_mode::off && instanceable(spec) &&
-                              (s.instancing == instancing_mode::on || sharing[spec.file] >= 2);
-        if (!instance) continue;
+        if (!instanced[i]) continue;
         object_plan& p = ol.planned;
         // u rounded up to its level 2^(-level / levels): at most a factor
         // 2^(1 / levels) more elements than the view asks for.

@@ -185,11 +185,19 @@ void validate(const render_scene& scene) {
 
 // Marks the objects that take the table's corrections and fade by opacity
 // in this view: render() carries the corrections over from the area fade.
+// Not instances (a prototype is shared by u level: they keep the table's
+// corrections as they are), and not in a scene whose other objects the
+// `measured` pre-passes correct (their passes would be rebuilt under them).
 render_scene match_fades(render_scene scene) {
+    for (render_object& o : scene.objects) o.fade_matched = false;
+    if (std::any_of(scene.objects.begin(), scene.objects.end(), needs_calibration)) return scene;
     header_cache headers;
-    for (render_object& o : scene.objects)
-        if (o.table_in_use && o.fade == fade_mode::opacity)
+    const std::vector<bool> instanced = instanced_objects(scene);
+    for (size_t i = 0; i < scene.objects.size(); ++i) {
+        render_object& o = scene.objects[i];
+        if (o.table_in_use && o.fade == fade_mode::opacity && !instanced[i])
             o.fade_matched = fades_by_opacity(plan_object(o, scene, headers.get(o.file), pass_kind::image).plan, o.fade);
+    }
     return scene;
 }
 
@@ -213,6 +221,15 @@ render_result render(const render_scene& input) {
         throw error(o->file + ": a tile cannot measure the calibration pre-passes over the whole frame: give the "
                     "file a calibration table (sprune calibrate), or render the frame whole");
     }
+    const bool fades_matched =
+        std::any_of(scene.objects.begin(), scene.objects.end(), [](const render_object& o) { return o.fade_matched; });
+    if (fades_matched && !s.tile.empty() && scene.objects.size() > 1) {
+        // A tile's pass holds only what it can see: the other objects' share
+        // of the frame, and their shadows, would differ from tile to tile.
+        const auto o = std::find_if(scene.objects.begin(), scene.objects.end(), [](const render_object& x) { return x.fade_matched; });
+        throw error(o->file + ": a tile of a scene of several objects cannot measure the opacity fade's corrections over "
+                    "the whole frame: render the frame whole, or fade by area");
+    }
     const uint64_t budget = s.memory_budget > 0 ? s.memory_budget : default_memory_budget();
     {
         header_cache headers;
@@ -231,8 +248,7 @@ render_result render(const render_scene& input) {
         return needs_calibration(o) && o.visible_area && o.params.area;
     });
     int prepass_count = calibrated ? (visible ? 3 : 2) : 0;  // one more where the area factor takes a second step
-    if (std::any_of(scene.objects.begin(), scene.objects.end(), [](const render_object& o) { return o.fade_matched; }))
-        prepass_count += 2;  // the opacity fade against the area fade (below)
+    if (fades_matched) prepass_count += 2;  // the opacity fade against the area fade (below)
     int prepasses_done = 0;
     auto record_memory = [&st](const built_pass& pass) {
         st.vertex_bytes = std::max(st.vertex_bytes, pass.vertex_bytes);
@@ -400,14 +416,14 @@ render_result render(const render_scene& input) {
     render_scene fade_scene = prepass_scene;
     fade_scene.settings.spp = min_prepass_spp;
     calibration by_area;
-    std::vector<size_t> matched;  // the objects so corrected (flattened; instances keep the table's)
+    std::vector<size_t> matched;  // the objects so corrected
     auto measure = [&](built_pass& pass, bool blend) {
         const auto started = clock_type::now();
         calibration c = calibrate(pass, blend, &fade_scene);
         st.prepass_seconds += seconds_since(started);
         return c;
     };
-    if (std::any_of(adjusted.objects.begin(), adjusted.objects.end(), [](const render_object& o) { return o.fade_matched; })) {
+    if (fades_matched) {
         render_scene area_scene = adjusted;
         for (render_object& o : area_scene.objects)
             if (o.fade_matched) o.fade = fade_mode::area;
@@ -417,7 +433,7 @@ render_result render(const render_scene& input) {
         st.build_seconds += seconds_since(started);
         record_memory(pass);
         for (size_t o = 0; o < pass.objects.size(); ++o)
-            if (adjusted.objects[o].fade_matched && !pass.objects[o].instanced) matched.push_back(o);
+            if (adjusted.objects[o].fade_matched) matched.push_back(o);
         if (!matched.empty()) {
             by_area = measure(pass, false);
             if (st.prepass_stride == 0) st.prepass_stride = 1;
@@ -526,12 +542,12 @@ render_result render(const render_scene& input) {
             object_render_stats& os = obj.stats;
             os.fade_coverage = {target, before, covered};
             if (obj.plan.area && spec.visible_area) os.area_factor *= factor;
+            // A type either pre-pass missed keeps the table's shift.
             if (obj.contrast == contrast_mode::shaded)
                 for (size_t t = 0; t < obj.mean_shaded.size(); ++t) {
-                    const bool known = obj.mean_known[t] && t < by_area.known[o].size() && by_area.known[o][t] &&
-                                       t < blended.known[o].size() && blended.known[o][t];
-                    obj.mean_known[t] = known;
-                    if (!known) continue;
+                    if (!(obj.mean_known[t] && t < by_area.known[o].size() && by_area.known[o][t] &&
+                          t < blended.known[o].size() && blended.known[o][t]))
+                        continue;
                     obj.mean_shaded[t] = by_area.mean[o][t] + (obj.mean_shaded[t] - obj.mean_pruned[t]);
                     obj.mean_pruned[t] = blended.mean[o][t];
                 }
@@ -542,7 +558,10 @@ render_result render(const render_scene& input) {
             // area-faded object's pixel noise at the table's alpha. In a scene
             // the albedo is pulled by the table's alpha in both pre-passes and
             // in the image alike, and so it stays.
-            if (!spec.params.contrast || adjusted.objects.size() != 1 || spec.contrast != contrast_mode::shaded) continue;
+            // A forced alpha stays. The noise is the pre-passes' at 4 x 4
+            // samples, the alpha applied at the image's: the two fades'
+            // ratio, not each one's noise, is what it rests on.
+            if (adjusted.objects.size() != 1 || spec.contrast != contrast_mode::shaded || spec.alpha > 0) continue;
             const double table_alpha = os.alpha;
             const double a = area_noise.pairs > 0 && now.pairs > 0 ? solve_alpha(now, area_noise.at(table_alpha)) : table_alpha;
             obj.image_alpha = a;

@@ -40,6 +40,9 @@ inline bool needs_calibration(const render_object& o) {
 // The scene with each object's table_in_use set: objects whose file has a
 // calibration table take their corrections from it (render.h's use_table).
 render_scene resolve_tables(const render_scene& scene);
+// Per object: whether a pass instances it (a prototype shared per u level)
+// rather than flattening it (pass_layout.cpp).
+std::vector<bool> instanced_objects(const render_scene& scene);
 // Sets p.table and p.lookup: the object's table at u for the scene's view
 // and sun, turned into the object's frame (pass_layout.cpp).
 struct object_plan;
