@@ -34,7 +34,7 @@ render_scene view_of(const std::string& file, vec3f position, vec3f look_at, int
 }
 
 std::string coarse_calibrated_plant(const std::string& dir, int leaves) {
-    const element_set set = prepare_elements(generate_plant({.leaves = leaves, .seed = 1}), {});
+    const element_set set = prepare_elements(generate_plant({.leaves = uint64_t(leaves), .seed = 1}), {});
     const std::string raw = dir + "/raw.sprune", path = dir + "/plant.sprune";
     write_sprune(raw, set, {});
     calibrate_params params;
