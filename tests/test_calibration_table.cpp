@@ -383,8 +383,8 @@ TEST(CalibrationTable, CalibratedPlantRendersFaithfullyWithoutPrepass) {
         // of the pruned plant faded both ways; no unpruned geometry. As
         // faithful as the area fade: its mean within 0.5% of the area-faded
         // image's, and its detail contrast in the goal's range. (With the area
-        // fade's table unchanged these views' detail contrast is 0.74-0.77,
-        // and their means 1.5% and 2% from the area fade's. The second view's
+        // fade's table unchanged these views' detail contrast is 0.71-0.74,
+        // and their means 1.6% and 2% from the area fade's. The second view's
         // error against the unpruned image is the area fade's and a little
         // more, 0.022, docs/results.md.)
         nlohmann::json blended = scene(tag + "opacity", {{"u", 0.1}, {"fade", "opacity"}});
