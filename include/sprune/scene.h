@@ -167,10 +167,6 @@ struct render_object {
     bool use_table = true;
     // Set by render() (not an input): the table is in use for this object.
     bool table_in_use = false;
-    // Set by render() (not an input): the table is in use and the object
-    // fades by opacity, so its corrections are carried over from the same
-    // object faded by area, which the table measured (render.cpp).
-    bool fade_matched = false;
     double area_factor = 1;  // a further area scale of the kept elements (visible_area finds its own)
     double alpha = 0;        // > 0: force this contrast alpha (albedo contrast), instead of equation 17's
     element_variation variation;

@@ -30,8 +30,8 @@ render_sequence read_sequence_json(const std::string& path, const std::set<std::
 // from the defaults (render_object{}, render_settings{}); an object's kmax
 // only where kmax_given. An object's file is written relative to path's
 // folder where it lies in it (read back, the same name), else absolute.
-// Not written, having no key: render_object's area_factor, alpha,
-// table_in_use and fade_matched, params.contrast and params.use_table (render() reads the
+// Not written, having no key: render_object's area_factor, alpha and
+// table_in_use, params.contrast and params.use_table (render() reads the
 // object's own contrast and use_table), and render_settings'
 // compact_threshold, threads, count_elements and progress. Throws error
 // naming the path for a scene without objects or a number that is not

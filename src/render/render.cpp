@@ -183,22 +183,23 @@ void validate(const render_scene& scene) {
     }
 }
 
-// Marks the objects that take the table's corrections and fade by opacity
-// in this view: render() carries the corrections over from the area fade.
+// The objects that take the table's corrections and fade by opacity in
+// this view: render() carries the corrections over from the area fade.
 // Not instances (a prototype is shared by u level: they keep the table's
 // corrections as they are), and not in a scene whose other objects the
 // `measured` pre-passes correct (their passes would be rebuilt under them).
-render_scene match_fades(render_scene scene) {
-    for (render_object& o : scene.objects) o.fade_matched = false;
-    if (std::any_of(scene.objects.begin(), scene.objects.end(), needs_calibration)) return scene;
+std::vector<size_t> fading_under_table(const render_scene& scene) {
+    std::vector<size_t> out;
+    if (std::any_of(scene.objects.begin(), scene.objects.end(), needs_calibration)) return out;
     header_cache headers;
     const std::vector<bool> instanced = instanced_objects(scene);
     for (size_t i = 0; i < scene.objects.size(); ++i) {
-        render_object& o = scene.objects[i];
-        if (o.table_in_use && o.fade == fade_mode::opacity && !instanced[i])
-            o.fade_matched = fades_by_opacity(plan_object(o, scene, headers.get(o.file), pass_kind::image).plan, o.fade);
+        const render_object& o = scene.objects[i];
+        if (o.table_in_use && o.fade == fade_mode::opacity && !instanced[i] &&
+            fades_by_opacity(plan_object(o, scene, headers.get(o.file), pass_kind::image).plan, o.fade))
+            out.push_back(i);
     }
-    return scene;
+    return out;
 }
 
 }  // namespace
@@ -207,7 +208,7 @@ render_result render(const render_scene& input) {
     validate(input);
     if (scene_has_strands(input)) return render_strands(input);
     // Objects whose file has a calibration table take their corrections from it.
-    const render_scene scene = match_fades(resolve_tables(input));
+    const render_scene scene = resolve_tables(input);
     render_result result;
     render_stats& st = result.stats;
     const render_settings& s = scene.settings;
@@ -221,14 +222,13 @@ render_result render(const render_scene& input) {
         throw error(o->file + ": a tile cannot measure the calibration pre-passes over the whole frame: give the "
                     "file a calibration table (sprune calibrate), or render the frame whole");
     }
-    const bool fades_matched =
-        std::any_of(scene.objects.begin(), scene.objects.end(), [](const render_object& o) { return o.fade_matched; });
-    if (fades_matched && !s.tile.empty() && scene.objects.size() > 1) {
+    // The objects whose corrections the opacity fade takes from the area fade (below).
+    const std::vector<size_t> matched = fading_under_table(scene);
+    if (!matched.empty() && !s.tile.empty() && scene.objects.size() > 1) {
         // A tile's pass holds only what it can see: the other objects' share
         // of the frame, and their shadows, would differ from tile to tile.
-        const auto o = std::find_if(scene.objects.begin(), scene.objects.end(), [](const render_object& x) { return x.fade_matched; });
-        throw error(o->file + ": a tile of a scene of several objects cannot measure the opacity fade's corrections over "
-                    "the whole frame: render the frame whole, or fade by area");
+        throw error(scene.objects[matched[0]].file + ": a tile of a scene of several objects cannot measure the opacity "
+                    "fade's corrections over the whole frame: render the frame whole, or fade by area");
     }
     const uint64_t budget = s.memory_budget > 0 ? s.memory_budget : default_memory_budget();
     {
@@ -248,7 +248,7 @@ render_result render(const render_scene& input) {
         return needs_calibration(o) && o.visible_area && o.params.area;
     });
     int prepass_count = calibrated ? (visible ? 3 : 2) : 0;  // one more where the area factor takes a second step
-    if (fades_matched) prepass_count += 2;  // the opacity fade against the area fade (below)
+    if (!matched.empty()) prepass_count += 2;  // the opacity fade against the area fade (below)
     int prepasses_done = 0;
     auto record_memory = [&st](const built_pass& pass) {
         st.vertex_bytes = std::max(st.vertex_bytes, pass.vertex_bytes);
@@ -333,13 +333,17 @@ render_result render(const render_scene& input) {
     const vec3f miss = s.background.value_or(vec3f{0, 0, 0});
     const double background_y = luminance(miss);
     auto dense = [&] { return prepass_stride == 1; };
-    // The image pass of a scene built into pass, and a pre-pass shot over it.
-    auto build_and_measure = [&](const render_scene& of, built_pass& pass) {
-        auto started = clock_type::now();
+    // The image pass of a scene built into pass, its time and memory counted.
+    auto build = [&](const render_scene& of, built_pass& pass) {
+        const auto started = clock_type::now();
         arena.execute([&] { pass = build_pass(of, device, pass_kind::image); });
         st.build_seconds += seconds_since(started);
         record_memory(pass);
-        started = clock_type::now();
+    };
+    // The same, and a pre-pass shot over it.
+    auto build_and_measure = [&](const render_scene& of, built_pass& pass) {
+        build(of, pass);
+        auto started = clock_type::now();
         calibration c = calibrate(pass);
         st.prepass_seconds += seconds_since(started);
         return c;
@@ -416,35 +420,24 @@ render_result render(const render_scene& input) {
     render_scene fade_scene = prepass_scene;
     fade_scene.settings.spp = min_prepass_spp;
     calibration by_area;
-    std::vector<size_t> matched;  // the objects so corrected
     auto measure = [&](built_pass& pass, bool blend) {
         const auto started = clock_type::now();
         calibration c = calibrate(pass, blend, &fade_scene);
         st.prepass_seconds += seconds_since(started);
         return c;
     };
-    if (fades_matched) {
+    if (!matched.empty()) {
         render_scene area_scene = adjusted;
-        for (render_object& o : area_scene.objects)
-            if (o.fade_matched) o.fade = fade_mode::area;
+        for (size_t o : matched) area_scene.objects[o].fade = fade_mode::area;
         built_pass pass;
-        const auto started = clock_type::now();
-        arena.execute([&] { pass = build_pass(area_scene, device, pass_kind::image); });
-        st.build_seconds += seconds_since(started);
-        record_memory(pass);
-        for (size_t o = 0; o < pass.objects.size(); ++o)
-            if (adjusted.objects[o].fade_matched) matched.push_back(o);
-        if (!matched.empty()) {
-            by_area = measure(pass, false);
-            if (st.prepass_stride == 0) st.prepass_stride = 1;
-        }
+        build(area_scene, pass);
+        by_area = measure(pass, false);
+        if (st.prepass_stride == 0) st.prepass_stride = 1;
     }
 
-    auto start = clock_type::now();
     built_pass main_pass;
-    arena.execute([&] { main_pass = build_pass(adjusted, device, pass_kind::image); });
-    st.build_seconds += seconds_since(start);
-    record_memory(main_pass);
+    build(adjusted, main_pass);
+    auto start = clock_type::now();
     if (calibrated) {
         start = clock_type::now();
         calibration pruned = calibrate(main_pass);
@@ -520,10 +513,7 @@ render_result render(const render_scene& input) {
                 if (adjusted.objects[o].visible_area && adjusted.objects[o].params.area) adjusted.objects[o].area_factor *= step;
             ++prepass_count;
             main_pass = built_pass{};  // released before the next is built
-            const auto started = clock_type::now();
-            arena.execute([&] { main_pass = build_pass(adjusted, device, pass_kind::image); });
-            st.build_seconds += seconds_since(started);
-            record_memory(main_pass);
+            build(adjusted, main_pass);
             blended = measure(main_pass, true);
             covered = coverage_of(blended.img);
         };
