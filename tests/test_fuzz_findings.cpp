@@ -46,6 +46,27 @@ TEST(FuzzFindings, PlyAsciiColourOutsideItsType) {
     EXPECT_EQ(m.colors[2].z, srgb8_to_linear(127));     // char 300 -> 127
 }
 
+// fuzz_ply: a strand of one point (or none) was read, kept for prepare to
+// name, and write_ply then refused the mesh the reader had returned (an
+// uncaught error in the fuzzer's round trip). A strand needs two points, as
+// a face needs three, so the reader refuses it where it reads it; a face or
+// strand of more than 255 vertices, which the writer also refused, is now
+// written with a uint count (Ply.LongFacesAndStrandsRoundTrip).
+TEST(FuzzFindings, PlyStrandOfOnePoint) {
+    const std::string found = "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+                              "property float z\nelement strand 1\nproperty list uchar int vertex_indices\n"
+                              "end_header\n0 0 0\n1 1 1\n1 0\n";
+    const std::string path = write_input("strand.ply", found);
+    EXPECT_EQ(testing::error_message([&] { read_ply(path); }), path + ":12: strand 0 has 1 point (at least 2 needed)");
+    const std::string none = write_input("none.ply", found.substr(0, found.size() - 4) + "0\n");
+    EXPECT_EQ(testing::error_message([&] { read_ply(none); }), none + ":12: strand 0 has 0 points (at least 2 needed)");
+    const std::string two = write_input("two.ply", found.substr(0, found.size() - 4) + "2 0 1\n");
+    const mesh m = read_ply(two);
+    EXPECT_EQ(m.line_sizes, std::vector<uint32_t>{2});
+    write_ply(two + ".out.ply", m);  // what the reader returns, the writer writes
+    EXPECT_EQ(read_ply(two + ".out.ply").line_indices, m.line_indices);
+}
+
 // Found reading tinyobjloader's material reader while writing fuzz_obj, not
 // by the fuzzer: an OBJ whose material library is /dev/zero (a name climbing
 // out of the OBJ's folder) or a FIFO made read_obj read forever (`sprune

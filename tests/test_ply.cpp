@@ -137,6 +137,32 @@ TEST(Ply, AsciiThroughBinaryRoundTrip) {
     EXPECT_TRUE(second.normals.empty());
 }
 
+// A face or strand of more than 255 vertices does not fit a uchar count: the
+// writer counts that element's lists with a uint, and the reader takes it back.
+TEST(Ply, LongFacesAndStrandsRoundTrip) {
+    const std::string dir = test_dir();
+    mesh m;
+    for (uint32_t i = 0; i < 300; ++i) {
+        const float a = 6.2831853f * float(i) / 300.0f;
+        m.positions.push_back({std::cos(a), std::sin(a), 0.0f});
+        m.face_indices.push_back(i);
+        m.line_indices.push_back(i);
+    }
+    m.face_sizes = {300};
+    m.line_sizes = {300};
+    m.widths.assign(300, 0.01f);
+    write_ply(dir + "/long.ply", m);
+    const std::string text = read_file(dir + "/long.ply");
+    EXPECT_NE(text.find("element face 1\nproperty list uint uint vertex_indices\n"), std::string::npos);
+    EXPECT_NE(text.find("element strand 1\nproperty list uint uint vertex_indices\n"), std::string::npos);
+    const mesh back = read_ply(dir + "/long.ply");
+    EXPECT_EQ(back.face_sizes, m.face_sizes);
+    EXPECT_EQ(back.face_indices, m.face_indices);
+    EXPECT_EQ(back.line_sizes, m.line_sizes);
+    EXPECT_EQ(back.line_indices, m.line_indices);
+    EXPECT_EQ(back.widths, m.widths);
+}
+
 TEST(Ply, ReadsFaceColours) {
     const std::string path = test_dir() + "/faces.ply";
     write_file(path,

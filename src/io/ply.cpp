@@ -653,6 +653,10 @@ void read_body(const std::string& path, const ply_header& header, Source& source
                     if (items < 0)
                         throw error(where(path, source) + "negative list length in strand " + std::to_string(i));
                     const bool used = prop.meaning == role::indices && points < 0;
+                    if (used && items < 2)
+                        throw error(where(path, source) + "strand " + std::to_string(i) + " has " +
+                                    std::to_string(items) + (items == 1 ? " point" : " points") +
+                                    " (at least 2 needed)");
                     for (int64_t k = 0; k < items; ++k) {
                         if (!used) {
                             source.number(prop.type);
