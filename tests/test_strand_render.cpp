@@ -1,6 +1,6 @@
 // Strands drawn by Embree's curves: coverage against the strands' area,
 // pruned coverage against unpruned, Kajiya-Kay's value where it is known in
-// closed form, shadows; and the fur generator.
+// closed form, shadows; the fur generator; and a fur ball's calibration table.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -10,6 +10,8 @@
 #include "sprune/file.h"
 #include "sprune/fur.h"
 #include "sprune/pipeline.h"
+#include "sprune/render/calibrate.h"
+#include "sprune/render/metrics.h"
 #include "sprune/render/render.h"
 #include "sprune/strands.h"
 #include "test_util.h"
@@ -176,4 +178,72 @@ TEST(GenerateFur, StrandsOnTheBody) {
     p.seed = 2;
     EXPECT_NE(generate_fur(p).positions[1234].x, fur.positions[1234].x);
     EXPECT_NO_THROW(make_strands(fur, "fur"));
+}
+
+// A fur ball of 5,000 strands with a coarse table (6 directions, 64 x 64
+// coverage samples, levels down to u = 0.05; about 5 s), pruned to u = 0.1
+// and 0.3 from two views under their own suns, at 96 x 96, 4 x 4 samples:
+// the table's render (widths by its area factor, hits moved by its shading
+// shift, alpha from its detail) against the formula's (widths by 1/u alone,
+// alpha from the pass's strands). The formula's pruned fur is brighter than
+// the unpruned one (it shadows itself less): mean error 0.054 to 0.185 here;
+// the table's 0.002 to 0.083, at most half the formula's in each case (the
+// check: under two thirds). Its detail 0.85 to 1.03 where the formula's is
+// 0.59 to 0.95; checked within [0.8, 1.2], as this coarse table's lookup
+// between 6 directions is what a test can afford (the default table, 42
+// directions, on 20,000 strands at 160 x 160: 0.90 to 1.09, in
+// docs/results.md).
+TEST(StrandCalibration, TheTableCorrectsThePrunedFur) {
+    const std::string dir = test_dir();
+    fur_params fp;
+    fp.strands = 5000;
+    prepare_params pp;
+    pp.strand_type = "fur";
+    const element_set set = prepare_strands(generate_fur(fp), pp);
+    const std::string raw = dir + "/raw.sprune", path = dir + "/fur.sprune";
+    write_sprune(raw, set, {});
+    calibrate_params cp;
+    cp.directions = 6;
+    cp.resolution = 64;
+    cp.min_u = 0.05;
+    cp.threads = 2;
+    calibrate_report report;
+    const calibration_table table = calibrate(raw, cp, &report);
+    EXPECT_EQ(table.levels.front(), 1.0f);
+    EXPECT_LE(table.levels.back(), 0.1f);
+    write_sprune(path, set, {.calibration = &table});
+    EXPECT_NE(sprune_reader(path).info().calibration, nullptr);
+
+    const bounds3f b = sprune_reader(path).info().bounds;
+    const vec3f centre = b.center();
+    const float distance = 0.5f * length(b.hi - b.lo) / std::sin(20 * 3.14159265f / 180) * 1.05f;
+    struct view {
+        float elevation, azimuth;
+        vec3f sun;
+    };
+    for (const view v : {view{10, 0, {0.3f, -0.5f, 0.8f}}, view{45, 120, {-0.6f, 0.2f, 0.75f}}}) {
+        const float e = v.elevation * 3.14159265f / 180, a = v.azimuth * 3.14159265f / 180;
+        const vec3f eye = centre + vec3f{std::cos(e) * std::sin(a), -std::cos(e) * std::cos(a), std::sin(e)} * distance;
+        render_scene scene = view_of(path, eye, centre, 96, 4);
+        scene.cam.fov_deg = 40;
+        scene.sun.direction = v.sun;
+        render_scene unpruned = scene;
+        unpruned.objects[0].prune = false;
+        const image ref = render(unpruned).img;
+        for (const double u : {0.1, 0.3}) {
+            SCOPED_TRACE("view " + std::to_string(int(v.azimuth)) + ", u " + std::to_string(u));
+            render_scene pruned = scene;
+            pruned.objects[0].view.u = u;
+            const render_result with_table = render(pruned);
+            pruned.objects[0].use_table = false;
+            const render_result formula = render(pruned);
+            ASSERT_EQ(with_table.stats.objects[0].calibration, "table");
+            EXPECT_EQ(formula.stats.objects[0].calibration, "measured");
+            EXPECT_LT(with_table.stats.objects[0].area_factor, 1.0);  // the widened strands overlap less
+            const image_metrics t = compare_images(ref, with_table.img), f = compare_images(ref, formula.img);
+            EXPECT_LT(t.mean_rel_error, 0.67 * f.mean_rel_error) << t.mean_rel_error << " vs " << f.mean_rel_error;
+            EXPECT_GE(t.detail_contrast_ratio, 0.8);
+            EXPECT_LE(t.detail_contrast_ratio, 1.2);
+        }
+    }
 }

@@ -58,7 +58,6 @@ void add_prepare(CLI::App& command) {
         if (!is_strand(p->curve)) throw error("--curve must be linear or bspline (got '" + *curve + "')");
         prepare_stats s;
         calibrated_file calibrated;
-        bool measured = *calibrate;
         if (*calibrate) {
             // The file without its table is written to the output's
             // temporary, measured there, and rewritten in it with the table
@@ -71,15 +70,7 @@ void add_prepare(CLI::App& command) {
             const auto start = std::chrono::steady_clock::now();
             write_sprune(staged, *output, set, wp);
             s.write_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-            if (set.has_strands()) {
-                // The calibration's renders draw polygons only.
-                staged.commit();
-                measured = false;
-                std::fprintf(stderr, "sprune: note: %s: strands are not calibrated (renders use the formula)\n",
-                             output->c_str());
-            } else {
-                calibrated = calibrate_into(staged.temp_path(), *output, set, wp, staged, *output, *cp, true);
-            }
+            calibrated = calibrate_into(staged.temp_path(), *output, set, wp, staged, *output, *cp, true);
         } else {
             s = prepare_file(*input, *output, *p);
         }
@@ -109,7 +100,7 @@ void add_prepare(CLI::App& command) {
                 std::printf("%s: %llu faces, %llu elements found; wrote %s (%s order", input->c_str(),
                             (unsigned long long)s.faces_read, (unsigned long long)s.elements, output->c_str(),
                             order->c_str());
-            if (measured)
+            if (*calibrate)
                 std::printf("; calibrated in %.1f s, %zu levels and %zu directions: %llu bytes, %.2f%% of the file",
                             calibrated.seconds, calibrated.levels, calibrated.directions,
                             (unsigned long long)calibrated.calibration_bytes,

@@ -1,7 +1,8 @@
 // Measuring a file's calibration table (sprune/calibrate.h): orthographic
 // views of the object from directions over the whole sphere, unpruned and
 // pruned at each level, traced through the renderer's own geometry
-// (load_geometry) and Embree. docs/calibration.md gives the reasoning.
+// (load_geometry, or build_strands for strands) and Embree.
+// docs/calibration.md gives the reasoning.
 #include "sprune/render/calibrate.h"
 
 #include <tbb/parallel_for.h>
@@ -12,6 +13,7 @@
 #include <cmath>
 #include <span>
 
+#include "curves.h"
 #include "render_pass.h"
 #include "sprune/prune.h"
 #include "sprune/random.h"
@@ -47,29 +49,35 @@ view_frame frame_of(vec3f d, vec3f centre, float radius) {
 // builds' coverages differ by geometry, not by sampling).
 float draw(uint64_t key) { return float(splitmix64_mix(key) >> 40) * 0x1.0p-24f; }
 
-// A primary ray's closest hit as Embree reports it: its face, distance,
-// barycentrics and geometric normal. What it shows (tracer::surface_of) and
-// its element are read where they are needed.
+// A primary ray's closest hit as Embree reports it: its face (a strand's
+// hit: its strand, the element), distance, barycentrics and geometric
+// normal, and Embree's primitive and geometry. What it shows
+// (tracer::surface_of) and its element are read where they are needed.
 struct traced {
     bool hit = false;
     uint32_t face = 0;
     float t = 0, u = 0, v = 0;
     vec3f ng;
+    unsigned prim = 0, geom = 0;
 };
 
-// What a hit shows: its albedo and normal (toward the viewer).
+// What a hit shows: its albedo and normal (toward the viewer), or a strand's
+// unit tangent.
 struct surface {
     vec3f albedo, normal;
 };
 
+// One build's geometry as the views trace it: polygons (g) or strands (sg).
 struct tracer {
     RTCScene scene;
     const geometry* g;
+    const strand_geometry* sg;
     uint64_t* rays;
     // Scratch of lit_by, kept between calls.
     std::vector<vec3f> lit_origins{};
     std::vector<size_t> lit_facing{};
     std::vector<uint8_t> lit_visible{};
+    std::vector<uint32_t> lit_ids{};
 
     // One ray (tnear 0), Embree's single-ray kernel: its barycentrics (the
     // albedo's weights) are rounded otherwise than its packet kernels'.
@@ -85,20 +93,29 @@ struct tracer {
         rtcIntersect1(scene, &context, &rh);
         ++*rays;
         if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return {};
-        return {true, rh.hit.primID, rh.ray.tfar, rh.hit.u, rh.hit.v, {rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z}};
+        return {true,        face_of(rh.hit.geomID, rh.hit.primID), rh.ray.tfar, rh.hit.u, rh.hit.v,
+                {rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z}, rh.hit.primID, rh.hit.geomID};
     }
+    uint32_t face_of(unsigned geom, unsigned prim) const { return sg ? sg->element_of(geom, prim) : prim; }
+    uint32_t element_of(uint32_t face) const { return sg ? face : g->element_of_face(face); }
+    size_t type_of(const traced& h) const { return sg ? sg->type_of(h.geom, h.prim) : g->type_of_face(h.face); }
+    const bounds3f& bounds() const { return sg ? sg->bounds : g->bounds; }
+    // The id a ray that leaves no strand carries (strand_geometry's filter).
+    uint32_t no_id() const { return sg ? strand_geometry::no_strand : 0; }
     // Rays origins[at, at + 16) along dir (tnear 0, tfar) as a packet, the
     // lanes past the end masked off; how many are real.
+    // Each ray's id ids[i] (a shadow ray's strand), or id where ids is empty.
     static size_t load_packet(std::span<const vec3f> origins, size_t at, vec3f dir, float tfar, int* valid,
-                              RTCRay16& r) {
+                              RTCRay16& r, uint32_t id, std::span<const uint32_t> ids = {}) {
         const size_t n = std::min<size_t>(16, origins.size() - at);
         for (size_t i = 0; i < 16; ++i) {
-            const vec3f o = origins[at + std::min(i, n - 1)];
+            const size_t k = at + std::min(i, n - 1);
+            const vec3f o = origins[k];
             valid[i] = i < n ? -1 : 0;
             r.org_x[i] = o.x, r.org_y[i] = o.y, r.org_z[i] = o.z;
             r.dir_x[i] = dir.x, r.dir_y[i] = dir.y, r.dir_z[i] = dir.z;
             r.tnear[i] = 0, r.tfar[i] = tfar, r.time[i] = 0;
-            r.mask[i] = ~0u, r.id[i] = 0, r.flags[i] = 0;
+            r.mask[i] = ~0u, r.id[i] = ids.empty() ? id : ids[k], r.flags[i] = 0;
         }
         return n;
     }
@@ -110,7 +127,7 @@ struct tracer {
         for (size_t at = 0; at < origins.size(); at += 16) {
             alignas(64) int valid[16];
             alignas(64) RTCRayHit16 rh;
-            const size_t n = load_packet(origins, at, dir, tfar, valid, rh.ray);
+            const size_t n = load_packet(origins, at, dir, tfar, valid, rh.ray, no_id());
             for (size_t i = 0; i < 16; ++i) rh.hit.geomID[i] = rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
             RTCIntersectContext context;
             rtcInitIntersectContext(&context);
@@ -119,49 +136,75 @@ struct tracer {
                 traced& h = hits[at + i];
                 h = {};
                 if (rh.hit.geomID[i] == RTC_INVALID_GEOMETRY_ID) continue;
-                h.hit = true, h.face = rh.hit.primID[i], h.t = rh.ray.tfar[i];
+                h.hit = true, h.face = face_of(rh.hit.geomID[i], rh.hit.primID[i]), h.t = rh.ray.tfar[i];
                 h.ng = {rh.hit.Ng_x[i], rh.hit.Ng_y[i], rh.hit.Ng_z[i]};
+                h.prim = rh.hit.primID[i], h.geom = rh.hit.geomID[i];
             }
             *rays += n;
         }
     }
-    // As the renderer reads a hit (render_pass.cpp), h from trace.
+    // As the renderer reads a hit (render_pass.cpp, curves.cpp), h from trace.
     surface surface_of(const traced& h, vec3f dir) const {
         surface out;
+        if (sg) {
+            const strand_hit s = sg->hit(h.geom, h.prim, h.u);
+            out.albedo = s.albedo, out.normal = s.tangent;
+            return out;
+        }
         out.albedo = g->color_at(h.face, h.u, h.v);
         out.normal = normalize(h.ng);
         if (dot(out.normal, dir) > 0) out.normal = out.normal * -1.0f;  // two-sided, toward the viewer
         return out;
+    }
+    // Where a hit's shadow rays start: off a face along its normal; on a
+    // strand at the hit (its own strand does not stop them).
+    vec3f start_of(vec3f p, const surface& s, float t, float epsilon) const {
+        return sg ? p : p + s.normal * (epsilon + 4e-6f * t);
+    }
+    // What a hit of albedo luminance lum reflects toward the eye from a sun
+    // of colour 1 along l, where the sun sees it (lum times the cosine on a
+    // face; a strand's Kajiya-Kay diffuse and highlight); and whether a
+    // shadow ray is worth tracing (a face turned away gets nothing).
+    bool faces(vec3f normal, vec3f l) const { return sg || dot(normal, l) > 0; }
+    double sunlight(vec3f normal, double lum, vec3f l, vec3f eye) const {
+        if (sg) {
+            const strand_shading k = kajiya_kay(normal, l, eye);
+            return lum * k.diffuse + strand_specular * k.highlight;
+        }
+        const float cosine = dot(normal, l);
+        return cosine > 0 ? lum * cosine : 0.0;
     }
     // Shadow rays toward one direction from many origins, 16 to a packet:
     // neighbouring origins toward one sun are coherent, which Embree's
     // packet kernels trace for less than one at a time. visible[i] is
     // whether origins[i] sees dir up to tfar (its tfar not set to -inf by a hit).
     void visible_toward(std::span<const vec3f> origins, vec3f dir, std::vector<uint8_t>& visible,
-                        float tfar = INFINITY) const {
+                        float tfar = INFINITY, std::span<const uint32_t> ids = {}) const {
         visible.resize(origins.size());
         for (size_t at = 0; at < origins.size(); at += 16) {
             alignas(64) int valid[16];
             alignas(64) RTCRay16 rays16;
-            const size_t n = load_packet(origins, at, dir, tfar, valid, rays16);
+            const size_t n = load_packet(origins, at, dir, tfar, valid, rays16, no_id(), ids);
             shadow_context context;
             rtcOccluded16(valid, scene, &context.rtc, &rays16);
             for (size_t i = 0; i < n; ++i) visible[at + i] = !(rays16.tfar[i] < 0);
             *rays += n;
         }
     }
-    // lit[i * directions.size() + j]: whether hit i (its .normal and the
-    // .start of its shadow rays) faces direction j and sees along it; each
-    // direction's shadow rays traced together (visible_toward).
+    // lit[i * directions.size() + j]: whether hit i (its .normal, the
+    // .start of its shadow rays and the .id they carry) faces direction j
+    // and sees along it; each direction's shadow rays traced together
+    // (visible_toward).
     template <class Hit>
     void lit_by(const std::vector<Hit>& hits, std::span<const vec3f> directions, std::vector<uint8_t>& lit) {
         const size_t D = directions.size();
         lit.assign(hits.size() * D, 0);
         for (size_t j = 0; j < D; ++j) {
-            lit_origins.clear(), lit_facing.clear();
+            lit_origins.clear(), lit_facing.clear(), lit_ids.clear();
             for (size_t i = 0; i < hits.size(); ++i)
-                if (dot(hits[i].normal, directions[j]) > 0) lit_origins.push_back(hits[i].start), lit_facing.push_back(i);
-            visible_toward(lit_origins, directions[j], lit_visible);
+                if (faces(hits[i].normal, directions[j]))
+                    lit_origins.push_back(hits[i].start), lit_facing.push_back(i), lit_ids.push_back(hits[i].id);
+            visible_toward(lit_origins, directions[j], lit_visible, INFINITY, lit_ids);
             for (size_t i = 0; i < lit_facing.size(); ++i) lit[lit_facing[i] * D + j] = lit_visible[i];
         }
     }
@@ -214,12 +257,12 @@ struct measure_setup {
     size_t types;
 };
 
-view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry& g, size_t d, bool full,
-                          int shading_resolution) {
+view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry* g, const strand_geometry* sg,
+                          size_t d, bool full, int shading_resolution) {
     view_measure out;
-    tracer tr{scene, &g, &out.rays};
+    tracer tr{scene, g, sg, &out.rays};
     const view_frame fr = frame_of((*m.directions)[d], m.centre, m.radius);
-    const vec3f dir = fr.d * -1.0f;
+    const vec3f dir = fr.d * -1.0f, eye = fr.d;
     const float tfar = 4 * m.radius;
     const int R = m.params->resolution;
     const size_t D = m.directions->size(), T = m.types, F = m.footprints->size();
@@ -242,7 +285,7 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
     // pivot at one end, a large area factor, a type much larger than the
     // mean): the build's own bounds widen the rectangle, so nothing the
     // build holds goes unsampled. A build inside the margin leaves it as is.
-    include(g.bounds, 0);
+    include(tr.bounds(), 0);
     for (int a = 0; a < 2; ++a) lo[a] = std::max(-1.0f, lo[a]), hi[a] = std::min(1.0f, hi[a]);
     const float width = hi[0] - lo[0], height = hi[1] - lo[1];
     auto at = [&](int x, int y, float jx, float jy, int n) {
@@ -293,6 +336,7 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
         vec3f start, normal;
         double lum;
         size_t type;
+        uint32_t id;  // its shadow rays' (a strand's own)
     };
     std::vector<shading_hit> shading_hits;
     for (int y = 0; y < S; ++y)
@@ -303,23 +347,21 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
             const traced h = tr.trace(org, dir, tfar);
             if (!h.hit) continue;
             const surface hs = tr.surface_of(h, dir);
-            const size_t type = std::min<size_t>(g.type_of_face(h.face), T - 1);
+            const size_t type = std::min<size_t>(tr.type_of(h), T - 1);
             out.hits[type] += 1;
             out.albedo[3 * type] += hs.albedo.x, out.albedo[3 * type + 1] += hs.albedo.y, out.albedo[3 * type + 2] += hs.albedo.z;
             const double lum = luminance(hs.albedo);
             out.lum[type] += lum;
             const vec3f p = org + dir * h.t;
-            shading_hits.push_back({p + hs.normal * (m.shadow_epsilon + 4e-6f * h.t), hs.normal, lum, type});
+            shading_hits.push_back({tr.start_of(p, hs, h.t, m.shadow_epsilon), hs.normal, lum, type,
+                                    sg ? h.face : tr.no_id()});
         }
     std::vector<uint8_t> lit;  // [hit][direction]
     tr.lit_by(shading_hits, *m.directions, lit);
     for (size_t i = 0; i < shading_hits.size(); ++i) {
         const shading_hit& h = shading_hits[i];
-        for (size_t j = 0; j < D; ++j) {
-            const float cosine = dot(h.normal, (*m.directions)[j]);
-            if (cosine <= 0) continue;
-            if (lit[i * D + j]) out.sunlit[h.type * D + j] += h.lum * cosine;
-        }
+        for (size_t j = 0; j < D; ++j)
+            if (lit[i * D + j]) out.sunlit[h.type * D + j] += tr.sunlight(h.normal, h.lum, (*m.directions)[j], eye);
     }
     // k: distinct elements of fully covered pixels, footprint by footprint,
     // pixels centred on hits spread over the view. Detail: each pixel's
@@ -342,6 +384,7 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
     struct pixel_hit {
         vec3f start, normal;
         double lum;
+        uint32_t id;
     };
     struct measured_pixel {
         size_t first, count;  // its hits in pair_hits
@@ -389,7 +432,7 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
             for (size_t a = 0; a < seen.size();) {
                 size_t b = a;
                 while (b < seen.size() && seen[b] == seen[a]) ++b;
-                seen_elements.push_back({g.element_of_face(seen[a]), uint32_t(b - a)});
+                seen_elements.push_back({tr.element_of(seen[a]), uint32_t(b - a)});
                 a = b;
             }
             std::sort(seen_elements.begin(), seen_elements.end());
@@ -442,7 +485,8 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
                 if (!h.hit) continue;
                 const surface hs = tr.surface_of(h, dir);
                 const vec3f p = org + dir * h.t;
-                pair_hits.push_back({p + hs.normal * (m.shadow_epsilon + 4e-6f * h.t), hs.normal, luminance(hs.albedo)});
+                pair_hits.push_back({tr.start_of(p, hs, h.t, m.shadow_epsilon), hs.normal, luminance(hs.albedo),
+                                     sg ? h.face : tr.no_id()});
             }
             px.count = pair_hits.size() - px.first;
             px.coverage = double(px.count) / double(KD * KD);
@@ -473,10 +517,9 @@ view_measure measure_view(const measure_setup& m, RTCScene scene, const geometry
             for (size_t i = mp.first; i < mp.first + mp.count; ++i) {
                 const pixel_hit& h = pair_hits[i];
                 for (size_t j = 0; j < detail_sun_count; ++j) {
-                    const float cosine = dot(h.normal, suns[j]);
-                    double light = 0.3;
-                    if (cosine > 0 && hit_lit[i * detail_sun_count + j]) light += cosine;
-                    px.shaded[j] += h.lum * light;
+                    double shaded = 0.3 * h.lum;
+                    if (hit_lit[i * detail_sun_count + j]) shaded += tr.sunlight(h.normal, h.lum, suns[j], eye);
+                    px.shaded[j] += shaded;
                 }
             }
             if (mp.count > 0)
@@ -521,10 +564,13 @@ float survivor_margin(double element_size, double u, float radius) {
     return float(element_size * (4 + 2 / std::sqrt(std::max(u, 1e-12))) / radius);
 }
 
-// One build of the object: pruned to u (1: unpruned) with area factor f.
+// One build of the object: pruned to u (1: unpruned) with area factor f;
+// polygons (g and scene) or strands (strands: widths by f).
 struct build {
     std::unique_ptr<geometry> g;
     std::unique_ptr<embree_scene> scene;
+    std::unique_ptr<strand_geometry> strands;
+    RTCScene rtc() const { return strands ? strands->scene : scene->get(); }
 };
 
 build make_build(embree_device& device, const std::shared_ptr<sprune_reader>& reader, double u, double f,
@@ -532,6 +578,12 @@ build make_build(embree_device& device, const std::shared_ptr<sprune_reader>& re
     const file_info& info = reader->info();
     build b;
     prune_plan plan = make_plan(info.types, info.element_count, info.bounds, {.u = u}, params);
+    if (info.has_strands) {
+        if (u < 1 && params.area)
+            for (double& factor : plan.type_factor) factor *= f;
+        b.strands = build_strands(device, reader, plan, params.exact_area, affine{}, strand_shape::flat);
+        return b;
+    }
     b.g = load_geometry(reader, plan, params, u < 1 ? f : 1.0, {}, affine{}, fade_mode::area);
     b.scene = std::make_unique<embree_scene>(device, false);
     b.scene->add_quads(b.g->prefix.faces, b.g->positions.data(), b.g->positions.size() - 1);
@@ -577,7 +629,6 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
     const file_info& info = reader->info();
     if (info.element_count == 0) throw error(path + ": cannot calibrate an object with no elements");
     if (!(total_area(info.types) > 0)) throw error(path + ": cannot calibrate an object with no area");
-    if (info.has_strands) throw error(path + ": cannot calibrate strands (renders use the formula's corrections)");
 
     calibration_table table;
     table.type_count = uint32_t(std::max<size_t>(1, info.types.size()));
@@ -635,7 +686,7 @@ calibration_table calibrate(const std::string& path, const calibrate_params& par
         std::vector<view_measure> views(D);
         arena.execute([&] {
             tbb::parallel_for(size_t(0), D, [&](size_t d) {
-                views[d] = measure_view(setup, b.scene->get(), *b.g, d, full, shading_resolution);
+                views[d] = measure_view(setup, b.rtc(), b.g.get(), b.strands.get(), d, full, shading_resolution);
             });
         });
         device.check("calibrating");

@@ -26,43 +26,10 @@ double seconds_since(clock_type::time_point start) {
     return std::chrono::duration<double>(clock_type::now() - start).count();
 }
 
-// One Embree curve geometry: its control points (x, y, z, radius) and, per
-// segment, the index of its first control point; shared with Embree.
-struct curve_buffers {
-    std::vector<float> points;     // 4 per control point, and 4 of padding
-    std::vector<uint32_t> segments;
-    std::vector<uint32_t> element_of;  // per segment, its strand's index in the prefix
-};
-
 // The uniform cubic B-spline's derivative along t, over p0..p3.
 vec3f bspline_tangent(vec3f p0, vec3f p1, vec3f p2, vec3f p3, float t) {
     const float s = 1 - t;
     return p0 * (-0.5f * s * s) + p1 * (1.5f * t * t - 2 * t) + p2 * (-1.5f * t * t + t + 0.5f) + p3 * (0.5f * t * t);
-}
-
-struct strand_hit {
-    vec3f point, tangent, albedo;
-};
-
-// The hit's curve point, tangent and colour from its segment and parameter.
-strand_hit hit_of(const curve_buffers& b, const vertex* colours, bool bspline, uint32_t segment, float t) {
-    const uint32_t first = b.segments[segment];
-    const float* p = &b.points[4 * size_t(first)];
-    auto at = [&](int k) { return vec3f{p[4 * k], p[4 * k + 1], p[4 * k + 2]}; };
-    strand_hit h;
-    if (bspline) {
-        h.point = bspline_point(at(0), at(1), at(2), at(3), t);
-        h.tangent = bspline_tangent(at(0), at(1), at(2), at(3), t);
-        h.albedo = bspline_point(colours[first].color, colours[first + 1].color, colours[first + 2].color,
-                                 colours[first + 3].color, t);
-    } else {
-        h.point = at(0) * (1 - t) + at(1) * t;
-        h.tangent = at(1) - at(0);
-        h.albedo = colours[first].color * (1 - t) + colours[first + 1].color * t;
-    }
-    const float len = length(h.tangent);
-    h.tangent = len > 0 ? h.tangent * (1 / len) : vec3f{0, 0, 1};
-    return h;
 }
 
 // Shadow rays carry the strand they leave in their id: a strand does not
@@ -82,6 +49,113 @@ RTCGeometryType curve_type(bool bspline, strand_shape shape) {
 }
 
 }  // namespace
+
+strand_geometry::~strand_geometry() {
+    if (scene) rtcReleaseScene(scene);
+}
+
+strand_hit strand_geometry::hit(unsigned geom_id, unsigned prim, float t) const {
+    const int basis = basis_of(geom_id);
+    const curve_buffers& b = buffers[basis];
+    const vertex* c = colours[basis].data();
+    const uint32_t first = b.segments[prim];
+    const float* p = &b.points[4 * size_t(first)];
+    auto at = [&](int k) { return vec3f{p[4 * k], p[4 * k + 1], p[4 * k + 2]}; };
+    strand_hit h;
+    if (basis == 1) {
+        h.point = bspline_point(at(0), at(1), at(2), at(3), t);
+        h.tangent = bspline_tangent(at(0), at(1), at(2), at(3), t);
+        h.albedo = bspline_point(c[first].color, c[first + 1].color, c[first + 2].color, c[first + 3].color, t);
+    } else {
+        h.point = at(0) * (1 - t) + at(1) * t;
+        h.tangent = at(1) - at(0);
+        h.albedo = c[first].color * (1 - t) + c[first + 1].color * t;
+    }
+    const float len = length(h.tangent);
+    h.tangent = len > 0 ? h.tangent * (1 / len) : vec3f{0, 0, 1};
+    return h;
+}
+
+std::unique_ptr<strand_geometry> build_strands(embree_device& device, std::shared_ptr<sprune_reader> reader,
+                                               prune_plan plan, bool exact_area, const affine& xf,
+                                               strand_shape shape) {
+    auto out = std::make_unique<strand_geometry>();
+    strand_geometry& sg = *out;
+    sg.reader = std::move(reader);
+    const file_info& info = sg.reader->info();
+    sg.prefix = sg.reader->prefix(plan.kept);
+    const element_prefix& prefix = sg.prefix;
+    if (exact_area) apply_exact_area(plan, info.types, prefix.elements);
+    std::vector<vertex> vertices(prefix.vertices.size());
+    std::vector<float> widths(prefix.widths.size());
+    prune_plan placed = plan;
+    placed.alpha = 1;
+    prune_vertices(placed, prefix.elements, prefix.vertices, {}, vertices, {});
+    prune_widths(plan, prefix.elements, prefix.widths, widths);
+
+    // The control points placed by the transform; a width by its (uniform) scale.
+    const float width_scale = float(xf.scale());
+    for (uint32_t i = 0; i < prefix.elements.size(); ++i) {
+        const element_record& e = prefix.elements[i];
+        if (!e.strand()) continue;  // polygons of a mixed object are not drawn here
+        ++sg.strands;
+        const bool bspline = e.kind == element_kind::bspline;
+        curve_buffers& b = sg.buffers[bspline];
+        const uint32_t first = uint32_t(b.points.size() / 4);
+        for (uint32_t v = e.first_vertex; v < e.first_vertex + e.vertex_count; ++v) {
+            const vec3f p = xf.apply(vertices[v].position);
+            const float r = 0.5f * widths[v] * width_scale;
+            b.points.insert(b.points.end(), {p.x, p.y, p.z, r});
+            sg.bounds.add(p - vec3f{r, r, r});
+            sg.bounds.add(p + vec3f{r, r, r});
+        }
+        if (!bspline) {
+            // Embree caps a linear curve's ends with half discs (flat) or
+            // half spheres (round) of the end's radius r, which draw pi r^2
+            // more than length times width: the ends move in by pi r / 4
+            // (at most half their segment), so that the strand draws its
+            // area, widened or not.
+            auto pull_in = [&](uint32_t end, uint32_t next) {
+                float* a = &b.points[4 * size_t(first + end)];
+                const float* c = &b.points[4 * size_t(first + next)];
+                const vec3f d{c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+                const float len = length(d);
+                if (!(len > 0)) return;
+                const float step = std::min(float(std::numbers::pi / 4) * a[3], 0.5f * len) / len;
+                a[0] += d.x * step, a[1] += d.y * step, a[2] += d.z * step;
+            };
+            pull_in(0, 1);
+            pull_in(e.vertex_count - 1, e.vertex_count - 2);
+        }
+        const uint32_t span = bspline ? 3 : 1;
+        for (uint32_t k = 0; k + span < e.vertex_count; ++k) b.segments.push_back(first + k), b.element_of.push_back(i);
+        sg.colours[bspline].insert(sg.colours[bspline].end(), vertices.begin() + e.first_vertex,
+                                   vertices.begin() + e.first_vertex + e.vertex_count);
+    }
+    vertices = {};
+
+    sg.scene = rtcNewScene(device.get());
+    for (int basis = 0; basis < 2; ++basis) {
+        curve_buffers& b = sg.buffers[basis];
+        if (b.segments.empty()) continue;
+        const size_t count = b.points.size() / 4;
+        b.points.insert(b.points.end(), 4, 0.0f);  // Embree may read 16 bytes past the last point
+        RTCGeometry g = rtcNewGeometry(device.get(), curve_type(basis == 1, shape));
+        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4, b.points.data(), 0,
+                                   4 * sizeof(float), count);
+        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT, b.segments.data(), 0,
+                                   sizeof(uint32_t), b.segments.size());
+        rtcSetGeometryUserData(g, &b);
+        rtcSetGeometryOccludedFilterFunction(g, skip_own_strand);
+        rtcCommitGeometry(g);
+        sg.geometry_id[basis] = rtcAttachGeometry(sg.scene, g);
+        rtcReleaseGeometry(g);
+        sg.segments += b.segments.size();
+        sg.vertex_bytes += b.points.size() * sizeof(float) + 2 * b.segments.size() * sizeof(uint32_t);
+    }
+    rtcCommitScene(sg.scene);
+    return out;
+}
 
 bool scene_has_strands(const render_scene& scene) {
     std::set<std::string> files;
@@ -108,94 +182,34 @@ render_result render_strands(const render_scene& scene) {
     const file_info& info = reader->info();
     object_plan planned = plan_object(spec, scene, info, pass_kind::image);
     prune_plan plan = planned.plan;
-    // Width by 1/u (times the object's factor); the colours untouched here:
-    // contrast is corrected on the image, below.
-    if (planned.params.area && spec.area_factor != 1)
-        for (double& f : plan.type_factor) f *= spec.area_factor;
-    const element_prefix prefix = reader->prefix(plan.kept);
-    if (planned.params.exact_area) apply_exact_area(plan, info.types, prefix.elements);
-    std::vector<vertex> vertices(prefix.vertices.size());
-    std::vector<float> widths(prefix.widths.size());
-    prune_plan shape = plan;
-    shape.alpha = 1;
-    prune_vertices(shape, prefix.elements, prefix.vertices, {}, vertices, {});
-    prune_widths(plan, prefix.elements, prefix.widths, widths);
-
-    // The control points placed by the object's transform; a width by its
-    // (uniform) scale.
-    const affine xf{spec.transform};
-    const float width_scale = float(xf.scale());
-    curve_buffers buffers[2];  // linear, B-spline
-    uint64_t strands_drawn = 0;
-    for (uint32_t i = 0; i < prefix.elements.size(); ++i) {
-        const element_record& e = prefix.elements[i];
-        if (!e.strand()) continue;  // polygons of a mixed object are not drawn here
-        ++strands_drawn;
-        const bool bspline = e.kind == element_kind::bspline;
-        curve_buffers& b = buffers[bspline];
-        const uint32_t first = uint32_t(b.points.size() / 4);
-        for (uint32_t v = e.first_vertex; v < e.first_vertex + e.vertex_count; ++v) {
-            const vec3f p = xf.apply(vertices[v].position);
-            b.points.insert(b.points.end(), {p.x, p.y, p.z, 0.5f * widths[v] * width_scale});
+    // The file's calibration table, where the scene takes it: the widths by
+    // its further area factor (the coverage the widened strands lose to
+    // overlap), and each hit's shaded colour moved by m_u - m_p, the
+    // unpruned and pruned mean shaded colours of its type the table gives
+    // for this view, sky and sun (build_pass.cpp does the same for polygons).
+    const bool table = planned.table && !planned.unpruned && plan.region.u < 1;
+    const calibration_lookup& look = planned.lookup;
+    std::vector<vec3f> shift;  // per type: m_u - m_p (0 where the table's views never saw it)
+    if (table && spec.contrast == contrast_mode::shaded)
+        for (size_t t = 0; t < look.albedo_unpruned.size(); ++t) {
+            const vec3f m_u = mul(look.albedo_unpruned[t], scene.sky + scene.sun.color * float(look.sunlit_unpruned[t]));
+            const vec3f m_p = mul(look.albedo_pruned[t], scene.sky + scene.sun.color * float(look.sunlit_pruned[t]));
+            const bool known = luminance(look.albedo_unpruned[t]) > 0 && luminance(look.albedo_pruned[t]) > 0;
+            shift.push_back(known ? m_u - m_p : vec3f{0, 0, 0});
         }
-        if (!bspline) {
-            // Embree caps a linear curve's ends with half discs (flat) or
-            // half spheres (round) of the end's radius r, which draw pi r^2
-            // more than length times width: the ends move in by pi r / 4
-            // (at most half their segment), so that the strand draws its
-            // area, widened or not.
-            auto pull_in = [&](uint32_t end, uint32_t next) {
-                float* a = &b.points[4 * size_t(first + end)];
-                const float* c = &b.points[4 * size_t(first + next)];
-                const vec3f d{c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-                const float len = length(d);
-                if (!(len > 0)) return;
-                const float step = std::min(float(std::numbers::pi / 4) * a[3], 0.5f * len) / len;
-                a[0] += d.x * step, a[1] += d.y * step, a[2] += d.z * step;
-            };
-            pull_in(0, 1);
-            pull_in(e.vertex_count - 1, e.vertex_count - 2);
-        }
-        const uint32_t span = bspline ? 3 : 1;
-        for (uint32_t k = 0; k + span < e.vertex_count; ++k) b.segments.push_back(first + k), b.element_of.push_back(i);
-    }
-    // Each curve buffer's colours, in its own point order.
-    std::vector<vertex> colours[2];
-    for (const element_record& e : prefix.elements)
-        if (e.strand())
-            colours[e.kind == element_kind::bspline].insert(colours[e.kind == element_kind::bspline].end(),
-                                                            vertices.begin() + e.first_vertex,
-                                                            vertices.begin() + e.first_vertex + e.vertex_count);
-    vertices = {};
-
+    // Width by 1/u (times the object's factor, and the table's); the colours
+    // untouched here: contrast is corrected on the image, below.
+    const double factor = spec.area_factor * (table && spec.visible_area ? look.area_factor : 1.0);
+    if (planned.params.area && factor != 1)
+        for (double& f : plan.type_factor) f *= factor;
     embree_device device;
-    RTCScene rtc = rtcNewScene(device.get());
-    struct scene_releaser {
-        RTCScene s;
-        ~scene_releaser() { rtcReleaseScene(s); }
-    } releaser{rtc};
-    unsigned geometry_basis[2] = {RTC_INVALID_GEOMETRY_ID, RTC_INVALID_GEOMETRY_ID};
-    uint64_t segments = 0;
-    for (int basis = 0; basis < 2; ++basis) {
-        curve_buffers& b = buffers[basis];
-        if (b.segments.empty()) continue;
-        const size_t count = b.points.size() / 4;
-        b.points.insert(b.points.end(), 4, 0.0f);  // Embree may read 16 bytes past the last point
-        RTCGeometry g = rtcNewGeometry(device.get(), curve_type(basis == 1, settings.strands));
-        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4, b.points.data(), 0,
-                                   4 * sizeof(float), count);
-        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT, b.segments.data(), 0,
-                                   sizeof(uint32_t), b.segments.size());
-        rtcSetGeometryUserData(g, &b);
-        rtcSetGeometryOccludedFilterFunction(g, skip_own_strand);
-        rtcCommitGeometry(g);
-        geometry_basis[basis] = rtcAttachGeometry(rtc, g);
-        rtcReleaseGeometry(g);
-        segments += b.segments.size();
-        st.vertex_bytes += b.points.size() * sizeof(float) + 2 * b.segments.size() * sizeof(uint32_t);
-    }
-    rtcCommitScene(rtc);
+    const std::unique_ptr<strand_geometry> geometry =
+        build_strands(device, reader, plan, planned.params.exact_area, affine{spec.transform}, settings.strands);
     device.check("building the strands' scene");
+    const strand_geometry& sg = *geometry;
+    const RTCScene rtc = sg.scene;
+    st.vertex_bytes = sg.vertex_bytes;
+    const uint64_t strands_drawn = sg.strands, segments = sg.segments;
     st.build_seconds = seconds_since(build_start);
 
     // The image: m x m stratified jittered samples a pixel, as the polygon pass.
@@ -252,17 +266,12 @@ render_result render_strands(const render_scene& scene) {
                             continue;
                         }
                         ++hits;
-                        const int basis = rh.hit.geomID == geometry_basis[1] ? 1 : 0;
-                        const strand_hit h = hit_of(buffers[basis], colours[basis].data(), basis == 1, rh.hit.primID, rh.hit.u);
-                        seen.push_back(buffers[basis].element_of[rh.hit.primID]);
+                        const strand_hit h = sg.hit(rh.hit.geomID, rh.hit.primID, rh.hit.u);
+                        const uint32_t element = sg.element_of(rh.hit.geomID, rh.hit.primID);
+                        seen.push_back(element);
                         // Kajiya-Kay: the fibre lit by its sine to the light, its
                         // highlight on the cone of reflections around the tangent.
-                        const vec3f eye = dir * -1.0f;
-                        const float cos_l = dot(h.tangent, sun_dir), cos_e = dot(h.tangent, eye);
-                        const float sin_l = std::sqrt(std::max(0.0f, 1 - cos_l * cos_l));
-                        const float sin_e = std::sqrt(std::max(0.0f, 1 - cos_e * cos_e));
-                        const float highlight =
-                            strand_specular * std::pow(std::max(0.0f, sin_l * sin_e - cos_l * cos_e), strand_shininess);
+                        const strand_shading k = kajiya_kay(h.tangent, sun_dir, dir * -1.0f);
                         // The shadow ray leaves from the hit; its own strand does not stop it
                         // (skip_own_strand), every other one does.
                         const vec3f p = org + dir * rh.ray.tfar;
@@ -273,16 +282,20 @@ render_result render_strands(const render_scene& scene) {
                         shadow.tfar = INFINITY;
                         shadow.time = 0;
                         shadow.mask = ~0u;
-                        shadow.id = buffers[basis].element_of[rh.hit.primID];
+                        shadow.id = element;
                         shadow.flags = 0;
                         rtcInitIntersectContext(&context);
                         rtcOccluded1(rtc, &context, &shadow);
                         ++row_rays[size_t(y)];
                         const bool lit = shadow.tfar >= 0;
                         vec3f light = scene.sky;
-                        if (lit) light = light + scene.sun.color * sin_l;
+                        if (lit) light = light + scene.sun.color * k.diffuse;
                         vec3f c = mul(h.albedo, light);
-                        if (lit) c = c + scene.sun.color * highlight;
+                        if (lit) c = c + scene.sun.color * (strand_specular * k.highlight);
+                        if (!shift.empty()) {
+                            const uint32_t type = sg.prefix.elements[element].type;
+                            if (type < shift.size()) c = c + shift[type];
+                        }
                         sum = sum + c;
                     }
                 if (hits == samples) {
@@ -325,6 +338,8 @@ render_result render_strands(const render_scene& scene) {
     if (planned.params.contrast && !planned.unpruned && plan.region.u < 1) {
         if (spec.alpha > 0) {
             alpha = std::min(1.0, spec.alpha);
+        } else if (table) {
+            alpha = look.alpha;  // from the pixel detail the table measured
         } else if (full > 0) {
             const double inv_n = double(inv_samples), inv_k = std::max(0.0, 1 / k_seen - inv_n);
             const double s_max = planned.params.area ? plan.region.s_max : 1;
@@ -339,7 +354,7 @@ render_result render_strands(const render_scene& scene) {
     st.embree_bytes = uint64_t(std::max<int64_t>(0, device.bytes_peak()));
     st.embree_bytes_current = uint64_t(std::max<int64_t>(0, device.bytes_current()));
     st.peak_rss_bytes = peak_rss_bytes();
-    st.mapped_bytes = prefix_bytes(info, prefix.elements.size(), prefix.faces.size(), prefix.vertices.size());
+    st.mapped_bytes = prefix_bytes(info, sg.prefix.elements.size(), sg.prefix.faces.size(), sg.prefix.vertices.size());
     st.spp = m, st.width = scene.cam.width, st.height = scene.cam.height;
 
     object_render_stats o;
@@ -354,7 +369,20 @@ render_result render_strands(const render_scene& scene) {
     o.distance = planned.distance;
     o.coc_px = planned.blur.coc_px, o.footprint_px = planned.footprint_px, o.z_screen = planned.blur.screen_z;
     o.u_screen = planned.u_screen, o.u_defocus = planned.u_defocus, o.u_motion = planned.u_motion;
-    o.calibration = planned.unpruned || plan.region.u >= 1 ? "none" : "measured";
+    o.calibration = planned.unpruned || plan.region.u >= 1 ? "none" : table ? "table" : "measured";
+    if (table) {
+        o.area_factor = spec.visible_area ? look.area_factor : 1.0;
+        o.table_k_unpruned = look.k_unpruned, o.table_k_pruned = look.k_pruned;
+        o.table_k_effective_unpruned = look.k_effective_unpruned, o.table_k_effective_pruned = look.k_effective_pruned;
+        o.table_alpha_k = look.alpha_k;
+        o.table_detail_unpruned = look.detail_unpruned, o.table_detail_pruned = look.detail_pruned;
+        if (!shift.empty()) {
+            for (size_t t = 0; t < shift.size(); ++t) {
+                o.mean_shaded.push_back(mul(look.albedo_unpruned[t], scene.sky + scene.sun.color * float(look.sunlit_unpruned[t])));
+                o.mean_pruned.push_back(mul(look.albedo_pruned[t], scene.sky + scene.sun.color * float(look.sunlit_pruned[t])));
+            }
+        }
+    }
     st.elements_total = o.elements_total;
     st.elements_loaded = o.elements_loaded;
     st.segments = segments;

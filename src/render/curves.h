@@ -21,12 +21,77 @@
 // one object, a tile, motion over the shutter, chunks, the opacity fade.
 #pragma once
 
+#include <cmath>
+#include <memory>
+#include <vector>
+
+#include "embree_scene.h"
+#include "sprune/file.h"
 #include "sprune/render/render.h"
+#include "sprune/transform.h"
 
 namespace sprune::render_detail {
 
 inline constexpr float strand_specular = 0.06f;  // ks: a dielectric fibre's reflectance, roughly
 inline constexpr float strand_shininess = 40.0f;  // p: a highlight about 20 degrees wide
+
+// Kajiya-Kay's two terms at unit tangent t, toward the light l and the eye e:
+// the fibre's diffuse sin(T, L) and its highlight (without ks).
+struct strand_shading {
+    float diffuse = 0, highlight = 0;
+};
+inline strand_shading kajiya_kay(vec3f t, vec3f l, vec3f e) {
+    const float cos_l = dot(t, l), cos_e = dot(t, e);
+    const float sin_l = std::sqrt(std::max(0.0f, 1 - cos_l * cos_l));
+    const float sin_e = std::sqrt(std::max(0.0f, 1 - cos_e * cos_e));
+    return {sin_l, std::pow(std::max(0.0f, sin_l * sin_e - cos_l * cos_e), strand_shininess)};
+}
+
+// One Embree curve geometry: its control points (x, y, z, radius) and, per
+// segment, the index of its first control point; shared with Embree.
+struct curve_buffers {
+    std::vector<float> points;     // 4 per control point, and 4 of padding
+    std::vector<uint32_t> segments;
+    std::vector<uint32_t> element_of;  // per segment, its strand's index in the prefix
+};
+
+struct strand_hit {
+    vec3f point, tangent, albedo;
+};
+
+// An object's kept strands as Embree curves, one geometry per basis, in one
+// committed scene: what render_strands draws and calibrate measures. Shadow
+// rays must carry the strand they leave as their id (a strand does not
+// shadow itself); any other ray an id no strand has (no_strand).
+struct strand_geometry {
+    static constexpr uint32_t no_strand = 0xffffffffu;
+    std::shared_ptr<sprune_reader> reader;
+    element_prefix prefix;
+    curve_buffers buffers[2];          // linear, B-spline
+    std::vector<vertex> colours[2];    // each buffer's colours, in its point order
+    unsigned geometry_id[2] = {RTC_INVALID_GEOMETRY_ID, RTC_INVALID_GEOMETRY_ID};
+    RTCScene scene = nullptr;
+    uint64_t strands = 0, segments = 0;
+    uint64_t vertex_bytes = 0;  // the points and segment indices shared with Embree
+    bounds3f bounds;            // of the placed control points, widened by their radii
+
+    strand_geometry() = default;
+    strand_geometry(const strand_geometry&) = delete;
+    strand_geometry& operator=(const strand_geometry&) = delete;
+    ~strand_geometry();
+    int basis_of(unsigned geom_id) const { return geom_id == geometry_id[1] ? 1 : 0; }
+    // The hit's curve point, unit tangent and colour from Embree's geometry, primitive and u.
+    strand_hit hit(unsigned geom_id, unsigned prim, float u) const;
+    uint32_t element_of(unsigned geom_id, unsigned prim) const { return buffers[basis_of(geom_id)].element_of[prim]; }
+    uint32_t type_of(unsigned geom_id, unsigned prim) const { return prefix.elements[element_of(geom_id, prim)].type; }
+};
+
+// The plan's kept strands (polygons of the file are left out), their widths
+// scaled by the plan's type factors (exact_area: apply_exact_area first),
+// placed by xf (widths by its uniform scale), built on device.
+std::unique_ptr<strand_geometry> build_strands(embree_device& device, std::shared_ptr<sprune_reader> reader,
+                                               prune_plan plan, bool exact_area, const affine& xf,
+                                               strand_shape shape);
 
 // Whether any object of the scene is a file with strands (headers only).
 bool scene_has_strands(const render_scene& scene);

@@ -206,8 +206,8 @@ std::vector<size_t> fading_under_table(const render_scene& scene) {
 
 render_result render(const render_scene& input) {
     validate(input);
-    if (scene_has_strands(input)) return render_strands(input);
     // Objects whose file has a calibration table take their corrections from it.
+    if (scene_has_strands(input)) return render_strands(resolve_tables(input));
     const render_scene scene = resolve_tables(input);
     render_result result;
     render_stats& st = result.stats;

@@ -4,7 +4,7 @@ beside the unpruned one (CTest: blender_strands_export).
 
 `sprune generate fur --strands N` grows the fur ball; `sprune prune --u U`
 writes it pruned (the kept strands widened by 1/u, recoloured by the
-formula's contrast: strands are not calibrated) and `--u 1` unpruned, both
+formula's contrast: the generated fur has no calibration table) and `--u 1` unpruned, both
 as PLY with sprune's strand element (float colours, a width per point).
 Cycles (render_cycles.py) turns each into curves of radius width / 2 (a
 geometry-nodes Mesh to Curve, drawn as Cycles' round hair curves) and
