@@ -80,6 +80,13 @@ double solve_area_factor(const image& reference, const image& trial, int samples
     return std::sqrt(lo * hi);
 }
 
+double secant_step(double target, double before, double after, double factor, double bound) {
+    if (!(target > 0 && before > 0 && after > 0 && factor > 0) || factor == 1) return 1;
+    const double slope = std::log(after / before) / std::log(factor);
+    if (!(slope > 0.05)) return 1;
+    return std::clamp(std::exp(std::log(target / after) / slope), 1 / bound, bound);
+}
+
 double solve_alpha(const noise_curve& now, double target) {
     // now.at(alpha) = flat + (whole - flat - colour) alpha + colour alpha^2.
     return alpha_for_detail(target, now.at(1), 0.5 * now.aa, 0.5 * now.bb);

@@ -45,6 +45,13 @@ noise_curve pixel_noise(const image& ref, const image& test, double background_y
 // samples) covered in both. 1 where either covers nothing; in [1e-3, 1e3].
 double solve_area_factor(const image& reference, const image& trial, int samples);
 
+// The further step in the area factor that puts coverage at target, by a
+// secant in log coverage against log factor through coverage `before` at
+// one factor and `after` at `factor` times it, within [1 / bound, bound];
+// 1 where the coverage did not grow with the factor (a slope under 0.05) or
+// any of them is not > 0.
+double secant_step(double target, double before, double after, double factor, double bound);
+
 // The alpha in [0, 1] that brings the pruned image's pixel noise (now) to
 // the target (the unpruned one's at alpha 1): 1 where it is already at or
 // under it, and the closest (the curve's minimum) where coverage noise

@@ -452,9 +452,8 @@ render_result render(const render_scene& input) {
         const bool any_scaled = std::find(scaled.begin(), scaled.end(), true) != scaled.end();
         if (any_scaled && area_factor != 1 && target > 0 && at_one > 0 && at_guess > 0 &&
             std::fabs(at_guess / target - 1) > 0.01) {
-            const double slope = std::log(at_guess / at_one) / std::log(area_factor);
-            if (slope > 0.05) {
-                const double step = std::clamp(std::exp(std::log(target / at_guess) / slope), 0.25, 4.0);
+            const double step = secant_step(target, at_one, at_guess, area_factor, 4);
+            if (step != 1) {
                 first_guess = {area_factor, at_guess};
                 area_factor *= step;
                 for (size_t o = 0; o < adjusted.objects.size(); ++o)
@@ -521,8 +520,8 @@ render_result render(const render_scene& input) {
         if (any_area && target > 0 && before > 0 && off()) {
             const double step = solve_area_factor(by_area.img, blended.img, min_prepass_spp * min_prepass_spp);
             if (step != 1) rebuild(step);
-            const double slope = factor != 1 && covered > 0 ? std::log(covered / before) / std::log(factor) : 0;
-            if (off() && slope > 0.05) rebuild(std::clamp(std::exp(std::log(target / covered) / slope), 0.5, 2.0));
+            const double secant = off() ? secant_step(target, before, covered, factor, 2) : 1;
+            if (secant != 1) rebuild(secant);
         }
         const noise_curve area_noise = pixel_noise(by_area.img, by_area.img, background_y, true);
         const noise_curve now = pixel_noise(by_area.img, blended.img, background_y, true);
