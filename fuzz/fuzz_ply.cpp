@@ -2,6 +2,7 @@
 // and the pruning order on whatever mesh it accepts (prepare's path short of
 // writing), and a write_ply / read_ply round trip that must reproduce it.
 #include <cstdlib>
+#include <cstring>
 
 #include "fuzz_input.h"
 #include "sprune/mesh.h"
@@ -19,8 +20,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     sprune::write_ply(copy, m);
     const sprune::mesh again = sprune::read_ply(copy);  // must not throw: we wrote it
     if (again.positions.size() != m.positions.size() || again.face_indices != m.face_indices ||
-        again.face_sizes != m.face_sizes)
-        std::abort();  // the writer and the reader disagree
+        again.face_sizes != m.face_sizes || again.line_sizes != m.line_sizes || again.line_indices != m.line_indices ||
+        again.widths.size() != m.widths.size() ||
+        (!m.widths.empty() && std::memcmp(again.widths.data(), m.widths.data(), m.widths.size() * sizeof(float)) != 0))
+        std::abort();  // the writer and the reader disagree (widths bit for bit: both sides keep them unchecked)
     try {
         sprune::prepare_elements(m, {});
     } catch (const sprune::error&) {

@@ -244,6 +244,14 @@ TEST(StrandCalibration, TheTableCorrectsThePrunedFur) {
             EXPECT_LT(t.mean_rel_error, 0.67 * f.mean_rel_error) << t.mean_rel_error << " vs " << f.mean_rel_error;
             EXPECT_GE(t.detail_contrast_ratio, 0.8);
             EXPECT_LE(t.detail_contrast_ratio, 1.2);
+            if (u == 0.1 && v.azimuth == 0) {
+                // Exact area too: its type factors, then the table's further factor (< 1) on them.
+                pruned.objects[0].params.exact_area = true;
+                const double exact = total_alpha(render(pruned).img);
+                pruned.objects[0].use_table = true;
+                const double exact_table = total_alpha(render(pruned).img);
+                EXPECT_LT(exact_table, 0.99 * exact);
+            }
         }
     }
 }

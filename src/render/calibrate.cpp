@@ -87,7 +87,7 @@ struct tracer {
         RTCRayHit rh{};
         rh.ray.org_x = org.x, rh.ray.org_y = org.y, rh.ray.org_z = org.z;
         rh.ray.dir_x = dir.x, rh.ray.dir_y = dir.y, rh.ray.dir_z = dir.z;
-        rh.ray.tnear = 0, rh.ray.tfar = tfar, rh.ray.mask = ~0u;
+        rh.ray.tnear = 0, rh.ray.tfar = tfar, rh.ray.mask = ~0u, rh.ray.id = no_id();
         rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
         rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
         rtcIntersect1(scene, &context, &rh);
@@ -579,9 +579,8 @@ build make_build(embree_device& device, const std::shared_ptr<sprune_reader>& re
     build b;
     prune_plan plan = make_plan(info.types, info.element_count, info.bounds, {.u = u}, params);
     if (info.has_strands) {
-        if (u < 1 && params.area)
-            for (double& factor : plan.type_factor) factor *= f;
-        b.strands = build_strands(device, reader, plan, params.exact_area, affine{}, strand_shape::flat);
+        b.strands = build_strands(device, reader, plan, params.exact_area, u < 1 && params.area ? f : 1.0, affine{},
+                                  strand_shape::flat);
         return b;
     }
     b.g = load_geometry(reader, plan, params, u < 1 ? f : 1.0, {}, affine{}, fade_mode::area);

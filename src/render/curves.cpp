@@ -77,8 +77,8 @@ strand_hit strand_geometry::hit(unsigned geom_id, unsigned prim, float t) const 
 }
 
 std::unique_ptr<strand_geometry> build_strands(embree_device& device, std::shared_ptr<sprune_reader> reader,
-                                               prune_plan plan, bool exact_area, const affine& xf,
-                                               strand_shape shape) {
+                                               prune_plan plan, bool exact_area, double area_factor,
+                                               const affine& xf, strand_shape shape) {
     auto out = std::make_unique<strand_geometry>();
     strand_geometry& sg = *out;
     sg.reader = std::move(reader);
@@ -86,6 +86,8 @@ std::unique_ptr<strand_geometry> build_strands(embree_device& device, std::share
     sg.prefix = sg.reader->prefix(plan.kept);
     const element_prefix& prefix = sg.prefix;
     if (exact_area) apply_exact_area(plan, info.types, prefix.elements);
+    if (area_factor != 1)
+        for (double& f : plan.type_factor) f *= area_factor;
     std::vector<vertex> vertices(prefix.vertices.size());
     std::vector<float> widths(prefix.widths.size());
     prune_plan placed = plan;
@@ -200,11 +202,10 @@ render_result render_strands(const render_scene& scene) {
     // Width by 1/u (times the object's factor, and the table's); the colours
     // untouched here: contrast is corrected on the image, below.
     const double factor = spec.area_factor * (table && spec.visible_area ? look.area_factor : 1.0);
-    if (planned.params.area && factor != 1)
-        for (double& f : plan.type_factor) f *= factor;
     embree_device device;
     const std::unique_ptr<strand_geometry> geometry =
-        build_strands(device, reader, plan, planned.params.exact_area, affine{spec.transform}, settings.strands);
+        build_strands(device, reader, plan, planned.params.exact_area, planned.params.area ? factor : 1.0,
+                      affine{spec.transform}, settings.strands);
     device.check("building the strands' scene");
     const strand_geometry& sg = *geometry;
     const RTCScene rtc = sg.scene;
@@ -254,7 +255,7 @@ render_result render_strands(const render_scene& scene) {
                         rh.ray.tfar = INFINITY;
                         rh.ray.time = 0;
                         rh.ray.mask = ~0u;
-                        rh.ray.id = 0;
+                        rh.ray.id = strand_geometry::no_strand;
                         rh.ray.flags = 0;
                         rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
                         rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;

@@ -87,11 +87,12 @@ struct strand_geometry {
 };
 
 // The plan's kept strands (polygons of the file are left out), their widths
-// scaled by the plan's type factors (exact_area: apply_exact_area first),
-// placed by xf (widths by its uniform scale), built on device.
+// scaled by the plan's type factors (exact_area: apply_exact_area's
+// instead) times area_factor, placed by xf (widths by its uniform scale),
+// built on device.
 std::unique_ptr<strand_geometry> build_strands(embree_device& device, std::shared_ptr<sprune_reader> reader,
-                                               prune_plan plan, bool exact_area, const affine& xf,
-                                               strand_shape shape);
+                                               prune_plan plan, bool exact_area, double area_factor,
+                                               const affine& xf, strand_shape shape);
 
 // Whether any object of the scene is a file with strands (headers only).
 bool scene_has_strands(const render_scene& scene);
