@@ -258,12 +258,13 @@ TEST(MeshFormats, EveryWriterRefusesTheSameBrokenMeshes) {
             EXPECT_TRUE(fs::is_empty(dir)) << ext << ": " << b.message;
         }
     }
-    mesh wide = sample_mesh();  // PLY counts corners in a uchar
+    mesh wide = sample_mesh();  // more corners than a uchar counts: PLY counts them in a uint
     wide.face_sizes = {256};
     wide.face_indices.assign(256, 0);
     wide.face_groups.clear();
-    EXPECT_EQ(error_message([&] { write_ply(dir + "/w.ply", wide); }),
-              dir + "/w.ply: cannot write: face 0 has 256 vertices (3 to 255 allowed)");
+    wide.face_colors.clear();
+    write_ply(dir + "/w.ply", wide);
+    EXPECT_EQ(read_ply(dir + "/w.ply").face_sizes, wide.face_sizes);
 }
 
 TEST(MeshFormats, WriteMeshRefusesUnknownExtensions) {
