@@ -25,7 +25,8 @@ unpruned.
 
 Exit 0: passed; 1: a check failed; 77: blender is not installed (skipped).
 Usage: check_strands.py SPRUNE_EXE [--goal] [--strands N] [--u U] [--size PX]
-       [--samples N] [--view ELEV,AZIM,SX,SY,SZ]... [--work DIR]
+       [--samples N] [--view ELEV,AZIM,SX,SY,SZ]... [--work DIR] [--fur FILE.sprune]
+(--fur: prune that fur file, a calibrated one say, instead of growing one.)
 (--view: degrees, the camera at azimuth AZIM from -y toward +x; the sun's
 direction.)
 """
@@ -44,7 +45,7 @@ TEST_VIEW = "10,0,0.3,-0.5,0.8"  # scripts/lab/fur's first view, sprune's defaul
 
 
 def main():
-    ap = argparse.ArgumentParser(usage=__doc__)
+    ap = argparse.ArgumentParser(usage=__doc__.replace("%", "%%"))
     ap.add_argument("sprune")
     ap.add_argument("--goal", action="store_true")
     ap.add_argument("--strands", type=int, default=20000)
@@ -53,20 +54,23 @@ def main():
     ap.add_argument("--samples", type=int, default=64)
     ap.add_argument("--view", action="append", default=[])
     ap.add_argument("--work")
+    ap.add_argument("--fur")
     return cc.run_checks(ap.parse_args(), TEST_VIEW, measure, "strands")
 
 
 def measure(views, a, path):
-    cc.run([cc.SPRUNE, "generate", "fur", "--strands", str(a.strands), "-o", path("fur.sprune")])
-    info = json.loads(cc.run([cc.SPRUNE, "info", path("fur.sprune"), "--json"]))
+    fur = os.path.abspath(a.fur) if a.fur else path("fur.sprune")
+    if not a.fur:
+        cc.run([cc.SPRUNE, "generate", "fur", "--strands", str(a.strands), "-o", fur])
+    info = json.loads(cc.run([cc.SPRUNE, "info", fur, "--json"]))
     lo, hi = info["bounds"]
     centre = [(l + h) / 2 for l, h in zip(lo, hi)]
     distance = (hi[2] - lo[2]) / (FILL * 2 * math.tan(math.radians(FOV / 2)))
-    plan = cc.prune(path("fur.sprune"), path("pruned.ply"), "--u", repr(a.u))
+    plan = cc.prune(fur, path("pruned.ply"), "--u", repr(a.u))
     print("pruned: u %.4f, kept %d of %d, area factor %.4f, alpha %.4f"
           % (plan["u"], plan["kept"], plan["total"], plan["area_factor"], plan["alpha"]))
     cc.check(abs(plan["u"] - a.u) <= 1e-3, "u = %.5f (want %g)" % (plan["u"], a.u))
-    cc.prune(path("fur.sprune"), path("unpruned.ply"), "--u", "1")
+    cc.prune(fur, path("unpruned.ply"), "--u", "1")
 
     renders, cases = [], []
     for v, (elev, azim, *sun) in enumerate(views):
