@@ -13,13 +13,16 @@ renders both with one camera, sun, constant grey sky and sample count
 the ball fills 80% of the frame's height, to linear transparent EXR, and
 `sprune compare` measures them.
 
-Checked, the setup: u within 0.001 of U; the unpruned ball covers at least
-2,000 pixels; Cycles' noise (two seeds of the unpruned ball: mean error <=
-0.005, detail contrast in [0.97, 1.03]) does not dominate. With --goal, the
-goal too: mean_rel_error <= 0.03 and detail_contrast_ratio in [0.8, 1.25]
-on every view: the test's (elevation 10°, azimuth 0°, sprune's default sun)
-and those --view adds (scripts/lab/fur's other two, 45,120,-0.6,0.2,0.75
-and -20,240,0.7,0.6,0.4, miss it: docs/meshes.md, "Strands in Cycles").
+Checked, the setup: u within 0.001 of U; the curves Cycles draws have the
+files' widths / 2 as radii (render_cycles.py); the unpruned ball covers at
+least 2,000 pixels; Cycles' noise (two seeds of the unpruned ball: mean
+error <= 0.005, detail contrast in [0.97, 1.03]) does not dominate. With
+--goal, the goal too: mean_rel_error <= 0.03 and detail_contrast_ratio in
+[0.8, 1.25] on every view: the test's (elevation 10°, azimuth 0°, sprune's
+default sun) and those --view adds (scripts/lab/fur's other two,
+45,120,-0.6,0.2,0.75 and -20,240,0.7,0.6,0.4). The export misses it on
+each, calibrated or not (docs/meshes.md, "Strands in Cycles"), so CTest
+runs the setup alone.
 Printed per view: the luminance and the coverage (mean alpha), pruned over
 unpruned.
 

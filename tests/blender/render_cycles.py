@@ -140,12 +140,16 @@ def strands_to_curves(source):
     radius = nodes.new("GeometryNodeSetCurveRadius")
     named = nodes.new("GeometryNodeInputNamedAttribute")
     named.data_type = "FLOAT"
-    named.inputs["Name"].default_value = "radius"
+    named.inputs["Name"].default_value = "strand_radius"
     material = nodes.new("GeometryNodeSetMaterial")
     material.inputs["Material"].default_value = strand_material
     links.new(info.outputs["Geometry"], to_curve.inputs["Mesh"])
     links.new(to_curve.outputs["Curve"], radius.inputs["Curve"])
-    links.new(named.outputs["Attribute"], radius.inputs["Radius"])
+    # The node's outputs are one per data type, all named "Attribute": the
+    # float one is the one enabled (outputs["Attribute"], the first, is not,
+    # and a link from it left every radius at the default).
+    (attribute,) = [o for o in named.outputs if o.enabled]
+    links.new(attribute, radius.inputs["Radius"])
     links.new(radius.outputs["Curve"], material.inputs["Geometry"])
     links.new(material.outputs["Geometry"], sink.inputs[0])
     return tree
@@ -166,7 +170,7 @@ def load_strands(name, path):
     data.vertices.foreach_set("co", points.astype(numpy.float32).ravel())
     data.edges.add(len(edges))
     data.edges.foreach_set("vertices", numpy.asarray(edges, dtype=numpy.int32).ravel())
-    data.attributes.new("radius", "FLOAT", "POINT").data.foreach_set("value", (widths / 2).astype(numpy.float32))
+    data.attributes.new("strand_radius", "FLOAT", "POINT").data.foreach_set("value", (widths / 2).astype(numpy.float32))
     rgba = numpy.concatenate([colours, numpy.ones((len(colours), 1))], axis=1).astype(numpy.float32)
     data.attributes.new("Col", "FLOAT_COLOR", "POINT").data.foreach_set("color", rgba.ravel())
     data.update()
@@ -178,6 +182,14 @@ def load_strands(name, path):
     obj = bpy.data.objects.new(name, curves)
     scene.collection.objects.link(obj)
     obj.modifiers.new("strands", "NODES").node_group = strands_to_curves(source)
+    # The curves Cycles will draw must have the file's radii, point for point
+    # (a node tree that silently keeps Blender's default radius draws every
+    # strand alike, widened or not).
+    drawn = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+    radii = numpy.zeros(len(drawn.attributes["radius"].data), dtype=numpy.float32)
+    drawn.attributes["radius"].data.foreach_get("value", radii)
+    if len(radii) != len(widths) or not numpy.allclose(radii, widths / 2, rtol=1e-5, atol=0):
+        raise SystemExit("render_cycles.py: %s: the curves' radii are not the file's widths / 2" % path)
     return obj
 
 
