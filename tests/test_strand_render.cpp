@@ -4,13 +4,13 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <memory>
 #include <set>
 #include <string>
 
 #include "sprune/file.h"
 #include "sprune/fur.h"
 #include "sprune/pipeline.h"
-#include "sprune/render/calibrate.h"
 #include "sprune/render/metrics.h"
 #include "sprune/render/render.h"
 #include "sprune/strands.h"
@@ -199,20 +199,11 @@ TEST(StrandCalibration, TheTableCorrectsThePrunedFur) {
     fp.strands = 5000;
     prepare_params pp;
     pp.strand_type = "fur";
-    const element_set set = prepare_strands(generate_fur(fp), pp);
-    const std::string raw = dir + "/raw.sprune", path = dir + "/fur.sprune";
-    write_sprune(raw, set, {});
-    calibrate_params cp;
-    cp.directions = 6;
-    cp.resolution = 64;
-    cp.min_u = 0.05;
-    cp.threads = 2;
-    calibrate_report report;
-    const calibration_table table = calibrate(raw, cp, &report);
-    EXPECT_EQ(table.levels.front(), 1.0f);
-    EXPECT_LE(table.levels.back(), 0.1f);
-    write_sprune(path, set, {.calibration = &table});
-    EXPECT_NE(sprune_reader(path).info().calibration, nullptr);
+    const std::string path = write_coarse_calibrated(dir, "fur.sprune", prepare_strands(generate_fur(fp), pp), 0.05);
+    const std::shared_ptr<const calibration_table> table = sprune_reader(path).info().calibration;
+    ASSERT_NE(table, nullptr);
+    EXPECT_EQ(table->levels.front(), 1.0f);
+    EXPECT_LE(table->levels.back(), 0.1f);
 
     const bounds3f b = sprune_reader(path).info().bounds;
     const vec3f centre = b.center();

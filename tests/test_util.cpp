@@ -33,17 +33,23 @@ render_scene view_of(const std::string& file, vec3f position, vec3f look_at, int
     return s;
 }
 
-std::string coarse_calibrated_plant(const std::string& dir, int leaves) {
-    const element_set set = prepare_elements(generate_plant({.leaves = uint64_t(leaves), .seed = 1}), {});
-    const std::string raw = dir + "/raw.sprune", path = dir + "/plant.sprune";
+std::string write_coarse_calibrated(const std::string& dir, const std::string& name, const element_set& set,
+                                    double min_u) {
+    const std::string raw = dir + "/raw.sprune", path = dir + "/" + name;
     write_sprune(raw, set, {});
     calibrate_params params;
     params.directions = 6;
     params.resolution = 64;
     params.threads = 2;
+    if (min_u > 0) params.min_u = min_u;
     const calibration_table table = calibrate(raw, params);
     write_sprune(path, set, {.calibration = &table});
     return path;
+}
+
+std::string coarse_calibrated_plant(const std::string& dir, int leaves) {
+    return write_coarse_calibrated(dir, "plant.sprune",
+                                   prepare_elements(generate_plant({.leaves = uint64_t(leaves), .seed = 1}), {}));
 }
 
 }  // namespace sprune::testing

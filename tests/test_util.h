@@ -9,6 +9,7 @@
 #include <string>
 
 #include "sprune/common.h"
+#include "sprune/elements.h"
 #include "sprune/render/render.h"
 
 namespace sprune::testing {
@@ -30,6 +31,12 @@ render_scene view_of(const std::string& file, vec3f position, vec3f look_at, int
 // 32 x 32 put a sliding view's area factor at 2.6 against the default
 // table's 0.92); returns its path (test_util.cpp).
 std::string coarse_calibrated_plant(const std::string& dir, int leaves);
+
+// set written to DIR/NAME with such a coarse table (6 directions, 64 x 64,
+// 2 threads; levels down to min_u, 0: the default's), measured on DIR/raw.sprune,
+// the same elements without it; returns its path (test_util.cpp).
+std::string write_coarse_calibrated(const std::string& dir, const std::string& name, const element_set& set,
+                                    double min_u = 0);
 
 // n copies of one plant on a row, each turned and scaled differently, seen
 // from the front (distance away); albedo contrast, area 1/u (no calibration: instanceable).

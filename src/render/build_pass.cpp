@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <string>
 
+#include "calibration.h"
 #include "render_pass.h"
 #include "sprune/chunks.h"
 
@@ -122,19 +123,14 @@ loaded_object load_object(const render_object& spec, const render_scene& scene, 
     const calibration_lookup& look = planned.lookup;
     auto use_table_means = [&] {
         obj.contrast = contrast_mode::shaded;
-        obj.mean_shaded.resize(look.albedo_unpruned.size());
-        obj.mean_pruned.resize(look.albedo_pruned.size());
-        for (size_t t = 0; t < look.albedo_unpruned.size(); ++t) {
-            obj.mean_shaded[t] = mul(look.albedo_unpruned[t], scene.sky + scene.sun.color * float(look.sunlit_unpruned[t]));
-            obj.mean_pruned[t] = mul(look.albedo_pruned[t], scene.sky + scene.sun.color * float(look.sunlit_pruned[t]));
-        }
+        table_means means = shaded_means(look, scene.sky, scene.sun.color);
+        obj.mean_shaded = std::move(means.unpruned);
+        obj.mean_pruned = std::move(means.pruned);
+        obj.mean_known = std::move(means.known);
         const std::vector<element_type>& types = headers.get(spec.file).types;
-        obj.mean_known.assign(obj.mean_shaded.size(), 0);
         obj.albedo_means = look.albedo_pruned;
-        for (size_t t = 0; t < obj.mean_known.size(); ++t) {
-            obj.mean_known[t] = luminance(look.albedo_unpruned[t]) > 0 && luminance(look.albedo_pruned[t]) > 0;
+        for (size_t t = 0; t < obj.mean_known.size(); ++t)
             if (!obj.mean_known[t] && t < types.size()) obj.albedo_means[t] = types[t].mean_color;
-        }
         obj.stats.mean_shaded = obj.mean_shaded;
         obj.stats.mean_pruned = obj.mean_pruned;
     };

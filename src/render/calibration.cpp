@@ -80,6 +80,16 @@ double solve_area_factor(const image& reference, const image& trial, int samples
     return std::sqrt(lo * hi);
 }
 
+table_means shaded_means(const calibration_lookup& look, vec3f sky, vec3f sun_color) {
+    table_means m;
+    for (size_t t = 0; t < look.albedo_unpruned.size(); ++t) {
+        m.unpruned.push_back(mul(look.albedo_unpruned[t], sky + sun_color * float(look.sunlit_unpruned[t])));
+        m.pruned.push_back(mul(look.albedo_pruned[t], sky + sun_color * float(look.sunlit_pruned[t])));
+        m.known.push_back(luminance(look.albedo_unpruned[t]) > 0 && luminance(look.albedo_pruned[t]) > 0);
+    }
+    return m;
+}
+
 double secant_step(double target, double before, double after, double factor, double bound) {
     if (!(target > 0 && before > 0 && after > 0 && factor > 0) || factor == 1) return 1;
     const double slope = std::log(after / before) / std::log(factor);

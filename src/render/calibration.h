@@ -3,6 +3,7 @@
 // luminance, the visible-area factor and the shaded contrast's alpha.
 #pragma once
 
+#include "sprune/calibration_table.h"
 #include "sprune/render/image.h"
 
 namespace sprune::render_detail {
@@ -44,6 +45,16 @@ noise_curve pixel_noise(const image& ref, const image& test, double background_y
 // `samples` samples; a pixel all of whose samples hit counts as 1 - 1/(2
 // samples) covered in both. 1 where either covers nothing; in [1e-3, 1e3].
 double solve_area_factor(const image& reference, const image& trial, int samples);
+
+// A table lookup's mean shaded colours per type under this sky and sun,
+// m = albedo (sky + sun sunlit), unpruned and pruned, and whether the
+// table's views saw the type (both albedos' luminance > 0): the shift
+// m_u - m_p a render moves a type's hits by.
+struct table_means {
+    std::vector<vec3f> unpruned, pruned;
+    std::vector<uint8_t> known;
+};
+table_means shaded_means(const calibration_lookup& look, vec3f sky, vec3f sun_color);
 
 // The further step in the area factor that puts coverage at target, by a
 // secant in log coverage against log factor through coverage `before` at

@@ -10,6 +10,7 @@
 #include <numbers>
 #include <set>
 
+#include "calibration.h"
 #include "embree_scene.h"
 #include "render_detail.h"
 #include "render_pass.h"
@@ -191,14 +192,13 @@ render_result render_strands(const render_scene& scene) {
     // for this view, sky and sun (build_pass.cpp does the same for polygons).
     const bool table = planned.table && !planned.unpruned && plan.region.u < 1;
     const calibration_lookup& look = planned.lookup;
+    table_means means;
     std::vector<vec3f> shift;  // per type: m_u - m_p (0 where the table's views never saw it)
-    if (table && spec.contrast == contrast_mode::shaded)
-        for (size_t t = 0; t < look.albedo_unpruned.size(); ++t) {
-            const vec3f m_u = mul(look.albedo_unpruned[t], scene.sky + scene.sun.color * float(look.sunlit_unpruned[t]));
-            const vec3f m_p = mul(look.albedo_pruned[t], scene.sky + scene.sun.color * float(look.sunlit_pruned[t]));
-            const bool known = luminance(look.albedo_unpruned[t]) > 0 && luminance(look.albedo_pruned[t]) > 0;
-            shift.push_back(known ? m_u - m_p : vec3f{0, 0, 0});
-        }
+    if (table && spec.contrast == contrast_mode::shaded) {
+        means = shaded_means(look, scene.sky, scene.sun.color);
+        for (size_t t = 0; t < means.unpruned.size(); ++t)
+            shift.push_back(means.known[t] ? means.unpruned[t] - means.pruned[t] : vec3f{0, 0, 0});
+    }
     // Width by 1/u (times the object's factor, and the table's); the colours
     // untouched here: contrast is corrected on the image, below.
     const double factor = spec.area_factor * (table && spec.visible_area ? look.area_factor : 1.0);
@@ -377,12 +377,8 @@ render_result render_strands(const render_scene& scene) {
         o.table_k_effective_unpruned = look.k_effective_unpruned, o.table_k_effective_pruned = look.k_effective_pruned;
         o.table_alpha_k = look.alpha_k;
         o.table_detail_unpruned = look.detail_unpruned, o.table_detail_pruned = look.detail_pruned;
-        if (!shift.empty()) {
-            for (size_t t = 0; t < shift.size(); ++t) {
-                o.mean_shaded.push_back(mul(look.albedo_unpruned[t], scene.sky + scene.sun.color * float(look.sunlit_unpruned[t])));
-                o.mean_pruned.push_back(mul(look.albedo_pruned[t], scene.sky + scene.sun.color * float(look.sunlit_pruned[t])));
-            }
-        }
+        o.mean_shaded = std::move(means.unpruned);
+        o.mean_pruned = std::move(means.pruned);
     }
     st.elements_total = o.elements_total;
     st.elements_loaded = o.elements_loaded;
