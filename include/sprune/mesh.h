@@ -76,16 +76,16 @@ mesh read_mesh(const std::string& path);
 // The writers' shared checks that a mesh holds together, each throwing
 // error "PATH: cannot write: ..." naming what is wrong: colours and normals
 // either absent or one per vertex; face groups either absent or one per face,
-// each naming one of group_names; faces of 3 to max_face_size corners whose
+// each naming one of group_names; faces of at least 3 corners whose
 // sizes add up to the indices, and every index naming a vertex (and at most
 // 2^32 - 1 of each, for 32-bit indices). check_faces returns the corners.
 void check_vertex_arrays(const std::string& path, const mesh& m);
 void check_face_groups(const std::string& path, const mesh& m);
-size_t check_faces(const std::string& path, const mesh& m, uint32_t max_face_size = UINT32_MAX);
-// Lines of 2 to max_line_size points whose sizes add up to the indices,
+size_t check_faces(const std::string& path, const mesh& m);
+// Lines of at least 2 points whose sizes add up to the indices,
 // every index naming a vertex, and widths absent or one per vertex; returns
 // the points.
-size_t check_lines(const std::string& path, const mesh& m, uint32_t max_line_size = UINT32_MAX);
+size_t check_lines(const std::string& path, const mesh& m);
 
 // Where a file gives normals for some vertices only (OBJ "vn" on some faces,
 // glTF NORMAL on some primitives): the normal of each vertex without one

@@ -64,7 +64,7 @@ void check_vertex_arrays(const std::string& path, const mesh& m) {
                     std::to_string(vertex_count) + " vertices");
 }
 
-size_t check_lines(const std::string& path, const mesh& m, uint32_t max_line_size) {
+size_t check_lines(const std::string& path, const mesh& m) {
     const size_t vertex_count = m.positions.size();
     if (!m.widths.empty() && m.widths.size() != vertex_count)
         throw error(path + ": cannot write: mesh has " + std::to_string(m.widths.size()) + " widths for " +
@@ -72,10 +72,9 @@ size_t check_lines(const std::string& path, const mesh& m, uint32_t max_line_siz
     if (m.line_sizes.size() > UINT32_MAX) throw error(path + ": cannot write: too many lines for 32-bit counts");
     size_t points = 0;
     for (size_t l = 0; l < m.line_sizes.size(); ++l) {
-        if (m.line_sizes[l] < 2 || m.line_sizes[l] > max_line_size)
+        if (m.line_sizes[l] < 2)
             throw error(path + ": cannot write: line " + std::to_string(l) + " has " +
-                        std::to_string(m.line_sizes[l]) + " points (2 to " + std::to_string(max_line_size) +
-                        " allowed)");
+                        std::to_string(m.line_sizes[l]) + " points (at least 2 allowed)");
         points += m.line_sizes[l];
     }
     check_indices(path, "line", points, m.line_indices, "line index", vertex_count);
@@ -93,18 +92,15 @@ void check_face_groups(const std::string& path, const mesh& m) {
                         std::to_string(m.face_groups[f]) + " of " + std::to_string(m.group_names.size()));
 }
 
-size_t check_faces(const std::string& path, const mesh& m, uint32_t max_face_size) {
+size_t check_faces(const std::string& path, const mesh& m) {
     const size_t vertex_count = m.positions.size();
     if (vertex_count > UINT32_MAX || m.face_sizes.size() > UINT32_MAX)
         throw error(path + ": cannot write: mesh too large for 32-bit indices");
     size_t corners = 0;
     for (size_t f = 0; f < m.face_sizes.size(); ++f) {
-        if (m.face_sizes[f] < 3 || m.face_sizes[f] > max_face_size)
+        if (m.face_sizes[f] < 3)
             throw error(path + ": cannot write: face " + std::to_string(f) + " has " +
-                        std::to_string(m.face_sizes[f]) + " vertices (" +
-                        (max_face_size == UINT32_MAX ? std::string("at least 3")
-                                                     : "3 to " + std::to_string(max_face_size)) +
-                        " allowed)");
+                        std::to_string(m.face_sizes[f]) + " vertices (at least 3 allowed)");
         corners += m.face_sizes[f];
     }
     check_indices(path, "face", corners, m.face_indices, "index", vertex_count);
