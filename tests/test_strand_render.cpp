@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <array>
 #include <memory>
 #include <set>
 #include <string>
@@ -11,6 +12,7 @@
 #include "sprune/file.h"
 #include "sprune/fur.h"
 #include "sprune/pipeline.h"
+#include "sprune/plant.h"
 #include "sprune/render/metrics.h"
 #include "sprune/render/render.h"
 #include "sprune/strands.h"
@@ -135,7 +137,7 @@ TEST(StrandRender, KajiyaKayAndShadow) {
 }
 
 TEST(StrandRender, RefusedWhereNotDrawnYet) {
-    const std::string path = test_dir() + "/one.sprune";
+    const std::string dir = test_dir(), path = dir + "/one.sprune";
     write_sprune(path, make_strands(rows_of_strands(1, 1, 0.3f, 0.02f, 0.1f), "hair"), {});
     render_scene scene = looking_at(path, 16, 2.0);
     scene.objects[0].fade = fade_mode::opacity;
@@ -145,9 +147,132 @@ TEST(StrandRender, RefusedWhereNotDrawnYet) {
     } catch (const error& e) {
         EXPECT_EQ(std::string(e.what()), path + ": strands cannot be drawn with the opacity fade yet");
     }
+    // A scene of strand and polygon objects.
     scene.objects[0].fade = fade_mode::area;
+    const std::string leaf = dir + "/leaf.sprune";
+    write_sprune(leaf, prepare_elements(generate_plant({.leaves = 50}), {}), {});
     scene.objects.push_back(scene.objects[0]);
-    EXPECT_THROW(render(scene), error);
+    scene.objects[1].file = leaf;
+    try {
+        render(scene);
+        ADD_FAILURE() << "a strand and a polygon object accepted in one scene";
+    } catch (const error& e) {
+        EXPECT_EQ(std::string(e.what()), leaf + ": strands cannot be drawn in a scene with polygon objects (this file has none) yet");
+    }
+}
+
+namespace {
+
+// A row-major 3 x 4 transform: a rotation of angle about y, then a move.
+std::array<float, 12> rotate_y_then_move(float angle, vec3f move) {
+    const float c = std::cos(angle), s = std::sin(angle);
+    return {c, 0, s, move.x, 0, 1, 0, move.y, -s, 0, c, move.z};
+}
+
+}  // namespace
+
+// Objects sharing a strand file, drawn as instances of one prototype and
+// flattened (each its own placed copy): the same strands, so the same image
+// to within the rounding of rays moved into the prototype's frame; a
+// rotated instance's tangents turned with it (a strand stood up under an
+// overhead sun is lit by the sky alone); a strand shadows the same strand
+// of another instance.
+TEST(StrandInstancing, InstancesDrawWhatFlattenedCopiesDo) {
+    const std::string path = test_dir() + "/wide.sprune";
+    strand_input in;
+    for (float x : {-0.4f, 0.4f}) {
+        in.positions.push_back({x, 0, 0});
+        in.colors.push_back({0.5f, 0.5f, 0.5f});
+        in.widths.push_back(0.2f);
+    }
+    in.sizes = {2};
+    write_sprune(path, make_strands(in, "hair"), {});
+    render_scene scene = looking_at(path, 64, 2.0);
+    scene.sun.direction = {0, 0, 1};
+    scene.sun.color = {1, 1, 1};
+    scene.sky = {0.3f, 0.3f, 0.3f};
+    // Left: lying along x at z = 0.5 and, 0.4 below it, another copy in
+    // its shadow. Right: stood up along z.
+    scene.objects[0].transform = rotate_y_then_move(0, {-0.5f, 0, 0.5f});
+    scene.objects.push_back(scene.objects[0]);
+    scene.objects[1].transform = rotate_y_then_move(0, {-0.5f, 0, 0.1f});
+    scene.objects.push_back(scene.objects[0]);
+    scene.objects[2].transform = rotate_y_then_move(float(3.14159265358979 / 2), {0.5f, 0, -0.4f});
+    scene.settings.instancing = instancing_mode::on;
+    const render_result instanced = render(scene);
+    scene.settings.instancing = instancing_mode::off;
+    const render_result flattened = render(scene);
+    EXPECT_EQ(instanced.stats.prototypes, 1u);
+    EXPECT_EQ(instanced.stats.instances, 3u);
+    EXPECT_EQ(instanced.stats.elements_stored, 1u);
+    EXPECT_EQ(flattened.stats.instances, 0u);
+    EXPECT_EQ(flattened.stats.elements_stored, 3u);
+    EXPECT_EQ(instanced.stats.elements_loaded, 3u);
+    for (const render_result* r : {&instanced, &flattened}) {
+        const image& img = r->img;
+        auto at = [&](float x, float z) { return img.pixel(int((x + 1) / 2 * 64), int((1 - z) / 2 * 64)); };
+        // The upper lying strand lit (sky, sun, a highlight under 0.06), the lower one in its shadow.
+        EXPECT_GT(at(-0.5f, 0.5f)[0], 0.5f * 1.3f - 1e-4f);
+        EXPECT_LT(at(-0.5f, 0.5f)[0], 0.5f * 1.3f + 0.06f);
+        EXPECT_NEAR(at(-0.5f, 0.1f)[0], 0.5f * 0.3f, 1e-5f);
+        // The standing one: T . L = 1, no diffuse sun, no highlight (to the
+        // float rounding of a rotated tangent: sin(T, L) under 1e-3).
+        EXPECT_NEAR(at(0.5f, -0.4f)[0], 0.5f * 0.3f, 1e-3f);
+        EXPECT_EQ(at(0.5f, -0.4f)[3], 1.0f);
+    }
+    const image_metrics m = compare_images(flattened.img, instanced.img);
+    EXPECT_LT(m.rmse, 1e-3);
+    EXPECT_NEAR(total_alpha(instanced.img), total_alpha(flattened.img), 1e-3 * total_alpha(flattened.img));
+}
+
+// Pruned instances: each at its own u level's prototype (levels 2^(-i/4)),
+// every far copy widened as a flattened copy at that u is; each object's
+// alpha applied to the pixels it covers (a forced alpha on one of them
+// changes its pixels alone).
+TEST(StrandInstancing, PrunedPerDistanceAndAlphaPerObject) {
+    const std::string path = test_dir() + "/grid.sprune";
+    prepare_params order;
+    write_sprune(path, prepare_strands(rows_of_strands(20, 10, 0.12f, 0.01f, 0.1f), order), {});
+    render_scene scene = looking_at(path, 96, 4.6);
+    scene.objects[0].prune = true;
+    scene.objects[0].visible_area = false;
+    scene.objects[0].contrast = contrast_mode::albedo;
+    scene.objects[0].params.transition = 0;
+    scene.objects[0].transform = rotate_y_then_move(0, {-1.15f, 0, 0});
+    scene.objects.push_back(scene.objects[0]);
+    scene.objects[1].transform = rotate_y_then_move(0, {1.15f, 0, 0});
+    scene.objects[0].view.u = 0.5;   // a level: 2^(-4/4)
+    scene.objects[1].view.u = 0.25;  // 2^(-8/4)
+    scene.settings.instancing = instancing_mode::on;
+    const render_result instanced = render(scene);
+    EXPECT_EQ(instanced.stats.prototypes, 2u);
+    ASSERT_EQ(instanced.stats.objects.size(), 2u);
+    EXPECT_EQ(instanced.stats.objects[0].elements_loaded, 100u);
+    EXPECT_EQ(instanced.stats.objects[1].elements_loaded, 50u);
+    EXPECT_LT(instanced.stats.objects[1].alpha, instanced.stats.objects[0].alpha);
+    EXPECT_LT(instanced.stats.objects[0].alpha, 1.0);
+    scene.settings.instancing = instancing_mode::off;
+    const render_result flattened = render(scene);
+    EXPECT_EQ(flattened.stats.objects[1].elements_loaded, 50u);
+    EXPECT_EQ(flattened.stats.objects[1].calibration, "formula");
+    EXPECT_NEAR(total_alpha(instanced.img), total_alpha(flattened.img), 1e-3 * total_alpha(flattened.img));
+    EXPECT_LT(compare_images(flattened.img, instanced.img).rmse, 2e-3);
+
+    // A forced alpha of 0.2 on the right copy: its pixels pulled toward
+    // their local mean, the left copy's as before.
+    scene.settings.instancing = instancing_mode::on;
+    scene.objects[1].alpha = 0.2;
+    const render_result forced = render(scene);
+    EXPECT_NEAR(forced.stats.objects[1].alpha, 0.2, 1e-12);
+    double left = 0, right = 0;
+    for (int y = 0; y < 96; ++y)
+        for (int x = 0; x < 96; ++x)
+            for (int c = 0; c < 3; ++c) {
+                const double d = std::fabs(forced.img.pixel(x, y)[c] - instanced.img.pixel(x, y)[c]);
+                (x < 44 ? left : right) += x < 44 || x > 52 ? d : 0;
+            }
+    EXPECT_EQ(left, 0.0);
+    EXPECT_GT(right, 0.0);
 }
 
 TEST(GenerateFur, StrandsOnTheBody) {

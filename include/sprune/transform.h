@@ -27,6 +27,11 @@ struct affine {
         return out;
     }
     bool identity() const { return m == affine{}.m; }
+    // A direction (a tangent) moved by the linear part alone, not normalised.
+    vec3f apply_direction(vec3f d) const {
+        return {m[0] * d.x + m[1] * d.y + m[2] * d.z, m[4] * d.x + m[5] * d.y + m[6] * d.z,
+                m[8] * d.x + m[9] * d.y + m[10] * d.z};
+    }
 
     // The cofactor matrix of the linear part, row-major 3x3 (in double: the
     // products of two floats are exact).

@@ -35,12 +35,16 @@ vec3f bspline_tangent(vec3f p0, vec3f p1, vec3f p2, vec3f p3, float t) {
 
 // Shadow rays carry the strand they leave in their id: a strand does not
 // shadow itself (its own curl aside, a strand's width away from its hit).
+// Through instances, the strand of the same index in another instance does.
 void skip_own_strand(const RTCFilterFunctionNArguments* args) {
     const auto* b = static_cast<const curve_buffers*>(args->geometryUserPtr);
+    const unsigned own = b->instanced ? reinterpret_cast<const strand_ray_context*>(args->context)->instance : 0;
     for (unsigned i = 0; i < args->N; ++i) {
         if (args->valid[i] == 0) continue;
         const unsigned prim = RTCHitN_primID(args->hit, args->N, i);
-        if (b->element_of[prim] == RTCRayN_id(args->ray, args->N, i)) args->valid[i] = 0;
+        if (b->element_of[prim] == RTCRayN_id(args->ray, args->N, i) &&
+            (!b->instanced || RTCHitN_instID(args->hit, args->N, i, 0) == own))
+            args->valid[i] = 0;
     }
 }
 
@@ -167,50 +171,119 @@ bool scene_has_strands(const render_scene& scene) {
     return false;
 }
 
+namespace {
+
+// What a hit needs of the object it hit.
+struct drawn_object {
+    const strand_geometry* geometry = nullptr;  // its own, or its prototype's
+    bool prototype = false;                     // geometry in object space: tangents moved by to_world
+    affine to_world;
+    bool table = false;
+    table_means means;
+    std::vector<vec3f> shift;  // per type: m_u - m_p (0 where the table's views never saw it)
+    double alpha = 1;
+    double area_factor = 1;  // the table's (visible area)
+};
+
+}  // namespace
+
 render_result render_strands(const render_scene& scene) {
-    if (scene.objects.size() != 1)
-        throw error("a scene with strands must hold one object (it has " + std::to_string(scene.objects.size()) + ")");
-    const render_object& spec = scene.objects.front();
     const render_settings& settings = scene.settings;
-    auto refuse = [&](const std::string& what) { throw error(spec.file + ": strands cannot be drawn " + what + " yet"); };
-    if (!settings.tile.empty()) refuse("in a tile");
-    if (scene.motion.any() || !spec.motion.empty()) refuse("moving over the shutter");
-    if (spec.chunks) refuse("in chunks");
-    if (spec.fade == fade_mode::opacity) refuse("with the opacity fade");
+    header_cache headers;
+    for (const render_object& spec : scene.objects) {
+        auto refuse = [&](const std::string& what) { throw error(spec.file + ": strands cannot be drawn " + what + " yet"); };
+        if (!headers.get(spec.file).has_strands) refuse("in a scene with polygon objects (this file has none)");
+        if (!settings.tile.empty()) refuse("in a tile");
+        if (scene.motion.any() || !spec.motion.empty()) refuse("moving over the shutter");
+        if (spec.chunks) refuse("in chunks");
+        if (spec.fade == fade_mode::opacity) refuse("with the opacity fade");
+    }
 
     render_result result;
     render_stats& st = result.stats;
     const auto build_start = clock_type::now();
-    auto reader = std::make_shared<sprune_reader>(spec.file);
-    const file_info& info = reader->info();
-    object_plan planned = plan_object(spec, scene, info, pass_kind::image);
-    prune_plan plan = planned.plan;
-    // The file's calibration table, where the scene takes it: the widths by
-    // its further area factor (the coverage the widened strands lose to
-    // overlap), and each hit's shaded colour moved by m_u - m_p, the
-    // unpruned and pruned mean shaded colours of its type the table gives
-    // for this view, sky and sun (build_pass.cpp does the same for polygons).
-    const bool table = planned.table && !planned.unpruned && plan.region.u < 1;
-    const calibration_lookup& look = planned.lookup;
-    table_means means;
-    std::vector<vec3f> shift;  // per type: m_u - m_p (0 where the table's views never saw it)
-    if (table && spec.contrast == contrast_mode::shaded) {
-        means = shaded_means(look, scene.sky, scene.sun.color);
-        for (size_t t = 0; t < means.unpruned.size(); ++t)
-            shift.push_back(means.known[t] ? means.unpruned[t] - means.pruned[t] : vec3f{0, 0, 0});
-    }
-    // Width by 1/u (times the object's factor, and the table's); the colours
-    // untouched here: contrast is corrected on the image, below.
-    const double factor = spec.area_factor * (table && spec.visible_area ? look.area_factor : 1.0);
+    // Laid out as polygon objects are: prototypes shared per u level by the
+    // objects instanced, the others flattened.
+    const pass_layout layout = layout_pass(scene, pass_kind::image, headers);
+    const size_t count = scene.objects.size();
+    const bool lone = count == 1 && layout.objects[0].prototype < 0;
     embree_device device;
-    const std::unique_ptr<strand_geometry> geometry =
-        build_strands(device, reader, plan, planned.params.exact_area, planned.params.area ? factor : 1.0,
-                      affine{spec.transform}, settings.strands);
+    std::vector<std::unique_ptr<strand_geometry>> built;  // the prototypes, then the flattened objects
+    for (const prototype_spec& proto : layout.prototypes) {
+        const object_plan& first = layout.objects[proto.first_object].planned;
+        built.push_back(build_strands(device, headers.reader(proto.file), proto.plan, first.params.exact_area,
+                                      first.params.area ? proto.area_factor : 1.0, affine{}, settings.strands));
+    }
+    std::vector<drawn_object> drawn(count);
+    for (size_t i = 0; i < count; ++i) {
+        const render_object& spec = scene.objects[i];
+        const object_layout& ol = layout.objects[i];
+        const object_plan& planned = ol.planned;
+        drawn_object& d = drawn[i];
+        // The file's calibration table, where the scene takes it: the widths by
+        // its further area factor (the coverage the widened strands lose to
+        // overlap), and each hit's shaded colour moved by m_u - m_p, the
+        // unpruned and pruned mean shaded colours of its type the table gives
+        // for this view, sky and sun (build_pass.cpp does the same for polygons).
+        d.table = planned.table && !planned.unpruned && planned.plan.region.u < 1;
+        const calibration_lookup& look = planned.lookup;
+        if (d.table && spec.contrast == contrast_mode::shaded) {
+            d.means = shaded_means(look, scene.sky, scene.sun.color);
+            for (size_t t = 0; t < d.means.unpruned.size(); ++t)
+                d.shift.push_back(d.means.known[t] ? d.means.unpruned[t] - d.means.pruned[t] : vec3f{0, 0, 0});
+        }
+        d.area_factor = d.table && spec.visible_area ? look.area_factor : 1.0;
+        if (ol.prototype >= 0) {
+            // The prototype's widths carry its level's mean area factor (layout_pass).
+            d.geometry = built[size_t(ol.prototype)].get();
+            d.prototype = true;
+            d.to_world = affine{spec.transform};
+            d.alpha = ol.alpha;
+            if (d.table && spec.visible_area) d.area_factor = mean_area_factor(*planned.table, planned.plan.region.u);
+            continue;
+        }
+        // Width by 1/u (times the object's factor, and the table's); the colours
+        // untouched here: contrast is corrected on the image, below.
+        const double factor = spec.area_factor * d.area_factor;
+        built.push_back(build_strands(device, headers.reader(spec.file), planned.plan, planned.params.exact_area,
+                                      planned.params.area ? factor : 1.0, affine{spec.transform}, settings.strands));
+        d.geometry = built.back().get();
+        if (planned.params.contrast && !planned.unpruned && planned.plan.region.u < 1)
+            d.alpha = spec.alpha > 0 ? std::min(1.0, spec.alpha) : d.table ? look.alpha : planned.plan.alpha;
+    }
     device.check("building the strands' scene");
-    const strand_geometry& sg = *geometry;
-    const RTCScene rtc = sg.scene;
-    st.vertex_bytes = sg.vertex_bytes;
-    const uint64_t strands_drawn = sg.strands, segments = sg.segments;
+    // Several objects: each an instance (its prototype under its transform,
+    // or its own placed geometry under the identity) in one top-level scene.
+    RTCScene top = nullptr;
+    std::vector<uint32_t> object_of_instance;
+    if (!lone) {
+        for (auto& g : built)
+            for (curve_buffers& b : g->buffers) b.instanced = true;
+        top = rtcNewScene(device.get());
+        for (size_t i = 0; i < count; ++i) {
+            const affine xf = drawn[i].prototype ? drawn[i].to_world : affine{};
+            RTCGeometry g = rtcNewGeometry(device.get(), RTC_GEOMETRY_TYPE_INSTANCE);
+            rtcSetGeometryInstancedScene(g, drawn[i].geometry->scene);
+            rtcSetGeometryTimeStepCount(g, 1);
+            rtcSetGeometryTransform(g, 0, RTC_FORMAT_FLOAT3X4_ROW_MAJOR, xf.m.data());
+            rtcCommitGeometry(g);
+            const unsigned id = rtcAttachGeometry(top, g);
+            rtcReleaseGeometry(g);
+            if (object_of_instance.size() <= id) object_of_instance.resize(size_t(id) + 1, 0);
+            object_of_instance[id] = uint32_t(i);
+        }
+        rtcCommitScene(top);
+        device.check("building the strands' instances");
+    }
+    struct top_scene {
+        RTCScene scene;
+        ~top_scene() {
+            if (scene) rtcReleaseScene(scene);
+        }
+    } top_owner{top};
+    const RTCScene rtc = lone ? built.front()->scene : top;
+    uint64_t segments = 0, stored = 0;
+    for (const auto& g : built) segments += g->segments, stored += g->strands, st.vertex_bytes += g->vertex_bytes;
     st.build_seconds = seconds_since(build_start);
 
     // The image: m x m stratified jittered samples a pixel, as the polygon pass.
@@ -222,12 +295,17 @@ render_result render_strands(const render_scene& scene) {
     const vec3f miss = settings.background.value_or(vec3f{0, 0, 0});
     image img(scene.cam.width, scene.cam.height);
     img.opaque = settings.background.has_value();
+    // Several objects of different alpha: each pixel's, the mean over its hits.
+    const bool pixel_alpha =
+        !lone && std::any_of(drawn.begin(), drawn.end(), [](const drawn_object& d) { return d.alpha < 1; });
+    std::vector<float> alpha_of_pixel(pixel_alpha ? size_t(img.width) * size_t(img.height) : 0, 1.0f);
     std::vector<uint64_t> row_rays(size_t(img.height), 0), row_full(size_t(img.height), 0);
     std::vector<double> row_share_squared(size_t(img.height), 0.0);
     const bool lens = scene.cam.lens_radius > 0;
     tbb::parallel_for(tbb::blocked_range<int>(0, img.height), [&](const tbb::blocked_range<int>& range) {
         RTCIntersectContext context;
-        std::vector<uint64_t> seen;  // the strands a pixel's samples hit
+        strand_ray_context shadow_context;
+        std::vector<uint64_t> seen;  // the strands a pixel's samples hit (object << 32 | strand)
         seen.reserve(size_t(samples));
         for (int y = range.begin(); y < range.end(); ++y) {
             for (int x = 0; x < img.width; ++x) {
@@ -235,6 +313,7 @@ render_result render_strands(const render_scene& scene) {
                                               splitmix64_mix(uint64_t(y) * uint64_t(img.width) + uint64_t(x)))};
                 vec3f sum{};
                 int hits = 0;
+                double alpha_sum = 0;
                 seen.clear();
                 for (int j = 0; j < m; ++j)
                     for (int i = 0; i < m; ++i) {
@@ -267,9 +346,14 @@ render_result render_strands(const render_scene& scene) {
                             continue;
                         }
                         ++hits;
-                        const strand_hit h = sg.hit(rh.hit.geomID, rh.hit.primID, rh.hit.u);
+                        const uint32_t object = lone ? 0 : object_of_instance[rh.hit.instID[0]];
+                        const drawn_object& d = drawn[object];
+                        const strand_geometry& sg = *d.geometry;
+                        strand_hit h = sg.hit(rh.hit.geomID, rh.hit.primID, rh.hit.u);
+                        if (d.prototype) h.tangent = normalize(d.to_world.apply_direction(h.tangent));
                         const uint32_t element = sg.element_of(rh.hit.geomID, rh.hit.primID);
-                        seen.push_back(element);
+                        seen.push_back(uint64_t(object) << 32 | element);
+                        alpha_sum += d.alpha;
                         // Kajiya-Kay: the fibre lit by its sine to the light, its
                         // highlight on the cone of reflections around the tangent.
                         const strand_shading k = kajiya_kay(h.tangent, sun_dir, dir * -1.0f);
@@ -285,17 +369,18 @@ render_result render_strands(const render_scene& scene) {
                         shadow.mask = ~0u;
                         shadow.id = element;
                         shadow.flags = 0;
-                        rtcInitIntersectContext(&context);
-                        rtcOccluded1(rtc, &context, &shadow);
+                        rtcInitIntersectContext(&shadow_context.context);
+                        shadow_context.instance = lone ? RTC_INVALID_GEOMETRY_ID : rh.hit.instID[0];
+                        rtcOccluded1(rtc, &shadow_context.context, &shadow);
                         ++row_rays[size_t(y)];
                         const bool lit = shadow.tfar >= 0;
                         vec3f light = scene.sky;
                         if (lit) light = light + scene.sun.color * k.diffuse;
                         vec3f c = mul(h.albedo, light);
                         if (lit) c = c + scene.sun.color * (strand_specular * k.highlight);
-                        if (!shift.empty()) {
+                        if (!d.shift.empty()) {
                             const uint32_t type = sg.prefix.elements[element].type;
-                            if (type < shift.size()) c = c + shift[type];
+                            if (type < d.shift.size()) c = c + d.shift[type];
                         }
                         sum = sum + c;
                     }
@@ -311,6 +396,8 @@ render_result render_strands(const render_scene& scene) {
                     row_share_squared[size_t(y)] += squares;
                     ++row_full[size_t(y)];
                 }
+                if (pixel_alpha && hits > 0)
+                    alpha_of_pixel[size_t(y) * size_t(img.width) + size_t(x)] = float(alpha_sum / hits);
                 float* out = img.pixel(x, y);
                 out[0] = sum.x * inv_samples;
                 out[1] = sum.y * inv_samples;
@@ -321,10 +408,10 @@ render_result render_strands(const render_scene& scene) {
     });
     device.check("rendering the strands");
 
-    // Contrast, measured in this very pass. A covered pixel whose samples
-    // hit strands with shares w_i holds about 1 / sum(w_i^2) of them
-    // (pooled over the covered pixels: k_seen). Among N samples that is
-    // 1 / (1 / k + 1 / N) for k strands seen whole: k = 1 / (1 / k_seen - 1 / N).
+    // A lone object's contrast, measured in this very pass. A covered pixel
+    // whose samples hit strands with shares w_i holds about 1 / sum(w_i^2)
+    // of them (pooled over the covered pixels: k_seen). Among N samples that
+    // is 1 / (1 / k + 1 / N) for k strands seen whole: k = 1 / (1 / k_seen - 1 / N).
     // Unpruned, strands 1/s_max as wide, a pixel would see s_max k of them;
     // the pixel variance is (1 / k + 1 / N) times the strands', so
     //   alpha^2 = (1 / (s_max k) + 1 / N) / (1 / k + 1 / N),
@@ -335,19 +422,26 @@ render_result render_strands(const render_scene& scene) {
     double share_squared = 0;
     for (size_t y = 0; y < row_full.size(); ++y) full += row_full[y], share_squared += row_share_squared[y];
     const double k_seen = full > 0 ? double(full) / share_squared : 0;
-    double alpha = 1;
-    if (planned.params.contrast && !planned.unpruned && plan.region.u < 1) {
-        if (spec.alpha > 0) {
-            alpha = std::min(1.0, spec.alpha);
-        } else if (table) {
-            alpha = look.alpha;  // from the pixel detail the table measured
-        } else if (full > 0) {
-            const double inv_n = double(inv_samples), inv_k = std::max(0.0, 1 / k_seen - inv_n);
-            const double s_max = planned.params.area ? plan.region.s_max : 1;
-            alpha = std::sqrt(std::min(1.0, (inv_k / s_max + inv_n) / (inv_k + inv_n)));
+    if (lone) {
+        const render_object& spec = scene.objects.front();
+        const object_plan& planned = layout.objects.front().planned;
+        drawn_object& d = drawn.front();
+        d.alpha = 1;
+        if (planned.params.contrast && !planned.unpruned && planned.plan.region.u < 1) {
+            if (spec.alpha > 0) {
+                d.alpha = std::min(1.0, spec.alpha);
+            } else if (d.table) {
+                d.alpha = planned.lookup.alpha;  // from the pixel detail the table measured
+            } else if (full > 0) {
+                const double inv_n = double(inv_samples), inv_k = std::max(0.0, 1 / k_seen - inv_n);
+                const double s_max = planned.params.area ? planned.plan.region.s_max : 1;
+                d.alpha = std::sqrt(std::min(1.0, (inv_k / s_max + inv_n) / (inv_k + inv_n)));
+            }
         }
+        if (d.alpha < 1) contrast_about_local_mean(img, d.alpha, miss);
+    } else if (pixel_alpha) {
+        contrast_about_local_mean(img, alpha_of_pixel, miss);
     }
-    if (alpha < 1) contrast_about_local_mean(img, alpha, miss);
     result.img = std::move(img);
     st.render_seconds = seconds_since(render_start);
     for (uint64_t r : row_rays) st.rays += r;
@@ -355,36 +449,49 @@ render_result render_strands(const render_scene& scene) {
     st.embree_bytes = uint64_t(std::max<int64_t>(0, device.bytes_peak()));
     st.embree_bytes_current = uint64_t(std::max<int64_t>(0, device.bytes_current()));
     st.peak_rss_bytes = peak_rss_bytes();
-    st.mapped_bytes = prefix_bytes(info, sg.prefix.elements.size(), sg.prefix.faces.size(), sg.prefix.vertices.size());
+    for (const auto& g : built)
+        st.mapped_bytes +=
+            prefix_bytes(g->reader->info(), g->prefix.elements.size(), g->prefix.faces.size(), g->prefix.vertices.size());
     st.spp = m, st.width = scene.cam.width, st.height = scene.cam.height;
+    st.prototypes = layout.prototypes.size();
+    for (const object_layout& ol : layout.objects) st.instances += ol.prototype >= 0;
 
-    object_render_stats o;
-    o.file = spec.file;
-    o.elements_total = info.element_count;
-    o.elements_loaded = strands_drawn;
-    o.segments = segments;
-    o.u = plan.region.u;
-    o.alpha = alpha;
-    o.effective_k = k_seen, o.pooled_k = k_seen, o.counted_pixels = full;
-    o.k = planned.asked.k, o.k1 = planned.asked.k1, o.z = planned.asked.z, o.kmax = planned.params.kmax;
-    o.distance = planned.distance;
-    o.coc_px = planned.blur.coc_px, o.footprint_px = planned.footprint_px, o.z_screen = planned.blur.screen_z;
-    o.u_screen = planned.u_screen, o.u_defocus = planned.u_defocus, o.u_motion = planned.u_motion;
-    o.calibration = planned.unpruned || plan.region.u >= 1 ? "none" : table ? "table" : "measured";
-    if (table) {
-        o.area_factor = spec.visible_area ? look.area_factor : 1.0;
-        o.table_k_unpruned = look.k_unpruned, o.table_k_pruned = look.k_pruned;
-        o.table_k_effective_unpruned = look.k_effective_unpruned, o.table_k_effective_pruned = look.k_effective_pruned;
-        o.table_alpha_k = look.alpha_k;
-        o.table_detail_unpruned = look.detail_unpruned, o.table_detail_pruned = look.detail_pruned;
-        o.mean_shaded = std::move(means.unpruned);
-        o.mean_pruned = std::move(means.pruned);
+    for (size_t i = 0; i < count; ++i) {
+        const render_object& spec = scene.objects[i];
+        const object_plan& planned = layout.objects[i].planned;
+        drawn_object& d = drawn[i];
+        object_render_stats o;
+        o.file = spec.file;
+        o.elements_total = headers.get(spec.file).element_count;
+        o.elements_loaded = d.geometry->strands;
+        o.segments = d.geometry->segments;
+        o.u = planned.plan.region.u;
+        o.alpha = d.alpha;
+        if (lone) o.effective_k = k_seen, o.pooled_k = k_seen, o.counted_pixels = full;
+        o.k = planned.asked.k, o.k1 = planned.asked.k1, o.z = planned.asked.z, o.kmax = planned.params.kmax;
+        o.distance = planned.distance;
+        o.coc_px = planned.blur.coc_px, o.footprint_px = planned.footprint_px, o.z_screen = planned.blur.screen_z;
+        o.u_screen = planned.u_screen, o.u_defocus = planned.u_defocus, o.u_motion = planned.u_motion;
+        o.calibration = planned.unpruned || planned.plan.region.u >= 1 ? "none"
+                        : d.table                                          ? "table"
+                        : lone                                             ? "measured"
+                                                                           : "formula";
+        if (d.table) {
+            const calibration_lookup& look = planned.lookup;
+            o.area_factor = d.area_factor;
+            o.table_k_unpruned = look.k_unpruned, o.table_k_pruned = look.k_pruned;
+            o.table_k_effective_unpruned = look.k_effective_unpruned, o.table_k_effective_pruned = look.k_effective_pruned;
+            o.table_alpha_k = look.alpha_k;
+            o.table_detail_unpruned = look.detail_unpruned, o.table_detail_pruned = look.detail_pruned;
+            o.mean_shaded = std::move(d.means.unpruned);
+            o.mean_pruned = std::move(d.means.pruned);
+        }
+        st.elements_total += o.elements_total;
+        st.elements_loaded += o.elements_loaded;
+        st.objects.push_back(std::move(o));
     }
-    st.elements_total = o.elements_total;
-    st.elements_loaded = o.elements_loaded;
     st.segments = segments;
-    st.elements_stored = o.elements_loaded;
-    st.objects.push_back(std::move(o));
+    st.elements_stored = stored;
     return result;
 }
 

@@ -12,13 +12,22 @@
 // with ks = strand_specular and p = strand_shininess, visible 0 or 1 from a
 // shadow ray toward the sun (the sky, as for polygons, is unoccluded).
 //
-// Contrast is measured in the image's own pass and corrected on it: alpha
+// Contrast is corrected on the image: each hit colour pulled toward the
+// local mean hit colour (render.cpp's contrast_about_local_mean) by its
+// object's alpha. A lone object's alpha is measured in the image's own pass,
 // from the strands the covered pixels see (their effective count, in the
-// stats' effective_k), each hit colour pulled toward the local mean hit
-// colour (render.cpp's contrast_about_local_mean); curves.cpp has the formula.
+// stats' effective_k; curves.cpp has the formula); in a scene of several
+// objects each takes equation 17's from its header (or its table's, or a
+// forced one), and a pixel the mean alpha of the objects its samples hit.
 //
-// Limits, each refused with an error naming the file: a scene of more than
-// one object, a tile, motion over the shutter, chunks, the opacity fade.
+// Several strand objects: laid out as polygon objects are (layout_pass):
+// objects sharing a file drawn as Embree instances of one pruned prototype
+// per u level, the others flattened, each an instance of its own geometry
+// under one top-level scene.
+//
+// Limits, each refused with an error naming the file: polygon and strand
+// objects in one scene, a tile, motion over the shutter, chunks, the
+// opacity fade.
 #pragma once
 
 #include <cmath>
@@ -53,6 +62,17 @@ struct curve_buffers {
     std::vector<float> points;     // 4 per control point, and 4 of padding
     std::vector<uint32_t> segments;
     std::vector<uint32_t> element_of;  // per segment, its strand's index in the prefix
+    // Drawn through instances (a scene of several objects): shadow rays are
+    // traced with a strand_ray_context naming the instance they leave, and a
+    // strand shadows its own instance's copy of itself no more than before.
+    bool instanced = false;
+};
+
+// The context of a shadow ray through instanced strands: the instance
+// (top-level geometry id) of the strand the ray leaves.
+struct strand_ray_context {
+    RTCIntersectContext context;
+    unsigned instance = RTC_INVALID_GEOMETRY_ID;
 };
 
 struct strand_hit {
@@ -97,7 +117,7 @@ std::unique_ptr<strand_geometry> build_strands(embree_device& device, std::share
 // Whether any object of the scene is a file with strands (headers only).
 bool scene_has_strands(const render_scene& scene);
 
-// Renders a scene of one strand object, as render() does a polygon one.
+// Renders a scene of strand objects, as render() does polygon ones.
 render_result render_strands(const render_scene& scene);
 
 }  // namespace sprune::render_detail

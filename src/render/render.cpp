@@ -59,6 +59,10 @@ namespace render_detail {
 constexpr int contrast_radius = 2;
 
 void contrast_about_local_mean(image& img, double alpha, vec3f background) {
+    contrast_about_local_mean(img, std::span<const float>{}, background, alpha);
+}
+
+void contrast_about_local_mean(image& img, std::span<const float> alpha_of_pixel, vec3f background, double alpha) {
     // Only the pixels the object covers change, and their windows reach
     // contrast_radius further: the work is over that rectangle, not the frame
     // (a far object covers a few pixels of it).
@@ -103,6 +107,8 @@ void contrast_about_local_mean(image& img, double alpha, vec3f background) {
         float* v = rgba(p);
         const double a = v[3], covered = box[4 * p + 3];
         if (!(a > 0 && covered > 0)) continue;
+        if (!alpha_of_pixel.empty())
+            alpha = alpha_of_pixel[size_t(y0 + int(p / size_t(w))) * size_t(img.width) + size_t(x0 + int(p % size_t(w)))];
         for (int c = 0; c < 3; ++c) {
             const double mean = box[4 * p + size_t(c)] / covered;
             v[c] = float(alpha * v[c] + (1 - alpha) * (a * mean + (1 - a) * bg[c]));

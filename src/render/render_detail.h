@@ -81,6 +81,10 @@ struct object_plan {
 // toward the mean hit colour of the pixels around by alpha, background
 // where a pixel is not covered (render.cpp).
 void contrast_about_local_mean(image& img, double alpha, vec3f background);
+// The same with an alpha per pixel (row-major, the image's size; empty:
+// alpha for every pixel).
+void contrast_about_local_mean(image& img, std::span<const float> alpha_of_pixel, vec3f background,
+                               double alpha = 1);
 
 // An object's plan for a pass, from its file's header alone (pass_layout.cpp).
 object_plan plan_object(const render_object& spec, const render_scene& scene, const file_info& info,
