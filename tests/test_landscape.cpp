@@ -1,5 +1,5 @@
-// The landscape generator: layout, files shared by instances, the JSON scene
-// read back and rendered, errors, and the CLI.
+// The landscape and meadow generators: layout, files shared by instances,
+// the JSON scene read back and rendered, errors, and the CLI.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -9,6 +9,9 @@
 #include "cli_util.h"
 #include "sprune/file.h"
 #include "sprune/landscape.h"
+#include "sprune/meadow.h"
+#include "sprune/scene_json.h"
+#include "sprune/transform.h"
 #include "sprune/render/render.h"
 #include "test_util.h"
 
@@ -201,6 +204,110 @@ TEST(CliLandscape, GeneratesAndRefusesBadInput) {
     }
     auto missing = sprune::testing::run_sprune(
         "generate landscape -o " + (dir / "no/such/dir/c.json") + " --leaves 10", dir);
+    EXPECT_NE(missing.code, 0);
+    EXPECT_NE(missing.err.find("does not exist"), std::string::npos) << missing.err;
+}
+
+// The meadow: ceil(blades / patch blades) distinct grid cells, nearest
+// first, every one reaching into the wedge; each instance's transform puts
+// the patch's centre on its cell's and keeps it a quarter turn of the file.
+TEST(Meadow, LayoutAndScene) {
+    meadow_params p;
+    p.blades = 1000001;
+    p.patch_blades = 10000;
+    p.patch = 2;
+    const std::vector<meadow_patch> a = layout_meadow(p);
+    ASSERT_EQ(a.size(), 101u);
+    std::set<std::pair<double, double>> cells;
+    const double slope = std::tan(p.wedge_half_angle_deg * 3.14159265358979 / 180);
+    int turns[4] = {0, 0, 0, 0};
+    for (size_t i = 0; i < a.size(); ++i) {
+        EXPECT_TRUE(cells.insert({a[i].x, a[i].y}).second) << i;
+        if (i > 0) EXPECT_GE(std::hypot(a[i].x, a[i].y), std::hypot(a[i - 1].x, a[i - 1].y)) << i;
+        EXPECT_GT(a[i].y, 0);
+        // The cell's near corner toward the axis lies inside the wedge.
+        EXPECT_LE(std::fabs(a[i].x) - 0.5 * p.patch, (a[i].y + 0.5 * p.patch) * slope + 1e-9) << i;
+        ASSERT_GE(a[i].quarter_turns, 0);
+        ASSERT_LE(a[i].quarter_turns, 3);
+        ++turns[a[i].quarter_turns];
+    }
+    for (int t : turns) EXPECT_GT(t, 10);  // the turns are drawn, not all alike
+    EXPECT_EQ(layout_meadow(p).back().quarter_turns, a.back().quarter_turns);
+    p.seed = 2;
+    std::vector<meadow_patch> b = layout_meadow(p);
+    int same = 0;
+    for (size_t i = 0; i < a.size(); ++i) same += a[i].quarter_turns == b[i].quarter_turns;
+    EXPECT_LT(same, 60);
+
+    const render_scene scene = meadow_scene("/m/scene.json", p, a);
+    ASSERT_EQ(scene.objects.size(), a.size());
+    for (size_t i = 0; i < a.size(); ++i) {
+        const render_object& o = scene.objects[i];
+        EXPECT_EQ(o.file, "/m/scene.patch.sprune");
+        EXPECT_EQ(o.contrast, contrast_mode::albedo);
+        EXPECT_FALSE(o.visible_area);
+        const affine xf{o.transform};
+        const vec3f centre = xf.apply(vec3f{0, float(0.5 * p.patch), 0});
+        EXPECT_NEAR(centre.x, a[i].x, 1e-5) << i;
+        EXPECT_NEAR(centre.y, a[i].y, 1e-5) << i;
+        EXPECT_NEAR(centre.z, 0, 1e-6) << i;
+        EXPECT_NEAR(xf.determinant(), 1.0, 1e-6) << i;
+    }
+
+    for (auto bad : {meadow_params{.blades = 0}, meadow_params{.patch_blades = 0}, meadow_params{.patch = -1},
+                     meadow_params{.blades = 2000000, .patch_blades = 1}})
+        EXPECT_THROW(layout_meadow(bad), error);
+}
+
+// A small meadow written, read back and rendered: every patch an instance
+// of the one patch file, one prototype per u level, and the nearest patches
+// kept whole.
+TEST(Meadow, WritesSceneThatRendersAsInstances) {
+    const std::string dir = test_dir();
+    meadow_params p;
+    p.blades = 120000;
+    p.patch_blades = 2000;
+    p.patch = 2;  // 500 blades a square metre, out to about 18 m
+    p.width = 96;
+    p.height = 54;
+    p.spp = 2;
+    const meadow_stats stats = write_meadow(dir + "/scene.json", p);
+    EXPECT_EQ(stats.patches.size(), 60u);
+    EXPECT_EQ(stats.blades, 120000u);
+    EXPECT_EQ(sprune_reader(stats.patch_file).info().element_count, 2000u);
+    render_scene scene = read_scene_json(dir + "/scene.json");
+    ASSERT_EQ(scene.objects.size(), 60u);
+    scene.settings.progress = false;
+    const render_result r = render(scene);
+    EXPECT_EQ(r.stats.instances, 60u);
+    EXPECT_GE(r.stats.prototypes, 2u);
+    EXPECT_LT(r.stats.prototypes, 20u);
+    EXPECT_EQ(r.stats.elements_total, 120000u);
+    EXPECT_LT(r.stats.elements_loaded, 120000u);
+    EXPECT_LT(r.stats.elements_stored, r.stats.elements_loaded);
+    EXPECT_EQ(r.stats.objects.front().u, 1.0);
+    // The image's bottom row looks at the grass 4 m out, through 0.7 m of
+    // blades (0.3 m tall, at 23 degrees): 500 / m^2 x 0.7 m x 1 cm, 3.5
+    // blades a ray on average; most of it is covered.
+    double bottom = 0;
+    for (int x = 0; x < p.width; ++x) bottom += r.img.pixel(x, p.height - 1)[3];
+    EXPECT_GT(bottom, 0.8 * p.width);
+}
+
+TEST(CliMeadow, GeneratesAndRefusesBadInput) {
+    sprune::testing::temp_dir dir("cli-meadow");
+    auto ok = sprune::testing::run_sprune(
+        "generate meadow -o " + (dir / "m.json") + " --blades 20000 --patch-blades 1000 --patch 1", dir);
+    ASSERT_EQ(ok.code, 0) << ok.err;
+    EXPECT_NE(ok.out.find("20 patches of 1000 blades"), std::string::npos) << ok.out;
+    EXPECT_EQ(read_scene_json(dir / "m.json").objects.size(), 20u);
+    EXPECT_TRUE(std::filesystem::exists(dir / "m.patch.sprune"));
+    for (std::string bad : {"--blades 0", "--patch 0", "--patch-blades 0"}) {
+        auto r = sprune::testing::run_sprune("generate meadow -o " + (dir / "b.json") + " " + bad, dir);
+        EXPECT_NE(r.code, 0) << bad;
+        EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << r.err;  // one line
+    }
+    auto missing = sprune::testing::run_sprune("generate meadow -o " + (dir / "no/such/dir/c.json"), dir);
     EXPECT_NE(missing.code, 0);
     EXPECT_NE(missing.err.find("does not exist"), std::string::npos) << missing.err;
 }

@@ -74,6 +74,12 @@ struct landscape_stats {
     double seconds = 0;
 };
 
+// A scene seen from the ground, no objects: the camera at (0, 0,
+// camera_height) looking along +y and 3 degrees down, 40 degrees of field of
+// view, the image of width x height and spp^2 samples, a sky-blue
+// background, the sun and sky of the landscape (and the meadow).
+render_scene ground_view(double camera_height, int width, int height, int spp, uint64_t seed);
+
 // The scene write_landscape writes to scene_path for layout: the camera at
 // the near edge, the image of params, the ground (unpruned) and one object
 // per instance, its file its species' beside scene_path, albedo contrast

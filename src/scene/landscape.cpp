@@ -69,26 +69,31 @@ std::string ground_file(const std::string& stem) { return stem + ".ground.sprune
 
 }  // namespace
 
-render_scene landscape_scene(const std::string& scene_path, const landscape_params& params,
-                             const landscape_layout& layout) {
-    const std::filesystem::path scene_file(scene_path), folder = scene_file.parent_path();
-    const std::string stem = scene_file.stem().string();
+render_scene ground_view(double camera_height, int width, int height, int spp, uint64_t seed) {
     render_scene scene;
     // Standing at the near edge of the field, looking along +y and 3 degrees
     // down: the horizon lies a little above the image's middle.
     const double look = 100, pitch = 3 * std::numbers::pi / 180;
-    scene.cam.position = {0, 0, float(params.camera_height)};
-    scene.cam.look_at = {0, float(look), float(params.camera_height - look * std::tan(pitch))};
+    scene.cam.position = {0, 0, float(camera_height)};
+    scene.cam.look_at = {0, float(look), float(camera_height - look * std::tan(pitch))};
     scene.cam.up = {0, 0, 1};
     scene.cam.fov_deg = 40;
-    scene.cam.width = params.width;
-    scene.cam.height = params.height;
-    scene.settings.spp = params.spp;
-    scene.settings.seed = params.seed;
+    scene.cam.width = width;
+    scene.cam.height = height;
+    scene.settings.spp = spp;
+    scene.settings.seed = seed;
     scene.settings.background = vec3f{0.55f, 0.7f, 0.9f};
     scene.sun.direction = {0.3f, -0.5f, 0.8f};
     scene.sun.color = {1, 0.95f, 0.85f};
     scene.sky = {0.25f, 0.3f, 0.4f};
+    return scene;
+}
+
+render_scene landscape_scene(const std::string& scene_path, const landscape_params& params,
+                             const landscape_layout& layout) {
+    const std::filesystem::path scene_file(scene_path), folder = scene_file.parent_path();
+    const std::string stem = scene_file.stem().string();
+    render_scene scene = ground_view(params.camera_height, params.width, params.height, params.spp, params.seed);
 
     // Per-object pruning keys. Albedo contrast without visible area: the
     // calibrated defaults (shaded contrast, visible area) cost an unpruned
