@@ -98,6 +98,37 @@ TEST(StrandRender, PrunedStrandsCoverWhatAllDid) {
     EXPECT_NEAR(pruned.stats.objects[0].u, 0.25, 1e-12);
 }
 
+// The opacity fade: the strands of the transition region drawn at the full
+// width s_max, each kept by a sample with its opacity s(x) / s_max: the same
+// coverage in expectation as the area fade's narrower strands, and as all
+// the strands unpruned (far enough apart not to overlap when widened).
+TEST(StrandRender, OpacityFadeCoversWhatTheAreaFadeDoes) {
+    const std::string path = test_dir() + "/grid.sprune";
+    prepare_params order;
+    write_sprune(path, prepare_strands(rows_of_strands(20, 10, 0.12f, 0.01f, 0.1f), order), {});
+    render_scene scene = looking_at(path, 96, 2.2);
+    scene.settings.spp = 8;
+    const double unpruned = coverage(render(scene).img);
+    scene.objects[0].prune = true;
+    scene.objects[0].view.u = 0.25;  // t = 0.1: ranks 0.15 to 0.35 fade
+    scene.objects[0].visible_area = false;
+    const render_result area = render(scene);
+    scene.objects[0].fade = fade_mode::opacity;
+    const render_result opacity = render(scene);
+    EXPECT_EQ(opacity.stats.elements_loaded, 70u);
+    EXPECT_EQ(area.stats.elements_loaded, 70u);
+    EXPECT_NEAR(coverage(area.img) / unpruned, 1.0, 0.02);
+    // 40 fading strands of 1 to 2 x 36 pixels' worth each, drawn per
+    // sample: their coverage's noise is about 1% of the total.
+    EXPECT_NEAR(coverage(opacity.img) / unpruned, 1.0, 0.03);
+    // Drawn apart from the area fade's: the fading strands are wider and
+    // partly transparent (pixels the area fade leaves empty are covered).
+    int wider = 0;
+    for (int y = 0; y < 96; ++y)
+        for (int x = 0; x < 96; ++x) wider += area.img.pixel(x, y)[3] == 0 && opacity.img.pixel(x, y)[3] > 0;
+    EXPECT_GT(wider, 50);
+}
+
 TEST(StrandRender, KajiyaKayAndShadow) {
     // A wide strand along x facing the camera on -y, the sun overhead (+z):
     // T . L = 0 and T . E = x / |camera - (x, 0, 0)|, so the pixel is
@@ -140,15 +171,15 @@ TEST(StrandRender, RefusedWhereNotDrawnYet) {
     const std::string dir = test_dir(), path = dir + "/one.sprune";
     write_sprune(path, make_strands(rows_of_strands(1, 1, 0.3f, 0.02f, 0.1f), "hair"), {});
     render_scene scene = looking_at(path, 16, 2.0);
-    scene.objects[0].fade = fade_mode::opacity;
+    scene.objects[0].chunks = true;
     try {
         render(scene);
-        ADD_FAILURE() << "the opacity fade accepted";
+        ADD_FAILURE() << "chunks accepted";
     } catch (const error& e) {
-        EXPECT_EQ(std::string(e.what()), path + ": strands cannot be drawn with the opacity fade yet");
+        EXPECT_EQ(std::string(e.what()), path + ": strands cannot be drawn in chunks yet");
     }
     // A scene of strand and polygon objects.
-    scene.objects[0].fade = fade_mode::area;
+    scene.objects[0].chunks = false;
     const std::string leaf = dir + "/leaf.sprune";
     write_sprune(leaf, prepare_elements(generate_plant({.leaves = 50}), {}), {});
     scene.objects.push_back(scene.objects[0]);

@@ -36,14 +36,32 @@ vec3f bspline_tangent(vec3f p0, vec3f p1, vec3f p2, vec3f p3, float t) {
 // Shadow rays carry the strand they leave in their id: a strand does not
 // shadow itself (its own curl aside, a strand's width away from its hit).
 // Through instances, the strand of the same index in another instance does.
+// A fading strand (the opacity fade) stops it by a draw.
 void skip_own_strand(const RTCFilterFunctionNArguments* args) {
     const auto* b = static_cast<const curve_buffers*>(args->geometryUserPtr);
-    const unsigned own = b->instanced ? reinterpret_cast<const strand_ray_context*>(args->context)->instance : 0;
+    const auto* context = reinterpret_cast<const strand_ray_context*>(args->context);
+    const unsigned own = b->instanced ? context->instance : 0;
     for (unsigned i = 0; i < args->N; ++i) {
         if (args->valid[i] == 0) continue;
         const unsigned prim = RTCHitN_primID(args->hit, args->N, i);
-        if (b->element_of[prim] == RTCRayN_id(args->ray, args->N, i) &&
-            (!b->instanced || RTCHitN_instID(args->hit, args->N, i, 0) == own))
+        const unsigned inst = RTCHitN_instID(args->hit, args->N, i, 0);
+        if (b->element_of[prim] == RTCRayN_id(args->ray, args->N, i) && (!b->instanced || inst == own))
+            args->valid[i] = 0;
+        else if (!b->opacity.empty() && !opacity_keeps(b->opacity[prim], context->sample, b->element_of[prim], inst,
+                                                       RTCHitN_geomID(args->hit, args->N, i)))
+            args->valid[i] = 0;
+    }
+}
+
+// A camera ray meeting a fading strand keeps it by a draw.
+void draw_fading_strand(const RTCFilterFunctionNArguments* args) {
+    const auto* b = static_cast<const curve_buffers*>(args->geometryUserPtr);
+    const auto* context = reinterpret_cast<const strand_ray_context*>(args->context);
+    for (unsigned i = 0; i < args->N; ++i) {
+        if (args->valid[i] == 0) continue;
+        const unsigned prim = RTCHitN_primID(args->hit, args->N, i);
+        if (!opacity_keeps(b->opacity[prim], context->sample, b->element_of[prim], RTCHitN_instID(args->hit, args->N, i, 0),
+                           RTCHitN_geomID(args->hit, args->N, i)))
             args->valid[i] = 0;
     }
 }
@@ -83,7 +101,7 @@ strand_hit strand_geometry::hit(unsigned geom_id, unsigned prim, float t) const 
 
 std::unique_ptr<strand_geometry> build_strands(embree_device& device, std::shared_ptr<sprune_reader> reader,
                                                prune_plan plan, bool exact_area, double area_factor,
-                                               const affine& xf, strand_shape shape) {
+                                               const affine& xf, strand_shape shape, fade_mode fade) {
     auto out = std::make_unique<strand_geometry>();
     strand_geometry& sg = *out;
     sg.reader = std::move(reader);
@@ -98,7 +116,8 @@ std::unique_ptr<strand_geometry> build_strands(embree_device& device, std::share
     prune_plan placed = plan;
     placed.alpha = 1;
     prune_vertices(placed, prefix.elements, prefix.vertices, {}, vertices, {});
-    prune_widths(plan, prefix.elements, prefix.widths, widths);
+    prune_widths(faded_shape(plan, fade), prefix.elements, prefix.widths, widths);
+    const bool fading = fades_by_opacity(plan, fade);
 
     // The control points placed by the transform; a width by its (uniform) scale.
     const float width_scale = float(xf.scale());
@@ -136,6 +155,7 @@ std::unique_ptr<strand_geometry> build_strands(embree_device& device, std::share
         }
         const uint32_t span = bspline ? 3 : 1;
         for (uint32_t k = 0; k + span < e.vertex_count; ++k) b.segments.push_back(first + k), b.element_of.push_back(i);
+        if (fading) b.opacity.resize(b.segments.size(), float(element_opacity(plan, i)));
         sg.colours[bspline].insert(sg.colours[bspline].end(), vertices.begin() + e.first_vertex,
                                    vertices.begin() + e.first_vertex + e.vertex_count);
     }
@@ -154,6 +174,7 @@ std::unique_ptr<strand_geometry> build_strands(embree_device& device, std::share
                                    sizeof(uint32_t), b.segments.size());
         rtcSetGeometryUserData(g, &b);
         rtcSetGeometryOccludedFilterFunction(g, skip_own_strand);
+        if (!b.opacity.empty()) rtcSetGeometryIntersectFilterFunction(g, draw_fading_strand);
         rtcCommitGeometry(g);
         sg.geometry_id[basis] = rtcAttachGeometry(sg.scene, g);
         rtcReleaseGeometry(g);
@@ -196,7 +217,6 @@ render_result render_strands(const render_scene& scene) {
         if (!settings.tile.empty()) refuse("in a tile");
         if (scene.motion.any() || !spec.motion.empty()) refuse("moving over the shutter");
         if (spec.chunks) refuse("in chunks");
-        if (spec.fade == fade_mode::opacity) refuse("with the opacity fade");
     }
 
     render_result result;
@@ -212,7 +232,8 @@ render_result render_strands(const render_scene& scene) {
     for (const prototype_spec& proto : layout.prototypes) {
         const object_plan& first = layout.objects[proto.first_object].planned;
         built.push_back(build_strands(device, headers.reader(proto.file), proto.plan, first.params.exact_area,
-                                      first.params.area ? proto.area_factor : 1.0, affine{}, settings.strands));
+                                      first.params.area ? proto.area_factor : 1.0, affine{}, settings.strands,
+                                      scene.objects[proto.first_object].fade));
     }
     std::vector<drawn_object> drawn(count);
     for (size_t i = 0; i < count; ++i) {
@@ -246,7 +267,8 @@ render_result render_strands(const render_scene& scene) {
         // untouched here: contrast is corrected on the image, below.
         const double factor = spec.area_factor * d.area_factor;
         built.push_back(build_strands(device, headers.reader(spec.file), planned.plan, planned.params.exact_area,
-                                      planned.params.area ? factor : 1.0, affine{spec.transform}, settings.strands));
+                                      planned.params.area ? factor : 1.0, affine{spec.transform}, settings.strands,
+                                      spec.fade));
         d.geometry = built.back().get();
         if (planned.params.contrast && !planned.unpruned && planned.plan.region.u < 1)
             d.alpha = spec.alpha > 0 ? std::min(1.0, spec.alpha) : d.table ? look.alpha : planned.plan.alpha;
@@ -303,8 +325,7 @@ render_result render_strands(const render_scene& scene) {
     std::vector<double> row_share_squared(size_t(img.height), 0.0);
     const bool lens = scene.cam.lens_radius > 0;
     tbb::parallel_for(tbb::blocked_range<int>(0, img.height), [&](const tbb::blocked_range<int>& range) {
-        RTCIntersectContext context;
-        strand_ray_context shadow_context;
+        strand_ray_context context, shadow_context;
         std::vector<uint64_t> seen;  // the strands a pixel's samples hit (object << 32 | strand)
         seen.reserve(size_t(samples));
         for (int y = range.begin(); y < range.end(); ++y) {
@@ -338,8 +359,12 @@ render_result render_strands(const render_scene& scene) {
                         rh.ray.flags = 0;
                         rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
                         rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-                        rtcInitIntersectContext(&context);
-                        rtcIntersect1(rtc, &context, &rh);
+                        // The sample's key for the opacity fade's draws (camera and shadow ray alike).
+                        const unsigned sample = unsigned((uint64_t(y) * uint64_t(img.width) + uint64_t(x)) *
+                                                             uint64_t(samples) + uint64_t(j * m + i));
+                        rtcInitIntersectContext(&context.context);
+                        context.sample = sample;
+                        rtcIntersect1(rtc, &context.context, &rh);
                         ++row_rays[size_t(y)];
                         if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) {
                             sum = sum + miss;
@@ -371,6 +396,7 @@ render_result render_strands(const render_scene& scene) {
                         shadow.flags = 0;
                         rtcInitIntersectContext(&shadow_context.context);
                         shadow_context.instance = lone ? RTC_INVALID_GEOMETRY_ID : rh.hit.instID[0];
+                        shadow_context.sample = sample;
                         rtcOccluded1(rtc, &shadow_context.context, &shadow);
                         ++row_rays[size_t(y)];
                         const bool lit = shadow.tfar >= 0;

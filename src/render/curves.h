@@ -25,9 +25,11 @@
 // per u level, the others flattened, each an instance of its own geometry
 // under one top-level scene.
 //
+// The opacity fade: a fading strand is kept or passed by a draw per sample
+// (stochastic transparency; the polygon pass composites its layers).
+//
 // Limits, each refused with an error naming the file: polygon and strand
-// objects in one scene, a tile, motion over the shutter, chunks, the
-// opacity fade.
+// objects in one scene, a tile, motion over the shutter, chunks.
 #pragma once
 
 #include <cmath>
@@ -66,13 +68,20 @@ struct curve_buffers {
     // traced with a strand_ray_context naming the instance they leave, and a
     // strand shadows its own instance's copy of itself no more than before.
     bool instanced = false;
+    // The opacity fade: per segment, its strand's opacity (empty: every
+    // strand opaque). A ray, camera or shadow, keeps or passes a fading
+    // strand by a draw (opacity_keeps) keyed by its context's sample, the
+    // strand and the instance; it then needs a strand_ray_context.
+    std::vector<float> opacity;
 };
 
-// The context of a shadow ray through instanced strands: the instance
-// (top-level geometry id) of the strand the ray leaves.
+// The context of a ray through strands: the instance (top-level geometry
+// id) of the strand a shadow ray leaves, and the sample's key for the
+// opacity fade's draws.
 struct strand_ray_context {
     RTCIntersectContext context;
     unsigned instance = RTC_INVALID_GEOMETRY_ID;
+    unsigned sample = 0;
 };
 
 struct strand_hit {
@@ -109,10 +118,12 @@ struct strand_geometry {
 // The plan's kept strands (polygons of the file are left out), their widths
 // scaled by the plan's type factors (exact_area: apply_exact_area's
 // instead) times area_factor, placed by xf (widths by its uniform scale),
-// built on device.
+// built on device. Under the opacity fade (fades_by_opacity) every kept
+// strand takes the full width s_max and its opacity s(x) / s_max.
 std::unique_ptr<strand_geometry> build_strands(embree_device& device, std::shared_ptr<sprune_reader> reader,
                                                prune_plan plan, bool exact_area, double area_factor,
-                                               const affine& xf, strand_shape shape);
+                                               const affine& xf, strand_shape shape,
+                                               fade_mode fade = fade_mode::area);
 
 // Whether any object of the scene is a file with strands (headers only).
 bool scene_has_strands(const render_scene& scene);
