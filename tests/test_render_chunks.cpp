@@ -55,15 +55,10 @@ double near_error(const image& ref, const image& test, int rows) {
     return sum / n;
 }
 
-}  // namespace
-
-TEST(RenderChunks, NearPartKeptFarPartPruned) {
-    temp_dir dir("render-chunks");
-    std::string file = dir / "field.sprune";
-    write_sprune(file, prepare_elements(generate_field({.blades = 60000, .width = 6, .length = 60, .seed = 2}),
-                                        {.type = "grass"}),
-                 {});
-    render_scene s = field_scene(file);
+// The field chunked, with one z for the whole field, and unpruned: the
+// near field is the unpruned one when chunked (not with one z), and the
+// whole image closer to it. Returns the chunked render.
+render_result check_near_kept_far_pruned(render_scene s, uint64_t blades) {
     render_result chunked = render(s);
     s.objects[0].chunks = false;
     render_result whole = render(s);
@@ -74,29 +69,56 @@ TEST(RenderChunks, NearPartKeptFarPartPruned) {
     EXPECT_GT(c.chunks, 4u);
     EXPECT_DOUBLE_EQ(c.chunk_u_max, 1.0);  // the nearest chunks keep everything
     EXPECT_LT(c.chunk_u_min, 0.7);         // the far ones are pruned
-    EXPECT_LT(c.elements_loaded, 60000u);
+    EXPECT_LT(c.elements_loaded, blades);
     EXPECT_EQ(chunked.stats.elements_stored, c.elements_loaded);
     // One z (the centre's) prunes the near blades as much as the far ones.
     EXPECT_LT(whole.stats.objects[0].u, 0.9);
 
-    // The near field is the unpruned one; with one z it is not.
     double near_chunked = near_error(ref.img, chunked.img, 30), near_whole = near_error(ref.img, whole.img, 30);
     EXPECT_LT(near_chunked, 0.01);
     EXPECT_GT(near_whole, 5 * near_chunked);
-    // Over the whole image, chunked is closer to the unpruned field.
     double err_chunked = compare_images(ref.img, chunked.img).mean_rel_error;
     double err_whole = compare_images(ref.img, whole.img).mean_rel_error;
     EXPECT_LT(err_chunked, 0.5 * err_whole);
-    std::printf("chunks %llu, u %.3f to %.3f, kept %llu of 60000; near error %.4f chunked, %.4f one z; "
+    std::printf("chunks %llu, u %.3f to %.3f, kept %llu of %llu; near error %.4f chunked, %.4f one z; "
                 "image error %.4f chunked, %.4f one z\n",
                 (unsigned long long)c.chunks, c.chunk_u_min, c.chunk_u_max, (unsigned long long)c.elements_loaded,
-                near_chunked, near_whole, err_chunked, err_whole);
+                (unsigned long long)blades, near_chunked, near_whole, err_chunked, err_whole);
+    return chunked;
+}
+
+}  // namespace
+
+TEST(RenderChunks, NearPartKeptFarPartPruned) {
+    temp_dir dir("render-chunks");
+    std::string file = dir / "field.sprune";
+    write_sprune(file, prepare_elements(generate_field({.blades = 60000, .width = 6, .length = 60, .seed = 2}),
+                                        {.type = "grass"}),
+                 {});
+    render_scene s = field_scene(file);
+    const render_result chunked = check_near_kept_far_pruned(s, 60000);
 
     // The memory estimate reads the nearest part's prefix: at least what was kept.
     s.objects[0].prune = true;
     s.objects[0].chunks = true;
     memory_estimate e = estimate_render_memory(s, false);
     EXPECT_GE(e.quads, chunked.stats.triangles / 2);
+}
+
+// The same field's blades as strands, chunked likewise: each chunk's strands
+// widened by its own plan, its alpha on the pixels they cover.
+TEST(RenderChunks, StrandFieldNearPartKeptFarPartPruned) {
+    temp_dir dir("render-chunks-strands");
+    std::string file = dir / "field.sprune";
+    prepare_params prepare;
+    prepare.strand_type = "grass";
+    prepare.mode = scale_mode::width;
+    write_sprune(file, prepare_strands(generate_field_strands({.blades = 60000, .width = 6, .length = 60, .seed = 2}),
+                                       prepare),
+                 {});
+    const render_result chunked = check_near_kept_far_pruned(field_scene(file), 60000);
+    EXPECT_GT(chunked.stats.segments, 0u);
+    EXPECT_EQ(chunked.stats.objects[0].calibration, "formula");
 }
 
 TEST(RenderChunks, SceneKeyAndBadCombinations) {

@@ -171,15 +171,15 @@ TEST(StrandRender, RefusedWhereNotDrawnYet) {
     const std::string dir = test_dir(), path = dir + "/one.sprune";
     write_sprune(path, make_strands(rows_of_strands(1, 1, 0.3f, 0.02f, 0.1f), "hair"), {});
     render_scene scene = looking_at(path, 16, 2.0);
-    scene.objects[0].chunks = true;
+    scene.settings.tile = {0, 0, 8, 8};
     try {
         render(scene);
-        ADD_FAILURE() << "chunks accepted";
+        ADD_FAILURE() << "a tile accepted";
     } catch (const error& e) {
-        EXPECT_EQ(std::string(e.what()), path + ": strands cannot be drawn in chunks yet");
+        EXPECT_EQ(std::string(e.what()), path + ": strands cannot be drawn in a tile yet");
     }
     // A scene of strand and polygon objects.
-    scene.objects[0].chunks = false;
+    scene.settings.tile = {};
     const std::string leaf = dir + "/leaf.sprune";
     write_sprune(leaf, prepare_elements(generate_plant({.leaves = 50}), {}), {});
     scene.objects.push_back(scene.objects[0]);

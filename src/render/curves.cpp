@@ -101,27 +101,66 @@ strand_hit strand_geometry::hit(unsigned geom_id, unsigned prim, float t) const 
 
 std::unique_ptr<strand_geometry> build_strands(embree_device& device, std::shared_ptr<sprune_reader> reader,
                                                prune_plan plan, bool exact_area, double area_factor,
-                                               const affine& xf, strand_shape shape, fade_mode fade) {
+                                               const affine& xf, strand_shape shape, fade_mode fade,
+                                               const strand_chunking* chunking) {
     auto out = std::make_unique<strand_geometry>();
     strand_geometry& sg = *out;
     sg.reader = std::move(reader);
     const file_info& info = sg.reader->info();
     sg.prefix = sg.reader->prefix(plan.kept);
     const element_prefix& prefix = sg.prefix;
-    if (exact_area) apply_exact_area(plan, info.types, prefix.elements);
-    if (area_factor != 1)
-        for (double& f : plan.type_factor) f *= area_factor;
-    std::vector<vertex> vertices(prefix.vertices.size());
+    std::vector<vertex> vertices;
     std::vector<float> widths(prefix.widths.size());
-    prune_plan placed = plan;
-    placed.alpha = 1;
-    prune_vertices(placed, prefix.elements, prefix.vertices, {}, vertices, {});
-    prune_widths(faded_shape(plan, fade), prefix.elements, prefix.widths, widths);
-    const bool fading = fades_by_opacity(plan, fade);
+    std::vector<uint32_t> order;   // the kept elements to draw, by prefix index (chunks: chunk by chunk)
+    std::vector<float> opacity;    // per prefix element, where any fades
+    if (!chunking) {
+        if (exact_area) apply_exact_area(plan, info.types, prefix.elements);
+        if (area_factor != 1)
+            for (double& f : plan.type_factor) f *= area_factor;
+        vertices.resize(prefix.vertices.size());
+        prune_plan placed = plan;
+        placed.alpha = 1;
+        prune_vertices(placed, prefix.elements, prefix.vertices, {}, vertices, {});
+        prune_widths(faded_shape(plan, fade), prefix.elements, prefix.widths, widths);
+        order.resize(prefix.elements.size());
+        for (uint32_t i = 0; i < order.size(); ++i) order[i] = i;
+        if (fades_by_opacity(plan, fade)) {
+            opacity.resize(prefix.elements.size());
+            for (uint32_t i = 0; i < opacity.size(); ++i) opacity[i] = float(element_opacity(plan, i));
+        }
+    } else {
+        // Chunk by chunk (sprune/chunks.h): each chunk keeps its strands of
+        // rank below its own plan's kept count, widened by that plan's s of
+        // their rank (under the opacity fade: s_max, and s / s_max their
+        // opacity), its alpha theirs. The points and colours are the file's.
+        chunk_layout layout = form_chunks(info, prefix, chunking->view, chunking->params, {});
+        vertices.assign(prefix.vertices.begin(), prefix.vertices.end());
+        sg.alpha_of.assign(prefix.elements.size(), 1.0f);
+        sg.chunk_u_min = layout.chunks.empty() ? 1 : INFINITY, sg.chunk_u_max = layout.chunks.empty() ? 1 : 0;
+        for (chunk& c : layout.chunks) {
+            if (chunking->params.area && chunking->area_factor != 1)
+                for (double& f : c.plan.type_factor) f *= chunking->area_factor;
+            if (chunking->params.contrast) c.plan.alpha = chunking->alpha > 0 ? std::min(1.0, chunking->alpha) : c.plan.alpha;
+            const prune_plan shape_plan = faded_shape(c.plan, fade);
+            const bool fading = fades_by_opacity(c.plan, fade);
+            if (fading && opacity.empty()) opacity.assign(prefix.elements.size(), 1.0f);
+            sg.chunk_u_min = std::min(sg.chunk_u_min, c.plan.region.u), sg.chunk_u_max = std::max(sg.chunk_u_max, c.plan.region.u);
+            for (uint64_t m = c.first_member; m < c.first_member + c.kept; ++m) {
+                const uint32_t rank = layout.members[m];
+                const element_record& e = prefix.elements[rank];
+                const float s = e.strand() ? float(element_scale(shape_plan, rank, e.type)) : 1.0f;
+                for (uint32_t v = e.first_vertex; v < e.first_vertex + e.vertex_count; ++v) widths[v] = prefix.widths[v] * s;
+                if (fading) opacity[rank] = float(element_opacity(c.plan, rank));
+                sg.alpha_of[rank] = float(chunking->params.contrast ? c.plan.alpha : 1.0);
+                order.push_back(rank);
+            }
+        }
+        sg.chunks = layout.chunks.size();
+    }
 
     // The control points placed by the transform; a width by its (uniform) scale.
     const float width_scale = float(xf.scale());
-    for (uint32_t i = 0; i < prefix.elements.size(); ++i) {
+    for (const uint32_t i : order) {
         const element_record& e = prefix.elements[i];
         if (!e.strand()) continue;  // polygons of a mixed object are not drawn here
         ++sg.strands;
@@ -155,7 +194,7 @@ std::unique_ptr<strand_geometry> build_strands(embree_device& device, std::share
         }
         const uint32_t span = bspline ? 3 : 1;
         for (uint32_t k = 0; k + span < e.vertex_count; ++k) b.segments.push_back(first + k), b.element_of.push_back(i);
-        if (fading) b.opacity.resize(b.segments.size(), float(element_opacity(plan, i)));
+        if (!opacity.empty()) b.opacity.resize(b.segments.size(), opacity[i]);
         sg.colours[bspline].insert(sg.colours[bspline].end(), vertices.begin() + e.first_vertex,
                                    vertices.begin() + e.first_vertex + e.vertex_count);
     }
@@ -216,7 +255,6 @@ render_result render_strands(const render_scene& scene) {
         if (!headers.get(spec.file).has_strands) refuse("in a scene with polygon objects (this file has none)");
         if (!settings.tile.empty()) refuse("in a tile");
         if (scene.motion.any() || !spec.motion.empty()) refuse("moving over the shutter");
-        if (spec.chunks) refuse("in chunks");
     }
 
     render_result result;
@@ -226,7 +264,10 @@ render_result render_strands(const render_scene& scene) {
     // objects instanced, the others flattened.
     const pass_layout layout = layout_pass(scene, pass_kind::image, headers);
     const size_t count = scene.objects.size();
-    const bool lone = count == 1 && layout.objects[0].prototype < 0;
+    // One object, not instanced: its own scene is the scene; and unless
+    // chunked, its alpha is measured in the image's pass (lone).
+    const bool direct = count == 1 && layout.objects[0].prototype < 0;
+    const bool lone = direct && !(scene.objects[0].chunks && !layout.objects[0].planned.unpruned);
     embree_device device;
     std::vector<std::unique_ptr<strand_geometry>> built;  // the prototypes, then the flattened objects
     for (const prototype_spec& proto : layout.prototypes) {
@@ -266,10 +307,13 @@ render_result render_strands(const render_scene& scene) {
         // Width by 1/u (times the object's factor, and the table's); the colours
         // untouched here: contrast is corrected on the image, below.
         const double factor = spec.area_factor * d.area_factor;
+        const strand_chunking chunking{chunk_view_of(spec, scene), planned.params, spec.area_factor, spec.alpha};
+        const bool chunked = spec.chunks && !planned.unpruned;
         built.push_back(build_strands(device, headers.reader(spec.file), planned.plan, planned.params.exact_area,
                                       planned.params.area ? factor : 1.0, affine{spec.transform}, settings.strands,
-                                      spec.fade));
+                                      spec.fade, chunked ? &chunking : nullptr));
         d.geometry = built.back().get();
+        if (chunked) continue;  // each strand takes its chunk's alpha (alpha_of)
         if (planned.params.contrast && !planned.unpruned && planned.plan.region.u < 1)
             d.alpha = spec.alpha > 0 ? std::min(1.0, spec.alpha) : d.table ? look.alpha : planned.plan.alpha;
     }
@@ -278,7 +322,7 @@ render_result render_strands(const render_scene& scene) {
     // or its own placed geometry under the identity) in one top-level scene.
     RTCScene top = nullptr;
     std::vector<uint32_t> object_of_instance;
-    if (!lone) {
+    if (!direct) {
         for (auto& g : built)
             for (curve_buffers& b : g->buffers) b.instanced = true;
         top = rtcNewScene(device.get());
@@ -303,7 +347,7 @@ render_result render_strands(const render_scene& scene) {
             if (scene) rtcReleaseScene(scene);
         }
     } top_owner{top};
-    const RTCScene rtc = lone ? built.front()->scene : top;
+    const RTCScene rtc = direct ? built.front()->scene : top;
     uint64_t segments = 0, stored = 0;
     for (const auto& g : built) segments += g->segments, stored += g->strands, st.vertex_bytes += g->vertex_bytes;
     st.build_seconds = seconds_since(build_start);
@@ -318,8 +362,10 @@ render_result render_strands(const render_scene& scene) {
     image img(scene.cam.width, scene.cam.height);
     img.opaque = settings.background.has_value();
     // Several objects of different alpha: each pixel's, the mean over its hits.
-    const bool pixel_alpha =
-        !lone && std::any_of(drawn.begin(), drawn.end(), [](const drawn_object& d) { return d.alpha < 1; });
+    const bool pixel_alpha = !lone && std::any_of(drawn.begin(), drawn.end(), [](const drawn_object& d) {
+        return d.alpha < 1 || std::any_of(d.geometry->alpha_of.begin(), d.geometry->alpha_of.end(),
+                                          [](float a) { return a < 1; });
+    });
     std::vector<float> alpha_of_pixel(pixel_alpha ? size_t(img.width) * size_t(img.height) : 0, 1.0f);
     std::vector<uint64_t> row_rays(size_t(img.height), 0), row_full(size_t(img.height), 0);
     std::vector<double> row_share_squared(size_t(img.height), 0.0);
@@ -371,14 +417,14 @@ render_result render_strands(const render_scene& scene) {
                             continue;
                         }
                         ++hits;
-                        const uint32_t object = lone ? 0 : object_of_instance[rh.hit.instID[0]];
+                        const uint32_t object = direct ? 0 : object_of_instance[rh.hit.instID[0]];
                         const drawn_object& d = drawn[object];
                         const strand_geometry& sg = *d.geometry;
                         strand_hit h = sg.hit(rh.hit.geomID, rh.hit.primID, rh.hit.u);
                         if (d.prototype) h.tangent = normalize(d.to_world.apply_direction(h.tangent));
                         const uint32_t element = sg.element_of(rh.hit.geomID, rh.hit.primID);
                         seen.push_back(uint64_t(object) << 32 | element);
-                        alpha_sum += d.alpha;
+                        alpha_sum += sg.alpha_of.empty() ? d.alpha : double(sg.alpha_of[element]);
                         // Kajiya-Kay: the fibre lit by its sine to the light, its
                         // highlight on the cone of reflections around the tangent.
                         const strand_shading k = kajiya_kay(h.tangent, sun_dir, dir * -1.0f);
@@ -395,7 +441,7 @@ render_result render_strands(const render_scene& scene) {
                         shadow.id = element;
                         shadow.flags = 0;
                         rtcInitIntersectContext(&shadow_context.context);
-                        shadow_context.instance = lone ? RTC_INVALID_GEOMETRY_ID : rh.hit.instID[0];
+                        shadow_context.instance = direct ? RTC_INVALID_GEOMETRY_ID : rh.hit.instID[0];
                         shadow_context.sample = sample;
                         rtcOccluded1(rtc, &shadow_context.context, &shadow);
                         ++row_rays[size_t(y)];
@@ -493,12 +539,18 @@ render_result render_strands(const render_scene& scene) {
         o.segments = d.geometry->segments;
         o.u = planned.plan.region.u;
         o.alpha = d.alpha;
+        if (d.geometry->chunks > 0 || !d.geometry->alpha_of.empty()) {
+            // Chunked: the share of the object drawn, and its chunks' range of u.
+            o.u = o.elements_total > 0 ? double(o.elements_loaded) / double(o.elements_total) : 1;
+            o.chunks = d.geometry->chunks;
+            o.chunk_u_min = d.geometry->chunk_u_min, o.chunk_u_max = d.geometry->chunk_u_max;
+        }
         if (lone) o.effective_k = k_seen, o.pooled_k = k_seen, o.counted_pixels = full;
         o.k = planned.asked.k, o.k1 = planned.asked.k1, o.z = planned.asked.z, o.kmax = planned.params.kmax;
         o.distance = planned.distance;
         o.coc_px = planned.blur.coc_px, o.footprint_px = planned.footprint_px, o.z_screen = planned.blur.screen_z;
         o.u_screen = planned.u_screen, o.u_defocus = planned.u_defocus, o.u_motion = planned.u_motion;
-        o.calibration = planned.unpruned || planned.plan.region.u >= 1 ? "none"
+        o.calibration = planned.unpruned || (o.chunks > 0 ? o.chunk_u_min >= 1 : planned.plan.region.u >= 1) ? "none"
                         : d.table                                          ? "table"
                         : lone                                             ? "measured"
                                                                            : "formula";

@@ -28,8 +28,12 @@
 // The opacity fade: a fading strand is kept or passed by a draw per sample
 // (stochastic transparency; the polygon pass composites its layers).
 //
+// Chunks (render_object::chunks): each chunk of the object's strands pruned
+// by its own distance, as a polygon object's (sprune/chunks.h), a pixel
+// pulled toward its local mean by its strands' chunks' mean alpha.
+//
 // Limits, each refused with an error naming the file: polygon and strand
-// objects in one scene, a tile, motion over the shutter, chunks.
+// objects in one scene, a tile, motion over the shutter.
 #pragma once
 
 #include <cmath>
@@ -37,6 +41,7 @@
 #include <vector>
 
 #include "embree_scene.h"
+#include "sprune/chunks.h"
 #include "sprune/file.h"
 #include "sprune/render/render.h"
 #include "sprune/transform.h"
@@ -101,6 +106,11 @@ struct strand_geometry {
     unsigned geometry_id[2] = {RTC_INVALID_GEOMETRY_ID, RTC_INVALID_GEOMETRY_ID};
     RTCScene scene = nullptr;
     uint64_t strands = 0, segments = 0;
+    // Chunked (strand_chunking): the chunks, their least and largest u, and
+    // per prefix element its chunk's alpha (empty when not chunked).
+    uint64_t chunks = 0;
+    double chunk_u_min = 1, chunk_u_max = 1;
+    std::vector<float> alpha_of;
     uint64_t vertex_bytes = 0;  // the points and segment indices shared with Embree
     bounds3f bounds;            // of the placed control points, widened by their radii
 
@@ -115,15 +125,28 @@ struct strand_geometry {
     uint32_t type_of(unsigned geom_id, unsigned prim) const { return prefix.elements[element_of(geom_id, prim)].type; }
 };
 
+// An object pruned chunk by chunk (sprune/chunks.h): seen from view, with
+// params, its widths by area_factor further, and alpha forced where > 0.
+struct strand_chunking {
+    chunk_view view;
+    prune_params params;
+    double area_factor = 1;
+    double alpha = 0;
+};
+
 // The plan's kept strands (polygons of the file are left out), their widths
 // scaled by the plan's type factors (exact_area: apply_exact_area's
 // instead) times area_factor, placed by xf (widths by its uniform scale),
 // built on device. Under the opacity fade (fades_by_opacity) every kept
-// strand takes the full width s_max and its opacity s(x) / s_max.
+// strand takes the full width s_max and its opacity s(x) / s_max. With
+// chunking, plan.kept is the prefix its nearest part needs (layout_pass),
+// and each chunk is pruned by its own plan instead (exact_area and
+// area_factor are chunking's).
 std::unique_ptr<strand_geometry> build_strands(embree_device& device, std::shared_ptr<sprune_reader> reader,
                                                prune_plan plan, bool exact_area, double area_factor,
                                                const affine& xf, strand_shape shape,
-                                               fade_mode fade = fade_mode::area);
+                                               fade_mode fade = fade_mode::area,
+                                               const strand_chunking* chunking = nullptr);
 
 // Whether any object of the scene is a file with strands (headers only).
 bool scene_has_strands(const render_scene& scene);
