@@ -21,6 +21,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     const sprune::mesh again = sprune::read_ply(copy);  // must not throw: we wrote it
     if (again.positions.size() != m.positions.size() || again.face_indices != m.face_indices ||
         again.face_sizes != m.face_sizes || again.line_sizes != m.line_sizes || again.line_indices != m.line_indices ||
+        again.bspline_lines != m.bspline_lines ||
         again.widths.size() != m.widths.size() ||
         (!m.widths.empty() && std::memcmp(again.widths.data(), m.widths.data(), m.widths.size() * sizeof(float)) != 0))
         std::abort();  // the writer and the reader disagree (widths bit for bit: both sides keep them unchecked)

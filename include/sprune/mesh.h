@@ -35,6 +35,11 @@ struct mesh {
     std::vector<uint32_t> line_sizes;    // points of each line
     std::vector<uint32_t> line_indices;  // concatenated, line_sizes[i] per line
     std::vector<float> widths;           // empty, or one per vertex: the strand width there
+    // The lines are uniform cubic B-splines of their points, not polylines,
+    // where the file says so (sprune's writers record it: PLY "obj_info
+    // curve bspline", OBJ "# curve bspline", glTF the primitive's extras
+    // {"curve": "bspline"}); prepare then makes B-spline strands.
+    bool bspline_lines = false;
 
     size_t face_count() const { return face_sizes.size(); }
     size_t line_count() const { return line_sizes.size(); }

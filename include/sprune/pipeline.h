@@ -4,6 +4,7 @@
 //   prune:   .sprune prefix -> scaled, recoloured elements (-> mesh)
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -21,11 +22,12 @@ struct prepare_params {
     std::string type = "leaf";
     scale_mode mode = scale_mode::automatic;
     double weld = 0;
-    // A mesh's lines become strands (strands.h) of this type and basis; the
-    // width of every point where the mesh has no widths (0: none given, and
-    // such a mesh is refused).
+    // A mesh's lines become strands (strands.h) of this type and basis (none
+    // given: the mesh's, mesh::bspline_lines, else polylines); the width of
+    // every point where the mesh has no widths (0: none given, and such a
+    // mesh is refused).
     std::string strand_type = "strand";
-    element_kind curve = element_kind::linear;
+    std::optional<element_kind> curve;
     float width = 0;
 };
 
@@ -85,8 +87,7 @@ mesh to_mesh(std::span<const face> faces, std::span<const vertex> vertices,
 // the file's, info().types), for writers that keep them (OBJ, glTF). An
 // object of strands becomes lines, one a kept strand through its own
 // vertices, with the pruned widths (and no groups); a B-spline's control
-// points are written as they are (the files have no basis: prepare it again
-// with --curve bspline).
+// points are written as they are, marked B-spline (mesh::bspline_lines).
 mesh to_mesh(const pruned_object& pruned, std::span<const element_type> types);
 
 }  // namespace sprune

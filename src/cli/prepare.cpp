@@ -28,9 +28,11 @@ void add_prepare(CLI::App& command) {
     c->add_option("--scale-mode", *mode, name_list(scale_mode_names))->capture_default_str();
     c->add_option("--weld", p->weld, "merge vertices closer than this before finding elements")
         ->capture_default_str();
-    auto curve = std::make_shared<std::string>(to_string(p->curve));
+    auto curve = std::make_shared<std::string>("auto");
     CLI::Option* width = c->add_option("--width", p->width, "strands (a mesh's lines): the width of every point, where the file has none");
-    c->add_option("--curve", *curve, "strands: linear (polylines) or bspline (cubic B-splines of the points)")
+    c->add_option("--curve", *curve,
+                  "strands: linear (polylines), bspline (cubic B-splines of the points) or auto (the file's: "
+                  "sprune's exports mark B-splines; else linear)")
         ->capture_default_str();
     c->add_option("--strand-type", p->strand_type, "strands: their type name (hair, fur, grass, ...)")
         ->capture_default_str();
@@ -54,8 +56,10 @@ void add_prepare(CLI::App& command) {
             throw error("--strand-type must be 1 to 31 characters");
         if (width->count() > 0 && !(std::isfinite(p->width) && p->width > 0))
             throw error("--width must be finite and > 0 (got " + short_number(p->width) + ")");
-        p->curve = parse_element_kind(*curve);
-        if (!is_strand(p->curve)) throw error("--curve must be linear or bspline (got '" + *curve + "')");
+        if (*curve == "linear" || *curve == "bspline")
+            p->curve = parse_element_kind(*curve);
+        else if (*curve != "auto")
+            throw error("--curve must be auto, linear or bspline (got '" + *curve + "')");
         prepare_stats s;
         calibrated_file calibrated;
         if (*calibrate) {

@@ -381,7 +381,9 @@ private:
     // while each segment starts at the index where the one before it ended.
     // Widths: the _WIDTH attribute (float scalar) times the node's scale (the
     // cube root of its determinant), or none, where the whole scene must
-    // have none (prepare's --width then gives them).
+    // have none (prepare's --width then gives them). The primitive's extras
+    // {"curve": "bspline"} (sprune's writer) make the strands B-splines of
+    // their points; every line primitive must then say so.
     void add_lines(const tinygltf::Primitive& primitive, int mode, const std::vector<uint32_t>& indices,
                    const mat4& world, size_t base, size_t vertex_count, const std::string& where) {
         auto width = primitive.attributes.find("_WIDTH");
@@ -389,8 +391,15 @@ private:
         if (lines_seen_ && with_widths != lines_have_widths_)
             fail(path_, where + (with_widths ? "has _WIDTH and an earlier line primitive has not"
                                              : "has no _WIDTH and an earlier line primitive has"));
+        const bool bspline = primitive.extras.IsObject() && primitive.extras.Has("curve") &&
+                             primitive.extras.Get("curve").IsString() &&
+                             primitive.extras.Get("curve").Get<std::string>() == "bspline";
+        if (lines_seen_ && bspline != out_.bspline_lines)
+            fail(path_, where + (bspline ? "is a B-spline (extras curve) and an earlier line primitive is not"
+                                         : "is not a B-spline (extras curve) and an earlier line primitive is"));
         lines_seen_ = true;
         lines_have_widths_ = with_widths;
+        out_.bspline_lines = bspline;
         if (with_widths) {
             const accessor_values widths = read_vertex_attribute(
                 width->second, where + "_WIDTH", {TINYGLTF_COMPONENT_TYPE_FLOAT}, {1}, vertex_count);
@@ -752,6 +761,8 @@ void write_gltf(const std::string& path, const mesh& m, bool binary) {
                 previous = local[v];
             }
         tinygltf::Primitive primitive = make_primitive(TINYGLTF_MODE_LINE, geometry, false);
+        if (m.bspline_lines)  // glTF's lines are polylines: B-spline control points marked as such
+            primitive.extras = tinygltf::Value(tinygltf::Value::Object{{"curve", tinygltf::Value(std::string("bspline"))}});
         if (!m.widths.empty()) {
             std::vector<float> widths;
             widths.reserve(geometry.source_vertex.size());

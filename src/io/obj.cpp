@@ -15,6 +15,7 @@
 #include <fstream>
 #include <map>
 #include <sstream>
+#include <string_view>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -108,6 +109,20 @@ float clamp_unit(float value) {
     return std::isfinite(value) ? std::clamp(value, 0.0f, 1.0f) : 0.5f;
 }
 
+
+// Whether the text has the comment line "# curve bspline" (sprune's writer
+// marks B-spline control points so; a trailing \r is allowed).
+bool marks_bspline_lines(std::string_view text) {
+    constexpr std::string_view mark = "# curve bspline";
+    for (size_t at = 0; at < text.size();) {
+        const size_t end = std::min(text.find('\n', at), text.size());
+        std::string_view line = text.substr(at, end - at);
+        if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+        if (line == mark) return true;
+        at = end + 1;
+    }
+    return false;
+}
 }  // namespace
 
 mesh read_obj(const std::string& path) {
@@ -134,6 +149,7 @@ mesh read_obj(const std::string& path) {
     if (vertex_count == 0) fail(path, "not an OBJ mesh (no vertices)");
 
     mesh result;
+    result.bspline_lines = marks_bspline_lines(text);
     result.positions.resize(vertex_count);
     for (size_t i = 0; i < vertex_count; ++i) {
         result.positions[i] = {attrib.vertices[3 * i], attrib.vertices[3 * i + 1],
@@ -270,6 +286,8 @@ void write_obj(const std::string& path, const mesh& m) {
     }
 
     std::string out = "# written by sprune: vertex colours sRGB-encoded\n";
+    // OBJ's l lines are polylines: a B-spline's control points are marked as such.
+    if (!m.line_sizes.empty() && m.bspline_lines) out += "# curve bspline\n";
     out.reserve(vertex_count * (m.colors.empty() ? 40 : 70) + (corners + points) * 12);
     char line[256];
     for (size_t i = 0; i < vertex_count; ++i) {

@@ -53,7 +53,7 @@ element_set find_strands(const mesh& input, const prepare_params& params) {
                                       : "--width must be finite and > 0 (got " + short_number(params.width) + ")");
     const bool colours = input.colors.size() == input.positions.size();
     strand_input strands;
-    strands.kind = params.curve;
+    strands.kind = params.curve.value_or(input.bspline_lines ? element_kind::bspline : element_kind::linear);
     strands.width = params.width;
     strands.sizes = input.line_sizes;
     strands.positions.reserve(input.line_indices.size());
@@ -197,8 +197,11 @@ mesh strands_mesh(const pruned_object& pruned) {
     const uint32_t first = elements.empty() ? 0 : elements.front().first_vertex;
     m.line_sizes.reserve(elements.size());
     m.line_indices.reserve(m.positions.size());
+    m.bspline_lines = !elements.empty() && elements.front().kind == element_kind::bspline;
     for (const element_record& element : elements) {
         if (!element.strand()) throw error("an object of strands and polygons cannot be written as a mesh");
+        if ((element.kind == element_kind::bspline) != m.bspline_lines)
+            throw error("an object of polyline and B-spline strands cannot be written as one mesh");
         if (element.first_vertex - first + uint64_t(element.vertex_count) > m.positions.size())
             throw error("element vertices out of range");
         m.line_sizes.push_back(element.vertex_count);

@@ -145,6 +145,7 @@ struct ply_header {
     std::vector<element_desc> elements;
     size_t data_offset = 0;  // first byte after end_header's newline
     size_t data_line = 0;    // line number of the first data line (ASCII)
+    bool bspline_lines = false;  // "obj_info curve bspline" (sprune's writer; "curve linear" the default)
 };
 
 std::vector<std::string_view> split_words(std::string_view line) {
@@ -194,6 +195,13 @@ ply_header parse_header(const std::string& path, std::string_view data) {
         if (words.empty()) continue;
         std::string_view keyword = words[0];
         if (keyword == "end_header") break;
+        if (keyword == "obj_info" && words.size() >= 3 && words[1] == "curve") {
+            // The strands' basis, as sprune's writer records it.
+            if (words[2] != "linear" && words[2] != "bspline")
+                fail_at(path, line_number, "obj_info curve must be linear or bspline");
+            header.bspline_lines = words[2] == "bspline";
+            continue;
+        }
         if (keyword == "comment" || keyword == "obj_info") continue;
         if (keyword == "format") {
             if (words.size() < 2) fail_at(path, line_number, "format line without a format");
@@ -756,6 +764,7 @@ mesh read_ply(const std::string& path) {
     check_counts(path, header, data_bytes);
 
     mesh result;
+    result.bspline_lines = header.bspline_lines;
     read_context context{path};
     const char* begin = data.data() + header.data_offset;
     const char* end = data.data() + data.size();

@@ -51,6 +51,7 @@ void write_ply(const std::string& path, const mesh& m) {
     const bool with_widths = !m.widths.empty();
 
     std::string header = "ply\nformat binary_little_endian 1.0\ncomment written by sprune\n";
+    if (m.bspline_lines) header += "obj_info curve bspline\n";
     header += "element vertex " + std::to_string(vertex_count) + "\n";
     header += "property float x\nproperty float y\nproperty float z\n";
     if (with_normals) header += "property float nx\nproperty float ny\nproperty float nz\n";

@@ -405,9 +405,11 @@ render_result render_strands(const render_scene& scene) {
                         rh.ray.flags = 0;
                         rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
                         rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-                        // The sample's key for the opacity fade's draws (camera and shadow ray alike).
-                        const unsigned sample = unsigned((uint64_t(y) * uint64_t(img.width) + uint64_t(x)) *
-                                                             uint64_t(samples) + uint64_t(j * m + i));
+                        // The sample's key for the opacity fade's draws (camera and shadow ray
+                        // alike), as the polygon pass's: its index in the frame, and the seed.
+                        const unsigned sample = unsigned(splitmix64_mix(
+                            (uint64_t(y) * uint64_t(img.width) + uint64_t(x)) * uint64_t(samples) + uint64_t(j * m + i) +
+                            settings.seed * splitmix64_increment));
                         rtcInitIntersectContext(&context.context);
                         context.sample = sample;
                         rtcIntersect1(rtc, &context.context, &rh);
