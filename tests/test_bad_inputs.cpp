@@ -254,6 +254,8 @@ TEST(BadInputs, Table) {
     put("zero-width.ply", strand_header + "0 0 0 0.01\n0 0 1 0\n0 0 2 0.01\n3 0 1 2\n");
     put("negative-width.ply", strand_header + "0 0 0 0.01\n0 0 1 -0.01\n0 0 2 0.01\n3 0 1 2\n");
     put("nan-width.ply", strand_header + "0 0 0 nan\n0 0 1 0.01\n0 0 2 0.01\n3 0 1 2\n");
+    put("curve-spiral.ply", "ply\nformat ascii 1.0\nobj_info curve spiral\n" + strand_header.substr(21) +
+                                "0 0 0 0.01\n0 0 1 0.01\n0 0 2 0.01\n3 0 1 2\n");
     put("no-strands.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
                           "property float z\nelement strand 0\nproperty list uchar uint vertex_indices\nend_header\n0 0 0\n");
     // Strands: glTF line primitives over three points, buffers beside the files.
@@ -445,6 +447,10 @@ TEST(BadInputs, Table) {
          "--width must be finite and > 0 (got -0.5)"},
         {"strand width not finite", "prepare hair.obj -o out.sprune --width nan", 1,
          "--width must be finite and > 0 (got nan)"},
+        {"PLY strands of an unknown basis", "prepare curve-spiral.ply -o out.sprune", 1,
+         "curve-spiral.ply:3: obj_info curve must be linear or bspline"},
+        {"strand basis unknown", "prepare hair.obj -o out.sprune --width 0.01 --curve spiral", 1,
+         "--curve must be auto, linear or bspline (got 'spiral')"},
         {"PLY strand of zero width", "prepare zero-width.ply -o out.sprune", 1,
          "zero-width.ply: strand 0 has a width of 0 at point 1 (widths must be finite and > 0)"},
         {"PLY strand of negative width", "prepare negative-width.ply -o out.sprune", 1,
@@ -622,7 +628,7 @@ TEST(BadInputs, Table) {
          "--no-calibrate excludes --directions"},
         {"subcommand unknown", "prepar plant.ply", 2, "unknown command 'prepar' (sprune has generate, prepare,"},
         {"subcommand of generate unknown", "generate bush -o out.ply", 2,
-         "unknown command 'bush' (sprune generate has plant, landscape, field, fur)"},
+         "unknown command 'bush' (sprune generate has plant, landscape, field, meadow, fur)"},
         {"negative count (--leaves -5)", "generate plant --leaves -5 -o out.ply", 2,
          "--leaves: must not be negative (got -5)"},
         {"negative seed (--seed -1)", "prepare plant.ply -o out.sprune --seed -1", 2,

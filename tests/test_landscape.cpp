@@ -232,6 +232,14 @@ TEST(Meadow, LayoutAndScene) {
         ++turns[a[i].quarter_turns];
     }
     for (int t : turns) EXPECT_GT(t, 10);  // the turns are drawn, not all alike
+    // No cell the wedge reaches into is left out nearer than the farthest taken.
+    const double farthest = std::hypot(a.back().x, a.back().y);
+    for (int j = 0; (double(j) + 0.5) * p.patch < farthest; ++j)
+        for (int i = -60; i <= 60; ++i) {
+            const double x = i * p.patch, y = (double(j) + 0.5) * p.patch;
+            const bool reached = std::fabs(x) - 0.5 * p.patch <= (y + 0.5 * p.patch) * slope;
+            if (reached && std::hypot(x, y) < farthest - 1e-9) EXPECT_TRUE(cells.count({x, y})) << i << ", " << j;
+        }
     EXPECT_EQ(layout_meadow(p).back().quarter_turns, a.back().quarter_turns);
     p.seed = 2;
     std::vector<meadow_patch> b = layout_meadow(p);

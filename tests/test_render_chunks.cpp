@@ -116,9 +116,14 @@ TEST(RenderChunks, StrandFieldNearPartKeptFarPartPruned) {
     write_sprune(file, prepare_strands(generate_field_strands({.blades = 60000, .width = 6, .length = 60, .seed = 2}),
                                        prepare),
                  {});
-    const render_result chunked = check_near_kept_far_pruned(field_scene(file), 60000);
+    render_scene s = field_scene(file);
+    const render_result chunked = check_near_kept_far_pruned(s, 60000);
     EXPECT_GT(chunked.stats.segments, 0u);
     EXPECT_EQ(chunked.stats.objects[0].calibration, "formula");
+    // The far chunks' alpha (< 1) reaches their pixels: without contrast the image differs.
+    EXPECT_LT(chunked.stats.objects[0].alpha, 1.0);
+    s.objects[0].contrast = contrast_mode::off;
+    EXPECT_GT(compare_images(chunked.img, render(s).img).rmse, 0.0);
 }
 
 TEST(RenderChunks, SceneKeyAndBadCombinations) {

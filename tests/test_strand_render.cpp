@@ -188,8 +188,17 @@ TEST(StrandRender, RefusedWhereNotDrawnYet) {
         render(scene);
         ADD_FAILURE() << "a strand and a polygon object accepted in one scene";
     } catch (const error& e) {
-        EXPECT_EQ(std::string(e.what()), leaf + ": strands cannot be drawn in a scene with polygon objects (this file has none) yet");
+        EXPECT_EQ(std::string(e.what()), leaf + ": a polygon object cannot share a scene with strand objects yet");
     }
+    // Varied, or under a non-uniform scale (an instance's curves would stretch).
+    scene.objects.pop_back();
+    scene.objects[0].variation.jitter = 0.5;
+    EXPECT_EQ(error_message([&] { render(scene); }), path + ": strands cannot be drawn varied (bend and jitter) yet");
+    scene.objects[0].variation = {};
+    scene.objects[0].transform = {1, 0, 0, 0, 0, 2, 0, 0, 0, 0, 1, 0};
+    EXPECT_EQ(error_message([&] { render(scene); }), path + ": strands cannot be drawn under a non-uniform scale yet");
+    scene.objects[0].transform = {0, -2, 0, 0, 2, 0, 0, 0, 0, 0, 2, 0};  // a turn and a scale of 2: drawn
+    EXPECT_NO_THROW(render(scene));
 }
 
 namespace {
@@ -229,6 +238,7 @@ TEST(StrandInstancing, InstancesDrawWhatFlattenedCopiesDo) {
     scene.objects[1].transform = rotate_y_then_move(0, {-0.5f, 0, 0.1f});
     scene.objects.push_back(scene.objects[0]);
     scene.objects[2].transform = rotate_y_then_move(float(3.14159265358979 / 2), {0.5f, 0, -0.4f});
+    for (int k : {0, 1, 2, 4, 5, 6, 8, 9, 10}) scene.objects[2].transform[size_t(k)] *= 1.5f;  // and 1.5 times as large
     scene.settings.instancing = instancing_mode::on;
     const render_result instanced = render(scene);
     scene.settings.instancing = instancing_mode::off;
@@ -288,6 +298,16 @@ TEST(StrandInstancing, PrunedPerDistanceAndAlphaPerObject) {
     EXPECT_EQ(flattened.stats.objects[1].calibration, "formula");
     EXPECT_NEAR(total_alpha(instanced.img), total_alpha(flattened.img), 1e-3 * total_alpha(flattened.img));
     EXPECT_LT(compare_images(flattened.img, instanced.img).rmse, 2e-3);
+
+    // Under the opacity fade: the fading strands kept by a draw per sample
+    // and instance, the same coverage in expectation either way.
+    scene.objects[0].fade = scene.objects[1].fade = fade_mode::opacity;
+    const double flat_faded = total_alpha(render(scene).img);
+    scene.settings.instancing = instancing_mode::on;
+    const double instanced_faded = total_alpha(render(scene).img);
+    EXPECT_NEAR(instanced_faded / flat_faded, 1.0, 0.02);
+    EXPECT_NEAR(instanced_faded / total_alpha(instanced.img), 1.0, 0.03);
+    scene.objects[0].fade = scene.objects[1].fade = fade_mode::area;
 
     // A forced alpha of 0.2 on the right copy: its pixels pulled toward
     // their local mean, the left copy's as before.

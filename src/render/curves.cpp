@@ -66,6 +66,17 @@ void draw_fading_strand(const RTCFilterFunctionNArguments* args) {
     }
 }
 
+// Whether the linear part is a rotation (or reflection) times one scale:
+// its columns orthogonal and of one length, to 1e-4 of it.
+bool uniform_scale(const affine& xf) {
+    const vec3f c[3] = {{xf.m[0], xf.m[4], xf.m[8]}, {xf.m[1], xf.m[5], xf.m[9]}, {xf.m[2], xf.m[6], xf.m[10]}};
+    const double s2 = std::pow(xf.scale(), 2.0), tolerance = 1e-4 * s2;
+    for (int a = 0; a < 3; ++a)
+        for (int b = a; b < 3; ++b)
+            if (std::fabs(double(dot(c[a], c[b])) - (a == b ? s2 : 0.0)) > tolerance) return false;
+    return true;
+}
+
 RTCGeometryType curve_type(bool bspline, strand_shape shape) {
     if (bspline) return shape == strand_shape::round ? RTC_GEOMETRY_TYPE_ROUND_BSPLINE_CURVE : RTC_GEOMETRY_TYPE_FLAT_BSPLINE_CURVE;
     return shape == strand_shape::round ? RTC_GEOMETRY_TYPE_ROUND_LINEAR_CURVE : RTC_GEOMETRY_TYPE_FLAT_LINEAR_CURVE;
@@ -131,8 +142,8 @@ std::unique_ptr<strand_geometry> build_strands(embree_device& device, std::share
     } else {
         // Chunk by chunk (sprune/chunks.h): each chunk keeps its strands of
         // rank below its own plan's kept count, widened by that plan's s of
-        // their rank (under the opacity fade: s_max, and s / s_max their
-        // opacity), its alpha theirs. The points and colours are the file's.
+        // their rank, its alpha theirs (chunks fade by area only: render()
+        // refuses the opacity fade). The points and colours are the file's.
         chunk_layout layout = form_chunks(info, prefix, chunking->view, chunking->params, {});
         vertices.assign(prefix.vertices.begin(), prefix.vertices.end());
         sg.alpha_of.assign(prefix.elements.size(), 1.0f);
@@ -141,16 +152,12 @@ std::unique_ptr<strand_geometry> build_strands(embree_device& device, std::share
             if (chunking->params.area && chunking->area_factor != 1)
                 for (double& f : c.plan.type_factor) f *= chunking->area_factor;
             if (chunking->params.contrast) c.plan.alpha = chunking->alpha > 0 ? std::min(1.0, chunking->alpha) : c.plan.alpha;
-            const prune_plan shape_plan = faded_shape(c.plan, fade);
-            const bool fading = fades_by_opacity(c.plan, fade);
-            if (fading && opacity.empty()) opacity.assign(prefix.elements.size(), 1.0f);
             sg.chunk_u_min = std::min(sg.chunk_u_min, c.plan.region.u), sg.chunk_u_max = std::max(sg.chunk_u_max, c.plan.region.u);
             for (uint64_t m = c.first_member; m < c.first_member + c.kept; ++m) {
                 const uint32_t rank = layout.members[m];
                 const element_record& e = prefix.elements[rank];
-                const float s = e.strand() ? float(element_scale(shape_plan, rank, e.type)) : 1.0f;
+                const float s = e.strand() ? float(element_scale(c.plan, rank, e.type)) : 1.0f;
                 for (uint32_t v = e.first_vertex; v < e.first_vertex + e.vertex_count; ++v) widths[v] = prefix.widths[v] * s;
-                if (fading) opacity[rank] = float(element_opacity(c.plan, rank));
                 sg.alpha_of[rank] = float(chunking->params.contrast ? c.plan.alpha : 1.0);
                 order.push_back(rank);
             }
@@ -252,17 +259,33 @@ render_result render_strands(const render_scene& scene) {
     header_cache headers;
     for (const render_object& spec : scene.objects) {
         auto refuse = [&](const std::string& what) { throw error(spec.file + ": strands cannot be drawn " + what + " yet"); };
-        if (!headers.get(spec.file).has_strands) refuse("in a scene with polygon objects (this file has none)");
+        if (!headers.get(spec.file).has_strands)
+            throw error(spec.file + ": a polygon object cannot share a scene with strand objects yet");
         if (!settings.tile.empty()) refuse("in a tile");
         if (scene.motion.any() || !spec.motion.empty()) refuse("moving over the shutter");
+        if (spec.variation.any()) refuse("varied (bend and jitter)");
+        // A flattened object's widths take the transform's one scale; an
+        // instance's curves would be stretched by Embree: the same only
+        // under a uniform scale.
+        if (!uniform_scale(affine{spec.transform})) refuse("under a non-uniform scale");
     }
 
     render_result result;
     render_stats& st = result.stats;
     const auto build_start = clock_type::now();
     // Laid out as polygon objects are: prototypes shared per u level by the
-    // objects instanced, the others flattened.
-    const pass_layout layout = layout_pass(scene, pass_kind::image, headers);
+    // objects instanced, the others flattened. No strand object needs the
+    // polygon pass's unpruned pre-pass (without a table its alpha is the
+    // formula's and its widths 1/u's): laid out as an object that asks for
+    // neither shaded contrast nor visible area, it is instanced where it
+    // shares its file.
+    render_scene laid_out = scene;
+    for (render_object& o : laid_out.objects)
+        if (needs_calibration(o)) {
+            if (o.contrast == contrast_mode::shaded) o.contrast = contrast_mode::albedo;
+            o.visible_area = false;
+        }
+    const pass_layout layout = layout_pass(laid_out, pass_kind::image, headers);
     const size_t count = scene.objects.size();
     // One object, not instanced: its own scene is the scene; and unless
     // chunked, its alpha is measured in the image's pass (lone).
@@ -523,9 +546,11 @@ render_result render_strands(const render_scene& scene) {
     st.embree_bytes = uint64_t(std::max<int64_t>(0, device.bytes_peak()));
     st.embree_bytes_current = uint64_t(std::max<int64_t>(0, device.bytes_current()));
     st.peak_rss_bytes = peak_rss_bytes();
-    for (const auto& g : built)
-        st.mapped_bytes +=
-            prefix_bytes(g->reader->info(), g->prefix.elements.size(), g->prefix.faces.size(), g->prefix.vertices.size());
+    // Per file, once however many objects share it, as the polygon pass counts it.
+    for (const auto& [path, reader] : headers.readers) {
+        const file_info& info = reader->info();
+        st.mapped_bytes += std::min(info.file_bytes, table_bytes(info) + reader->chunks_verified() * info.chunk_bytes);
+    }
     st.spp = m, st.width = scene.cam.width, st.height = scene.cam.height;
     st.prototypes = layout.prototypes.size();
     for (const object_layout& ol : layout.objects) st.instances += ol.prototype >= 0;
@@ -546,6 +571,13 @@ render_result render_strands(const render_scene& scene) {
             o.u = o.elements_total > 0 ? double(o.elements_loaded) / double(o.elements_total) : 1;
             o.chunks = d.geometry->chunks;
             o.chunk_u_min = d.geometry->chunk_u_min, o.chunk_u_max = d.geometry->chunk_u_max;
+            // Its strands' chunks' alpha, the mean over the strands kept.
+            double sum = 0;
+            uint64_t kept = 0;
+            for (const curve_buffers& b : d.geometry->buffers)
+                for (size_t k = 0; k < b.element_of.size(); ++k)
+                    if (k == 0 || b.element_of[k] != b.element_of[k - 1]) sum += d.geometry->alpha_of[b.element_of[k]], ++kept;
+            o.alpha = kept > 0 ? sum / double(kept) : 1;
         }
         if (lone) o.effective_k = k_seen, o.pooled_k = k_seen, o.counted_pixels = full;
         o.k = planned.asked.k, o.k1 = planned.asked.k1, o.z = planned.asked.z, o.kmax = planned.params.kmax;

@@ -33,7 +33,8 @@
 // pulled toward its local mean by its strands' chunks' mean alpha.
 //
 // Limits, each refused with an error naming the file: polygon and strand
-// objects in one scene, a tile, motion over the shutter.
+// objects in one scene, a tile, motion over the shutter, variation, a
+// non-uniform scale.
 #pragma once
 
 #include <cmath>
@@ -71,12 +72,15 @@ struct curve_buffers {
     std::vector<uint32_t> element_of;  // per segment, its strand's index in the prefix
     // Drawn through instances (a scene of several objects): shadow rays are
     // traced with a strand_ray_context naming the instance they leave, and a
-    // strand shadows its own instance's copy of itself no more than before.
+    // strand does not shadow its own instance's copy of itself (another
+    // instance's copy it does).
     bool instanced = false;
     // The opacity fade: per segment, its strand's opacity (empty: every
     // strand opaque). A ray, camera or shadow, keeps or passes a fading
     // strand by a draw (opacity_keeps) keyed by its context's sample, the
-    // strand and the instance; it then needs a strand_ray_context.
+    // strand and the instance; it then needs a strand_ray_context. A
+    // geometry neither instanced nor fading (calibrate.cpp's) reads nothing
+    // of its rays' contexts: any context will do there.
     std::vector<float> opacity;
 };
 
