@@ -223,7 +223,9 @@ TEST(Meadow, LayoutAndScene) {
     int turns[4] = {0, 0, 0, 0};
     for (size_t i = 0; i < a.size(); ++i) {
         EXPECT_TRUE(cells.insert({a[i].x, a[i].y}).second) << i;
-        if (i > 0) EXPECT_GE(std::hypot(a[i].x, a[i].y), std::hypot(a[i - 1].x, a[i - 1].y)) << i;
+        if (i > 0) {
+            EXPECT_GE(std::hypot(a[i].x, a[i].y), std::hypot(a[i - 1].x, a[i - 1].y)) << i;
+        }
         EXPECT_GT(a[i].y, 0);
         // The cell's near corner toward the axis lies inside the wedge.
         EXPECT_LE(std::fabs(a[i].x) - 0.5 * p.patch, (a[i].y + 0.5 * p.patch) * slope + 1e-9) << i;
@@ -238,7 +240,9 @@ TEST(Meadow, LayoutAndScene) {
         for (int i = -60; i <= 60; ++i) {
             const double x = i * p.patch, y = (double(j) + 0.5) * p.patch;
             const bool reached = std::fabs(x) - 0.5 * p.patch <= (y + 0.5 * p.patch) * slope;
-            if (reached && std::hypot(x, y) < farthest - 1e-9) EXPECT_TRUE(cells.count({x, y})) << i << ", " << j;
+            if (reached && std::hypot(x, y) < farthest - 1e-9) {
+                EXPECT_TRUE(cells.count({x, y})) << i << ", " << j;
+            }
         }
     EXPECT_EQ(layout_meadow(p).back().quarter_turns, a.back().quarter_turns);
     p.seed = 2;

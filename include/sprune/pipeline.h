@@ -27,7 +27,7 @@ struct prepare_params {
     // every point where the mesh has no widths (0: none given, and such a
     // mesh is refused).
     std::string strand_type = "strand";
-    std::optional<element_kind> curve;
+    std::optional<element_kind> curve = std::nullopt;
     float width = 0;
 };
 
