@@ -326,6 +326,49 @@ TEST(StrandInstancing, PrunedPerDistanceAndAlphaPerObject) {
     EXPECT_GT(right, 0.0);
 }
 
+// Motion over the shutter: a standing strand (width 0.1) carried 1 unit
+// across the frame covers each pixel of its path a tenth of the shutter,
+// its coverage the still strand's; the camera moving the other way over the
+// same shutter times draws the same image (the same rays relative to the
+// strand, to their rounding).
+TEST(StrandMotion, AMovingStrandIsBlurredAlongItsPath) {
+    const std::string path = test_dir() + "/standing.sprune";
+    strand_input in;
+    for (float z : {-0.6f, 0.6f}) {
+        in.positions.push_back({0, 0, z});
+        in.colors.push_back({0.5f, 0.5f, 0.5f});
+        in.widths.push_back(0.1f);
+    }
+    in.sizes = {2};
+    write_sprune(path, make_strands(in, "hair"), {});
+    render_scene scene = looking_at(path, 64, 2.0);
+    scene.settings.spp = 8;
+    const double still = total_alpha(render(scene).img);
+    scene.objects[0].motion = {{1, 0, 0, -0.5f, 0, 1, 0, 0, 0, 0, 1, 0}, {1, 0, 0, 0.5f, 0, 1, 0, 0, 0, 0, 1, 0}};
+    const render_result moving = render(scene);
+    EXPECT_NEAR(total_alpha(moving.img) / still, 1.0, 0.01);
+    // Along the path (x in [-0.4, 0.4], z = 0): a tenth covered, to the
+    // shutter's 64 strata (a pixel's 1/32 of the unit path is 3 of them).
+    for (float x : {-0.35f, -0.1f, 0.2f, 0.35f}) {
+        const int px = int((x + 1) / 2 * 64);
+        EXPECT_NEAR(moving.img.pixel(px, 32)[3], 0.1f, 0.03f) << x;
+    }
+    EXPECT_EQ(moving.img.pixel(int(0.8 / 2 * 64 + 32), 32)[3], 0.0f);  // beyond the path's end
+    // The camera carried the other way, the strand still.
+    render_scene camera_moves = scene;
+    camera_moves.objects[0].motion.clear();
+    for (float dx : {0.5f, -0.5f}) {
+        camera_key key;
+        key.frame = dx > 0 ? 0 : 1;
+        key.position = scene.cam.position + vec3f{dx, 0, 0};
+        key.look_at = scene.cam.look_at + vec3f{dx, 0, 0};
+        key.fov_deg = scene.cam.fov_deg;
+        camera_moves.motion.camera.push_back(key);
+    }
+    const render_result tracked = render(camera_moves);
+    EXPECT_LT(compare_images(moving.img, tracked.img).rmse, 1e-3);
+}
+
 TEST(GenerateFur, StrandsOnTheBody) {
     fur_params p;
     p.strands = 3000;

@@ -245,6 +245,7 @@ struct drawn_object {
     const strand_geometry* geometry = nullptr;  // its own, or its prototype's
     bool prototype = false;                     // geometry in object space: tangents moved by to_world
     affine to_world;
+    std::vector<std::array<float, 12>> motion;  // moving: its transforms over the shutter (object space geometry)
     bool table = false;
     table_means means;
     std::vector<vec3f> shift;  // per type: m_u - m_p (0 where the table's views never saw it)
@@ -262,12 +263,14 @@ render_result render_strands(const render_scene& scene) {
         if (!headers.get(spec.file).has_strands)
             throw error(spec.file + ": a polygon object cannot share a scene with strand objects yet");
         if (!settings.tile.empty()) refuse("in a tile");
-        if (scene.motion.any() || !spec.motion.empty()) refuse("moving over the shutter");
+
         if (spec.variation.any()) refuse("varied (bend and jitter)");
         // A flattened object's widths take the transform's one scale; an
         // instance's curves would be stretched by Embree: the same only
         // under a uniform scale.
         if (!uniform_scale(affine{spec.transform})) refuse("under a non-uniform scale");
+        for (const auto& step : spec.motion)
+            if (!uniform_scale(affine{step})) refuse("under a non-uniform scale");
     }
 
     render_result result;
@@ -289,7 +292,7 @@ render_result render_strands(const render_scene& scene) {
     const size_t count = scene.objects.size();
     // One object, not instanced: its own scene is the scene; and unless
     // chunked, its alpha is measured in the image's pass (lone).
-    const bool direct = count == 1 && layout.objects[0].prototype < 0;
+    const bool direct = count == 1 && layout.objects[0].prototype < 0 && scene.objects[0].motion.empty();
     const bool lone = direct && !(scene.objects[0].chunks && !layout.objects[0].planned.unpruned);
     embree_device device;
     std::vector<std::unique_ptr<strand_geometry>> built;  // the prototypes, then the flattened objects
@@ -323,6 +326,7 @@ render_result render_strands(const render_scene& scene) {
             d.geometry = built[size_t(ol.prototype)].get();
             d.prototype = true;
             d.to_world = affine{spec.transform};
+            d.motion = spec.motion;
             d.alpha = ol.alpha;
             if (d.table && spec.visible_area) d.area_factor = mean_area_factor(*planned.table, planned.plan.region.u);
             continue;
@@ -332,17 +336,22 @@ render_result render_strands(const render_scene& scene) {
         const double factor = spec.area_factor * d.area_factor;
         const strand_chunking chunking{chunk_view_of(spec, scene), planned.params, spec.area_factor, spec.alpha};
         const bool chunked = spec.chunks && !planned.unpruned;
+        // A moving object stays in its own space: its motion-blur instance places it.
+        d.motion = spec.motion;
         built.push_back(build_strands(device, headers.reader(spec.file), planned.plan, planned.params.exact_area,
-                                      planned.params.area ? factor : 1.0, affine{spec.transform}, settings.strands,
-                                      spec.fade, chunked ? &chunking : nullptr));
+                                      planned.params.area ? factor : 1.0,
+                                      d.motion.empty() ? affine{spec.transform} : affine{}, settings.strands, spec.fade,
+                                      chunked ? &chunking : nullptr));
         d.geometry = built.back().get();
         if (chunked) continue;  // each strand takes its chunk's alpha (alpha_of)
         if (planned.params.contrast && !planned.unpruned && planned.plan.region.u < 1)
             d.alpha = spec.alpha > 0 ? std::min(1.0, spec.alpha) : d.table ? look.alpha : planned.plan.alpha;
     }
     device.check("building the strands' scene");
-    // Several objects: each an instance (its prototype under its transform,
-    // or its own placed geometry under the identity) in one top-level scene.
+    // Several objects (or a moving one): each an instance (its prototype
+    // under its transform, its own placed geometry under the identity, or a
+    // moving object's under its transforms over the shutter, linear between
+    // them as motion_transform) in one top-level scene.
     RTCScene top = nullptr;
     std::vector<uint32_t> object_of_instance;
     if (!direct) {
@@ -350,11 +359,14 @@ render_result render_strands(const render_scene& scene) {
             for (curve_buffers& b : g->buffers) b.instanced = true;
         top = rtcNewScene(device.get());
         for (size_t i = 0; i < count; ++i) {
-            const affine xf = drawn[i].prototype ? drawn[i].to_world : affine{};
+            const std::vector<std::array<float, 12>> steps =
+                !drawn[i].motion.empty() ? drawn[i].motion
+                                         : std::vector{(drawn[i].prototype ? drawn[i].to_world : affine{}).m};
             RTCGeometry g = rtcNewGeometry(device.get(), RTC_GEOMETRY_TYPE_INSTANCE);
             rtcSetGeometryInstancedScene(g, drawn[i].geometry->scene);
-            rtcSetGeometryTimeStepCount(g, 1);
-            rtcSetGeometryTransform(g, 0, RTC_FORMAT_FLOAT3X4_ROW_MAJOR, xf.m.data());
+            rtcSetGeometryTimeStepCount(g, unsigned(steps.size()));
+            for (size_t step = 0; step < steps.size(); ++step)
+                rtcSetGeometryTransform(g, unsigned(step), RTC_FORMAT_FLOAT3X4_ROW_MAJOR, steps[step].data());
             rtcCommitGeometry(g);
             const unsigned id = rtcAttachGeometry(top, g);
             rtcReleaseGeometry(g);
@@ -393,8 +405,17 @@ render_result render_strands(const render_scene& scene) {
     std::vector<uint64_t> row_rays(size_t(img.height), 0), row_full(size_t(img.height), 0);
     std::vector<double> row_share_squared(size_t(img.height), 0.0);
     const bool lens = scene.cam.lens_radius > 0;
+    // Rays carry times where anything moves over the shutter: the camera or
+    // an object. The times are stratified over the pixel's samples in a
+    // random order from a generator of their own (the polygon pass's), so the
+    // film's jitter is the same with and without motion.
+    const bool moving_camera = scene.motion.any();
+    const bool timed = moving_camera || std::any_of(drawn.begin(), drawn.end(),
+                                                    [](const drawn_object& d) { return !d.motion.empty(); });
+    const camera_path shutter_path{scene.cam, scene.motion.camera};
     tbb::parallel_for(tbb::blocked_range<int>(0, img.height), [&](const tbb::blocked_range<int>& range) {
         strand_ray_context context, shadow_context;
+        std::vector<uint16_t> time_order;
         std::vector<uint64_t> seen;  // the strands a pixel's samples hit (object << 32 | strand)
         seen.reserve(size_t(samples));
         for (int y = range.begin(); y < range.end(); ++y) {
@@ -405,6 +426,8 @@ render_result render_strands(const render_scene& scene) {
                 int hits = 0;
                 double alpha_sum = 0;
                 seen.clear();
+                pixel_rng blur_rng(settings.seed ^ 0x9e3779b97f4a7c15ull, uint64_t(y) * uint64_t(img.width) + uint64_t(x));
+                if (timed) shuffle_strata(time_order, samples, blur_rng);
                 for (int j = 0; j < m; ++j)
                     for (int i = 0; i < m; ++i) {
                         const float px = float(x) + (float(i) + rng.next_float()) * inv_m;
@@ -415,14 +438,21 @@ render_result render_strands(const render_scene& scene) {
                             do lx = 2 * rng.next_float() - 1, ly = 2 * rng.next_float() - 1;
                             while (lx * lx + ly * ly > 1);
                         }
+                        const float time =
+                            timed ? std::min(1.0f, (float(time_order[size_t(j * m + i)]) + blur_rng.next()) * inv_samples)
+                                  : 0.0f;
                         vec3f org, dir;
-                        frame.ray(px, py, lx, ly, org, dir);
+                        if (moving_camera)
+                            camera_frame(camera_at(shutter_path, double(time)), frame.width, frame.height)
+                                .ray(px, py, lx, ly, org, dir);
+                        else
+                            frame.ray(px, py, lx, ly, org, dir);
                         RTCRayHit rh;
                         rh.ray.org_x = org.x, rh.ray.org_y = org.y, rh.ray.org_z = org.z;
                         rh.ray.dir_x = dir.x, rh.ray.dir_y = dir.y, rh.ray.dir_z = dir.z;
                         rh.ray.tnear = 0;
                         rh.ray.tfar = INFINITY;
-                        rh.ray.time = 0;
+                        rh.ray.time = time;
                         rh.ray.mask = ~0u;
                         rh.ray.id = strand_geometry::no_strand;
                         rh.ray.flags = 0;
@@ -446,7 +476,10 @@ render_result render_strands(const render_scene& scene) {
                         const drawn_object& d = drawn[object];
                         const strand_geometry& sg = *d.geometry;
                         strand_hit h = sg.hit(rh.hit.geomID, rh.hit.primID, rh.hit.u);
-                        if (d.prototype) h.tangent = normalize(d.to_world.apply_direction(h.tangent));
+                        if (!d.motion.empty())
+                            h.tangent = normalize(affine{motion_transform(d.motion, time)}.apply_direction(h.tangent));
+                        else if (d.prototype)
+                            h.tangent = normalize(d.to_world.apply_direction(h.tangent));
                         const uint32_t element = sg.element_of(rh.hit.geomID, rh.hit.primID);
                         seen.push_back(uint64_t(object) << 32 | element);
                         alpha_sum += sg.alpha_of.empty() ? d.alpha : double(sg.alpha_of[element]);
@@ -461,7 +494,7 @@ render_result render_strands(const render_scene& scene) {
                         shadow.dir_x = sun_dir.x, shadow.dir_y = sun_dir.y, shadow.dir_z = sun_dir.z;
                         shadow.tnear = 0;
                         shadow.tfar = INFINITY;
-                        shadow.time = 0;
+                        shadow.time = time;  // the scene as the camera ray saw it
                         shadow.mask = ~0u;
                         shadow.id = element;
                         shadow.flags = 0;
@@ -582,7 +615,7 @@ render_result render_strands(const render_scene& scene) {
         if (lone) o.effective_k = k_seen, o.pooled_k = k_seen, o.counted_pixels = full;
         o.k = planned.asked.k, o.k1 = planned.asked.k1, o.z = planned.asked.z, o.kmax = planned.params.kmax;
         o.distance = planned.distance;
-        o.coc_px = planned.blur.coc_px, o.footprint_px = planned.footprint_px, o.z_screen = planned.blur.screen_z;
+        o.coc_px = planned.blur.coc_px, o.motion_px = planned.blur.motion_px, o.footprint_px = planned.footprint_px, o.z_screen = planned.blur.screen_z;
         o.u_screen = planned.u_screen, o.u_defocus = planned.u_defocus, o.u_motion = planned.u_motion;
         o.calibration = planned.unpruned || (o.chunks > 0 ? o.chunk_u_min >= 1 : planned.plan.region.u >= 1) ? "none"
                         : d.table                                          ? "table"

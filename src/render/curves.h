@@ -32,9 +32,11 @@
 // by its own distance, as a polygon object's (sprune/chunks.h), a pixel
 // pulled toward its local mean by its strands' chunks' mean alpha.
 //
+// Motion over the shutter: a moving object is an instance under its
+// transforms, the camera where its path has it, at each sample's time.
+//
 // Limits, each refused with an error naming the file: polygon and strand
-// objects in one scene, a tile, motion over the shutter, variation, a
-// non-uniform scale.
+// objects in one scene, a tile, variation, a non-uniform scale.
 #pragma once
 
 #include <cmath>

@@ -18,14 +18,6 @@ namespace {
 
 // Per channel: a colour lit by a light.
 
-// The per-pixel sample generator (random.h), seeded by (seed, pixel index).
-struct pixel_rng {
-    splitmix64 bits;
-    pixel_rng(uint64_t seed, uint64_t pixel)
-        : bits{splitmix64_mix(seed * splitmix64_increment + splitmix64_mix(pixel))} {}
-    float next() { return bits.next_float(); }  // uniform in [0, 1)
-};
-
 // A point of the unit square to the unit disc, preserving area and keeping
 // a stratum of the square a compact patch of the disc (the concentric map of
 // Shirley and Chiu): the lens samples stay stratified.
@@ -113,20 +105,6 @@ film_window hit_window(const render_scene& scene, RTCScene rtc) {
 // top-level geometry id, which is its object index), a flattened object's in
 // geomID.
 unsigned object_index(unsigned inst, unsigned geom) { return inst != RTC_INVALID_GEOMETRY_ID ? inst : geom; }
-
-// A random order of the n strata of one pixel's samples, from its own
-// generator: sample k takes stratum order[k] of the lens (m x m) and of the
-// shutter (m m intervals), so that each dimension is stratified and the
-// pairing with the film's strata is random (distribution ray tracing's
-// uncorrelated strata).
-void shuffle_strata(std::vector<uint16_t>& order, int n, pixel_rng& rng) {
-    order.resize(size_t(n));
-    for (int k = 0; k < n; ++k) order[size_t(k)] = uint16_t(k);
-    for (int k = n - 1; k > 0; --k) {
-        const int other = std::min(k, int(rng.next() * float(k + 1)));
-        std::swap(order[size_t(k)], order[size_t(other)]);
-    }
-}
 
 }  // namespace
 

@@ -17,11 +17,34 @@
 #include "packed_faces.h"
 #include "render_detail.h"
 #include "sprune/file.h"
+#include "sprune/random.h"
 #include "sprune/render/image.h"
 #include "sprune/render/progress.h"
 #include "sprune/render/render.h"
 
 namespace sprune::render_detail {
+
+// The per-pixel sample generator (random.h), seeded by (seed, pixel index).
+struct pixel_rng {
+    splitmix64 bits;
+    pixel_rng(uint64_t seed, uint64_t pixel)
+        : bits{splitmix64_mix(seed * splitmix64_increment + splitmix64_mix(pixel))} {}
+    float next() { return bits.next_float(); }  // uniform in [0, 1)
+};
+
+// A random order of the n strata of one pixel's samples, from its own
+// generator: sample k takes stratum order[k] of the lens (m x m) and of the
+// shutter (m m intervals), so that each dimension is stratified and the
+// pairing with the film's strata is random (distribution ray tracing's
+// uncorrelated strata).
+inline void shuffle_strata(std::vector<uint16_t>& order, int n, pixel_rng& rng) {
+    order.resize(size_t(n));
+    for (int k = 0; k < n; ++k) order[size_t(k)] = uint16_t(k);
+    for (int k = n - 1; k > 0; --k) {
+        const int other = std::min(k, int(rng.next() * float(k + 1)));
+        std::swap(order[size_t(k)], order[size_t(other)]);
+    }
+}
 
 // The camera's film: a ray direction for each position on it, and with a
 // thin lens, a ray through each point of the lens too.
