@@ -60,6 +60,14 @@ render_scene looking_at(const std::string& file, int pixels, double frame_height
     return scene;
 }
 
+// 20 rows of 10 strands 0.12 long and 0.01 wide, 0.1 apart, in pruning
+// order, written to the test's folder: its path.
+std::string grid_file() {
+    const std::string path = test_dir() + "/grid.sprune";
+    write_sprune(path, prepare_strands(rows_of_strands(20, 10, 0.12f, 0.01f, 0.1f), prepare_params{}), {});
+    return path;
+}
+
 // The mean alpha over the frame.
 double coverage(const image& img) { return total_alpha(img) / (double(img.width) * img.height); }
 
@@ -81,9 +89,7 @@ TEST(StrandRender, CoverageIsTheStrandsArea) {
 TEST(StrandRender, PrunedStrandsCoverWhatAllDid) {
     // Strands far enough apart that four times their width does not overlap:
     // a quarter of them, each four times as wide, cover the same pixels' worth.
-    const std::string path = test_dir() + "/grid.sprune";
-    prepare_params order;
-    write_sprune(path, prepare_strands(rows_of_strands(20, 10, 0.12f, 0.01f, 0.1f), order), {});
+    const std::string path = grid_file();
     render_scene scene = looking_at(path, 96, 2.2);
     const double unpruned = coverage(render(scene).img);
     scene.objects[0].prune = true;
@@ -103,9 +109,7 @@ TEST(StrandRender, PrunedStrandsCoverWhatAllDid) {
 // coverage in expectation as the area fade's narrower strands, and as all
 // the strands unpruned (far enough apart not to overlap when widened).
 TEST(StrandRender, OpacityFadeCoversWhatTheAreaFadeDoes) {
-    const std::string path = test_dir() + "/grid.sprune";
-    prepare_params order;
-    write_sprune(path, prepare_strands(rows_of_strands(20, 10, 0.12f, 0.01f, 0.1f), order), {});
+    const std::string path = grid_file();
     render_scene scene = looking_at(path, 96, 2.2);
     scene.settings.spp = 8;
     const double unpruned = coverage(render(scene).img);
@@ -171,15 +175,7 @@ TEST(StrandRender, RefusedWhereNotDrawnYet) {
     const std::string dir = test_dir(), path = dir + "/one.sprune";
     write_sprune(path, make_strands(rows_of_strands(1, 1, 0.3f, 0.02f, 0.1f), "hair"), {});
     render_scene scene = looking_at(path, 16, 2.0);
-    scene.settings.tile = {0, 0, 8, 8};
-    try {
-        render(scene);
-        ADD_FAILURE() << "a tile accepted";
-    } catch (const error& e) {
-        EXPECT_EQ(std::string(e.what()), path + ": strands cannot be drawn in a tile yet");
-    }
     // A scene of strand and polygon objects.
-    scene.settings.tile = {};
     const std::string leaf = dir + "/leaf.sprune";
     write_sprune(leaf, prepare_elements(generate_plant({.leaves = 50}), {}), {});
     scene.objects.push_back(scene.objects[0]);
@@ -271,9 +267,7 @@ TEST(StrandInstancing, InstancesDrawWhatFlattenedCopiesDo) {
 // alpha applied to the pixels it covers (a forced alpha on one of them
 // changes its pixels alone).
 TEST(StrandInstancing, PrunedPerDistanceAndAlphaPerObject) {
-    const std::string path = test_dir() + "/grid.sprune";
-    prepare_params order;
-    write_sprune(path, prepare_strands(rows_of_strands(20, 10, 0.12f, 0.01f, 0.1f), order), {});
+    const std::string path = grid_file();
     render_scene scene = looking_at(path, 96, 4.6);
     scene.objects[0].prune = true;
     scene.objects[0].visible_area = false;
@@ -367,6 +361,45 @@ TEST(StrandMotion, AMovingStrandIsBlurredAlongItsPath) {
     }
     const render_result tracked = render(camera_moves);
     EXPECT_LT(compare_images(moving.img, tracked.img).rmse, 1e-3);
+}
+
+// Tiles: each tile's pixels those of the whole frame, bit for bit (seeded
+// by their index in the frame, the local mean's window shot around the
+// tile), for objects whose alpha does not come from the frame's own pass;
+// a lone object's measured alpha is refused in a tile.
+TEST(StrandTiles, TilesAreTheFramesPixels) {
+    const std::string path = grid_file();
+    render_scene scene = looking_at(path, 48, 4.6);
+    scene.cam.width = 64;
+    scene.sun.direction = {0.3f, -0.5f, 0.8f};
+    scene.objects[0].prune = true;
+    scene.objects[0].contrast = contrast_mode::albedo;
+    scene.objects[0].transform = rotate_y_then_move(0, {-1.15f, 0, 0});
+    scene.objects.push_back(scene.objects[0]);
+    scene.objects[1].transform = rotate_y_then_move(0.3f, {1.15f, 0, 0.2f});
+    scene.objects[0].view.u = 0.5;
+    scene.objects[1].view.u = 0.25;
+    const image frame = render(scene).img;
+    for (const pixel_rect tile : {pixel_rect{0, 0, 32, 24}, pixel_rect{32, 0, 32, 24}, pixel_rect{13, 20, 30, 28}}) {
+        render_scene part = scene;
+        part.settings.tile = tile;
+        const render_result r = render(part);
+        ASSERT_EQ(r.img.width, tile.width);
+        ASSERT_EQ(r.img.height, tile.height);
+        EXPECT_EQ(r.stats.tile, tile);
+        for (int y = 0; y < tile.height; ++y)
+            for (int x = 0; x < tile.width; ++x)
+                for (int c = 0; c < 4; ++c)
+                    ASSERT_EQ(r.img.pixel(x, y)[c], frame.pixel(tile.x + x, tile.y + y)[c])
+                        << tile.x << "," << tile.y << ": " << x << ", " << y;
+    }
+    // One object alone: its alpha is measured over the frame's pixels.
+    scene.objects.pop_back();
+    scene.settings.tile = {0, 0, 32, 24};
+    EXPECT_NE(error_message([&] { render(scene); }).find(": strands cannot be drawn in a tile with the alpha measured"),
+              std::string::npos);
+    scene.objects[0].alpha = 0.7;  // forced: drawn
+    EXPECT_NO_THROW(render(scene));
 }
 
 TEST(GenerateFur, StrandsOnTheBody) {

@@ -262,7 +262,6 @@ render_result render_strands(const render_scene& scene) {
         auto refuse = [&](const std::string& what) { throw error(spec.file + ": strands cannot be drawn " + what + " yet"); };
         if (!headers.get(spec.file).has_strands)
             throw error(spec.file + ": a polygon object cannot share a scene with strand objects yet");
-        if (!settings.tile.empty()) refuse("in a tile");
 
         if (spec.variation.any()) refuse("varied (bend and jitter)");
         // A flattened object's widths take the transform's one scale; an
@@ -294,6 +293,15 @@ render_result render_strands(const render_scene& scene) {
     // chunked, its alpha is measured in the image's pass (lone).
     const bool direct = count == 1 && layout.objects[0].prototype < 0 && scene.objects[0].motion.empty();
     const bool lone = direct && !(scene.objects[0].chunks && !layout.objects[0].planned.unpruned);
+    if (lone && !settings.tile.empty()) {
+        // Its alpha would be measured over the tile's pixels, not the frame's.
+        const render_object& spec = scene.objects[0];
+        const object_plan& planned = layout.objects[0].planned;
+        if (planned.params.contrast && !planned.unpruned && planned.plan.region.u < 1 && !(spec.alpha > 0) &&
+            !planned.table)
+            throw error(spec.file + ": strands cannot be drawn in a tile with the alpha measured in the frame's own "
+                                    "pass: give the object an alpha, or calibrate the file (sprune calibrate)");
+    }
     embree_device device;
     std::vector<std::unique_ptr<strand_geometry>> built;  // the prototypes, then the flattened objects
     for (const prototype_spec& proto : layout.prototypes) {
@@ -394,7 +402,11 @@ render_result render_strands(const render_scene& scene) {
     const float inv_m = 1.0f / float(m), inv_samples = 1.0f / float(samples);
     const vec3f sun_dir = normalize(scene.sun.direction);
     const vec3f miss = settings.background.value_or(vec3f{0, 0, 0});
-    image img(scene.cam.width, scene.cam.height);
+    // A tile: its pixels and the local mean's reach around them, each
+    // pixel's samples seeded by its index in the whole frame, as the frame's.
+    const int frame_width = scene.cam.width;
+    const pixel_rect shot = tile_shot(settings.tile, scene.cam.width, scene.cam.height, contrast_radius);
+    image img(shot.width, shot.height);
     img.opaque = settings.background.has_value();
     // Several objects of different alpha: each pixel's, the mean over its hits.
     const bool pixel_alpha = !lone && std::any_of(drawn.begin(), drawn.end(), [](const drawn_object& d) {
@@ -419,19 +431,21 @@ render_result render_strands(const render_scene& scene) {
         std::vector<uint64_t> seen;  // the strands a pixel's samples hit (object << 32 | strand)
         seen.reserve(size_t(samples));
         for (int y = range.begin(); y < range.end(); ++y) {
+            const int fy = shot.y + y;
             for (int x = 0; x < img.width; ++x) {
-                splitmix64 rng{splitmix64_mix(settings.seed * splitmix64_increment +
-                                              splitmix64_mix(uint64_t(y) * uint64_t(img.width) + uint64_t(x)))};
+                const int fx = shot.x + x;
+                const uint64_t pixel = uint64_t(fy) * uint64_t(frame_width) + uint64_t(fx);
+                splitmix64 rng{splitmix64_mix(settings.seed * splitmix64_increment + splitmix64_mix(pixel))};
                 vec3f sum{};
                 int hits = 0;
                 double alpha_sum = 0;
                 seen.clear();
-                pixel_rng blur_rng(settings.seed ^ 0x9e3779b97f4a7c15ull, uint64_t(y) * uint64_t(img.width) + uint64_t(x));
+                pixel_rng blur_rng(settings.seed ^ 0x9e3779b97f4a7c15ull, pixel);
                 if (timed) shuffle_strata(time_order, samples, blur_rng);
                 for (int j = 0; j < m; ++j)
                     for (int i = 0; i < m; ++i) {
-                        const float px = float(x) + (float(i) + rng.next_float()) * inv_m;
-                        const float py = float(y) + (float(j) + rng.next_float()) * inv_m;
+                        const float px = float(fx) + (float(i) + rng.next_float()) * inv_m;
+                        const float py = float(fy) + (float(j) + rng.next_float()) * inv_m;
                         float lx = 0, ly = 0;
                         if (lens) {
                             // A uniform point of the unit disc (rejection), from the same generator.
@@ -461,8 +475,7 @@ render_result render_strands(const render_scene& scene) {
                         // The sample's key for the opacity fade's draws (camera and shadow ray
                         // alike), as the polygon pass's: its index in the frame, and the seed.
                         const unsigned sample = unsigned(splitmix64_mix(
-                            (uint64_t(y) * uint64_t(img.width) + uint64_t(x)) * uint64_t(samples) + uint64_t(j * m + i) +
-                            settings.seed * splitmix64_increment));
+                            pixel * uint64_t(samples) + uint64_t(j * m + i) + settings.seed * splitmix64_increment));
                         rtcInitIntersectContext(&context.context);
                         context.sample = sample;
                         rtcIntersect1(rtc, &context.context, &rh);
@@ -572,7 +585,9 @@ render_result render_strands(const render_scene& scene) {
     } else if (pixel_alpha) {
         contrast_about_local_mean(img, alpha_of_pixel, miss);
     }
+    crop_to_tile(img, shot, settings.tile);
     result.img = std::move(img);
+    st.tile = settings.tile;
     st.render_seconds = seconds_since(render_start);
     for (uint64_t r : row_rays) st.rays += r;
     st.rays_per_second = st.render_seconds > 0 ? double(st.rays) / st.render_seconds : 0;

@@ -35,8 +35,12 @@
 // Motion over the shutter: a moving object is an instance under its
 // transforms, the camera where its path has it, at each sample's time.
 //
+// A tile (render_settings::tile): its pixels and the local mean's reach
+// around them, seeded by their index in the frame (every object loaded); a
+// lone object's alpha measured in the frame's own pass is refused there.
+//
 // Limits, each refused with an error naming the file: polygon and strand
-// objects in one scene, a tile, variation, a non-uniform scale.
+// objects in one scene, variation, a non-uniform scale.
 #pragma once
 
 #include <cmath>

@@ -55,8 +55,26 @@ namespace render_detail {
 //   alpha P + (1 - alpha) (a m + (1 - a) background),
 // exactly what the per-hit correction gives with that mean, and needs no
 // estimate of it. The window's mean of 25 pixels carries 1/25 of a pixel's
-// noise; structure wider than it is kept.
-constexpr int contrast_radius = 2;
+// noise; structure wider than it is kept (contrast_radius, render_detail.h).
+
+pixel_rect tile_shot(const pixel_rect& tile, int width, int height, int halo) {
+    pixel_rect shot{0, 0, width, height};
+    if (tile.empty()) return shot;
+    shot.x = std::max(0, tile.x - halo), shot.y = std::max(0, tile.y - halo);
+    shot.width = std::min(width, tile.x + tile.width + halo) - shot.x;
+    shot.height = std::min(height, tile.y + tile.height + halo) - shot.y;
+    return shot;
+}
+
+void crop_to_tile(image& img, const pixel_rect& shot, const pixel_rect& tile) {
+    if (tile.empty() || shot == tile) return;
+    image out(tile.width, tile.height);
+    out.opaque = img.opaque;
+    for (int y = 0; y < out.height; ++y)
+        std::copy(img.pixel(tile.x - shot.x, tile.y - shot.y + y),
+                  img.pixel(tile.x - shot.x, tile.y - shot.y + y) + 4 * size_t(out.width), out.pixel(0, y));
+    img = std::move(out);
+}
 
 void contrast_about_local_mean(image& img, double alpha, vec3f background) {
     contrast_about_local_mean(img, std::span<const float>{}, background, alpha);
@@ -570,13 +588,7 @@ render_result render(const render_scene& input) {
     // A tile: its pixels, and around them the contrast window's reach (its
     // local means need the neighbours the whole frame would give them).
     const bool local_mean = main_pass.objects.size() == 1 && main_pass.objects[0].image_alpha < 1;
-    pixel_rect shot{0, 0, scene.cam.width, scene.cam.height};
-    if (!s.tile.empty()) {
-        const int halo = local_mean ? contrast_radius : 0;
-        shot.x = std::max(0, s.tile.x - halo), shot.y = std::max(0, s.tile.y - halo);
-        shot.width = std::min(scene.cam.width, s.tile.x + s.tile.width + halo) - shot.x;
-        shot.height = std::min(scene.cam.height, s.tile.y + s.tile.height + halo) - shot.y;
-    }
+    const pixel_rect shot = tile_shot(s.tile, scene.cam.width, scene.cam.height, local_mean ? contrast_radius : 0);
     pass_input in{&scene,         main_pass.rtc->get(), &main_pass.objects, shot.width, shot.height,
                   false,          s.count_elements,     main_pass.shadow_epsilon};
     in.x0 = shot.x, in.y0 = shot.y;
@@ -586,15 +598,7 @@ render_result render(const render_scene& input) {
     bar.finish();
     device.check("rendering");
     if (local_mean) contrast_about_local_mean(result.img, main_pass.objects[0].image_alpha, miss);
-    if (!s.tile.empty() && !(shot == s.tile)) {
-        image tile(s.tile.width, s.tile.height);
-        tile.opaque = result.img.opaque;
-        for (int y = 0; y < tile.height; ++y)
-            std::copy(result.img.pixel(s.tile.x - shot.x, s.tile.y - shot.y + y),
-                      result.img.pixel(s.tile.x - shot.x, s.tile.y - shot.y + y) + 4 * size_t(tile.width),
-                      tile.pixel(0, y));
-        result.img = std::move(tile);
-    }
+    crop_to_tile(result.img, shot, s.tile);
     st.render_seconds = seconds_since(start);
     st.tile = s.tile;
     st.objects_skipped = main_pass.culled;

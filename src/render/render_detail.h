@@ -77,6 +77,16 @@ struct object_plan {
     calibration_lookup lookup;
 };
 
+// The local mean's reach, in pixels: a 5 x 5 window (render.cpp).
+inline constexpr int contrast_radius = 2;
+
+// What a tile's pass shoots: the tile grown by halo pixels (the local
+// mean's reach), clipped to the width x height frame; the whole frame
+// without a tile. crop_to_tile then cuts the tile's pixels out of the shot's
+// image (nothing where the shot is the tile).
+pixel_rect tile_shot(const pixel_rect& tile, int width, int height, int halo);
+void crop_to_tile(image& img, const pixel_rect& shot, const pixel_rect& tile);
+
 // A lone object's shaded contrast, after its pass: each hit colour pulled
 // toward the mean hit colour of the pixels around by alpha, background
 // where a pixel is not covered (render.cpp).
