@@ -281,7 +281,10 @@ render_result render_strands(const render_scene& scene) {
     // formula's and its widths 1/u's): laid out as an object that asks for
     // neither shaded contrast nor visible area, it is instanced where it
     // shares its file.
+    // A tile's pass is laid out as the frame's, nothing culled: the
+    // culling's reach of a kept element does not count a strand's width.
     render_scene laid_out = scene;
+    laid_out.settings.tile = {};
     for (render_object& o : laid_out.objects)
         if (needs_calibration(o)) {
             if (o.contrast == contrast_mode::shaded) o.contrast = contrast_mode::albedo;
