@@ -262,7 +262,6 @@ render_result render_strands(const render_scene& scene) {
         auto refuse = [&](const std::string& what) { throw error(spec.file + ": strands cannot be drawn " + what + " yet"); };
         if (!headers.get(spec.file).has_strands)
             throw error(spec.file + ": a polygon object cannot share a scene with strand objects yet");
-
         if (spec.variation.any()) refuse("varied (bend and jitter)");
         // A flattened object's widths take the transform's one scale; an
         // instance's curves would be stretched by Embree: the same only
@@ -280,9 +279,9 @@ render_result render_strands(const render_scene& scene) {
     // polygon pass's unpruned pre-pass (without a table its alpha is the
     // formula's and its widths 1/u's): laid out as an object that asks for
     // neither shaded contrast nor visible area, it is instanced where it
-    // shares its file.
-    // A tile's pass is laid out as the frame's, nothing culled: the
-    // culling's reach of a kept element does not count a strand's width.
+    // shares its file. A tile's pass is laid out as the frame's, nothing
+    // culled: the culling's reach of a kept element does not count a
+    // strand's width.
     render_scene laid_out = scene;
     laid_out.settings.tile = {};
     for (render_object& o : laid_out.objects)
