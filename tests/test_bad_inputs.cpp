@@ -254,8 +254,6 @@ TEST(BadInputs, Table) {
     put("zero-width.ply", strand_header + "0 0 0 0.01\n0 0 1 0\n0 0 2 0.01\n3 0 1 2\n");
     put("negative-width.ply", strand_header + "0 0 0 0.01\n0 0 1 -0.01\n0 0 2 0.01\n3 0 1 2\n");
     put("nan-width.ply", strand_header + "0 0 0 nan\n0 0 1 0.01\n0 0 2 0.01\n3 0 1 2\n");
-    put("curve-spiral.ply", "ply\nformat ascii 1.0\nobj_info curve spiral\n" + strand_header.substr(21) +
-                                "0 0 0 0.01\n0 0 1 0.01\n0 0 2 0.01\n3 0 1 2\n");
     put("no-strands.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
                           "property float z\nelement strand 0\nproperty list uchar uint vertex_indices\nend_header\n0 0 0\n");
     // Strands: glTF line primitives over three points, buffers beside the files.
@@ -447,8 +445,6 @@ TEST(BadInputs, Table) {
          "--width must be finite and > 0 (got -0.5)"},
         {"strand width not finite", "prepare hair.obj -o out.sprune --width nan", 1,
          "--width must be finite and > 0 (got nan)"},
-        {"PLY strands of an unknown basis", "prepare curve-spiral.ply -o out.sprune", 1,
-         "curve-spiral.ply:3: obj_info curve must be linear or bspline"},
         {"strand basis unknown", "prepare hair.obj -o out.sprune --width 0.01 --curve spiral", 1,
          "--curve must be auto, linear or bspline (got 'spiral')"},
         {"PLY strand of zero width", "prepare zero-width.ply -o out.sprune", 1,

@@ -195,6 +195,11 @@ TEST(StrandRender, RefusedWhereNotDrawnYet) {
     EXPECT_EQ(error_message([&] { render(scene); }), path + ": strands cannot be drawn under a non-uniform scale yet");
     scene.objects[0].transform = {0, -2, 0, 0, 2, 0, 0, 0, 0, 0, 2, 0};  // a turn and a scale of 2: drawn
     EXPECT_NO_THROW(render(scene));
+    // What a sequence blends between keys 20 degrees apart (entry by entry:
+    // the turning plane shrunk by cos 10 degrees, 1.5%): drawn.
+    const float c = std::cos(0.349066f), s = std::sin(0.349066f);
+    scene.objects[0].transform = {(1 + c) / 2, -s / 2, 0, 0, s / 2, (1 + c) / 2, 0, 0, 0, 0, 1, 0};
+    EXPECT_NO_THROW(render(scene));
 }
 
 namespace {

@@ -15,7 +15,6 @@
 #include <fstream>
 #include <map>
 #include <sstream>
-#include <string_view>
 #include <string>
 #include <string_view>
 #include <vector>

@@ -195,10 +195,10 @@ ply_header parse_header(const std::string& path, std::string_view data) {
         if (words.empty()) continue;
         std::string_view keyword = words[0];
         if (keyword == "end_header") break;
-        if (keyword == "obj_info" && words.size() >= 3 && words[1] == "curve") {
-            // The strands' basis, as sprune's writer records it.
-            if (words[2] != "linear" && words[2] != "bspline")
-                fail_at(path, line_number, "obj_info curve must be linear or bspline");
+        if (keyword == "obj_info" && words.size() == 3 && words[1] == "curve" &&
+            (words[2] == "linear" || words[2] == "bspline")) {
+            // The strands' basis, as sprune's writer records it (any other
+            // obj_info is another program's free text, read past).
             header.bspline_lines = words[2] == "bspline";
             continue;
         }

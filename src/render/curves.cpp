@@ -66,14 +66,19 @@ void draw_fading_strand(const RTCFilterFunctionNArguments* args) {
     }
 }
 
-// Whether the linear part is a rotation (or reflection) times one scale:
-// its columns orthogonal and of one length, to 1e-4 of it.
+// Whether the linear part is a rotation (or reflection) times one scale,
+// to 2%: its columns' lengths within 2% of each other and the cosines
+// between them under 0.02. A keyframe blend of rotations (transforms are
+// blended entry by entry, which shrinks the turning plane by the cosine of
+// half the turn) stays within it up to about 20 degrees between keys.
 bool uniform_scale(const affine& xf) {
     const vec3f c[3] = {{xf.m[0], xf.m[4], xf.m[8]}, {xf.m[1], xf.m[5], xf.m[9]}, {xf.m[2], xf.m[6], xf.m[10]}};
-    const double s2 = std::pow(xf.scale(), 2.0), tolerance = 1e-4 * s2;
+    const double l[3] = {length(c[0]), length(c[1]), length(c[2])};
+    const double lo = std::min({l[0], l[1], l[2]}), hi = std::max({l[0], l[1], l[2]});
+    if (!(lo > 0) || hi > 1.02 * lo) return false;
     for (int a = 0; a < 3; ++a)
-        for (int b = a; b < 3; ++b)
-            if (std::fabs(double(dot(c[a], c[b])) - (a == b ? s2 : 0.0)) > tolerance) return false;
+        for (int b = a + 1; b < 3; ++b)
+            if (std::fabs(double(dot(c[a], c[b]))) > 0.02 * l[a] * l[b]) return false;
     return true;
 }
 
@@ -294,7 +299,8 @@ render_result render_strands(const render_scene& scene) {
     // One object, not instanced: its own scene is the scene; and unless
     // chunked, its alpha is measured in the image's pass (lone).
     const bool direct = count == 1 && layout.objects[0].prototype < 0 && scene.objects[0].motion.empty();
-    const bool lone = direct && !(scene.objects[0].chunks && !layout.objects[0].planned.unpruned);
+    const bool lone = count == 1 && layout.objects[0].prototype < 0 &&
+                      !(scene.objects[0].chunks && !layout.objects[0].planned.unpruned);
     if (lone && !settings.tile.empty()) {
         // Its alpha would be measured over the tile's pixels, not the frame's.
         const render_object& spec = scene.objects[0];
