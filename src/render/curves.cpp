@@ -33,22 +33,28 @@ vec3f bspline_tangent(vec3f p0, vec3f p1, vec3f p2, vec3f p3, float t) {
     return p0 * (-0.5f * s * s) + p1 * (1.5f * t * t - 2 * t) + p2 * (-1.5f * t * t + t + 0.5f) + p3 * (0.5f * t * t);
 }
 
+// The opacity fade's draw for candidate hit i (curve_buffers::opacity):
+// whether the ray keeps it.
+bool keeps_fading_hit(const RTCFilterFunctionNArguments* args, const curve_buffers& b, unsigned i, unsigned prim) {
+    const auto* context = reinterpret_cast<const strand_ray_context*>(args->context);
+    return opacity_keeps(b.opacity[prim], context->sample, b.element_of[prim], RTCHitN_instID(args->hit, args->N, i, 0),
+                         RTCHitN_geomID(args->hit, args->N, i));
+}
+
 // Shadow rays carry the strand they leave in their id: a strand does not
 // shadow itself (its own curl aside, a strand's width away from its hit).
 // Through instances, the strand of the same index in another instance does.
 // A fading strand (the opacity fade) stops it by a draw.
 void skip_own_strand(const RTCFilterFunctionNArguments* args) {
     const auto* b = static_cast<const curve_buffers*>(args->geometryUserPtr);
-    const auto* context = reinterpret_cast<const strand_ray_context*>(args->context);
-    const unsigned own = b->instanced ? context->instance : 0;
+    const unsigned own = b->instanced ? reinterpret_cast<const strand_ray_context*>(args->context)->instance : 0;
     for (unsigned i = 0; i < args->N; ++i) {
         if (args->valid[i] == 0) continue;
         const unsigned prim = RTCHitN_primID(args->hit, args->N, i);
-        const unsigned inst = RTCHitN_instID(args->hit, args->N, i, 0);
-        if (b->element_of[prim] == RTCRayN_id(args->ray, args->N, i) && (!b->instanced || inst == own))
+        if (b->element_of[prim] == RTCRayN_id(args->ray, args->N, i) &&
+            (!b->instanced || RTCHitN_instID(args->hit, args->N, i, 0) == own))
             args->valid[i] = 0;
-        else if (!b->opacity.empty() && !opacity_keeps(b->opacity[prim], context->sample, b->element_of[prim], inst,
-                                                       RTCHitN_geomID(args->hit, args->N, i)))
+        else if (!b->opacity.empty() && !keeps_fading_hit(args, *b, i, prim))
             args->valid[i] = 0;
     }
 }
@@ -56,14 +62,9 @@ void skip_own_strand(const RTCFilterFunctionNArguments* args) {
 // A camera ray meeting a fading strand keeps it by a draw.
 void draw_fading_strand(const RTCFilterFunctionNArguments* args) {
     const auto* b = static_cast<const curve_buffers*>(args->geometryUserPtr);
-    const auto* context = reinterpret_cast<const strand_ray_context*>(args->context);
-    for (unsigned i = 0; i < args->N; ++i) {
-        if (args->valid[i] == 0) continue;
-        const unsigned prim = RTCHitN_primID(args->hit, args->N, i);
-        if (!opacity_keeps(b->opacity[prim], context->sample, b->element_of[prim], RTCHitN_instID(args->hit, args->N, i, 0),
-                           RTCHitN_geomID(args->hit, args->N, i)))
+    for (unsigned i = 0; i < args->N; ++i)
+        if (args->valid[i] != 0 && !keeps_fading_hit(args, *b, i, RTCHitN_primID(args->hit, args->N, i)))
             args->valid[i] = 0;
-    }
 }
 
 // Whether the linear part is a rotation (or reflection) times one scale,
@@ -443,7 +444,7 @@ render_result render_strands(const render_scene& scene) {
             for (int x = 0; x < img.width; ++x) {
                 const int fx = shot.x + x;
                 const uint64_t pixel = uint64_t(fy) * uint64_t(frame_width) + uint64_t(fx);
-                splitmix64 rng{splitmix64_mix(settings.seed * splitmix64_increment + splitmix64_mix(pixel))};
+                pixel_rng rng(settings.seed, pixel);
                 vec3f sum{};
                 int hits = 0;
                 double alpha_sum = 0;
@@ -452,12 +453,12 @@ render_result render_strands(const render_scene& scene) {
                 if (timed) shuffle_strata(time_order, samples, blur_rng);
                 for (int j = 0; j < m; ++j)
                     for (int i = 0; i < m; ++i) {
-                        const float px = float(fx) + (float(i) + rng.next_float()) * inv_m;
-                        const float py = float(fy) + (float(j) + rng.next_float()) * inv_m;
+                        const float px = float(fx) + (float(i) + rng.next()) * inv_m;
+                        const float py = float(fy) + (float(j) + rng.next()) * inv_m;
                         float lx = 0, ly = 0;
                         if (lens) {
                             // A uniform point of the unit disc (rejection), from the same generator.
-                            do lx = 2 * rng.next_float() - 1, ly = 2 * rng.next_float() - 1;
+                            do lx = 2 * rng.next() - 1, ly = 2 * rng.next() - 1;
                             while (lx * lx + ly * ly > 1);
                         }
                         const float time =
@@ -574,16 +575,14 @@ render_result render_strands(const render_scene& scene) {
     for (size_t y = 0; y < row_full.size(); ++y) full += row_full[y], share_squared += row_share_squared[y];
     const double k_seen = full > 0 ? double(full) / share_squared : 0;
     if (lone) {
-        const render_object& spec = scene.objects.front();
+        // A forced alpha, or the table's (from the pixel detail it
+        // measured), as set above; else this pass's.
         const object_plan& planned = layout.objects.front().planned;
         drawn_object& d = drawn.front();
-        d.alpha = 1;
-        if (planned.params.contrast && !planned.unpruned && planned.plan.region.u < 1) {
-            if (spec.alpha > 0) {
-                d.alpha = std::min(1.0, spec.alpha);
-            } else if (d.table) {
-                d.alpha = planned.lookup.alpha;  // from the pixel detail the table measured
-            } else if (full > 0) {
+        if (planned.params.contrast && !planned.unpruned && planned.plan.region.u < 1 &&
+            !(scene.objects.front().alpha > 0) && !d.table) {
+            d.alpha = 1;
+            if (full > 0) {
                 const double inv_n = double(inv_samples), inv_k = std::max(0.0, 1 / k_seen - inv_n);
                 const double s_max = planned.params.area ? planned.plan.region.s_max : 1;
                 d.alpha = std::sqrt(std::min(1.0, (inv_k / s_max + inv_n) / (inv_k + inv_n)));

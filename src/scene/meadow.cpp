@@ -21,6 +21,9 @@ namespace {
 
 constexpr uint64_t max_patches = 1000000;  // the JSON scene stays a few hundred MB at most
 
+// ceil(blades / patch blades): the patches laid out.
+uint64_t patch_count(const meadow_params& p) { return p.blades / p.patch_blades + (p.blades % p.patch_blades != 0); }
+
 void check_params(const meadow_params& p) {
     if (p.blades == 0) throw error("meadow: --blades must be at least 1");
     if (p.patch_blades == 0 || p.patch_blades > 200000000)
@@ -31,7 +34,7 @@ void check_params(const meadow_params& p) {
     if (!(std::isfinite(p.camera_height) && p.camera_height > 0))
         throw error("meadow: camera height must be a positive number");
     if (p.width < 1 || p.height < 1 || p.spp < 1) throw error("meadow: image width, height and spp must be at least 1");
-    const uint64_t patches = p.blades / p.patch_blades + (p.blades % p.patch_blades != 0);
+    const uint64_t patches = patch_count(p);
     if (patches > max_patches)
         throw error("meadow: " + std::to_string(patches) + " patches (blades / patch blades) is over " +
                     std::to_string(max_patches) + "; raise --patch-blades");
@@ -43,7 +46,7 @@ std::string patch_file(const std::string& stem) { return stem + ".patch.sprune";
 
 std::vector<meadow_patch> layout_meadow(const meadow_params& params) {
     check_params(params);
-    const uint64_t count = params.blades / params.patch_blades + (params.blades % params.patch_blades != 0);
+    const uint64_t count = patch_count(params);
     const double half = params.wedge_half_angle_deg * std::numbers::pi / 180, slope = std::tan(half);
     // The wedge's radius that holds count cells, and cells to 1.5 times it
     // and a few more (every cell the wedge reaches into), nearest first.
