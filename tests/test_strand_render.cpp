@@ -3,8 +3,9 @@
 // closed form, shadows; the fur generator; and a fur ball's calibration table.
 #include <gtest/gtest.h>
 
-#include <cmath>
 #include <array>
+#include <cmath>
+#include <filesystem>
 #include <memory>
 #include <set>
 #include <string>
@@ -385,19 +386,26 @@ TEST(StrandTiles, TilesAreTheFramesPixels) {
     scene.objects[0].view.u = 0.5;
     scene.objects[1].view.u = 0.25;
     const image frame = render(scene).img;
-    for (const pixel_rect tile : {pixel_rect{0, 0, 32, 24}, pixel_rect{32, 0, 32, 24}, pixel_rect{13, 20, 30, 28}}) {
+    uint64_t skipped = 0;
+    for (const pixel_rect tile : {pixel_rect{0, 0, 32, 24}, pixel_rect{32, 0, 32, 24}, pixel_rect{13, 20, 30, 28},
+                                  pixel_rect{0, 0, 8, 48}, pixel_rect{56, 0, 8, 48}}) {
         render_scene part = scene;
         part.settings.tile = tile;
         const render_result r = render(part);
         ASSERT_EQ(r.img.width, tile.width);
         ASSERT_EQ(r.img.height, tile.height);
         EXPECT_EQ(r.stats.tile, tile);
+        std::printf("tile %d,%d %dx%d: %llu of 2 objects skipped\n", tile.x, tile.y, tile.width, tile.height,
+                    (unsigned long long)r.stats.objects_skipped);
+        skipped += r.stats.objects_skipped;
         for (int y = 0; y < tile.height; ++y)
             for (int x = 0; x < tile.width; ++x)
                 for (int c = 0; c < 4; ++c)
                     ASSERT_EQ(r.img.pixel(x, y)[c], frame.pixel(tile.x + x, tile.y + y)[c])
                         << tile.x << "," << tile.y << ": " << x << ", " << y;
     }
+    // The edge tiles see one object each, and no shadow of the other.
+    EXPECT_GE(skipped, 2u);
     // One object alone: its alpha is measured over the frame's pixels.
     scene.objects.pop_back();
     scene.settings.tile = {0, 0, 32, 24};
@@ -405,6 +413,37 @@ TEST(StrandTiles, TilesAreTheFramesPixels) {
               std::string::npos);
     scene.objects[0].alpha = 0.7;  // forced: drawn
     EXPECT_NO_THROW(render(scene));
+    // Widened strands reach past their points: one row of strands, all at
+    // z = 0, pruned to u = 0.5 and widened 20 times more by the object's
+    // factor (ribbons about 4 pixels tall), its alpha forced; rows of the
+    // frame 2 pixels tall, those off the row culled only past the ribbons.
+    const std::string row = (std::filesystem::path(path).parent_path() / "row.sprune").string();
+    write_sprune(row, prepare_strands(rows_of_strands(1, 10, 0.12f, 0.01f, 0.1f), prepare_params{}), {});
+    render_scene ribbons = looking_at(row, 48, 4.6);
+    ribbons.cam.width = 64;
+    ribbons.objects[0].prune = true;
+    ribbons.objects[0].contrast = contrast_mode::albedo;
+    ribbons.objects[0].view.u = 0.5;
+    ribbons.objects[0].area_factor = 20;
+    ribbons.objects[0].alpha = 0.7;
+    const image wide = render(ribbons).img;
+    uint64_t rows_skipping = 0, rows_drawn = 0;
+    for (int y0 = 0; y0 < 48; y0 += 2) {
+        render_scene part = ribbons;
+        part.settings.tile = {0, y0, 64, 2};
+        const render_result r = render(part);
+        rows_skipping += r.stats.objects_skipped > 0;
+        double covered = 0;
+        for (int y = 0; y < 2; ++y)
+            for (int x = 0; x < 64; ++x) {
+                covered += r.img.pixel(x, y)[3];
+                for (int c = 0; c < 4; ++c)
+                    ASSERT_EQ(r.img.pixel(x, y)[c], wide.pixel(x, y0 + y)[c]) << "row " << y0 << ": " << x << ", " << y;
+            }
+        rows_drawn += covered > 0;
+    }
+    EXPECT_GT(rows_skipping, 0u);
+    EXPECT_GE(rows_drawn, 2u);  // the ribbons cover more than the row's own pixels
 }
 
 TEST(GenerateFur, StrandsOnTheBody) {

@@ -285,11 +285,10 @@ render_result render_strands(const render_scene& scene) {
     // polygon pass's unpruned pre-pass (without a table its alpha is the
     // formula's and its widths 1/u's): laid out as an object that asks for
     // neither shaded contrast nor visible area, it is instanced where it
-    // shares its file. A tile's pass is laid out as the frame's, nothing
-    // culled: the culling's reach of a kept element does not count a
-    // strand's width.
+    // shares its file. A tile's pass loads only the objects its pixels can
+    // show (cull_for_tile: a strand reaches half its widened width past its
+    // points).
     render_scene laid_out = scene;
-    laid_out.settings.tile = {};
     for (render_object& o : laid_out.objects)
         if (needs_calibration(o)) {
             if (o.contrast == contrast_mode::shaded) o.contrast = contrast_mode::albedo;
@@ -595,6 +594,7 @@ render_result render_strands(const render_scene& scene) {
     crop_to_tile(img, shot, settings.tile);
     result.img = std::move(img);
     st.tile = settings.tile;
+    st.objects_skipped = layout.culled;
     st.render_seconds = seconds_since(render_start);
     for (uint64_t r : row_rays) st.rays += r;
     st.rays_per_second = st.render_seconds > 0 ? double(st.rays) / st.render_seconds : 0;

@@ -17,7 +17,8 @@
 // the file's kept prefix, once a file); jitter turns it about its pivot by
 // at most jitter pi / 4 and moves the pivot by at most jitter sqrt(largest
 // area), and the wind bend moves a vertex at most bend h across and
-// bend^2 h / 2 down (variation.cpp, h the file's height). An unpruned,
+// bend^2 h / 2 down (variation.cpp, h the file's height). A strand's points
+// do not move: it reaches half its widened width past them. An unpruned,
 // unvaried object (a ground) keeps its file's bounds. Objects with exact area (its factors are known only once
 // loaded) and chunked objects are never culled, nor is anything when the
 // camera has a lens or moves (its rays no longer share an origin).
@@ -104,13 +105,15 @@ bool sweep_meets(const bounds3f& box, dvec away, const bounds3f& target, double&
     return true;
 }
 
-// Over a file's first `kept` elements: the largest pivot-to-vertex distance and area.
+// Over a file's first `kept` elements: the largest pivot-to-vertex distance
+// and area, and a strand file's widest point.
 struct element_reach {
-    double radius = 0, area = 0;
+    double radius = 0, area = 0, width = 0;
 };
 element_reach reach_of(sprune_reader& reader, uint64_t kept) {
     element_reach r;
     const element_prefix p = reader.prefix(kept);
+    for (float w : p.widths) r.width = std::max(r.width, double(w));
     for (const element_record& e : p.elements) {
         r.area = std::max(r.area, double(e.area));
         for (uint32_t k = 0; k < e.vertex_count && e.first_vertex + uint64_t(k) < p.vertices.size(); ++k) {
@@ -119,6 +122,15 @@ element_reach reach_of(sprune_reader& reader, uint64_t kept) {
         }
     }
     return r;
+}
+
+// The most a calibration table widens strands (its largest area factor; 1
+// without a table).
+double table_widening(const calibration_table* table) {
+    double most = 1;
+    if (table)
+        for (float f : table->area_factor) most = std::max(most, double(f));
+    return most;
 }
 
 }  // namespace
@@ -163,9 +175,19 @@ void cull_for_tile(const render_scene& scene, pass_layout& layout, header_cache&
         // it about p by at most jitter pi / 4 and moves p by jitter sqrt(area).
         const double height = double(b.hi.z - b.lo.z);
         const double jitter = spec.variation.jitter;
-        const double grow = 1.001 * (std::fabs(factor - 1) * r.radius +
-                                     jitter * (std::sqrt(r.area) + 0.7854 * std::max(1.0, factor) * r.radius)) +
-                            1e-6 * double(length(b.extent()));
+        double grow = 1.001 * (std::fabs(factor - 1) * r.radius +
+                               jitter * (std::sqrt(r.area) + 0.7854 * std::max(1.0, factor) * r.radius)) +
+                      1e-6 * double(length(b.extent()));
+        if (info.has_strands) {
+            // A strand's points stay where they are; it is drawn half its
+            // width around them (a B-spline inside its points' hull), widened
+            // by the plan, the object's factor and the table's (the strand
+            // pass takes the table's factor whatever the laid-out copy says:
+            // its largest is the bound).
+            double widen = ol.planned.plan.region.s_max * std::max(1.0, spec.area_factor);
+            for (double f : ol.planned.plan.type_factor) widen *= std::max(1.0, f);
+            grow = 1.001 * 0.5 * r.width * widen * table_widening(ol.planned.table.get()) + 1e-6 * double(length(b.extent()));
+        }
         const double across = spec.variation.bend * height, down = 0.5 * spec.variation.bend * spec.variation.bend * height;
         b.lo = b.lo - vec3f{float(grow + across), float(grow + across), float(grow + down)};
         b.hi = b.hi + vec3f{float(grow + across), float(grow + across), float(grow)};
