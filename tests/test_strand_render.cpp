@@ -386,26 +386,27 @@ TEST(StrandTiles, TilesAreTheFramesPixels) {
     scene.objects[0].view.u = 0.5;
     scene.objects[1].view.u = 0.25;
     const image frame = render(scene).img;
-    uint64_t skipped = 0;
-    for (const pixel_rect tile : {pixel_rect{0, 0, 32, 24}, pixel_rect{32, 0, 32, 24}, pixel_rect{13, 20, 30, 28},
-                                  pixel_rect{0, 0, 8, 48}, pixel_rect{56, 0, 8, 48}}) {
+    // The first and third tiles see both objects; the second, and the two
+    // narrow ones, one object each over pixels it covers (the other neither
+    // seen nor shadowing: skipped).
+    const pixel_rect tiles[] = {{0, 0, 32, 24}, {32, 0, 32, 24}, {13, 20, 30, 28}, {14, 0, 6, 48}, {42, 0, 6, 48}};
+    const uint64_t skips[] = {0, 1, 0, 1, 1};
+    for (size_t i = 0; i < std::size(tiles); ++i) {
+        const pixel_rect& tile = tiles[i];
         render_scene part = scene;
         part.settings.tile = tile;
         const render_result r = render(part);
         ASSERT_EQ(r.img.width, tile.width);
         ASSERT_EQ(r.img.height, tile.height);
         EXPECT_EQ(r.stats.tile, tile);
-        std::printf("tile %d,%d %dx%d: %llu of 2 objects skipped\n", tile.x, tile.y, tile.width, tile.height,
-                    (unsigned long long)r.stats.objects_skipped);
-        skipped += r.stats.objects_skipped;
+        EXPECT_EQ(r.stats.objects_skipped, skips[i]) << tile.x << "," << tile.y;
+        EXPECT_GT(total_alpha(r.img), 2.0) << tile.x << "," << tile.y;
         for (int y = 0; y < tile.height; ++y)
             for (int x = 0; x < tile.width; ++x)
                 for (int c = 0; c < 4; ++c)
                     ASSERT_EQ(r.img.pixel(x, y)[c], frame.pixel(tile.x + x, tile.y + y)[c])
                         << tile.x << "," << tile.y << ": " << x << ", " << y;
     }
-    // The edge tiles see one object each, and no shadow of the other.
-    EXPECT_GE(skipped, 2u);
     // One object alone: its alpha is measured over the frame's pixels.
     scene.objects.pop_back();
     scene.settings.tile = {0, 0, 32, 24};
@@ -414,9 +415,11 @@ TEST(StrandTiles, TilesAreTheFramesPixels) {
     scene.objects[0].alpha = 0.7;  // forced: drawn
     EXPECT_NO_THROW(render(scene));
     // Widened strands reach past their points: one row of strands, all at
-    // z = 0, pruned to u = 0.5 and widened 20 times more by the object's
-    // factor (ribbons about 4 pixels tall), its alpha forced; rows of the
-    // frame 2 pixels tall, those off the row culled only past the ribbons.
+    // z = 0 (between the frame's rows 23 and 24), pruned to u = 0.5 and
+    // widened 60 times more by the object's factor (ribbons about 12 pixels
+    // tall), its alpha forced; tiles of 2 rows, those whose shot (the tile
+    // and 2 rows around it) misses the points drawn only with the ribbons'
+    // width in the culling's reach.
     const std::string row = (std::filesystem::path(path).parent_path() / "row.sprune").string();
     write_sprune(row, prepare_strands(rows_of_strands(1, 10, 0.12f, 0.01f, 0.1f), prepare_params{}), {});
     render_scene ribbons = looking_at(row, 48, 4.6);
@@ -424,7 +427,7 @@ TEST(StrandTiles, TilesAreTheFramesPixels) {
     ribbons.objects[0].prune = true;
     ribbons.objects[0].contrast = contrast_mode::albedo;
     ribbons.objects[0].view.u = 0.5;
-    ribbons.objects[0].area_factor = 20;
+    ribbons.objects[0].area_factor = 60;
     ribbons.objects[0].alpha = 0.7;
     const image wide = render(ribbons).img;
     uint64_t rows_skipping = 0, rows_drawn = 0;
@@ -443,7 +446,7 @@ TEST(StrandTiles, TilesAreTheFramesPixels) {
         rows_drawn += covered > 0;
     }
     EXPECT_GT(rows_skipping, 0u);
-    EXPECT_GE(rows_drawn, 2u);  // the ribbons cover more than the row's own pixels
+    EXPECT_GE(rows_drawn, 6u);  // rows 18 to 29 at least
 }
 
 TEST(GenerateFur, StrandsOnTheBody) {

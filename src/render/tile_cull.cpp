@@ -47,10 +47,12 @@ struct plane {
 };
 
 // The tile's frustum: four side planes through the camera's centre and
-// the tile's edges (a pixel to spare on every side), and the camera's plane.
+// the edges of what the tile's pass shoots (the tile and the local mean's
+// reach around it, whose pixels a local-mean contrast reads; a pixel to
+// spare on every side), and the camera's plane.
 std::vector<plane> tile_frustum(const render_scene& scene) {
     const camera_frame frame(scene.cam, scene.cam.width, scene.cam.height);
-    const pixel_rect& t = scene.settings.tile;
+    const pixel_rect t = tile_shot(scene.settings.tile, scene.cam.width, scene.cam.height, contrast_radius);
     const float x0 = float(t.x - 1), x1 = float(t.x + t.width + 1), y0 = float(t.y - 1), y1 = float(t.y + t.height + 1);
     // Unnormalised film directions (direction() normalises: the same planes).
     auto dir = [&](float px, float py) { return of(frame.direction(px, py)); };
@@ -186,7 +188,11 @@ void cull_for_tile(const render_scene& scene, pass_layout& layout, header_cache&
             // its largest is the bound).
             double widen = ol.planned.plan.region.s_max * std::max(1.0, spec.area_factor);
             for (double f : ol.planned.plan.type_factor) widen *= std::max(1.0, f);
-            grow = 1.001 * 0.5 * r.width * widen * table_widening(ol.planned.table.get()) + 1e-6 * double(length(b.extent()));
+            // Grown here, in the object's space, it is stretched by the
+            // transform's least scale, while a flattened object's widths take
+            // its one scale (curves.cpp): uniform within 2% (render_strands
+            // refuses more), which 1.1 covers.
+            grow = 1.1 * 0.5 * r.width * widen * table_widening(ol.planned.table.get()) + 1e-6 * double(length(b.extent()));
         }
         const double across = spec.variation.bend * height, down = 0.5 * spec.variation.bend * spec.variation.bend * height;
         b.lo = b.lo - vec3f{float(grow + across), float(grow + across), float(grow + down)};
