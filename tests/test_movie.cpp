@@ -167,6 +167,42 @@ movie_params measured_only(uint64_t leaves, int frames, int size, int spp) {
 // The sample seed is the same in every frame (movie.h says why).
 movie_result small_movie() { return make_recede_movie(measured_only(40000, 40, 64, 16)); }
 
+// The bias over several sample seeds: each seed's pruned frame against the
+// unpruned frame of the same seed (a second unpruned variant's bias is 0 in
+// every frame, which it is not against another seed's reference), averaged
+// (not the first seed's error alone); z = 1 is the reference itself. The
+// per-frame goal on it holds at this size wherever the plant covers 100
+// pixels.
+TEST(Movie, BiasOverSeedsIsAgainstTheSameSeedsReference) {
+    movie_params p = measured_only(40000, 12, 64, 4);
+    p.seeds = 3;
+    p.variants = default_movie_variants();
+    p.variants.insert(p.variants.begin() + 1, movie_variant{"unpruned-again", false, 0, fade_mode::area});
+    const movie_result r = make_recede_movie(p);
+    ASSERT_EQ(r.variants.size(), 5u);
+    for (double b : r.variants[1].bias) EXPECT_EQ(b, 0.0);
+    bool differs = false;
+    for (size_t i = 2; i < r.variants.size(); ++i) {
+        const movie_variant_result& v = r.variants[i];
+        SCOPED_TRACE(v.variant.name);
+        ASSERT_EQ(v.bias.size(), r.z.size());
+        EXPECT_EQ(v.bias.front(), 0.0);
+        for (size_t f = 1; f < v.bias.size(); ++f) differs |= std::fabs(std::fabs(v.bias[f]) - v.flicker.mean_rel_error[f]) > 1e-6;
+        const covered_frames_error b = movie_covered_bias(r, v);
+        EXPECT_GT(b.frames, 0u);
+        EXPECT_EQ(b.over, 0u) << "worst: frame " << b.worst_frame + 1 << ", " << b.max;
+    }
+    EXPECT_TRUE(differs);
+    EXPECT_NE(r.csv.find("area_bias"), std::string::npos);
+    EXPECT_NE(r.table.find("bias over the seeds"), std::string::npos);
+    movie_params bad = p;
+    bad.seeds = 0;
+    EXPECT_NE(error_message([&] { validate(bad); }).find("seeds"), std::string::npos);
+    bad.seeds = 2;
+    bad.camera_z = 3;
+    EXPECT_NE(error_message([&] { validate(bad); }).find("seeds"), std::string::npos);
+}
+
 // What holds at this size: fading makes less flicker than popping, and the
 // error stays small while the plant covers many pixels.
 TEST(Movie, FadingFlickersLessThanPopping) {

@@ -57,6 +57,10 @@ void add_movie(CLI::App& command) {
     recede->add_flag("--decompose", p->decompose,
                      "split each flicker into the camera's motion floor and the pruning step's change (one more "
                      "render a frame)");
+    recede->add_option("--seeds", p->seeds,
+                       "N: also render every frame with N - 1 other sample seeds and measure each pruned variant's "
+                       "bias, its mean signed error over the seeds (N renders a frame and variant)")
+        ->capture_default_str();
     recede->callback([p, no_video] {
         p->video = !*no_video;
         p->progress = true;

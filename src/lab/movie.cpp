@@ -83,25 +83,35 @@ std::string flicker_table(const movie_result& r) {
     const movie_variant_result* abrupt = abrupt_of(r);
     bool decomposed = std::any_of(r.variants.begin(), r.variants.end(),
                                   [](const movie_variant_result& v) { return !std::isnan(v.motion_floor); });
+    const bool biased = std::any_of(r.variants.begin(), r.variants.end(),
+                                    [](const movie_variant_result& v) { return !v.bias.empty(); });
     std::string md = "| variant | pruning | flicker | flicker / t = 0's | mean_rel_error, max | median | "
                      "max where the unpruned covers >= " + fmt("%g", movie_covered_pixels) + " px (frame, px) | "
                      "those frames > " + fmt("%g", movie_frame_error_goal) + " |";
-    md += decomposed ? " motion floor |\n|---|---|---|---|---|---|---|---|---|\n" : "\n|---|---|---|---|---|---|---|---|\n";
+    if (decomposed) md += " motion floor |";
+    if (biased) md += " bias over the seeds, max there (frame, px) | those frames > " + fmt("%g", movie_frame_error_goal) + " |";
+    md += "\n|---|---|---|---|---|---|---|---|" + std::string(decomposed ? "---|" : "") + (biased ? "---|---|" : "") + "\n";
+    auto worst_text = [&r](const covered_frames_error& c) {
+        return c.frames == 0 ? std::string("(none)")
+                             : fmt("%.4f", c.max) + " (" + std::to_string(c.worst_frame + 1) + ", " +
+                                   fmt("%.0f", r.reference_pixels[c.worst_frame]) + ")";
+    };
     for (const auto& v : r.variants) {
         if (!v.variant.prune) {
             md += "| " + v.variant.name + " | " + describe(v.variant) + " | (reference) | | | | | |" +
-                  (decomposed ? " |\n" : "\n");
+                  (decomposed ? " |" : "") + (biased ? " | |" : "") + "\n";
             continue;
         }
         double relative = abrupt ? v.flicker.flicker / abrupt->flicker.flicker : NAN;
         covered_frames_error covered = movie_covered_error(r, v);
         md += "| " + v.variant.name + " | " + describe(v.variant) + " | " + fmt("%.4f", v.flicker.flicker) + " | " +
               fmt("%.3f", relative) + " | " + fmt("%.4f", v.max_error) + " | " + fmt("%.4f", v.median_error) + " | " +
-              (covered.frames == 0 ? std::string("(none)")
-                                   : fmt("%.4f", covered.max) + " (" + std::to_string(covered.worst_frame + 1) + ", " +
-                                         fmt("%.0f", r.reference_pixels[covered.worst_frame]) + ")") +
-              " | " + std::to_string(covered.over) + " of " + std::to_string(covered.frames) + " |";
+              worst_text(covered) + " | " + std::to_string(covered.over) + " of " + std::to_string(covered.frames) + " |";
         if (decomposed) md += " " + fmt("%.4f", v.motion_floor) + " |";
+        if (biased) {
+            const covered_frames_error b = movie_covered_bias(r, v);
+            md += " " + worst_text(b) + " | " + std::to_string(b.over) + " of " + std::to_string(b.frames) + " |";
+        }
         md += "\n";
     }
     return md;
@@ -139,6 +149,7 @@ std::string csv_text(const movie_result& r) {
         const std::string& n = v.variant.name;
         out += "," + n + "_u," + n + "_mean_rel_error," + n + "_change";
         if (steps) out += "," + n + "_step_rms," + n + "_step_max";
+        if (!v.bias.empty()) out += "," + n + "_bias";
     }
     out += "\n";
     for (size_t f = 0; f < r.z.size(); ++f) {
@@ -152,6 +163,7 @@ std::string csv_text(const movie_result& r) {
             if (steps && (f == 0 || f > v.step.pair_rms.size())) out += ",,";
             if (steps && f > 0 && f <= v.step.pair_rms.size())
                 out += "," + fmt("%.9g", v.step.pair_rms[f - 1]) + "," + fmt("%.9g", v.step.pair_max[f - 1]);
+            if (!v.bias.empty()) out += "," + fmt("%.9g", v.bias[f]);
         }
         out += "\n";
     }
@@ -188,6 +200,14 @@ std::string markdown_text(const movie_params& p, const movie_result& r) {
           "and its median over the frames, and its largest over the frames where the unpruned plant covers at "
           "least " + fmt("%g", movie_covered_pixels) + " pixels (the sum of its alpha), with how many of those "
           "exceed " + fmt("%g", movie_frame_error_goal) + ".\n";
+    if (p.seeds > 1)
+        md += "- bias over the seeds: per frame, the mean over " + std::to_string(p.seeds) + " sample seeds (" +
+              std::to_string(p.seed) + " to " + std::to_string(p.seed + uint64_t(p.seeds) - 1) +
+              ", the same plant) of (mean Y(pruned) - mean Y(unpruned)) / mean Y(unpruned), each against the "
+              "unpruned render of its seed: what pruning adds to the frame's mean, with the sampling's own noise "
+              "averaged down; its largest magnitude over the frames where the unpruned plant covers at least " +
+              fmt("%g", movie_covered_pixels) + " pixels, and how many of those exceed " +
+              fmt("%g", movie_frame_error_goal) + " (`bias` in flicker.csv).\n";
     if (p.decompose)
         md += "- motion floor: the flicker the camera's motion alone adds (frame f rendered with frame f-1's plan "
               "against frame f-1); step change: what the plan's step from u(f-1) to u(f) changes at frame f's "
@@ -211,7 +231,8 @@ std::string markdown_text(const movie_params& p, const movie_result& r) {
                               fmt("%g", u_last) + " --camera-z " + fmt("%g", p.camera_z)
                         : "recede -o " + p.dir + size + " --z-near " + fmt("%g", p.z_near) + " --z-far " +
                               fmt("%g", p.z_far) + (p.shutter > 0 ? " --shutter " + fmt("%g", p.shutter) : "") +
-                              (p.decompose ? " --decompose" : "")) +
+                              (p.decompose ? " --decompose" : "") +
+                              (p.seeds > 1 ? " --seeds " + std::to_string(p.seeds) : "")) +
           "`.\n";
     if (!r.video_note.empty()) md += "\n" + r.video_note + "\n";
     return md;
@@ -222,17 +243,37 @@ std::string markdown_text(const movie_params& p, const movie_result& r) {
 
 }  // namespace
 
-covered_frames_error movie_covered_error(const movie_result& r, const movie_variant_result& v, double min_pixels,
-                                         double limit) {
+namespace {
+covered_frames_error covered_of(const movie_result& r, const std::vector<double>& errors, double min_pixels,
+                                double limit) {
     covered_frames_error out;
-    const std::vector<double>& errors = v.flicker.mean_rel_error;
     for (size_t f = 0; f < errors.size() && f < r.reference_pixels.size(); ++f) {
         if (r.reference_pixels[f] < min_pixels) continue;
+        const double e = std::fabs(errors[f]);
         ++out.frames;
-        out.over += errors[f] > limit;
-        if (out.frames == 1 || errors[f] > out.max) out.max = errors[f], out.worst_frame = f;
+        out.over += e > limit;
+        if (out.frames == 1 || e > out.max) out.max = e, out.worst_frame = f;
     }
     return out;
+}
+
+// An image's mean luminance (its pixels against black, as compare's).
+double mean_y(const image& img) {
+    const plane y = luminance_plane(img);
+    double sum = 0;
+    for (double v : y.values) sum += v;
+    return y.values.empty() ? 0 : sum / double(y.values.size());
+}
+}  // namespace
+
+covered_frames_error movie_covered_error(const movie_result& r, const movie_variant_result& v, double min_pixels,
+                                         double limit) {
+    return covered_of(r, v.flicker.mean_rel_error, min_pixels, limit);
+}
+
+covered_frames_error movie_covered_bias(const movie_result& r, const movie_variant_result& v, double min_pixels,
+                                        double limit) {
+    return covered_of(r, v.bias, min_pixels, limit);
 }
 
 std::vector<movie_variant> default_movie_variants() {
@@ -267,6 +308,8 @@ void validate(const movie_params& p) {
         throw error("movie: a fixed camera does not move over the shutter (no shutter with a fixed camera)");
     if (p.camera_z > 0 && p.decompose)
         throw error("movie: a fixed camera has no motion to split off: its flicker is the step change (no decompose)");
+    if (p.seeds < 1 || p.seeds > 64) throw error("movie: seeds must be in [1, 64] (got " + std::to_string(p.seeds) + ")");
+    if (p.camera_z > 0 && p.seeds > 1) throw error("movie: a fixed camera measures one seed (no seeds)");
     if (!p.variants.empty()) {
         if (p.variants.front().prune) throw error("movie: the first variant must be unpruned (the reference)");
         for (const auto& v : p.variants) {
@@ -339,12 +382,14 @@ movie_result make_recede_movie(const movie_params& params) {
         double camera_z = fixed_camera ? p.camera_z : z;
         image reference;
         plane y_reference;
+        std::vector<double> reference_y;  // with seeds: the unpruned render's mean Y per seed
         for (size_t i = 0; i < result.variants.size(); ++i) {
             const movie_variant& v = result.variants[i].variant;
             // From this frame's camera; plan_z: the distance the plan is made for.
-            auto render_variant = [&](double plan_z) {
+            auto render_variant = [&](double plan_z, uint64_t seed_offset = 0) {
                 render_scene scene = figure7_scene(view, camera_z, v.prune);
                 scene.settings.progress = false;
+                scene.settings.seed += seed_offset;
                 if (p.shutter > 0) {
                     // The camera over the shutter: from this frame's distance toward
                     // the next frame's, p.shutter of the way in log z.
@@ -387,6 +432,21 @@ movie_result make_recede_movie(const movie_params& params) {
                 write_image((dir / v.name / frame_file_name(frame_pattern, int64_t(f) + 1)).string(), rendered.img);
             if (i == strip_index && std::find(strip_frames.begin(), strip_frames.end(), f) != strip_frames.end())
                 strip.push_back(rendered.img);
+            if (p.seeds > 1) {
+                // The frame again with each other sample seed; a pruned
+                // variant's signed error against the unpruned render of each.
+                std::vector<double> y(size_t(p.seeds));
+                y[0] = mean_y(rendered.img);
+                for (int k = 1; k < p.seeds; ++k) y[size_t(k)] = mean_y(render_variant(z, uint64_t(k)).img);
+                if (i == 0) {
+                    reference_y = std::move(y);
+                } else {
+                    double sum = 0;
+                    for (size_t k = 0; k < y.size(); ++k)
+                        sum += reference_y[k] > 0 ? (y[k] - reference_y[k]) / reference_y[k] : 0;
+                    result.variants[i].bias.push_back(sum / double(p.seeds));
+                }
+            }
             if (i == 0) {
                 double covered = 0;
                 for (size_t k = 3; k < rendered.img.rgba.size(); k += 4) covered += rendered.img.rgba[k];

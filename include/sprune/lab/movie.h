@@ -73,6 +73,17 @@ struct movie_params {
     // that fraction along (in log z, as the frames are spaced; the last frame
     // steps on as far). The plans stay each frame's own. Not with a fixed camera.
     double shutter = 0;
+    // Sample seeds per frame for the per-frame error. A frame of a hundred
+    // pixels at 4 x 4 samples averages too few samples for one render's
+    // mean to say much: two unpruned renders with other sample seeds differ
+    // by up to 0.04 there. With more than 1, every frame is also rendered,
+    // unpruned and pruned, with the sample seeds seed + 1 .. seed + seeds - 1
+    // (the plant is the same), and each pruned variant's bias is measured:
+    // the mean over the seeds of its signed relative error against the
+    // unpruned render of the same seed (movie_variant_result::bias). The
+    // frames written and the flicker are the first seed's. Not with a fixed
+    // camera.
+    int seeds = 1;
 };
 // Throws error naming the parameter if any is out of range.
 void validate(const movie_params& params);
@@ -85,6 +96,10 @@ struct movie_variant_result {
     movie_variant variant;
     flicker_result flicker;  // against the reference; empty (frames 0) for the reference itself
     double max_error = 0, median_error = 0;  // of the per-frame mean_rel_error
+    // With movie_params::seeds > 1 (empty without), per frame: the mean over
+    // the seeds of (mean Y(TEST) - mean Y(REF)) / mean Y(REF), each TEST
+    // against the REF rendered with its seed.
+    std::vector<double> bias;
     std::vector<double> u;                   // per frame, the plan's u (1 for the reference)
     // With movie_params::decompose (NaN and empty without), for frame pairs
     // f-1, f and TEST'(f) the frame rendered from f's camera with f-1's plan
@@ -133,6 +148,11 @@ struct covered_frames_error {
 covered_frames_error movie_covered_error(const movie_result& r, const movie_variant_result& v,
                                          double min_pixels = movie_covered_pixels,
                                          double limit = movie_frame_error_goal);
+// The same goal on the bias over the seeds (its magnitude); frames 0 where
+// v has no bias (one seed).
+covered_frames_error movie_covered_bias(const movie_result& r, const movie_variant_result& v,
+                                        double min_pixels = movie_covered_pixels,
+                                        double limit = movie_frame_error_goal);
 
 // Generates, prepares and calibrates the plant (dir/plant.sprune), renders every frame
 // of every variant, measures each pruned variant's flicker against the
