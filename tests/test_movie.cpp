@@ -170,9 +170,10 @@ movie_result small_movie() { return make_recede_movie(measured_only(40000, 40, 6
 // The bias over several sample seeds: each seed's pruned frame against the
 // unpruned frame of the same seed (a second unpruned variant's bias is 0 in
 // every frame, which it is not against another seed's reference), averaged
-// (not the first seed's error alone); z = 1 is the reference itself. The
-// per-frame goal on it holds at this size wherever the plant covers 100
-// pixels.
+// over the seeds (its magnitude is not the first seed's error, as it would
+// be to the last digit were the other seeds' renders the first's); z = 1 is
+// the reference itself. The per-frame goal on it holds at this size
+// wherever the plant covers 100 pixels.
 TEST(Movie, BiasOverSeedsIsAgainstTheSameSeedsReference) {
     movie_params p = measured_only(40000, 12, 64, 4);
     p.seeds = 3;
@@ -180,6 +181,7 @@ TEST(Movie, BiasOverSeedsIsAgainstTheSameSeedsReference) {
     p.variants.insert(p.variants.begin() + 1, movie_variant{"unpruned-again", false, 0, fade_mode::area});
     const movie_result r = make_recede_movie(p);
     ASSERT_EQ(r.variants.size(), 5u);
+    ASSERT_EQ(r.variants[1].bias.size(), r.z.size());
     for (double b : r.variants[1].bias) EXPECT_EQ(b, 0.0);
     bool differs = false;
     for (size_t i = 2; i < r.variants.size(); ++i) {

@@ -89,7 +89,7 @@ std::string flicker_table(const movie_result& r) {
                      "max where the unpruned covers >= " + fmt("%g", movie_covered_pixels) + " px (frame, px) | "
                      "those frames > " + fmt("%g", movie_frame_error_goal) + " |";
     if (decomposed) md += " motion floor |";
-    if (biased) md += " bias over the seeds, max there (frame, px) | those frames > " + fmt("%g", movie_frame_error_goal) + " |";
+    if (biased) md += " bias over the seeds, largest magnitude there (frame, px) | those frames > " + fmt("%g", movie_frame_error_goal) + " |";
     md += "\n|---|---|---|---|---|---|---|---|" + std::string(decomposed ? "---|" : "") + (biased ? "---|---|" : "") + "\n";
     auto worst_text = [&r](const covered_frames_error& c) {
         return c.frames == 0 ? std::string("(none)")
@@ -109,8 +109,12 @@ std::string flicker_table(const movie_result& r) {
               worst_text(covered) + " | " + std::to_string(covered.over) + " of " + std::to_string(covered.frames) + " |";
         if (decomposed) md += " " + fmt("%.4f", v.motion_floor) + " |";
         if (biased) {
+            // The bias of largest magnitude, with its sign.
             const covered_frames_error b = movie_covered_bias(r, v);
-            md += " " + worst_text(b) + " | " + std::to_string(b.over) + " of " + std::to_string(b.frames) + " |";
+            md += " " + (b.frames == 0 ? std::string("(none)")
+                                       : fmt("%+.4f", v.bias[b.worst_frame]) + " (" + std::to_string(b.worst_frame + 1) +
+                                             ", " + fmt("%.0f", r.reference_pixels[b.worst_frame]) + ")") +
+                  " | " + std::to_string(b.over) + " of " + std::to_string(b.frames) + " |";
         }
         md += "\n";
     }
