@@ -211,7 +211,7 @@ std::string markdown_text(const movie_params& p, const movie_result& r) {
               "unpruned render of its seed: what pruning adds to the frame's mean, with the sampling's own noise "
               "averaged down; its largest magnitude over the frames where the unpruned plant covers at least " +
               fmt("%g", movie_covered_pixels) + " pixels, and how many of those exceed " +
-              fmt("%g", movie_frame_error_goal) + " (`bias` in flicker.csv).\n";
+              fmt("%g", movie_frame_error_goal) + " (`VARIANT_bias` in flicker.csv).\n";
     if (p.decompose)
         md += "- motion floor: the flicker the camera's motion alone adds (frame f rendered with frame f-1's plan "
               "against frame f-1); step change: what the plan's step from u(f-1) to u(f) changes at frame f's "
