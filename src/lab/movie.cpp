@@ -91,10 +91,13 @@ std::string flicker_table(const movie_result& r) {
     if (decomposed) md += " motion floor |";
     if (biased) md += " bias over the seeds, largest magnitude there (frame, px) | those frames > " + fmt("%g", movie_frame_error_goal) + " |";
     md += "\n|---|---|---|---|---|---|---|---|" + std::string(decomposed ? "---|" : "") + (biased ? "---|---|" : "") + "\n";
-    auto worst_text = [&r](const covered_frames_error& c) {
-        return c.frames == 0 ? std::string("(none)")
-                             : fmt("%.4f", c.max) + " (" + std::to_string(c.worst_frame + 1) + ", " +
-                                   fmt("%.0f", r.reference_pixels[c.worst_frame]) + ")";
+    // The worst frame's value (formatted by the caller), its frame and pixels, and
+    // how many frames exceed the goal.
+    auto worst_text = [&r](const covered_frames_error& c, const std::string& value) {
+        return (c.frames == 0 ? std::string("(none)")
+                              : value + " (" + std::to_string(c.worst_frame + 1) + ", " +
+                                    fmt("%.0f", r.reference_pixels[c.worst_frame]) + ")") +
+               " | " + std::to_string(c.over) + " of " + std::to_string(c.frames) + " |";
     };
     for (const auto& v : r.variants) {
         if (!v.variant.prune) {
@@ -106,15 +109,12 @@ std::string flicker_table(const movie_result& r) {
         covered_frames_error covered = movie_covered_error(r, v);
         md += "| " + v.variant.name + " | " + describe(v.variant) + " | " + fmt("%.4f", v.flicker.flicker) + " | " +
               fmt("%.3f", relative) + " | " + fmt("%.4f", v.max_error) + " | " + fmt("%.4f", v.median_error) + " | " +
-              worst_text(covered) + " | " + std::to_string(covered.over) + " of " + std::to_string(covered.frames) + " |";
+              worst_text(covered, fmt("%.4f", covered.max));
         if (decomposed) md += " " + fmt("%.4f", v.motion_floor) + " |";
         if (biased) {
             // The bias of largest magnitude, with its sign.
             const covered_frames_error b = movie_covered_bias(r, v);
-            md += " " + (b.frames == 0 ? std::string("(none)")
-                                       : fmt("%+.4f", v.bias[b.worst_frame]) + " (" + std::to_string(b.worst_frame + 1) +
-                                             ", " + fmt("%.0f", r.reference_pixels[b.worst_frame]) + ")") +
-                  " | " + std::to_string(b.over) + " of " + std::to_string(b.frames) + " |";
+            md += " " + worst_text(b, b.frames == 0 ? std::string() : fmt("%+.4f", v.bias[b.worst_frame]));
         }
         md += "\n";
     }
@@ -262,12 +262,7 @@ covered_frames_error covered_of(const movie_result& r, const std::vector<double>
 }
 
 // An image's mean luminance (its pixels against black, as compare's).
-double mean_y(const image& img) {
-    const plane y = luminance_plane(img);
-    double sum = 0;
-    for (double v : y.values) sum += v;
-    return y.values.empty() ? 0 : sum / double(y.values.size());
-}
+double mean_y(const image& img) { return mean_of(luminance_plane(img)); }
 }  // namespace
 
 covered_frames_error movie_covered_error(const movie_result& r, const movie_variant_result& v, double min_pixels,

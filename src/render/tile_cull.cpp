@@ -177,10 +177,12 @@ void cull_for_tile(const render_scene& scene, pass_layout& layout, header_cache&
         // it about p by at most jitter pi / 4 and moves p by jitter sqrt(area).
         const double height = double(b.hi.z - b.lo.z);
         const double jitter = spec.variation.jitter;
-        double grow = 1.001 * (std::fabs(factor - 1) * r.radius +
-                               jitter * (std::sqrt(r.area) + 0.7854 * std::max(1.0, factor) * r.radius)) +
-                      1e-6 * double(length(b.extent()));
-        if (info.has_strands) {
+        double grow = 0;
+        if (!info.has_strands) {
+            grow = 1.001 * (std::fabs(factor - 1) * r.radius +
+                            jitter * (std::sqrt(r.area) + 0.7854 * std::max(1.0, factor) * r.radius)) +
+                   1e-6 * double(length(b.extent()));
+        } else {
             // A strand's points stay where they are; it is drawn half its
             // width around them (a B-spline inside its points' hull), widened
             // by the plan, the object's factor and the table's (the strand
